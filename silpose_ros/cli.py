@@ -1,0 +1,55 @@
+"""The ``silpose`` command: one entry point, one subcommand per job.
+
+Each subcommand lives in its own module with ``add_arguments(parser)`` and ``run(args) -> int``; modules are
+imported only when their subcommand runs, so ``silpose bench`` never loads rclpy.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+SUBCOMMANDS = {
+    # name: (module, one-line help)
+    "demo": ("silpose_ros.demo", "live demo: simulated cameras -> camera_sync -> estimator over DDS"),
+    "bench": ("silpose_ros.bench", "reproduce the paper's Table 1 in simulation (and time the evaluator)"),
+    "run": ("silpose_ros.launcher", "start camera_sync and estimator from a parameter file (no ros2 launch needed)"),
+    "process-bag": ("silpose_ros.process_bag", "estimate poses for a whole rosbag2 recording offline"),
+    "record": ("silpose_ros.bag_record", "record topics of the live graph into a rosbag2"),
+    "play": ("silpose_ros.bag_play", "play a rosbag2 with its original timing and /clock"),
+    "urdf": ("silpose_ros.urdf", "write the avatar's URDF (joint names = JointState names)"),
+}
+
+
+def _available():
+    found = {}
+    for name, (module, help_text) in SUBCOMMANDS.items():
+        if importlib.util.find_spec(module) is not None:
+            found[name] = (module, help_text)
+    return found
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    # Arguments after --ros-args belong to ROS; keep them away from argparse.
+    ros_args = []
+    if "--ros-args" in argv:
+        i = argv.index("--ros-args")
+        argv, ros_args = argv[:i], argv[i:]
+    parser = argparse.ArgumentParser(prog="silpose", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    commands = _available()
+    for name, (module, help_text) in commands.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.set_defaults(_module=module)
+        importlib.import_module(module).add_arguments(p)
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return 2
+    args.ros_args = ros_args
+    return int(importlib.import_module(args._module).run(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

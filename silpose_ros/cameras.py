@@ -452,3 +452,15 @@ def rig_from_dict(spec, source: str = "<rig>", base: Path | None = None) -> Rig:
 def default_rig(resolution=None) -> Rig:
     rig = load_rig(None)
     return rig.at_resolution(resolution) if resolution is not None else rig
+
+
+def downscale_mask(mask: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Silhouette at another resolution: area-average, then a pixel is set when at least half of it was.
+
+    This is the image-side twin of :meth:`Camera.scaled` (INTER_AREA keeps the pixel-centre mapping used there).
+    """
+    import cv2
+    if mask.shape[:2] == (height, width):
+        return mask.astype(bool)
+    small = cv2.resize(mask.astype(np.float32), (int(width), int(height)), interpolation=cv2.INTER_AREA)
+    return small >= 0.5

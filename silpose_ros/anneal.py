@@ -148,7 +148,23 @@ class Annealer:
         props[rows, j] = np.clip(np.where(random_move, lo + rnd[:, 2] * (hi - lo), small), lo, hi)
         return props
 
-    def run(self, start, truth_callback=None, start_temperature: float | None = None) -> AnnealResult:
+    def _probe_temperature(self, state, e, stream):
+        n = 2 * self.dof
+        probes = self._proposals(state, stream.peek(n), 1.0)
+        stream.consume(n)
+        de = self.energy(probes) - e
+        worse = de[de > 0]
+        scale = float(worse.mean()) if worse.size else 1e-3
+        return -scale / math.log(self.config.initial_acceptance), probes, de
+
+    def auto_start_temperature(self, start) -> tuple[float, int]:
+        """The automatic start temperature at ``start`` and the evaluations it took."""
+        state = np.clip(np.asarray(start, float), self.lower, self.upper)
+        e = float(self.energy(state[None, :])[0])
+        T0, probes, _ = self._probe_temperature(state, e, _RandomStream(self.config.seed + 7919, self.dof))
+        return T0, len(probes) + 1
+
+    def run(self, start, start_temperature: float | None = None) -> AnnealResult:
         cfg = self.config
         t_start = time.perf_counter()
         D = self.dof
@@ -161,14 +177,9 @@ class Annealer:
 
         T0 = start_temperature if start_temperature is not None else cfg.start_temperature
         if T0 is None:
-            probes = self._proposals(state, stream.peek(2 * D), 1.0)
-            stream.consume(2 * D)
-            de = self.energy(probes) - e
+            T0, probes, de = self._probe_temperature(state, e, stream)
             evaluations += len(probes)
             computed += len(probes)
-            worse = de[de > 0]
-            scale = float(worse.mean()) if worse.size else 1e-3
-            T0 = -scale / math.log(cfg.initial_acceptance)
             i = int(np.argmin(de))
             if de[i] < 0:  # a probe that improved is a state seen: the best-state rule keeps it
                 best, best_e = probes[i].copy(), float(e + de[i])

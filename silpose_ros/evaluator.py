@@ -1,0 +1,483 @@
+"""The fast silhouette evaluator: the annealer's hot loop. numba on the CPU; no masks, no OpenGL.
+
+For a batch of poses it returns the pooled silhouette residual ``|r XOR s| / |r OR s|`` (the reading of Eq. 1 in
+:func:`silpose_ros.residual.silhouette_residual`) against the observed silhouettes set with
+:meth:`SilhouetteEvaluator.set_observation`. Method (DESIGN.md, "What measurements here showed"):
+
+1. Forward kinematics inside numba from flat arrays taken from the :class:`~silpose_ros.avatar.AvatarModel`
+   (the same arithmetic as ``AvatarModel.forward``; a test holds them equal to 1e-9).
+2. Per camera, each tapered capsule's two spheres are projected to discs. **Approximation:** a sphere of radius
+   ``r`` at camera-frame depth ``z`` becomes the disc centred at the projection of the sphere centre with radius
+   ``f r / z``. The exact outline is an ellipse, stretched away from the principal point by about ``1/cos`` of
+   the viewing angle and slightly shifted outwards; the tests measure what that costs against the pixel-exact
+   :mod:`silpose_ros.raster`. The capsule's outline is then taken as the convex hull of the two discs (exact for
+   the true ellipses, since perspective maps the hull of the spheres to the hull of their outlines).
+   A part with a sphere closer than ``ZNEAR`` to the camera plane (or behind it) is skipped in that camera: its
+   outline is unbounded there, and skipping keeps the residual finite and defined.
+3. For every image row the hull covers one interval: the union of the two disc chords and the points where the
+   row meets the two outer tangent segments (or just the bigger disc when one disc contains the other). A pixel
+   is covered iff its centre is inside: columns ``ceil(xl)..floor(xr)`` of rows ``ceil(ymin)..floor(ymax)``,
+   clipped to the image. The intervals of all parts in a row are sorted and merged.
+4. ``|s|`` is the sum of merged interval lengths, ``|r AND s|`` comes from per-row prefix sums of the observed
+   mask, and ``|r|`` is known once per observation; the residual is pooled over all cameras.
+
+Cameras with skew or ``fx != fy`` are handled: the hull is computed in isotropic coordinates in which rows stay
+rows, then mapped to columns by an affine function per row.
+
+Compiled functions are cached on disk (numba ``cache=True``), so only the first import on a machine pays the
+compile (a few seconds); :func:`warmup` triggers it up front.
+"""
+from __future__ import annotations
+
+import math
+import threading
+from typing import Sequence
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+from .avatar import AvatarModel
+from .cameras import Rig
+
+# Metres. Parts with a sphere nearer than this to the camera plane are skipped in that camera (see module doc).
+ZNEAR = 0.01
+# Below this many poses one thread does the work: starting the thread team costs more than it saves.
+PARALLEL_MIN_BATCH = 12
+
+# No 'nnan'/'ninf': the kernels rely on comparisons behaving with large sentinels and skip degenerate parts
+# by explicit tests, which those flags would let LLVM assume away.
+_FM = {"nsz", "arcp", "contract", "afn", "reassoc"}
+_BIG = 1e30
+
+# Layout of the packed per-camera float row (see _camera_rows).
+_CAM_R, _CAM_T, _CAM_FY, _CAM_CY, _CAM_CX, _CAM_A, _CAM_B, _CAM_C = 0, 9, 12, 13, 14, 15, 16, 17
+_CAM_FLOATS = 18
+
+
+# ---------------------------------------------------------------------------------------------- kernels
+@njit(cache=True, fastmath=_FM, nogil=True)
+def _fk(q, jint, jflt, plink, pflt, Rl, pl, cen):
+    """Forward kinematics of one pose into ``cen`` (P, 2, 3). Link 0 is the world; joint j's child is link j+1.
+
+    ``jint[j] = (parent link, type)`` with type 0 revolute, 1 prismatic; ``jflt[j] = origin(3), axis(3)``;
+    ``pflt[k] = a(3), b(3)`` in the frame of link ``plink[k]``. Mirrors AvatarModel.forward operation by
+    operation so the two agree to rounding.
+    """
+    for r in range(3):
+        pl[0, r] = 0.0
+        for c in range(3):
+            Rl[0, r, c] = 1.0 if r == c else 0.0
+    nj = jint.shape[0]
+    for j in range(nj):
+        pi = jint[j, 0]
+        ci = j + 1
+        o0, o1, o2 = jflt[j, 0], jflt[j, 1], jflt[j, 2]
+        for r in range(3):
+            pl[ci, r] = pl[pi, r] + (Rl[pi, r, 0] * o0 + Rl[pi, r, 1] * o1 + Rl[pi, r, 2] * o2)
+        x, y, z = jflt[j, 3], jflt[j, 4], jflt[j, 5]
+        if jint[j, 1] == 0:
+            cs = math.cos(q[j])
+            sn = math.sin(q[j])
+            C = 1.0 - cs
+            m00 = cs + x * x * C
+            m01 = x * y * C - z * sn
+            m02 = x * z * C + y * sn
+            m10 = y * x * C + z * sn
+            m11 = cs + y * y * C
+            m12 = y * z * C - x * sn
+            m20 = z * x * C - y * sn
+            m21 = z * y * C + x * sn
+            m22 = cs + z * z * C
+            for r in range(3):
+                a0, a1, a2 = Rl[pi, r, 0], Rl[pi, r, 1], Rl[pi, r, 2]
+                Rl[ci, r, 0] = a0 * m00 + a1 * m10 + a2 * m20
+                Rl[ci, r, 1] = a0 * m01 + a1 * m11 + a2 * m21
+                Rl[ci, r, 2] = a0 * m02 + a1 * m12 + a2 * m22
+        else:
+            v = q[j]
+            for r in range(3):
+                Rl[ci, r, 0] = Rl[pi, r, 0]
+                Rl[ci, r, 1] = Rl[pi, r, 1]
+                Rl[ci, r, 2] = Rl[pi, r, 2]
+                pl[ci, r] += (Rl[pi, r, 0] * x + Rl[pi, r, 1] * y + Rl[pi, r, 2] * z) * v
+    for k in range(plink.shape[0]):
+        li = plink[k]
+        for e in range(2):
+            a0, a1, a2 = pflt[k, 3 * e], pflt[k, 3 * e + 1], pflt[k, 3 * e + 2]
+            for r in range(3):
+                cen[k, e, r] = pl[li, r] + (Rl[li, r, 0] * a0 + Rl[li, r, 1] * a1 + Rl[li, r, 2] * a2)
+
+
+@njit(cache=True, fastmath=_FM, nogil=True)
+def _camera_rows(cen, rad, cam, W, H, cnt, bl, br):
+    """Covered column intervals of every part in one camera, inserted (sorted by start) into the row lists
+    ``cnt[y]``, ``bl[y, :]``, ``br[y, :]``. Returns the (first, last) row touched, first > last if none."""
+    fy, cy, A, B, Cc = cam[_CAM_FY], cam[_CAM_CY], cam[_CAM_A], cam[_CAM_B], cam[_CAM_C]
+    cx = cam[_CAM_CX]
+    wmax = W - 1.0
+    ylo_all = H
+    yhi_all = -1
+    for k in range(cen.shape[0]):
+        # Project both spheres: X isotropic (fy-scaled) so discs stay discs; Y is the pixel row coordinate.
+        zs0 = cam[6] * cen[k, 0, 0] + cam[7] * cen[k, 0, 1] + cam[8] * cen[k, 0, 2] + cam[_CAM_T + 2]
+        zs1 = cam[6] * cen[k, 1, 0] + cam[7] * cen[k, 1, 1] + cam[8] * cen[k, 1, 2] + cam[_CAM_T + 2]
+        r1 = rad[k, 0]
+        r2 = rad[k, 1]
+        if zs0 - r1 < ZNEAR or zs1 - r2 < ZNEAR:
+            continue
+        xs0 = cam[0] * cen[k, 0, 0] + cam[1] * cen[k, 0, 1] + cam[2] * cen[k, 0, 2] + cam[_CAM_T]
+        ys0 = cam[3] * cen[k, 0, 0] + cam[4] * cen[k, 0, 1] + cam[5] * cen[k, 0, 2] + cam[_CAM_T + 1]
+        xs1 = cam[0] * cen[k, 1, 0] + cam[1] * cen[k, 1, 1] + cam[2] * cen[k, 1, 2] + cam[_CAM_T]
+        ys1 = cam[3] * cen[k, 1, 0] + cam[4] * cen[k, 1, 1] + cam[5] * cen[k, 1, 2] + cam[_CAM_T + 1]
+        iz0 = fy / zs0
+        iz1 = fy / zs1
+        X1 = xs0 * iz0 + cx
+        Y1 = ys0 * iz0 + cy
+        R1 = r1 * iz0
+        X2 = xs1 * iz1 + cx
+        Y2 = ys1 * iz1 + cy
+        R2 = r2 * iz1
+        ylo = min(Y1 - R1, Y2 - R2)
+        yhi = max(Y1 + R1, Y2 + R2)
+        if yhi < 0.0 or ylo > H - 1.0:
+            continue
+        xlo = min(X1 - R1, X2 - R2)
+        xhi = max(X1 + R1, X2 + R2)
+        bmin = min(B * ylo, B * yhi)
+        bmax = max(B * ylo, B * yhi)
+        if A * xhi + bmax + Cc < 0.0 or A * xlo + bmin + Cc > wmax:
+            continue
+        iy0 = max(int(math.ceil(ylo)), 0)
+        iy1 = min(int(math.floor(yhi)), H - 1)
+        if iy0 > iy1:
+            continue
+
+        dx = X2 - X1
+        dy = Y2 - Y1
+        d2 = dx * dx + dy * dy
+        dr = R1 - R2
+        # Tangent segments: y-range [sa, sb] (empty when sa > sb), x(y) = sx + y * sm.
+        sa1, sb1, sx1, sm1 = 1.0, 0.0, 0.0, 0.0
+        sa2, sb2, sx2, sm2 = 1.0, 0.0, 0.0, 0.0
+        if d2 <= dr * dr:
+            # One disc contains the other: the bigger one is the outline. Use it as both discs.
+            if R2 > R1:
+                X1, Y1, R1 = X2, Y2, R2
+            else:
+                X2, Y2, R2 = X1, Y1, R1
+        else:
+            d = math.sqrt(d2)
+            ex = dx / d
+            ey = dy / d
+            s = dr / d
+            ct = math.sqrt(max(1.0 - s * s, 0.0))
+            # m = s e +- ct n, n = (-ey, ex); tangent points c_i + R_i m.
+            mx = s * ex - ct * ey
+            my = s * ey + ct * ex
+            ax, ay, bx, by = X1 + R1 * mx, Y1 + R1 * my, X2 + R2 * mx, Y2 + R2 * my
+            if abs(by - ay) > 1e-12:
+                sm1 = (bx - ax) / (by - ay)
+                sx1 = ax - ay * sm1
+                sa1, sb1 = min(ay, by), max(ay, by)
+            mx = s * ex + ct * ey
+            my = s * ey - ct * ex
+            ax, ay, bx, by = X1 + R1 * mx, Y1 + R1 * my, X2 + R2 * mx, Y2 + R2 * my
+            if abs(by - ay) > 1e-12:
+                sm2 = (bx - ax) / (by - ay)
+                sx2 = ax - ay * sm2
+                sa2, sb2 = min(ay, by), max(ay, by)
+        R1s = R1 * R1
+        R2s = R2 * R2
+        for iy in range(iy0, iy1 + 1):
+            y = float(iy)
+            lo = _BIG
+            hi = -_BIG
+            t = y - Y1
+            h2 = R1s - t * t
+            if h2 >= 0.0:
+                h = math.sqrt(h2)
+                lo = min(lo, X1 - h)
+                hi = max(hi, X1 + h)
+            t = y - Y2
+            h2 = R2s - t * t
+            if h2 >= 0.0:
+                h = math.sqrt(h2)
+                lo = min(lo, X2 - h)
+                hi = max(hi, X2 + h)
+            if sa1 <= y <= sb1:
+                x = sx1 + y * sm1
+                lo = min(lo, x)
+                hi = max(hi, x)
+            if sa2 <= y <= sb2:
+                x = sx2 + y * sm2
+                lo = min(lo, x)
+                hi = max(hi, x)
+            if lo > hi:
+                continue
+            ul = max(A * lo + B * y + Cc, 0.0)
+            ur = min(A * hi + B * y + Cc, wmax)
+            if ul > ur:
+                continue
+            cl = int(math.ceil(ul))
+            cr = int(math.floor(ur))
+            if cl > cr:
+                continue
+            n = cnt[iy]
+            j = n
+            while j > 0 and bl[iy, j - 1] > cl:
+                bl[iy, j] = bl[iy, j - 1]
+                br[iy, j] = br[iy, j - 1]
+                j -= 1
+            bl[iy, j] = cl
+            br[iy, j] = cr
+            cnt[iy] = n + 1
+        ylo_all = min(ylo_all, iy0)
+        yhi_all = max(yhi_all, iy1)
+    return ylo_all, yhi_all
+
+
+@njit(cache=True, fastmath=_FM, nogil=True)
+def _count_rows(pref, y0, y1, cnt, bl, br):
+    """Merge each row's sorted intervals; return (|s|, |r AND s|) and clear the row lists for the next camera."""
+    ns = 0
+    nrs = 0
+    for iy in range(y0, y1 + 1):
+        n = cnt[iy]
+        if n == 0:
+            continue
+        s = bl[iy, 0]
+        e = br[iy, 0]
+        for j in range(1, n):
+            a = bl[iy, j]
+            if a <= e + 1:
+                b = br[iy, j]
+                if b > e:
+                    e = b
+            else:
+                ns += e - s + 1
+                nrs += pref[iy, e + 1] - pref[iy, s]
+                s = a
+                e = br[iy, j]
+        ns += e - s + 1
+        nrs += pref[iy, e + 1] - pref[iy, s]
+        cnt[iy] = 0
+    return ns, nrs
+
+
+@njit(cache=True, fastmath=_FM, nogil=True)
+def _eval_range(Q, lo, hi, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, out):
+    """Residuals of poses Q[lo:hi] into out[lo:hi], with scratch memory of its own (one call per thread)."""
+    nlinks = jint.shape[0] + 1
+    nparts = plink.shape[0]
+    hmax = pref.shape[1]
+    Rl = np.empty((nlinks, 3, 3))
+    pl = np.empty((nlinks, 3))
+    cen = np.empty((nparts, 2, 3))
+    cnt = np.zeros(hmax, dtype=np.int32)
+    bl = np.empty((hmax, nparts), dtype=np.int32)
+    br = np.empty((hmax, nparts), dtype=np.int32)
+    for i in range(lo, hi):
+        _fk(Q[i], jint, jflt, plink, pflt, Rl, pl, cen)
+        ns = 0
+        nrs = 0
+        for c in range(cams.shape[0]):
+            y0, y1 = _camera_rows(cen, rad, cams[c], dims[c, 0], dims[c, 1], cnt, bl, br)
+            a, b = _count_rows(pref[c], y0, y1, cnt, bl, br)
+            ns += a
+            nrs += b
+        union = nr + ns - nrs
+        out[i] = (union - nrs) / union if union > 0 else 0.0
+
+
+@njit(cache=True, nogil=True)
+def _evaluate_serial(Q, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, out):
+    _eval_range(Q, 0, Q.shape[0], jint, jflt, plink, pflt, rad, cams, dims, pref, nr, out)
+
+
+@njit(cache=True, parallel=True, nogil=True)
+def _evaluate_parallel(Q, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, out, nchunks):
+    n = Q.shape[0]
+    for c in prange(nchunks):
+        _eval_range(Q, c * n // nchunks, (c + 1) * n // nchunks, jint, jflt, plink, pflt, rad, cams, dims, pref,
+                    nr, out)
+
+
+@njit(cache=True, nogil=True)
+def _paint(q, jint, jflt, plink, pflt, rad, cams, dims, masks):
+    """The evaluator's coverage of one pose as masks (C, Hmax, Wmax) uint8: the same rows as in evaluation."""
+    nlinks = jint.shape[0] + 1
+    nparts = plink.shape[0]
+    hmax = masks.shape[1]
+    Rl = np.empty((nlinks, 3, 3))
+    pl = np.empty((nlinks, 3))
+    cen = np.empty((nparts, 2, 3))
+    cnt = np.zeros(hmax, dtype=np.int32)
+    bl = np.empty((hmax, nparts), dtype=np.int32)
+    br = np.empty((hmax, nparts), dtype=np.int32)
+    _fk(q, jint, jflt, plink, pflt, Rl, pl, cen)
+    for c in range(cams.shape[0]):
+        y0, y1 = _camera_rows(cen, rad, cams[c], dims[c, 0], dims[c, 1], cnt, bl, br)
+        for iy in range(y0, y1 + 1):
+            for j in range(cnt[iy]):
+                for x in range(bl[iy, j], br[iy, j] + 1):
+                    masks[c, iy, x] = 1
+            cnt[iy] = 0
+
+
+@njit(cache=True, nogil=True)
+def _fk_batch(Q, jint, jflt, plink, pflt, out):
+    nlinks = jint.shape[0] + 1
+    Rl = np.empty((nlinks, 3, 3))
+    pl = np.empty((nlinks, 3))
+    for i in range(Q.shape[0]):
+        _fk(Q[i], jint, jflt, plink, pflt, Rl, pl, out[i])
+
+
+# ---------------------------------------------------------------------------------------------- packing
+def model_arrays(model: AvatarModel) -> dict[str, np.ndarray]:
+    """The model as flat arrays for the kernels: jint (J, 2), jflt (J, 6), plink (P,), pflt (P, 6), rad (P, 2)."""
+    link_index = {model.world_frame: 0}
+    for j, joint in enumerate(model.joints):
+        link_index[joint.child] = j + 1
+    jint = np.array([[link_index[j.parent], 0 if j.type == "revolute" else 1] for j in model.joints],
+                    dtype=np.int64).reshape(-1, 2)
+    jflt = np.array([np.concatenate([j.origin, j.axis]) for j in model.joints], dtype=np.float64).reshape(-1, 6)
+    plink = np.array([link_index[p.link] for p in model.parts], dtype=np.int64)
+    pflt = np.array([np.concatenate([p.a[:3], p.b[:3]]) for p in model.parts], dtype=np.float64).reshape(-1, 6)
+    rad = np.ascontiguousarray(model.radii, dtype=np.float64).reshape(-1, 2)
+    return {"jint": jint, "jflt": jflt, "plink": plink, "pflt": pflt, "rad": rad}
+
+
+def camera_arrays(rig: Rig) -> tuple[np.ndarray, np.ndarray]:
+    """Per camera: floats (C, 18) = R (9), t (3), fy, cy, cx, A, B, Cc with column u = A X + B Y + Cc for
+    isotropic X = fy x/z + cx and row Y = v; ints (C, 2) = width, height."""
+    cams = np.zeros((len(rig), _CAM_FLOATS))
+    dims = np.zeros((len(rig), 2), dtype=np.int64)
+    for i, cam in enumerate(rig):
+        K = np.asarray(cam.K, dtype=np.float64)
+        fx, s, cx, fy, cy = K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2]
+        if not (fx > 0 and fy > 0 and K[1, 0] == 0 and np.allclose(K[2], [0, 0, 1])):
+            raise ValueError(f"camera {cam.name!r}: K must be upper triangular with fx, fy > 0 and last row 0 0 1, "
+                             f"got {K.tolist()}")
+        A = fx / fy
+        B = s / fy
+        cams[i, _CAM_R:_CAM_R + 9] = np.asarray(cam.R, dtype=np.float64).reshape(9)
+        cams[i, _CAM_T:_CAM_T + 3] = np.asarray(cam.t, dtype=np.float64).reshape(3)
+        cams[i, _CAM_FY], cams[i, _CAM_CY], cams[i, _CAM_CX] = fy, cy, cx
+        cams[i, _CAM_A], cams[i, _CAM_B], cams[i, _CAM_C] = A, B, cx - A * cx - B * cy
+        dims[i] = cam.width, cam.height
+    return cams, dims
+
+
+def forward_centers(model_or_arrays, poses: np.ndarray) -> np.ndarray:
+    """The kernels' forward kinematics: (N, D) poses -> (N, P, 2, 3) sphere centres (for tests)."""
+    arr = model_arrays(model_or_arrays) if isinstance(model_or_arrays, AvatarModel) else model_or_arrays
+    Q = np.ascontiguousarray(np.atleast_2d(poses), dtype=np.float64)
+    out = np.empty((Q.shape[0], arr["plink"].shape[0], 2, 3))
+    _fk_batch(Q, arr["jint"], arr["jflt"], arr["plink"], arr["pflt"], out)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------- API
+class SilhouetteEvaluator:
+    """Pooled silhouette residuals of many poses against one set of observed silhouettes.
+
+    ``rig`` must already be at the working resolution (any size, any number of cameras). Call
+    :meth:`set_observation` once per frame, then :meth:`evaluate` as often as needed. Thread safe for concurrent
+    ``evaluate`` calls on one observation (``set_observation`` swaps in new arrays atomically).
+    """
+
+    def __init__(self, rig: Rig, model: AvatarModel):
+        self.rig = rig
+        self.model = model
+        self.dof = model.dof
+        self._m = model_arrays(model)
+        self._cams, self._dims = camera_arrays(rig)
+        self._hmax = int(self._dims[:, 1].max())
+        self._wmax = int(self._dims[:, 0].max())
+        self._pref = np.zeros((len(rig), self._hmax, self._wmax + 1), dtype=np.int32)
+        self._nr = 0
+        self._has_observation = False
+        self._parallel_lock = threading.Lock()
+
+    # -------------------------------------------------------------- observation
+    def set_observation(self, masks: Sequence[np.ndarray]) -> None:
+        """Observed silhouettes: one (H, W) mask per camera (bool or uint8, non-zero = person)."""
+        if len(masks) != len(self.rig):
+            raise ValueError(f"set_observation: expected {len(self.rig)} masks (one per camera), got {len(masks)}")
+        pref = np.zeros_like(self._pref)
+        for i, (m, (w, h)) in enumerate(zip(masks, self._dims)):
+            a = np.asarray(m)
+            if a.shape != (h, w):
+                raise ValueError(f"set_observation: mask {i} ({self.rig[i].name}) must be {h}x{w} (H x W) like "
+                                 f"its camera, got shape {a.shape}")
+            np.cumsum(a != 0, axis=1, dtype=np.int32, out=pref[i, :h, 1:w + 1])
+        self._pref = pref
+        self._nr = int(sum(int(pref[i, :h, w].sum(dtype=np.int64)) for i, (w, h) in enumerate(self._dims)))
+        self._has_observation = True
+
+    @property
+    def observed_area(self) -> int:
+        """|r|: observed silhouette pixels over all cameras."""
+        return self._nr
+
+    # -------------------------------------------------------------- evaluation
+    def _poses(self, poses) -> np.ndarray:
+        Q = np.asarray(poses, dtype=np.float64)
+        if Q.ndim == 1:
+            Q = Q[None]
+        if Q.ndim != 2 or Q.shape[1] != self.dof:
+            raise ValueError(f"poses must have shape (N, {self.dof}), got {np.shape(poses)}")
+        return np.ascontiguousarray(Q)
+
+    def evaluate(self, poses: np.ndarray) -> np.ndarray:
+        """Residuals (N,) float64 in [0, 1] of poses (N, D); 0 where neither observation nor avatar covers a pixel."""
+        if not self._has_observation:
+            raise RuntimeError("evaluate: call set_observation(masks) first")
+        Q = self._poses(poses)
+        n = Q.shape[0]
+        out = np.empty(n)
+        m = self._m
+        args = (Q, m["jint"], m["jflt"], m["plink"], m["pflt"], m["rad"], self._cams, self._dims, self._pref,
+                self._nr, out)
+        threads = numba.get_num_threads()
+        # The lock keeps two Python threads from launching thread teams at once (the workqueue layer aborts on
+        # that); a caller that finds it taken simply computes on its own thread.
+        if n >= PARALLEL_MIN_BATCH and threads > 1 and self._parallel_lock.acquire(blocking=False):
+            try:
+                _evaluate_parallel(*args, min(threads, n))
+            finally:
+                self._parallel_lock.release()
+        else:
+            _evaluate_serial(*args)
+        return out
+
+    def evaluate_one(self, pose: np.ndarray) -> float:
+        return float(self.evaluate(np.asarray(pose, dtype=np.float64).reshape(1, -1))[0])
+
+    __call__ = evaluate
+
+    # -------------------------------------------------------------- inspection
+    def spans_masks(self, pose: np.ndarray) -> list[np.ndarray]:
+        """The coverage evaluate() counts for one pose, as one (H, W) bool mask per camera (tests, figures)."""
+        q = self._poses(pose)
+        if q.shape[0] != 1:
+            raise ValueError(f"spans_masks takes one pose of shape ({self.dof},), got shape {np.shape(pose)}")
+        masks = np.zeros((len(self.rig), self._hmax, self._wmax), dtype=np.uint8)
+        m = self._m
+        _paint(q[0], m["jint"], m["jflt"], m["plink"], m["pflt"], m["rad"], self._cams, self._dims, masks)
+        return [masks[i, :h, :w].astype(bool) for i, (w, h) in enumerate(self._dims)]
+
+
+def warmup() -> None:
+    """Compile (or load from the on-disk cache) every kernel now, on a tiny problem, instead of at first use."""
+    from .cameras import default_rig
+    model = AvatarModel.load()
+    ev = SilhouetteEvaluator(default_rig((80, 60)), model)
+    ev.set_observation([np.zeros((60, 80), bool)] * len(ev.rig))
+    q = np.repeat(model.default_pose[None], max(PARALLEL_MIN_BATCH, 2), axis=0)
+    ev.evaluate(q[:1])
+    ev.evaluate(q)
+    ev.spans_masks(q[0])
+    forward_centers(ev._m, q[:1])

@@ -1,0 +1,616 @@
+"""Background subtraction for silhouettes: the non-parametric kernel density model of Elgammal, Harwood & Davis,
+"Non-parametric Model for Background Subtraction" (ECCV 2000). No ROS here.
+
+Model (per pixel, learnt from N frames of the empty scene, in the order given, so "consecutive" means
+consecutive in that order):
+
+- Density of a new value x_t (C channels, channels independent, Gaussian kernel per channel)::
+
+      Pr(x_t) = 1/N * sum_i prod_j 1/sqrt(2 pi sigma_j^2) * exp(-(x_tj - x_ij)^2 / (2 sigma_j^2))
+
+- Bandwidth per pixel and channel from the median absolute deviation m of consecutive samples
+  (|x_i - x_i+1| is distributed N(0, 2 sigma^2)): ``sigma = m / (0.68 * sqrt(2))``, clamped to
+  ``[min_sigma, max_sigma]`` (8-bit intensity units) so a perfectly still pixel does not get a zero bandwidth.
+- Foreground when ``Pr(x_t) < threshold ** C``. ``threshold`` is given per channel (the C-th root of the
+  paper's global threshold) so the same value suits mono and colour images.
+- Shadow suppression (colour images only), Elgammal et al.'s chromaticity model: with s = R + G + B,
+  r = R / s, g = G / s (scaled by 255 to share units with intensities), a foreground pixel is relabelled
+  background (shadow or mild highlight) when::
+
+      1/N * sum_i K_r(r_t - r_i) K_g(g_t - g_i) * [shadow_min_ratio <= s_t / s_i <= shadow_max_ratio]
+          >= shadow_threshold ** 2
+
+  i.e. its chromaticity matches a background sample whose brightness differs only by a plausible factor. Mono
+  images have no chromaticity, so this step is skipped for them (a ratio-only test would erase every object
+  darker than the background).
+- Clean-up, in this order: morphological opening (``open_size``), closing (``close_size``), removal of connected
+  components smaller than ``min_blob_fraction`` of the image, keeping the ``max_components`` largest, filling
+  holes smaller than ``max_hole_fraction`` of the image (larger holes are real, e.g. between an arm and the body).
+
+Speed: the sum is evaluated sample by sample and stops as soon as the partial sum reaches the threshold (the
+terms are positive, so the decision is exact); most background pixels stop after the first sample, so the cost
+is dominated by the foreground. With numba (a dependency of the package) the loop runs per pixel without the
+GIL; without numba, the numpy backend evaluates sample by sample over the still-undecided pixels.
+``max_samples`` uses an evenly spaced subset of the learnt frames per pixel when even that is too slow.
+
+Colour channel order does not matter to the model (the shadow test uses the first two channels' chromaticity,
+which is as good as any two); images.decode_image always gives RGB.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields, replace
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".ppm", ".tif", ".tiff")
+_SQRT_2PI = math.sqrt(2.0 * math.pi)
+# exp(-88) is below float32's smallest normal number: terms past it add nothing, so they are skipped.
+_EXP_CUTOFF = 88.0
+
+try:  # numba is a package dependency; the numpy path keeps the module usable (and testable) without it.
+    import numba as _numba
+except ImportError:  # pragma: no cover - exercised only where numba is missing
+    _numba = None
+
+
+class BackgroundError(ValueError):
+    """A background that cannot be learnt, loaded or applied; the message says which and why."""
+
+
+class BackgroundSizeError(BackgroundError):
+    """An image whose size or channel count differs from the learnt background."""
+
+
+@dataclass(frozen=True)
+class BackgroundParams:
+    threshold: float = 2e-3  # per-channel density threshold (8-bit units^-1); foreground below threshold**C
+    min_sigma: float = 2.0  # kernel bandwidth clamp, 8-bit intensity units
+    max_sigma: float = 40.0
+    max_samples: int = 0  # 0: all learnt frames; else an evenly spaced subset per pixel (faster)
+    shadow_suppression: bool = True
+    shadow_threshold: float = 2e-3  # per-channel density threshold of the chromaticity model
+    shadow_min_ratio: float = 0.5  # brightness ratio s_t / s_i accepted as shadow ...
+    shadow_max_ratio: float = 1.1  # ... or mild highlight
+    min_chroma_sigma: float = 1.0  # chromaticity bandwidth clamp (chromaticity * 255)
+    open_size: int = 3  # px at the image's own size; 0 or 1 disables
+    close_size: int = 7
+    min_blob_fraction: float = 5e-4  # of the image area
+    max_components: int = 3  # 0: keep all
+    max_hole_fraction: float = 2e-3  # of the image area; 0 disables hole filling
+    backend: str = "auto"  # 'auto' | 'numba' | 'numpy'
+
+    def validated(self) -> "BackgroundParams":
+        def rng(name, lo, hi):
+            v = getattr(self, name)
+            if not (lo <= v <= hi):
+                raise BackgroundError(f"parameter '{name}' must be in [{lo}, {hi}], got {v}")
+        rng("threshold", 1e-30, 1.0)
+        rng("shadow_threshold", 1e-30, 1.0)
+        rng("min_sigma", 0.01, 255.0)
+        rng("max_sigma", self.min_sigma, 1000.0)
+        rng("min_chroma_sigma", 0.01, 255.0)
+        rng("max_samples", 0, 100000)
+        rng("shadow_min_ratio", 0.0, 1.0)
+        rng("shadow_max_ratio", 1.0, 10.0)
+        rng("open_size", 0, 101)
+        rng("close_size", 0, 101)
+        rng("min_blob_fraction", 0.0, 1.0)
+        rng("max_components", 0, 100000)
+        rng("max_hole_fraction", 0.0, 1.0)
+        if self.backend not in ("auto", "numba", "numpy"):
+            raise BackgroundError(f"parameter 'backend' must be 'auto', 'numba' or 'numpy', got {self.backend!r}")
+        if self.backend == "numba" and _numba is None:
+            raise BackgroundError("parameter 'backend' is 'numba' but numba is not installed")
+        return self
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in fields(cls))
+
+
+def _describe(shape) -> str:
+    h, w = shape[:2]
+    c = shape[2] if len(shape) == 3 else 1
+    return f"{w}x{h} {'mono' if c == 1 else f'{c}-channel'}"
+
+
+def _as_8bit_units(a: np.ndarray) -> np.ndarray:
+    """uint8 stays uint8 (compact, exact); anything else becomes float32 in 8-bit intensity units."""
+    if a.dtype == np.uint8:
+        return a
+    if a.dtype == np.uint16:
+        return a.astype(np.float32) / np.float32(257.0)
+    if np.issubdtype(a.dtype, np.floating):
+        # float images in [0, 1] (the usual OpenCV/ROS convention for 32FC*)
+        return (a.astype(np.float32) * np.float32(255.0))
+    return a.astype(np.float32)
+
+
+def _to_cp(img: np.ndarray) -> np.ndarray:
+    """(H, W[, C]) -> (C, P): per-channel planes, so per-channel arithmetic runs over contiguous memory."""
+    if img.ndim == 2:
+        return img.reshape(1, -1)
+    return np.ascontiguousarray(np.moveaxis(img, 2, 0)).reshape(img.shape[2], -1)
+
+
+# ------------------------------------------------------------------------------------------ kernels
+def _segment_numpy(x, samples, k, target, log_target, shadow, kc, target_s, lo, hi):
+    """x (C, P), samples (N, C, P), k (C, P) = 1/(2 sigma^2), target (P,) = N * thr^C / norm -> fg (P,)."""
+    n, c, p = samples.shape
+    xf = x.astype(np.float32)
+    e = np.zeros(p, np.float32)
+    for j in range(c):
+        d = xf[j] - samples[0, j]
+        e += d * d * k[j]
+    # exp(-e) >= target <=> e <= -log(target): decides most background pixels without an exp pass
+    idx = np.flatnonzero(e > log_target)
+    xs, ks, ts, accs = xf[:, idx], k[:, idx], target[idx], np.exp(-e[idx])
+    for i in range(1, n):
+        if idx.size == 0:
+            break
+        s = samples[i][:, idx]
+        e = np.zeros(idx.size, np.float32)
+        for j in range(c):
+            d = xs[j] - s[j]
+            e += d * d * ks[j]
+        accs += np.exp(-e)
+        # Compacting costs a gather; doing it every few samples keeps most of the gain.
+        if i % 3 == 0 or i == n - 1:
+            keep = accs < ts
+            idx, xs, ks, ts, accs = idx[keep], xs[:, keep], ks[:, keep], ts[keep], accs[keep]
+    fg = np.zeros(p, bool)
+    fg[idx] = True
+    if shadow and idx.size:
+        fg[idx] = ~_shadow_numpy(xs, samples[:, :, idx], kc[:, idx], target_s[idx], lo, hi)
+    return fg
+
+
+def _chroma(v):
+    """(..., 3, M) -> r*255, g*255, s for the first two channels' chromaticity."""
+    v = v.astype(np.float32)
+    s = v[..., 0, :] + v[..., 1, :] + v[..., 2, :]
+    inv = np.float32(255.0) / np.maximum(s, np.float32(1e-3))
+    return v[..., 0, :] * inv, v[..., 1, :] * inv, s
+
+
+def _shadow_numpy(xs, s, kc, target_s, lo, hi):
+    rt, gt, st = _chroma(xs)
+    ri, gi, si = _chroma(s)  # (N, M)
+    ratio = st[None, :] / np.maximum(si, np.float32(1e-3))
+    inside = (ratio >= lo) & (ratio <= hi)
+    e = (rt - ri) ** 2 * kc[0] + (gt - gi) ** 2 * kc[1]
+    dens = np.where(inside, np.exp(-e), np.float32(0)).sum(axis=0)
+    return dens >= target_s
+
+
+def _segment_numba_py(x, first, samples, k, target, log_target, shadow, kc, target_s, lo, hi, out):
+    """Per-pixel layout: x (P, C), samples (P, N, C), k (P, C), kc (P, 2); a pixel's samples are contiguous,
+    so a pixel decided after one sample touches one cache line and an undecided one reads straight on."""
+    p, n, c = samples.shape
+    for q in range(p):
+        # Sample 0 again from its own (P, C) copy: a pixel it decides then never touches the big array, which
+        # keeps the memory traffic of an all-background image to a few bytes per pixel.
+        e = 0.0
+        for j in range(c):
+            d = np.float32(x[q, j]) - np.float32(first[q, j])
+            e += d * d * k[q, j]
+        if e <= log_target[q]:
+            out[q] = False
+            continue
+        acc = math.exp(-e) if e < _EXP_CUTOFF else 0.0
+        fg = True
+        tq = target[q]
+        for i in range(1, n):
+            e = 0.0
+            for j in range(c):
+                d = np.float32(x[q, j]) - np.float32(samples[q, i, j])
+                e += d * d * k[q, j]
+            if acc == 0.0:
+                # exp(-e) >= tq  <=>  e <= -log(tq): most background pixels end here without any exp
+                if e <= log_target[q]:
+                    fg = False
+                    break
+                if e < _EXP_CUTOFF:
+                    acc = math.exp(-e)
+            elif e < _EXP_CUTOFF:
+                acc += math.exp(-e)
+                if acc >= tq:
+                    fg = False
+                    break
+        if fg and shadow:
+            st = np.float32(x[q, 0]) + np.float32(x[q, 1]) + np.float32(x[q, 2])
+            inv = 255.0 / max(st, 1e-3)
+            rt = np.float32(x[q, 0]) * inv
+            gt = np.float32(x[q, 1]) * inv
+            acc = 0.0
+            tq = target_s[q]
+            for i in range(n):
+                si = np.float32(samples[q, i, 0]) + np.float32(samples[q, i, 1]) + np.float32(samples[q, i, 2])
+                ratio = st / max(si, 1e-3)
+                if ratio < lo or ratio > hi:
+                    continue
+                inv = 255.0 / max(si, 1e-3)
+                dr = rt - np.float32(samples[q, i, 0]) * inv
+                dg = gt - np.float32(samples[q, i, 1]) * inv
+                e = dr * dr * kc[q, 0] + dg * dg * kc[q, 1]
+                if e < _EXP_CUTOFF:
+                    acc += math.exp(-e)
+                    if acc >= tq:
+                        fg = False
+                        break
+        out[q] = fg
+
+
+if _numba is not None:
+    _segment_numba = _numba.njit(cache=True, nogil=True, fastmath=False)(_segment_numba_py)
+else:  # pragma: no cover
+    _segment_numba = None
+
+
+# ------------------------------------------------------------------------------------------ clean-up
+def clean_mask(mask: np.ndarray, params: BackgroundParams | None = None) -> np.ndarray:
+    """Morphological open/close, small-blob removal, largest components, hole filling (see module doc)."""
+    import cv2
+    p = params or BackgroundParams()
+    m = np.ascontiguousarray(mask, dtype=np.uint8)
+    m[m > 0] = 1
+    if p.open_size > 1:
+        m = cv2.morphologyEx(m, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (p.open_size,) * 2))
+    if p.close_size > 1:
+        m = cv2.morphologyEx(m, cv2.MORPH_CLOSE,
+                             cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (p.close_size,) * 2))
+    area = m.shape[0] * m.shape[1]
+    min_area = p.min_blob_fraction * area
+    if min_area > 0 or p.max_components > 0:
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+        if n > 1:
+            areas = stats[1:, cv2.CC_STAT_AREA]
+            order = np.argsort(-areas, kind="stable")
+            keep_ids = [i + 1 for i in order if areas[i] >= min_area]
+            if p.max_components > 0:
+                keep_ids = keep_ids[: p.max_components]
+            if len(keep_ids) < n - 1:
+                lut = np.zeros(n, np.uint8)
+                lut[keep_ids] = 1
+                m = lut[labels]
+    max_hole = p.max_hole_fraction * area
+    if max_hole > 0 and m.any():
+        inv = (1 - m).astype(np.uint8)
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(inv, connectivity=4)
+        if n > 1:
+            x, y, w, h, a = (stats[:, i] for i in range(5))
+            touches = (x == 0) | (y == 0) | (x + w == m.shape[1]) | (y + h == m.shape[0])
+            fill = (~touches) & (a <= max_hole)
+            fill[0] = False  # label 0 is the foreground itself in the inverted image
+            if fill.any():
+                m = m | fill.astype(np.uint8)[labels]
+    return m.astype(bool)
+
+
+# ------------------------------------------------------------------------------------------ the model
+class BackgroundModel:
+    """Per-pixel kernel density background model. ``learn(frames)`` then ``segment(image) -> bool mask``."""
+
+    def __init__(self, name: str = "", params: BackgroundParams | None = None, **overrides):
+        self.name = name
+        self.params = replace(params or BackgroundParams(), **overrides).validated()
+        self._frames: np.ndarray | None = None  # (N, H, W[, C]) as learnt, for save()
+        self._samples: np.ndarray | None = None  # (N, C, P), uint8 or float32 8-bit units
+        self._shape: tuple[int, ...] | None = None
+        self._k = self._kc = self._target = self._target_s = None
+        self._sigma = None
+
+    # ------------------------------------------------------------------ state
+    @property
+    def ready(self) -> bool:
+        return self._samples is not None
+
+    @property
+    def shape(self) -> tuple[int, ...] | None:
+        """(H, W) or (H, W, C) of the images this model accepts."""
+        return self._shape
+
+    @property
+    def n_frames(self) -> int:
+        return 0 if self._frames is None else int(self._frames.shape[0])
+
+    @property
+    def frames(self) -> np.ndarray | None:
+        return self._frames
+
+    @property
+    def sigma(self) -> np.ndarray | None:
+        """Per-pixel, per-channel kernel bandwidth (H, W, C), 8-bit units."""
+        if self._sigma is None:
+            return None
+        h, w = self._shape[:2]
+        return np.moveaxis(self._sigma.reshape(-1, h, w), 0, 2)
+
+    @property
+    def backend(self) -> str:
+        b = self.params.backend
+        return ("numba" if _numba is not None else "numpy") if b == "auto" else b
+
+    def set_params(self, params: BackgroundParams | None = None, **overrides) -> None:
+        """Change parameters; thresholds and bandwidth clamps re-derive from the learnt frames."""
+        self.params = replace(params or self.params, **overrides).validated()
+        if self._frames is not None:
+            self._fit(self._frames)
+
+    def _where(self) -> str:
+        return f"{self.name}: " if self.name else ""
+
+    # ------------------------------------------------------------------ learning
+    def learn(self, frames: np.ndarray | Sequence[np.ndarray] | Iterable[np.ndarray]) -> "BackgroundModel":
+        """Learn from N >= 2 frames of the empty scene, all of one size: (N, H, W) or (N, H, W, C)."""
+        if isinstance(frames, np.ndarray):
+            stack = frames
+        else:
+            frames = list(frames)
+            if not frames:
+                raise BackgroundError(f"{self._where()}no background frames given")
+            first = np.asarray(frames[0]).shape
+            for i, f in enumerate(frames):
+                if np.asarray(f).shape != first:
+                    raise BackgroundSizeError(f"{self._where()}background frame {i} is "
+                                              f"{_describe(np.asarray(f).shape)}, expected {_describe(first)} "
+                                              f"like frame 0")
+            stack = np.stack([np.asarray(f) for f in frames])
+        if stack.ndim not in (3, 4) or (stack.ndim == 4 and stack.shape[3] not in (1, 3, 4)):
+            raise BackgroundError(f"{self._where()}background frames must be (N, H, W) or (N, H, W, C), "
+                                  f"got shape {stack.shape}")
+        if stack.ndim == 4 and stack.shape[3] == 4:
+            stack = stack[..., :3]  # alpha carries no scene information
+        if stack.ndim == 4 and stack.shape[3] == 1:
+            stack = stack[..., 0]
+        if stack.shape[0] < 2:
+            raise BackgroundError(f"{self._where()}need at least 2 background frames (bandwidths come from "
+                                  f"consecutive frames), got {stack.shape[0]}")
+        self._fit(np.ascontiguousarray(stack))
+        return self
+
+    def _fit(self, stack: np.ndarray) -> None:
+        p = self.params
+        n_all = stack.shape[0]
+        units = _as_8bit_units(stack)
+        samples = np.stack([_to_cp(f) for f in units])  # (N, C, P)
+        # Bandwidths use all consecutive pairs, even when only a subset of samples is evaluated.
+        diffs = np.abs(np.diff(samples.astype(np.float32) if samples.dtype != np.uint8
+                               else samples.astype(np.int16), axis=0))
+        m = np.median(diffs, axis=0).astype(np.float32)
+        sigma = np.clip(m / np.float32(0.68 * math.sqrt(2.0)), p.min_sigma, p.max_sigma).astype(np.float32)
+        if p.max_samples and p.max_samples < n_all:
+            pick = np.unique(np.linspace(0, n_all - 1, p.max_samples).round().astype(int))
+            samples = samples[pick]
+        n, c, npx = samples.shape
+        self._pixel_major = self.backend == "numba"
+        # numpy works plane by plane (N, C, P); numba pixel by pixel (P, N, C), where one pixel's samples are
+        # contiguous so a pixel decided after one sample touches one cache line.
+        self._samples = np.ascontiguousarray(samples.transpose(2, 0, 1) if self._pixel_major else samples)
+        self._first = np.ascontiguousarray(samples[0].T)
+        self._sigma = sigma
+        self._k = (0.5 / (sigma * sigma)).astype(np.float32)
+        # Pr < thr^C  <=>  sum_i exp(-e_i) < N thr^C prod_j (sqrt(2 pi) sigma_j)
+        log_t = math.log(n) + c * math.log(p.threshold) + np.log(_SQRT_2PI * sigma.astype(np.float64)).sum(0)
+        self._target = np.exp(log_t).astype(np.float32)
+        self._log_target = (-log_t).astype(np.float32)
+        if c == 3:
+            r, g, _ = _chroma(samples)
+            cd = np.stack([np.abs(np.diff(r, axis=0)), np.abs(np.diff(g, axis=0))], axis=1)
+            mc = np.median(cd, axis=0) if cd.shape[0] else np.zeros((2, npx), np.float32)
+            sc = np.clip(mc / np.float32(0.68 * math.sqrt(2.0)), p.min_chroma_sigma, None).astype(np.float32)
+            self._kc = (0.5 / (sc * sc)).astype(np.float32)
+            log_ts = math.log(n) + 2 * math.log(p.shadow_threshold) + np.log(_SQRT_2PI * sc.astype(np.float64)).sum(0)
+            self._target_s = np.exp(log_ts).astype(np.float32)
+        else:
+            self._kc = np.ones((2, npx), np.float32)
+            self._target_s = np.ones(npx, np.float32)
+        self._k_pc, self._kc_pc = np.ascontiguousarray(self._k.T), np.ascontiguousarray(self._kc.T)
+        self._frames = stack
+        self._shape = stack.shape[1:]
+
+    # ------------------------------------------------------------------ applying
+    def _check(self, image: np.ndarray) -> np.ndarray:
+        if not self.ready:
+            raise BackgroundError(f"{self._where()}no background learnt yet")
+        img = np.asarray(image)
+        if img.ndim == 3 and img.shape[2] == 4 and len(self._shape) == 3:
+            img = img[..., :3]
+        if img.ndim == 3 and img.shape[2] == 1:
+            img = img[..., 0]
+        if img.shape != self._shape:
+            raise BackgroundSizeError(f"{self._where()}image is {_describe(img.shape)}, the background model "
+                                      f"expects {_describe(self._shape)}")
+        return img
+
+    def foreground(self, image: np.ndarray) -> np.ndarray:
+        """Raw per-pixel decision (density below threshold, shadows removed), before clean-up."""
+        img = self._check(image)
+        p = self.params
+        samples, first = self._samples, self._first
+        c = self._k.shape[0]
+        shadow = bool(p.shadow_suppression and c == 3)
+        lo, hi = np.float32(p.shadow_min_ratio), np.float32(p.shadow_max_ratio)
+        units = _as_8bit_units(img)
+        if units.dtype != samples.dtype:  # e.g. a float image against a uint8 background
+            units = units.astype(np.float32)
+            samples, first = samples.astype(np.float32), first.astype(np.float32)
+        if self._pixel_major:
+            x = units.reshape(-1, c)
+            out = np.empty(x.shape[0], bool)
+            _segment_numba(x, first, samples, self._k_pc, self._target, self._log_target, shadow, self._kc_pc,
+                           self._target_s, lo, hi, out)
+        else:
+            out = _segment_numpy(_to_cp(units), samples, self._k, self._target, self._log_target, shadow, self._kc,
+                                 self._target_s, lo, hi)
+        return out.reshape(self._shape[:2])
+
+    def segment(self, image: np.ndarray) -> np.ndarray:
+        """Foreground mask (bool, H x W) after shadow suppression and clean-up."""
+        return clean_mask(self.foreground(image), self.params)
+
+    def density(self, image: np.ndarray) -> np.ndarray:
+        """The full kernel density estimate Pr(x_t) per pixel (H, W), float64, all samples; for inspection."""
+        img = self._check(image)
+        x = _to_cp(_as_8bit_units(img)).astype(np.float64)
+        s = (self._samples.transpose(1, 2, 0) if self._pixel_major else self._samples).astype(np.float64)
+        sig = self._sigma.astype(np.float64)
+        z = (x[None] - s) / sig[None]
+        kern = np.exp(-0.5 * z * z) / (_SQRT_2PI * sig[None])
+        return kern.prod(axis=1).mean(axis=0).reshape(self._shape[:2])
+
+    # ------------------------------------------------------------------ files
+    def save(self, path: str | Path) -> None:
+        """Save the learnt frames (an .npz, or a directory of PNGs); :meth:`from_file` learns them again."""
+        if self._frames is None:
+            raise BackgroundError(f"{self._where()}nothing to save: no background learnt yet")
+        save_frames(path, self._frames)
+
+    @classmethod
+    def from_file(cls, path: str | Path, name: str = "", params: BackgroundParams | None = None,
+                  **overrides) -> "BackgroundModel":
+        return cls(name, params, **overrides).learn(load_frames(path))
+
+    def params_dict(self) -> dict:
+        return asdict(self.params)
+
+
+# ------------------------------------------------------------------------------------------ files
+def save_frames(path: str | Path, frames: np.ndarray) -> None:
+    """Write a background stack: ``*.npz`` (array 'frames', colour RGB) or a directory of ``frame_NNNN.png``."""
+    import cv2
+    path = Path(path)
+    frames = np.asarray(frames)
+    if path.suffix == ".npz":
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(path, frames=frames)
+        return
+    path.mkdir(parents=True, exist_ok=True)
+    for i, f in enumerate(frames):
+        img = f[..., ::-1] if f.ndim == 3 else f  # RGB -> OpenCV's BGR
+        if not cv2.imwrite(str(path / f"frame_{i:04d}.png"), np.ascontiguousarray(img)):
+            raise BackgroundError(f"{path / f'frame_{i:04d}.png'}: cannot write image")
+
+
+def load_frames(path: str | Path, expected_shape: tuple[int, ...] | None = None, name: str = "") -> np.ndarray:
+    """Read a background stack: an ``.npz`` (array 'frames' or its only array) or a directory of images
+    (sorted by file name; colour is returned RGB). All frames must have one size (and ``expected_shape``'s
+    width and height when given); errors name the file, the expected and the found size."""
+    import cv2
+    path = Path(path)
+    where = f"{name}: " if name else ""
+    if path.is_file() and path.suffix == ".npz":
+        try:
+            with np.load(path) as z:
+                keys = list(z.keys())
+                key = "frames" if "frames" in keys else (keys[0] if len(keys) == 1 else None)
+                if key is None:
+                    raise BackgroundError(f"{where}{path}: expected an array 'frames', found {keys}")
+                stack = z[key]
+        except (OSError, ValueError) as exc:
+            if isinstance(exc, BackgroundError):
+                raise
+            raise BackgroundError(f"{where}{path}: cannot read npz ({exc})") from None
+        if stack.ndim not in (3, 4):
+            raise BackgroundError(f"{where}{path}: frames must be (N, H, W) or (N, H, W, C), got {stack.shape}")
+        if expected_shape is not None and tuple(stack.shape[1:3]) != tuple(expected_shape[:2]):
+            raise BackgroundSizeError(f"{where}{path}: frames are {_describe(stack.shape[1:])}, expected "
+                                      f"{expected_shape[1]}x{expected_shape[0]}")
+        return stack
+    if not path.is_dir():
+        raise BackgroundError(f"{where}{path}: no such background directory or .npz file")
+    files = sorted(f for f in path.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES)
+    if not files:
+        raise BackgroundError(f"{where}{path}: no background images ({', '.join(IMAGE_SUFFIXES)})")
+    out, first = [], None
+    for f in files:
+        img = cv2.imread(str(f), cv2.IMREAD_UNCHANGED)
+        if img is None:
+            raise BackgroundError(f"{where}{f}: cannot read image")
+        if img.ndim == 3:
+            img = cv2.cvtColor(img, cv2.COLOR_BGRA2RGB if img.shape[2] == 4 else cv2.COLOR_BGR2RGB)
+        if first is None:
+            first = f
+            if expected_shape is not None and img.shape[:2] != tuple(expected_shape[:2]):
+                raise BackgroundSizeError(f"{where}{f}: image is {_describe(img.shape)}, expected "
+                                          f"{expected_shape[1]}x{expected_shape[0]}")
+        elif img.shape != out[0].shape:
+            raise BackgroundSizeError(f"{where}{f}: image is {_describe(img.shape)}, expected "
+                                      f"{_describe(out[0].shape)} like {first.name}")
+        out.append(img)
+    return np.stack(out)
+
+
+def find_camera_backgrounds(root: str | Path, names: Sequence[str]) -> dict[str, Path]:
+    """Where each camera's background stack lives under ``root``: ``<root>/<camera>/`` (images),
+    ``<root>/<camera>.npz``, or ``root`` itself an .npz holding one array per camera name."""
+    root = Path(root)
+    found, missing = {}, []
+    if root.is_file():
+        raise BackgroundError(f"{root}: use load_camera_backgrounds for a single .npz with one array per camera")
+    for n in names:
+        if (root / n).is_dir():
+            found[n] = root / n
+        elif (root / f"{n}.npz").is_file():
+            found[n] = root / f"{n}.npz"
+        else:
+            missing.append(n)
+    if missing:
+        raise BackgroundError(f"{root}: no background for camera(s) {', '.join(missing)} "
+                              f"(expected <dir>/<camera>/*.png or <dir>/<camera>.npz)")
+    return found
+
+
+def load_camera_backgrounds(root: str | Path, names: Sequence[str],
+                            shapes: dict[str, tuple[int, ...]] | None = None) -> dict[str, np.ndarray]:
+    """Background stacks for several cameras (see :func:`find_camera_backgrounds` for the layouts)."""
+    root = Path(root)
+    shapes = shapes or {}
+    if root.is_file() and root.suffix == ".npz":
+        with np.load(root) as z:
+            missing = [n for n in names if n not in z]
+            if missing:
+                raise BackgroundError(f"{root}: no array for camera(s) {', '.join(missing)}; found {list(z.keys())}")
+            out = {n: z[n] for n in names}
+        for n, stack in out.items():
+            exp = shapes.get(n)
+            if exp is not None and tuple(stack.shape[1:3]) != tuple(exp[:2]):
+                raise BackgroundSizeError(f"{n}: {root}: frames are {_describe(stack.shape[1:])}, expected "
+                                          f"{exp[1]}x{exp[0]}")
+        return out
+    return {n: load_frames(p, shapes.get(n), n) for n, p in find_camera_backgrounds(root, names).items()}
+
+
+# ------------------------------------------------------------------------------------------ per camera
+class SilhouetteExtractor:
+    """One camera's path from a raw image to a working-resolution silhouette: background subtraction on the
+    raw image, rectification of the mask (``Camera.rectify``, bilinear so partial coverage survives), area
+    downscaling (cv2.INTER_AREA) and a 50 % threshold. Output: uint8 0/255, (height, width)."""
+
+    def __init__(self, camera, width: int, height: int, model: BackgroundModel | None = None):
+        self.camera = camera
+        self.width, self.height = int(width), int(height)
+        self.model = model or BackgroundModel(camera.name)
+
+    def check_size(self, image: np.ndarray) -> None:
+        h, w = image.shape[:2]
+        if (w, h) != (self.camera.width, self.camera.height):
+            raise BackgroundSizeError(f"{self.camera.name}: image is {w}x{h}, the calibration expects "
+                                      f"{self.camera.width}x{self.camera.height}")
+
+    def process(self, image: np.ndarray) -> np.ndarray:
+        import cv2
+        self.check_size(image)
+        mask = self.model.segment(image)
+        return self.downscale(mask)
+
+    def downscale(self, mask: np.ndarray) -> np.ndarray:
+        import cv2
+        m8 = np.where(mask, np.uint8(255), np.uint8(0))
+        rect = self.camera.rectify(m8, interpolation=cv2.INTER_LINEAR)
+        if rect.shape[1] != self.width or rect.shape[0] != self.height:
+            rect = cv2.resize(rect, (self.width, self.height), interpolation=cv2.INTER_AREA)
+        return np.where(rect >= 128, np.uint8(255), np.uint8(0))

@@ -264,6 +264,16 @@ class BagReader:
             raise BagError(f"{self.path}: topic(s) {', '.join(missing)} not in the bag; topics there: {have}")
         return [p for t in dict.fromkeys(wanted) for p in self._conns[t]]
 
+    def resolve_topics(self, topics: Iterable[str] | None = None) -> list[str]:
+        """Bag topic names for ``topics`` (names with or without the leading '/'; all when None). Raises
+        BagError naming the topics the bag has when one is missing."""
+        return sorted({c.topic for _, c in self._connections(topics)} if topics is None
+                      else {_norm_topic(t) for t in self._check_topics(topics)})
+
+    def _check_topics(self, topics):
+        self._connections(topics)
+        return [topics] if isinstance(topics, str) else list(topics)
+
     def _raw_stream(self, pairs, start_ns, stop_ns):
         import heapq
 

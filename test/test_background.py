@@ -1,0 +1,272 @@
+"""The kernel-density background model, without ROS: synthetic scenes with noise, a person-like blob and a
+cast shadow; files; clean-up; the optional real studio footage."""
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from silpose_ros import background as bgmod
+from silpose_ros.background import (BackgroundError, BackgroundModel, BackgroundParams, BackgroundSizeError,
+                                    SilhouetteExtractor, clean_mask, load_camera_backgrounds, load_frames,
+                                    save_frames)
+
+H, W = 240, 320
+BACKENDS = ["numpy"] + (["numba"] if bgmod._numba is not None else [])
+
+
+def _scene(seed=0, n_frames=12, mono=False):
+    rng = np.random.default_rng(seed)
+    yy, xx = np.mgrid[0:H, 0:W]
+    base = np.stack([70 + 110 * xx / W, 90 + 70 * yy / H, 130 + 0 * xx], -1).astype(np.float64)
+    base += cv2.GaussianBlur(rng.normal(0, 14, (H, W, 3)), (0, 0), 1.2)  # static texture
+
+    def noisy(img):
+        return np.clip(img + rng.normal(0, 3, img.shape), 0, 255).astype(np.uint8)
+
+    person = np.zeros((H, W), np.uint8)
+    cv2.ellipse(person, (160, 120), (25, 75), 0, 0, 360, 1, -1)
+    cv2.circle(person, (160, 35), 14, 1, -1)
+    person = person.astype(bool)
+    shadow = np.zeros((H, W), bool)
+    shadow[175:205, 185:290] = True
+    shadow &= ~person
+    scene = base.copy()
+    scene[shadow] *= 0.6  # a cast shadow: same chromaticity, 60 % brightness
+    # red clothes in colour; in mono (where red turns into the background's grey) light clothes
+    clothes = [230.0, 225.0, 220.0] if mono else [200.0, 60.0, 55.0]
+    scene[person] = np.array(clothes) + rng.normal(0, 8, (person.sum(), 3))
+    frames = np.stack([noisy(base) for _ in range(n_frames)])
+    img = noisy(scene)
+    held_out = noisy(base)
+    if mono:
+        to_grey = lambda a: cv2.cvtColor(a, cv2.COLOR_RGB2GRAY)  # noqa: E731
+        frames = np.stack([to_grey(f) for f in frames])
+        img, held_out = to_grey(img), to_grey(held_out)
+    return frames, img, held_out, person, shadow
+
+
+def _recall_precision(mask, truth):
+    tp = (mask & truth).sum()
+    return tp / truth.sum(), tp / max(mask.sum(), 1)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_colour_person_found_shadow_suppressed(backend):
+    frames, img, held_out, person, shadow = _scene()
+    m = BackgroundModel("cam_a", backend=backend).learn(frames)
+    seg = m.segment(img)
+    recall, precision = _recall_precision(seg, person)
+    assert recall > 0.97 and precision > 0.97, (recall, precision)
+    assert (seg & shadow).sum() < 0.02 * shadow.sum()
+    assert m.segment(held_out).mean() < 1e-3  # an empty frame stays empty
+
+
+def test_shadow_is_foreground_without_suppression():
+    frames, img, _, person, shadow = _scene()
+    m = BackgroundModel(shadow_suppression=False).learn(frames)
+    assert (m.segment(img) & shadow).sum() > 0.9 * shadow.sum()
+
+
+def test_bright_object_with_background_chromaticity_is_not_a_shadow():
+    # a white-ish object in front of the bluish-grey background: same chromaticity direction is impossible to
+    # tell from a shadow only by hue, the brightness ratio bound keeps it
+    frames, img, *_ = _scene()
+    obj = np.zeros((H, W), bool)
+    obj[20:60, 20:70] = True
+    img = img.copy()
+    img[obj] = np.clip(img[obj].astype(int) * 2, 0, 255).astype(np.uint8)
+    seg = BackgroundModel().learn(frames).segment(img)
+    assert seg[obj].mean() > 0.95
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_mono(backend):
+    frames, img, held_out, person, shadow = _scene(mono=True)
+    m = BackgroundModel("mono_cam", backend=backend).learn(frames)
+    assert m.shape == (H, W)
+    recall, precision = _recall_precision(m.segment(img) & ~shadow, person)
+    assert recall > 0.95 and precision > 0.95
+    assert m.segment(held_out).mean() < 1e-3
+
+
+def test_backends_agree_with_the_density_definition():
+    frames, img, *_ = _scene(seed=4)
+    ref = BackgroundModel(shadow_suppression=False, backend="numpy").learn(frames)
+    thr = ref.params.threshold ** 3
+    dens = ref.density(img)
+    raw = ref.foreground(img)
+    clear = np.abs(np.log(dens + 1e-300) - np.log(thr)) > 1e-3  # away from float32 rounding at the boundary
+    assert np.array_equal(raw[clear], (dens < thr)[clear])
+    for backend in BACKENDS:
+        m = BackgroundModel(backend=backend).learn(frames)
+        n = BackgroundModel(backend="numpy").learn(frames)
+        assert (m.foreground(img) != n.foreground(img)).mean() < 1e-4
+
+
+def test_bandwidth_from_median_absolute_deviation():
+    rng = np.random.default_rng(1)
+    frames = np.clip(100 + rng.normal(0, 6.0, (40, 8, 8)), 0, 255).astype(np.uint8)
+    m = BackgroundModel(min_sigma=0.5).learn(frames)
+    assert np.median(m.sigma) == pytest.approx(6.0, rel=0.2)
+    still = np.full((5, 8, 8), 100, np.uint8)
+    assert np.all(BackgroundModel(min_sigma=2.0).learn(still).sigma == 2.0)  # clamped, never 0
+
+
+def test_max_samples_subset_still_segments():
+    frames, img, _, person, _ = _scene()
+    m = BackgroundModel(max_samples=4).learn(frames)
+    recall, precision = _recall_precision(m.segment(img), person)
+    assert recall > 0.95 and precision > 0.95
+
+
+def test_size_mismatch_names_camera_expected_and_got():
+    frames, img, *_ = _scene()
+    m = BackgroundModel("cam_b").learn(frames)
+    with pytest.raises(BackgroundSizeError) as exc:
+        m.segment(img[:100])
+    msg = str(exc.value)
+    assert "cam_b" in msg and "320x100" in msg and "320x240" in msg
+    with pytest.raises(BackgroundSizeError, match="mono"):
+        m.segment(img[..., 0])
+    with pytest.raises(BackgroundSizeError, match="frame 1"):
+        BackgroundModel("cam_b").learn([frames[0], frames[1][:10]])
+    with pytest.raises(BackgroundError, match="at least 2"):
+        BackgroundModel().learn(frames[:1])
+    with pytest.raises(BackgroundError, match="no background learnt"):
+        BackgroundModel("cam_c").segment(img)
+
+
+def test_bad_parameters_name_the_parameter():
+    with pytest.raises(BackgroundError, match="'threshold'"):
+        BackgroundModel(threshold=0.0)
+    with pytest.raises(BackgroundError, match="'shadow_min_ratio'"):
+        BackgroundModel(shadow_min_ratio=1.5)
+    with pytest.raises(TypeError):
+        BackgroundModel(no_such_parameter=1)
+
+
+def test_set_params_relearns():
+    frames, img, *_ = _scene()
+    m = BackgroundModel().learn(frames)
+    before = m.foreground(img).sum()
+    m.set_params(threshold=1e-30)  # nothing is that unlikely: all background
+    assert m.foreground(img).sum() < before
+    assert isinstance(m.params, BackgroundParams) and m.params.threshold == 1e-30
+
+
+def test_save_load_npz_and_png_dir(tmp_path):
+    frames, img, *_ = _scene(n_frames=5)
+    m = BackgroundModel("cam_a").learn(frames)
+    m.save(tmp_path / "bg.npz")
+    m.save(tmp_path / "pngs")
+    assert len(list((tmp_path / "pngs").glob("*.png"))) == 5
+    for p in (tmp_path / "bg.npz", tmp_path / "pngs"):
+        loaded = load_frames(p)
+        np.testing.assert_array_equal(loaded, frames)  # PNG is lossless, RGB order kept
+        assert np.array_equal(BackgroundModel.from_file(p).segment(img), m.segment(img))
+    # jpg directories and mono images load too
+    (tmp_path / "jpg").mkdir()
+    for i, f in enumerate(frames):
+        cv2.imwrite(str(tmp_path / "jpg" / f"{i}.jpg"), cv2.cvtColor(f, cv2.COLOR_RGB2GRAY))
+    assert load_frames(tmp_path / "jpg").shape == (5, H, W)
+
+
+def test_load_errors_name_file_expected_and_got(tmp_path):
+    frames, *_ = _scene(n_frames=3)
+    save_frames(tmp_path / "d", frames)
+    cv2.imwrite(str(tmp_path / "d" / "frame_9999.png"), frames[0][:50])
+    with pytest.raises(BackgroundSizeError) as exc:
+        load_frames(tmp_path / "d")
+    assert "frame_9999.png" in str(exc.value) and "320x50" in str(exc.value) and "320x240" in str(exc.value)
+    with pytest.raises(BackgroundSizeError, match="expected 640x480"):
+        load_frames(tmp_path / "d", expected_shape=(480, 640), name="cam_a")
+    with pytest.raises(BackgroundError, match="no such"):
+        load_frames(tmp_path / "missing")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(BackgroundError, match="no background images"):
+        load_frames(tmp_path / "empty")
+
+
+def test_camera_background_layouts(tmp_path):
+    frames, *_ = _scene(n_frames=3)
+    save_frames(tmp_path / "root" / "cam_a", frames)
+    save_frames(tmp_path / "root" / "cam_b.npz", frames[..., 0])
+    got = load_camera_backgrounds(tmp_path / "root", ["cam_a", "cam_b"])
+    assert got["cam_a"].shape == (3, H, W, 3) and got["cam_b"].shape == (3, H, W)
+    with pytest.raises(BackgroundError, match="cam_c"):
+        load_camera_backgrounds(tmp_path / "root", ["cam_a", "cam_c"])
+    np.savez(tmp_path / "all.npz", cam_a=frames, cam_b=frames)
+    got = load_camera_backgrounds(tmp_path / "all.npz", ["cam_b"], shapes={"cam_b": (H, W, 3)})
+    assert got["cam_b"].shape == frames.shape
+    with pytest.raises(BackgroundSizeError, match="cam_b"):
+        load_camera_backgrounds(tmp_path / "all.npz", ["cam_b"], shapes={"cam_b": (480, 640, 3)})
+
+
+def test_clean_mask():
+    m = np.zeros((100, 100), bool)
+    m[20:80, 30:70] = True  # the person
+    m[50, 50] = False  # a pinhole
+    m[40:44, 40:44] = False  # a small hole
+    m[60:75, 35:65] = False  # a big hole (between arm and body) must stay
+    m[5, 5] = True  # speckle
+    m[90:93, 90:93] = True  # small blob
+    p = BackgroundParams(open_size=0, close_size=0, min_blob_fraction=0.002, max_hole_fraction=0.01)
+    out = clean_mask(m, p)
+    assert out[50, 50] and out[41, 41]
+    assert not out[65, 50]
+    assert not out[5, 5] and not out[91, 91]
+    # largest components
+    two = np.zeros((100, 100), bool)
+    two[10:40, 10:40] = True
+    two[60:70, 60:70] = True
+    assert clean_mask(two, BackgroundParams(max_components=1, open_size=0, close_size=0))[65, 65] == 0
+    assert clean_mask(two, BackgroundParams(max_components=0, open_size=0, close_size=0))[65, 65] == 1
+
+
+def test_silhouette_extractor_downscales_to_working_resolution():
+    from silpose_ros.cameras import load_rig
+    cam = load_rig(None)[0]
+    rng = np.random.default_rng(0)
+    frames = rng.integers(90, 110, (4, cam.height, cam.width, 3), dtype=np.uint8)
+    img = frames[0].copy()
+    img[100:300, 200:280] = 250
+    ex = SilhouetteExtractor(cam, 160, 120, BackgroundModel(cam.name).learn(frames))
+    sil = ex.process(img)
+    assert sil.shape == (120, 160) and sil.dtype == np.uint8 and set(np.unique(sil)) == {0, 255}
+    assert sil[25:75, 50:70].all() and sil.sum() / 255 == pytest.approx(50 * 20, rel=0.05)
+    with pytest.raises(BackgroundSizeError, match=cam.name):
+        ex.process(img[:240, :320])
+
+
+STUDIO = Path(__file__).resolve().parents[2] / "shared" / "data" / "footage" / "studio_4cam_background"
+
+
+def _read_video(path, n, start=0):
+    cap = cv2.VideoCapture(str(path))
+    out, i = [], 0
+    while len(out) < n:
+        ok, f = cap.read()
+        if not ok:
+            break
+        if i >= start:
+            out.append(cv2.cvtColor(f, cv2.COLOR_BGR2RGB))
+        i += 1
+    cap.release()
+    return out
+
+
+@pytest.mark.skipif(not STUDIO.is_dir(), reason="real studio footage (../shared/data) not available here")
+def test_real_studio_footage():
+    cam = STUDIO / "cam2"
+    bg = _read_video(cam / "background.avi", 20)
+    person = _read_video(cam / "video.avi", 1, start=100)
+    held_out = _read_video(cam / "background.avi", 1, start=100)
+    if len(bg) < 20 or not person or not held_out:
+        pytest.skip("this OpenCV build cannot decode the XVID footage")
+    m = BackgroundModel("cam2").learn(bg)
+    assert m.segment(held_out[0]).mean() < 0.005
+    seg = m.segment(person[0])
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(seg.astype(np.uint8))
+    largest = stats[1:, cv2.CC_STAT_AREA].max() / seg.size
+    assert 0.01 < largest < 0.2  # one seated person, about 3 % of the view

@@ -1,0 +1,269 @@
+"""camera_sync in-process with real rclpy and DDS on loopback: synthetic 640x480 images on 4 topics (two reliable,
+two best-effort publishers), background capture through the service, silhouettes out; bad inputs keep it running."""
+import os
+import threading
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from rcl_interfaces.msg import Log  # noqa: E402
+from rclpy.exceptions import ParameterException  # noqa: E402
+from rclpy.executors import MultiThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
+from sensor_msgs.msg import Image  # noqa: E402
+from std_srvs.srv import Trigger  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+
+from silpose_ros import images  # noqa: E402
+from silpose_ros.cameras import load_rig  # noqa: E402
+
+DOMAIN_ID = "73"
+W, H = 640, 480
+RES = (160, 120)
+PERSON = (slice(160, 320), slice(280, 360))  # rows, cols at 640x480
+
+
+def wait_for(pred, timeout=15.0, period=0.02):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(period)
+    return bool(pred())
+
+
+@pytest.fixture(scope="module")
+def ros():
+    saved = {k: os.environ.get(k) for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")}
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ["ROS_DOMAIN_ID"] = DOMAIN_ID
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx)
+    exe = MultiThreadedExecutor(num_threads=4, context=ctx)
+    thread = threading.Thread(target=exe.spin, daemon=True)
+    thread.start()
+    yield ctx, exe
+    exe.shutdown(timeout_sec=5.0)
+    ctx.try_shutdown()
+    thread.join(timeout=5.0)
+    for k, v in saved.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
+
+
+class Harness:
+    """The test's side of the graph: image publishers, silhouette/rosout/diagnostics subscribers."""
+
+    def __init__(self, ctx, exe, names):
+        self.node = Node("camera_sync_test_harness", context=ctx)
+        self.names = names
+        self.lock = threading.Lock()
+        self.sils = {n: [] for n in names}
+        self.logs = []
+        self.diags = []
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        # two cameras like reliable drivers, two like best-effort drivers or bag replay
+        self.pubs = [self.node.create_publisher(Image, f"{n}/image_raw", reliable if i < 2 else qos_profile_sensor_data)
+                     for i, n in enumerate(names)]
+        for n in names:
+            self.node.create_subscription(Image, f"silhouettes/{n}", lambda m, n=n: self._add(self.sils[n], m),
+                                          reliable)
+        self.node.create_subscription(Log, "/rosout", lambda m: self._add(self.logs, m), QoSProfile(depth=1000))
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: self._add(self.diags, m), 10)
+        self.client = self.node.create_client(Trigger, "camera_sync/capture_background")
+        exe.add_node(self.node)
+        rng = np.random.default_rng(0)
+        yy, xx = np.mgrid[0:H, 0:W]
+        base = np.stack([60 + 120 * xx / W, 80 + 80 * yy / H, 120 + 0 * xx], -1) + rng.normal(0, 10, (H, W, 3))
+        self.backgrounds, self.people = [], []
+        for _ in range(4):
+            noisy = np.clip(base + rng.normal(0, 2.5, base.shape), 0, 255).astype(np.uint8)
+            self.backgrounds.append(images.encode_image(noisy, "rgb8"))
+            person = noisy.copy()
+            person[PERSON] = (245, 240, 235)
+            self.people.append(images.encode_image(person, "rgb8"))
+        self.k = 0
+
+    def _add(self, lst, m):
+        with self.lock:
+            lst.append(m)
+
+    def publish_set(self, person=False, override=None):
+        """One image per camera with the same nominal stamp (+ a little per-camera jitter, within slop)."""
+        self.k += 1
+        t_ns = 1_000_000_000_000 + self.k * 33_333_333
+        stamps = []
+        for i, pub in enumerate(self.pubs):
+            fields = (self.people if person else self.backgrounds)[self.k % 4]
+            if override and i in override:
+                fields = override[i]
+            msg = images.fill_image_msg(Image(), fields)
+            ns = t_ns + i * 1_500_000
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
+            msg.header.frame_id = f"{self.names[i]}_optical_frame"
+            pub.publish(msg)
+            stamps.append((msg.header.stamp.sec, msg.header.stamp.nanosec))
+        return stamps
+
+    def sils_with_stamp(self, stamp):
+        with self.lock:
+            return {n: [m for m in self.sils[n] if (m.header.stamp.sec, m.header.stamp.nanosec) == stamp]
+                    for n in self.names}
+
+    def log_matching(self, *words, level=None):
+        with self.lock:
+            return [m for m in self.logs if all(w in m.msg for w in words) and (level is None or m.level == level)]
+
+    def person_set_until_received(self, attempts=20):
+        """Best-effort delivery may lose an image; publish sets until one comes back complete."""
+        for _ in range(attempts):
+            stamps = self.publish_set(person=True)
+            if wait_for(lambda: all(self.sils_with_stamp(stamps[0]).values()), timeout=3.0):
+                return stamps, {n: v[0] for n, v in self.sils_with_stamp(stamps[0]).items()}
+        raise AssertionError(f"no complete silhouette set after {attempts} attempts")
+
+
+@pytest.fixture(scope="module")
+def graph(ros):
+    from silpose_ros.camera_sync_node import CameraSyncNode
+    ctx, exe = ros
+    names = load_rig(None).names
+    node = CameraSyncNode(context=ctx, parameter_overrides=[
+        Parameter("background_frames", value=3),
+        Parameter("resolution", value=f"{RES[0]}x{RES[1]}"),
+        Parameter("diagnostics_period", value=0.3),
+    ])
+    exe.add_node(node)
+    h = Harness(ctx, exe, names)
+    assert wait_for(lambda: all(p.get_subscription_count() >= 1 for p in h.pubs), timeout=20.0), "discovery"
+    assert wait_for(lambda: all(node.count_publishers(s.topic_name) >= 1 for s in node._subs), timeout=20.0)
+    assert wait_for(lambda: all(node.count_subscribers(p.topic_name) >= 1 for p in node._pubs), timeout=20.0)
+    yield node, h
+    exe.remove_node(h.node)
+    exe.remove_node(node)
+    h.node.destroy_node()
+    node.destroy_node()
+
+
+def test_01_no_silhouettes_before_a_background(graph):
+    node, h = graph
+    assert node.background_state == "missing"
+    assert wait_for(lambda: (h.publish_set(), node.counters()["sets_dropped"].get("no_background", 0) >= 2)[1],
+                    timeout=15.0, period=0.05)
+    assert wait_for(lambda: h.log_matching("capture_background", level=Log.WARN), timeout=5.0)
+    time.sleep(0.2)
+    assert all(not v for v in h.sils.values())
+
+
+def test_02_capture_background_then_silhouettes(graph):
+    node, h = graph
+    assert h.client.wait_for_service(timeout_sec=10.0)
+    future = h.client.call_async(Trigger.Request())
+    assert wait_for(future.done, timeout=10.0)
+    res = future.result()
+    assert res.success and "3" in res.message
+    assert node.background_state == "capturing"
+    second = h.client.call_async(Trigger.Request())
+    assert wait_for(second.done, timeout=10.0)
+    assert not second.result().success and "already" in second.result().message
+    assert wait_for(lambda: (h.publish_set(), node.background_state == "ready")[1], timeout=20.0, period=0.06)
+    assert wait_for(lambda: h.log_matching("background ready"), timeout=5.0)
+
+    stamps, sils = h.person_set_until_received()
+    for i, (name, msg) in enumerate(sils.items()):
+        assert msg.encoding == "mono8" and (msg.width, msg.height) == RES and msg.step == RES[0]
+        assert msg.is_bigendian == 0
+        assert msg.header.frame_id == f"{name}_optical_frame"
+        # every camera's silhouette carries the first camera's stamp
+        assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == stamps[0]
+        arr = images.image_msg_to_array(msg)
+        assert set(np.unique(arr)) <= {0, 255}
+        truth = np.zeros((H, W), bool)
+        truth[PERSON] = True
+        truth = truth.reshape(RES[1], 4, RES[0], 4).mean(axis=(1, 3)) >= 0.5
+        fg = arr > 0
+        iou = (fg & truth).sum() / (fg | truth).sum()
+        assert iou > 0.9, (name, iou)
+
+
+def test_03_unsupported_encoding_warns_and_keeps_running(graph):
+    node, h = graph
+    bad = images.ImageFields(H, W, "32FC1", 0, W * 4, images.encode_image(np.zeros((H, W * 4), np.uint8),
+                                                                            "mono8").data)
+    h.publish_set(person=True, override={0: bad})
+    topic = node._subs[0].topic_name
+    assert wait_for(lambda: h.log_matching(topic, "'32FC1'", level=Log.WARN), timeout=10.0)
+    assert wait_for(lambda: node.counters()["unsupported_encoding"][h.names[0]] >= 1, timeout=5.0)
+    h.person_set_until_received()
+
+
+def test_04_wrong_size_warns_and_keeps_running(graph):
+    node, h = graph
+    small = images.encode_image(np.zeros((240, 320, 3), np.uint8), "rgb8")
+    h.publish_set(person=True, override={1: small})
+    assert wait_for(lambda: h.log_matching(h.names[1], "640x480", "320x240", level=Log.WARN), timeout=10.0)
+    h.person_set_until_received()
+
+
+def test_05_diagnostics(graph):
+    node, h = graph
+    h.person_set_until_received()
+
+    def ready_status():
+        with h.lock:
+            for arr in reversed(h.diags):
+                for st in arr.status:
+                    if st.name == "camera_sync: synchronisation":
+                        vals = {kv.key: kv.value for kv in st.values}
+                        if vals.get("background", "").startswith("ready") and int(vals["sets published"]) > 0:
+                            return vals
+        return None
+
+    assert wait_for(lambda: ready_status() is not None, timeout=10.0)
+    vals = ready_status()
+    for key in ("sets dropped", "time per set mean (ms)", f"input rate {h.names[0]} (Hz)", "set rate (Hz)"):
+        assert key in vals
+    assert float(vals["time per set mean (ms)"]) > 0
+
+
+def test_06_silent_camera_is_reported_with_publisher_qos(ros, graph):
+    from silpose_ros.camera_sync_node import CameraSyncNode
+    ctx, exe = ros
+    _, h = graph
+    node = CameraSyncNode(context=ctx, namespace="silent_test", parameter_overrides=[
+        Parameter("cameras", value=["cam_front_left", "cam_back_left"]),
+        Parameter("silent_timeout", value=0.3),
+    ])
+    # a publisher that exists but never publishes, and a topic nobody publishes
+    pub = h.node.create_publisher(Image, "/silent_test/cam_front_left/image_raw", qos_profile_sensor_data)
+    exe.add_node(node)
+    try:
+        assert wait_for(lambda: node.count_publishers("/silent_test/cam_front_left/image_raw") >= 1, timeout=20.0)
+        assert wait_for(lambda: h.log_matching("no images", "/silent_test/cam_back_left/image_raw: no publishers",
+                                               "BEST_EFFORT", "camera_sync_test_harness"), timeout=15.0), \
+            [m.msg for m in h.logs if "silent_test" in m.name]
+    finally:
+        exe.remove_node(node)
+        node.destroy_node()
+        h.node.destroy_publisher(pub)
+
+
+def test_07_bad_parameters_fail_at_start_naming_the_parameter(ros):
+    from silpose_ros.camera_sync_node import CameraSyncNode
+    ctx, _ = ros
+    with pytest.raises(ParameterException, match="slop"):
+        CameraSyncNode(context=ctx, namespace="bad1", parameter_overrides=[Parameter("slop", value=5.0)])
+    with pytest.raises(ValueError, match="'cameras'.*cam_front_left"):
+        CameraSyncNode(context=ctx, namespace="bad2", parameter_overrides=[Parameter("cameras", value=["nope"])])
+    with pytest.raises(ValueError, match="'resolution'"):
+        CameraSyncNode(context=ctx, namespace="bad3", parameter_overrides=[Parameter("resolution", value="big")])
+    with pytest.raises(ValueError, match="'background_dir'.*no background"):
+        CameraSyncNode(context=ctx, namespace="bad4",
+                       parameter_overrides=[Parameter("background_dir", value="/nonexistent/backgrounds")])

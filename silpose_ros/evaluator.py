@@ -49,6 +49,9 @@ PARALLEL_MIN_BATCH = 12
 # by explicit tests, which those flags would let LLVM assume away.
 _FM = {"nsz", "arcp", "contract", "afn", "reassoc"}
 _BIG = 1e30
+# Pixels. A disc reaching beyond this is treated like one behind the camera; only a sphere almost touching the
+# camera plane, or a pose far outside any limit, gets there.
+_FAR = 1e8
 
 # Layout of the packed per-camera float row (see _camera_rows).
 _CAM_R, _CAM_T, _CAM_FY, _CAM_CY, _CAM_CX, _CAM_A, _CAM_B, _CAM_C = 0, 9, 12, 13, 14, 15, 16, 17
@@ -110,7 +113,7 @@ def _fk(q, jint, jflt, plink, pflt, Rl, pl, cen):
 
 
 @njit(cache=True, fastmath=_FM, nogil=True)
-def _camera_rows(cen, rad, cam, W, H, cnt, bl, br):
+def _camera_rows(cen, rad, cam, W, H, cnt, bl, br, fl, fr):
     """Covered column intervals of every part in one camera, inserted (sorted by start) into the row lists
     ``cnt[y]``, ``bl[y, :]``, ``br[y, :]``. Returns the (first, last) row touched, first > last if none."""
     fy, cy, A, B, Cc = cam[_CAM_FY], cam[_CAM_CY], cam[_CAM_A], cam[_CAM_B], cam[_CAM_C]
@@ -140,16 +143,17 @@ def _camera_rows(cen, rad, cam, W, H, cnt, bl, br):
         R2 = r2 * iz1
         ylo = min(Y1 - R1, Y2 - R2)
         yhi = max(Y1 + R1, Y2 + R2)
-        if yhi < 0.0 or ylo > H - 1.0:
-            continue
         xlo = min(X1 - R1, X2 - R2)
         xhi = max(X1 + R1, X2 + R2)
+        # Written so that NaN fails it too: nothing non-finite or absurdly far reaches an int conversion.
+        if not (yhi >= 0.0 and ylo <= H - 1.0 and ylo > -_FAR and yhi < _FAR and xlo > -_FAR and xhi < _FAR):
+            continue
         bmin = min(B * ylo, B * yhi)
         bmax = max(B * ylo, B * yhi)
         if A * xhi + bmax + Cc < 0.0 or A * xlo + bmin + Cc > wmax:
             continue
-        iy0 = max(int(math.ceil(ylo)), 0)
-        iy1 = min(int(math.floor(yhi)), H - 1)
+        iy0 = int(math.ceil(max(ylo, 0.0)))
+        iy1 = int(math.floor(min(yhi, H - 1.0)))
         if iy0 > iy1:
             continue
 
@@ -189,40 +193,39 @@ def _camera_rows(cen, rad, cam, W, H, cnt, bl, br):
                 sa2, sb2 = min(ay, by), max(ay, by)
         R1s = R1 * R1
         R2s = R2 * R2
-        for iy in range(iy0, iy1 + 1):
-            y = float(iy)
-            lo = _BIG
-            hi = -_BIG
+        # Two passes: the first has no branches, so LLVM vectorises it (sqrt included); the second, scalar,
+        # inserts the non-empty intervals keeping each row sorted by start.
+        nrow = iy1 - iy0 + 1
+        for i in range(nrow):
+            y = float(iy0 + i)
             t = y - Y1
             h2 = R1s - t * t
-            if h2 >= 0.0:
-                h = math.sqrt(h2)
-                lo = min(lo, X1 - h)
-                hi = max(hi, X1 + h)
+            h = math.sqrt(max(h2, 0.0))
+            ok = h2 >= 0.0
+            lo = X1 - h if ok else _BIG
+            hi = X1 + h if ok else -_BIG
             t = y - Y2
             h2 = R2s - t * t
-            if h2 >= 0.0:
-                h = math.sqrt(h2)
-                lo = min(lo, X2 - h)
-                hi = max(hi, X2 + h)
-            if sa1 <= y <= sb1:
-                x = sx1 + y * sm1
-                lo = min(lo, x)
-                hi = max(hi, x)
-            if sa2 <= y <= sb2:
-                x = sx2 + y * sm2
-                lo = min(lo, x)
-                hi = max(hi, x)
-            if lo > hi:
+            h = math.sqrt(max(h2, 0.0))
+            ok = h2 >= 0.0
+            lo = min(lo, X2 - h if ok else _BIG)
+            hi = max(hi, X2 + h if ok else -_BIG)
+            x = sx1 + y * sm1
+            ok = (y >= sa1) & (y <= sb1)
+            lo = min(lo, x if ok else _BIG)
+            hi = max(hi, x if ok else -_BIG)
+            x = sx2 + y * sm2
+            ok = (y >= sa2) & (y <= sb2)
+            lo = min(lo, x if ok else _BIG)
+            hi = max(hi, x if ok else -_BIG)
+            fl[i] = math.ceil(max(A * lo + B * y + Cc, 0.0))
+            fr[i] = math.floor(min(A * hi + B * y + Cc, wmax))
+        for i in range(nrow):
+            if fl[i] > fr[i]:
                 continue
-            ul = max(A * lo + B * y + Cc, 0.0)
-            ur = min(A * hi + B * y + Cc, wmax)
-            if ul > ur:
-                continue
-            cl = int(math.ceil(ul))
-            cr = int(math.floor(ur))
-            if cl > cr:
-                continue
+            cl = int(fl[i])
+            cr = int(fr[i])
+            iy = iy0 + i
             n = cnt[iy]
             j = n
             while j > 0 and bl[iy, j - 1] > cl:
@@ -277,12 +280,14 @@ def _eval_range(Q, lo, hi, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, o
     cnt = np.zeros(hmax, dtype=np.int32)
     bl = np.empty((hmax, nparts), dtype=np.int32)
     br = np.empty((hmax, nparts), dtype=np.int32)
+    fl = np.empty(hmax)
+    fr = np.empty(hmax)
     for i in range(lo, hi):
         _fk(Q[i], jint, jflt, plink, pflt, Rl, pl, cen)
         ns = 0
         nrs = 0
         for c in range(cams.shape[0]):
-            y0, y1 = _camera_rows(cen, rad, cams[c], dims[c, 0], dims[c, 1], cnt, bl, br)
+            y0, y1 = _camera_rows(cen, rad, cams[c], dims[c, 0], dims[c, 1], cnt, bl, br, fl, fr)
             a, b = _count_rows(pref[c], y0, y1, cnt, bl, br)
             ns += a
             nrs += b
@@ -315,9 +320,11 @@ def _paint(q, jint, jflt, plink, pflt, rad, cams, dims, masks):
     cnt = np.zeros(hmax, dtype=np.int32)
     bl = np.empty((hmax, nparts), dtype=np.int32)
     br = np.empty((hmax, nparts), dtype=np.int32)
+    fl = np.empty(hmax)
+    fr = np.empty(hmax)
     _fk(q, jint, jflt, plink, pflt, Rl, pl, cen)
     for c in range(cams.shape[0]):
-        y0, y1 = _camera_rows(cen, rad, cams[c], dims[c, 0], dims[c, 1], cnt, bl, br)
+        y0, y1 = _camera_rows(cen, rad, cams[c], dims[c, 0], dims[c, 1], cnt, bl, br, fl, fr)
         for iy in range(y0, y1 + 1):
             for j in range(cnt[iy]):
                 for x in range(bl[iy, j], br[iy, j] + 1):
@@ -429,6 +436,10 @@ class SilhouetteEvaluator:
             Q = Q[None]
         if Q.ndim != 2 or Q.shape[1] != self.dof:
             raise ValueError(f"poses must have shape (N, {self.dof}), got {np.shape(poses)}")
+        if not np.isfinite(Q).all():
+            bad = np.argwhere(~np.isfinite(Q))[0]
+            raise ValueError(f"poses must be finite; pose {bad[0]}, joint {self.model.joint_names[bad[1]]!r} is "
+                             f"{Q[bad[0], bad[1]]}")
         return np.ascontiguousarray(Q)
 
     def evaluate(self, poses: np.ndarray) -> np.ndarray:

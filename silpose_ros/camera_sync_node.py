@@ -39,7 +39,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import (DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Image
 from std_srvs.srv import Trigger
@@ -86,11 +86,38 @@ def _descriptor(description, rng=None, read_only=False, type_=None):
     return d
 
 
-def _qos_text(qos) -> str:
-    def name(v):
-        return getattr(v, "name", str(v))
-    return (f"reliability={name(qos.reliability)}, durability={name(qos.durability)}, "
-            f"history={name(qos.history)}, depth={qos.depth}")
+# rclpy applies qos_overrides.* parameters by mutating the profile object it is given, so every entity gets a
+# fresh profile: passing the shared qos_profile_sensor_data would change it for the whole process.
+def _sensor_qos() -> QoSProfile:
+    q = qos_profile_sensor_data
+    return QoSProfile(history=q.history, depth=q.depth, reliability=q.reliability, durability=q.durability)
+
+
+def _reliable_qos() -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def _policy(v) -> str:
+    return getattr(v, "name", str(v))
+
+
+def _qos_text(qos, with_history: bool = True) -> str:
+    # Discovery does not carry a remote endpoint's history and depth, so they are left out for publishers.
+    text = f"reliability={_policy(qos.reliability)}, durability={_policy(qos.durability)}"
+    return text + (f", history={_policy(qos.history)}, depth={qos.depth}" if with_history else "")
+
+
+def _qos_mismatch(offered, requested) -> str:
+    """Why a publisher's offered QoS cannot reach a subscription ('' if the usual policies are compatible)."""
+    why = []
+    if (requested.reliability == ReliabilityPolicy.RELIABLE
+            and offered.reliability == ReliabilityPolicy.BEST_EFFORT):
+        why.append("the subscription asks RELIABLE but the publisher offers BEST_EFFORT")
+    if (requested.durability == DurabilityPolicy.TRANSIENT_LOCAL
+            and offered.durability == DurabilityPolicy.VOLATILE):
+        why.append("the subscription asks TRANSIENT_LOCAL but the publisher offers VOLATILE")
+    return "; ".join(why)
 
 
 class CameraSyncNode(Node):
@@ -139,17 +166,15 @@ class CameraSyncNode(Node):
                 super().destroy_node()
                 raise
 
-        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                              durability=DurabilityPolicy.VOLATILE)
         self._pubs = []
         self._subs = []
         for i, cam in enumerate(self._cameras):
             self._pubs.append(self.create_publisher(
-                Image, self._sil_pattern.format(camera=cam.name), reliable,
+                Image, self._sil_pattern.format(camera=cam.name), _reliable_qos(),
                 qos_overriding_options=QoSOverridingOptions.with_default_policies()))
             self._subs.append(self.create_subscription(
                 Image, self._image_pattern.format(camera=cam.name), lambda msg, i=i: self._on_image(i, msg),
-                qos_profile_sensor_data, qos_overriding_options=QoSOverridingOptions.with_default_policies()))
+                _sensor_qos(), qos_overriding_options=QoSOverridingOptions.with_default_policies()))
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._srv = self.create_service(Trigger, "~/capture_background", self._on_capture_background)
         self._diag_timer = self.create_timer(self._diag_period, self._on_diagnostics)
@@ -434,12 +459,16 @@ class CameraSyncNode(Node):
             if not infos:
                 details.append(f"{sub.topic_name}: no publishers")
                 continue
-            offered = "; ".join(
-                f"{(info.node_namespace.rstrip('/') + '/' + info.node_name) if info.node_name else '?'} "
-                f"[{info.topic_type}] ({_qos_text(info.qos_profile)})" for info in infos)
-            details.append(f"{sub.topic_name}: {len(infos)} publisher(s) offering {offered}, nothing arrived; "
-                           f"this subscription asks {_qos_text(sub.qos_profile)} (a reliable request does not "
-                           f"match a best-effort publisher)")
+            offers = []
+            for info in infos:
+                who = (info.node_namespace.rstrip("/") + "/" + info.node_name) if info.node_name else "?"
+                why = _qos_mismatch(info.qos_profile, sub.qos_profile)
+                if info.topic_type != "sensor_msgs/msg/Image":
+                    why = (why + "; " if why else "") + f"its type is {info.topic_type}"
+                offers.append(f"{who} offers {_qos_text(info.qos_profile, False)}"
+                              + (f" -> incompatible: {why}" if why else " (compatible, not publishing yet?)"))
+            details.append(f"{sub.topic_name}: {len(infos)} publisher(s), nothing arrived: {'; '.join(offers)}; "
+                           f"this subscription asks {_qos_text(sub.qos_profile)}")
         text = (f"no images for {self._silent_timeout:g} s on: {', '.join(silent)}"
                 + (". " + " | ".join(details) if details else ""))
         self._warn_every("silent", 10.0, text)

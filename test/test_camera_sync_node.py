@@ -240,14 +240,18 @@ def test_06_silent_camera_is_reported_with_publisher_qos(ros, graph):
     node = CameraSyncNode(context=ctx, namespace="silent_test", parameter_overrides=[
         Parameter("cameras", value=["cam_front_left", "cam_back_left"]),
         Parameter("silent_timeout", value=0.3),
+        # the QoS override parameters exist: asking reliable here makes the best-effort publisher below unusable
+        Parameter("qos_overrides./silent_test/cam_front_left/image_raw.subscription.reliability", value="reliable"),
     ])
-    # a publisher that exists but never publishes, and a topic nobody publishes
+    assert node._subs[0].qos_profile.reliability == ReliabilityPolicy.RELIABLE
+    # a publisher whose QoS does not match, and a topic nobody publishes
     pub = h.node.create_publisher(Image, "/silent_test/cam_front_left/image_raw", qos_profile_sensor_data)
     exe.add_node(node)
     try:
         assert wait_for(lambda: node.count_publishers("/silent_test/cam_front_left/image_raw") >= 1, timeout=20.0)
         assert wait_for(lambda: h.log_matching("no images", "/silent_test/cam_back_left/image_raw: no publishers",
-                                               "BEST_EFFORT", "camera_sync_test_harness"), timeout=15.0), \
+                                               "camera_sync_test_harness offers reliability=BEST_EFFORT",
+                                               "incompatible: the subscription asks RELIABLE"), timeout=15.0), \
             [m.msg for m in h.logs if "silent_test" in m.name]
     finally:
         exe.remove_node(node)
@@ -267,3 +271,21 @@ def test_07_bad_parameters_fail_at_start_naming_the_parameter(ros):
     with pytest.raises(ValueError, match="'background_dir'.*no background"):
         CameraSyncNode(context=ctx, namespace="bad4",
                        parameter_overrides=[Parameter("background_dir", value="/nonexistent/backgrounds")])
+
+
+def test_08_background_dir_makes_it_ready_at_start(ros, tmp_path):
+    from silpose_ros.background import save_frames
+    from silpose_ros.camera_sync_node import CameraSyncNode
+    ctx, _ = ros
+    rng = np.random.default_rng(0)
+    for name in ("cam_front_left", "cam_back_left"):
+        save_frames(tmp_path / name, rng.integers(0, 255, (2, H, W, 3), dtype=np.uint8))
+    node = CameraSyncNode(context=ctx, namespace="from_dir", parameter_overrides=[
+        Parameter("cameras", value=["cam_back_left", "cam_front_left"]),
+        Parameter("background_dir", value=str(tmp_path)),
+    ])
+    try:
+        assert node.background_state == "ready"
+        assert node.counters()["background"] == "ready"
+    finally:
+        node.destroy_node()

@@ -11,8 +11,7 @@ metadata version 8 (the version Jazzy's rosbag2 writes and reads). Interruption 
 
 Image decoding (``image_to_array``, ``compressed_to_array``) turns ``sensor_msgs/Image`` and
 ``sensor_msgs/CompressedImage`` into numpy arrays: ``(H, W)`` uint8/uint16 for mono, ``(H, W, 3)`` uint8 RGB
-for colour. ``silpose_ros/images.py`` did not exist when this was written, so raw-Image decoding lives here; the
-function is duck-typed and accepts rclpy messages as well.
+for colour. Raw images go through ``silpose_ros.images.decode_image``, the decoder the live nodes use.
 """
 from __future__ import annotations
 
@@ -178,6 +177,7 @@ class BagReader:
         self.store_name = _pick_store(self.ros_distro, self.version)
         self.typestore = get_typestore(self.store_name)
         self.warnings: list[str] = []
+        self.undecodable = 0  # images() that could not be decoded in the last images() pass
         # Messages are read from the storage files directly: rosbags' directory reader pairs metadata.yaml topics
         # with storage topics by QoS too, and rosbag2 itself often writes different QoS text into the two
         # (the shared talker bags do), which silently yields no messages at all.
@@ -267,12 +267,11 @@ class BagReader:
     def resolve_topics(self, topics: Iterable[str] | None = None) -> list[str]:
         """Bag topic names for ``topics`` (names with or without the leading '/'; all when None). Raises
         BagError naming the topics the bag has when one is missing."""
-        return sorted({c.topic for _, c in self._connections(topics)} if topics is None
-                      else {_norm_topic(t) for t in self._check_topics(topics)})
-
-    def _check_topics(self, topics):
+        if topics is None:
+            return sorted(self._conns)
         self._connections(topics)
-        return [topics] if isinstance(topics, str) else list(topics)
+        wanted = [topics] if isinstance(topics, str) else list(topics)
+        return list(dict.fromkeys(_norm_topic(t) for t in wanted))
 
     def _raw_stream(self, pairs, start_ns, stop_ns):
         import heapq
@@ -518,54 +517,20 @@ def _as_bytes(data) -> np.ndarray:
     return np.frombuffer(memoryview(data).cast("B"), dtype=np.uint8)
 
 
-_CHANNELS = {"mono8": 1, "8uc1": 1, "rgb8": 3, "bgr8": 3, "8uc3": 3, "rgba8": 4, "bgra8": 4, "8uc4": 4,
-             "yuv422": 2, "uyvy": 2, "yuv422_yuy2": 2, "yuyv": 2, "mono16": 1, "16uc1": 1}
-
-
 def image_to_array(msg) -> np.ndarray:
-    """``sensor_msgs/Image`` -> ``(H, W)`` mono (uint8; uint16 for mono16/16UC1) or ``(H, W, 3)`` uint8 RGB.
+    """``sensor_msgs/Image`` -> ``(H, W)`` mono (uint8; uint16 for mono16) or ``(H, W, 3)`` uint8 RGB.
 
-    Handles mono8, rgb8, bgr8, rgba8, bgra8 (alpha dropped), yuv422 (UYVY), yuv422_yuy2 (YUYV), mono16; honours
-    ``step`` (row padding) and ``is_bigendian``. Raises ImageDecodeError.
+    The decoding is ``silpose_ros.images.decode_image`` (the live nodes use the same function): mono8, mono16,
+    rgb8, bgr8, rgba8, bgra8 (alpha dropped), yuv422/uyvy, yuv422_yuy2/yuyv; ``step`` and ``is_bigendian``
+    honoured. Works for rosbags and rclpy message objects. Raises ImageDecodeError.
     """
-    import cv2
+    from silpose_ros import images
 
-    enc = str(msg.encoding).strip().lower()
-    h, w, step = int(msg.height), int(msg.width), int(msg.step)
-    if enc not in _CHANNELS:
-        raise ImageDecodeError(f"unsupported image encoding {msg.encoding!r}")
-    if h <= 0 or w <= 0:
-        raise ImageDecodeError(f"empty image {w}x{h}")
-    ch = _CHANNELS[enc]
-    bps = 2 if enc in ("mono16", "16uc1") else 1
-    row = w * ch * bps
-    if step < row:
-        raise ImageDecodeError(f"step {step} < width*bytes_per_pixel {row} for {enc}")
-    buf = _as_bytes(msg.data)
-    # The last row may omit its padding; anything shorter is a broken message.
-    if buf.size < step * (h - 1) + row:
-        raise ImageDecodeError(f"data has {buf.size} bytes, {enc} {w}x{h} step {step} needs {step * (h - 1) + row}")
-    if buf.size < step * h:
-        buf = np.concatenate([buf, np.zeros(step * h - buf.size, np.uint8)])
-    rows = buf[: step * h].reshape(h, step)[:, :row]
-    if bps == 2:
-        dt = np.dtype(">u2" if msg.is_bigendian else "<u2")
-        return np.ascontiguousarray(rows).view(dt).reshape(h, w).astype(np.uint16)
-    if ch == 1:
-        return np.ascontiguousarray(rows)
-    px = rows.reshape(h, w, ch)
-    if enc in ("rgb8", "8uc3"):
-        return np.ascontiguousarray(px)
-    if enc == "bgr8":
-        return np.ascontiguousarray(px[:, :, ::-1])
-    if enc in ("rgba8", "8uc4"):
-        return np.ascontiguousarray(px[:, :, :3])
-    if enc == "bgra8":
-        return np.ascontiguousarray(px[:, :, 2::-1])
-    if w % 2:
-        raise ImageDecodeError(f"{enc} needs an even width, got {w}")
-    code = cv2.COLOR_YUV2RGB_UYVY if enc in ("yuv422", "uyvy") else cv2.COLOR_YUV2RGB_YUY2
-    return cv2.cvtColor(np.ascontiguousarray(px), code)
+    try:
+        return images.decode_image(msg.height, msg.width, str(msg.encoding), msg.step, _as_bytes(msg.data),
+                                   msg.is_bigendian)
+    except ValueError as err:  # UnsupportedEncoding, MalformedImage, and numpy's reshape complaints
+        raise ImageDecodeError(str(err)) from err
 
 
 def compressed_to_array(msg) -> np.ndarray:
@@ -913,6 +878,10 @@ class BagWriter:
         t.count += 1
         self._min_t = min(self._min_t, ts)
         self._max_t = max(self._max_t, ts)
+        self.maybe_flush()
+
+    def maybe_flush(self):
+        """Flush when ``flush_interval_s`` has passed since the last flush (a negative interval: never)."""
         if self.flush_interval_s >= 0 and time.monotonic() - self._last_flush >= self.flush_interval_s:
             self.flush()
 

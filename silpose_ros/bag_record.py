@@ -81,9 +81,6 @@ class Recorder:
 
     def __init__(self, node, writer: bag_io.BagWriter, topics: list[str] | None, log_time: str = "receive",
                  max_messages: int | None = None):
-        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
-        self._QoSProfile, self._Rel, self._Dur, self._Hist = QoSProfile, ReliabilityPolicy, DurabilityPolicy, HistoryPolicy
         self.node = node
         self.writer = writer
         self.all = topics is None
@@ -129,6 +126,8 @@ class Recorder:
             self._subscribe(name, msgtype)
 
     def _subscribe(self, name: str, msgtype: str):
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
         try:
             cls = _msg_class(msgtype)
         except (ImportError, AttributeError, ValueError) as err:
@@ -137,13 +136,13 @@ class Recorder:
             return
         infos = self.node.get_publishers_info_by_topic(name)
         profiles = [i.qos_profile for i in infos]
-        reliable = bool(profiles) and all(p.reliability == self._Rel.RELIABLE for p in profiles)
-        latched = bool(profiles) and all(p.durability == self._Dur.TRANSIENT_LOCAL for p in profiles)
+        reliable = bool(profiles) and all(p.reliability == ReliabilityPolicy.RELIABLE for p in profiles)
+        latched = bool(profiles) and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles)
         # Match what is offered: a reliable request would not match best-effort drivers; transient-local only
         # when every publisher latches, like ros2 bag record's QoS adaptation.
-        qos = self._QoSProfile(history=self._Hist.KEEP_LAST, depth=100,
-                               reliability=self._Rel.RELIABLE if reliable else self._Rel.BEST_EFFORT,
-                               durability=self._Dur.TRANSIENT_LOCAL if latched else self._Dur.VOLATILE)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
         type_hash = next((str(i.topic_type_hash) for i in infos if str(i.topic_type_hash)), "")
         msgdef = None
         if msgtype not in self.writer.typestore.types:
@@ -214,8 +213,7 @@ def run(args) -> int:
             if args.duration is not None and time.monotonic() - t0 >= args.duration:
                 break
             executor.spin_once(timeout_sec=0.05)
-            if writer.flush_interval_s >= 0 and time.monotonic() - writer._last_flush >= writer.flush_interval_s:
-                writer.flush()  # also when idle, so metadata.yaml stays current
+            writer.maybe_flush()  # also when idle, so metadata.yaml stays current
     finally:
         if rec is not None:
             rec.done.set()

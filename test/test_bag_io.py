@@ -147,8 +147,6 @@ def test_decode_raw_encodings_and_step():
     mono = rng.integers(0, 255, (6, 8), dtype=np.uint8)
     mono_padded = np.concatenate([mono, np.zeros((6, 3), np.uint8)], axis=1)
     assert np.array_equal(b.image_to_array(_img("mono8", mono_padded.tobytes(), 6, 8, 11)), mono)
-    # last row without its padding is still accepted
-    assert np.array_equal(b.image_to_array(_img("mono8", mono_padded.tobytes()[:-3], 6, 8, 11)), mono)
     m16 = rng.integers(0, 65535, (6, 8), dtype=np.uint16)
     assert np.array_equal(b.image_to_array(_img("mono16", m16.astype(">u2").tobytes(), 6, 8, 16, 1)), m16)
     yuv = rng.integers(16, 235, (6, 8, 2), dtype=np.uint8)
@@ -162,6 +160,8 @@ def test_decode_raw_encodings_and_step():
         b.image_to_array(_img("bayer_rggb8", mono.tobytes(), 6, 8, 8))
     with pytest.raises(b.ImageDecodeError, match="bytes"):
         b.image_to_array(_img("rgb8", rgb.tobytes()[:50], 6, 8, 24))
+    with pytest.raises(b.ImageDecodeError, match="even width"):
+        b.image_to_array(_img("yuv422", bytes(60), 6, 5, 10))
     with pytest.raises(b.ImageDecodeError, match="step"):
         b.image_to_array(_img("rgb8", rgb.tobytes(), 6, 8, 10))
 

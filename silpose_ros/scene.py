@@ -106,6 +106,8 @@ def room_mesh(lower=ROOM_LOWER, upper=ROOM_UPPER, furniture=FURNITURE) -> np.nda
 # Lighting shared by the room and the avatar, so both look lit by the same lamps. Linear colour space.
 _LIGHTING = """
 vec3 srgb_to_linear(vec3 c) { return pow(c, vec3(2.2)); }
+// The camera's exposure and gamma, applied before the 8-bit buffers so that dark tones keep their levels.
+vec3 exposure(vec3 linear) { return pow(clamp(1.1 * linear, 0.0, 1.0), vec3(1.0 / 2.2)); }
 vec3 lighting(vec3 p, vec3 n) {
     vec3 light = vec3(0.30, 0.31, 0.33) * (0.75 + 0.25 * n.z);  // sky-like ambient, brighter from above
     vec3 lamps[2] = vec3[2](vec3(-1.8, 0.0, 2.9), vec3(1.8, 0.0, 2.9));
@@ -222,7 +224,7 @@ void main() {
         albedo = vec3(0.60, 0.42, 0.25) * (0.8 + 0.35 * grain);
     } else if (v_material == 4) albedo = vec3(0.48, 0.50, 0.56) * (0.9 + 0.2 * fbm(p.xy * 25.0 + p.z * 25.0));
     else albedo = vec3(0.30, 0.21, 0.14) * (0.85 + 0.3 * fbm(vec2(p.x + p.y, p.z * 20.0)));
-    color = vec4(srgb_to_linear(albedo) * lighting(p, n), 1.0);
+    color = vec4(exposure(srgb_to_linear(albedo) * lighting(p, n)), 1.0);
 }
 """
 
@@ -257,7 +259,7 @@ void main() {
     vec3 n = normalize(v_normal);
     // A faint weave so clothing is not perfectly flat.
     float weave = 0.96 + 0.04 * sin(v_world.z * 900.0) * sin(dot(v_world.xy, vec2(900.0)));
-    color = vec4(srgb_to_linear(part_color[v_part]) * weave * lighting(v_world, n), 1.0);
+    color = vec4(exposure(srgb_to_linear(part_color[v_part]) * weave * lighting(v_world, n)), 1.0);
 }
 """
 
@@ -271,11 +273,15 @@ void main() { gl_Position = vec4(in_pos, 0.0, 1.0); }
 # (pixel, camera, seed), so a seed gives the same images on every run.
 _POST_FS = """
 #version 330
-uniform sampler2D src;
-uniform vec4 tile;       // x, y, width, height of this camera's tile in the atlas
+#if MSAA
+uniform sampler2DMS frame;   // the room copy with the avatar, multisampled: resolved here
+#else
+uniform sampler2D frame;
+#endif
+uniform vec4 tile;           // x, y, width, height of this camera's tile in the atlas
 uniform uint camera;
 uniform uint seed;
-uniform float sigma;     // noise standard deviation, 8-bit levels
+uniform float sigma;         // noise standard deviation, 8-bit levels
 out vec4 color;
 uint pcg(uint v) {
     uint s = v * 747796405u + 2891336453u;
@@ -285,16 +291,21 @@ uint pcg(uint v) {
 float uniform01(inout uint state) { state = pcg(state); return (float(state >> 8) + 0.5) / 16777216.0; }
 void main() {
     ivec2 ij = ivec2(gl_FragCoord.xy);
-    vec3 c = texelFetch(src, ij, 0).rgb;
+#if MSAA
+    vec3 c = vec3(0.0);
+    for (int i = 0; i < MSAA; ++i) c += texelFetch(frame, ij, i).rgb;
+    c /= float(MSAA);
+#else
+    vec3 c = texelFetch(frame, ij, 0).rgb;
+#endif
     vec2 q = (gl_FragCoord.xy - tile.xy) / tile.zw - 0.5;
-    c *= 1.0 - 0.35 * dot(q, q);
-    c = pow(clamp(1.1 * c, 0.0, 1.0), vec3(1.0 / 2.2)) * 255.0;
+    c *= 1.0 - 0.18 * dot(q, q);  // vignetting (on display values, about cos^4 falloff of the lens)
     ivec2 local = ij - ivec2(tile.xy);
     uint state = pcg(uint(local.x) + pcg(uint(local.y) + pcg(camera + pcg(seed))));
     float u1 = uniform01(state), u2 = uniform01(state), u3 = uniform01(state), u4 = uniform01(state);
     float ra = sqrt(-2.0 * log(u1)), rb = sqrt(-2.0 * log(u3));
     vec3 g = vec3(ra * cos(6.283185307 * u2), ra * sin(6.283185307 * u2), rb * cos(6.283185307 * u4));
-    color = vec4(clamp(floor(c + sigma * g + 0.5), 0.0, 255.0) / 255.0, 1.0);
+    color = vec4(clamp(floor(255.0 * c + sigma * g + 0.5), 0.0, 255.0) / 255.0, 1.0);
 }
 """
 
@@ -305,6 +316,11 @@ class SceneRenderer:
     ``samples``: multisampling of geometry edges (0: none). ``max_error_px``: avatar tessellation tolerance
     (coarser than the mask renderer's default, since these images only need to look right). ``ctx``: share a
     context (e.g. ``Renderer.ctx``) instead of creating one.
+
+    Per frame: the room, rendered once (its lighting never changes and the avatar casts no shadow), is copied
+    into the frame buffer with its depth, the avatar is drawn over it with depth test, and one post pass
+    resolves the multisamples and applies vignetting and noise. The room's textures, the costly part, are
+    thus shaded once, not per frame.
     """
 
     def __init__(self, rig: Rig, model: AvatarModel | None = None, samples: int = 4, max_error_px: float = 0.25,
@@ -322,13 +338,15 @@ class SceneRenderer:
         verts, part_index, tris, _ = avatar_mesh(self.model, rig, max_error_px)
         room = room_mesh(room_lower, room_upper, furniture)
         size = (self.tiles.width, self.tiles.height)
+        ns = self.samples
         with self.ctx:
             ctx = self.ctx
             nparts = str(len(self.model.parts))
             self._room_prog = ctx.program(vertex_shader=_ROOM_VS, fragment_shader=_ROOM_FS)
             self._avatar_prog = ctx.program(vertex_shader=_AVATAR_VS.replace("NPARTS", nparts),
                                             fragment_shader=_AVATAR_FS.replace("NPARTS", nparts))
-            self._post_prog = ctx.program(vertex_shader=_POST_VS, fragment_shader=_POST_FS)
+            self._post_prog = ctx.program(vertex_shader=_POST_VS,
+                                          fragment_shader=_POST_FS.replace("MSAA", str(ns)))
             self._avatar_prog["part_color"].write(colors.astype("f4").tobytes())
             self._buffers = [ctx.buffer(room.tobytes()), ctx.buffer(verts.tobytes()),
                              ctx.buffer(part_index.tobytes()), ctx.buffer(tris.tobytes()),
@@ -337,25 +355,41 @@ class SceneRenderer:
             self._room_vao = ctx.vertex_array(self._room_prog, [(rb, "3f 3f 1f", "in_pos", "in_normal", "in_material")])
             self._avatar_vao = ctx.vertex_array(self._avatar_prog, [(av, "4f", "tmpl"), (pi, "i", "part")], ib)
             self._post_vao = ctx.vertex_array(self._post_prog, [(tri, "2f", "in_pos")])
-            # Linear radiance is kept in 16-bit floats so the dark end survives until the gamma of the post pass.
-            self._color = ctx.texture(size, 4, dtype="f2")
-            self._resolved = ctx.framebuffer(color_attachments=[self._color],
-                                             depth_attachment=None if self.samples else ctx.depth_renderbuffer(size))
-            self._msaa = (ctx.framebuffer(color_attachments=[ctx.renderbuffer(size, 4, samples=self.samples,
-                                                                              dtype="f2")],
-                                          depth_attachment=ctx.depth_renderbuffer(size, samples=self.samples))
-                          if self.samples else None)
+            self._frame_tex = ctx.texture(size, 4, samples=ns)
+            self._frame = ctx.framebuffer([self._frame_tex], ctx.depth_renderbuffer(size, samples=ns))
+            self._room = ctx.framebuffer([ctx.renderbuffer(size, 4, samples=ns)],
+                                         ctx.depth_renderbuffer(size, samples=ns))
             self._out = ctx.framebuffer(color_attachments=[ctx.renderbuffer(size, 4)])
+            self._post_prog["frame"].value = 0
+            self._render_room()
+
+    def _render_room(self):
+        import moderngl
+        ctx = self.ctx
+        ctx.enable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+        ctx.disable(moderngl.BLEND)
+        ctx.front_face = "cw"  # see Renderer: the y-down projection mirrors windows
+        self._room.use()
+        ctx.scissor = None
+        self._room.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
+        for c in range(len(self.rig.cameras)):
+            rect = self.tiles.rect(0, c)
+            ctx.viewport = rect
+            ctx.scissor = rect
+            self._room_prog["clip_from_world"].write(self._clip[c])
+            self._room_vao.render(moderngl.TRIANGLES)
+        ctx.scissor = None
+        ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
 
     def release(self):
         with self._lock:
             if self.ctx is None:
                 return
             with self.ctx:
-                fbos = [self._resolved, self._out] + ([self._msaa] if self._msaa is not None else [])
-                for fbo in fbos:
-                    for a in list(fbo.color_attachments) + ([fbo.depth_attachment] if fbo.depth_attachment else []):
-                        a.release()
+                for fbo in (self._frame, self._room, self._out):
+                    for a in list(fbo.color_attachments) + [fbo.depth_attachment]:
+                        if a is not None:
+                            a.release()
                     fbo.release()
                 for o in [self._room_vao, self._avatar_vao, self._post_vao, self._room_prog, self._avatar_prog,
                           self._post_prog] + self._buffers:
@@ -378,6 +412,7 @@ class SceneRenderer:
             raise ValueError(f"noise_sigma must be >= 0, got {noise_sigma}")
         rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         seed = int(rng.integers(0, 2**32))
+        cams = self.rig.cameras
         spheres = None
         if pose is not None:
             pose = np.asarray(pose, dtype=float)
@@ -387,35 +422,26 @@ class SceneRenderer:
             spheres = np.empty(kin.centers.shape[1:2] + (2, 4), "f4")
             spheres[..., :3] = kin.centers[0]
             spheres[..., 3] = kin.radii
-        tiles, cams = self.tiles, self.rig.cameras
+        tiles = self.tiles
         with self._lock, self.ctx:
             ctx = self.ctx
-            target = self._msaa if self.samples else self._resolved
-            target.use()
-            ctx.scissor = None
-            target.clear(0.0, 0.0, 0.0, 1.0, depth=1.0)
-            ctx.enable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
-            ctx.disable(moderngl.BLEND)
-            ctx.front_face = "cw"  # see Renderer: the y-down projection mirrors windows
+            ctx.copy_framebuffer(self._frame, self._room)
             if spheres is not None:
+                ctx.enable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+                ctx.disable(moderngl.BLEND)
+                ctx.front_face = "cw"
+                self._frame.use()
                 self._avatar_prog["part_a"].write(np.ascontiguousarray(spheres[:, 0]).tobytes())
                 self._avatar_prog["part_b"].write(np.ascontiguousarray(spheres[:, 1]).tobytes())
-            for c in range(len(cams)):
-                rect = tiles.rect(0, c)
-                ctx.viewport = rect
-                ctx.scissor = rect
-                self._room_prog["clip_from_world"].write(self._clip[c])
-                self._room_vao.render(moderngl.TRIANGLES)
-                if spheres is not None:
+                for c in range(len(cams)):
+                    rect = tiles.rect(0, c)
+                    ctx.viewport = rect
+                    ctx.scissor = rect
                     self._avatar_prog["clip_from_world"].write(self._clip[c])
                     self._avatar_vao.render(moderngl.TRIANGLES)
-            ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
-            ctx.scissor = None
-            if self.samples:
-                ctx.copy_framebuffer(self._resolved, self._msaa)
+                ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
             self._out.use()
-            self._color.use(0)
-            self._post_prog["src"].value = 0
+            self._frame_tex.use(0)
             self._post_prog["seed"].value = seed
             self._post_prog["sigma"].value = float(noise_sigma)
             for c in range(len(cams)):

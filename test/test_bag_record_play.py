@@ -13,9 +13,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ["ROS_DOMAIN_ID"] = "58"
-
 rclpy = pytest.importorskip("rclpy")
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
@@ -31,12 +28,28 @@ N_FRAMES = 5
 STAMP0_NS = 100 * 1_000_000_000
 
 
+ROS_ENV = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": "58"}
+
+
 def _cli(*args):
     return [sys.executable, "-m", "silpose_ros.cli", *args]
 
 
+@pytest.fixture(scope="module", autouse=True)
+def ros_env():
+    # Set before any rclpy.init in this process and inherited by the record/play subprocesses.
+    saved = {k: os.environ.get(k) for k in ROS_ENV}
+    os.environ.update(ROS_ENV)
+    yield
+    for k, v in saved.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
+
+
 @pytest.fixture(scope="module")
-def graph():
+def graph(ros_env):
     context = rclpy.context.Context()
     rclpy.init(context=context)
     node = rclpy.create_node("bag_test_probe", context=context)

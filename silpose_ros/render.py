@@ -59,6 +59,22 @@ def create_context():
     return ctx
 
 
+def context_lock(ctx) -> threading.RLock:
+    """The lock that serialises every renderer drawing with ``ctx``: a GL context is current on one thread at a
+    time, so renderers sharing a context must also share its lock."""
+    lock = getattr(ctx, "_silpose_lock", None)
+    if lock is None:
+        with _LOCKS_LOCK:
+            lock = getattr(ctx, "_silpose_lock", None)
+            if lock is None:
+                lock = threading.RLock()
+                ctx._silpose_lock = lock
+    return lock
+
+
+_LOCKS_LOCK = threading.Lock()
+
+
 # ---------------------------------------------------------------------------------------------- projection
 def clip_from_camera(cam: Camera, near: float, far: float) -> np.ndarray:
     """4x4 matrix: optical-frame point (x, y, z, 1) -> OpenGL clip coordinates, w = z.
@@ -322,8 +338,9 @@ class Renderer:
 
     ``samples`` is the multisample count of shaded and overlay images (0 or 1: none); masks never use it.
     ``max_error_px`` bounds the tessellation error of silhouettes (see the module notes). One standalone EGL
-    context per renderer (or the given ``ctx``); calls are serialised by a lock and make the context current on
-    the calling thread, so a renderer may be used from a worker thread.
+    context per renderer (or the given ``ctx``, shared with e.g. a :class:`~silpose_ros.scene.SceneRenderer`);
+    calls are serialised by the context's lock and make the context current on the calling thread, so renderers
+    may be used from worker threads.
     """
 
     def __init__(self, rig: Rig, model: AvatarModel, samples: int = 4, max_error_px: float = 0.1,
@@ -342,7 +359,7 @@ class Renderer:
         self.part_colors = _part_palette(model) if part_colors is None else np.asarray(part_colors, float)
         if self.part_colors.shape != (len(model.parts), 3):
             raise ValueError(f"part_colors must have shape ({len(model.parts)}, 3), got {self.part_colors.shape}")
-        self._lock = threading.RLock()
+        self._lock = context_lock(self.ctx)
         self._fbos: dict = {}
         self._clip = [_gl_mat(clip_from_world(c, self.near, self.far)) for c in rig.cameras]
         verts, part_index, tris, self.part_ranges = avatar_mesh(model, rig, self.max_error_px)

@@ -20,7 +20,7 @@ import numpy as np
 
 from .avatar import AvatarModel
 from .cameras import Rig
-from .render import CAPSULE_GLSL, _gl_mat, _Tiles, avatar_mesh, clip_from_world, create_context
+from .render import CAPSULE_GLSL, _gl_mat, _Tiles, avatar_mesh, clip_from_world, context_lock, create_context
 
 ROOM_LOWER = (-4.0, -2.0, 0.0)
 ROOM_UPPER = (4.0, 2.0, 3.0)
@@ -155,7 +155,8 @@ float hash21(vec2 p) {
 float value_noise(vec2 p) {
     vec2 i = floor(p), f = fract(p);
     f = f * f * (3.0 - 2.0 * f);
-    return mix(mix(hash21(i), hash21(i + vec2(1, 0)), f.x), mix(hash21(i + vec2(0, 1)), hash21(i + vec2(1, 1)), f.x), f.y);
+    return mix(mix(hash21(i), hash21(i + vec2(1, 0)), f.x),
+               mix(hash21(i + vec2(0, 1)), hash21(i + vec2(1, 1)), f.x), f.y);
 }
 float fbm(vec2 p) { return 0.5 * value_noise(p) + 0.3 * value_noise(2.03 * p) + 0.2 * value_noise(4.11 * p); }
 // 1 on a line of half-width w around integer values of x, filtered over the pixel footprint.
@@ -331,7 +332,7 @@ class SceneRenderer:
         self._own_ctx = ctx is None
         self.ctx = create_context() if ctx is None else ctx
         self.samples = int(min(samples, self.ctx.max_samples)) if samples > 1 else 0
-        self._lock = threading.RLock()
+        self._lock = context_lock(self.ctx)
         self._clip = [_gl_mat(clip_from_world(c, near, far)) for c in rig.cameras]
         self.tiles = _Tiles(rig.cameras, 1)
         colors = clothing_colors(self.model) if clothing is None else np.asarray(clothing, float)

@@ -216,6 +216,16 @@ def test_low_resolution_silhouette(ctx, model):
 
 
 # ---------------------------------------------------------------------------------------------- shaded, overlay
+@pytest.fixture(scope="module")
+def small(ctx, model):
+    """A 320x240 rig and renderer: image-level checks need no more pixels."""
+    from silpose_ros.render import Renderer
+    rig = default_rig("320x240")
+    r = Renderer(rig, model, ctx=ctx)
+    yield rig, r
+    r.release()
+
+
 def _grow(mask, n):
     import cv2
     return cv2.dilate(mask.astype(np.uint8), np.ones((2 * n + 1, 2 * n + 1), np.uint8)) > 0
@@ -226,7 +236,8 @@ def _shrink(mask, n):
     return cv2.erode(mask.astype(np.uint8), np.ones((2 * n + 1, 2 * n + 1), np.uint8)) > 0
 
 
-def test_shaded_avatar_where_silhouette_is(renderer, model, rig):
+def test_shaded_avatar_where_silhouette_is(small, model):
+    rig, renderer = small
     pose = pose_a(model)
     masks = renderer.silhouettes(pose)
     rng = np.random.default_rng(5)
@@ -243,7 +254,8 @@ def test_shaded_avatar_where_silhouette_is(renderer, model, rig):
     assert img[_shrink(masks[0], 1)].std() > 10
 
 
-def test_overlay_blends(renderer, model, rig):
+def test_overlay_blends(small, model):
+    rig, renderer = small
     pose = pose_a(model)
     rng = np.random.default_rng(6)
     images = [rng.integers(0, 256, (c.height, c.width, 3), dtype=np.uint8) for c in rig]
@@ -315,4 +327,5 @@ def test_room_images_function_and_empty_room_is_textured(ctx, rig):
     for im, im2 in zip(imgs, again):
         assert np.array_equal(im, im2)  # without noise the seed does not matter
         # Texture and lighting: plenty of distinct colours and contrast, no flat fill.
-        assert im.std() > 20 and len(np.unique(im.reshape(-1, 3), axis=0)) > 1000
+        packed = (im[..., 0].astype(np.int32) << 16) | (im[..., 1].astype(np.int32) << 8) | im[..., 2]
+        assert im.std() > 20 and len(np.unique(packed)) > 1000

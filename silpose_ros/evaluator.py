@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from typing import Sequence
 
 import numba
@@ -43,7 +44,7 @@ from .cameras import Rig
 # Metres. Parts with a sphere nearer than this to the camera plane are skipped in that camera (see module doc).
 ZNEAR = 0.01
 # Below this many poses one thread does the work: starting the thread team costs more than it saves.
-PARALLEL_MIN_BATCH = 12
+PARALLEL_MIN_BATCH = 4
 
 # No 'nnan'/'ninf': the kernels rely on comparisons behaving with large sentinels and skip degenerate parts
 # by explicit tests, which those flags would let LLVM assume away.
@@ -387,6 +388,52 @@ def forward_centers(model_or_arrays, poses: np.ndarray) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------------------- API
+class _ThreadChoice:
+    """Serial or parallel for one range of batch sizes: whichever was faster per pose lately.
+
+    A thread team only pays off when all its threads get a core at once. On a machine whose cores are busy with
+    other processes a worker can wait a whole scheduler time slice (milliseconds) while the caller waits for it
+    at the closing barrier, which turns a 100 us batch into 7 ms (measured on the shared 2-core development
+    machine). Both ways give identical results, so timing them and probing the slower one now and then, with
+    exponential back-off, keeps small batches fast on a quiet machine and on a busy one.
+    """
+
+    def __init__(self):
+        self.cost = [None, None]  # recent seconds per pose: [serial, parallel]
+        self.backoff = 8
+        self.wait = 8
+
+    def pick(self) -> bool:
+        if self.cost[1] is None:
+            return True
+        if self.cost[0] is None:
+            return False
+        winner = self.cost[1] < self.cost[0]
+        self.wait -= 1
+        if self.wait <= 0:
+            self.wait = self.backoff
+            return not winner
+        return winner
+
+    def record(self, parallel: bool, seconds_per_pose: float) -> None:
+        c = self.cost[parallel]
+        before = None if None in self.cost else self.cost[1] < self.cost[0]
+        if c is None or (parallel != before and seconds_per_pose < self.cost[before]):
+            # Good news about the slower way (the machine got quiet) is believed at once; if it was luck, the
+            # next slow calls of the new winner are large enough to turn the average back within a call or two.
+            self.cost[parallel] = seconds_per_pose
+        else:
+            self.cost[parallel] = 0.75 * c + 0.25 * seconds_per_pose
+        if None in self.cost:
+            return
+        winner = self.cost[1] < self.cost[0]
+        if winner != before:
+            self.backoff = self.wait = 8
+        elif parallel != winner:  # a probe of the slower way that stayed slower
+            self.backoff = min(2 * self.backoff, 1024)
+            self.wait = self.backoff
+
+
 class SilhouetteEvaluator:
     """Pooled silhouette residuals of many poses against one set of observed silhouettes.
 
@@ -395,7 +442,12 @@ class SilhouetteEvaluator:
     ``evaluate`` calls on one observation (``set_observation`` swaps in new arrays atomically).
     """
 
-    def __init__(self, rig: Rig, model: AvatarModel):
+    def __init__(self, rig: Rig, model: AvatarModel, threads: int | None = None):
+        """``threads``: the most threads one evaluate() call uses (None: numba's current setting; 1: always on
+        the caller's thread, e.g. when several evaluators run side by side or the cores are busy)."""
+        if threads is not None and int(threads) < 1:
+            raise ValueError(f"threads must be None or >= 1, got {threads}")
+        self.threads = None if threads is None else int(threads)
         self.rig = rig
         self.model = model
         self.dof = model.dof
@@ -407,6 +459,7 @@ class SilhouetteEvaluator:
         self._nr = 0
         self._has_observation = False
         self._parallel_lock = threading.Lock()
+        self._choices: dict[int, _ThreadChoice] = {}  # by batch size bit length
 
     # -------------------------------------------------------------- observation
     def set_observation(self, masks: Sequence[np.ndarray]) -> None:
@@ -452,16 +505,32 @@ class SilhouetteEvaluator:
         m = self._m
         args = (Q, m["jint"], m["jflt"], m["plink"], m["pflt"], m["rad"], self._cams, self._dims, self._pref,
                 self._nr, out)
-        threads = numba.get_num_threads()
+        current = numba.get_num_threads()
+        threads = current if self.threads is None else min(self.threads, numba.config.NUMBA_NUM_THREADS)
         # The lock keeps two Python threads from launching thread teams at once (the workqueue layer aborts on
         # that); a caller that finds it taken simply computes on its own thread.
-        if n >= PARALLEL_MIN_BATCH and threads > 1 and self._parallel_lock.acquire(blocking=False):
+        if n < PARALLEL_MIN_BATCH or threads <= 1:
+            _evaluate_serial(*args)
+            return out
+        choice = self._choices.get(n.bit_length())
+        if choice is None:
+            choice = self._choices.setdefault(n.bit_length(), _ThreadChoice())
+        parallel = choice.pick() and self._parallel_lock.acquire(blocking=False)
+        t0 = time.perf_counter()
+        if parallel:
             try:
-                _evaluate_parallel(*args, min(threads, n))
+                if threads != current:
+                    numba.set_num_threads(threads)  # per calling thread in numba; restored below
+                try:
+                    _evaluate_parallel(*args, min(threads, n))
+                finally:
+                    if threads != current:
+                        numba.set_num_threads(current)
             finally:
                 self._parallel_lock.release()
         else:
             _evaluate_serial(*args)
+        choice.record(parallel, (time.perf_counter() - t0) / n)
         return out
 
     def evaluate_one(self, pose: np.ndarray) -> float:

@@ -274,3 +274,46 @@ def test_bench_measure_rows(model):
         assert r["poses_per_s"] > 0 and (r["width"], r["height"], r["cameras"]) == (80, 60, 4)
     assert rows[1]["speedup"] > 1
     assert "numba_spans" in format_table(rows)
+
+
+def test_non_finite_poses_and_threads_argument(model):
+    rig = default_rig((80, 60))
+    ev = SilhouetteEvaluator(rig, model, threads=1)
+    ev.set_observation(raster.render_pose(rig, model, model.default_pose))
+    q = np.repeat(model.default_pose[None], 20, axis=0)
+    ev2 = SilhouetteEvaluator(rig, model, threads=2)
+    ev2.set_observation(raster.render_pose(rig, model, model.default_pose))
+    assert np.array_equal(ev.evaluate(q), ev2.evaluate(q))
+    q[3, model.index("left_elbow")] = np.nan
+    with pytest.raises(ValueError, match="pose 3, joint 'left_elbow' is nan"):
+        ev.evaluate(q)
+    with pytest.raises(ValueError, match="threads must be None or >= 1, got 0"):
+        SilhouetteEvaluator(rig, model, threads=0)
+
+
+def test_thread_choice_prefers_the_faster_way_and_probes_with_back_off():
+    c = evaluator._ThreadChoice()
+    assert c.pick() is True  # nothing known: try the team first
+    c.record(True, 5e-3)  # a busy machine: the team waited for a time slice
+    assert c.pick() is False
+    c.record(False, 1e-4)
+    picks = []
+    for _ in range(200):
+        p = c.pick()
+        picks.append(p)
+        c.record(p, 5e-3 if p else 1e-4)
+    probes = [i for i, p in enumerate(picks) if p]
+    assert 2 <= len(probes) <= 6  # 8, 16, 32, 64, ... calls apart
+    assert all(b - a >= 8 for a, b in zip(probes, probes[1:]))
+    # The machine becomes quiet: the next probe wins and the team is used from then on.
+    picks = []
+    for _ in range(1100):
+        p = c.pick()
+        picks.append(p)
+        c.record(p, 5e-5 if p else 1e-4)
+    assert picks[-50:].count(True) >= 40
+    # Busy again: a couple of slow team calls and the caller's thread takes over.
+    for _ in range(3):
+        p = c.pick()
+        c.record(p, 5e-3 if p else 1e-4)
+    assert [c.pick() for _ in range(5)].count(False) >= 4

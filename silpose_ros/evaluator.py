@@ -9,8 +9,11 @@ For a batch of poses it returns the pooled silhouette residual ``|r XOR s| / |r 
 2. Per camera, each tapered capsule's two spheres are projected to discs. **Approximation:** a sphere of radius
    ``r`` at camera-frame depth ``z`` becomes the disc centred at the projection of the sphere centre with radius
    ``f r / z``. The exact outline is an ellipse, stretched away from the principal point by about ``1/cos`` of
-   the viewing angle and slightly shifted outwards; the tests measure what that costs against the pixel-exact
-   :mod:`silpose_ros.raster`. The capsule's outline is then taken as the convex hull of the two discs (exact for
+   the viewing angle and slightly shifted outwards. The disc always lies inside that ellipse, so the evaluator
+   never covers a pixel the exact silhouette lacks; against the pixel-exact :mod:`silpose_ros.raster`, with
+   plausible poses in the default rig, it misses 0.7 % of the silhouette area on average and at most about
+   2.7 % (residuals differ by 0.002-0.003 on average, at most 0.027; see test/test_evaluator.py). The capsule's
+   outline is then taken as the convex hull of the two discs (exact for
    the true ellipses, since perspective maps the hull of the spheres to the hull of their outlines).
    A part with a sphere closer than ``ZNEAR`` to the camera plane (or behind it) is skipped in that camera: its
    outline is unbounded there, and skipping keeps the residual finite and defined.
@@ -23,6 +26,10 @@ For a batch of poses it returns the pooled silhouette residual ``|r XOR s| / |r 
 
 Cameras with skew or ``fx != fy`` are handled: the hull is computed in isotropic coordinates in which rows stay
 rows, then mapped to columns by an affine function per row.
+
+Batches of at least ``PARALLEL_MIN_BATCH`` poses may be split over numba's threads; per range of batch sizes the
+evaluator times both ways and keeps the faster (see ``_ThreadChoice``), because on busy cores a thread team can
+stall for a scheduler time slice. Results are bit-identical either way.
 
 Compiled functions are cached on disk (numba ``cache=True``), so only the first import on a machine pays the
 compile (a few seconds); :func:`warmup` triggers it up front.

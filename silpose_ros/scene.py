@@ -315,8 +315,10 @@ class SceneRenderer:
     """Colour images of the room seen by every camera of ``rig``, with the avatar when a pose is given.
 
     ``samples``: multisampling of geometry edges (0: none). ``max_error_px``: avatar tessellation tolerance
-    (coarser than the mask renderer's default, since these images only need to look right). ``ctx``: share a
-    context (e.g. ``Renderer.ctx``) instead of creating one.
+    (a bound; measured errors are about a fifth of it). Coarser than the mask renderer's 0.1 px because the
+    avatar's vertices are most of a frame's cost on llvmpipe and these images go through background
+    subtraction and downscaling before anyone looks at a quarter pixel. ``ctx``: share a context (e.g.
+    ``Renderer.ctx``) instead of creating one.
 
     Per frame: the room, rendered once (its lighting never changes and the avatar casts no shadow), is copied
     into the frame buffer with its depth, the avatar is drawn over it with depth test, and one post pass
@@ -324,7 +326,7 @@ class SceneRenderer:
     thus shaded once, not per frame.
     """
 
-    def __init__(self, rig: Rig, model: AvatarModel | None = None, samples: int = 4, max_error_px: float = 0.25,
+    def __init__(self, rig: Rig, model: AvatarModel | None = None, samples: int = 4, max_error_px: float = 0.5,
                  near: float = 0.05, far: float = 100.0, ctx=None, clothing: np.ndarray | None = None,
                  room_lower=ROOM_LOWER, room_upper=ROOM_UPPER, furniture=FURNITURE):
         self.rig = rig

@@ -99,7 +99,8 @@ def measure(resolutions: Iterable = DEFAULT_RESOLUTIONS, batch: int | Sequence[i
     return rows
 
 
-def format_table(rows: list[dict]) -> str:
+def format_rows(rows: list[dict]) -> str:
+    """The rows of :func:`measure` as a fixed-width text table."""
     head = f"{'method':<13} {'resolution':>10} {'cams':>4} {'batch':>6} {'poses/s':>11} {'us/call':>10} {'speedup':>8}"
     out = [head, "-" * len(head)]
     for r in rows:
@@ -107,6 +108,9 @@ def format_table(rows: list[dict]) -> str:
         out.append(f"{r['method']:<13} {str(r['width']) + 'x' + str(r['height']):>10} {r['cameras']:>4} "
                    f"{r['batch']:>6} {r['poses_per_s']:>11,.0f} {r['us_per_call']:>10.1f} {sp:>8}")
     return "\n".join(out)
+
+
+format_table = format_rows
 
 
 def main(argv=None) -> int:
@@ -122,7 +126,7 @@ def main(argv=None) -> int:
         rows = measure(a.resolutions, a.batch, a.seconds, baseline=not a.no_baseline)
     except ValueError as exc:
         p.error(str(exc))
-    print(format_table(rows))
+    print(format_rows(rows))
     if a.json:
         text = json.dumps(rows, indent=2)
         if a.json == "-":

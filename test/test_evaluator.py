@@ -265,7 +265,7 @@ def test_errors_name_what_is_wrong(model):
 
 
 def test_bench_measure_rows(model):
-    from silpose_ros.bench_evaluator import format_table, measure
+    from silpose_ros.bench_evaluator import format_rows, measure
     rows = measure(["80x60"], [1, 16], seconds=0.05)
     methods = [r["method"] for r in rows]
     assert methods == ["numpy_raster", "numba_spans", "numba_spans"]
@@ -273,7 +273,7 @@ def test_bench_measure_rows(model):
         assert {"width", "height", "cameras", "batch", "poses_per_s", "us_per_call"} <= set(r)
         assert r["poses_per_s"] > 0 and (r["width"], r["height"], r["cameras"]) == (80, 60, 4)
     assert rows[1]["speedup"] > 1
-    assert "numba_spans" in format_table(rows)
+    assert "numba_spans" in format_rows(rows)
 
 
 def test_non_finite_poses_and_threads_argument(model):

@@ -137,8 +137,15 @@ def _to_cp(img: np.ndarray) -> np.ndarray:
 
 
 # ------------------------------------------------------------------------------------------ kernels
-def _segment_numpy(x, samples, k, target, log_target, shadow, kc, target_s, lo, hi):
-    """x (C, P), samples (N, C, P), k (C, P) = 1/(2 sigma^2), target (P,) = N * thr^C / norm -> fg (P,)."""
+def _outside(x, lo, hi):
+    """Distance of x from the interval [lo, hi] (0 inside)."""
+    return np.maximum(np.maximum(lo - x, x - hi), np.float32(0.0))
+
+
+def _segment_numpy(x, samples, k, target, log_target, box, shadow, kc, target_s, log_target_s, cbox, lo, hi,
+                   log_n):
+    """Plane layout: x (C, P), samples (N, C, P), k (C, P) = 1/(2 sigma^2), target (P,) = N thr^C / norm,
+    box (2, C, P) per-pixel sample min/max, cbox (6, P) chromaticity r, g and brightness s min/max -> fg (P,)."""
     n, c, p = samples.shape
     xf = x.astype(np.float32)
     e = np.zeros(p, np.float32)
@@ -147,7 +154,17 @@ def _segment_numpy(x, samples, k, target, log_target, shadow, kc, target_s, lo, 
         e += d * d * k[j]
     # exp(-e) >= target <=> e <= -log(target): decides most background pixels without an exp pass
     idx = np.flatnonzero(e > log_target)
-    xs, ks, ts, accs = xf[:, idx], k[:, idx], target[idx], np.exp(-e[idx])
+    xs, ks = xf[:, idx], k[:, idx]
+    # Every sample lies inside the per-pixel box, so the distance to the box bounds every e_i from below: far
+    # outside it the whole sum is below the threshold and the samples need not be read (most of a person).
+    eb = np.zeros(idx.size, np.float32)
+    for j in range(c):
+        d = _outside(xs[j], box[0, j, idx].astype(np.float32), box[1, j, idx].astype(np.float32))
+        eb += d * d * ks[j]
+    sure = eb > log_n + log_target[idx]
+    fg_idx = [idx[sure]]
+    keep = ~sure
+    idx, xs, ks, ts, accs = idx[keep], xs[:, keep], ks[:, keep], target[idx[keep]], np.exp(-e[idx[keep]])
     for i in range(1, n):
         if idx.size == 0:
             break
@@ -161,10 +178,12 @@ def _segment_numpy(x, samples, k, target, log_target, shadow, kc, target_s, lo, 
         if i % 3 == 0 or i == n - 1:
             keep = accs < ts
             idx, xs, ks, ts, accs = idx[keep], xs[:, keep], ks[:, keep], ts[keep], accs[keep]
+    idx = np.concatenate(fg_idx + [idx])
     fg = np.zeros(p, bool)
     fg[idx] = True
     if shadow and idx.size:
-        fg[idx] = ~_shadow_numpy(xs, samples[:, :, idx], kc[:, idx], target_s[idx], lo, hi)
+        fg[idx] = ~_shadow_numpy(xf[:, idx], samples, idx, kc[:, idx], log_target_s[idx], target_s[idx],
+                                 cbox[:, idx], lo, hi, log_n)
     return fg
 
 
@@ -176,71 +195,86 @@ def _chroma(v):
     return v[..., 0, :] * inv, v[..., 1, :] * inv, s
 
 
-def _shadow_numpy(xs, s, kc, target_s, lo, hi):
+def _shadow_numpy(xs, samples, idx, kc, log_ts, target_s, cbox, lo, hi, log_n):
+    """Which of the pixels idx (values xs (3, M)) are shadows or highlights (see the module doc)."""
     rt, gt, st = _chroma(xs)
-    ri, gi, si = _chroma(s)  # (N, M)
-    ratio = st[None, :] / np.maximum(si, np.float32(1e-3))
+    out = np.zeros(idx.size, bool)
+    # no sample in the brightness-ratio window, or chromaticity far outside the samples' range: not a shadow
+    dr = _outside(rt, cbox[0], cbox[1])
+    dg = _outside(gt, cbox[2], cbox[3])
+    possible = ((st >= lo * cbox[4]) & (st <= hi * cbox[5])
+                & (dr * dr * kc[0] + dg * dg * kc[1] <= log_n + log_ts))
+    sel = np.flatnonzero(possible)
+    if sel.size == 0:
+        return out
+    ri, gi, si = _chroma(samples[:, :, idx[sel]])  # (N, M')
+    ratio = st[sel][None, :] / np.maximum(si, np.float32(1e-3))
     inside = (ratio >= lo) & (ratio <= hi)
-    e = (rt - ri) ** 2 * kc[0] + (gt - gi) ** 2 * kc[1]
+    e = (rt[sel] - ri) ** 2 * kc[0, sel] + (gt[sel] - gi) ** 2 * kc[1, sel]
     dens = np.where(inside, np.exp(-e), np.float32(0)).sum(axis=0)
-    return dens >= target_s
+    out[sel] = dens >= target_s[sel]
+    return out
 
 
-def _segment_numba_py(x, first, samples, k, target, log_target, shadow, kc, target_s, lo, hi, out):
-    """Per-pixel layout: x (P, C), samples (P, N, C), k (P, C), kc (P, 2); a pixel's samples are contiguous,
-    so a pixel decided after one sample touches one cache line and an undecided one reads straight on."""
+def _segment_numba_py(x, first, samples, k, target, log_target, box, shadow, kc, target_s, log_target_s, cbox,
+                      lo, hi, log_n, out):
+    """Pixel layout: x (P, C), first (P, C) = sample 0, samples (P, N, C), k (P, C), box (P, 2, C), kc (P, 2),
+    cbox (P, 6). A pixel's samples are contiguous, so an undecided pixel reads straight on."""
     p, n, c = samples.shape
     for q in range(p):
-        # Sample 0 again from its own (P, C) copy: a pixel it decides then never touches the big array, which
-        # keeps the memory traffic of an all-background image to a few bytes per pixel.
+        # Sample 0 from its own (P, C) copy: a pixel it decides never touches the big array, which keeps the
+        # memory traffic of the background (most of the image) to a few bytes per pixel.
         e = 0.0
         for j in range(c):
             d = np.float32(x[q, j]) - np.float32(first[q, j])
             e += d * d * k[q, j]
-        if e <= log_target[q]:
+        if e <= log_target[q]:  # exp(-e) >= target, without computing exp
             out[q] = False
             continue
-        acc = math.exp(-e) if e < _EXP_CUTOFF else 0.0
+        # lower bound of every sample's e from the per-pixel sample box (see _segment_numpy)
+        eb = 0.0
+        for j in range(c):
+            xv = np.float32(x[q, j])
+            d = max(np.float32(box[q, 0, j]) - xv, xv - np.float32(box[q, 1, j]), 0.0)
+            eb += d * d * k[q, j]
         fg = True
-        tq = target[q]
-        for i in range(1, n):
-            e = 0.0
-            for j in range(c):
-                d = np.float32(x[q, j]) - np.float32(samples[q, i, j])
-                e += d * d * k[q, j]
-            if acc == 0.0:
-                # exp(-e) >= tq  <=>  e <= -log(tq): most background pixels end here without any exp
-                if e <= log_target[q]:
-                    fg = False
-                    break
-                if e < _EXP_CUTOFF:
-                    acc = math.exp(-e)
-            elif e < _EXP_CUTOFF:
-                acc += math.exp(-e)
-                if acc >= tq:
-                    fg = False
-                    break
-        if fg and shadow:
-            st = np.float32(x[q, 0]) + np.float32(x[q, 1]) + np.float32(x[q, 2])
-            inv = 255.0 / max(st, 1e-3)
-            rt = np.float32(x[q, 0]) * inv
-            gt = np.float32(x[q, 1]) * inv
-            acc = 0.0
-            tq = target_s[q]
-            for i in range(n):
-                si = np.float32(samples[q, i, 0]) + np.float32(samples[q, i, 1]) + np.float32(samples[q, i, 2])
-                ratio = st / max(si, 1e-3)
-                if ratio < lo or ratio > hi:
-                    continue
-                inv = 255.0 / max(si, 1e-3)
-                dr = rt - np.float32(samples[q, i, 0]) * inv
-                dg = gt - np.float32(samples[q, i, 1]) * inv
-                e = dr * dr * kc[q, 0] + dg * dg * kc[q, 1]
+        if eb <= log_n + log_target[q]:
+            acc = math.exp(-e) if e < _EXP_CUTOFF else 0.0
+            tq = target[q]
+            for i in range(1, n):
+                e = 0.0
+                for j in range(c):
+                    d = np.float32(x[q, j]) - np.float32(samples[q, i, j])
+                    e += d * d * k[q, j]
                 if e < _EXP_CUTOFF:
                     acc += math.exp(-e)
                     if acc >= tq:
                         fg = False
                         break
+        if fg and shadow:
+            st = np.float32(x[q, 0]) + np.float32(x[q, 1]) + np.float32(x[q, 2])
+            inv = 255.0 / max(st, 1e-3)
+            rt = np.float32(x[q, 0]) * inv
+            gt = np.float32(x[q, 1]) * inv
+            dr = max(cbox[q, 0] - rt, rt - cbox[q, 1], 0.0)
+            dg = max(cbox[q, 2] - gt, gt - cbox[q, 3], 0.0)
+            if (st >= lo * cbox[q, 4] and st <= hi * cbox[q, 5]
+                    and dr * dr * kc[q, 0] + dg * dg * kc[q, 1] <= log_n + log_target_s[q]):
+                acc = 0.0
+                tq = target_s[q]
+                for i in range(n):
+                    si = np.float32(samples[q, i, 0]) + np.float32(samples[q, i, 1]) + np.float32(samples[q, i, 2])
+                    if st < lo * si or st > hi * si:
+                        continue
+                    inv = 255.0 / max(si, 1e-3)
+                    dr = rt - np.float32(samples[q, i, 0]) * inv
+                    dg = gt - np.float32(samples[q, i, 1]) * inv
+                    e = dr * dr * kc[q, 0] + dg * dg * kc[q, 1]
+                    if e < _EXP_CUTOFF:
+                        acc += math.exp(-e)
+                        if acc >= tq:
+                            fg = False
+                            break
         out[q] = fg
 
 
@@ -397,18 +431,27 @@ class BackgroundModel:
         log_t = math.log(n) + c * math.log(p.threshold) + np.log(_SQRT_2PI * sigma.astype(np.float64)).sum(0)
         self._target = np.exp(log_t).astype(np.float32)
         self._log_target = (-log_t).astype(np.float32)
+        self._log_n = np.float32(math.log(n))
+        box = np.stack([samples.min(axis=0), samples.max(axis=0)])  # (2, C, P)
         if c == 3:
-            r, g, _ = _chroma(samples)
+            r, g, bright = _chroma(samples)
+            cbox = np.stack([r.min(0), r.max(0), g.min(0), g.max(0), bright.min(0), bright.max(0)])
             cd = np.stack([np.abs(np.diff(r, axis=0)), np.abs(np.diff(g, axis=0))], axis=1)
             mc = np.median(cd, axis=0) if cd.shape[0] else np.zeros((2, npx), np.float32)
             sc = np.clip(mc / np.float32(0.68 * math.sqrt(2.0)), p.min_chroma_sigma, None).astype(np.float32)
             self._kc = (0.5 / (sc * sc)).astype(np.float32)
             log_ts = math.log(n) + 2 * math.log(p.shadow_threshold) + np.log(_SQRT_2PI * sc.astype(np.float64)).sum(0)
             self._target_s = np.exp(log_ts).astype(np.float32)
+            self._log_target_s = (-log_ts).astype(np.float32)
         else:
             self._kc = np.ones((2, npx), np.float32)
             self._target_s = np.ones(npx, np.float32)
+            self._log_target_s = np.zeros(npx, np.float32)
+            cbox = np.zeros((6, npx), np.float32)
+        self._box, self._cbox = box, cbox.astype(np.float32)
         self._k_pc, self._kc_pc = np.ascontiguousarray(self._k.T), np.ascontiguousarray(self._kc.T)
+        self._box_pc = np.ascontiguousarray(box.transpose(2, 0, 1))
+        self._cbox_pc = np.ascontiguousarray(self._cbox.T)
         self._frames = stack
         self._shape = stack.shape[1:]
 
@@ -441,11 +484,11 @@ class BackgroundModel:
         if self._pixel_major:
             x = units.reshape(-1, c)
             out = np.empty(x.shape[0], bool)
-            _segment_numba(x, first, samples, self._k_pc, self._target, self._log_target, shadow, self._kc_pc,
-                           self._target_s, lo, hi, out)
+            _segment_numba(x, first, samples, self._k_pc, self._target, self._log_target, self._box_pc, shadow,
+                           self._kc_pc, self._target_s, self._log_target_s, self._cbox_pc, lo, hi, self._log_n, out)
         else:
-            out = _segment_numpy(_to_cp(units), samples, self._k, self._target, self._log_target, shadow, self._kc,
-                                 self._target_s, lo, hi)
+            out = _segment_numpy(_to_cp(units), samples, self._k, self._target, self._log_target, self._box, shadow,
+                                 self._kc, self._target_s, self._log_target_s, self._cbox, lo, hi, self._log_n)
         return out.reshape(self._shape[:2])
 
     def segment(self, image: np.ndarray) -> np.ndarray:

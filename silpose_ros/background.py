@@ -289,8 +289,7 @@ def clean_mask(mask: np.ndarray, params: BackgroundParams | None = None) -> np.n
     """Morphological open/close, small-blob removal, largest components, hole filling (see module doc)."""
     import cv2
     p = params or BackgroundParams()
-    m = np.ascontiguousarray(mask, dtype=np.uint8)
-    m[m > 0] = 1
+    m = (np.asarray(mask) != 0).astype(np.uint8)  # a copy: the caller's mask is never modified
     if p.open_size > 1:
         m = cv2.morphologyEx(m, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (p.open_size,) * 2))
     if p.close_size > 1:
@@ -311,16 +310,22 @@ def clean_mask(mask: np.ndarray, params: BackgroundParams | None = None) -> np.n
                 lut[keep_ids] = 1
                 m = lut[labels]
     max_hole = p.max_hole_fraction * area
-    if max_hole > 0 and m.any():
-        inv = (1 - m).astype(np.uint8)
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(inv, connectivity=4)
-        if n > 1:
-            x, y, w, h, a = (stats[:, i] for i in range(5))
-            touches = (x == 0) | (y == 0) | (x + w == m.shape[1]) | (y + h == m.shape[0])
-            fill = (~touches) & (a <= max_hole)
-            fill[0] = False  # label 0 is the foreground itself in the inverted image
-            if fill.any():
-                m = m | fill.astype(np.uint8)[labels]
+    if max_hole > 0:
+        rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
+        if rows.size:
+            # Holes lie inside the foreground's bounding box; one pixel more all round is background that
+            # connects to everything outside, so labelling that window finds the same holes as the whole image.
+            y0, y1 = max(rows[0] - 1, 0), min(rows[-1] + 2, m.shape[0])
+            x0, x1 = max(cols[0] - 1, 0), min(cols[-1] + 2, m.shape[1])
+            win = m[y0:y1, x0:x1]
+            n, labels, stats, _ = cv2.connectedComponentsWithStats(1 - win, connectivity=4)
+            if n > 1:
+                x, y, w, h, a = (stats[:, i] for i in range(5))
+                touches = (x == 0) | (y == 0) | (x + w == win.shape[1]) | (y + h == win.shape[0])
+                fill = (~touches) & (a <= max_hole)
+                fill[0] = False  # label 0 is the foreground itself in the inverted window
+                if fill.any():
+                    m[y0:y1, x0:x1] = win | fill.astype(np.uint8)[labels]
     return m.astype(bool)
 
 

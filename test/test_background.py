@@ -216,6 +216,16 @@ def test_clean_mask():
     assert out[50, 50] and out[41, 41]
     assert not out[65, 50]
     assert not out[5, 5] and not out[91, 91]
+    # a U open to the image border is not a hole, a ring touching the border still has one
+    u = np.zeros((60, 60), bool)
+    u[0:30, 10:40] = True
+    u[0:25, 20:30] = False
+    u[40:60, 40:60] = True
+    u[48:52, 48:52] = False
+    before = u.copy()
+    out = clean_mask(u, p)
+    assert np.array_equal(u, before)  # the input is left alone
+    assert not out[10, 25] and out[50, 50]
     # largest components
     two = np.zeros((100, 100), bool)
     two[10:40, 10:40] = True

@@ -219,13 +219,13 @@ def test_clean_mask():
     # a U open to the image border is not a hole, a ring touching the border still has one
     u = np.zeros((60, 60), bool)
     u[0:30, 10:40] = True
-    u[0:25, 20:30] = False
+    u[0:4, 24:27] = False  # a small notch, open to the top border
     u[40:60, 40:60] = True
     u[48:52, 48:52] = False
     before = u.copy()
     out = clean_mask(u, p)
     assert np.array_equal(u, before)  # the input is left alone
-    assert not out[10, 25] and out[50, 50]
+    assert not out[1, 25] and out[50, 50]
     # largest components
     two = np.zeros((100, 100), bool)
     two[10:40, 10:40] = True

@@ -42,7 +42,7 @@ class AnnealConfig:
     nlimit: float = 5.0
     cooling: float = 0.9
     start_temperature: float | None = None  # None: the automatic rule above
-    initial_acceptance: float = 0.8
+    initial_acceptance: float = 0.3
     random_move_probability: float = 0.1
     step_scale: float = 1.0
     min_step_factor: float = 0.1
@@ -148,83 +148,138 @@ class Annealer:
         props[rows, j] = np.clip(np.where(random_move, lo + rnd[:, 2] * (hi - lo), small), lo, hi)
         return props
 
-    def _probe_temperature(self, state, e, stream):
-        n = 2 * self.dof
-        probes = self._proposals(state, stream.peek(n), 1.0)
-        stream.consume(n)
-        de = self.energy(probes) - e
-        worse = de[de > 0]
-        scale = float(worse.mean()) if worse.size else 1e-3
-        return -scale / math.log(self.config.initial_acceptance), probes, de
-
     def auto_start_temperature(self, start) -> tuple[float, int]:
         """The automatic start temperature at ``start`` and the evaluations it took."""
-        state = np.clip(np.asarray(start, float), self.lower, self.upper)
-        e = float(self.energy(state[None, :])[0])
-        T0, probes, _ = self._probe_temperature(state, e, _RandomStream(self.config.seed + 7919, self.dof))
-        return T0, len(probes) + 1
+        chain = _Chain(self, np.asarray(start, float), self.config.seed + 7919)
+        chain.begin(float(self.energy(chain.state[None, :])[0]))
+        probes = chain.probes()
+        chain.set_probe_energies(probes, self.energy(probes))
+        return chain.T0, len(probes) + 1
 
     def run(self, start, start_temperature: float | None = None) -> AnnealResult:
-        cfg = self.config
-        t_start = time.perf_counter()
-        D = self.dof
-        state = np.clip(np.asarray(start, float), self.lower, self.upper)
-        e = float(self.energy(state[None, :])[0])
-        evaluations = computed = 1
-        best, best_e = state.copy(), e
-        trace = [(1, e, state.copy())]
-        stream = _RandomStream(cfg.seed, D)
+        """One chain from ``start``."""
+        return self.run_many([start], start_temperature=start_temperature)[0]
 
-        T0 = start_temperature if start_temperature is not None else cfg.start_temperature
+    def run_many(self, starts, seeds=None, start_temperature: float | None = None) -> list[AnnealResult]:
+        """Independent chains, one per start pose, run in lockstep so that their proposals share one energy call.
+
+        Each chain is exactly the chain ``run`` would produce alone with its seed (default: config.seed + i).
+        """
+        seeds = [self.config.seed + i for i in range(len(starts))] if seeds is None else list(seeds)
+        t0 = time.perf_counter()
+        chains = [_Chain(self, np.asarray(s, float), seed) for s, seed in zip(starts, seeds)]
+        e0 = self.energy(np.stack([c.state for c in chains]))
+        T0 = start_temperature if start_temperature is not None else self.config.start_temperature
+        for c, e in zip(chains, e0):
+            c.begin(float(e))
         if T0 is None:
-            T0, probes, de = self._probe_temperature(state, e, stream)
-            evaluations += len(probes)
-            computed += len(probes)
-            i = int(np.argmin(de))
-            if de[i] < 0:  # a probe that improved is a state seen: the best-state rule keeps it
-                best, best_e = probes[i].copy(), float(e + de[i])
-                trace.append((evaluations, best_e, best.copy()))
-        T0 = float(T0)
+            probes = [c.probes() for c in chains]
+            energies = self.energy(np.concatenate(probes))
+            offsets = np.cumsum([0] + [len(p) for p in probes])
+            for i, c in enumerate(chains):
+                c.set_probe_energies(probes[i], energies[offsets[i]:offsets[i + 1]])
+        else:
+            for c in chains:
+                c.set_temperature(float(T0))
+        active = list(chains)
+        while active:
+            props = [c.propose() for c in active]
+            energies = self.energy(np.concatenate(props))
+            offsets = np.cumsum([0] + [len(p) for p in props])
+            for i, c in enumerate(active):
+                c.decide(props[i], energies[offsets[i]:offsets[i + 1]])
+            active = [c for c in active if not c.done]
+        seconds = time.perf_counter() - t0
+        return [c.result(seconds) for c in chains]
 
-        max_tests = int(round(cfg.nover * D))
-        accept_limit = cfg.nlimit * D
-        stop_below = 0.2 * cfg.nlimit * D
-        T = T0
-        steps: list[StepStats] = []
-        converged = False
-        recent_rate = 0.5
-        while True:
-            step_factor = max(cfg.min_step_factor, math.sqrt(T / T0))
-            tested = accepted = 0
-            while tested < max_tests and accepted <= accept_limit:
-                k = int(min(max_tests - tested, cfg.max_batch, max(1, round(1.0 / max(recent_rate, 1e-3)))))
-                rnd = stream.peek(k)
-                props = self._proposals(state, rnd, step_factor)
-                energies = self.energy(props)
-                computed += k
-                de = energies - e
-                with np.errstate(over="ignore"):
-                    ok = (de <= 0) | (rnd[:, 4] < np.exp(-np.maximum(de, 0) / T))
-                hit = np.flatnonzero(ok)
-                used = int(hit[0]) + 1 if hit.size else k
-                evaluations += used
-                tested += used
-                stream.consume(used)
-                if hit.size:
-                    # Rejected proposals were worse than the current state, so only the accepted one can beat
-                    # the best state.
-                    state, e = props[hit[0]].copy(), float(energies[hit[0]])
-                    accepted += 1
-                    if e < best_e:
-                        best, best_e = state.copy(), e
-                        trace.append((evaluations, e, state.copy()))
-                recent_rate = 0.7 * recent_rate + 0.3 * ((1.0 if hit.size else 0.0) / used)
-            steps.append(StepStats(T, tested, accepted, best_e))
-            if accepted < stop_below:
-                converged = True
-                break
-            if T < cfg.min_temperature_ratio * T0 or len(steps) >= cfg.max_temperature_steps:
-                break
-            T *= cfg.cooling
-        return AnnealResult(best, best_e, evaluations, computed, len(steps), T0, time.perf_counter() - t_start,
-                            converged, steps, trace)
+
+class _Chain:
+    """One Metropolis chain under the paper's schedule, driven proposal batch by proposal batch."""
+
+    def __init__(self, annealer: Annealer, start: np.ndarray, seed: int):
+        self.a = annealer
+        self.cfg = annealer.config
+        self.state = np.clip(start, annealer.lower, annealer.upper)
+        self.stream = _RandomStream(seed, annealer.dof)
+        D = annealer.dof
+        self.max_tests = max(1, int(round(self.cfg.nover * D)))
+        self.accept_limit = self.cfg.nlimit * D
+        self.stop_below = 0.2 * self.cfg.nlimit * D
+        self.steps: list[StepStats] = []
+        self.done = False
+        self.converged = False
+        self.recent_rate = 0.5
+        self.tested = self.accepted = 0
+
+    def begin(self, e: float) -> None:
+        self.e = e
+        self.evaluations = self.computed = 1
+        self.best, self.best_e = self.state.copy(), e
+        self.trace = [(1, e, self.state.copy())]
+
+    def probes(self) -> np.ndarray:
+        n = 2 * self.a.dof
+        rnd = self.stream.peek(n).copy()
+        rnd[:, 1] = 1.0  # small changes only: a random-value move's dE says nothing about the local landscape
+        self.stream.consume(n)
+        return self.a._proposals(self.state, rnd, 1.0)
+
+    def set_probe_energies(self, probes: np.ndarray, energies: np.ndarray) -> None:
+        de = energies - self.e
+        worse = de[de > 0]
+        scale = float(np.median(worse)) if worse.size else 1e-3
+        self.evaluations += len(probes)
+        self.computed += len(probes)
+        i = int(np.argmin(de))
+        if de[i] < 0:  # a probe that improved is a state seen: the best-state rule keeps it
+            self.best, self.best_e = probes[i].copy(), float(energies[i])
+            self.trace.append((self.evaluations, self.best_e, self.best.copy()))
+        self.set_temperature(-scale / math.log(self.cfg.initial_acceptance))
+
+    def set_temperature(self, T0: float) -> None:
+        self.T0 = self.T = T0
+        self.step_factor = 1.0
+
+    def propose(self) -> np.ndarray:
+        k = int(min(self.max_tests - self.tested, self.cfg.max_batch,
+                    max(1, round(1.0 / max(self.recent_rate, 1e-3)))))
+        self._rnd = self.stream.peek(k)
+        return self.a._proposals(self.state, self._rnd, self.step_factor)
+
+    def decide(self, props: np.ndarray, energies: np.ndarray) -> None:
+        k = len(props)
+        self.computed += k
+        de = energies - self.e
+        with np.errstate(over="ignore"):
+            ok = (de <= 0) | (self._rnd[:, 4] < np.exp(-np.maximum(de, 0) / self.T))
+        hit = np.flatnonzero(ok)
+        used = int(hit[0]) + 1 if hit.size else k
+        self.evaluations += used
+        self.tested += used
+        self.stream.consume(used)
+        if hit.size:
+            # Rejected proposals were worse than the current state, so only the accepted one can beat the best.
+            self.state, self.e = props[hit[0]].copy(), float(energies[hit[0]])
+            self.accepted += 1
+            if self.e < self.best_e:
+                self.best, self.best_e = self.state.copy(), self.e
+                self.trace.append((self.evaluations, self.e, self.state.copy()))
+        self.recent_rate = 0.7 * self.recent_rate + 0.3 * ((1.0 if hit.size else 0.0) / used)
+        if self.tested >= self.max_tests or self.accepted > self.accept_limit:
+            self._end_step()
+
+    def _end_step(self) -> None:
+        cfg = self.cfg
+        self.steps.append(StepStats(self.T, self.tested, self.accepted, self.best_e))
+        if self.accepted < self.stop_below:
+            self.converged = self.done = True
+        elif self.T < cfg.min_temperature_ratio * self.T0 or len(self.steps) >= cfg.max_temperature_steps:
+            self.done = True
+        else:
+            self.T *= cfg.cooling
+            self.step_factor = max(cfg.min_step_factor, math.sqrt(self.T / self.T0))
+        self.tested = self.accepted = 0
+
+    def result(self, seconds: float) -> AnnealResult:
+        return AnnealResult(self.best, self.best_e, self.evaluations, self.computed, len(self.steps), self.T0,
+                            seconds, self.converged, self.steps, self.trace)

@@ -4,10 +4,12 @@
 
 Start pose (``single`` mode, the paper's protocol: nothing is known about the person but the silhouettes):
 1. the centroid of each camera's silhouette is back-projected to a ray; the point closest to all rays (least
-   squares) gives the person's place on the floor and the height of their centre, which sets root_z relative to
-   the default stance (a crouching person's centre is lower);
-2. the model's default pose is tried there at ``heading_candidates`` evenly spaced headings and the best
-   silhouette match is kept. These evaluations count in the totals.
+   squares) gives the person's place on the floor;
+2. a few prototype stances (standing, crouching, bending forward; feet on the floor) are tried there at
+   ``heading_candidates`` evenly spaced headings, and the ``restarts`` best silhouette matches become the start
+   poses of as many independent annealing chains (each one exactly the paper's annealing, run in lockstep so
+   their proposals share evaluator calls); the chain with the lowest silhouette residual wins. All these
+   evaluations count in the totals. ``restarts = 1`` is the paper's single run.
 ``tracking`` mode starts from the previous estimate instead, with its own start temperature and step scale.
 """
 from __future__ import annotations
@@ -20,6 +22,15 @@ import numpy as np
 from .anneal import AnnealConfig, Annealer, AnnealResult
 from .avatar import AvatarModel
 from .cameras import Rig, parse_resolution
+from .poses import on_floor
+
+# Prototype stances for the start-pose search: joint values on top of the model's default pose.
+PROTOTYPES = {
+    "stand": {},
+    "crouch": {"left_hip_pitch": 1.2, "right_hip_pitch": 1.2, "left_knee": 1.6, "right_knee": 1.6,
+               "spine_pitch": 0.5},
+    "bend": {"spine_pitch": 0.9},
+}
 
 MODES = ("single", "tracking")
 
@@ -30,6 +41,7 @@ class EstimatorConfig:
     anneal: AnnealConfig = field(default_factory=AnnealConfig)
     mode: str = "single"
     heading_candidates: int = 8
+    restarts: int = 4
     tracking_start_temperature: float | None = None  # None: automatic rule, scaled by the factor below
     tracking_temperature_factor: float = 0.1
     tracking_step_scale: float = 0.4
@@ -41,6 +53,8 @@ class EstimatorConfig:
             raise ValueError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
         if self.heading_candidates < 1:
             raise ValueError(f"heading_candidates must be >= 1, got {self.heading_candidates}")
+        if self.restarts < 1:
+            raise ValueError(f"restarts must be >= 1, got {self.restarts}")
         if self.tracking_start_temperature is not None and self.tracking_start_temperature <= 0:
             raise ValueError("tracking_start_temperature must be > 0 or automatic")
         if not 0 < self.tracking_step_scale:
@@ -120,26 +134,21 @@ class PoseEstimator:
                                     f"two cameras to locate the person, got {used}")
         return np.linalg.solve(A, b)
 
-    def _default_centroid_height(self) -> float:
-        kin = self.model.forward(self.model.default_pose)
-        c = kin.centers[0]
-        w = (self.model.radii ** 2).mean(axis=1) * (np.linalg.norm(c[:, 1] - c[:, 0], axis=1) + self.model.radii.mean(axis=1))
-        return float((c.mean(axis=1)[:, 2] * w).sum() / w.sum())
-
-    def start_pose(self, silhouettes) -> tuple[np.ndarray, int]:
-        """A start pose derived from the silhouettes alone, and the number of evaluations it cost."""
+    def start_poses(self, silhouettes, count: int | None = None) -> tuple[np.ndarray, int]:
+        """Start poses derived from the silhouettes alone, best first, and the evaluations they cost."""
         m = self.model
+        count = self.config.restarts if count is None else count
         centre = self.locate(silhouettes)
-        q = m.default_pose.copy()
-        iz = m.index("root_z")
-        q[m.index("root_x")], q[m.index("root_y")] = centre[0], centre[1]
-        q[iz] = q[iz] + centre[2] - self._default_centroid_height()
+        protos = on_floor(m, np.stack([m.pose(**values) for values in PROTOTYPES.values()]))
         n = self.config.heading_candidates
-        cands = np.repeat(q[None], n, axis=0)
-        cands[:, m.index("root_yaw")] = -np.pi + 2 * np.pi * (np.arange(n) + 0.5) / n
+        headings = -np.pi + 2 * np.pi * (np.arange(n) + 0.5) / n
+        cands = np.repeat(protos, n, axis=0)
+        cands[:, m.index("root_x")], cands[:, m.index("root_y")] = centre[0], centre[1]
+        cands[:, m.index("root_yaw")] = np.tile(headings, len(protos))
         cands = m.clip(cands)
         res = self.evaluator.evaluate(cands)
-        return cands[int(np.argmin(res))], n
+        order = np.argsort(res, kind="stable")
+        return cands[order[:count]], len(cands)
 
     # ------------------------------------------------------------------ estimation
     def estimate(self, silhouettes, truth: np.ndarray | None = None, mode: str | None = None) -> Estimate:
@@ -161,16 +170,21 @@ class PoseEstimator:
             start, extra = self.previous.copy(), 0
             anneal_cfg = replace(anneal_cfg, step_scale=anneal_cfg.step_scale * cfg.tracking_step_scale)
             T0 = cfg.tracking_start_temperature
+            starts = start[None]
         else:
-            start, extra = self.start_pose(silhouettes)
+            starts, extra = self.start_poses(silhouettes)
+            start = starts[0]
         annealer = Annealer(self.evaluator.evaluate, self.model.lower, self.model.upper, self.model.steps, anneal_cfg)
         if mode == "tracking" and self.previous is not None and T0 is None:
             T0, extra = annealer.auto_start_temperature(start)
             T0 *= cfg.tracking_temperature_factor
-        result = annealer.run(start, start_temperature=T0)
+        runs = annealer.run_many(list(starts), start_temperature=T0)
+        result = min(runs, key=lambda r: r.residual)
+        extra += sum(r.evaluations for r in runs) - result.evaluations
+        computed_extra = sum(r.computed_evaluations for r in runs) - result.computed_evaluations
         self.previous = result.pose.copy()
         kp = self.model.keypoints_of(result.pose)[0]
         pos = float(self.model.positional_residual_cm(result.pose, truth)[0]) if truth is not None else None
         return Estimate(result.pose, result.residual, kp, start, result.evaluations + extra,
-                        result.computed_evaluations + extra, result.temperature_steps, result.start_temperature,
+                        result.computed_evaluations + extra + computed_extra, result.temperature_steps, result.start_temperature,
                         time.perf_counter() - t0, mode, result, pos)

@@ -81,7 +81,7 @@ def _activity(model: AvatarModel, kind: str, rng: np.random.Generator) -> dict[s
     return q
 
 
-def sample_poses(model: AvatarModel, rig: Rig, n: int, seed: int = 0, area=(1.6, 0.8)) -> np.ndarray:
+def sample_poses(model: AvatarModel, rig: Rig, n: int, seed: int = 0, area=(1.5, 0.75)) -> np.ndarray:
     """n plausible poses (N, D), each fully visible in every camera of ``rig``; deterministic for a seed.
 
     ``area`` is the half-extent (x, y) in metres of the floor region, around the capture volume's centre, where

@@ -132,3 +132,16 @@ def test_trace_is_monotone_and_ends_at_result():
 def test_bad_config_names_the_parameter(field, value):
     with pytest.raises(ValueError, match=field):
         AnnealConfig(**{field: value}).validate()
+
+
+def test_lockstep_chains_equal_separate_runs():
+    d = 8
+    lo, hi, st = _box(d)
+    f = lambda p: (p ** 2).sum(1) + 3 * np.sin(3 * p).sum(1)  # noqa: E731
+    an = Annealer(f, lo, hi, st, AnnealConfig(nover=5, nlimit=2))
+    starts = [np.full(d, 2.0), np.full(d, -3.0), np.zeros(d)]
+    together = an.run_many(starts, seeds=[5, 6, 7])
+    for s, seed, r in zip(starts, [5, 6, 7], together):
+        alone = Annealer(f, lo, hi, st, AnnealConfig(nover=5, nlimit=2, seed=seed)).run(s)
+        np.testing.assert_array_equal(alone.pose, r.pose)
+        assert alone.evaluations == r.evaluations and alone.temperature_steps == r.temperature_steps

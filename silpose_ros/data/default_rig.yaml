@@ -8,11 +8,11 @@ cameras:
     camera_info: &intrinsics
       image_width: 640
       image_height: 480
-      camera_matrix: {rows: 3, cols: 3, data: [400.0, 0.0, 319.5, 0.0, 400.0, 239.5, 0.0, 0.0, 1.0]}
+      camera_matrix: {rows: 3, cols: 3, data: [560.0, 0.0, 319.5, 0.0, 560.0, 239.5, 0.0, 0.0, 1.0]}
       distortion_model: plumb_bob
       distortion_coefficients: {rows: 1, cols: 5, data: [0.0, 0.0, 0.0, 0.0, 0.0]}
       rectification_matrix: {rows: 3, cols: 3, data: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]}
-      projection_matrix: {rows: 3, cols: 4, data: [400.0, 0.0, 319.5, 0.0, 0.0, 400.0, 239.5, 0.0, 0.0, 0.0, 1.0, 0.0]}
+      projection_matrix: {rows: 3, cols: 4, data: [560.0, 0.0, 319.5, 0.0, 0.0, 560.0, 239.5, 0.0, 0.0, 0.0, 1.0, 0.0]}
     pose: {position: [3.9, 1.9, 2.6], look_at: [0.0, 0.0, 0.9]}
   - name: cam_front_right
     camera_info: *intrinsics

@@ -462,9 +462,9 @@ class SilhouetteEvaluator:
         self._cams, self._dims = camera_arrays(rig)
         self._hmax = int(self._dims[:, 1].max())
         self._wmax = int(self._dims[:, 0].max())
-        self._pref = np.zeros((len(rig), self._hmax, self._wmax + 1), dtype=np.int32)
-        self._nr = 0
-        self._has_observation = False
+        # (row prefix sums (C, Hmax, Wmax + 1), |r|), replaced as one object so a concurrent evaluate() never
+        # pairs the prefix sums of one frame with the area of another.
+        self._obs: tuple[np.ndarray, int] | None = None
         self._parallel_lock = threading.Lock()
         self._choices: dict[int, _ThreadChoice] = {}  # by batch size bit length
 
@@ -473,21 +473,20 @@ class SilhouetteEvaluator:
         """Observed silhouettes: one (H, W) mask per camera (bool or uint8, non-zero = person)."""
         if len(masks) != len(self.rig):
             raise ValueError(f"set_observation: expected {len(self.rig)} masks (one per camera), got {len(masks)}")
-        pref = np.zeros_like(self._pref)
+        pref = np.zeros((len(self.rig), self._hmax, self._wmax + 1), dtype=np.int32)
         for i, (m, (w, h)) in enumerate(zip(masks, self._dims)):
             a = np.asarray(m)
             if a.shape != (h, w):
                 raise ValueError(f"set_observation: mask {i} ({self.rig[i].name}) must be {h}x{w} (H x W) like "
                                  f"its camera, got shape {a.shape}")
             np.cumsum(a != 0, axis=1, dtype=np.int32, out=pref[i, :h, 1:w + 1])
-        self._pref = pref
-        self._nr = int(sum(int(pref[i, :h, w].sum(dtype=np.int64)) for i, (w, h) in enumerate(self._dims)))
-        self._has_observation = True
+        nr = int(sum(int(pref[i, :h, w].sum(dtype=np.int64)) for i, (w, h) in enumerate(self._dims)))
+        self._obs = (pref, nr)
 
     @property
     def observed_area(self) -> int:
         """|r|: observed silhouette pixels over all cameras."""
-        return self._nr
+        return 0 if self._obs is None else self._obs[1]
 
     # -------------------------------------------------------------- evaluation
     def _poses(self, poses) -> np.ndarray:
@@ -504,14 +503,15 @@ class SilhouetteEvaluator:
 
     def evaluate(self, poses: np.ndarray) -> np.ndarray:
         """Residuals (N,) float64 in [0, 1] of poses (N, D); 0 where neither observation nor avatar covers a pixel."""
-        if not self._has_observation:
+        obs = self._obs
+        if obs is None:
             raise RuntimeError("evaluate: call set_observation(masks) first")
         Q = self._poses(poses)
         n = Q.shape[0]
         out = np.empty(n)
         m = self._m
-        args = (Q, m["jint"], m["jflt"], m["plink"], m["pflt"], m["rad"], self._cams, self._dims, self._pref,
-                self._nr, out)
+        args = (Q, m["jint"], m["jflt"], m["plink"], m["pflt"], m["rad"], self._cams, self._dims, obs[0],
+                obs[1], out)
         current = numba.get_num_threads()
         threads = current if self.threads is None else min(self.threads, numba.config.NUMBA_NUM_THREADS)
         # The lock keeps two Python threads from launching thread teams at once (the workqueue layer aborts on

@@ -111,6 +111,10 @@ class BackgroundParams:
         return tuple(f.name for f in fields(cls))
 
 
+def _sigma_levels(lo: float, hi: float) -> np.ndarray:
+    return np.exp(np.linspace(math.log(lo), math.log(hi), 256)).astype(np.float32)
+
+
 def _describe(shape) -> str:
     h, w = shape[:2]
     c = shape[2] if len(shape) == 3 else 1
@@ -216,19 +220,25 @@ def _shadow_numpy(xs, samples, idx, kc, log_ts, target_s, cbox, lo, hi, log_n):
     return out
 
 
-def _segment_numba_py(x, first, samples, k, target, log_target, box, shadow, kc, target_s, log_target_s, cbox,
-                      lo, hi, log_n, out):
-    """Pixel layout: x (P, C), first (P, C) = sample 0, samples (P, N, C), k (P, C), box (P, 2, C), kc (P, 2),
-    cbox (P, 6). A pixel's samples are contiguous, so an undecided pixel reads straight on."""
+def _segment_numba_py(x, first, samples, sidx, klut, llut, log_t0, box, shadow, kc, target_s, log_target_s,
+                      cbox, lo, hi, log_n, out):
+    """Pixel layout: x (P, C), first (P, C) = sample 0, samples (P, N, C), sidx (P, C) bandwidth level,
+    box (P, 2, C), kc (P, 2), cbox (P, 6). klut/llut: 1/(2 sigma^2) and log(sqrt(2 pi) sigma) per level;
+    log_t0 = log N + C log thr. A pixel's samples are contiguous, so an undecided pixel reads straight on; a
+    background pixel reads 3 bytes each of x, sample 0 and bandwidth levels, which keeps the memory traffic of
+    four cameras' models out of the way of each other."""
     p, n, c = samples.shape
+    kq = np.empty(c, np.float32)
     for q in range(p):
-        # Sample 0 from its own (P, C) copy: a pixel it decides never touches the big array, which keeps the
-        # memory traffic of the background (most of the image) to a few bytes per pixel.
+        log_t = log_t0
         e = 0.0
         for j in range(c):
+            lv = sidx[q, j]
+            kq[j] = klut[lv]
+            log_t += llut[lv]
             d = np.float32(x[q, j]) - np.float32(first[q, j])
-            e += d * d * k[q, j]
-        if e <= log_target[q]:  # exp(-e) >= target, without computing exp
+            e += d * d * kq[j]
+        if e <= -log_t:  # exp(-e) >= target = exp(log_t), without computing exp
             out[q] = False
             continue
         # lower bound of every sample's e from the per-pixel sample box (see _segment_numpy)
@@ -236,16 +246,16 @@ def _segment_numba_py(x, first, samples, k, target, log_target, box, shadow, kc,
         for j in range(c):
             xv = np.float32(x[q, j])
             d = max(np.float32(box[q, 0, j]) - xv, xv - np.float32(box[q, 1, j]), 0.0)
-            eb += d * d * k[q, j]
+            eb += d * d * kq[j]
         fg = True
-        if eb <= log_n + log_target[q]:
+        if eb <= log_n - log_t:
             acc = math.exp(-e) if e < _EXP_CUTOFF else 0.0
-            tq = target[q]
+            tq = math.exp(log_t)
             for i in range(1, n):
                 e = 0.0
                 for j in range(c):
                     d = np.float32(x[q, j]) - np.float32(samples[q, i, j])
-                    e += d * d * k[q, j]
+                    e += d * d * kq[j]
                 if e < _EXP_CUTOFF:
                     acc += math.exp(-e)
                     if acc >= tq:
@@ -285,8 +295,18 @@ else:  # pragma: no cover
 
 
 # ------------------------------------------------------------------------------------------ clean-up
+def _bbox(m: np.ndarray):
+    rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
+    if rows.size == 0:
+        return None
+    return rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+
+
 def clean_mask(mask: np.ndarray, params: BackgroundParams | None = None) -> np.ndarray:
-    """Morphological open/close, small-blob removal, largest components, hole filling (see module doc)."""
+    """Morphological open/close, small-blob removal, largest components, hole filling (see module doc).
+
+    Labelling runs on the foreground's bounding box only, and areas come from a bincount of the labels: OpenCV's
+    connectedComponentsWithStats costs several times the labelling itself."""
     import cv2
     p = params or BackgroundParams()
     m = (np.asarray(mask) != 0).astype(np.uint8)  # a copy: the caller's mask is never modified
@@ -295,12 +315,17 @@ def clean_mask(mask: np.ndarray, params: BackgroundParams | None = None) -> np.n
     if p.close_size > 1:
         m = cv2.morphologyEx(m, cv2.MORPH_CLOSE,
                              cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (p.close_size,) * 2))
+    box = _bbox(m)
+    if box is None:
+        return m.astype(bool)
     area = m.shape[0] * m.shape[1]
     min_area = p.min_blob_fraction * area
     if min_area > 0 or p.max_components > 0:
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+        y0, y1, x0, x1 = box
+        sub = m[y0:y1, x0:x1]
+        n, labels = cv2.connectedComponents(sub, connectivity=8, ltype=cv2.CV_32S)
         if n > 1:
-            areas = stats[1:, cv2.CC_STAT_AREA]
+            areas = np.bincount(labels.ravel(), minlength=n)[1:]
             order = np.argsort(-areas, kind="stable")
             keep_ids = [i + 1 for i in order if areas[i] >= min_area]
             if p.max_components > 0:
@@ -308,24 +333,23 @@ def clean_mask(mask: np.ndarray, params: BackgroundParams | None = None) -> np.n
             if len(keep_ids) < n - 1:
                 lut = np.zeros(n, np.uint8)
                 lut[keep_ids] = 1
-                m = lut[labels]
+                m[y0:y1, x0:x1] = lut[labels]
+                box = _bbox(m)
     max_hole = p.max_hole_fraction * area
-    if max_hole > 0:
-        rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
-        if rows.size:
-            # Holes lie inside the foreground's bounding box; one pixel more all round is background that
-            # connects to everything outside, so labelling that window finds the same holes as the whole image.
-            y0, y1 = max(rows[0] - 1, 0), min(rows[-1] + 2, m.shape[0])
-            x0, x1 = max(cols[0] - 1, 0), min(cols[-1] + 2, m.shape[1])
-            win = m[y0:y1, x0:x1]
-            n, labels, stats, _ = cv2.connectedComponentsWithStats(1 - win, connectivity=4)
-            if n > 1:
-                x, y, w, h, a = (stats[:, i] for i in range(5))
-                touches = (x == 0) | (y == 0) | (x + w == win.shape[1]) | (y + h == win.shape[0])
-                fill = (~touches) & (a <= max_hole)
-                fill[0] = False  # label 0 is the foreground itself in the inverted window
-                if fill.any():
-                    m[y0:y1, x0:x1] = win | fill.astype(np.uint8)[labels]
+    if max_hole > 0 and box is not None:
+        # Holes lie inside the foreground's bounding box; one pixel more all round is background that connects
+        # to everything outside, so labelling that window finds the same holes as labelling the whole image.
+        y0, y1, x0, x1 = box
+        y0, y1, x0, x1 = max(y0 - 1, 0), min(y1 + 1, m.shape[0]), max(x0 - 1, 0), min(x1 + 1, m.shape[1])
+        win = m[y0:y1, x0:x1]
+        n, labels = cv2.connectedComponents(1 - win, connectivity=4, ltype=cv2.CV_32S)
+        if n > 1:
+            areas = np.bincount(labels.ravel(), minlength=n)
+            fill = areas <= max_hole
+            fill[0] = False  # label 0 is the foreground itself in the inverted window
+            fill[np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))] = False
+            if fill.any():
+                m[y0:y1, x0:x1] = win | fill.astype(np.uint8)[labels]
     return m.astype(bool)
 
 
@@ -421,6 +445,16 @@ class BackgroundModel:
                                else samples.astype(np.int16), axis=0))
         m = np.median(diffs, axis=0).astype(np.float32)
         sigma = np.clip(m / np.float32(0.68 * math.sqrt(2.0)), p.min_sigma, p.max_sigma).astype(np.float32)
+        # Bandwidths are kept as one of 256 log-spaced levels (1.2 % apart for the default clamp): a byte per
+        # pixel and channel instead of float arrays, which is most of the memory a background pixel reads.
+        levels = _sigma_levels(p.min_sigma, p.max_sigma)
+        span = math.log(p.max_sigma / p.min_sigma)
+        if span > 0:
+            sidx = np.rint(np.log(sigma / np.float32(p.min_sigma)) * np.float32(255.0 / span))
+        else:
+            sidx = np.zeros_like(sigma)
+        sidx = np.clip(sidx, 0, 255).astype(np.uint8)
+        sigma = levels[sidx]
         if p.max_samples and p.max_samples < n_all:
             pick = np.unique(np.linspace(0, n_all - 1, p.max_samples).round().astype(int))
             samples = samples[pick]
@@ -454,7 +488,11 @@ class BackgroundModel:
             self._log_target_s = np.zeros(npx, np.float32)
             cbox = np.zeros((6, npx), np.float32)
         self._box, self._cbox = box, cbox.astype(np.float32)
-        self._k_pc, self._kc_pc = np.ascontiguousarray(self._k.T), np.ascontiguousarray(self._kc.T)
+        self._sidx_pc = np.ascontiguousarray(sidx.T)
+        self._klut = (0.5 / (levels * levels)).astype(np.float32)
+        self._llut = np.log(_SQRT_2PI * levels.astype(np.float64))
+        self._log_t0 = math.log(n) + c * math.log(p.threshold)
+        self._kc_pc = np.ascontiguousarray(self._kc.T)
         self._box_pc = np.ascontiguousarray(box.transpose(2, 0, 1))
         self._cbox_pc = np.ascontiguousarray(self._cbox.T)
         self._frames = stack
@@ -489,8 +527,9 @@ class BackgroundModel:
         if self._pixel_major:
             x = units.reshape(-1, c)
             out = np.empty(x.shape[0], bool)
-            _segment_numba(x, first, samples, self._k_pc, self._target, self._log_target, self._box_pc, shadow,
-                           self._kc_pc, self._target_s, self._log_target_s, self._cbox_pc, lo, hi, self._log_n, out)
+            _segment_numba(x, first, samples, self._sidx_pc, self._klut, self._llut, self._log_t0, self._box_pc,
+                           shadow, self._kc_pc, self._target_s, self._log_target_s, self._cbox_pc, lo, hi,
+                           self._log_n, out)
         else:
             out = _segment_numpy(_to_cp(units), samples, self._k, self._target, self._log_target, self._box, shadow,
                                  self._kc, self._target_s, self._log_target_s, self._cbox, lo, hi, self._log_n)

@@ -154,6 +154,8 @@ class CameraSyncNode(Node):
         self._set_drops = collections.Counter()  # worker_busy, no_background, processing_error
         self._times: collections.deque = collections.deque(maxlen=300)
         self._last_ooo = [0] * n
+        self._last_busy = 0
+        self._last_unmatched = 0
         self._warned: dict = {}
         self._start_ns = self.get_clock().now().nanoseconds
         self._last_diag_ns = self._start_ns
@@ -436,6 +438,22 @@ class CameraSyncNode(Node):
             last = list(self._last_rx_ns)
             ooo = list(self._sync.stats.out_of_order)
             late = list(self._sync.stats.dropped["late"])
+            unmatched = {r: sum(self._sync.stats.dropped[r]) for r in ("unmatched", "queue_full")}
+            busy = self._set_drops["worker_busy"]
+            times = list(self._times)[-30:]
+        if busy > self._last_busy:
+            mean = f"{1e3 * float(np.mean(times)):.1f} ms per set" if times else "no set finished yet"
+            self._warn_every("busy", 10.0, f"processing does not keep up: {busy} synchronised sets dropped so far "
+                                           f"({mean}); lower the camera rate or the resolution, raise 'workers', or "
+                                           f"set 'max_samples'")
+            self._last_busy = busy
+        n_unmatched = unmatched["unmatched"] + unmatched["queue_full"]
+        if n_unmatched > self._last_unmatched:
+            self._warn_every("unmatched", 10.0,
+                             f"{n_unmatched} images dropped without a set so far ({unmatched['unmatched']} with no "
+                             f"partner within slop {self._slop:g} s, {unmatched['queue_full']} waiting too long); "
+                             f"per camera: {self._sync.stats.dropped_by_stream()}")
+            self._last_unmatched = n_unmatched
         for i, cam in enumerate(self._cameras):
             topic = self._subs[i].topic_name
             if last[i] is None:

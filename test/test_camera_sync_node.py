@@ -289,3 +289,46 @@ def test_08_background_dir_makes_it_ready_at_start(ros, tmp_path):
         assert node.counters()["background"] == "ready"
     finally:
         node.destroy_node()
+
+
+def test_09_parameter_file_matches_the_declarations(ros):
+    """config/camera_sync.yaml holds every declared parameter, with the declared type and default."""
+    from pathlib import Path
+
+    from rclpy.parameter import parameter_dict_from_yaml_file
+    from silpose_ros.camera_sync_node import CameraSyncNode
+    ctx, _ = ros
+    path = Path(__file__).resolve().parents[1] / "config" / "camera_sync.yaml"
+    msgs = parameter_dict_from_yaml_file(str(path))
+    overrides = [Parameter.from_parameter_msg(m) for m in msgs.values()]
+    node = CameraSyncNode(context=ctx, namespace="yaml_test", parameter_overrides=overrides)
+    defaults = CameraSyncNode(context=ctx, namespace="defaults_test")
+    try:
+        declared = {n for n in defaults._parameters if not n.startswith(("qos_overrides.", "use_sim_time",
+                                                                          "start_type_description_service"))}
+        assert declared == set(msgs), (declared ^ set(msgs))
+        for name in msgs:
+            assert node.get_parameter(name).value == defaults.get_parameter(name).value, name
+    finally:
+        node.destroy_node()
+        defaults.destroy_node()
+
+
+def test_10_out_of_order_and_runtime_parameters(graph):
+    node, h = graph
+    h.person_set_until_received()
+    before = node.counters()["messages_dropped"]["late"]
+    h.k -= 10  # stamps from the past
+    h.publish_set(person=True)
+    h.k += 10
+    assert wait_for(lambda: node.counters()["messages_dropped"]["late"] > before, timeout=10.0)
+    assert wait_for(lambda: h.log_matching("out-of-order", level=Log.WARN), timeout=10.0)
+    # clean-up and threshold parameters change at run time, out-of-range values are refused
+    res = node.set_parameters([Parameter("shadow_min_ratio", value=2.0)])
+    assert not res[0].successful
+    res = node.set_parameters([Parameter("close_size", value=9)])
+    assert res[0].successful
+    h.person_set_until_received()
+    assert all(ex.model.params.close_size == 9 for ex in node._extractors)
+    res = node.set_parameters([Parameter("close_size", value=7)])
+    assert res[0].successful

@@ -32,6 +32,9 @@ terms are positive, so the decision is exact); most background pixels stop after
 is dominated by the foreground. With numba (a dependency of the package) the loop runs per pixel without the
 GIL; without numba, the numpy backend evaluates sample by sample over the still-undecided pixels.
 ``max_samples`` uses an evenly spaced subset of the learnt frames per pixel when even that is too slow.
+Clearly foreign colours skip the samples altogether: the distance to the per-pixel box of sample values bounds
+every kernel from above. Bandwidths are stored as one of 256 log-spaced levels between the clamps (1.2 % apart
+by default), a byte per pixel and channel. :func:`warm_up` compiles the numba kernel ahead of the first image.
 
 Colour channel order does not matter to the model (the shadow test uses the first two channels' chromaticity,
 which is as good as any two); images.decode_image always gives RGB.
@@ -563,6 +566,12 @@ class BackgroundModel:
 
     def params_dict(self) -> dict:
         return asdict(self.params)
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the kernel for 8-bit images, so the first real image is not late."""
+    tiny = np.random.default_rng(0).integers(0, 255, (3, 4, 4, 3), dtype=np.uint8)
+    BackgroundModel().learn(tiny).segment(tiny[0])
 
 
 # ------------------------------------------------------------------------------------------ files

@@ -46,7 +46,7 @@ from std_srvs.srv import Trigger
 
 from . import images
 from .background import (BackgroundError, BackgroundModel, BackgroundParams, SilhouetteExtractor,
-                         load_camera_backgrounds)
+                         load_camera_backgrounds, warm_up)
 from .cameras import CalibrationError, load_rig, parse_resolution
 from .sync import DROP_REASONS, ApproximateTimeSynchronizer, stamp_to_ns
 
@@ -362,6 +362,10 @@ class CameraSyncNode(Node):
 
     # ----------------------------------------------------------------------------------- worker
     def _work_loop(self) -> None:
+        try:
+            warm_up()
+        except Exception as exc:  # only a slower first set if this fails
+            self.get_logger().warning(f"background kernel warm-up failed: {exc}")
         while True:
             with self._cond:
                 while not self._work and not self._stop:

@@ -121,12 +121,16 @@ def _fk(q, jint, jflt, plink, pflt, Rl, pl, cen):
 
 
 @njit(cache=True, fastmath=_FM, nogil=True)
-def _camera_rows(cen, rad, cam, W, H, cnt, bl, br, fl, fr):
-    """Covered column intervals of every part in one camera, inserted (sorted by start) into the row lists
-    ``cnt[y]``, ``bl[y, :]``, ``br[y, :]``. Returns the (first, last) row touched, first > last if none."""
+def _camera_rows(cen, rad, cam, W, H, buf, fl, fr):
+    """Covered column intervals of every part in one camera, inserted into the row lists of ``buf``.
+
+    ``buf[y, 0]`` is the number of intervals in row y and ``buf[y, 1:n + 1]`` the intervals, each packed as
+    ``start << 32 | end`` (inclusive columns) and kept sorted, so a row is one cache line and one compare orders
+    two intervals. Returns the (first, last) row touched, first > last if none."""
     fy, cy, A, B, Cc = cam[_CAM_FY], cam[_CAM_CY], cam[_CAM_A], cam[_CAM_B], cam[_CAM_C]
     cx = cam[_CAM_CX]
     wmax = W - 1.0
+    wf = W * 1.0
     ylo_all = H
     yhi_all = -1
     for k in range(cen.shape[0]):
@@ -226,53 +230,56 @@ def _camera_rows(cen, rad, cam, W, H, cnt, bl, br, fl, fr):
             ok = (y >= sa2) & (y <= sb2)
             lo = min(lo, x if ok else _BIG)
             hi = max(hi, x if ok else -_BIG)
-            fl[i] = math.ceil(max(A * lo + B * y + Cc, 0.0))
-            fr[i] = math.floor(min(A * hi + B * y + Cc, wmax))
+            # Clamped to [-1, W] before rounding: a row the part misses by rounding (lo, hi still at the
+            # sentinels) comes out as the empty interval [W, -1], and no float beyond int range is ever converted.
+            fl[i] = np.ceil(min(max(A * lo + B * y + Cc, 0.0), wf))
+            fr[i] = np.floor(max(min(A * hi + B * y + Cc, wmax), -1.0))
         for i in range(nrow):
             if fl[i] > fr[i]:
                 continue
             cl = int(fl[i])
             cr = int(fr[i])
             iy = iy0 + i
-            n = cnt[iy]
-            j = n
-            while j > 0 and bl[iy, j - 1] > cl:
-                bl[iy, j] = bl[iy, j - 1]
-                br[iy, j] = br[iy, j - 1]
+            key = (cl << 32) | cr
+            n = buf[iy, 0]
+            j = n + 1
+            while j > 1 and buf[iy, j - 1] > key:
+                buf[iy, j] = buf[iy, j - 1]
                 j -= 1
-            bl[iy, j] = cl
-            br[iy, j] = cr
-            cnt[iy] = n + 1
+            buf[iy, j] = key
+            buf[iy, 0] = n + 1
         ylo_all = min(ylo_all, iy0)
         yhi_all = max(yhi_all, iy1)
     return ylo_all, yhi_all
 
 
 @njit(cache=True, fastmath=_FM, nogil=True)
-def _count_rows(pref, y0, y1, cnt, bl, br):
+def _count_rows(pref, y0, y1, buf):
     """Merge each row's sorted intervals; return (|s|, |r AND s|) and clear the row lists for the next camera."""
     ns = 0
     nrs = 0
     for iy in range(y0, y1 + 1):
-        n = cnt[iy]
+        n = buf[iy, 0]
         if n == 0:
             continue
-        s = bl[iy, 0]
-        e = br[iy, 0]
-        for j in range(1, n):
-            a = bl[iy, j]
+        k = buf[iy, 1]
+        s = k >> 32
+        e = k & 0xFFFFFFFF
+        for j in range(2, n + 1):
+            k = buf[iy, j]
+            a = k >> 32
+            b = k & 0xFFFFFFFF
             if a <= e + 1:
-                b = br[iy, j]
                 if b > e:
                     e = b
             else:
                 ns += e - s + 1
                 nrs += pref[iy, e + 1] - pref[iy, s]
                 s = a
-                e = br[iy, j]
+                e = b
         ns += e - s + 1
         nrs += pref[iy, e + 1] - pref[iy, s]
-        cnt[iy] = 0
+        buf[iy, 0] = 0
     return ns, nrs
 
 
@@ -285,9 +292,7 @@ def _eval_range(Q, lo, hi, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, o
     Rl = np.empty((nlinks, 3, 3))
     pl = np.empty((nlinks, 3))
     cen = np.empty((nparts, 2, 3))
-    cnt = np.zeros(hmax, dtype=np.int32)
-    bl = np.empty((hmax, nparts), dtype=np.int32)
-    br = np.empty((hmax, nparts), dtype=np.int32)
+    buf = np.zeros((hmax, nparts + 1), dtype=np.int64)
     fl = np.empty(hmax)
     fr = np.empty(hmax)
     for i in range(lo, hi):
@@ -295,8 +300,8 @@ def _eval_range(Q, lo, hi, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, o
         ns = 0
         nrs = 0
         for c in range(cams.shape[0]):
-            y0, y1 = _camera_rows(cen, rad, cams[c], dims[c, 0], dims[c, 1], cnt, bl, br, fl, fr)
-            a, b = _count_rows(pref[c], y0, y1, cnt, bl, br)
+            y0, y1 = _camera_rows(cen, rad, cams[c], dims[c, 0], dims[c, 1], buf, fl, fr)
+            a, b = _count_rows(pref[c], y0, y1, buf)
             ns += a
             nrs += b
         union = nr + ns - nrs
@@ -325,19 +330,17 @@ def _paint(q, jint, jflt, plink, pflt, rad, cams, dims, masks):
     Rl = np.empty((nlinks, 3, 3))
     pl = np.empty((nlinks, 3))
     cen = np.empty((nparts, 2, 3))
-    cnt = np.zeros(hmax, dtype=np.int32)
-    bl = np.empty((hmax, nparts), dtype=np.int32)
-    br = np.empty((hmax, nparts), dtype=np.int32)
+    buf = np.zeros((hmax, nparts + 1), dtype=np.int64)
     fl = np.empty(hmax)
     fr = np.empty(hmax)
     _fk(q, jint, jflt, plink, pflt, Rl, pl, cen)
     for c in range(cams.shape[0]):
-        y0, y1 = _camera_rows(cen, rad, cams[c], dims[c, 0], dims[c, 1], cnt, bl, br, fl, fr)
+        y0, y1 = _camera_rows(cen, rad, cams[c], dims[c, 0], dims[c, 1], buf, fl, fr)
         for iy in range(y0, y1 + 1):
-            for j in range(cnt[iy]):
-                for x in range(bl[iy, j], br[iy, j] + 1):
+            for j in range(1, buf[iy, 0] + 1):
+                for x in range(buf[iy, j] >> 32, (buf[iy, j] & 0xFFFFFFFF) + 1):
                     masks[c, iy, x] = 1
-            cnt[iy] = 0
+            buf[iy, 0] = 0
 
 
 @njit(cache=True, nogil=True)

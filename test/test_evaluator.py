@@ -317,3 +317,61 @@ def test_thread_choice_prefers_the_faster_way_and_probes_with_back_off():
         p = c.pick()
         c.record(p, 5e-3 if p else 1e-4)
     assert [c.pick() for _ in range(5)].count(False) >= 4
+
+
+def _disc_hull_mask(X, Y, R, W, H):
+    """Pixel centres inside the convex hull of discs (X[i], Y[i], R[i]), i = 0, 1: min over t of
+    |p - c(t)| - r(t) <= 0, the 2-D form of the raster's closed-form test."""
+    yy, xx = np.mgrid[0:H, 0:W].astype(float)
+    wx, wy = xx - X[0], yy - Y[0]
+    dx, dy, dr = X[1] - X[0], Y[1] - Y[0], R[1] - R[0]
+    a = dx * dx + dy * dy
+    b = -(wx * dx + wy * dy)
+    c = wx * wx + wy * wy
+
+    def g(t):
+        return np.sqrt(np.maximum(a * t * t + 2 * b * t + c, 0.0)) - (R[0] + dr * t)
+
+    best = np.minimum(g(0.0), g(1.0))
+    k = a - dr * dr
+    if k > 1e-12:
+        ts = np.clip((-b + dr * np.sqrt(np.maximum(a * c - b * b, 0.0) / k)) / a, 0.0, 1.0)
+        best = np.minimum(best, g(ts))
+    return best, best <= 0.0
+
+
+def test_spans_are_the_hull_of_the_two_discs():
+    """The scanline code against an independent per-pixel test of the same disc geometry, with disc edges put
+    on pixel rows and columns (rounding cases), discs inside each other, and discs cut by the image border."""
+    W, H, f = 64, 48, 100.0
+    cam = np.zeros(18)
+    cam[0] = cam[4] = cam[8] = 1.0  # R = I, t = 0
+    cam[12], cam[13], cam[14], cam[15] = f, 23.5, 31.5, 1.0  # fy, cy, cx, A = fx / fy (B = Cc = 0)
+    z = 10.0  # X = f x / z + cx, radius f r / z
+    rng = np.random.default_rng(7)
+    buf = np.zeros((H, 2), np.int64)
+    fl, fr = np.empty(H), np.empty(H)
+    mismatched = 0
+    for trial in range(400):
+        R = rng.uniform(0.5, 9.0, 2)
+        X = rng.uniform(-10, W + 10, 2)
+        Y = rng.uniform(-10, H + 10, 2)
+        if trial % 4 == 0:
+            Y[0] = np.round(Y[0]) + R[0]  # top of disc 0 exactly on a row
+            X[1] = np.round(X[1]) - R[1]  # right end of disc 1 exactly on a column
+        if trial % 4 == 1:
+            X[1], Y[1], R[1] = X[0] + 0.3 * R[0], Y[0], 0.5 * R[0]  # disc 1 inside disc 0
+        cen = np.array([[[(X[i] - 31.5) * z / f, (Y[i] - 23.5) * z / f, z] for i in range(2)]])
+        rad = (R * z / f)[None]
+        y0, y1 = evaluator._camera_rows(cen, rad, cam, W, H, buf, fl, fr)
+        got = np.zeros((H, W), bool)
+        for iy in range(max(y0, 0), min(y1, H - 1) + 1):
+            for j in range(1, buf[iy, 0] + 1):
+                got[iy, buf[iy, j] >> 32:(buf[iy, j] & 0xFFFFFFFF) + 1] = True
+            buf[iy, 0] = 0
+        margin, want = _disc_hull_mask(X, Y, R, W, H)
+        bad = got != want
+        # Only pixel centres on the outline itself (to rounding) may go either way.
+        assert np.all(np.abs(margin[bad]) < 1e-6), f"trial {trial}: {bad.sum()} pixels differ off the outline"
+        mismatched += int(bad.sum())
+    assert mismatched <= 10

@@ -11,8 +11,8 @@ For a batch of poses it returns the pooled silhouette residual ``|r XOR s| / |r 
    ``f r / z``. The exact outline is an ellipse, stretched away from the principal point by about ``1/cos`` of
    the viewing angle and slightly shifted outwards. The disc always lies inside that ellipse, so the evaluator
    never covers a pixel the exact silhouette lacks; against the pixel-exact :mod:`silpose_ros.raster`, with
-   plausible poses in the default rig, it misses 0.7 % of the silhouette area on average and at most about
-   2.7 % (residuals differ by 0.002-0.003 on average, at most 0.027; see test/test_evaluator.py). The capsule's
+   plausible poses in the default rig, it misses 0.6-1.0 % of the silhouette area on average and at most about
+   2 % (residuals differ by 0.002-0.003 on average, at most 0.02; see test/test_evaluator.py). The capsule's
    outline is then taken as the convex hull of the two discs (exact for
    the true ellipses, since perspective maps the hull of the spheres to the hull of their outlines).
    A part with a sphere closer than ``ZNEAR`` to the camera plane (or behind it) is skipped in that camera: its

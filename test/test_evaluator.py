@@ -1,13 +1,13 @@
 """The fast evaluator against the numpy reference: FK, coverage, counting, residuals, edge cases.
 
 Accuracy of the disc approximation (measured with seeded plausible poses against the pixel-exact raster, 4
-cameras of the default rig, 16-40 poses per resolution): the evaluator's coverage is always inside the exact
-silhouette (a disc of radius f r / z about the projected centre lies inside the sphere's true elliptical
-outline, which is stretched by about 1/cos of the viewing angle), and it misses on average 0.7 % of the
-silhouette area, at most 2.7 % for one pose (80x60; 2.4 % at 160x120, 1.7 % at 640x480). Residual differences
-against the exact reference were 0.002-0.003 on average and at most 0.027 (the same worst pose: with the exact
-masks as observation the residual at the true pose equals the missed fraction). The tolerances below leave
-head-room over those numbers.
+cameras of the default rig at f = 560 px for 640x480, 16-40 poses per resolution and seed): the evaluator's
+coverage is always inside the exact silhouette (a disc of radius f r / z about the projected centre lies inside
+the sphere's true elliptical outline, which is stretched by about 1/cos of the viewing angle), and it misses on
+average 0.6-1.0 % of the silhouette area, at most 2.0 % for one pose. Residual differences against the exact
+reference were 0.002-0.003 on average and at most 0.020 (the worst pose: with the exact masks as observation,
+the residual at the true pose equals the missed fraction). With the earlier f = 400 px rig (wider views, larger
+viewing angles) the worst case was 2.7 %. The tolerances below leave head-room over those numbers.
 """
 import threading
 from dataclasses import replace

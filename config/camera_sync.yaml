@@ -17,6 +17,7 @@ camera_sync:
     silent_timeout: 3.0                # s without images before a camera is reported silent
     diagnostics_period: 1.0            # s
     # kernel density background model (Elgammal et al. 2000), see silpose_ros/background.py
+    background_scale: 1.0              # < 1: model on downscaled images (0.5 is about 4x cheaper)
     threshold: 0.002                   # per-channel density threshold; foreground below threshold**channels
     min_sigma: 2.0                     # kernel bandwidth clamp, 8-bit units
     max_sigma: 40.0

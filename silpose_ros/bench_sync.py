@@ -60,7 +60,7 @@ def _scene(cam, n_frames, rng):
 
 
 def run_bench(n_sets: int = 40, resolution: str = "160x120", workers: int = 2, backend: str = "auto",
-              rig_file: str | None = None, n_frames: int = 20, seed: int = 0) -> dict:
+              rig_file: str | None = None, n_frames: int = 20, seed: int = 0, scale: float = 1.0) -> dict:
     rig = load_rig(rig_file) if rig_file else _distorted_default_rig()
     width, height = parse_resolution(resolution)
     rng = np.random.default_rng(seed)
@@ -68,8 +68,9 @@ def run_bench(n_sets: int = 40, resolution: str = "160x120", workers: int = 2, b
     t0 = time.perf_counter()
     for cam in rig:
         frames, person = _scene(cam, n_frames, rng)
-        extractors.append(SilhouetteExtractor(cam, width, height, BackgroundModel(cam.name, backend=backend)
-                                              .learn(frames)))
+        ex = SilhouetteExtractor(cam, width, height, BackgroundModel(cam.name, backend=backend), scale)
+        ex.learn(frames)
+        extractors.append(ex)
         msgs.append(images.encode_image(person, "rgb8"))
     learn_s = (time.perf_counter() - t0) / len(rig)
 
@@ -80,7 +81,8 @@ def run_bench(n_sets: int = 40, resolution: str = "160x120", workers: int = 2, b
     # warm-up: JIT compilation (numba caches it on disk), rectification maps, thread start
     for ex, f in zip(extractors, msgs):
         one(ex, f)
-    decoded = [images.decode_image(f.height, f.width, f.encoding, f.step, f.data) for f in msgs]
+    decoded = [ex._to_model_size(images.decode_image(f.height, f.width, f.encoding, f.step, f.data))
+               for ex, f in zip(extractors, msgs)]
 
     def timed(fn, repeats):
         """(median, min) in ms: the median is what to expect, the minimum what an idle machine gives."""
@@ -114,6 +116,7 @@ def run_bench(n_sets: int = 40, resolution: str = "160x120", workers: int = 2, b
         "ms_per_set_sequential_min": seq_min, "ms_per_set_parallel_min": par_min,
         "cameras": len(rig), "camera_size": f"{rig[0].width}x{rig[0].height}", "channels": 3,
         "resolution": f"{width}x{height}", "backend": extractors[0].model.backend, "background_frames": n_frames,
+        "background_scale": scale, "model_size": "%dx%d" % extractors[0].model_size,
         "foreground_fraction": float(mask.mean()), "workers": workers, "sets": n_sets,
         "cpu_count": os.cpu_count(), "machine": platform.processor() or platform.machine(),
         "learn_ms_per_camera": 1e3 * learn_s,
@@ -142,7 +145,7 @@ def format_table(r: dict) -> str:
     ]
     w = max(len(k) for k, *_ in rows)
     lines = [f"camera_sync per-set benchmark: {r['cameras']} x {r['camera_size']} colour -> {r['resolution']}, "
-             f"{r['backend']} backend, {r['background_frames']} background frames, "
+             f"{r['backend']} backend, model at {r['model_size']}, {r['background_frames']} background frames, "
              f"{100 * r['foreground_fraction']:.0f} % foreground, {r['cpu_count']} CPUs"]
     lines.append(f"  {'':<{w}}  {'median':>8}  {'min':>8}")
     lines += [f"  {k:<{w}}  {v:8.2f}  {'' if m is None else f'{m:8.2f}'}" for k, v, m in rows]
@@ -160,10 +163,12 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2, help="threads per set, as the node's 'workers' (default 2)")
     ap.add_argument("--backend", default="auto", choices=["auto", "numba", "numpy"])
     ap.add_argument("--frames", type=int, default=20, help="background frames (default 20)")
+    ap.add_argument("--scale", type=float, default=1.0, help="background model scale, as the node's "
+                    "'background_scale' (default 1)")
     ap.add_argument("--rig", default=None, help="rig YAML (default: built-in rig with mild distortion)")
     ap.add_argument("--json", default=None, metavar="FILE", help="also write the numbers as JSON")
     a = ap.parse_args(argv)
-    r = run_bench(a.sets, a.resolution, a.workers, a.backend, a.rig, a.frames)
+    r = run_bench(a.sets, a.resolution, a.workers, a.backend, a.rig, a.frames, scale=a.scale)
     sys.stdout.write(format_table(r) + "\n")
     if a.json:
         with open(a.json, "w") as fh:

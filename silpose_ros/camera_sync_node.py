@@ -135,7 +135,8 @@ class CameraSyncNode(Node):
         self._work: collections.deque = collections.deque()
         self._stop = False
         self._pool = ThreadPoolExecutor(max_workers=self._workers, thread_name_prefix="camera_sync")
-        self._extractors = [SilhouetteExtractor(c, self._width, self._height) for c in self._cameras]
+        self._extractors = [SilhouetteExtractor(c, self._width, self._height, BackgroundModel(c.name, self._bg_params),
+                                                self._bg_scale) for c in self._cameras]
         self._pending_bg_params: BackgroundParams | None = None
         # background state: 'missing' | 'capturing' | 'ready'
         self._bg_state = "missing"
@@ -254,6 +255,11 @@ class CameraSyncNode(Node):
             _descriptor("warn about cameras without images for this long, s", (0.1, 3600.0), **ro)).value
         self._diag_period = self.declare_parameter(
             "diagnostics_period", 1.0, _descriptor("period of /diagnostics, s", (0.05, 60.0), **ro)).value
+        self._bg_scale = self.declare_parameter(
+            "background_scale", 1.0,
+            _descriptor("run the background model on images scaled by this factor (1 = camera resolution; 0.5 is "
+                        "about 4x cheaper, clean-up sizes then count pixels of the smaller image)", (0.05, 1.0),
+                        **ro)).value
         values = {}
         for pname, (default, desc, rng) in _BG_PARAMS.items():
             values[pname] = self.declare_parameter(pname, default, _descriptor(desc, rng)).value
@@ -353,7 +359,7 @@ class CameraSyncNode(Node):
         try:
             stacks = load_camera_backgrounds(path, [c.name for c in self._cameras], shapes)
             for ex in self._extractors:
-                ex.model = BackgroundModel(ex.camera.name, self._bg_params).learn(stacks[ex.camera.name])
+                ex.learn(stacks[ex.camera.name], self._bg_params)
         except BackgroundError as exc:
             raise ValueError(f"parameter 'background_dir': {exc}") from None
         self._have_background = True
@@ -421,11 +427,7 @@ class CameraSyncNode(Node):
             self._times.append(dt)
 
     def _finish_capture(self, capture) -> None:
-        models = list(self._pool.map(
-            lambda a: BackgroundModel(a[0].camera.name, self._bg_params).learn(a[1]),
-            zip(self._extractors, capture)))
-        for ex, m in zip(self._extractors, models):
-            ex.model = m
+        list(self._pool.map(lambda a: a[0].learn(a[1], self._bg_params), zip(self._extractors, capture)))
         with self._lock:
             self._capture = None
             self._have_background = True

@@ -247,6 +247,11 @@ def test_silhouette_extractor_downscales_to_working_resolution():
     assert sil[25:75, 50:70].all() and sil.sum() / 255 == pytest.approx(50 * 20, rel=0.05)
     with pytest.raises(BackgroundSizeError, match=cam.name):
         ex.process(img[:240, :320])
+    # the model at half the camera's resolution gives the same silhouette here
+    half = SilhouetteExtractor(cam, 160, 120, scale=0.5)
+    half.learn(frames)
+    assert half.model.shape == (240, 320, 3)
+    assert (half.process(img) != sil).mean() < 0.005
 
 
 STUDIO = Path(__file__).resolve().parents[2] / "shared" / "data" / "footage" / "studio_4cam_background"

@@ -65,14 +65,15 @@ def run_bench(n_sets: int = 40, resolution: str = "160x120", workers: int = 2, b
     width, height = parse_resolution(resolution)
     rng = np.random.default_rng(seed)
     extractors, msgs = [], []
-    t0 = time.perf_counter()
+    learn_s = 0.0
     for cam in rig:
         frames, person = _scene(cam, n_frames, rng)
         ex = SilhouetteExtractor(cam, width, height, BackgroundModel(cam.name, backend=backend), scale)
+        t0 = time.perf_counter()
         ex.learn(frames)
+        learn_s += (time.perf_counter() - t0) / len(rig)
         extractors.append(ex)
         msgs.append(images.encode_image(person, "rgb8"))
-    learn_s = (time.perf_counter() - t0) / len(rig)
 
     def one(ex, f):
         img = images.decode_image(f.height, f.width, f.encoding, f.step, f.data, f.is_bigendian)

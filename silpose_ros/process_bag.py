@@ -1,0 +1,1170 @@
+"""``silpose process-bag``: estimate poses for a whole rosbag2 recording offline, without a ROS graph.
+
+Pipeline per synchronised image set, the same steps the live nodes run:
+  decode (``bag_io.image_to_array`` / ``compressed_to_array``, i.e. ``images.decode_image``) ->
+  background subtraction, rectification, downscaling (``background.SilhouetteExtractor.process``, what
+  camera_sync's worker calls per camera) -> ``PoseEstimator.estimate`` on the ``> 0`` masks.
+Sets are formed by ``sync.ApproximateTimeSynchronizer`` with camera_sync's ``slop`` and ``queue_size``, fed in the
+bag's log-time order (the order a live subscription sees). Raw images with an unsupported encoding or a size that
+differs from the calibration are dropped before synchronisation, as camera_sync drops them.
+
+Background: the first ``--background-sets`` synchronised sets (default: camera_sync's ``background_frames`` when a
+parameter file sets it, else 10) are taken as the empty scene and not estimated; or the sets stamped within
+``--background-range START:END`` (seconds after the bag's first message); or ``--background-dir`` (camera_sync's
+``background_dir`` layouts). Estimation is deterministic: every set uses the configured seed, so results do not
+depend on ``--jobs`` (single mode) and a resumed run writes what an uninterrupted one would.
+
+Output (a new rosbag2, Jazzy definitions and type hashes), every message with log time = the set's stamp and,
+where the type has a header, header.stamp = the set's stamp:
+  /joint_states                sensor_msgs/JointState (the avatar's joint names, rad / m)
+  /estimator/residual          std_msgs/Float64 (silhouette residual, 1 - IoU)
+  /estimator/keypoints         visualization_msgs/MarkerArray (12 keypoints + bones, in the avatar's world frame)
+  /estimator/residual_image    sensor_msgs/Image rgb8, cameras side by side (--residual-images)
+  /silhouettes/<camera>        sensor_msgs/Image mono8 0/255 at the working resolution (--silhouettes)
+
+Interruption: SIGINT/SIGTERM finish the frames already being computed, write them and close the bag (exit 130).
+The writer flushes only between frames (every second), so even a SIGKILL leaves whole frames on disk; an MCAP
+output then needs ``bag_io.repair`` (``--resume`` does it). ``--resume`` keeps every complete frame of OUTPUT,
+recomputes the rest and swaps the finished bag in (see ``_Resume``).
+"""
+from __future__ import annotations
+
+import argparse
+import collections
+import contextlib
+import csv
+import json
+import math
+import os
+import shutil
+import signal
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+PROG = "silpose process-bag"
+DEFAULT_BACKGROUND_SETS = 10
+JOINT_STATES = "/joint_states"
+RESIDUAL = "/estimator/residual"
+KEYPOINTS = "/estimator/keypoints"
+RESIDUAL_IMAGE = "/estimator/residual_image"
+SET_SKIP_REASONS = ("no_silhouette", "undecodable", "wrong_size", "error")
+FLUSH_INTERVAL_S = 1.0
+BONES = (("head", "left_shoulder"), ("head", "right_shoulder"), ("left_shoulder", "right_shoulder"),
+         ("left_shoulder", "left_elbow"), ("left_elbow", "left_hand"), ("right_shoulder", "right_elbow"),
+         ("right_elbow", "right_hand"), ("left_shoulder", "hip"), ("right_shoulder", "hip"),
+         ("hip", "left_knee"), ("left_knee", "left_foot"), ("hip", "right_knee"), ("right_knee", "right_foot"))
+
+
+class ProcessBagError(RuntimeError):
+    """A problem with the options, the parameter files, the input or the output; the message says which."""
+
+
+# ================================================================================================ parameters
+_BACKGROUND_KEYS = ("threshold", "min_sigma", "max_sigma", "max_samples", "shadow_suppression", "shadow_threshold",
+                    "shadow_min_ratio", "shadow_max_ratio", "min_chroma_sigma", "open_size", "close_size",
+                    "min_blob_fraction", "max_components", "max_hole_fraction")
+_SYNC_KEYS = {"rig_file", "cameras", "resolution", "image_topic", "silhouette_topic", "slop", "queue_size",
+              "background_frames", "background_dir", "workers", *_BACKGROUND_KEYS}
+# Live-only settings (threads, queues, timers): meaningless offline, so not worth a note.
+_SYNC_NODE_ONLY = {"worker_queue", "learn_background_on_start", "silent_timeout", "diagnostics_period",
+                   "use_sim_time"}
+_ANNEAL_KEYS = ("nover", "nlimit", "cooling", "start_temperature", "initial_acceptance", "random_move_probability",
+                "step_scale", "min_step_factor", "min_temperature_ratio", "max_temperature_steps", "seed",
+                "max_batch")
+_ESTIMATOR_KEYS = ("heading_candidates", "restarts", "tracking_start_temperature", "tracking_temperature_factor",
+                   "tracking_step_scale", "min_silhouette_pixels")
+_EST_KEYS = {"rig_file", "cameras", "resolution", "mode", "avatar_file", "body_height", *_ANNEAL_KEYS,
+             *_ESTIMATOR_KEYS}
+_EST_NODE_ONLY = {"use_sim_time", "diagnostics_period", "queue_size", "silhouette_topic", "publish_residual_image",
+                  "threads", "workers"}
+
+
+def _node_sections(data, node: str, where: str) -> dict:
+    """``ros__parameters`` for ``node`` in a ROS 2 parameter file: ``/**`` first, then ``node``, ``/node`` or
+    ``/<namespace>/node`` (later ones win, as in rcl)."""
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ProcessBagError(f"{where}: not a ROS 2 parameter file (expected 'node_name: {{ros__parameters: "
+                              "...}}' at the top level)")
+    out = {}
+    keys = sorted(data, key=lambda k: 0 if str(k).strip("/") == "**" else 1)
+    for key in keys:
+        name = str(key).strip("/")
+        if name != "**" and name.split("/")[-1] != node:
+            continue
+        body = data[key]
+        if not isinstance(body, dict) or not isinstance(body.get("ros__parameters", {}), dict):
+            raise ProcessBagError(f"{where}: section '{key}' must hold 'ros__parameters: {{...}}'")
+        out.update(body.get("ros__parameters") or {})
+    return out
+
+
+def read_param_files(paths) -> tuple[dict, dict, list[str]]:
+    """(camera_sync parameters, estimator parameters, notes) from ROS 2 parameter YAML files, later files win."""
+    import yaml
+
+    sync, est, notes = {}, {}, []
+    for p in paths or ():
+        path = Path(p)
+        try:
+            data = yaml.safe_load(path.read_text())
+        except OSError as exc:
+            raise ProcessBagError(f"--params {path}: cannot read ({exc.strerror or exc})") from None
+        except yaml.YAMLError as exc:
+            raise ProcessBagError(f"--params {path}: not valid YAML ({exc})") from None
+        s = _node_sections(data, "camera_sync", str(path))
+        e = _node_sections(data, "estimator", str(path))
+        if not s and not e:
+            notes.append(f"{path}: no camera_sync or estimator section; nothing used from it")
+        sync.update(s)
+        est.update(e)
+    unknown = sorted(k for k in sync if k not in _SYNC_KEYS | _SYNC_NODE_ONLY and not k.startswith("qos_overrides"))
+    unknown += sorted(f"estimator.{k}" for k in est if k not in _EST_KEYS | _EST_NODE_ONLY
+                      and not k.startswith("qos_overrides"))
+    if unknown:
+        notes.append(f"parameters not used offline: {', '.join(unknown)}")
+    return sync, est, notes
+
+
+@dataclass
+class Settings:
+    """Everything one run needs, after defaults < parameter files < command-line options."""
+    rig_file: str | None = None
+    cameras: list[str] | None = None
+    resolution: tuple[int, int] = (160, 120)
+    image_topic: str = "{camera}/image_raw"
+    silhouette_topic: str = "silhouettes/{camera}"
+    slop: float = 0.02
+    queue_size: int = 10
+    workers: int = 2
+    background: dict = field(default_factory=dict)  # BackgroundParams fields
+    background_sets: int = DEFAULT_BACKGROUND_SETS
+    background_range: tuple[float, float] | None = None
+    background_dir: str | None = None
+    avatar_file: str | None = None
+    body_height: float | None = None
+    mode: str = "single"
+    anneal: dict = field(default_factory=dict)  # AnnealConfig fields
+    estimator: dict = field(default_factory=dict)  # EstimatorConfig fields other than resolution/mode/anneal
+
+    def estimator_config(self):
+        from .anneal import AnnealConfig
+        from .estimator import EstimatorConfig
+        return EstimatorConfig(resolution=self.resolution, mode=self.mode, anneal=AnnealConfig(**self.anneal),
+                               **self.estimator).validate()
+
+    def background_params(self):
+        from .background import BackgroundParams
+        return BackgroundParams(**self.background).validated()
+
+
+def _parse_range(text: str) -> tuple[float, float]:
+    try:
+        a, b = (float(v) for v in text.split(":"))
+    except ValueError:
+        raise ProcessBagError(f"--background-range must look like START:END in seconds, got {text!r}") from None
+    if not (0 <= a < b):
+        raise ProcessBagError(f"--background-range needs 0 <= START < END, got {text!r}")
+    return a, b
+
+
+def _agree(name: str, sync: dict, est: dict, cli, empty=("", None)):
+    """One value for a parameter both nodes declare: the command line wins, else they must not contradict."""
+    if cli is not None:
+        return cli
+    a, b = sync.get(name), est.get(name)
+    if a in empty:
+        return b
+    if b in empty or b == a:
+        return a
+    raise ProcessBagError(f"camera_sync.{name} ({a!r}) and estimator.{name} ({b!r}) differ in the parameter "
+                          f"files; make them agree or pass --{name.replace('_', '-')}")
+
+
+def resolve_settings(args) -> tuple[Settings, list[str]]:
+    from .anneal import AnnealConfig
+    from .background import BackgroundError
+    from .cameras import parse_resolution
+    from .estimator import MODES
+
+    sync, est, notes = read_param_files(args.params)
+    s = Settings()
+    rig = _agree("rig_file", sync, est, None)
+    s.rig_file = rig or None
+    cams = _agree("cameras", sync, est, args.cameras, empty=("", None, []))
+    s.cameras = list(cams) if cams else None
+    res = _agree("resolution", sync, est, args.resolution)
+    try:
+        s.resolution = parse_resolution(res) if res else s.resolution
+    except ValueError as exc:
+        raise ProcessBagError(f"resolution: {exc}") from None
+    for key in ("image_topic", "silhouette_topic"):
+        if key in sync:
+            if "{camera}" not in str(sync[key]):
+                raise ProcessBagError(f"camera_sync.{key} must contain '{{camera}}', got {sync[key]!r}")
+            setattr(s, key, str(sync[key]))
+    s.slop = float(sync.get("slop", s.slop))
+    if not 0.0 <= s.slop <= 1.0:
+        raise ProcessBagError(f"camera_sync.slop must be within [0, 1] s, got {s.slop}")
+    s.queue_size = int(sync.get("queue_size", s.queue_size))
+    if s.queue_size < 1:
+        raise ProcessBagError(f"camera_sync.queue_size must be >= 1, got {s.queue_size}")
+    s.workers = max(1, int(sync.get("workers", s.workers)))
+    s.background = {k: sync[k] for k in _BACKGROUND_KEYS if k in sync}
+    try:
+        s.background_params()
+    except (BackgroundError, TypeError) as exc:
+        raise ProcessBagError(f"camera_sync background parameters: {exc}") from None
+    chosen = [o for o in ("background_sets", "background_range", "background_dir") if getattr(args, o) is not None]
+    if len(chosen) > 1:
+        raise ProcessBagError("give only one of --background-sets, --background-range, --background-dir")
+    s.background_sets = int(sync.get("background_frames", s.background_sets))
+    if args.background_sets is not None:
+        s.background_sets = args.background_sets
+    if args.background_range is not None:
+        s.background_range = _parse_range(args.background_range)
+    elif args.background_dir is not None:
+        s.background_dir = args.background_dir
+    elif args.background_sets is None and sync.get("background_dir"):
+        s.background_dir = str(sync["background_dir"])
+    if s.background_sets < 2 and not (s.background_range or s.background_dir):
+        raise ProcessBagError(f"--background-sets must be >= 2 (bandwidths come from consecutive frames), "
+                              f"got {s.background_sets}")
+    s.avatar_file = est.get("avatar_file") or None
+    h = float(est.get("body_height", 0.0) or 0.0)
+    s.body_height = h if h > 0 else None
+    s.mode = args.mode or str(est.get("mode", s.mode))
+    if s.mode not in MODES:
+        raise ProcessBagError(f"mode must be one of {', '.join(MODES)}, got {s.mode!r}")
+    anneal = {k: est[k] for k in _ANNEAL_KEYS if k in est}
+    for k in ("nover", "nlimit", "seed"):
+        if getattr(args, k) is not None:
+            anneal[k] = getattr(args, k)
+    if anneal.get("start_temperature") is not None and float(anneal["start_temperature"]) <= 0:
+        anneal["start_temperature"] = None  # ROS parameters cannot be null: <= 0 means automatic
+    s.anneal = anneal
+    estimator = {k: est[k] for k in _ESTIMATOR_KEYS if k in est}
+    if args.restarts is not None:
+        estimator["restarts"] = args.restarts
+    if estimator.get("tracking_start_temperature") is not None and float(estimator["tracking_start_temperature"]) <= 0:
+        estimator["tracking_start_temperature"] = None
+    s.estimator = estimator
+    try:
+        AnnealConfig(**anneal).validate()
+        s.estimator_config()
+    except (ValueError, TypeError) as exc:
+        raise ProcessBagError(f"estimator parameters: {exc}") from None
+    return s, notes
+
+
+# ================================================================================================ per set
+def silhouettes_from_images(extractors, images, map_fn=map) -> list[np.ndarray]:
+    """One synchronised set of decoded camera images -> working-resolution silhouettes (uint8 0/255), in the
+    extractors' camera order. This is camera_sync's per-set step (``CameraSyncNode._process`` between decoding
+    and publishing); ``map_fn`` may be a thread pool's map, since numba, numpy and OpenCV release the GIL."""
+    return list(map_fn(lambda pair: pair[0].process(pair[1]), zip(extractors, images)))
+
+
+def keypoint_markers(model, keypoints: np.ndarray, stamp_ns: int):
+    """``visualization_msgs/MarkerArray``: the 12 keypoints as a sphere list and the bones as a line list, in
+    the avatar's world frame."""
+    from . import bag_io
+    names = list(model.keypoint_names)
+    kp = np.asarray(keypoints, dtype=np.float64).reshape(-1, 3)
+    index = {n: i for i, n in enumerate(names)}
+    segs = [kp[index[a]] for pair in BONES if all(n in index for n in pair) for a in pair]
+    frame = model.world_frame
+    return bag_io.marker_array_msg([
+        bag_io.marker_msg(kp, stamp_ns, frame, ns="keypoints", marker_id=0, kind="sphere_list",
+                          scale=(0.06, 0.06, 0.06), color=(0.1, 0.8, 0.1, 1.0)),
+        bag_io.marker_msg(np.array(segs).reshape(-1, 3), stamp_ns, frame, ns="bones", marker_id=1,
+                          kind="line_list", scale=(0.02, 0.0, 0.0), color=(0.9, 0.9, 0.2, 1.0)),
+    ])
+
+
+@dataclass
+class SetTask:
+    index: int
+    stamp_ns: int
+    # per camera: (msgtype, serialised CDR bytes or an already deserialised message)
+    items: tuple
+
+
+@dataclass
+class FrameResult:
+    index: int
+    stamp_ns: int
+    status: str  # 'ok' or one of SET_SKIP_REASONS
+    detail: str = ""
+    pose: np.ndarray | None = None
+    residual: float = float("nan")
+    keypoints: np.ndarray | None = None
+    evaluations: int = 0
+    seconds: float = 0.0  # the estimator's own time
+    set_seconds: float = 0.0  # decode + silhouettes + estimate
+    silhouettes: list | None = None
+    residual_image: np.ndarray | None = None
+
+
+@dataclass
+class ProcessorSpec:
+    """What a worker process needs to build its own processor (picklable)."""
+    rig_file: str | None
+    cameras: list[str]
+    resolution: tuple[int, int]
+    avatar_file: str | None
+    body_height: float | None
+    config: object  # EstimatorConfig
+    backgrounds: list  # BackgroundModel per camera, learnt
+    store: str  # rosbags typestore name of the input bag
+    threads: int | None  # evaluator threads (1 when processes share the cores)
+    camera_threads: int  # threads for the cameras of one set
+    silhouettes: bool
+    residual_image: bool
+    previous: np.ndarray | None = None  # tracking: the pose to continue from (resume)
+
+
+def load_cameras(rig_file: str | None, names: list[str] | None):
+    from .cameras import CalibrationError, load_rig
+    try:
+        rig = load_rig(rig_file)
+    except CalibrationError as exc:
+        raise ProcessBagError(f"rig_file: {exc}") from None
+    if not names:
+        return rig
+    by_name = {c.name: c for c in rig}
+    unknown = [n for n in names if n not in by_name]
+    if unknown or len(set(names)) != len(names):
+        raise ProcessBagError(f"cameras must be distinct names from the rig ({', '.join(rig.names)}), got {names}")
+    return replace(rig, cameras=tuple(by_name[n] for n in names))
+
+
+class SetProcessor:
+    """Decode -> silhouettes -> estimate for one synchronised set; one per process."""
+
+    def __init__(self, spec: ProcessorSpec):
+        from rosbags.typesys import Stores, get_typestore
+
+        from .avatar import AvatarModel
+        from .background import SilhouetteExtractor
+        from .estimator import PoseEstimator
+        from .evaluator import SilhouetteEvaluator
+
+        self.spec = spec
+        rig = load_cameras(spec.rig_file, spec.cameras)
+        self.model = AvatarModel.load(spec.avatar_file, height=spec.body_height)
+        w, h = spec.resolution
+        self.extractors = [SilhouetteExtractor(c, w, h, model=bg) for c, bg in zip(rig, spec.backgrounds)]
+        evaluator = SilhouetteEvaluator(rig.at_resolution(spec.resolution), self.model, threads=spec.threads)
+        self.estimator = PoseEstimator(rig, self.model, spec.config, evaluator=evaluator)
+        if spec.previous is not None:
+            self.estimator.previous = np.array(spec.previous, dtype=np.float64)
+        self.typestore = get_typestore(Stores[spec.store])
+        self._pool = ThreadPoolExecutor(spec.camera_threads) if spec.camera_threads > 1 else None
+
+    def decode(self, msgtype: str, item) -> np.ndarray:
+        return decode_item(self.typestore, msgtype, item)
+
+    def process(self, task: SetTask) -> FrameResult:
+        from . import bag_io
+        from .background import BackgroundSizeError
+        from .estimator import SilhouetteMissing
+
+        t0 = time.perf_counter()
+        r = FrameResult(task.index, task.stamp_ns, "ok")
+        cams = [ex.camera for ex in self.extractors]
+        try:
+            images = []
+            for cam, (msgtype, item) in zip(cams, task.items):
+                try:
+                    images.append(self.decode(msgtype, item))
+                except bag_io.ImageDecodeError as exc:
+                    r.status, r.detail = "undecodable", f"{cam.name}: {exc}"
+                    return r
+            try:
+                for ex, img in zip(self.extractors, images):
+                    ex.check_size(img)
+                sils = silhouettes_from_images(self.extractors, images, self._pool.map if self._pool else map)
+            except BackgroundSizeError as exc:
+                r.status, r.detail = "wrong_size", str(exc)
+                return r
+            if self.spec.silhouettes:
+                r.silhouettes = sils
+            masks = [s > 0 for s in sils]
+            need = self.estimator.config.min_silhouette_pixels
+            seen = sum(int(m.sum()) >= need for m in masks)
+            # In tracking mode the estimator would anneal against empty images; single mode raises the same.
+            if seen < 2:
+                r.status, r.detail = "no_silhouette", f"{seen} camera(s) with >= {need} silhouette pixels"
+                return r
+            try:
+                e = self.estimator.estimate(masks)
+            except SilhouetteMissing as exc:
+                r.status, r.detail = "no_silhouette", str(exc)
+                return r
+            r.pose, r.residual, r.keypoints = e.pose, float(e.residual), e.keypoints
+            r.evaluations, r.seconds = int(e.evaluations), float(e.seconds)
+            if self.spec.residual_image:
+                from .residual import residual_image, tile
+                rendered = self.estimator.evaluator.spans_masks(e.pose)
+                r.residual_image = tile([residual_image(o, s) for o, s in zip(masks, rendered)])
+            return r
+        except Exception as exc:  # noqa: BLE001 - one bad set must not end a long batch
+            r.status, r.detail = "error", f"{type(exc).__name__}: {exc}"
+            return r
+        finally:
+            r.set_seconds = time.perf_counter() - t0
+
+
+def decode_item(typestore, msgtype: str, item) -> np.ndarray:
+    """An Image / CompressedImage (serialised or deserialised) -> array; raises bag_io.ImageDecodeError."""
+    from . import bag_io
+    msg = item
+    if isinstance(item, (bytes, bytearray, memoryview)):
+        try:
+            msg = typestore.deserialize_cdr(item, msgtype)
+        except Exception as exc:  # noqa: BLE001 - any malformed CDR
+            raise bag_io.ImageDecodeError(f"cannot deserialise: {exc}") from exc
+    if msgtype == bag_io.COMPRESSED_TYPE:
+        return bag_io.compressed_to_array(msg)
+    return bag_io.image_to_array(msg)
+
+
+_WORKER: SetProcessor | None = None
+
+
+def _worker_init(spec: ProcessorSpec) -> None:
+    global _WORKER
+    # Ctrl-C reaches the whole process group; the parent decides what happens, workers just finish their frame.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        import cv2
+        cv2.setNumThreads(1)
+    except ImportError:  # pragma: no cover
+        pass
+    _WORKER = SetProcessor(spec)
+
+
+def _worker_run(task: SetTask) -> FrameResult:
+    return _WORKER.process(task)
+
+
+# ================================================================================================ input
+@dataclass
+class CameraTopic:
+    camera: str
+    topic: str
+    msgtype: str
+    count: int
+
+
+def find_camera_topics(bag, cameras, pattern: str) -> list[CameraTopic]:
+    """The image topic of each camera: ``<pattern>`` (Image) or ``<pattern>/compressed`` (CompressedImage)."""
+    from . import bag_io
+    topics = bag.topics
+    out, missing = [], []
+    for cam in cameras:
+        base = "/" + pattern.format(camera=cam).lstrip("/")
+        wanted = ((base, bag_io.IMAGE_TYPE), (base + "/compressed", bag_io.COMPRESSED_TYPE))
+        hit = next(((n, t) for n, t in wanted if n in topics and topics[n].msgtype == t), None)
+        if hit is None:
+            wrong = [f"{n} is {topics[n].msgtype}" for n, _ in wanted if n in topics]
+            missing.append(f"{cam} (looked for {base} [Image] or {base}/compressed [CompressedImage]"
+                           + (f"; {', '.join(wrong)}" if wrong else "") + ")")
+            continue
+        out.append(CameraTopic(cam, hit[0], hit[1], topics[hit[0]].count))
+    if missing:
+        have = "; ".join(f"{n} [{t.msgtype}, {t.count} msgs]" for n, t in topics.items()) or "none"
+        raise ProcessBagError(f"{bag.path}: no image topic for camera(s) {'; '.join(missing)}. Topics in the bag: "
+                              f"{have}")
+    return out
+
+
+class SetReader:
+    """Image messages of the camera topics -> synchronised sets, with camera_sync's pre-sync checks."""
+
+    def __init__(self, bag, ctopics: list[CameraTopic], rig, slop: float, queue_size: int, keep: str):
+        from .sync import ApproximateTimeSynchronizer
+        self.bag, self.ctopics, self.rig = bag, ctopics, rig
+        self.keep = keep  # 'bytes' (send to worker processes) or 'msg'
+        self.by_topic = {ct.topic: i for i, ct in enumerate(ctopics)}
+        self.sync = ApproximateTimeSynchronizer([ct.camera for ct in ctopics], queue_size, slop)
+        n = len(ctopics)
+        self.received = [0] * n
+        self.undecodable = [0] * n
+        self.wrong_size = [0] * n
+        self.examples: dict[str, str] = {}
+        self.read_error: str | None = None
+
+    def sets(self, start_ns=None, stop_ns=None):
+        from . import bag_io, images
+        it = self.bag.messages([ct.topic for ct in self.ctopics], start_ns=start_ns, stop_ns=stop_ns)
+        while True:
+            try:
+                m = next(it)
+            except StopIteration:
+                return
+            except bag_io.BagError as exc:
+                # Everything before the damage is good and has been handed out; say where reading stopped.
+                self.read_error = str(exc)
+                return
+            i = self.by_topic[m.topic]
+            cam = self.rig[i]
+            self.received[i] += 1
+            try:
+                msg = self.bag.typestore.deserialize_cdr(m.data, m.msgtype)
+            except Exception as exc:  # noqa: BLE001
+                self.undecodable[i] += 1
+                self.examples.setdefault("undecodable", f"{m.topic} at log time {m.log_time_ns}: cannot "
+                                                        f"deserialise ({exc})")
+                continue
+            if m.msgtype == bag_io.IMAGE_TYPE:
+                if not images.is_supported(str(msg.encoding)):
+                    self.undecodable[i] += 1
+                    self.examples.setdefault("undecodable", f"{m.topic}: unsupported encoding {msg.encoding!r}")
+                    continue
+                if (msg.width, msg.height) != (cam.width, cam.height):
+                    self.wrong_size[i] += 1
+                    self.examples.setdefault("wrong_size", f"{m.topic}: image is {msg.width}x{msg.height}, the "
+                                                           f"calibration of {cam.name} expects "
+                                                           f"{cam.width}x{cam.height}")
+                    continue
+            stamp = bag_io.stamp_to_ns(msg.header.stamp)
+            item = (m.msgtype, m.data if self.keep == "bytes" else msg)
+            yield from self.sync.add(i, stamp, item)
+
+    def counters(self) -> dict:
+        st = self.sync.stats
+        names = [ct.camera for ct in self.ctopics]
+        return {
+            "images_read": dict(zip(names, self.received)),
+            "images_undecodable": dict(zip(names, self.undecodable)),
+            "images_wrong_size": dict(zip(names, self.wrong_size)),
+            "images_unsynchronised": {r: sum(v) for r, v in st.dropped.items() if sum(v)}
+            | ({"left_over": sum(self.sync.queued())} if sum(self.sync.queued()) else {}),
+        }
+
+
+# ================================================================================================ background
+def learn_background(settings: Settings, bag, ctopics, rig, processor_for_decode) -> tuple[list, set, str]:
+    """(BackgroundModel per camera, stamps of the sets used, description)."""
+    from .background import BackgroundError, BackgroundModel, load_camera_backgrounds
+    params = settings.background_params()
+    names = [c.name for c in rig]
+    if settings.background_dir:
+        shapes = {c.name: (c.height, c.width) for c in rig}
+        try:
+            stacks = load_camera_backgrounds(settings.background_dir, names, shapes)
+            models = [BackgroundModel(n, params).learn(stacks[n]) for n in names]
+        except BackgroundError as exc:
+            raise ProcessBagError(f"--background-dir: {exc}") from None
+        return models, set(), f"loaded from {settings.background_dir}"
+    reader = SetReader(bag, ctopics, rig, settings.slop, settings.queue_size, keep="msg")
+    frames: list[list[np.ndarray]] = [[] for _ in names]
+    used: set[int] = set()
+    skipped = 0
+    if settings.background_range:
+        a, b = settings.background_range
+        lo, hi = bag.start_ns + int(a * 1e9), bag.start_ns + int(b * 1e9)
+        # Log times trail stamps by the transport delay; read a margin around the window and select by stamp.
+        sets = reader.sets(start_ns=max(0, lo - 2_000_000_000), stop_ns=hi + 2_000_000_000)
+        what = f"the sets stamped {a:g}..{b:g} s after the bag's start"
+    else:
+        lo, hi = None, None
+        sets = reader.sets()
+        what = f"the first {settings.background_sets} synchronised sets"
+    for s in sets:
+        if lo is not None:
+            if s.stamp < lo:
+                continue
+            if s.stamp > hi:
+                break
+        try:
+            imgs = [processor_for_decode(mt, item) for mt, item in s.items]
+        except ValueError:
+            skipped += 1
+            continue
+        if any(img.shape[:2] != (c.height, c.width) for img, c in zip(imgs, rig)):
+            skipped += 1
+            continue
+        for lst, img in zip(frames, imgs):
+            lst.append(np.array(img, copy=True))
+        used.add(s.stamp)
+        if lo is None and len(used) >= settings.background_sets:
+            break
+    if reader.read_error and len(used) < 2:
+        raise ProcessBagError(f"reading the background sets failed: {reader.read_error}")
+    if len(used) < 2:
+        c = reader.counters()
+        raise ProcessBagError(f"the background needs at least 2 synchronised sets from {what}, found {len(used)} "
+                              f"usable ({skipped} undecodable or of the wrong size); images read per camera: "
+                              f"{c['images_read']}, dropped by the synchroniser: {c['images_unsynchronised']} "
+                              f"(slop {settings.slop} s)")
+    with ThreadPoolExecutor(settings.workers) as pool:
+        models = list(pool.map(lambda a: BackgroundModel(a[0], params).learn(a[1]), zip(names, frames)))
+    note = f"learnt from {len(used)} sets ({what})" + (f"; {skipped} unusable sets skipped" if skipped else "")
+    return models, used, note
+
+
+# ================================================================================================ output
+def output_topics(rig, settings: Settings, silhouettes: bool, residual_images: bool) -> dict[str, str]:
+    from . import bag_io
+    t = {JOINT_STATES: "sensor_msgs/msg/JointState", RESIDUAL: "std_msgs/msg/Float64",
+         KEYPOINTS: "visualization_msgs/msg/MarkerArray"}
+    if residual_images:
+        t[RESIDUAL_IMAGE] = bag_io.IMAGE_TYPE
+    if silhouettes:
+        for c in rig:
+            t[silhouette_topic(settings, c.name)] = bag_io.IMAGE_TYPE
+    return t
+
+
+def silhouette_topic(settings: Settings, camera: str) -> str:
+    return "/" + settings.silhouette_topic.format(camera=camera).lstrip("/")
+
+
+def write_frame(writer, r: FrameResult, model, rig, settings: Settings) -> None:
+    """Estimated frames: joint_states first, silhouettes last (``_Resume`` relies on the order)."""
+    from . import bag_io
+    t = r.stamp_ns
+    if r.status == "ok":
+        writer.write(JOINT_STATES, t, bag_io.joint_state_msg(model.joint_names, r.pose, t))
+        writer.write(RESIDUAL, t, bag_io.float64_msg(r.residual))
+        writer.write(KEYPOINTS, t, keypoint_markers(model, r.keypoints, t))
+        if r.residual_image is not None:
+            writer.write(RESIDUAL_IMAGE, t, bag_io.image_msg(r.residual_image, t, ""))
+    if r.silhouettes is not None:
+        for cam, sil in zip(rig, r.silhouettes):
+            writer.write(silhouette_topic(settings, cam.name), t, bag_io.image_msg(sil, t, cam.frame_id))
+
+
+def csv_columns(model) -> list[str]:
+    cols = ["stamp", "stamp_ns"] + list(model.joint_names)
+    for k in model.keypoint_names:
+        cols += [f"{k}_x", f"{k}_y", f"{k}_z"]
+    return cols + ["residual", "evaluations", "seconds"]
+
+
+def csv_row(r: FrameResult) -> list[str]:
+    row = [f"{r.stamp_ns * 1e-9:.9f}", str(r.stamp_ns)]
+    row += [repr(float(v)) for v in r.pose]
+    row += [f"{float(v):.6f}" for v in np.asarray(r.keypoints).reshape(-1)]
+    return row + [repr(float(r.residual)), str(r.evaluations), f"{r.seconds:.6f}"]
+
+
+class _Resume:
+    """What an interrupted OUTPUT already holds.
+
+    A frame is complete when every topic this run writes for it is there: estimated frames have joint_states,
+    residual, keypoints (and the residual image and silhouettes when those were asked for); a frame without a
+    person has only its silhouettes. Because joint_states is written first and silhouettes last, a frame cut
+    off half-way can never pass for either kind. Complete frames are copied into a new bag next to OUTPUT,
+    the rest is computed again, and the new bag replaces OUTPUT at the end (or on Ctrl-C): the old OUTPUT stays
+    intact until then, so a kill during a resumed run loses only that run's progress.
+    """
+
+    def __init__(self, out: Path, expected_topics: dict[str, str], storage_opt: str | None):
+        from . import bag_io
+        self.out = out
+        self.tmp = out.with_name(out.name + ".resume-tmp")
+        self.old = out.with_name(out.name + ".resume-old")
+        self.notes: list[str] = []
+        if not out.exists() and self.old.exists():
+            os.replace(self.old, out)  # killed between the two renames of the swap
+            self.notes.append(f"restored {out} from {self.old.name}")
+        if self.tmp.exists():
+            shutil.rmtree(self.tmp)
+        self.repaired = False
+        try:
+            bag = bag_io.open_reader(out)
+            if bag.warnings:
+                bag.close()
+                raise bag_io.BagError("; ".join(bag.warnings))
+        except bag_io.BagError as exc:
+            try:
+                bag_io.repair(out)
+            except bag_io.BagError as exc2:
+                raise ProcessBagError(f"--resume: {out} cannot be read ({exc}) nor repaired ({exc2})") from None
+            self.repaired = True
+            self.notes.append(f"repaired {out} (its writer was killed)")
+            bag = bag_io.open_reader(out)
+        self.bag = bag
+        self.storage = bag.storage
+        if storage_opt and storage_opt != self.storage:
+            bag.close()
+            raise ProcessBagError(f"--resume: {out} is a {self.storage} bag, --storage asks for {storage_opt}")
+        have = {n: t.msgtype for n, t in bag.topics.items()}
+        if have != expected_topics:
+            bag.close()
+            extra = sorted(set(have) - set(expected_topics))
+            lack = sorted(set(expected_topics) - set(have))
+            raise ProcessBagError(
+                f"--resume: {out} was written with other options (topics there and not asked for now: "
+                f"{', '.join(extra) or 'none'}; asked for and not there: {', '.join(lack) or 'none'}); resume with "
+                "the same --silhouettes / --residual-images / --cameras, or start again with --overwrite")
+        self.qos = {n: list(t.qos) for n, t in bag.topics.items()}
+        present: dict[int, set] = collections.defaultdict(set)
+        last_pose = None
+        for m in bag.messages():
+            present[m.log_time_ns].add(m.topic)
+        sil_topics = {t for t in expected_topics if t not in (JOINT_STATES, RESIDUAL, KEYPOINTS, RESIDUAL_IMAGE)}
+        est_topics = set(expected_topics)
+        self.done: set[int] = set()
+        self.estimated: set[int] = set()
+        for stamp, topics in present.items():
+            if JOINT_STATES in topics:
+                ok = est_topics <= topics
+                if ok:
+                    self.estimated.add(stamp)
+            else:
+                ok = bool(sil_topics) and topics == sil_topics
+            if ok:
+                self.done.add(stamp)
+        self.dropped_partial = len(present) - len(self.done)
+        if self.estimated:
+            last = max(self.estimated)
+            for m in bag.messages([JOINT_STATES], start_ns=last, stop_ns=last + 1, decode=True):
+                last_pose = np.asarray(m.msg.position, dtype=np.float64)
+        self.last_pose = last_pose
+
+    def copy_into(self, writer) -> int:
+        n = 0
+        for m in self.bag.messages():
+            if m.log_time_ns in self.done:
+                writer.write_raw(m.topic, m.log_time_ns, m.data)
+                n += 1
+        return n
+
+    def swap(self) -> None:
+        self.bag.close()
+        os.replace(self.out, self.old)
+        os.replace(self.tmp, self.out)
+        shutil.rmtree(self.old, ignore_errors=True)
+
+
+# ================================================================================================ progress
+def _hms(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "--:--"
+    s = int(round(seconds))
+    return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}" if s >= 3600 else f"{s // 60:02d}:{s % 60:02d}"
+
+
+class Progress:
+    """A bar with rate and ETA when stderr is a terminal; otherwise one log line every ``every`` sets."""
+
+    def __init__(self, total: int, every: int, stream=None, enabled: bool = True):
+        self.stream = stream or sys.stderr
+        self.tty = enabled and hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.enabled = enabled
+        self.total = max(0, int(total))
+        self.every = max(1, int(every))
+        self.t0 = time.monotonic()
+        self._last_draw = 0.0
+        self._last_logged = 0
+
+    def update(self, done: int, estimated: int, skipped: int, final: bool = False) -> None:
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        elapsed = max(now - self.t0, 1e-9)
+        rate = done / elapsed
+        total = max(self.total, done)
+        eta = (total - done) / rate if rate > 0 else float("inf")
+        if self.tty:
+            if not final and now - self._last_draw < 0.1:
+                return
+            self._last_draw = now
+            frac = done / total if total else 1.0
+            width = 28
+            bar = "#" * int(frac * width) + "-" * (width - int(frac * width))
+            self.stream.write(f"\r[{bar}] {done}/{total} sets {100 * frac:3.0f}%  {rate:5.2f} sets/s  "
+                              f"ETA {_hms(eta)}  estimated {estimated}, skipped {skipped} ")
+            if final:
+                self.stream.write("\n")
+            self.stream.flush()
+        elif final or done - self._last_logged >= self.every:
+            self._last_logged = done
+            self.stream.write(f"{PROG}: {done}/{total} sets, {estimated} estimated, {skipped} skipped, "
+                              f"{rate:.2f} sets/s, elapsed {_hms(elapsed)}"
+                              + ("" if final else f", ETA {_hms(eta)}") + "\n")
+            self.stream.flush()
+
+
+# ================================================================================================ command
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("input", metavar="INPUT", help="rosbag2 directory, or a bare .db3 / .mcap file")
+    parser.add_argument("output", metavar="OUTPUT", help="rosbag2 directory to write (must not exist; see "
+                                                         "--overwrite, --resume)")
+    parser.add_argument("--params", metavar="FILE", action="append", default=[],
+                        help="ROS 2 parameter file with camera_sync: and/or estimator: sections (the nodes' "
+                             "files, e.g. config/camera_sync.yaml); repeatable, later files win")
+    parser.add_argument("--cameras", nargs="+", metavar="CAM", help="cameras to use, in order (default: the "
+                        "parameter files' cameras, else all cameras of the rig)")
+    parser.add_argument("--storage", choices=("sqlite3", "mcap"), help="output format (default: the input's)")
+    bg = parser.add_argument_group("background (one of)")
+    bg.add_argument("--background-sets", type=int, metavar="N",
+                    help=f"learn from the first N synchronised sets, which must show the empty scene (default: "
+                         f"camera_sync's background_frames from --params, else {DEFAULT_BACKGROUND_SETS}); these "
+                         "sets are not estimated")
+    bg.add_argument("--background-range", metavar="START:END",
+                    help="learn from the sets stamped START..END seconds after the bag's first message")
+    bg.add_argument("--background-dir", metavar="DIR", help="load backgrounds (camera_sync's background_dir "
+                    "layouts: DIR/<camera>/*.png, DIR/<camera>.npz, or one .npz)")
+    est = parser.add_argument_group("estimation (override the parameter files)")
+    est.add_argument("--mode", choices=("single", "tracking"), help="single: every set from scratch (the paper); "
+                     "tracking: start from the previous estimate")
+    est.add_argument("--resolution", help="working resolution, e.g. 160x120")
+    est.add_argument("--nover", type=float, help="evaluations per temperature step / DOF")
+    est.add_argument("--nlimit", type=float, help="accepted moves that end a step / DOF")
+    est.add_argument("--restarts", type=int, help="annealing chains per set (single mode)")
+    est.add_argument("--seed", type=int, help="annealing seed (every set uses it: results are reproducible)")
+    parser.add_argument("--jobs", type=int, default=1, metavar="N",
+                        help="worker processes in single mode (0: one per CPU); tracking runs in order")
+    out = parser.add_argument_group("output")
+    out.add_argument("--silhouettes", action="store_true", help="also write /silhouettes/<camera>")
+    out.add_argument("--residual-images", action="store_true", help="also write /estimator/residual_image")
+    out.add_argument("--csv", metavar="FILE", help="one row per estimated set: stamp, joints, keypoints, "
+                                                   "residual, evaluations, seconds")
+    out.add_argument("--json", metavar="FILE", help="write the summary as JSON")
+    out.add_argument("--overwrite", action="store_true", help="replace an existing OUTPUT bag")
+    out.add_argument("--resume", action="store_true",
+                     help="continue an interrupted OUTPUT: keep its complete frames, compute the rest")
+    parser.add_argument("--log-every", type=int, default=50, metavar="N",
+                        help="without a terminal, log progress every N sets (default 50)")
+    parser.add_argument("--quiet", action="store_true", help="no progress output")
+
+
+class _SignalGuard:
+    """SIGINT and SIGTERM raise KeyboardInterrupt, except while a frame is being written (the signal then waits
+    until the frame is complete, so a bag never ends in half a frame) or while the output is being closed (then
+    it is ignored: a second Ctrl-C must not break the closing)."""
+
+    def __init__(self):
+        self.pending: str | None = None
+        self.depth = 0
+        self.closing = False
+        self._old: dict = {}
+
+    def __enter__(self):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._old[sig] = signal.signal(sig, self._handle)
+            except ValueError:  # not the main thread: leave signals to whoever owns them
+                pass
+        return self
+
+    def __exit__(self, *exc):
+        for sig, handler in self._old.items():
+            signal.signal(sig, handler)
+        return False
+
+    def _handle(self, signum, frame):
+        name = signal.Signals(signum).name
+        if self.closing:
+            return
+        if self.depth:
+            self.pending = self.pending or name
+            return
+        raise KeyboardInterrupt(name)
+
+    @contextlib.contextmanager
+    def critical(self):
+        self.depth += 1
+        try:
+            yield
+        finally:
+            self.depth -= 1
+        if not self.depth and self.pending and not self.closing:
+            name, self.pending = self.pending, None
+            raise KeyboardInterrupt(name)
+
+
+def _err(text: str) -> None:
+    print(f"{PROG}: error: {text}", file=sys.stderr)
+
+
+def run(args) -> int:
+    with _SignalGuard() as guard:
+        try:
+            return _run(args, guard)
+        except ProcessBagError as exc:
+            _err(str(exc))
+            return 1
+        except KeyboardInterrupt as exc:
+            print(f"{PROG}: interrupted ({exc or 'SIGINT'}) before any frame was written", file=sys.stderr)
+            return 130
+
+
+def _run(args, guard) -> int:
+    from . import bag_io
+    from .avatar import AvatarError, AvatarModel
+
+    t_start = time.monotonic()
+    settings, notes = resolve_settings(args)
+    for n in notes:
+        print(f"{PROG}: note: {n}", file=sys.stderr)
+    inp, out = Path(args.input), Path(args.output)
+    if args.overwrite and args.resume:
+        raise ProcessBagError("--overwrite and --resume exclude each other")
+    if out.exists() and not (args.overwrite or args.resume):
+        raise ProcessBagError(f"{out} exists already; pass --overwrite to replace it or --resume to continue it")
+    jobs = args.jobs if args.jobs > 0 else (os.cpu_count() or 1)
+    if settings.mode == "tracking" and jobs > 1:
+        print(f"{PROG}: note: tracking mode runs the sets in order; --jobs {jobs} ignored", file=sys.stderr)
+        jobs = 1
+    rig = load_cameras(settings.rig_file, settings.cameras)
+    try:
+        model = AvatarModel.load(settings.avatar_file, height=settings.body_height)
+    except AvatarError as exc:
+        raise ProcessBagError(f"avatar: {exc}") from None
+    try:
+        bag = bag_io.open_reader(inp)
+    except FileNotFoundError as exc:
+        raise ProcessBagError(str(exc)) from None
+    except bag_io.BagError as exc:
+        raise ProcessBagError(f"cannot read the input: {exc}") from None
+    with bag:
+        return _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start)
+
+
+def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) -> int:
+    from . import bag_io
+
+    for w in bag.warnings:
+        print(f"{PROG}: warning: input: {w}", file=sys.stderr)
+    ctopics = find_camera_topics(bag, rig.names, settings.image_topic)
+    config = settings.estimator_config()
+    spec = ProcessorSpec(settings.rig_file, rig.names, settings.resolution, settings.avatar_file,
+                         settings.body_height, config, [], bag.store_name.name, None if jobs == 1 else 1,
+                         settings.workers if jobs == 1 else 1, args.silhouettes, args.residual_images)
+    t_bg = time.monotonic()
+    models, bg_stamps, bg_note = learn_background(
+        settings, bag, ctopics, rig, lambda mt, item: decode_item(bag.typestore, mt, item))
+    bg_seconds = time.monotonic() - t_bg
+    print(f"{PROG}: background {bg_note} ({bg_seconds:.1f} s)", file=sys.stderr)
+    spec.backgrounds = models
+
+    topics = output_topics(rig, settings, args.silhouettes, args.residual_images)
+    resume = None
+    if args.resume and (out.exists() or out.with_name(out.name + ".resume-old").exists()):
+        resume = _Resume(out, topics, args.storage)
+        for n in resume.notes:
+            print(f"{PROG}: note: {n}", file=sys.stderr)
+        storage = resume.storage
+        if settings.mode == "tracking" and resume.last_pose is not None:
+            spec.previous = resume.last_pose
+        print(f"{PROG}: resuming: {len(resume.done)} complete frames in {out}"
+              + (f", {resume.dropped_partial} incomplete ones dropped" if resume.dropped_partial else ""),
+              file=sys.stderr)
+    else:
+        if args.resume:
+            print(f"{PROG}: note: {out} does not exist; starting afresh", file=sys.stderr)
+        storage = args.storage or bag.storage
+    target = resume.tmp if resume else out
+    try:
+        writer = bag_io.BagWriter(target, storage, overwrite=args.overwrite, inputs=[inp], flush_interval_s=-1)
+    except bag_io.BagError as exc:
+        if resume:
+            resume.bag.close()
+        raise ProcessBagError(str(exc)) from None
+
+    counts = collections.Counter()
+    residuals: list[float] = []
+    examples: dict[str, str] = {}
+    state = {"interrupted": None, "error": None}
+    csv_file = None
+    done_stamps = resume.done if resume else set()
+    upper = min((ct.count for ct in ctopics), default=0)  # sets cannot outnumber the sparsest camera's images
+    progress = Progress(max(0, upper - len(bg_stamps) - len(done_stamps)), args.log_every, enabled=not args.quiet)
+    reader = SetReader(bag, ctopics, rig, settings.slop, settings.queue_size, keep="bytes" if jobs > 1 else "msg")
+    pool = None
+    t_main = time.monotonic()
+    last_flush = time.monotonic()
+
+    def emit(r: FrameResult):
+        nonlocal last_flush
+        with guard.critical():
+            write_frame(writer, r, model, rig, settings)
+            if r.status == "ok":
+                counts["estimated"] += 1
+                residuals.append(r.residual)
+                if csv_file is not None:
+                    csv_file[1].writerow(csv_row(r))
+                    csv_file[0].flush()
+            else:
+                counts[r.status] += 1
+                examples.setdefault(r.status, f"set stamped {r.stamp_ns}: {r.detail}")
+            # Flushing only here keeps whole frames on disk whatever kills the process.
+            if time.monotonic() - last_flush >= FLUSH_INTERVAL_S:
+                writer.flush()
+                last_flush = time.monotonic()
+        progress.update(counts["estimated"] + sum(counts[k] for k in SET_SKIP_REASONS), counts["estimated"],
+                        sum(counts[k] for k in SET_SKIP_REASONS))
+
+    def tasks():
+        for s in reader.sets():
+            counts["sets"] += 1
+            if s.stamp in bg_stamps:
+                counts["background"] += 1
+            elif s.stamp in done_stamps:
+                counts["already_done"] += 1
+            else:
+                yield SetTask(counts["sets"] - 1, s.stamp, s.items)
+
+    try:
+        with guard.critical():
+            for name, msgtype in topics.items():
+                writer.add_topic(name, msgtype, qos=resume.qos.get(name) if resume else None)
+            if resume:
+                resume.copy_into(writer)
+            writer.flush()
+            if args.csv:
+                csv_file = _open_csv(Path(args.csv), model, resume)
+        if jobs == 1:
+            proc = SetProcessor(spec)
+            for task in tasks():
+                emit(proc.process(task))
+        else:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+            # spawn: forking a parent that has started numba/OpenMP thread pools or GL contexts can hang.
+            pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
+                                       initializer=_worker_init, initargs=(spec,))
+            inflight: collections.deque = collections.deque()
+            try:
+                for task in tasks():
+                    inflight.append(pool.submit(_worker_run, task))
+                    while len(inflight) >= 2 * jobs:
+                        emit(inflight.popleft().result())
+                while inflight:
+                    emit(inflight.popleft().result())
+            except KeyboardInterrupt:
+                # Frames already being computed are finished and kept (in order); nothing new starts.
+                guard.closing = True
+                for f in inflight:
+                    f.cancel()
+                for f in inflight:
+                    if f.cancelled():
+                        break
+                    try:
+                        emit(f.result())
+                    except Exception:  # noqa: BLE001
+                        break
+                raise
+    except KeyboardInterrupt as exc:
+        state["interrupted"] = str(exc) or "SIGINT"
+    except Exception as exc:  # noqa: BLE001 - keep what was written; report below
+        state["error"] = f"{type(exc).__name__}: {exc}"
+    finally:
+        guard.closing = True
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+        writer.close()
+        if csv_file is not None:
+            csv_file[0].close()
+        if resume:
+            resume.swap()
+        guard.closing = False
+    progress.update(counts["estimated"] + sum(counts[k] for k in SET_SKIP_REASONS), counts["estimated"],
+                    sum(counts[k] for k in SET_SKIP_REASONS), final=True)
+    if reader.read_error:
+        state["error"] = state["error"] or f"input: {reader.read_error}"
+    summary = _summary(args, settings, bag, out, storage, jobs, counts, residuals, reader, examples, bg_note,
+                       bg_seconds, len(bg_stamps), time.monotonic() - t_main, time.monotonic() - t_start, state,
+                       resume, topics)
+    _print_summary(summary)
+    if args.json:
+        Path(args.json).write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    if state["interrupted"]:
+        return 130
+    return 1 if state["error"] else 0
+
+def _open_csv(path: Path, model, resume):
+    cols = csv_columns(model)
+    kept = []
+    if resume is not None and path.exists():
+        with path.open(newline="") as fh:
+            rows = list(csv.reader(fh))
+        if rows and rows[0] == cols:
+            kept = [r for r in rows[1:] if len(r) == len(cols) and r[1].isdigit() and int(r[1]) in resume.estimated]
+        else:
+            print(f"{PROG}: warning: {path} has other columns; its old rows are dropped", file=sys.stderr)
+        if len(kept) < len(resume.estimated):
+            print(f"{PROG}: warning: {path} lacks {len(resume.estimated) - len(kept)} of the frames already in "
+                  "the bag (they are not estimated again)", file=sys.stderr)
+    fh = path.open("w", newline="")
+    w = csv.writer(fh)
+    w.writerow(cols)
+    w.writerows(kept)
+    fh.flush()
+    return fh, w
+
+
+def _summary(args, settings, bag, out, storage, jobs, counts, residuals, reader, examples, bg_note, bg_seconds,
+             n_bg, main_seconds, total_seconds, state, resume, topics) -> dict:
+    c = reader.counters()
+    est = counts["estimated"]
+    return {
+        "input": str(bag.path), "output": str(out), "storage": storage,
+        "status": "interrupted" if state["interrupted"] else ("error" if state["error"] else "ok"),
+        "error": state["error"], "interrupted_by": state["interrupted"],
+        "mode": settings.mode, "jobs": jobs, "resolution": list(settings.resolution),
+        "anneal": asdict(settings.estimator_config().anneal),
+        "restarts": settings.estimator_config().restarts,
+        "background": bg_note, "background_sets": n_bg, "background_seconds": bg_seconds,
+        "sets_synchronised": counts["sets"],
+        "sets_estimated": est,
+        "sets_already_done": counts["already_done"],
+        "sets_skipped": {k: counts[k] for k in SET_SKIP_REASONS if counts[k]},
+        "skip_examples": {**reader.examples, **examples},
+        **c,
+        "mean_residual": float(np.mean(residuals)) if residuals else None,
+        "seconds": main_seconds, "total_seconds": total_seconds,
+        "sets_per_second": est / main_seconds if main_seconds > 0 else None,
+        "resume": ({"kept_frames": len(resume.done), "dropped_partial": resume.dropped_partial,
+                    "repaired": resume.repaired} if resume else None),
+        "topics": topics,
+    }
+
+
+def _print_summary(s: dict) -> None:
+    lines = [f"{PROG}: {s['status']}" + (f" ({s['error']})" if s["error"] else "")
+             + (f" by {s['interrupted_by']}; the output holds every frame finished so far" if s["interrupted_by"]
+                else ""),
+             f"  input     {s['input']}",
+             f"  output    {s['output']} ({s['storage']})",
+             f"  images    read {sum(s['images_read'].values())}, undecodable "
+             f"{sum(s['images_undecodable'].values())}, wrong size {sum(s['images_wrong_size'].values())}, "
+             f"unsynchronised {sum(s['images_unsynchronised'].values())}"
+             + (" (" + ", ".join(f"{k} {v}" for k, v in s["images_unsynchronised"].items()) + ")"
+                if s["images_unsynchronised"] else ""),
+             f"  sets      {s['sets_synchronised']} synchronised: {s['background_sets']} background, "
+             + (f"{s['sets_already_done']} already in the output, " if s["resume"] else "")
+             + f"{s['sets_estimated']} estimated, {sum(s['sets_skipped'].values())} skipped"
+             + (" (" + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in s["sets_skipped"].items()) + ")"
+                if s["sets_skipped"] else "")]
+    for k, v in s["skip_examples"].items():
+        lines.append(f"            e.g. {k.replace('_', ' ')}: {v}")
+    mr = s["mean_residual"]
+    rate = s["sets_per_second"]
+    lines.append(f"  residual  mean {mr:.4f}" if mr is not None else "  residual  n/a (nothing estimated)")
+    lines.append(f"  time      {s['total_seconds']:.1f} s (background {s['background_seconds']:.1f} s, estimation "
+                 f"{s['seconds']:.1f} s" + (f", {rate:.2f} sets/s with {s['jobs']} job(s))" if rate else ")"))
+    print("\n".join(lines))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="process_bag", description=__doc__.splitlines()[0])
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -343,8 +343,9 @@ class EstimatorNode(Node):
         getattr(self.get_logger(), level)(text)
 
     def add_result_listener(self, fn) -> None:
-        """Call ``fn(stamp_ns, estimate, frame_seconds)`` after each estimated set, on the worker thread (used by
-        ``silpose demo`` to report timing; the poses themselves it takes from joint_states)."""
+        """Call ``fn(stamp_ns, estimate, frame_seconds)`` after each set, on the worker thread; ``estimate`` is None
+        when the set held no person (used by ``silpose demo`` to report timing; the poses themselves it takes from
+        joint_states)."""
         self._listeners.append(fn)
 
     @property
@@ -483,6 +484,8 @@ class EstimatorNode(Node):
                     self._window["silhouette_missing"] += 1
                     self._last_error = f"no person: {exc}"
                 self._warn_every("missing", 10.0, f"set at {ns * 1e-9:.3f} s: {exc}; no pose published")
+                for fn in list(self._listeners):
+                    fn(ns, None, 0.0)
             except Exception as exc:  # the worker must survive anything a bad message or parameter can cause
                 with self._lock:
                     self._counts["processing_errors"] += 1

@@ -583,7 +583,7 @@ class EstimatorNode(Node):
                 if info.topic_type != "sensor_msgs/msg/Image":
                     why = (why + "; " if why else "") + f"its type is {info.topic_type}"
                 offers.append(f"{info.node_name or '?'} offers reliability={_policy(q.reliability)}"
-                              + (f" -> incompatible: {why}" if why else ""))
+                              + (f" -> incompatible: {why}" if why else " (compatible; nothing published yet)"))
             details.append(f"{sub.topic_name}: {'; '.join(offers)}")
         self._warn_every("silent", 10.0, f"no silhouettes for {self._silent_timeout:g} s on: "
                                          f"{', '.join(self._subs[i].topic_name for i in silent)} | "

@@ -285,7 +285,10 @@ def _count_rows(pref, y0, y1, buf):
 
 @njit(cache=True, fastmath=_FM, nogil=True)
 def _eval_range(Q, lo, hi, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, out):
-    """Residuals of poses Q[lo:hi] into out[lo:hi], with scratch memory of its own (one call per thread)."""
+    """Residuals of poses Q[lo:hi] into out[lo:hi], with scratch memory of its own (one call per thread).
+
+    Returns how many poses were not finite (their residual is NaN); checking here is cheaper than a numpy pass
+    in the caller, which matters for the annealer's small batches."""
     nlinks = jint.shape[0] + 1
     nparts = plink.shape[0]
     hmax = pref.shape[1]
@@ -295,7 +298,15 @@ def _eval_range(Q, lo, hi, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, o
     buf = np.zeros((hmax, nparts + 1), dtype=np.int64)
     fl = np.empty(hmax)
     fr = np.empty(hmax)
+    bad = 0
     for i in range(lo, hi):
+        finite = True
+        for j in range(Q.shape[1]):
+            finite &= math.isfinite(Q[i, j])
+        if not finite:
+            out[i] = np.nan
+            bad += 1
+            continue
         _fk(Q[i], jint, jflt, plink, pflt, Rl, pl, cen)
         ns = 0
         nrs = 0
@@ -306,19 +317,22 @@ def _eval_range(Q, lo, hi, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, o
             nrs += b
         union = nr + ns - nrs
         out[i] = (union - nrs) / union if union > 0 else 0.0
+    return bad
 
 
 @njit(cache=True, nogil=True)
 def _evaluate_serial(Q, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, out):
-    _eval_range(Q, 0, Q.shape[0], jint, jflt, plink, pflt, rad, cams, dims, pref, nr, out)
+    return _eval_range(Q, 0, Q.shape[0], jint, jflt, plink, pflt, rad, cams, dims, pref, nr, out)
 
 
 @njit(cache=True, parallel=True, nogil=True)
 def _evaluate_parallel(Q, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, out, nchunks):
     n = Q.shape[0]
+    bad = 0
     for c in prange(nchunks):
-        _eval_range(Q, c * n // nchunks, (c + 1) * n // nchunks, jint, jflt, plink, pflt, rad, cams, dims, pref,
-                    nr, out)
+        bad += _eval_range(Q, c * n // nchunks, (c + 1) * n // nchunks, jint, jflt, plink, pflt, rad, cams, dims,
+                           pref, nr, out)
+    return bad
 
 
 @njit(cache=True, nogil=True)
@@ -498,11 +512,11 @@ class SilhouetteEvaluator:
             Q = Q[None]
         if Q.ndim != 2 or Q.shape[1] != self.dof:
             raise ValueError(f"poses must have shape (N, {self.dof}), got {np.shape(poses)}")
-        if not np.isfinite(Q).all():
-            bad = np.argwhere(~np.isfinite(Q))[0]
-            raise ValueError(f"poses must be finite; pose {bad[0]}, joint {self.model.joint_names[bad[1]]!r} is "
-                             f"{Q[bad[0], bad[1]]}")
         return np.ascontiguousarray(Q)
+
+    def _not_finite(self, Q):
+        i, j = np.argwhere(~np.isfinite(Q))[0]
+        return ValueError(f"poses must be finite; pose {i}, joint {self.model.joint_names[j]!r} is {Q[i, j]}")
 
     def evaluate(self, poses: np.ndarray) -> np.ndarray:
         """Residuals (N,) float64 in [0, 1] of poses (N, D); 0 where neither observation nor avatar covers a pixel."""
@@ -515,16 +529,24 @@ class SilhouetteEvaluator:
         m = self._m
         args = (Q, m["jint"], m["jflt"], m["plink"], m["pflt"], m["rad"], self._cams, self._dims, obs[0],
                 obs[1], out)
+        if n < PARALLEL_MIN_BATCH or self.threads == 1:
+            bad = _evaluate_serial(*args)
+        else:
+            bad = self._evaluate_batch(args, n)
+        if bad:
+            raise self._not_finite(Q)
+        return out
+
+    def _evaluate_batch(self, args, n) -> int:
         current = numba.get_num_threads()
         threads = current if self.threads is None else min(self.threads, numba.config.NUMBA_NUM_THREADS)
-        # The lock keeps two Python threads from launching thread teams at once (the workqueue layer aborts on
-        # that); a caller that finds it taken simply computes on its own thread.
-        if n < PARALLEL_MIN_BATCH or threads <= 1:
-            _evaluate_serial(*args)
-            return out
+        if threads <= 1:
+            return _evaluate_serial(*args)
         choice = self._choices.get(n.bit_length())
         if choice is None:
             choice = self._choices.setdefault(n.bit_length(), _ThreadChoice())
+        # The lock keeps two Python threads from launching thread teams at once (the workqueue layer aborts on
+        # that); a caller that finds it taken simply computes on its own thread.
         parallel = choice.pick() and self._parallel_lock.acquire(blocking=False)
         t0 = time.perf_counter()
         if parallel:
@@ -532,16 +554,16 @@ class SilhouetteEvaluator:
                 if threads != current:
                     numba.set_num_threads(threads)  # per calling thread in numba; restored below
                 try:
-                    _evaluate_parallel(*args, min(threads, n))
+                    bad = _evaluate_parallel(*args, min(threads, n))
                 finally:
                     if threads != current:
                         numba.set_num_threads(current)
             finally:
                 self._parallel_lock.release()
         else:
-            _evaluate_serial(*args)
+            bad = _evaluate_serial(*args)
         choice.record(parallel, (time.perf_counter() - t0) / n)
-        return out
+        return bad
 
     def evaluate_one(self, pose: np.ndarray) -> float:
         return float(self.evaluate(np.asarray(pose, dtype=np.float64).reshape(1, -1))[0])

@@ -284,6 +284,8 @@ def test_non_finite_poses_and_threads_argument(model):
     ev2 = SilhouetteEvaluator(rig, model, threads=2)
     ev2.set_observation(raster.render_pose(rig, model, model.default_pose))
     assert np.array_equal(ev.evaluate(q), ev2.evaluate(q))
+    with pytest.raises(ValueError, match="pose 0, joint .root_x. is inf"):
+        ev2.evaluate(np.where(np.arange(model.dof) == 0, np.inf, q))
     q[3, model.index("left_elbow")] = np.nan
     with pytest.raises(ValueError, match="pose 3, joint 'left_elbow' is nan"):
         ev.evaluate(q)

@@ -17,7 +17,7 @@ within its limits, otherwise add a normal change of standard deviation ``step_j 
 moves get finer as the system cools. Values are clipped to the joint limits.
 
 Start temperature (the paper gives none): unless given, T0 is chosen so that a worse move of average size is
-accepted with probability ``initial_acceptance`` (0.8) at the start pose: T0 = -mean(dE | dE > 0) / ln(0.8),
+accepted with probability ``initial_acceptance`` (0.5) at the start pose: T0 = -median(dE | dE > 0) / ln(0.5),
 with dE measured on ``2 * D`` generator moves from the start pose. Those probe evaluations count in the totals.
 
 Speculative batches (DESIGN.md): K proposals are drawn from the current state and evaluated together; the first
@@ -42,8 +42,8 @@ class AnnealConfig:
     nlimit: float = 5.0
     cooling: float = 0.9
     start_temperature: float | None = None  # None: the automatic rule above
-    initial_acceptance: float = 0.3
-    random_move_probability: float = 0.1
+    initial_acceptance: float = 0.5
+    random_move_probability: float = 0.2
     step_scale: float = 1.0
     min_step_factor: float = 0.1
     min_temperature_ratio: float = 1e-3
@@ -111,16 +111,20 @@ class _RandomStream:
         self._buf = np.empty((0, 5))
 
     def peek(self, k: int) -> np.ndarray:
-        if len(self._buf) < k:
-            n = max(self._chunk, k)
-            fresh = np.empty((n, 5))
-            fresh[:, 0] = self._rng.integers(0, self._dof, n)  # joint
-            fresh[:, 1] = self._rng.random(n)  # random-value move?
-            fresh[:, 2] = self._rng.random(n)  # uniform value within limits
-            fresh[:, 3] = self._rng.standard_normal(n)  # small change
-            fresh[:, 4] = self._rng.random(n)  # Metropolis draw
-            self._buf = np.concatenate([self._buf, fresh])
+        while len(self._buf) < k:
+            self._grow()
         return self._buf[:k]
+
+    def _grow(self) -> None:
+        # Always whole chunks, so the stream's content does not depend on how it is read.
+        n = self._chunk
+        fresh = np.empty((n, 5))
+        fresh[:, 0] = self._rng.integers(0, self._dof, n)  # joint
+        fresh[:, 1] = self._rng.random(n)  # random-value move?
+        fresh[:, 2] = self._rng.random(n)  # uniform value within limits
+        fresh[:, 3] = self._rng.standard_normal(n)  # small change
+        fresh[:, 4] = self._rng.random(n)  # Metropolis draw
+        self._buf = np.concatenate([self._buf, fresh])
 
     def consume(self, k: int) -> None:
         self._buf = self._buf[k:]

@@ -15,8 +15,6 @@ import os
 import platform
 import sys
 import time
-from dataclasses import asdict
-
 import numpy as np
 
 from .anneal import AnnealConfig
@@ -109,7 +107,7 @@ def run_rows(rows, frames, seed, truth_renderer="auto", max_batch=64, progress=N
         observed = [[downscale_mask(m, w, h) for m in masks] for masks in truth]
         est = PoseEstimator(rig, model, EstimatorConfig(
             resolution=(w, h), anneal=AnnealConfig(nover=nover, nlimit=nlimit, seed=seed, max_batch=max_batch)))
-        est.evaluator.evaluate(np.repeat(model.default_pose[None], 2, 0))  # compile outside the timing
+        est.estimate(observed[0])  # compile (or load the compiled kernels) outside the timing
         records = []
         for i, (q, sil) in enumerate(zip(poses, observed)):
             e = est.estimate(sil, truth=q, mode="single")

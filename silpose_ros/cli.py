@@ -21,14 +21,6 @@ SUBCOMMANDS = {
 }
 
 
-def _available():
-    found = {}
-    for name, (module, help_text) in SUBCOMMANDS.items():
-        if importlib.util.find_spec(module) is not None:
-            found[name] = (module, help_text)
-    return found
-
-
 def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     # Arguments after --ros-args belong to ROS; keep them away from argparse.
@@ -38,11 +30,13 @@ def main(argv=None) -> int:
         argv, ros_args = argv[:i], argv[i:]
     parser = argparse.ArgumentParser(prog="silpose", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    commands = _available()
-    for name, (module, help_text) in commands.items():
+    # Only the chosen subcommand's module is imported (a bench never pays for rclpy's import).
+    chosen = next((a for a in argv if not a.startswith("-")), None)
+    for name, (module, help_text) in SUBCOMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
         p.set_defaults(_module=module)
-        importlib.import_module(module).add_arguments(p)
+        if name == chosen:
+            importlib.import_module(module).add_arguments(p)
     args = parser.parse_args(argv)
     if not getattr(args, "command", None):
         parser.print_help()

@@ -20,6 +20,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .anneal import AnnealConfig, Annealer, AnnealResult
+from .anneal_kernel import run_chains
+from .evaluator import SilhouetteEvaluator
 from .avatar import AvatarModel
 from .cameras import Rig, parse_resolution
 from .poses import on_floor
@@ -41,7 +43,7 @@ class EstimatorConfig:
     anneal: AnnealConfig = field(default_factory=AnnealConfig)
     mode: str = "single"
     heading_candidates: int = 8
-    restarts: int = 4
+    restarts: int = 8
     tracking_start_temperature: float | None = None  # None: automatic rule, scaled by the factor below
     tracking_temperature_factor: float = 0.1
     tracking_step_scale: float = 0.4
@@ -93,7 +95,6 @@ class PoseEstimator:
     """Estimate avatar poses from sets of silhouettes of a rig at the working resolution."""
 
     def __init__(self, rig: Rig, model: AvatarModel, config: EstimatorConfig | None = None, evaluator=None):
-        from .evaluator import SilhouetteEvaluator
         self.config = (config or EstimatorConfig()).validate()
         self.model = model
         self.rig = rig.at_resolution(self.config.resolution)
@@ -146,9 +147,13 @@ class PoseEstimator:
         cands[:, m.index("root_x")], cands[:, m.index("root_y")] = centre[0], centre[1]
         cands[:, m.index("root_yaw")] = np.tile(headings, len(protos))
         cands = m.clip(cands)
-        res = self.evaluator.evaluate(cands)
-        order = np.argsort(res, kind="stable")
-        return cands[order[:count]], len(cands)
+        res = self.evaluator.evaluate(cands).reshape(len(protos), n)
+        # One start per heading (its best prototype), so that chains explore distinct headings: a silhouette
+        # barely tells front from back, and a chain rarely turns a person round by itself.
+        best_proto = np.argmin(res, axis=0)
+        per_heading = cands.reshape(len(protos), n, -1)[best_proto, np.arange(n)]
+        order = np.argsort(res[best_proto, np.arange(n)], kind="stable")
+        return per_heading[order[:count]], len(cands)
 
     # ------------------------------------------------------------------ estimation
     def estimate(self, silhouettes, truth: np.ndarray | None = None, mode: str | None = None) -> Estimate:
@@ -178,7 +183,11 @@ class PoseEstimator:
         if mode == "tracking" and self.previous is not None and T0 is None:
             T0, extra = annealer.auto_start_temperature(start)
             T0 *= cfg.tracking_temperature_factor
-        runs = annealer.run_many(list(starts), start_temperature=T0)
+        if isinstance(self.evaluator, SilhouetteEvaluator):
+            runs = run_chains(self.evaluator, self.model.lower, self.model.upper, self.model.steps, anneal_cfg,
+                              starts, start_temperature=T0)
+        else:
+            runs = annealer.run_many(list(starts), start_temperature=T0)
         result = min(runs, key=lambda r: r.residual)
         extra += sum(r.evaluations for r in runs) - result.evaluations
         computed_extra = sum(r.computed_evaluations for r in runs) - result.computed_evaluations

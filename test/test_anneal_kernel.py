@@ -1,0 +1,58 @@
+"""The compiled chain is the reference annealer with the silhouette energy: same chain, same numbers."""
+import numpy as np
+import pytest
+
+from silpose_ros.anneal import AnnealConfig, Annealer
+from silpose_ros.anneal_kernel import run_chains, step_cap
+from silpose_ros.avatar import AvatarModel
+from silpose_ros.cameras import default_rig
+from silpose_ros.evaluator import SilhouetteEvaluator
+from silpose_ros.poses import sample_poses
+
+
+@pytest.fixture(scope="module")
+def scene():
+    model = AvatarModel.load()
+    rig = default_rig((80, 60))
+    ev = SilhouetteEvaluator(rig, model)
+    truth = sample_poses(model, default_rig(), 2, seed=4)
+    ev.set_observation(ev.spans_masks(truth[0]))
+    return model, ev, truth
+
+
+@pytest.mark.parametrize("cfg", [AnnealConfig(nover=2, nlimit=1, seed=3),
+                                 AnnealConfig(nover=5, nlimit=2, seed=9, start_temperature=0.01,
+                                              random_move_probability=0.3)])
+def test_compiled_chain_equals_reference(scene, cfg):
+    model, ev, truth = scene
+    start = model.default_pose.copy()
+    start[:2] = truth[0, :2]
+    ref = Annealer(ev.evaluate, model.lower, model.upper, model.steps, cfg).run(start)
+    fast = run_chains(ev, model.lower, model.upper, model.steps, cfg, [start])[0]
+    assert fast.evaluations == ref.evaluations
+    assert fast.temperature_steps == ref.temperature_steps
+    assert fast.converged == ref.converged
+    assert fast.start_temperature == pytest.approx(ref.start_temperature, rel=1e-12)
+    np.testing.assert_array_equal(fast.pose, ref.pose)
+    assert fast.residual == ref.residual
+    assert [t[0] for t in fast.trace] == [t[0] for t in ref.trace]
+    assert [(s.tested if hasattr(s, "tested") else s.evaluations, s.accepted) for s in fast.steps] == \
+        [(s.evaluations, s.accepted) for s in ref.steps]
+
+
+def test_parallel_chains_equal_single_chains(scene):
+    model, ev, truth = scene
+    cfg = AnnealConfig(nover=2, nlimit=1)
+    starts = np.repeat(model.default_pose[None], 3, 0)
+    starts[:, :2] = truth[0, :2]
+    starts[:, 3] = [0.0, 2.0, -2.0]
+    together = run_chains(ev, model.lower, model.upper, model.steps, cfg, starts, seeds=[1, 2, 3])
+    for s, seed, r in zip(starts, [1, 2, 3], together):
+        alone = run_chains(ev, model.lower, model.upper, model.steps, cfg, [s], seeds=[seed])[0]
+        np.testing.assert_array_equal(alone.pose, r.pose)
+        assert alone.evaluations == r.evaluations
+
+
+def test_step_cap_follows_the_temperature_floor():
+    assert step_cap(AnnealConfig(min_temperature_ratio=1e-3)) == 67
+    assert step_cap(AnnealConfig(max_temperature_steps=10)) == 10

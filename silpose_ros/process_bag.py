@@ -12,7 +12,13 @@ Background: the first ``--background-sets`` synchronised sets (default: camera_s
 parameter file sets it, else 10) are taken as the empty scene and not estimated; or the sets stamped within
 ``--background-range START:END`` (seconds after the bag's first message); or ``--background-dir`` (camera_sync's
 ``background_dir`` layouts). Estimation is deterministic: every set uses the configured seed, so results do not
-depend on ``--jobs`` (single mode) and a resumed run writes what an uninterrupted one would.
+depend on ``--jobs`` (single mode) and a resumed run writes what an uninterrupted one would (tracking continues
+from the last pose in OUTPUT).
+
+Parameters: ``--params`` takes the nodes' own files (``config/camera_sync.yaml``, ``config/estimator.yaml``, the
+``config/preset_*.yaml`` presets); their ``camera_sync`` and ``estimator`` sections are read and live-only keys
+(queues, timers, QoS) ignored. Without a file the nodes' defaults apply, including ``mode: tracking`` and
+``restarts: 4``; options such as ``--mode`` and ``--nover`` override the files.
 
 Output (a new rosbag2, Jazzy definitions and type hashes), every message with log time = the set's stamp and,
 where the type has a header, header.stamp = the set's stamp:
@@ -54,7 +60,8 @@ KEYPOINTS = "/estimator/keypoints"
 RESIDUAL_IMAGE = "/estimator/residual_image"
 SET_SKIP_REASONS = ("no_silhouette", "undecodable", "wrong_size", "error")
 FLUSH_INTERVAL_S = 1.0
-BONES = (("head", "left_shoulder"), ("head", "right_shoulder"), ("left_shoulder", "right_shoulder"),
+SKELETON = (  # estimator_node.SKELETON (that module imports rclpy)
+("head", "left_shoulder"), ("head", "right_shoulder"), ("left_shoulder", "right_shoulder"),
          ("left_shoulder", "left_elbow"), ("left_elbow", "left_hand"), ("right_shoulder", "right_elbow"),
          ("right_elbow", "right_hand"), ("left_shoulder", "hip"), ("right_shoulder", "hip"),
          ("hip", "left_knee"), ("left_knee", "left_foot"), ("hip", "right_knee"), ("right_knee", "right_foot"))
@@ -69,7 +76,7 @@ _BACKGROUND_KEYS = ("threshold", "min_sigma", "max_sigma", "max_samples", "shado
                     "shadow_min_ratio", "shadow_max_ratio", "min_chroma_sigma", "open_size", "close_size",
                     "min_blob_fraction", "max_components", "max_hole_fraction")
 _SYNC_KEYS = {"rig_file", "cameras", "resolution", "image_topic", "silhouette_topic", "slop", "queue_size",
-              "background_frames", "background_dir", "workers", *_BACKGROUND_KEYS}
+              "background_frames", "background_dir", "background_scale", "workers", *_BACKGROUND_KEYS}
 # Live-only settings (threads, queues, timers): meaningless offline, so not worth a note.
 _SYNC_NODE_ONLY = {"worker_queue", "learn_background_on_start", "silent_timeout", "diagnostics_period",
                    "use_sim_time"}
@@ -78,10 +85,13 @@ _ANNEAL_KEYS = ("nover", "nlimit", "cooling", "start_temperature", "initial_acce
                 "max_batch")
 _ESTIMATOR_KEYS = ("heading_candidates", "restarts", "tracking_start_temperature", "tracking_temperature_factor",
                    "tracking_step_scale", "min_silhouette_pixels")
-_EST_KEYS = {"rig_file", "cameras", "resolution", "mode", "avatar_file", "body_height", *_ANNEAL_KEYS,
-             *_ESTIMATOR_KEYS}
-_EST_NODE_ONLY = {"use_sim_time", "diagnostics_period", "queue_size", "silhouette_topic", "publish_residual_image",
-                  "threads", "workers"}
+_EST_KEYS = {"rig_file", "cameras", "resolution", "mode", "avatar_file", "body_height", "world_frame",
+             *_ANNEAL_KEYS, *_ESTIMATOR_KEYS}
+_EST_NODE_ONLY = {"use_sim_time", "diagnostics_period", "silent_timeout", "queue_size", "silhouette_topic",
+                  "publish_residual_image", "frame_policy"}
+# The estimator node's defaults where they differ from EstimatorConfig's (config/estimator.yaml): without a
+# parameter file a bag gives what the nodes would give.
+ESTIMATOR_NODE_DEFAULTS = {"mode": "tracking", "restarts": 4, "body_height": 1.75, "world_frame": "world"}
 
 
 def _node_sections(data, node: str, where: str) -> dict:
@@ -144,12 +154,14 @@ class Settings:
     queue_size: int = 10
     workers: int = 2
     background: dict = field(default_factory=dict)  # BackgroundParams fields
+    background_scale: float = 1.0
     background_sets: int = DEFAULT_BACKGROUND_SETS
     background_range: tuple[float, float] | None = None
     background_dir: str | None = None
     avatar_file: str | None = None
-    body_height: float | None = None
-    mode: str = "single"
+    body_height: float | None = ESTIMATOR_NODE_DEFAULTS["body_height"]
+    world_frame: str = ESTIMATOR_NODE_DEFAULTS["world_frame"]
+    mode: str = ESTIMATOR_NODE_DEFAULTS["mode"]
     anneal: dict = field(default_factory=dict)  # AnnealConfig fields
     estimator: dict = field(default_factory=dict)  # EstimatorConfig fields other than resolution/mode/anneal
 
@@ -217,6 +229,9 @@ def resolve_settings(args) -> tuple[Settings, list[str]]:
         raise ProcessBagError(f"camera_sync.queue_size must be >= 1, got {s.queue_size}")
     s.workers = max(1, int(sync.get("workers", s.workers)))
     s.background = {k: sync[k] for k in _BACKGROUND_KEYS if k in sync}
+    s.background_scale = float(sync.get("background_scale", s.background_scale))
+    if not 0.05 <= s.background_scale <= 1.0:
+        raise ProcessBagError(f"camera_sync.background_scale must be within [0.05, 1], got {s.background_scale}")
     try:
         s.background_params()
     except (BackgroundError, TypeError) as exc:
@@ -237,8 +252,10 @@ def resolve_settings(args) -> tuple[Settings, list[str]]:
         raise ProcessBagError(f"--background-sets must be >= 2 (bandwidths come from consecutive frames), "
                               f"got {s.background_sets}")
     s.avatar_file = est.get("avatar_file") or None
-    h = float(est.get("body_height", 0.0) or 0.0)
-    s.body_height = h if h > 0 else None
+    s.body_height = float(est.get("body_height", s.body_height))
+    s.world_frame = str(est.get("world_frame", s.world_frame))
+    if not s.world_frame:
+        raise ProcessBagError("estimator.world_frame must not be empty")
     s.mode = args.mode or str(est.get("mode", s.mode))
     if s.mode not in MODES:
         raise ProcessBagError(f"mode must be one of {', '.join(MODES)}, got {s.mode!r}")
@@ -246,10 +263,13 @@ def resolve_settings(args) -> tuple[Settings, list[str]]:
     for k in ("nover", "nlimit", "seed"):
         if getattr(args, k) is not None:
             anneal[k] = getattr(args, k)
+    for k in ("nover", "nlimit"):
+        if k in anneal:
+            anneal[k] = float(anneal[k])
     if anneal.get("start_temperature") is not None and float(anneal["start_temperature"]) <= 0:
-        anneal["start_temperature"] = None  # ROS parameters cannot be null: <= 0 means automatic
+        anneal["start_temperature"] = None  # ROS parameters cannot be null: 0 means automatic, as in the node
     s.anneal = anneal
-    estimator = {k: est[k] for k in _ESTIMATOR_KEYS if k in est}
+    estimator = {"restarts": ESTIMATOR_NODE_DEFAULTS["restarts"], **{k: est[k] for k in _ESTIMATOR_KEYS if k in est}}
     if args.restarts is not None:
         estimator["restarts"] = args.restarts
     if estimator.get("tracking_start_temperature") is not None and float(estimator["tracking_start_temperature"]) <= 0:
@@ -271,21 +291,23 @@ def silhouettes_from_images(extractors, images, map_fn=map) -> list[np.ndarray]:
     return list(map_fn(lambda pair: pair[0].process(pair[1]), zip(extractors, images)))
 
 
-def keypoint_markers(model, keypoints: np.ndarray, stamp_ns: int):
-    """``visualization_msgs/MarkerArray``: the 12 keypoints as a sphere list and the bones as a line list, in
-    the avatar's world frame."""
+def keypoint_markers(names, keypoints: np.ndarray, stamp_ns: int, frame_id: str):
+    """``visualization_msgs/MarkerArray`` laid out as the estimator node's ``~/keypoints``: one SPHERE per
+    keypoint (``ns`` = its name, 8 cm) and a LINE_LIST skeleton (``ns`` = ``skeleton``)."""
     from . import bag_io
-    names = list(model.keypoint_names)
     kp = np.asarray(keypoints, dtype=np.float64).reshape(-1, 3)
     index = {n: i for i, n in enumerate(names)}
-    segs = [kp[index[a]] for pair in BONES if all(n in index for n in pair) for a in pair]
-    frame = model.world_frame
-    return bag_io.marker_array_msg([
-        bag_io.marker_msg(kp, stamp_ns, frame, ns="keypoints", marker_id=0, kind="sphere_list",
-                          scale=(0.06, 0.06, 0.06), color=(0.1, 0.8, 0.1, 1.0)),
-        bag_io.marker_msg(np.array(segs).reshape(-1, 3), stamp_ns, frame, ns="bones", marker_id=1,
-                          kind="line_list", scale=(0.02, 0.0, 0.0), color=(0.9, 0.9, 0.2, 1.0)),
-    ])
+    markers = []
+    for name, p in zip(names, kp):
+        m = bag_io.marker_msg(None, stamp_ns, frame_id, ns=name, marker_id=0, kind="sphere",
+                              scale=(0.08, 0.08, 0.08), color=(1.0, 0.55, 0.1, 1.0))
+        m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in p)
+        markers.append(m)
+    segs = [kp[index[n]] for pair in SKELETON if all(n in index for n in pair) for n in pair]
+    markers.append(bag_io.marker_msg(np.array(segs).reshape(-1, 3), stamp_ns, frame_id, ns="skeleton",
+                                     marker_id=0, kind="line_list", scale=(0.025, 0.0, 0.0),
+                                     color=(0.2, 0.8, 1.0, 1.0)))
+    return bag_io.marker_array_msg(markers)
 
 
 @dataclass
@@ -318,6 +340,7 @@ class ProcessorSpec:
     rig_file: str | None
     cameras: list[str]
     resolution: tuple[int, int]
+    background_scale: float
     avatar_file: str | None
     body_height: float | None
     config: object  # EstimatorConfig
@@ -360,7 +383,8 @@ class SetProcessor:
         rig = load_cameras(spec.rig_file, spec.cameras)
         self.model = AvatarModel.load(spec.avatar_file, height=spec.body_height)
         w, h = spec.resolution
-        self.extractors = [SilhouetteExtractor(c, w, h, model=bg) for c, bg in zip(rig, spec.backgrounds)]
+        self.extractors = [SilhouetteExtractor(c, w, h, model=bg, scale=spec.background_scale)
+                           for c, bg in zip(rig, spec.backgrounds)]
         evaluator = SilhouetteEvaluator(rig.at_resolution(spec.resolution), self.model, threads=spec.threads)
         self.estimator = PoseEstimator(rig, self.model, spec.config, evaluator=evaluator)
         if spec.previous is not None:
@@ -400,12 +424,13 @@ class SetProcessor:
             need = self.estimator.config.min_silhouette_pixels
             seen = sum(int(m.sum()) >= need for m in masks)
             # In tracking mode the estimator would anneal against empty images; single mode raises the same.
-            if seen < 2:
-                r.status, r.detail = "no_silhouette", f"{seen} camera(s) with >= {need} silhouette pixels"
-                return r
             try:
+                if seen < 2:
+                    raise SilhouetteMissing(f"{seen} camera(s) with a silhouette of >= {need} pixels, need 2")
                 e = self.estimator.estimate(masks)
             except SilhouetteMissing as exc:
+                # As the node does: tracking a person who left would start from a stale place.
+                self.estimator.reset()
                 r.status, r.detail = "no_silhouette", str(exc)
                 return r
             r.pose, r.residual, r.keypoints = e.pose, float(e.residual), e.keypoints
@@ -554,14 +579,18 @@ class SetReader:
 # ================================================================================================ background
 def learn_background(settings: Settings, bag, ctopics, rig, processor_for_decode) -> tuple[list, set, str]:
     """(BackgroundModel per camera, stamps of the sets used, description)."""
-    from .background import BackgroundError, BackgroundModel, load_camera_backgrounds
+    from .background import BackgroundError, BackgroundModel, SilhouetteExtractor, load_camera_backgrounds
     params = settings.background_params()
     names = [c.name for c in rig]
+    w, h = settings.resolution
+    # Learnt through the extractors, as camera_sync does, so background_scale applies to learning too.
+    extractors = [SilhouetteExtractor(c, w, h, BackgroundModel(c.name, params), settings.background_scale)
+                  for c in rig]
     if settings.background_dir:
         shapes = {c.name: (c.height, c.width) for c in rig}
         try:
             stacks = load_camera_backgrounds(settings.background_dir, names, shapes)
-            models = [BackgroundModel(n, params).learn(stacks[n]) for n in names]
+            models = [ex.learn(stacks[ex.camera.name], params) for ex in extractors]
         except BackgroundError as exc:
             raise ProcessBagError(f"--background-dir: {exc}") from None
         return models, set(), f"loaded from {settings.background_dir}"
@@ -581,9 +610,11 @@ def learn_background(settings: Settings, bag, ctopics, rig, processor_for_decode
         what = f"the first {settings.background_sets} synchronised sets"
     for s in sets:
         if lo is not None:
-            if s.stamp < lo:
+            # A first image may be stamped a little before its log time, i.e. before the bag "starts".
+            rel = max(0, s.stamp - bag.start_ns)
+            if rel < lo - bag.start_ns:
                 continue
-            if s.stamp > hi:
+            if rel > hi - bag.start_ns:
                 break
         try:
             imgs = [processor_for_decode(mt, item) for mt, item in s.items]
@@ -607,7 +638,7 @@ def learn_background(settings: Settings, bag, ctopics, rig, processor_for_decode
                               f"{c['images_read']}, dropped by the synchroniser: {c['images_unsynchronised']} "
                               f"(slop {settings.slop} s)")
     with ThreadPoolExecutor(settings.workers) as pool:
-        models = list(pool.map(lambda a: BackgroundModel(a[0], params).learn(a[1]), zip(names, frames)))
+        models = list(pool.map(lambda a: a[0].learn(a[1], params), zip(extractors, frames)))
     note = f"learnt from {len(used)} sets ({what})" + (f"; {skipped} unusable sets skipped" if skipped else "")
     return models, used, note
 
@@ -633,12 +664,13 @@ def write_frame(writer, r: FrameResult, model, rig, settings: Settings) -> None:
     """Estimated frames: joint_states first, silhouettes last (``_Resume`` relies on the order)."""
     from . import bag_io
     t = r.stamp_ns
+    frame = settings.world_frame
     if r.status == "ok":
-        writer.write(JOINT_STATES, t, bag_io.joint_state_msg(model.joint_names, r.pose, t))
+        writer.write(JOINT_STATES, t, bag_io.joint_state_msg(model.joint_names, r.pose, t, frame))
         writer.write(RESIDUAL, t, bag_io.float64_msg(r.residual))
-        writer.write(KEYPOINTS, t, keypoint_markers(model, r.keypoints, t))
+        writer.write(KEYPOINTS, t, keypoint_markers(model.keypoint_names, r.keypoints, t, frame))
         if r.residual_image is not None:
-            writer.write(RESIDUAL_IMAGE, t, bag_io.image_msg(r.residual_image, t, ""))
+            writer.write(RESIDUAL_IMAGE, t, bag_io.image_msg(r.residual_image, t, frame))
     if r.silhouettes is not None:
         for cam, sil in zip(rig, r.silhouettes):
             writer.write(silhouette_topic(settings, cam.name), t, bag_io.image_msg(sil, t, cam.frame_id))
@@ -818,8 +850,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     bg.add_argument("--background-dir", metavar="DIR", help="load backgrounds (camera_sync's background_dir "
                     "layouts: DIR/<camera>/*.png, DIR/<camera>.npz, or one .npz)")
     est = parser.add_argument_group("estimation (override the parameter files)")
-    est.add_argument("--mode", choices=("single", "tracking"), help="single: every set from scratch (the paper); "
-                     "tracking: start from the previous estimate")
+    est.add_argument("--mode", choices=("single", "tracking"),
+                     help="single: every set from the silhouettes alone (the paper; parallel with --jobs); "
+                          "tracking: start from the previous estimate, in order (the estimator node's default)")
     est.add_argument("--resolution", help="working resolution, e.g. 160x120")
     est.add_argument("--nover", type=float, help="evaluations per temperature step / DOF")
     est.add_argument("--nlimit", type=float, help="accepted moves that end a step / DOF")
@@ -941,7 +974,8 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
         print(f"{PROG}: warning: input: {w}", file=sys.stderr)
     ctopics = find_camera_topics(bag, rig.names, settings.image_topic)
     config = settings.estimator_config()
-    spec = ProcessorSpec(settings.rig_file, rig.names, settings.resolution, settings.avatar_file,
+    spec = ProcessorSpec(settings.rig_file, rig.names, settings.resolution, settings.background_scale,
+                         settings.avatar_file,
                          settings.body_height, config, [], bag.store_name.name, None if jobs == 1 else 1,
                          settings.workers if jobs == 1 else 1, args.silhouettes, args.residual_images)
     t_bg = time.monotonic()

@@ -424,6 +424,7 @@ class EstimatorNode(Node):
         for k, m in enumerate(entry):
             if m is None:
                 self._missing_in_incomplete[k] += 1
+                self._window[("missing", k)] += 1
 
     def _complete(self, ns: int) -> None:
         """A set is complete (lock held): drop what can no longer complete in order, queue it for the worker."""
@@ -640,8 +641,11 @@ class EstimatorNode(Node):
         elif bad_input and (window["sets_complete"] == 0):
             level, text = DiagnosticStatus.WARN, "unusable silhouettes (encoding or size), see the log"
         elif window["bad_stamp"] or window["sets_incomplete"]:
-            level, text = DiagnosticStatus.WARN, (f"{window['sets_incomplete']} incomplete sets, "
-                                                  f"{window['bad_stamp']} images with old stamps")
+            missing = [cam.name for k, cam in enumerate(self._cameras) if window[("missing", k)]]
+            level, text = DiagnosticStatus.WARN, (
+                f"{window['sets_incomplete']} incomplete sets"
+                + (f" (missing {', '.join(missing)})" if missing else "")
+                + f", {window['bad_stamp']} images with old stamps")
         else:
             level = DiagnosticStatus.OK
             text = (f"estimating at {window['sets_estimated'] / elapsed:.1f} Hz, residual "

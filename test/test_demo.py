@@ -1,0 +1,112 @@
+"""The commands that run the graph: ``silpose demo`` end to end (subprocess, real DDS on loopback) and
+``silpose run`` (both nodes from a preset, a bad value refused, Ctrl-C ends it cleanly); the demo motion."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+ROOT = Path(__file__).resolve().parents[1]
+DEMO_DOMAIN_ID = "76"
+RUN_DOMAIN_ID = "78"
+
+
+def _env(domain):
+    return dict(os.environ, ROS_DOMAIN_ID=domain, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+                PYTHONUNBUFFERED="1")
+
+
+def _silpose(*args):
+    return [sys.executable, "-m", "silpose_ros.cli", *args]
+
+
+def test_demo_motion_is_smooth_visible_and_on_the_floor():
+    from silpose_ros.avatar import AvatarModel
+    from silpose_ros.cameras import default_rig
+    from silpose_ros.demo import demo_motion
+    from silpose_ros.poses import fully_visible
+    model, rig = AvatarModel.load(), default_rig()
+    q = demo_motion(model, rig, 60, seed=5)
+    assert q.shape == (60, model.dof)
+    assert fully_visible(model, rig, q).all()
+    kin = model.forward(q)
+    bottom = (kin.centers[..., 2] - kin.radii[None]).reshape(len(q), -1).min(axis=1)
+    assert np.allclose(bottom, 0.0, atol=1e-6)
+    step = np.abs(np.diff(q, axis=0)).max(axis=0)
+    assert step[model.index("root_x")] < 0.1 and step[model.index("root_y")] < 0.1  # metres per frame
+    assert np.ptp(q[:, model.index("root_yaw")]) > 0.3  # it turns
+    assert np.ptp(q[:, model.index("left_hip_pitch")]) > 0.4  # it walks
+    assert np.array_equal(q, demo_motion(model, rig, 60, seed=5))
+    assert not np.array_equal(q, demo_motion(model, rig, 60, seed=6))
+
+
+def test_demo_runs_end_to_end(tmp_path):
+    fig, js = tmp_path / "demo.png", tmp_path / "demo.json"
+    proc = subprocess.run(_silpose("demo", "--frames", "3", "--figure", str(fig), "--json", str(js)),
+                          cwd=tmp_path, env=_env(DEMO_DOMAIN_ID), capture_output=True, text=True, timeout=150)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("frame ")]
+    assert len(lines) == 3, proc.stdout
+    assert all("error" in ln and "cm" in ln and "residual" in ln for ln in lines), proc.stdout
+    assert "summary: 3/3 frames estimated" in proc.stdout
+    assert fig.is_file() and fig.stat().st_size > 10_000
+    import cv2
+    img = cv2.imread(str(fig))
+    assert img.shape[0] > 4 * 240 and img.shape[1] == 4 * 320  # cameras x (image, silhouette, avatar, residual)
+    doc = json.loads(js.read_text())
+    assert len(doc["frames"]) == 3 and doc["summary"]["frames_estimated"] == 3
+    # honest scores: the errors come from joint_states vs the truth; a walking pose is found within decimetres
+    assert doc["summary"]["error_cm_median"] < 20.0, doc["summary"]
+    assert all(0.0 <= f["residual"] < 0.5 for f in doc["frames"])
+
+
+def test_demo_sets_local_discovery_when_unset(tmp_path):
+    env = {k: v for k, v in _env(DEMO_DOMAIN_ID).items() if k not in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
+    code = ("import argparse, os; from silpose_ros import demo; notes = demo._local_discovery(); "
+            "print(os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'], os.environ['ROS_DOMAIN_ID'], len(notes))")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=30)
+    assert out.stdout.split() == ["LOCALHOST", "61", "2"], out.stderr
+
+
+def test_silpose_run_starts_both_nodes_from_a_preset(tmp_path):
+    proc = subprocess.Popen(_silpose("run", "--params", "fast", "--cameras", "cam_front_left", "cam_back_right",
+                                     "--ros-args", "-p", "estimator:nover:=3"),
+                            cwd=ROOT, env=_env(RUN_DOMAIN_ID), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True)
+    out = []
+    try:
+        end = time.monotonic() + 60
+        while time.monotonic() < end:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            out.append(line)
+            if "parameters from" in line:
+                break
+        text = "".join(out)
+        assert "parameters from" in text and "preset_fast.yaml" in text, text
+        assert "[camera_sync]: cameras cam_front_left, cam_back_right" in text, text
+        assert "nover 3, nlimit 1" in text, text  # the preset, with the --ros-args override on top
+        proc.send_signal(signal.SIGINT)
+        rest, _ = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, text + rest
+
+
+def test_silpose_run_refuses_bad_values():
+    out = subprocess.run(_silpose("run", "--params", "fast", "--ros-args", "-p", "estimator:nover:=0"),
+                         cwd=ROOT, env=_env(RUN_DOMAIN_ID), capture_output=True, text=True, timeout=60)
+    assert out.returncode == 1
+    assert "'nover'" in out.stderr and "1 .. 10000" in out.stderr, out.stderr
+    out = subprocess.run(_silpose("run", "--params", "no_such_preset"), cwd=ROOT, env=_env(RUN_DOMAIN_ID),
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and "fast, balanced, accurate" in out.stderr

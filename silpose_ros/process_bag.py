@@ -919,6 +919,13 @@ class _SignalGuard:
             raise KeyboardInterrupt(name)
 
 
+def check_output_location(inp: Path, out: Path) -> None:
+    """Refuse, before any work, an OUTPUT that is, holds or lies inside INPUT (whatever --overwrite says)."""
+    ip, op = inp.resolve(), out.resolve()
+    if op == ip or ip in op.parents or op in ip.parents:
+        raise ProcessBagError(f"refusing to write {out}: it would overwrite or write into the input {inp}")
+
+
 def _err(text: str) -> None:
     print(f"{PROG}: error: {text}", file=sys.stderr)
 
@@ -946,6 +953,7 @@ def _run(args, guard) -> int:
     inp, out = Path(args.input), Path(args.output)
     if args.overwrite and args.resume:
         raise ProcessBagError("--overwrite and --resume exclude each other")
+    check_output_location(inp, out)
     if out.exists() and not (args.overwrite or args.resume):
         raise ProcessBagError(f"{out} exists already; pass --overwrite to replace it or --resume to continue it")
     jobs = args.jobs if args.jobs > 0 else (os.cpu_count() or 1)
@@ -1003,7 +1011,10 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
         storage = args.storage or bag.storage
     target = resume.tmp if resume else out
     try:
-        writer = bag_io.BagWriter(target, storage, overwrite=args.overwrite, inputs=[inp], flush_interval_s=-1)
+        # A bare .db3/.mcap input is checked by check_output_location: bag_io.prepare_output takes a bare file's
+        # whole folder for the input and would refuse every output beside it.
+        writer = bag_io.BagWriter(target, storage, overwrite=args.overwrite, inputs=[inp] if inp.is_dir() else [],
+                                  flush_interval_s=-1)
     except bag_io.BagError as exc:
         if resume:
             resume.bag.close()
@@ -1022,8 +1033,11 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
     t_main = time.monotonic()
     last_flush = time.monotonic()
 
+    emitted: list[float] = []  # monotonic time of every frame written, for the start-up cost and steady rate
+
     def emit(r: FrameResult):
         nonlocal last_flush
+        emitted.append(time.monotonic())
         with guard.critical():
             write_frame(writer, r, model, rig, settings)
             if r.status == "ok":
@@ -1112,7 +1126,7 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
         state["error"] = state["error"] or f"input: {reader.read_error}"
     summary = _summary(args, settings, bag, out, storage, jobs, counts, residuals, reader, examples, bg_note,
                        bg_seconds, len(bg_stamps), time.monotonic() - t_main, time.monotonic() - t_start, state,
-                       resume, topics)
+                       resume, topics, [t - t_main for t in emitted])
     _print_summary(summary)
     if args.json:
         Path(args.json).write_text(json.dumps(summary, indent=2, default=str) + "\n")
@@ -1142,9 +1156,12 @@ def _open_csv(path: Path, model, resume):
 
 
 def _summary(args, settings, bag, out, storage, jobs, counts, residuals, reader, examples, bg_note, bg_seconds,
-             n_bg, main_seconds, total_seconds, state, resume, topics) -> dict:
+             n_bg, main_seconds, total_seconds, state, resume, topics, emitted) -> dict:
     c = reader.counters()
     est = counts["estimated"]
+    # After the first frame, workers are started and kernels loaded: the rate a long recording sees.
+    steady = (len(emitted) - 1) / (emitted[-1] - emitted[0]) if len(emitted) > 2 and emitted[-1] > emitted[0] \
+        else None
     return {
         "input": str(bag.path), "output": str(out), "storage": storage,
         "status": "interrupted" if state["interrupted"] else ("error" if state["error"] else "ok"),
@@ -1162,6 +1179,8 @@ def _summary(args, settings, bag, out, storage, jobs, counts, residuals, reader,
         "mean_residual": float(np.mean(residuals)) if residuals else None,
         "seconds": main_seconds, "total_seconds": total_seconds,
         "sets_per_second": est / main_seconds if main_seconds > 0 else None,
+        "first_frame_seconds": emitted[0] if emitted else None,
+        "steady_sets_per_second": steady,
         "resume": ({"kept_frames": len(resume.done), "dropped_partial": resume.dropped_partial,
                     "repaired": resume.repaired} if resume else None),
         "topics": topics,
@@ -1191,6 +1210,9 @@ def _print_summary(s: dict) -> None:
     lines.append(f"  residual  mean {mr:.4f}" if mr is not None else "  residual  n/a (nothing estimated)")
     lines.append(f"  time      {s['total_seconds']:.1f} s (background {s['background_seconds']:.1f} s, estimation "
                  f"{s['seconds']:.1f} s" + (f", {rate:.2f} sets/s with {s['jobs']} job(s))" if rate else ")"))
+    if s["steady_sets_per_second"]:
+        lines.append(f"            first set after {s['first_frame_seconds']:.1f} s, then "
+                     f"{s['steady_sets_per_second']:.2f} sets/s")
     print("\n".join(lines))
 
 

@@ -254,6 +254,37 @@ def test_bad_messages_are_skipped_and_counted(scene, tmp_path, capsys):
     assert sum(s["images_unsynchronised"].values()) == 3  # the other cameras' images of that instant
 
 
+def test_background_from_files(scene, bags, tmp_path):
+    """--background-dir (camera_sync's background_dir layouts): then every set is estimated, the empty ones
+    are skipped as having no person."""
+    from silpose_ros.background import save_frames
+    _, frames = scene
+    for cam, seq in frames.items():
+        save_frames(tmp_path / "bg" / f"{cam}.npz", np.stack([img for _, img in seq[:N_EMPTY]]))
+    assert pb.main([str(bags["sqlite3-raw"]), str(tmp_path / "out"), "--params", str(_params(tmp_path)),
+                    "--background-dir", str(tmp_path / "bg"), "--json", str(tmp_path / "s.json"), "--quiet"]) == 0
+    s = json.loads((tmp_path / "s.json").read_text())
+    assert s["background_sets"] == 0 and s["sets_estimated"] == 3 and s["sets_skipped"] == {"no_silhouette": 5}
+
+
+def test_progress_bar_and_log_lines():
+    import io
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+    tty, log = Tty(), io.StringIO()
+    bar, lines = pb.Progress(10, every=4, stream=tty), pb.Progress(10, every=4, stream=log)
+    for i in range(1, 11):
+        bar.update(i, i, 0, final=i == 10)
+        lines.update(i, i - 1, 1, final=i == 10)
+    assert "\r[" in tty.getvalue() and "sets/s" in tty.getvalue() and "ETA" in tty.getvalue()
+    assert tty.getvalue().endswith("\n")
+    out = log.getvalue().splitlines()
+    assert "\r" not in log.getvalue() and len(out) == 3  # sets 4 and 8, and the final line
+    assert out[0].startswith("silpose process-bag: 4/10 sets") and "ETA" in out[0]
+
+
 # ------------------------------------------------------------------------------------------- parameters
 def test_parameter_files(tmp_path):
     p = tmp_path / "p.yaml"
@@ -311,12 +342,13 @@ def _wait_for_frames(out: Path, n: int, proc, timeout=60.0) -> None:
     raise AssertionError("process-bag wrote no frames in time")
 
 
-@pytest.mark.parametrize("sig,storage", [(signal.SIGINT, "sqlite3"), (signal.SIGKILL, "mcap")])
-def test_interrupted_output_is_readable_and_resumes(sig, storage, long_bag, tmp_path):
+@pytest.mark.parametrize("sig,storage,mode", [(signal.SIGINT, "sqlite3", "tracking"),
+                                              (signal.SIGKILL, "mcap", "single")])
+def test_interrupted_output_is_readable_and_resumes(sig, storage, mode, long_bag, tmp_path):
     bag, stamps = long_bag
     out = tmp_path / "out"
     # a slower schedule than CHEAP, so there is time to interrupt in the middle
-    params = _params(tmp_path, nover=4, nlimit=2, restarts=2)
+    params = _params(tmp_path, nover=4, nlimit=2, restarts=2, mode=mode)
     args = [str(bag), str(out), "--params", str(params), "--storage", storage, "--csv", str(tmp_path / "f.csv")]
     proc = _spawn(args)
     _wait_for_frames(out, 2, proc)
@@ -349,3 +381,11 @@ def test_interrupted_output_is_readable_and_resumes(sig, storage, long_bag, tmp_
             assert [m.log_time_ns for m in r.messages([topic])] == stamps  # all, in order, no duplicates
     assert [int(row["stamp_ns"]) for row in _read_csv(tmp_path / "f.csv")] == stamps
     assert not out.with_name(out.name + ".resume-tmp").exists()
+    if mode == "tracking":
+        # tracking went on from the last pose in the output: exactly what an uninterrupted run gives
+        full = tmp_path / "full"
+        assert pb.main([str(bag), str(full), "--params", str(params), "--quiet"]) == 0
+        with b.open_reader(out) as r1, b.open_reader(full) as r2:
+            for m1, m2 in zip(r1.messages(["/joint_states"], decode=True), r2.messages(["/joint_states"],
+                                                                                       decode=True)):
+                np.testing.assert_array_equal(m1.msg.position, m2.msg.position)

@@ -306,12 +306,13 @@ class _Demo:
             with open(a.json, "w") as f:
                 json.dump(doc, f, indent=2, default=float)
             print(f"wrote {a.json}")
-        return 0 if summary["frames_estimated"] == a.frames else 1
+        # free running skips sets by design; in lockstep every frame must have been estimated
+        return 0 if summary["frames_estimated"] == a.frames or (a.rate > 0 and records) else 1
 
     def _motion(self, motion, rng):
         from .scene import room_images
         a = self.args
-        records, kept = [], []
+        records, kept, published = [], [], []
         next_images = room_images(self.rig, motion[0], rng, model=self.model)
         t0 = time.perf_counter()
         period = 1.0 / a.rate if a.rate > 0 else 0.0
@@ -319,6 +320,8 @@ class _Demo:
             imgs = next_images
             t_pub = time.perf_counter()
             stamp_ns = self.stand_in.publish_set(imgs, motion[k])
+            published.append((k, stamp_ns, imgs, motion[k]))
+            del published[:-10]  # colour images for the figure: the last few are enough
             # render the next set while the pipeline works on this one
             next_images = room_images(self.rig, motion[k + 1], rng, model=self.model) if k + 1 < len(motion) else None
             if period:
@@ -338,6 +341,7 @@ class _Demo:
                 rec = self._record(k, stamp_ns, motion[k], None)
                 if rec is not None:
                     records.append(rec)
+            kept = [p for p in published if self.stand_in.estimate_for(p[1]) is not None]
         self.motion_seconds = time.perf_counter() - t0
         return records, kept
 
@@ -353,11 +357,11 @@ class _Demo:
                "frame_seconds": st.get("seconds"), "evaluations": st.get("evaluations"),
                "temperature_steps": st.get("temperature_steps"),
                "latency_seconds": (js["received"] - t_pub) if t_pub is not None else None}
-        if t_pub is not None:
-            res = "  n/a " if rec["residual"] is None else f"{rec['residual']:.4f}"
-            ms = "n/a" if rec["frame_seconds"] is None else f"{1e3 * rec['frame_seconds']:6.0f} ms"
-            print(f"frame {k + 1:3d}  stamp {rec['stamp']:.3f}  residual {res}  error {err:6.2f} cm  "
-                  f"estimate {ms}  end-to-end {1e3 * rec['latency_seconds']:6.0f} ms", flush=True)
+        res = "  n/a " if rec["residual"] is None else f"{rec['residual']:.4f}"
+        ms = "n/a" if rec["frame_seconds"] is None else f"{1e3 * rec['frame_seconds']:6.0f} ms"
+        e2e = "" if t_pub is None else f"  end-to-end {1e3 * rec['latency_seconds']:6.0f} ms"
+        print(f"frame {k + 1:3d}  stamp {rec['stamp']:.3f}  residual {res}  error {err:6.2f} cm  "
+              f"estimate {ms}{e2e}", flush=True)
         return rec
 
     def _summary(self, records, motion) -> dict:

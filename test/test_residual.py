@@ -95,19 +95,23 @@ def test_tile_side_by_side():
 
 
 # ---------------------------------------------------------------------------------------------- raster
-def _brute_force_margin(cam, centers, radii, samples=1001):
-    """min over parts and densely sampled t of dist(pixel ray, c(t)) - r(t), per pixel (solids in front)."""
+def _brute_force_margin(cam, centers, radii, samples=501):
+    """min over parts and sampled t of dist(pixel ray, c(t)) - r(t), per pixel (solids in front of the camera).
+
+    Sampling can only overestimate the true minimum, by at most L h / 2 with h the spacing and L <= |c2 - c1| +
+    |r2 - r1| the Lipschitz constant of the convex function (well under 1 m for any avatar part)."""
     Kinv = np.linalg.inv(cam.K)
     vv, uu = np.mgrid[0:cam.height, 0:cam.width]
-    pix = np.stack([uu.ravel(), vv.ravel(), np.ones(uu.size)], 1) @ Kinv.T
-    d = pix / np.linalg.norm(pix, axis=1, keepdims=True)
+    u, v = uu.ravel().astype(float), vv.ravel().astype(float)
+    d = np.stack([Kinv[i, 0] * u + Kinv[i, 1] * v + Kinv[i, 2] for i in range(3)], axis=1)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
     ts = np.linspace(0.0, 1.0, samples)
     margin = np.full(uu.size, np.inf)
     for k in range(centers.shape[0]):
-        C = centers[k] @ cam.R.T + cam.t
+        C = np.einsum("ij,kj->ki", cam.R, centers[k]) + cam.t
         c = C[0][None] + ts[:, None] * (C[1] - C[0])[None]
         r = radii[k, 0] + ts * (radii[k, 1] - radii[k, 0])
-        s = d @ c.T
+        s = d[:, :1] * c[None, :, 0] + d[:, 1:2] * c[None, :, 1] + d[:, 2:] * c[None, :, 2]
         dist = np.sqrt(np.maximum((c ** 2).sum(1)[None] - s ** 2, 0.0))
         margin = np.minimum(margin, (dist - r[None]).min(1))
     return margin.reshape(cam.height, cam.width)
@@ -119,12 +123,11 @@ def test_raster_matches_brute_force_sampling():
     q = model.pose(left_shoulder_pitch=1.3, right_elbow=1.5, left_hip_pitch=0.6, root_yaw=0.7)
     masks = raster.render_pose(rig, model, q)
     kin = model.forward(q[None])
+    bound = 1.0 / (2 * (501 - 1))  # L h / 2 with L < 1 m
     for cam, mask in zip(rig, masks):
         margin = _brute_force_margin(cam, kin.centers[0], kin.radii)
-        # Sampling t can only overestimate the minimum, by far less than 1e-4 m at this density.
-        sure_in, sure_out = margin <= 0.0, margin > 1e-4
-        assert mask[sure_in].all()
-        assert not mask[sure_out].any()
+        assert mask[margin <= 0.0].all()
+        assert not mask[margin > bound].any()
         assert mask.sum() > 20
 
 

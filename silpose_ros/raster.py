@@ -21,11 +21,6 @@ import numpy as np
 _FRONT_MARGIN = 1e-6
 
 
-def _dot3(a, b):
-    """(M, 3) . (3,) without BLAS: OpenBLAS threads spin-waiting on a busy machine cost far more than the sum."""
-    return a[:, 0] * b[0] + a[:, 1] * b[1] + a[:, 2] * b[2]
-
-
 def _line_cover(C1, D, r1, dr, dirs):
     """Covered flags for unit ray directions ``dirs`` (M, 3) from the origin, for a solid wholly in front.
 
@@ -35,8 +30,8 @@ def _line_cover(C1, D, r1, dr, dirs):
     ``t* = (-b + dr sqrt((a c - b^2) / (a - dr^2))) / a``; when ``a <= dr^2`` the function is monotone and an end
     point is the minimum.
     """
-    s1 = _dot3(dirs, C1)
-    sd = _dot3(dirs, D)
+    s1 = dirs @ C1
+    sd = dirs @ D
     p1 = C1[None, :] - s1[:, None] * dirs
     q = D[None, :] - sd[:, None] * dirs
     a = np.einsum("ij,ij->i", q, q)
@@ -134,9 +129,9 @@ def render_masks(rig, centers: np.ndarray, radii: np.ndarray) -> list[np.ndarray
             if u0 > u1 or v0 > v1:
                 continue
             vv, uu = np.mgrid[v0:v1 + 1, u0:u1 + 1]
-            u, v = uu.ravel().astype(np.float64), vv.ravel().astype(np.float64)
-            dirs = np.stack([Kinv[i, 0] * u + Kinv[i, 1] * v + Kinv[i, 2] for i in range(3)], axis=1)
-            dirs /= np.sqrt(np.einsum("ij,ij->i", dirs, dirs))[:, None]
+            pix = np.stack([uu.ravel(), vv.ravel(), np.ones(uu.size)], axis=1).astype(np.float64)
+            dirs = pix @ Kinv.T
+            dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
             cover = (_line_cover if in_front else _halfline_cover)(C[0], C[1] - C[0], r[0], r[1] - r[0], dirs)
             mask[v0:v1 + 1, u0:u1 + 1] |= cover.reshape(uu.shape)
         masks.append(mask)

@@ -222,11 +222,14 @@ def test_joint_states_near_the_truth_with_the_input_stamp(graph, scene):
     assert (arr[:, :RES[0]] == (200, 200, 200)).all(axis=2).sum() > 100  # overlap pixels in the first camera
 
 
-def test_diagnostics_report_rates_times_and_residual(graph):
+def test_diagnostics_report_rates_times_and_residual(graph, scene):
     node, h = graph
+    sils = scene[3]
+
     def ok():
         return [s for s in h.statuses("estimator") if s.level == DiagnosticStatus.OK and "estimating" in s.message]
-    assert wait_for(ok, timeout=10.0)
+    # OK needs silhouettes from every camera within silent_timeout (1 s here), so keep them coming
+    assert wait_for(lambda: (estimate(h, sils[1]), ok())[1], timeout=20.0, period=0.05)
     st = ok()[-1]
     keys = {kv.key for kv in st.values}
     for k in ("set rate (Hz)", "sets skipped", "time per frame mean (ms)", "evaluations per second",
@@ -539,3 +542,36 @@ def test_launch_file_structure(monkeypatch):
     model = AvatarModel.load()
     assert all(f'<joint name="{j}"' in urdf for j in model.joint_names)
     assert ns["parse_cameras"]("[a, b]") == ["a", "b"] and ns["parse_cameras"]("") == []
+
+
+def test_best_effort_input_through_qos_overrides(ros, scene):
+    """Reliable by default; a best-effort source (sensor-data publishers) is reached with the standard
+    qos_overrides parameters, no code change."""
+    from rclpy.qos import qos_profile_sensor_data
+    from silpose_ros.estimator_node import EstimatorNode
+    ctx, exe = ros
+    names = default_rig().names
+    overrides = [Parameter(f"qos_overrides./qos/silhouettes/{n}.subscription.reliability", value="best_effort")
+                 for n in names]
+    node = EstimatorNode(context=ctx, namespace="/qos", parameter_overrides=overrides + [
+        Parameter("nover", value=2), Parameter("nlimit", value=1), Parameter("mode", value="single"),
+        Parameter("restarts", value=1)])
+    exe.add_node(node)
+    h = Harness(ctx, exe, names, ns="/qos", name="qos_harness")
+    h.pubs = [h.node.create_publisher(Image, f"silhouettes/{n}", qos_profile_sensor_data) for n in names]
+    try:
+        assert all(s.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for s in node._subs)
+        assert wait_for(lambda: all(p.get_subscription_count() >= 1 for p in h.pubs))
+        assert wait_for(lambda: node._joint_pub.get_subscription_count() >= 1)
+        stamps = []
+
+        def delivered():
+            stamps.append(next_stamp())  # best effort may lose an image: send sets until one is estimated
+            h.publish(scene[3][0], stamps[-1])
+            return wait_for(lambda: any(h.joint_state(s) for s in stamps), timeout=3.0)
+        assert wait_for(delivered, timeout=30.0, period=0.0)
+    finally:
+        exe.remove_node(h.node)
+        exe.remove_node(node)
+        h.node.destroy_node()
+        node.destroy_node()

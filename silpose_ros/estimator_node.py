@@ -517,7 +517,8 @@ class EstimatorNode(Node):
             img.header.frame_id = self._world_frame
             self._image_pub.publish(img)
         dt = time.perf_counter() - t0
-        latency = (self.get_clock().now().nanoseconds - ns) * 1e-9
+        now_ns = self.get_clock().now().nanoseconds
+        latency = (now_ns - ns) * 1e-9 if now_ns > 0 else float("nan")  # sim time before the first /clock: 0
         with self._lock:
             self._counts["sets_estimated"] += 1
             self._window["sets_estimated"] += 1

@@ -468,11 +468,16 @@ def _worker_init(spec: ProcessorSpec) -> None:
     global _WORKER
     # Ctrl-C reaches the whole process group; the parent decides what happens, workers just finish their frame.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # The processes share the cores: more threads each (numba's evaluator and chain kernels, OpenCV) would only
+    # oversubscribe them.
     try:
         import cv2
         cv2.setNumThreads(1)
     except ImportError:  # pragma: no cover
         pass
+    if spec.threads:
+        import numba
+        numba.set_num_threads(max(1, min(spec.threads, numba.config.NUMBA_NUM_THREADS)))
     _WORKER = SetProcessor(spec)
 
 
@@ -970,7 +975,8 @@ def _run(args, guard) -> int:
     except FileNotFoundError as exc:
         raise ProcessBagError(str(exc)) from None
     except bag_io.BagError as exc:
-        raise ProcessBagError(f"cannot read the input: {exc}") from None
+        hint = " (process-bag never modifies its input: repair a copy)" if "repair" in str(exc) else ""
+        raise ProcessBagError(f"cannot read the input: {exc}{hint}") from None
     with bag:
         return _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start)
 
@@ -984,7 +990,8 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
     config = settings.estimator_config()
     spec = ProcessorSpec(settings.rig_file, rig.names, settings.resolution, settings.background_scale,
                          settings.avatar_file,
-                         settings.body_height, config, [], bag.store_name.name, None if jobs == 1 else 1,
+                         settings.body_height, config, [], bag.store_name.name,
+                         None if jobs == 1 else max(1, (os.cpu_count() or 1) // jobs),
                          settings.workers if jobs == 1 else 1, args.silhouettes, args.residual_images)
     t_bg = time.monotonic()
     models, bg_stamps, bg_note = learn_background(
@@ -1087,12 +1094,18 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
                                        initializer=_worker_init, initargs=(spec,))
             inflight: collections.deque = collections.deque()
             try:
+                # A future leaves the queue only once its result is in hand, so an interrupt while waiting
+                # cannot lose it and the output stays an unbroken prefix of the recording.
                 for task in tasks():
                     inflight.append(pool.submit(_worker_run, task))
                     while len(inflight) >= 2 * jobs:
-                        emit(inflight.popleft().result())
+                        r = inflight[0].result()
+                        inflight.popleft()
+                        emit(r)
                 while inflight:
-                    emit(inflight.popleft().result())
+                    r = inflight[0].result()
+                    inflight.popleft()
+                    emit(r)
             except KeyboardInterrupt:
                 # Frames already being computed are finished and kept (in order); nothing new starts.
                 guard.closing = True
@@ -1173,6 +1186,9 @@ def _summary(args, settings, bag, out, storage, jobs, counts, residuals, reader,
         "sets_synchronised": counts["sets"],
         "sets_estimated": est,
         "sets_already_done": counts["already_done"],
+        # read and synchronised, but an interruption or error came first
+        "sets_unprocessed": counts["sets"] - counts["background"] - counts["already_done"] - est
+        - sum(counts[k] for k in SET_SKIP_REASONS),
         "sets_skipped": {k: counts[k] for k in SET_SKIP_REASONS if counts[k]},
         "skip_examples": {**reader.examples, **examples},
         **c,
@@ -1202,7 +1218,8 @@ def _print_summary(s: dict) -> None:
              + (f"{s['sets_already_done']} already in the output, " if s["resume"] else "")
              + f"{s['sets_estimated']} estimated, {sum(s['sets_skipped'].values())} skipped"
              + (" (" + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in s["sets_skipped"].items()) + ")"
-                if s["sets_skipped"] else "")]
+                if s["sets_skipped"] else "")
+             + (f", {s['sets_unprocessed']} not processed" if s["sets_unprocessed"] else "")]
     for k, v in s["skip_examples"].items():
         lines.append(f"            e.g. {k.replace('_', ' ')}: {v}")
     mr = s["mean_residual"]

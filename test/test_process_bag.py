@@ -211,6 +211,24 @@ def test_corrupt_and_unknown_inputs(bags, tmp_path, capsys):
     assert not any((tmp_path / n).exists() for n in ("o1", "o2", "o3"))
 
 
+def test_damage_inside_the_input_keeps_what_was_good(bags, tmp_path, capsys):
+    """Garbage over the last part of a .db3: the sets before it are estimated and written, the command fails
+    naming the damage, and the output is a valid bag."""
+    src = next(bags["sqlite3-raw"].glob("*.db3")).read_bytes()
+    bad = bytearray(src)
+    at = int(len(bad) * 0.8)
+    bad[at:at + 65536] = np.random.default_rng(0).integers(0, 256, min(65536, len(bad) - at), dtype=np.uint8).tobytes()
+    (tmp_path / "in").mkdir()
+    (tmp_path / "in" / "in.db3").write_bytes(bytes(bad))
+    out = tmp_path / "out"
+    rc = pb.main([str(tmp_path / "in" / "in.db3"), str(out), "--params", str(_params(tmp_path)), "--quiet"])
+    text = capsys.readouterr()
+    assert rc == 1 and "corrupt" in text.out + text.err
+    with b.open_reader(out) as r:
+        assert r.warnings == []
+        assert 1 <= r.topics["/joint_states"].count < 3
+
+
 def test_bad_messages_are_skipped_and_counted(scene, tmp_path, capsys):
     """One set with an undecodable JPEG, one with an image of the wrong size, one raw image of the wrong size:
     the other sets are estimated; each problem is counted and reported."""

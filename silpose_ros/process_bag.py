@@ -22,14 +22,18 @@ Parameters: ``--params`` takes the nodes' own files (``config/camera_sync.yaml``
 
 Output (a new rosbag2, Jazzy definitions and type hashes), every message with log time = the set's stamp and,
 where the type has a header, header.stamp = the set's stamp:
-  /joint_states                sensor_msgs/JointState (the avatar's joint names, rad / m)
+  /joint_states                sensor_msgs/JointState (the avatar's joint names, rad / m; frame_id world_frame)
   /estimator/residual          std_msgs/Float64 (silhouette residual, 1 - IoU)
-  /estimator/keypoints         visualization_msgs/MarkerArray (12 keypoints + bones, in the avatar's world frame)
+  /estimator/keypoints         visualization_msgs/MarkerArray, the estimator node's layout (a sphere per
+                               keypoint, ns = its name; a LINE_LIST ns 'skeleton'), in world_frame
   /estimator/residual_image    sensor_msgs/Image rgb8, cameras side by side (--residual-images)
-  /silhouettes/<camera>        sensor_msgs/Image mono8 0/255 at the working resolution (--silhouettes)
+  /silhouettes/<camera>        sensor_msgs/Image mono8 0/255 at the working resolution, frame_id the camera's
+                               optical frame (--silhouettes; also for sets without a person)
+A set without a person (fewer than two cameras with a silhouette) is skipped; in tracking mode the next set then
+starts from the silhouettes alone, as in the node.
 
 Interruption: SIGINT/SIGTERM finish the frames already being computed, write them and close the bag (exit 130).
-The writer flushes only between frames (every second), so even a SIGKILL leaves whole frames on disk; an MCAP
+The writer flushes only between frames (every second), so a SIGKILL loses at most the last second; an MCAP
 output then needs ``bag_io.repair`` (``--resume`` does it). ``--resume`` keeps every complete frame of OUTPUT,
 recomputes the rest and swaps the finished bag in (see ``_Resume``).
 """
@@ -346,7 +350,7 @@ class ProcessorSpec:
     config: object  # EstimatorConfig
     backgrounds: list  # BackgroundModel per camera, learnt
     store: str  # rosbags typestore name of the input bag
-    threads: int | None  # evaluator threads (1 when processes share the cores)
+    threads: int | None  # numba threads per process (None: numba's default, for a single process)
     camera_threads: int  # threads for the cameras of one set
     silhouettes: bool
     residual_image: bool

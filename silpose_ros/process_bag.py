@@ -868,7 +868,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     est.add_argument("--restarts", type=int, help="annealing chains per set (single mode)")
     est.add_argument("--seed", type=int, help="annealing seed (every set uses it: results are reproducible)")
     parser.add_argument("--jobs", type=int, default=1, metavar="N",
-                        help="worker processes in single mode (0: one per CPU); tracking runs in order")
+                        help="worker processes in single mode (0: one per CPU); tracking runs in order. One "
+                             "process already runs its annealing chains on every core (numba threads), so more "
+                             "processes pay off only with more cores than chains")
     out = parser.add_argument_group("output")
     out.add_argument("--silhouettes", action="store_true", help="also write /silhouettes/<camera>")
     out.add_argument("--residual-images", action="store_true", help="also write /estimator/residual_image")

@@ -5,7 +5,7 @@
 Start pose (``single`` mode, the paper's protocol: nothing is known about the person but the silhouettes):
 1. the centroid of each camera's silhouette is back-projected to a ray; the point closest to all rays (least
    squares) gives the person's place on the floor;
-2. a few prototype stances (standing, crouching, bending forward; feet on the floor) are tried there at
+2. a few prototype stances (standing, crouching, bending, arms out, reaching, striding; feet on the floor) are tried there at
    ``heading_candidates`` evenly spaced headings, and the ``restarts`` best silhouette matches become the start
    poses of as many independent annealing chains (each one exactly the paper's annealing, run in lockstep so
    their proposals share evaluator calls); the chain with the lowest silhouette residual wins. All these
@@ -32,6 +32,13 @@ PROTOTYPES = {
     "crouch": {"left_hip_pitch": 1.2, "right_hip_pitch": 1.2, "left_knee": 1.6, "right_knee": 1.6,
                "spine_pitch": 0.5},
     "bend": {"spine_pitch": 0.9},
+    "arms_out": {"left_shoulder_roll": 1.5, "right_shoulder_roll": 1.5},
+    "left_reach": {"left_shoulder_pitch": 1.6, "left_elbow": 0.3},
+    "right_reach": {"right_shoulder_pitch": 1.6, "right_elbow": 0.3},
+    "left_stride": {"left_hip_pitch": 0.45, "right_hip_pitch": -0.25, "right_knee": 0.4,
+                    "left_shoulder_pitch": -0.3, "right_shoulder_pitch": 0.3},
+    "right_stride": {"right_hip_pitch": 0.45, "left_hip_pitch": -0.25, "left_knee": 0.4,
+                     "right_shoulder_pitch": -0.3, "left_shoulder_pitch": 0.3},
 }
 
 MODES = ("single", "tracking")
@@ -42,7 +49,7 @@ class EstimatorConfig:
     resolution: tuple[int, int] = (160, 120)
     anneal: AnnealConfig = field(default_factory=AnnealConfig)
     mode: str = "single"
-    heading_candidates: int = 8
+    heading_candidates: int = 16
     restarts: int = 8
     tracking_start_temperature: float | None = None  # None: automatic rule, scaled by the factor below
     tracking_temperature_factor: float = 0.1

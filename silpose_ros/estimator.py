@@ -175,6 +175,12 @@ class PoseEstimator:
         for cam, s in zip(self.rig, silhouettes):
             if s.shape[:2] != (h, w):
                 raise ValueError(f"silhouette of camera {cam.name} is {s.shape[1]}x{s.shape[0]}, expected {w}x{h}")
+        need = cfg.min_silhouette_pixels
+        seen = sum(int(np.count_nonzero(s)) >= need for s in silhouettes)
+        if seen < 2:
+            # Also in tracking mode: annealing against empty images would only drift from a stale pose.
+            raise SilhouetteMissing(f"need a silhouette of at least {need} pixels in two cameras to locate the "
+                                    f"person, got {seen}")
         self.evaluator.set_observation(silhouettes)
         anneal_cfg = cfg.anneal
         T0 = None

@@ -736,3 +736,12 @@ class SilhouetteExtractor:
         if rect.shape[1] != self.width or rect.shape[0] != self.height:
             rect = cv2.resize(rect, (self.width, self.height), interpolation=cv2.INTER_AREA)
         return np.where(rect >= 128, np.uint8(255), np.uint8(0))
+
+
+def silhouettes_from_images(extractors: Sequence[SilhouetteExtractor], images: Sequence[np.ndarray],
+                            map_fn=map) -> list[np.ndarray]:
+    """One synchronised set of decoded camera images -> working-resolution silhouettes (uint8 0/255), in the
+    extractors' camera order: background subtraction, rectification and downscaling per camera
+    (:meth:`SilhouetteExtractor.process`). The per-set step of camera_sync's worker and of ``silpose
+    process-bag``; ``map_fn`` may be a thread pool's map, since numba, numpy and OpenCV release the GIL."""
+    return list(map_fn(lambda pair: pair[0].process(pair[1]), zip(extractors, images)))

@@ -46,7 +46,7 @@ from std_srvs.srv import Trigger
 
 from . import images
 from .background import (BackgroundError, BackgroundModel, BackgroundParams, SilhouetteExtractor,
-                         load_camera_backgrounds, warm_up)
+                         load_camera_backgrounds, silhouettes_from_images, warm_up)
 from .cameras import CalibrationError, load_rig, parse_resolution
 from .sync import DROP_REASONS, ApproximateTimeSynchronizer, stamp_to_ns
 
@@ -413,7 +413,7 @@ class CameraSyncNode(Node):
                                  f"{self.get_fully_qualified_name()}/capture_background (std_srvs/Trigger) with the "
                                  "scene empty, or set background_dir or learn_background_on_start")
             return
-        sils = list(self._pool.map(lambda a: a[0].process(a[1]), zip(self._extractors, frames)))
+        sils = silhouettes_from_images(self._extractors, frames, self._pool.map)
         stamp = s.items[0].header.stamp
         for pub, cam, sil in zip(self._pubs, self._cameras, sils):
             msg = images.mask_to_image_msg(sil)

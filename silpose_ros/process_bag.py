@@ -2,8 +2,8 @@
 
 Pipeline per synchronised image set, the same steps the live nodes run:
   decode (``bag_io.image_to_array`` / ``compressed_to_array``, i.e. ``images.decode_image``) ->
-  background subtraction, rectification, downscaling (``background.SilhouetteExtractor.process``, what
-  camera_sync's worker calls per camera) -> ``PoseEstimator.estimate`` on the ``> 0`` masks.
+  background subtraction, rectification, downscaling (``background.silhouettes_from_images``, what
+  camera_sync's worker calls per set) -> ``PoseEstimator.estimate`` on the ``> 0`` masks.
 Sets are formed by ``sync.ApproximateTimeSynchronizer`` with camera_sync's ``slop`` and ``queue_size``, fed in the
 bag's log-time order (the order a live subscription sees). Raw images with an unsupported encoding or a size that
 differs from the calibration are dropped before synchronisation, as camera_sync drops them.
@@ -18,7 +18,7 @@ from the last pose in OUTPUT).
 Parameters: ``--params`` takes the nodes' own files (``config/camera_sync.yaml``, ``config/estimator.yaml``, the
 ``config/preset_*.yaml`` presets); their ``camera_sync`` and ``estimator`` sections are read and live-only keys
 (queues, timers, QoS) ignored. Without a file the nodes' defaults apply, including ``mode: tracking`` and
-``restarts: 4``; options such as ``--mode`` and ``--nover`` override the files.
+``restarts: 8``; options such as ``--mode`` and ``--nover`` override the files.
 
 Output (a new rosbag2, Jazzy definitions and type hashes), every message with log time = the set's stamp and,
 where the type has a header, header.stamp = the set's stamp:
@@ -95,7 +95,7 @@ _EST_NODE_ONLY = {"use_sim_time", "diagnostics_period", "silent_timeout", "queue
                   "publish_residual_image", "frame_policy"}
 # The estimator node's defaults where they differ from EstimatorConfig's (config/estimator.yaml): without a
 # parameter file a bag gives what the nodes would give.
-ESTIMATOR_NODE_DEFAULTS = {"mode": "tracking", "restarts": 4, "body_height": 1.75, "world_frame": "world"}
+ESTIMATOR_NODE_DEFAULTS = {"mode": "tracking", "body_height": 1.75, "world_frame": "world"}
 
 
 def _node_sections(data, node: str, where: str) -> dict:
@@ -273,7 +273,7 @@ def resolve_settings(args) -> tuple[Settings, list[str]]:
     if anneal.get("start_temperature") is not None and float(anneal["start_temperature"]) <= 0:
         anneal["start_temperature"] = None  # ROS parameters cannot be null: 0 means automatic, as in the node
     s.anneal = anneal
-    estimator = {"restarts": ESTIMATOR_NODE_DEFAULTS["restarts"], **{k: est[k] for k in _ESTIMATOR_KEYS if k in est}}
+    estimator = {k: est[k] for k in _ESTIMATOR_KEYS if k in est}
     if args.restarts is not None:
         estimator["restarts"] = args.restarts
     if estimator.get("tracking_start_temperature") is not None and float(estimator["tracking_start_temperature"]) <= 0:
@@ -288,13 +288,6 @@ def resolve_settings(args) -> tuple[Settings, list[str]]:
 
 
 # ================================================================================================ per set
-def silhouettes_from_images(extractors, images, map_fn=map) -> list[np.ndarray]:
-    """One synchronised set of decoded camera images -> working-resolution silhouettes (uint8 0/255), in the
-    extractors' camera order. This is camera_sync's per-set step (``CameraSyncNode._process`` between decoding
-    and publishing); ``map_fn`` may be a thread pool's map, since numba, numpy and OpenCV release the GIL."""
-    return list(map_fn(lambda pair: pair[0].process(pair[1]), zip(extractors, images)))
-
-
 def keypoint_markers(names, keypoints: np.ndarray, stamp_ns: int, frame_id: str):
     """``visualization_msgs/MarkerArray`` laid out as the estimator node's ``~/keypoints``: one SPHERE per
     keypoint (``ns`` = its name, 8 cm) and a LINE_LIST skeleton (``ns`` = ``skeleton``)."""
@@ -401,7 +394,7 @@ class SetProcessor:
 
     def process(self, task: SetTask) -> FrameResult:
         from . import bag_io
-        from .background import BackgroundSizeError
+        from .background import BackgroundSizeError, silhouettes_from_images
         from .estimator import SilhouetteMissing
 
         t0 = time.perf_counter()
@@ -425,12 +418,7 @@ class SetProcessor:
             if self.spec.silhouettes:
                 r.silhouettes = sils
             masks = [s > 0 for s in sils]
-            need = self.estimator.config.min_silhouette_pixels
-            seen = sum(int(m.sum()) >= need for m in masks)
-            # In tracking mode the estimator would anneal against empty images; single mode raises the same.
             try:
-                if seen < 2:
-                    raise SilhouetteMissing(f"{seen} camera(s) with a silhouette of >= {need} pixels, need 2")
                 e = self.estimator.estimate(masks)
             except SilhouetteMissing as exc:
                 # As the node does: tracking a person who left would start from a stale place.

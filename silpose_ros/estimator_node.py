@@ -66,6 +66,7 @@ from .anneal import AnnealConfig
 from .avatar import AvatarError, AvatarModel
 from .cameras import CalibrationError, load_rig, parse_resolution
 from .estimator import MODES, EstimatorConfig, PoseEstimator, SilhouetteMissing
+from .markers import keypoint_marker_specs
 from .residual import residual_image, tile
 
 NODE_NAME = "estimator"
@@ -75,12 +76,6 @@ ALL_POLICY_LIMIT = 1000
 # A set whose stamp is this much older than the last one is a restart (a bag played again, a clock reset),
 # not a late set: the node starts over instead of refusing every later set.
 TIME_JUMP_BACK_S = 1.0
-
-SKELETON = (("head", "left_shoulder"), ("head", "right_shoulder"), ("left_shoulder", "right_shoulder"),
-            ("left_shoulder", "left_elbow"), ("left_elbow", "left_hand"),
-            ("right_shoulder", "right_elbow"), ("right_elbow", "right_hand"),
-            ("left_shoulder", "hip"), ("right_shoulder", "hip"),
-            ("hip", "left_knee"), ("left_knee", "left_foot"), ("hip", "right_knee"), ("right_knee", "right_foot"))
 
 # Parameters that change at run time: name -> the PoseEstimator field it feeds (None: node-only).
 LIVE_PARAMETERS = {
@@ -532,30 +527,17 @@ class EstimatorNode(Node):
             fn(ns, estimate, dt)
 
     def _markers(self, keypoints: np.ndarray, stamp) -> MarkerArray:
-        names = self._model.keypoint_names
         arr = MarkerArray()
-        for name, p in zip(names, keypoints):
-            m = Marker(ns=name, id=0, type=Marker.SPHERE, action=Marker.ADD)
+        for spec in keypoint_marker_specs(self._model.keypoint_names, keypoints):
+            m = Marker(ns=spec.ns, id=spec.id, type=getattr(Marker, spec.type.upper()), action=Marker.ADD)
             m.header.stamp = stamp
             m.header.frame_id = self._world_frame
-            m.pose.position = Point(x=float(p[0]), y=float(p[1]), z=float(p[2]))
+            m.pose.position = Point(x=spec.position[0], y=spec.position[1], z=spec.position[2])
             m.pose.orientation.w = 1.0
-            m.scale.x = m.scale.y = m.scale.z = 0.08
-            m.color = ColorRGBA(r=1.0, g=0.55, b=0.1, a=1.0)
+            m.scale.x, m.scale.y, m.scale.z = spec.scale
+            m.color = ColorRGBA(r=spec.color[0], g=spec.color[1], b=spec.color[2], a=spec.color[3])
+            m.points = [Point(x=x, y=y, z=z) for x, y, z in spec.points]
             arr.markers.append(m)
-        index = {n: k for k, n in enumerate(names)}
-        line = Marker(ns="skeleton", id=0, type=Marker.LINE_LIST, action=Marker.ADD)
-        line.header.stamp = stamp
-        line.header.frame_id = self._world_frame
-        line.pose.orientation.w = 1.0
-        line.scale.x = 0.025
-        line.color = ColorRGBA(r=0.2, g=0.8, b=1.0, a=1.0)
-        for a, b in SKELETON:
-            if a in index and b in index:
-                for k in (index[a], index[b]):
-                    p = keypoints[k]
-                    line.points.append(Point(x=float(p[0]), y=float(p[1]), z=float(p[2])))
-        arr.markers.append(line)
         return arr
 
     # ----------------------------------------------------------------------------------- watchdog

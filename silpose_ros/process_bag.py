@@ -64,11 +64,6 @@ KEYPOINTS = "/estimator/keypoints"
 RESIDUAL_IMAGE = "/estimator/residual_image"
 SET_SKIP_REASONS = ("no_silhouette", "undecodable", "wrong_size", "error")
 FLUSH_INTERVAL_S = 1.0
-SKELETON = (  # estimator_node.SKELETON (that module imports rclpy)
-("head", "left_shoulder"), ("head", "right_shoulder"), ("left_shoulder", "right_shoulder"),
-         ("left_shoulder", "left_elbow"), ("left_elbow", "left_hand"), ("right_shoulder", "right_elbow"),
-         ("right_elbow", "right_hand"), ("left_shoulder", "hip"), ("right_shoulder", "hip"),
-         ("hip", "left_knee"), ("left_knee", "left_foot"), ("hip", "right_knee"), ("right_knee", "right_foot"))
 
 
 class ProcessBagError(RuntimeError):
@@ -289,21 +284,16 @@ def resolve_settings(args) -> tuple[Settings, list[str]]:
 
 # ================================================================================================ per set
 def keypoint_markers(names, keypoints: np.ndarray, stamp_ns: int, frame_id: str):
-    """``visualization_msgs/MarkerArray`` laid out as the estimator node's ``~/keypoints``: one SPHERE per
-    keypoint (``ns`` = its name, 8 cm) and a LINE_LIST skeleton (``ns`` = ``skeleton``)."""
+    """``visualization_msgs/MarkerArray`` laid out as the estimator node's ``~/keypoints``
+    (:func:`silpose_ros.markers.keypoint_marker_specs`)."""
     from . import bag_io
-    kp = np.asarray(keypoints, dtype=np.float64).reshape(-1, 3)
-    index = {n: i for i, n in enumerate(names)}
+    from .markers import keypoint_marker_specs
     markers = []
-    for name, p in zip(names, kp):
-        m = bag_io.marker_msg(None, stamp_ns, frame_id, ns=name, marker_id=0, kind="sphere",
-                              scale=(0.08, 0.08, 0.08), color=(1.0, 0.55, 0.1, 1.0))
-        m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in p)
+    for spec in keypoint_marker_specs(names, keypoints):
+        m = bag_io.marker_msg(spec.points, stamp_ns, frame_id, ns=spec.ns, marker_id=spec.id, kind=spec.type,
+                              scale=spec.scale, color=spec.color)
+        m.pose.position.x, m.pose.position.y, m.pose.position.z = spec.position
         markers.append(m)
-    segs = [kp[index[n]] for pair in SKELETON if all(n in index for n in pair) for n in pair]
-    markers.append(bag_io.marker_msg(np.array(segs).reshape(-1, 3), stamp_ns, frame_id, ns="skeleton",
-                                     marker_id=0, kind="line_list", scale=(0.025, 0.0, 0.0),
-                                     color=(0.2, 0.8, 1.0, 1.0)))
     return bag_io.marker_array_msg(markers)
 
 

@@ -753,18 +753,46 @@ def _looks_like_bag(path: Path) -> bool:
     return "metadata.yaml" in names or any(Path(n).suffix in _STORAGE_SUFFIX for n in names)
 
 
+def _metadata_lists(bag_dir: Path, name: str) -> bool:
+    """Whether ``bag_dir/metadata.yaml`` lists the storage file ``name`` (unreadable metadata: assume it does)."""
+    if not (bag_dir / "metadata.yaml").is_file():
+        return False
+    try:
+        info = _load_metadata(bag_dir)["rosbag2_bagfile_information"]
+        return any(Path(str(p)).name == name for p in info.get("relative_file_paths") or [])
+    except Exception:  # noqa: BLE001 - cannot tell, so protect the folder too
+        return True
+
+
+def input_paths(inp: str | os.PathLike) -> list[Path]:
+    """What writing a bag must not touch for the input ``inp`` (absolute paths): a bag directory (or a path
+    without a suffix); a bare ``.db3``/``.mcap`` file, and its folder only where that folder is a bag whose
+    metadata.yaml lists the file. Files beside a bare input are fair game."""
+    ip = Path(inp).absolute()
+    if ip.is_dir() or not ip.suffix:
+        return [ip]
+    return [ip, ip.parent] if _metadata_lists(ip.parent, ip.name) else [ip]
+
+
+def overlaps_input(out: str | os.PathLike, inp: str | os.PathLike) -> bool:
+    """Whether a bag written at ``out`` would overwrite or write into the input ``inp``: ``out`` is, lies inside
+    or holds one of :func:`input_paths`."""
+    op = Path(out).absolute()
+    return any(_is_within(op, p) or _is_within(p, op) for p in input_paths(inp))
+
+
 def prepare_output(path: str | os.PathLike, *, overwrite: bool = False, inputs: Sequence = ()) -> Path:
     """Check that ``path`` may be written as a new bag; with ``overwrite`` remove an existing *bag* there.
 
     Refuses: an existing output without ``overwrite``; an output that is, contains or lies inside an input
-    or lies inside another bag; overwriting something that is not a bag (never deletes arbitrary folders).
+    (see :func:`input_paths`: beside a bare .db3/.mcap is allowed) or lies inside another bag; overwriting
+    something that is not a bag (never deletes arbitrary folders).
     """
     out = Path(path).absolute()
     for inp in inputs:
-        ip = Path(inp).absolute()
-        ip_dir = ip if ip.is_dir() or not ip.suffix else ip.parent
-        if out == ip or out == ip_dir or _is_within(out, ip_dir) or _is_within(ip, out):
-            raise BagError(f"refusing to write {out}: it would overwrite or write into the input {ip}")
+        if overlaps_input(out, inp):
+            raise BagError(f"refusing to write {out}: it would overwrite or write into the input "
+                           f"{Path(inp).absolute()}")
     for parent in out.parents:
         if (parent / "metadata.yaml").exists():
             raise BagError(f"refusing to write {out}: it is inside the bag {parent}")

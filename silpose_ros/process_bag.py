@@ -909,9 +909,10 @@ class _SignalGuard:
 
 
 def check_output_location(inp: Path, out: Path) -> None:
-    """Refuse, before any work, an OUTPUT that is, holds or lies inside INPUT (whatever --overwrite says)."""
-    ip, op = inp.resolve(), out.resolve()
-    if op == ip or ip in op.parents or op in ip.parents:
+    """Refuse, before any work, an OUTPUT that is, holds or lies inside INPUT (whatever --overwrite says); the
+    rule is bag_io's (beside a bare .db3/.mcap is fine), on the paths with links resolved."""
+    from . import bag_io
+    if bag_io.overlaps_input(out.resolve(), inp.resolve()):
         raise ProcessBagError(f"refusing to write {out}: it would overwrite or write into the input {inp}")
 
 
@@ -1002,10 +1003,7 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
         storage = args.storage or bag.storage
     target = resume.tmp if resume else out
     try:
-        # A bare .db3/.mcap input is checked by check_output_location: bag_io.prepare_output takes a bare file's
-        # whole folder for the input and would refuse every output beside it.
-        writer = bag_io.BagWriter(target, storage, overwrite=args.overwrite, inputs=[inp] if inp.is_dir() else [],
-                                  flush_interval_s=-1)
+        writer = bag_io.BagWriter(target, storage, overwrite=args.overwrite, inputs=[inp], flush_interval_s=-1)
     except bag_io.BagError as exc:
         if resume:
             resume.bag.close()

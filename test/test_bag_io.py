@@ -339,6 +339,41 @@ def test_overwrite_protection(tmp_path):
         b.BagWriter(out / "sub", inputs=[out])
 
 
+@pytest.mark.parametrize("storage", STORAGES)
+def test_bare_storage_file_input_protects_itself_and_only_its_own_bag(tmp_path, storage):
+    bag = b.write_camera_bag(tmp_path / "bag", _frames(n=1), storage=storage)
+    listed = b._bag_files(bag)[0]
+    loose = tmp_path / "loose" / listed.name  # a bare file in an ordinary folder
+    loose.parent.mkdir()
+    shutil.copy(listed, loose)
+    (loose.parent / "notes.txt").write_text("mine")
+
+    # beside a bare file: allowed, and the input is untouched
+    with b.BagWriter(loose.parent / "out", storage, inputs=[loose]) as w:
+        w.add_topic("/x", "std_msgs/msg/Float64")
+        w.write("/x", 1, b.float64_msg(1.0))
+    with b.open_reader(loose.parent / "out") as r:
+        assert r.message_count == 1
+    with b.open_reader(loose) as r:
+        assert r.message_count == 4
+    # the file itself and any folder holding it stay refused, overwrite or not
+    for out in (loose, loose.parent, tmp_path):
+        with pytest.raises(b.BagError, match="input"):
+            b.BagWriter(out, storage, overwrite=True, inputs=[loose])
+    assert b.input_paths(loose) == [loose.absolute()]
+
+    # a storage file that its folder's metadata.yaml lists: the whole bag is the input
+    assert b.input_paths(listed) == [listed.absolute(), bag.absolute()]
+    for out in (bag, bag / "sub"):
+        with pytest.raises(b.BagError, match="input"):
+            b.BagWriter(out, storage, overwrite=True, inputs=[listed])
+    with b.BagWriter(tmp_path / "beside", storage, inputs=[listed]):
+        pass
+    with b.open_reader(bag) as r:
+        assert r.message_count == 4 and r.warnings == []
+    assert (loose.parent / "notes.txt").read_text() == "mine"
+
+
 # ------------------------------------------------------------------------------------------------- interruption
 
 

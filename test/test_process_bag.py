@@ -4,6 +4,7 @@ determinism across --jobs; refusals and bad input; interruption (SIGINT, SIGKILL
 import csv
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -183,6 +184,20 @@ def test_refuses_to_overwrite(bags, tmp_path, capsys):
     assert (out / "keep.txt").read_text() == "mine"
     # the input itself is never a valid output, --overwrite or not
     assert pb.main([str(bags["mcap-jpeg"]), str(bags["mcap-jpeg"]), "--overwrite"]) == 1
+
+
+def test_output_beside_a_bare_storage_file(bags, tmp_path):
+    # a bare .mcap protects itself and the folders holding it, not the files beside it
+    bare = tmp_path / "run.mcap"
+    shutil.copy(b._bag_files(bags["mcap-jpeg"])[0], bare)
+    out = tmp_path / "out"
+    assert pb.main([str(bare), str(out), "--params", str(_params(tmp_path)), "--quiet"]) == 0
+    with b.open_reader(out) as r:
+        assert len(list(r.messages(["/joint_states"]))) == 3
+    for bad in (bare, tmp_path):
+        assert pb.main([str(bare), str(bad), "--overwrite"]) == 1
+    with b.open_reader(bare) as r:
+        assert r.warnings == []
 
 
 def test_missing_topic_names_the_topics_there(tmp_path, capsys):

@@ -32,14 +32,10 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
-                                SetParametersResult)
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rcl_interfaces.msg import ParameterType, SetParametersResult
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Image
 from std_srvs.srv import Trigger
@@ -48,6 +44,8 @@ from . import images
 from .background import (BackgroundError, BackgroundModel, BackgroundParams, SilhouetteExtractor,
                          load_camera_backgrounds, silhouettes_from_images, warm_up)
 from .cameras import CalibrationError, load_rig, parse_resolution
+from .node_common import (ThrottledWarnings, descriptor, diagnostic_array, diagnostic_status, policy_name,
+                          reliable_qos, run_node, sensor_qos)
 from .sync import DROP_REASONS, ApproximateTimeSynchronizer, stamp_to_ns
 
 NODE_NAME = "camera_sync"
@@ -73,39 +71,10 @@ _BG_PARAMS = {
 }
 
 
-def _descriptor(description, rng=None, read_only=False, type_=None):
-    d = ParameterDescriptor(description=description, read_only=read_only)
-    if type_ is not None:
-        d.type = type_
-    if rng is not None:
-        lo, hi = rng
-        if isinstance(lo, float) or isinstance(hi, float):
-            d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
-        else:
-            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
-    return d
-
-
-# rclpy applies qos_overrides.* parameters by mutating the profile object it is given, so every entity gets a
-# fresh profile: passing the shared qos_profile_sensor_data would change it for the whole process.
-def _sensor_qos() -> QoSProfile:
-    q = qos_profile_sensor_data
-    return QoSProfile(history=q.history, depth=q.depth, reliability=q.reliability, durability=q.durability)
-
-
-def _reliable_qos() -> QoSProfile:
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
-
-
-def _policy(v) -> str:
-    return getattr(v, "name", str(v))
-
-
 def _qos_text(qos, with_history: bool = True) -> str:
     # Discovery does not carry a remote endpoint's history and depth, so they are left out for publishers.
-    text = f"reliability={_policy(qos.reliability)}, durability={_policy(qos.durability)}"
-    return text + (f", history={_policy(qos.history)}, depth={qos.depth}" if with_history else "")
+    text = f"reliability={policy_name(qos.reliability)}, durability={policy_name(qos.durability)}"
+    return text + (f", history={policy_name(qos.history)}, depth={qos.depth}" if with_history else "")
 
 
 def _qos_mismatch(offered, requested) -> str:
@@ -120,7 +89,7 @@ def _qos_mismatch(offered, requested) -> str:
     return "; ".join(why)
 
 
-class CameraSyncNode(Node):
+class CameraSyncNode(ThrottledWarnings, Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         try:
@@ -173,11 +142,11 @@ class CameraSyncNode(Node):
         self._subs = []
         for i, cam in enumerate(self._cameras):
             self._pubs.append(self.create_publisher(
-                Image, self._sil_pattern.format(camera=cam.name), _reliable_qos(),
+                Image, self._sil_pattern.format(camera=cam.name), reliable_qos(),
                 qos_overriding_options=QoSOverridingOptions.with_default_policies()))
             self._subs.append(self.create_subscription(
                 Image, self._image_pattern.format(camera=cam.name), lambda msg, i=i: self._on_image(i, msg),
-                _sensor_qos(), qos_overriding_options=QoSOverridingOptions.with_default_policies()))
+                sensor_qos(), qos_overriding_options=QoSOverridingOptions.with_default_policies()))
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._srv = self.create_service(Trigger, "~/capture_background", self._on_capture_background)
         self._diag_timer = self.create_timer(self._diag_period, self._on_diagnostics)
@@ -199,14 +168,14 @@ class CameraSyncNode(Node):
     def _declare_and_read_parameters(self):
         ro = dict(read_only=True)
         rig_file = self.declare_parameter(
-            "rig_file", "", _descriptor("rig YAML file ('' = the built-in default rig)", **ro)).value
+            "rig_file", "", descriptor("rig YAML file ('' = the built-in default rig)", **ro)).value
         try:
             self._rig = load_rig(rig_file or None)
         except CalibrationError as exc:
             raise ValueError(f"parameter 'rig_file': {exc}") from None
         names = self.declare_parameter(
             "cameras", self._rig.names,
-            _descriptor(f"cameras to use, in order (the first gives the set stamp); rig cameras: "
+            descriptor(f"cameras to use, in order (the first gives the set stamp); rig cameras: "
                         f"{', '.join(self._rig.names)}", type_=ParameterType.PARAMETER_STRING_ARRAY, **ro)).value
         names = list(names)
         unknown = [n for n in names if n not in self._rig.names]
@@ -216,53 +185,53 @@ class CameraSyncNode(Node):
         by_name = {c.name: c for c in self._rig}
         self._cameras = [by_name[n] for n in names]
         res = self.declare_parameter("resolution", "160x120",
-                                     _descriptor("working resolution of the silhouettes, WIDTHxHEIGHT", **ro)).value
+                                     descriptor("working resolution of the silhouettes, WIDTHxHEIGHT", **ro)).value
         try:
             self._width, self._height = parse_resolution(res)
         except ValueError as exc:
             raise ValueError(f"parameter 'resolution': {exc}") from None
         self._image_pattern = self.declare_parameter(
             "image_topic", "{camera}/image_raw",
-            _descriptor("input topic pattern; {camera} is replaced by the camera name", **ro)).value
+            descriptor("input topic pattern; {camera} is replaced by the camera name", **ro)).value
         self._sil_pattern = self.declare_parameter(
             "silhouette_topic", "silhouettes/{camera}",
-            _descriptor("output topic pattern; {camera} is replaced by the camera name", **ro)).value
+            descriptor("output topic pattern; {camera} is replaced by the camera name", **ro)).value
         for pname, pat in (("image_topic", self._image_pattern), ("silhouette_topic", self._sil_pattern)):
             if "{camera}" not in pat:
                 raise ValueError(f"parameter '{pname}' must contain '{{camera}}', got {pat!r}")
         self._slop = self.declare_parameter(
-            "slop", 0.02, _descriptor("largest stamp difference within a set, s", (0.0, 1.0), **ro)).value
+            "slop", 0.02, descriptor("largest stamp difference within a set, s", (0.0, 1.0), **ro)).value
         self._queue_size = self.declare_parameter(
-            "queue_size", 10, _descriptor("messages kept per camera while waiting for a set", (1, 1000), **ro)).value
+            "queue_size", 10, descriptor("messages kept per camera while waiting for a set", (1, 1000), **ro)).value
         self._bg_frames = self.declare_parameter(
             "background_frames", 20,
-            _descriptor("synchronised sets to learn the background from", (2, 1000))).value
+            descriptor("synchronised sets to learn the background from", (2, 1000))).value
         self._learn_on_start = self.declare_parameter(
             "learn_background_on_start", False,
-            _descriptor("capture the background from the first sets after start (the scene must be empty)",
+            descriptor("capture the background from the first sets after start (the scene must be empty)",
                         **ro)).value
         self._background_dir = self.declare_parameter(
             "background_dir", "",
-            _descriptor("load backgrounds at start: <dir>/<camera>/*.png|jpg, <dir>/<camera>.npz, or one .npz "
+            descriptor("load backgrounds at start: <dir>/<camera>/*.png|jpg, <dir>/<camera>.npz, or one .npz "
                         "with an array per camera ('' = none)", **ro)).value
         self._workers = self.declare_parameter(
-            "workers", 2, _descriptor("threads processing the cameras of a set", (1, 64), **ro)).value
+            "workers", 2, descriptor("threads processing the cameras of a set", (1, 64), **ro)).value
         self._worker_queue = self.declare_parameter(
             "worker_queue", 2,
-            _descriptor("complete sets waiting for processing; older ones are dropped", (1, 100), **ro)).value
+            descriptor("complete sets waiting for processing; older ones are dropped", (1, 100), **ro)).value
         self._silent_timeout = self.declare_parameter(
             "silent_timeout", 3.0,
-            _descriptor("warn about cameras without images for this long, s", (0.1, 3600.0), **ro)).value
+            descriptor("warn about cameras without images for this long, s", (0.1, 3600.0), **ro)).value
         self._diag_period = self.declare_parameter(
-            "diagnostics_period", 1.0, _descriptor("period of /diagnostics, s", (0.05, 60.0), **ro)).value
+            "diagnostics_period", 1.0, descriptor("period of /diagnostics, s", (0.05, 60.0), **ro)).value
         self._bg_scale = self.declare_parameter(
             "background_scale", 1.0,
-            _descriptor("run the background model on images scaled by this factor (1 = camera resolution; 0.5 is "
+            descriptor("run the background model on images scaled by this factor (1 = camera resolution; 0.5 is "
                         "about 4x cheaper, clean-up sizes then count pixels of the smaller image)", (0.05, 1.0),
                         **ro)).value
         values = {}
         for pname, (default, desc, rng) in _BG_PARAMS.items():
-            values[pname] = self.declare_parameter(pname, default, _descriptor(desc, rng)).value
+            values[pname] = self.declare_parameter(pname, default, descriptor(desc, rng)).value
         try:
             self._bg_params = BackgroundParams(**values).validated()
         except BackgroundError as exc:
@@ -287,16 +256,6 @@ class CameraSyncNode(Node):
             for p in params:
                 if p.name == "background_frames":
                     self._bg_frames = p.value
-
-    # ----------------------------------------------------------------------------------- logging helpers
-    def _warn_every(self, key, period: float, text: str, level: str = "warning") -> None:
-        """Throttle per key (topic, encoding, camera), not per call site as throttle_duration_sec does."""
-        now = time.monotonic()
-        last = self._warned.get(key)
-        if last is not None and now - last < period:
-            return
-        self._warned[key] = now
-        getattr(self.get_logger(), level)(text)
 
     # ----------------------------------------------------------------------------------- input
     def _on_image(self, i: int, msg: Image) -> None:
@@ -560,12 +519,8 @@ class CameraSyncNode(Node):
             level, text = DiagnosticStatus.OK, "capturing the background"
         else:
             level, text = DiagnosticStatus.OK, f"publishing silhouettes at {set_rate:.1f} Hz"
-        status = DiagnosticStatus(level=level, name=f"{self.get_name()}: synchronisation", message=text,
-                                  hardware_id="silpose_ros",
-                                  values=[KeyValue(key=k, value=v) for k, v in values])
-        arr = DiagnosticArray(status=[status])
-        arr.header.stamp = now.to_msg()
-        self._diag_pub.publish(arr)
+        status = diagnostic_status(level, f"{self.get_name()}: synchronisation", text, values)
+        self._diag_pub.publish(diagnostic_array(status, now.to_msg()))
 
     # ----------------------------------------------------------------------------------- shutdown
     def destroy_node(self):
@@ -579,22 +534,7 @@ class CameraSyncNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = CameraSyncNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, ParameterException) as exc:
-        # bad configuration: say which parameter and why, exit non-zero
-        rclpy.logging.get_logger(NODE_NAME).fatal(str(exc))
-        return 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(CameraSyncNode, NODE_NAME, args)
 
 
 if __name__ == "__main__":

@@ -44,17 +44,14 @@ import time
 from dataclasses import replace
 
 import numpy as np
-import rclpy
 from builtin_interfaces.msg import Time as TimeMsg
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Point
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
-                                SetParametersResult)
+from rcl_interfaces.msg import ParameterType, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Image, JointState
 from std_msgs.msg import ColorRGBA, Float64
@@ -67,6 +64,8 @@ from .avatar import AvatarError, AvatarModel
 from .cameras import CalibrationError, load_rig, parse_resolution
 from .estimator import MODES, EstimatorConfig, PoseEstimator, SilhouetteMissing
 from .markers import keypoint_marker_specs
+from .node_common import (ThrottledWarnings, descriptor, diagnostic_array, diagnostic_status, policy_name,
+                          reliable_qos, run_node)
 from .residual import residual_image, tile
 
 NODE_NAME = "estimator"
@@ -86,19 +85,6 @@ LIVE_PARAMETERS = {
 }
 
 
-def _descriptor(description, rng=None, read_only=False, type_=None):
-    d = ParameterDescriptor(description=description, read_only=read_only)
-    if type_ is not None:
-        d.type = type_
-    if rng is not None:
-        lo, hi = rng
-        if isinstance(lo, float) or isinstance(hi, float):
-            d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
-        else:
-            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
-    return d
-
-
 _TYPE_WORDS = {int: "an integer", float: "a floating-point number (write 2.0, not 2)", str: "a string",
                bool: "true or false", list: "a list of strings"}
 
@@ -116,11 +102,7 @@ def _stamp_ns(stamp) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
-def _policy(v) -> str:
-    return getattr(v, "name", str(v))
-
-
-class EstimatorNode(Node):
+class EstimatorNode(ThrottledWarnings, Node):
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         try:
@@ -161,11 +143,11 @@ class EstimatorNode(Node):
         for i, cam in enumerate(self._cameras):
             self._subs.append(self.create_subscription(
                 Image, self._sil_pattern.format(camera=cam.name), lambda msg, i=i: self._on_silhouette(i, msg),
-                self._reliable_qos(), qos_overriding_options=QoSOverridingOptions.with_default_policies()))
-        self._joint_pub = self.create_publisher(JointState, "joint_states", self._reliable_qos())
-        self._residual_pub = self.create_publisher(Float64, "~/residual", self._reliable_qos())
-        self._marker_pub = self.create_publisher(MarkerArray, "~/keypoints", self._reliable_qos())
-        self._image_pub = self.create_publisher(Image, "~/residual_image", self._reliable_qos(depth=2))
+                reliable_qos(), qos_overriding_options=QoSOverridingOptions.with_default_policies()))
+        self._joint_pub = self.create_publisher(JointState, "joint_states", reliable_qos())
+        self._residual_pub = self.create_publisher(Float64, "~/residual", reliable_qos())
+        self._marker_pub = self.create_publisher(MarkerArray, "~/keypoints", reliable_qos())
+        self._image_pub = self.create_publisher(Image, "~/residual_image", reliable_qos(depth=2))
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self._reset_srv = self.create_service(Trigger, "~/reset", self._on_reset)
         # Steady clock: with use_sim_time and a paused bag the ROS clock stands still, the node's health does not.
@@ -184,16 +166,10 @@ class EstimatorNode(Node):
             f"publishing joint_states in '{self._world_frame}'")
 
     # ----------------------------------------------------------------------------------- parameters
-    @staticmethod
-    def _reliable_qos(depth: int = 10) -> QoSProfile:
-        # a fresh profile per entity: rclpy mutates the profile it is given when applying qos_overrides
-        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE)
-
     def _declare(self, name, default, description, rng=None, read_only=False, type_=None):
         """declare_parameter, with a start-up error that names the parameter, the value and the allowed range."""
         try:
-            return self.declare_parameter(name, default, _descriptor(description, rng, read_only, type_)).value
+            return self.declare_parameter(name, default, descriptor(description, rng, read_only, type_)).value
         except InvalidParameterTypeException:
             raise ValueError(f"parameter '{name}' = {self._given(name)!r} has the wrong type: expected "
                              f"{_TYPE_WORDS.get(type(default), type(default).__name__)} ({description})") from None
@@ -328,15 +304,6 @@ class EstimatorNode(Node):
         self.get_logger().info(f"parameters changed ({changed}); effective from the next frame")
 
     # ----------------------------------------------------------------------------------- helpers
-    def _warn_every(self, key, period: float, text: str, level: str = "warning") -> None:
-        """Throttle per key (camera, kind of problem), not per call site as throttle_duration_sec does."""
-        now = time.monotonic()
-        last = self._warned.get(key)
-        if last is not None and now - last < period:
-            return
-        self._warned[key] = now
-        getattr(self.get_logger(), level)(text)
-
     def add_result_listener(self, fn) -> None:
         """Call ``fn(stamp_ns, estimate, frame_seconds)`` after each set, on the worker thread; ``estimate`` is None
         when the set held no person (used by ``silpose demo`` to report timing; the poses themselves it takes from
@@ -566,7 +533,7 @@ class EstimatorNode(Node):
                            f"qos_overrides.{sub.topic_name}.subscription.reliability: best_effort)")
                 if info.topic_type != "sensor_msgs/msg/Image":
                     why = (why + "; " if why else "") + f"its type is {info.topic_type}"
-                offers.append(f"{info.node_name or '?'} offers reliability={_policy(q.reliability)}"
+                offers.append(f"{info.node_name or '?'} offers reliability={policy_name(q.reliability)}"
                               + (f" -> incompatible: {why}" if why else " (compatible; nothing published yet)"))
             details.append(f"{sub.topic_name}: {'; '.join(offers)}")
         self._warn_every("silent", 10.0, f"no silhouettes for {self._silent_timeout:g} s on: "
@@ -633,13 +600,10 @@ class EstimatorNode(Node):
             level = DiagnosticStatus.OK
             text = (f"estimating at {window['sets_estimated'] / elapsed:.1f} Hz, residual "
                     f"{c['last_residual']:.3f}" if times else "waiting for silhouettes")
-        return DiagnosticStatus(level=level, name=f"{self.get_name()}: pose estimation", message=text,
-                                hardware_id="silpose_ros", values=[KeyValue(key=k, value=v) for k, v in values])
+        return diagnostic_status(level, f"{self.get_name()}: pose estimation", text, values)
 
     def _on_diagnostics(self) -> None:
-        arr = DiagnosticArray(status=[self.diagnostic_status()])
-        arr.header.stamp = self.get_clock().now().to_msg()
-        self._diag_pub.publish(arr)
+        self._diag_pub.publish(diagnostic_array(self.diagnostic_status(), self.get_clock().now().to_msg()))
 
     # ----------------------------------------------------------------------------------- shutdown
     def destroy_node(self):
@@ -652,22 +616,7 @@ class EstimatorNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = EstimatorNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, ParameterException) as exc:
-        # bad configuration: say which parameter and why, exit non-zero
-        rclpy.logging.get_logger(NODE_NAME).fatal(str(exc))
-        return 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(EstimatorNode, NODE_NAME, args)
 
 
 if __name__ == "__main__":

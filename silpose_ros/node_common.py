@@ -1,0 +1,92 @@
+"""What the camera_sync and estimator nodes share: the process entry point, parameter descriptors, QoS
+profiles, per-key throttled warnings and the diagnostics status they publish."""
+from __future__ import annotations
+
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+
+HARDWARE_ID = "silpose_ros"
+
+
+def run_node(node_class, node_name: str, args=None) -> int:
+    """A node's ``main``: spin ``node_class()`` until Ctrl-C or shutdown; a bad configuration (ValueError,
+    ParameterException: the message names the parameter) is logged as fatal and gives exit status 1."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = node_class()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ValueError, ParameterException) as exc:
+        # bad configuration: say which parameter and why, exit non-zero
+        rclpy.logging.get_logger(node_name).fatal(str(exc))
+        return 1
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def descriptor(description, rng=None, read_only=False, type_=None) -> ParameterDescriptor:
+    """A ParameterDescriptor; ``rng`` = (lo, hi) gives a floating-point range if either end is a float, else an
+    integer range."""
+    d = ParameterDescriptor(description=description, read_only=read_only)
+    if type_ is not None:
+        d.type = type_
+    if rng is not None:
+        lo, hi = rng
+        if isinstance(lo, float) or isinstance(hi, float):
+            d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+        else:
+            d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
+    return d
+
+
+# rclpy applies qos_overrides.* parameters by mutating the profile object it is given, so these return a fresh
+# profile for every entity: passing the shared qos_profile_sensor_data would change it for the whole process.
+def sensor_qos() -> QoSProfile:
+    q = qos_profile_sensor_data
+    return QoSProfile(history=q.history, depth=q.depth, reliability=q.reliability, durability=q.durability)
+
+
+def reliable_qos(depth: int = 10) -> QoSProfile:
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+def policy_name(v) -> str:
+    return getattr(v, "name", str(v))
+
+
+class ThrottledWarnings:
+    """Mixin for a Node (which sets ``self._warned = {}``): :meth:`_warn_every` logs at most once per
+    ``period`` seconds per key (topic, encoding, camera, kind of problem), not per call site as
+    ``throttle_duration_sec`` does."""
+
+    def _warn_every(self, key, period: float, text: str, level: str = "warning") -> None:
+        now = time.monotonic()
+        last = self._warned.get(key)
+        if last is not None and now - last < period:
+            return
+        self._warned[key] = now
+        getattr(self.get_logger(), level)(text)
+
+
+def diagnostic_status(level, name: str, message: str, values) -> DiagnosticStatus:
+    """The nodes' /diagnostics entry; ``values``: (key, text) pairs."""
+    return DiagnosticStatus(level=level, name=name, message=message, hardware_id=HARDWARE_ID,
+                            values=[KeyValue(key=k, value=v) for k, v in values])
+
+
+def diagnostic_array(status: DiagnosticStatus, stamp) -> DiagnosticArray:
+    arr = DiagnosticArray(status=[status])
+    arr.header.stamp = stamp
+    return arr

@@ -12,14 +12,11 @@ last message (or loops with ``--loop``); Ctrl-C / SIGTERM stop it cleanly.
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
-import signal
 import sys
-import threading
 import time
 
-from silpose_ros import bag_io
+from silpose_ros import bag_cli, bag_io
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -41,11 +38,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="wait up to S seconds until every topic has a subscriber")
     parser.add_argument("--qos-depth", type=int, default=100, metavar="N", help="publisher queue depth")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
-
-
-def _msg_class(msgtype: str):
-    pkg, kind, name = msgtype.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
 def _validate(args) -> str | None:
@@ -85,17 +77,9 @@ def _play(args, reader: bag_io.BagReader, topics: list[str]) -> int:
     import rclpy
     from rclpy.duration import Duration
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from rclpy.signals import SignalHandlerOptions
 
-    stop = threading.Event()
-    previous = {}
-    if threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            previous[sig] = signal.signal(sig, lambda *_: stop.set())
-
-    context = rclpy.context.Context()
-    rclpy.init(args=["silpose_play", *getattr(args, "ros_args", [])], context=context,
-               signal_handler_options=SignalHandlerOptions.NO)
+    stop, restore_signals = bag_cli.catch_stop_signals()
+    context = bag_cli.init_context("silpose_play", args)
     node = rclpy.create_node("silpose_player", context=context)
     log = node.get_logger()
     qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=args.qos_depth, reliability=ReliabilityPolicy.RELIABLE,
@@ -105,7 +89,7 @@ def _play(args, reader: bag_io.BagReader, topics: list[str]) -> int:
     for name in topics:
         msgtype = infos[name].msgtype
         try:
-            pubs[name] = node.create_publisher(_msg_class(msgtype), name, qos)
+            pubs[name] = node.create_publisher(bag_cli.msg_class(msgtype), name, qos)
         except (ImportError, AttributeError, ValueError) as err:
             skipped[name] = f"{msgtype} not importable ({err})"
             log.error(f"not playing {name}: {skipped[name]}")
@@ -179,8 +163,7 @@ def _play(args, reader: bag_io.BagReader, topics: list[str]) -> int:
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=context)
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        restore_signals()
     summary = {"bag": str(reader.path), "seconds": round(time.monotonic() - t_start, 3), "rate": args.rate,
                "published": sent, "clock_messages": clocks if args.clock else 0, "not_played": skipped,
                "interrupted": stop.is_set()}
@@ -193,16 +176,7 @@ def _play(args, reader: bag_io.BagReader, topics: list[str]) -> int:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="silpose play", description=__doc__.splitlines()[0])
-    add_arguments(parser)
-    argv = list(sys.argv[1:] if argv is None else argv)
-    ros_args = []
-    if "--ros-args" in argv:
-        i = argv.index("--ros-args")
-        argv, ros_args = argv[:i], argv[i:]
-    args = parser.parse_args(argv)
-    args.ros_args = ros_args
-    return run(args)
+    return bag_cli.main("silpose play", __doc__, add_arguments, run, argv)
 
 
 if __name__ == "__main__":

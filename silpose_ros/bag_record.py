@@ -14,15 +14,13 @@ bag properly; a SIGKILL loses at most the last flush interval (see ``bag_io.BagW
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
-import signal
 import struct
 import sys
 import threading
 import time
 
-from silpose_ros import bag_io
+from silpose_ros import bag_cli, bag_io
 
 DEFAULT_TOPICS = bag_io.DEFAULT_CAMERA_TOPICS
 
@@ -43,11 +41,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="seconds between flushes to disk: the most a crash can lose")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing bag at OUTPUT")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
-
-
-def _msg_class(msgtype: str):
-    pkg, kind, name = msgtype.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
 def _qos_time(duration) -> "bag_io.QosTime":
@@ -129,7 +122,7 @@ class Recorder:
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
         try:
-            cls = _msg_class(msgtype)
+            cls = bag_cli.msg_class(msgtype)
         except (ImportError, AttributeError, ValueError) as err:
             self.skipped[name] = f"message package for {msgtype} not importable ({err})"
             self.node.get_logger().error(f"not recording {name}: {self.skipped[name]}")
@@ -181,7 +174,6 @@ class Recorder:
 def run(args) -> int:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
 
     topics = None if args.all else list(args.topics or DEFAULT_TOPICS)
     try:
@@ -191,16 +183,9 @@ def run(args) -> int:
         print(f"silpose record: {err}", file=sys.stderr)
         return 1
 
-    stop = threading.Event()
-    previous = {}
-    if threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            previous[sig] = signal.signal(sig, lambda *_: stop.set())
-
-    context = rclpy.context.Context()
     # Our own handlers, not rclpy's: rclpy's would shut the context down under the callback that is writing.
-    rclpy.init(args=["silpose_record", *getattr(args, "ros_args", [])], context=context,
-               signal_handler_options=SignalHandlerOptions.NO)
+    stop, restore_signals = bag_cli.catch_stop_signals()
+    context = bag_cli.init_context("silpose_record", args)
     node = rclpy.create_node("silpose_recorder", context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
@@ -222,8 +207,7 @@ def run(args) -> int:
         node.destroy_node()
         executor.shutdown()
         rclpy.try_shutdown(context=context)
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        restore_signals()
     summary = {"output": str(writer.path), "storage": args.storage, "seconds": round(time.monotonic() - t0, 3),
                "message_count": writer.message_count,
                "topics": {n: {"type": rec.types[n], "count": c} for n, c in rec.counts.items()} if rec else {},
@@ -240,16 +224,7 @@ def run(args) -> int:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="silpose record", description=__doc__.splitlines()[0])
-    add_arguments(parser)
-    argv = list(sys.argv[1:] if argv is None else argv)
-    ros_args = []
-    if "--ros-args" in argv:
-        i = argv.index("--ros-args")
-        argv, ros_args = argv[:i], argv[i:]
-    args = parser.parse_args(argv)
-    args.ros_args = ros_args
-    return run(args)
+    return bag_cli.main("silpose record", __doc__, add_arguments, run, argv)
 
 
 if __name__ == "__main__":

@@ -21,13 +21,18 @@ SUBCOMMANDS = {
 }
 
 
-def main(argv=None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    # Arguments after --ros-args belong to ROS; keep them away from argparse.
-    ros_args = []
+def split_ros_args(argv) -> tuple[list[str], list[str]]:
+    """(our arguments, ROS arguments): everything from ``--ros-args`` on belongs to ROS; keep it away from
+    argparse."""
+    argv = list(argv)
     if "--ros-args" in argv:
         i = argv.index("--ros-args")
-        argv, ros_args = argv[:i], argv[i:]
+        return argv[:i], argv[i:]
+    return argv, []
+
+
+def main(argv=None) -> int:
+    argv, ros_args = split_ros_args(sys.argv[1:] if argv is None else argv)
     parser = argparse.ArgumentParser(prog="silpose", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     # Only the chosen subcommand's module is imported (a bench never pays for rclpy's import).

@@ -242,7 +242,8 @@ out float mask;
 void main() { mask = 1.0 / 255.0; }  // stores byte 1, which numpy can view as bool without a copy
 """
 
-_SHADED_VS = """
+# Lit capsules: world position, normal and part index for the fragment shader (also scene.SceneRenderer's avatar).
+SHADED_CAPSULE_VS = """
 #version 330
 uniform mat4 clip_from_world;
 in vec4 tmpl;
@@ -328,7 +329,47 @@ class _Tiles:
         return blocks[:, o:o + h, :w]
 
 
-class Renderer:
+class GLRenderer:
+    """The GL set-up :class:`Renderer` and :class:`silpose_ros.scene.SceneRenderer` share: a standalone context
+    of their own or the given one (with that context's lock), the multisample count the context allows, the
+    cameras' projection matrices, sphere uploads; ``release()`` (also on leaving a ``with`` block) frees what
+    :meth:`_release_gl` names and an own context."""
+
+    def _init_gl(self, rig: Rig, ctx, samples: int, near: float, far: float) -> None:
+        self._own_ctx = ctx is None
+        self.ctx = create_context() if ctx is None else ctx
+        self.samples = int(min(max(samples, 0), self.ctx.max_samples)) if samples > 1 else 0
+        self._lock = context_lock(self.ctx)
+        self._clip = [_gl_mat(clip_from_world(c, near, far)) for c in rig.cameras]
+
+    def _release_gl(self) -> None:
+        """Release the renderer's GL objects (the context is current)."""
+        raise NotImplementedError
+
+    def release(self):
+        with self._lock:
+            if self.ctx is None:
+                return
+            with self.ctx:
+                self._release_gl()
+            if self._own_ctx:
+                self.ctx.release()
+            self.ctx = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.release()
+
+    @staticmethod
+    def _upload_pose(prog, spheres: np.ndarray):
+        """One pose's (P, 2, 4) sphere centres and radii into the capsule shader's uniforms."""
+        prog["part_a"].write(np.ascontiguousarray(spheres[:, 0]).tobytes())
+        prog["part_b"].write(np.ascontiguousarray(spheres[:, 1]).tobytes())
+
+
+class Renderer(GLRenderer):
     """Renders the avatar into every camera of a rig.
 
     - ``silhouettes(pose)``: one (H, W) bool mask per camera, pixel-centre sampled, no antialiasing.
@@ -353,22 +394,18 @@ class Renderer:
         self.model = model
         self.near, self.far = float(near), float(far)
         self.max_error_px = float(max_error_px)
-        self._own_ctx = ctx is None
-        self.ctx = create_context() if ctx is None else ctx
-        self.samples = int(min(max(samples, 0), self.ctx.max_samples)) if samples > 1 else 0
+        self._init_gl(rig, ctx, samples, self.near, self.far)
         self.part_colors = _part_palette(model) if part_colors is None else np.asarray(part_colors, float)
         if self.part_colors.shape != (len(model.parts), 3):
             raise ValueError(f"part_colors must have shape ({len(model.parts)}, 3), got {self.part_colors.shape}")
-        self._lock = context_lock(self.ctx)
         self._fbos: dict = {}
-        self._clip = [_gl_mat(clip_from_world(c, self.near, self.far)) for c in rig.cameras]
         verts, part_index, tris, self.part_ranges = avatar_mesh(model, rig, self.max_error_px)
         self.triangle_count = len(tris)
         with self.ctx:
             ctx = self.ctx
             nparts = str(len(model.parts))
             self._mask_prog = ctx.program(vertex_shader=_MASK_VS.replace("NPARTS", nparts), fragment_shader=_MASK_FS)
-            self._shaded_prog = ctx.program(vertex_shader=_SHADED_VS.replace("NPARTS", nparts),
+            self._shaded_prog = ctx.program(vertex_shader=SHADED_CAPSULE_VS.replace("NPARTS", nparts),
                                             fragment_shader=_SHADED_FS.replace("NPARTS", nparts))
             self._vbo = ctx.buffer(np.ascontiguousarray(verts).tobytes())
             self._pbo = ctx.buffer(np.ascontiguousarray(part_index).tobytes())
@@ -379,27 +416,14 @@ class Renderer:
             self._shaded_prog["part_color"].write(self.part_colors.astype("f4").tobytes())
 
     # ------------------------------------------------------------------ lifetime
-    def release(self):
-        with self._lock:
-            if self.ctx is None:
-                return
-            with self.ctx:
-                for obj in list(self._fbos.values()):
-                    for o in obj if isinstance(obj, tuple) else (obj,):
-                        o.release()
-                for o in (self._mask_vao, self._shaded_vao, self._vbo, self._pbo, self._ibo,
-                          self._mask_prog, self._shaded_prog):
-                    o.release()
-            self._fbos.clear()
-            if self._own_ctx:
-                self.ctx.release()
-            self.ctx = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.release()
+    def _release_gl(self):
+        for obj in list(self._fbos.values()):
+            for o in obj if isinstance(obj, tuple) else (obj,):
+                o.release()
+        for o in (self._mask_vao, self._shaded_vao, self._vbo, self._pbo, self._ibo,
+                  self._mask_prog, self._shaded_prog):
+            o.release()
+        self._fbos.clear()
 
     # ------------------------------------------------------------------ helpers
     def _spheres(self, pose) -> np.ndarray:
@@ -410,10 +434,6 @@ class Renderer:
         out[..., :3] = kin.centers
         out[..., 3] = np.broadcast_to(kin.radii, (n, p, 2))
         return out
-
-    def _upload_pose(self, prog, spheres: np.ndarray):
-        prog["part_a"].write(np.ascontiguousarray(spheres[:, 0]).tobytes())
-        prog["part_b"].write(np.ascontiguousarray(spheres[:, 1]).tobytes())
 
     def _draw(self, vao, parts):
         import moderngl

@@ -20,7 +20,7 @@ import numpy as np
 
 from .avatar import AvatarModel
 from .cameras import Rig
-from .render import CAPSULE_GLSL, _gl_mat, _Tiles, avatar_mesh, clip_from_world, context_lock, create_context
+from .render import SHADED_CAPSULE_VS, GLRenderer, _Tiles, avatar_mesh
 
 ROOM_LOWER = (-4.0, -2.0, 0.0)
 ROOM_UPPER = (4.0, 2.0, 3.0)
@@ -229,25 +229,6 @@ void main() {
 }
 """
 
-_AVATAR_VS = """
-#version 330
-uniform mat4 clip_from_world;
-in vec4 tmpl;
-in int part;
-out vec3 v_world;
-out vec3 v_normal;
-flat out int v_part;
-""" + CAPSULE_GLSL + """
-void main() {
-    vec3 pos, nrm;
-    capsule_vertex(part, tmpl, pos, nrm);
-    v_world = pos;
-    v_normal = nrm;
-    v_part = part;
-    gl_Position = clip_from_world * vec4(pos, 1.0);
-}
-"""
-
 _AVATAR_FS = """
 #version 330
 uniform vec3 part_color[NPARTS];
@@ -311,7 +292,7 @@ void main() {
 """
 
 
-class SceneRenderer:
+class SceneRenderer(GLRenderer):
     """Colour images of the room seen by every camera of ``rig``, with the avatar when a pose is given.
 
     ``samples``: multisampling of geometry edges (0: none). ``max_error_px``: avatar tessellation tolerance
@@ -331,11 +312,7 @@ class SceneRenderer:
                  room_lower=ROOM_LOWER, room_upper=ROOM_UPPER, furniture=FURNITURE):
         self.rig = rig
         self.model = model if model is not None else AvatarModel.load()
-        self._own_ctx = ctx is None
-        self.ctx = create_context() if ctx is None else ctx
-        self.samples = int(min(samples, self.ctx.max_samples)) if samples > 1 else 0
-        self._lock = context_lock(self.ctx)
-        self._clip = [_gl_mat(clip_from_world(c, near, far)) for c in rig.cameras]
+        self._init_gl(rig, ctx, samples, near, far)
         self.tiles = _Tiles(rig.cameras, 1)
         colors = clothing_colors(self.model) if clothing is None else np.asarray(clothing, float)
         verts, part_index, tris, _ = avatar_mesh(self.model, rig, max_error_px)
@@ -346,7 +323,7 @@ class SceneRenderer:
             ctx = self.ctx
             nparts = str(len(self.model.parts))
             self._room_prog = ctx.program(vertex_shader=_ROOM_VS, fragment_shader=_ROOM_FS)
-            self._avatar_prog = ctx.program(vertex_shader=_AVATAR_VS.replace("NPARTS", nparts),
+            self._avatar_prog = ctx.program(vertex_shader=SHADED_CAPSULE_VS.replace("NPARTS", nparts),
                                             fragment_shader=_AVATAR_FS.replace("NPARTS", nparts))
             self._post_prog = ctx.program(vertex_shader=_POST_VS,
                                           fragment_shader=_POST_FS.replace("MSAA", str(ns)))
@@ -384,28 +361,15 @@ class SceneRenderer:
         ctx.scissor = None
         ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
 
-    def release(self):
-        with self._lock:
-            if self.ctx is None:
-                return
-            with self.ctx:
-                for fbo in (self._frame, self._room, self._out):
-                    for a in list(fbo.color_attachments) + [fbo.depth_attachment]:
-                        if a is not None:
-                            a.release()
-                    fbo.release()
-                for o in [self._room_vao, self._avatar_vao, self._post_vao, self._room_prog, self._avatar_prog,
-                          self._post_prog] + self._buffers:
-                    o.release()
-            if self._own_ctx:
-                self.ctx.release()
-            self.ctx = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.release()
+    def _release_gl(self):
+        for fbo in (self._frame, self._room, self._out):
+            for a in list(fbo.color_attachments) + [fbo.depth_attachment]:
+                if a is not None:
+                    a.release()
+            fbo.release()
+        for o in [self._room_vao, self._avatar_vao, self._post_vao, self._room_prog, self._avatar_prog,
+                  self._post_prog] + self._buffers:
+            o.release()
 
     def render(self, pose=None, rng=None, noise_sigma: float = 2.0) -> list[np.ndarray]:
         """One (H, W, 3) uint8 RGB image per camera. ``rng``: a numpy Generator or an int seed (None: fresh
@@ -434,8 +398,7 @@ class SceneRenderer:
                 ctx.disable(moderngl.BLEND)
                 ctx.front_face = "cw"
                 self._frame.use()
-                self._avatar_prog["part_a"].write(np.ascontiguousarray(spheres[:, 0]).tobytes())
-                self._avatar_prog["part_b"].write(np.ascontiguousarray(spheres[:, 1]).tobytes())
+                self._upload_pose(self._avatar_prog, spheres)
                 for c in range(len(cams)):
                     rect = tiles.rect(0, c)
                     ctx.viewport = rect

@@ -3,7 +3,6 @@
 record and play run as subprocesses of the ``silpose`` CLI, as a user would run them; the test process holds the
 camera publishers and the subscribers that check what play sends.
 """
-import os
 import signal
 import subprocess
 import sys
@@ -20,6 +19,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Image  # noqa: E402
 
+from ros_helpers import environment, graph_env  # noqa: E402
 from silpose_ros import bag_io  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -28,7 +28,7 @@ N_FRAMES = 5
 STAMP0_NS = 100 * 1_000_000_000
 
 
-ROS_ENV = {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": "58"}
+ROS_ENV = graph_env("58")
 
 
 def _cli(*args):
@@ -38,14 +38,8 @@ def _cli(*args):
 @pytest.fixture(scope="module", autouse=True)
 def ros_env():
     # Set before any rclpy.init in this process and inherited by the record/play subprocesses.
-    saved = {k: os.environ.get(k) for k in ROS_ENV}
-    os.environ.update(ROS_ENV)
-    yield
-    for k, v in saved.items():
-        if v is None:
-            os.environ.pop(k, None)
-        else:
-            os.environ[k] = v
+    with environment(ROS_ENV):
+        yield
 
 
 @pytest.fixture(scope="module")

@@ -1,6 +1,5 @@
 """camera_sync in-process with real rclpy and DDS on loopback: synthetic 640x480 images on 4 topics (two reliable,
 two best-effort publishers), background capture through the service, silhouettes out; bad inputs keep it running."""
-import os
 import threading
 import time
 
@@ -11,7 +10,6 @@ rclpy = pytest.importorskip("rclpy")
 
 from rcl_interfaces.msg import Log  # noqa: E402
 from rclpy.exceptions import ParameterException  # noqa: E402
-from rclpy.executors import MultiThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
@@ -19,6 +17,7 @@ from sensor_msgs.msg import Image  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 
+from ros_helpers import environment, graph_env, spinning_context, wait_for  # noqa: E402
 from silpose_ros import images  # noqa: E402
 from silpose_ros.cameras import load_rig  # noqa: E402
 
@@ -28,34 +27,10 @@ RES = (160, 120)
 PERSON = (slice(160, 320), slice(280, 360))  # rows, cols at 640x480
 
 
-def wait_for(pred, timeout=15.0, period=0.02):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(period)
-    return bool(pred())
-
-
 @pytest.fixture(scope="module")
 def ros():
-    saved = {k: os.environ.get(k) for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")}
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ["ROS_DOMAIN_ID"] = DOMAIN_ID
-    ctx = rclpy.context.Context()
-    rclpy.init(context=ctx)
-    exe = MultiThreadedExecutor(num_threads=4, context=ctx)
-    thread = threading.Thread(target=exe.spin, daemon=True)
-    thread.start()
-    yield ctx, exe
-    exe.shutdown(timeout_sec=5.0)
-    ctx.try_shutdown()
-    thread.join(timeout=5.0)
-    for k, v in saved.items():
-        if v is None:
-            os.environ.pop(k, None)
-        else:
-            os.environ[k] = v
+    with environment(graph_env(DOMAIN_ID)), spinning_context() as (ctx, exe):
+        yield ctx, exe
 
 
 class Harness:

@@ -21,7 +21,6 @@ rclpy = pytest.importorskip("rclpy")
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from rcl_interfaces.msg import Log  # noqa: E402
-from rclpy.executors import MultiThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
@@ -32,6 +31,7 @@ from std_msgs.msg import Float64  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
+from ros_helpers import environment, graph_env, spinning_context, wait_for  # noqa: E402
 from silpose_ros import images  # noqa: E402
 from silpose_ros.avatar import AvatarModel  # noqa: E402
 from silpose_ros.cameras import default_rig  # noqa: E402
@@ -44,34 +44,10 @@ ROOT = Path(__file__).resolve().parents[1]
 RES = (160, 120)
 
 
-def wait_for(pred, timeout=20.0, period=0.02):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(period)
-    return bool(pred())
-
-
 @pytest.fixture(scope="module")
 def ros():
-    saved = {k: os.environ.get(k) for k in ("ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_DOMAIN_ID")}
-    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    os.environ["ROS_DOMAIN_ID"] = DOMAIN_ID
-    ctx = rclpy.context.Context()
-    rclpy.init(context=ctx)
-    exe = MultiThreadedExecutor(num_threads=4, context=ctx)
-    thread = threading.Thread(target=exe.spin, daemon=True)
-    thread.start()
-    yield ctx, exe
-    exe.shutdown(timeout_sec=5.0)
-    ctx.try_shutdown()
-    thread.join(timeout=5.0)
-    for k, v in saved.items():
-        if v is None:
-            os.environ.pop(k, None)
-        else:
-            os.environ[k] = v
+    with environment(graph_env(DOMAIN_ID)), spinning_context() as (ctx, exe):
+        yield ctx, exe
 
 
 @pytest.fixture(scope="module")
@@ -262,7 +238,7 @@ def test_subscriber_in_another_process(graph, scene, tmp_path):
         n.destroy_node()
         rclpy.try_shutdown()
     """))
-    env = dict(os.environ, ROS_DOMAIN_ID=DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env = dict(os.environ, **graph_env(DOMAIN_ID))
     proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, env=env)
     try:
@@ -354,16 +330,9 @@ def test_parameter_files_load_into_the_nodes(name):
     from silpose_ros.estimator_node import EstimatorNode
     path = ROOT / "config" / name
     doc = yaml.safe_load(path.read_text())
-    saved = os.environ.get("ROS_DOMAIN_ID")
-    os.environ["ROS_DOMAIN_ID"] = CONFIG_DOMAIN_ID
     ctx = rclpy.context.Context()
-    try:
+    with environment({"ROS_DOMAIN_ID": CONFIG_DOMAIN_ID}):
         rclpy.init(context=ctx, args=["test", "--ros-args", "--params-file", str(path)])
-    finally:
-        if saved is None:
-            os.environ.pop("ROS_DOMAIN_ID")
-        else:
-            os.environ["ROS_DOMAIN_ID"] = saved
     nodes = []
     try:
         sections = {"estimator": EstimatorNode}

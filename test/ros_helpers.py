@@ -1,0 +1,57 @@
+"""What the ROS graph tests share: a private DDS domain on loopback, an rclpy context spun by a background
+executor, and polling for a condition. Every test module keeps its own ROS_DOMAIN_ID, so modules run in
+parallel (or next to other rigs on the machine) do not see each other's nodes."""
+import contextlib
+import os
+import threading
+import time
+
+
+def graph_env(domain_id: str) -> dict:
+    """The environment of a private graph: discovery on loopback only, in domain ``domain_id``."""
+    return {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": domain_id}
+
+
+@contextlib.contextmanager
+def environment(values: dict):
+    """Set these environment variables for the block (and the processes it starts), then restore them."""
+    saved = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+@contextlib.contextmanager
+def spinning_context(num_threads: int = 4):
+    """(context, executor): a fresh rclpy context whose MultiThreadedExecutor spins on a daemon thread; nodes
+    join with ``executor.add_node``. Shut down and joined afterwards."""
+    import rclpy
+    from rclpy.executors import MultiThreadedExecutor
+
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx)
+    exe = MultiThreadedExecutor(num_threads=num_threads, context=ctx)
+    thread = threading.Thread(target=exe.spin, daemon=True)
+    thread.start()
+    try:
+        yield ctx, exe
+    finally:
+        exe.shutdown(timeout_sec=5.0)
+        ctx.try_shutdown()
+        thread.join(timeout=5.0)
+
+
+def wait_for(pred, timeout: float = 20.0, period: float = 0.02) -> bool:
+    """Poll ``pred`` every ``period`` s until it is true or ``timeout`` s have passed; its last value."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(period)
+    return bool(pred())

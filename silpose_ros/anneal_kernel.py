@@ -17,23 +17,9 @@ import numpy as np
 from numba import njit, prange
 
 from .anneal import AnnealConfig, AnnealResult, StepStats, _RandomStream
-from .evaluator import SilhouetteEvaluator, _camera_rows, _count_rows, _fk
+from .evaluator import SilhouetteEvaluator, _residual, _scratch
 
 MAX_TRACE = 8192
-
-
-@njit(cache=True, nogil=True)
-def _energy(q, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr):
-    _fk(q, jint, jflt, plink, pflt, Rl, pl, cen)
-    ns = 0
-    nrs = 0
-    for c in range(cams.shape[0]):
-        y0, y1 = _camera_rows(cen, rad, cams[c], dims[c, 0], dims[c, 1], buf, fl, fr)
-        a, b = _count_rows(pref[c], y0, y1, buf)
-        ns += a
-        nrs += b
-    union = nr + ns - nrs
-    return (union - nrs) / union if union > 0 else 0.0
 
 
 @njit(cache=True, nogil=True)
@@ -43,15 +29,7 @@ def _chain(start, rnd, lower, upper, steps, fpar, ipar, jint, jflt, plink, pflt,
     <= 0 for automatic, accept_limit, stop_below); ipar = (max_tests, max_steps).
     counts out = (evaluations, steps, trace entries, converged, cursor); temps out = (T0,)."""
     D = start.shape[0]
-    nlinks = jint.shape[0] + 1
-    nparts = plink.shape[0]
-    hmax = pref.shape[1]
-    Rl = np.empty((nlinks, 3, 3))
-    pl = np.empty((nlinks, 3))
-    cen = np.empty((nparts, 2, 3))
-    buf = np.zeros((hmax, nparts + 1), dtype=np.int64)
-    fl = np.empty(hmax)
-    fr = np.empty(hmax)
+    Rl, pl, cen, buf, fl, fr = _scratch(jint, plink, pref.shape[1])
     p_random, step_scale, min_step_factor, cooling, min_ratio, p0, T0, accept_limit, stop_below = (
         fpar[0], fpar[1], fpar[2], fpar[3], fpar[4], fpar[5], fpar[6], fpar[7], fpar[8])
     max_tests, max_steps = ipar[0], ipar[1]
@@ -59,7 +37,7 @@ def _chain(start, rnd, lower, upper, steps, fpar, ipar, jint, jflt, plink, pflt,
     for i in range(D):
         state[i] = min(max(start[i], lower[i]), upper[i])
     prop = state.copy()
-    e = _energy(state, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr)
+    e = _residual(state, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr)
     evaluations = 1
     best_e = e
     best_out[:] = state
@@ -80,7 +58,7 @@ def _chain(start, rnd, lower, upper, steps, fpar, ipar, jint, jflt, plink, pflt,
             v = state[j] + rnd[k, 3] * steps[j] * step_scale * 1.0
             prop[j] = min(max(v, lower[j]), upper[j])
             probes[k] = prop
-            de[k] = _energy(prop, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr) - e
+            de[k] = _residual(prop, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr) - e
         cursor = n
         npos = 0
         for k in range(n):
@@ -124,7 +102,7 @@ def _chain(start, rnd, lower, upper, steps, fpar, ipar, jint, jflt, plink, pflt,
                 v = state[j] + rnd[cursor, 3] * steps[j] * step_scale * step_factor
             old = state[j]
             state[j] = min(max(v, lo), hi)
-            en = _energy(state, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr)
+            en = _residual(state, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr)
             d = en - e
             ok = d <= 0.0
             if not ok:

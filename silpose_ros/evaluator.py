@@ -283,21 +283,45 @@ def _count_rows(pref, y0, y1, buf):
     return ns, nrs
 
 
-@njit(cache=True, fastmath=_FM, nogil=True)
-def _eval_range(Q, lo, hi, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, out):
-    """Residuals of poses Q[lo:hi] into out[lo:hi], with scratch memory of its own (one call per thread).
-
-    Returns how many poses were not finite (their residual is NaN); checking here is cheaper than a numpy pass
-    in the caller, which matters for the annealer's small batches."""
+@njit(cache=True, nogil=True)
+def _scratch(jint, plink, hmax):
+    """Working memory of the per-pose kernels, one set per thread: link rotations and positions, sphere centres,
+    and per image row the span list (count, then packed (left, right) keys) with the spans' edges."""
     nlinks = jint.shape[0] + 1
     nparts = plink.shape[0]
-    hmax = pref.shape[1]
     Rl = np.empty((nlinks, 3, 3))
     pl = np.empty((nlinks, 3))
     cen = np.empty((nparts, 2, 3))
     buf = np.zeros((hmax, nparts + 1), dtype=np.int64)
     fl = np.empty(hmax)
     fr = np.empty(hmax)
+    return Rl, pl, cen, buf, fl, fr
+
+
+@njit(cache=True, fastmath=_FM, nogil=True)
+def _residual(q, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr):
+    """The silhouette residual (1 - IoU pooled over the cameras) of one pose ``q`` against the observation
+    (``pref`` row prefix sums, ``nr`` observed pixels), in the scratch memory of :func:`_scratch`. The one
+    per-pose energy: the evaluator's batches and the compiled annealing chains (anneal_kernel) both call it."""
+    _fk(q, jint, jflt, plink, pflt, Rl, pl, cen)
+    ns = 0
+    nrs = 0
+    for c in range(cams.shape[0]):
+        y0, y1 = _camera_rows(cen, rad, cams[c], dims[c, 0], dims[c, 1], buf, fl, fr)
+        a, b = _count_rows(pref[c], y0, y1, buf)
+        ns += a
+        nrs += b
+    union = nr + ns - nrs
+    return (union - nrs) / union if union > 0 else 0.0
+
+
+@njit(cache=True, fastmath=_FM, nogil=True)
+def _eval_range(Q, lo, hi, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, out):
+    """Residuals of poses Q[lo:hi] into out[lo:hi], with scratch memory of its own (one call per thread).
+
+    Returns how many poses were not finite (their residual is NaN); checking here is cheaper than a numpy pass
+    in the caller, which matters for the annealer's small batches."""
+    Rl, pl, cen, buf, fl, fr = _scratch(jint, plink, pref.shape[1])
     bad = 0
     for i in range(lo, hi):
         finite = True
@@ -307,16 +331,7 @@ def _eval_range(Q, lo, hi, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, o
             out[i] = np.nan
             bad += 1
             continue
-        _fk(Q[i], jint, jflt, plink, pflt, Rl, pl, cen)
-        ns = 0
-        nrs = 0
-        for c in range(cams.shape[0]):
-            y0, y1 = _camera_rows(cen, rad, cams[c], dims[c, 0], dims[c, 1], buf, fl, fr)
-            a, b = _count_rows(pref[c], y0, y1, buf)
-            ns += a
-            nrs += b
-        union = nr + ns - nrs
-        out[i] = (union - nrs) / union if union > 0 else 0.0
+        out[i] = _residual(Q[i], jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr)
     return bad
 
 
@@ -338,15 +353,7 @@ def _evaluate_parallel(Q, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, ou
 @njit(cache=True, nogil=True)
 def _paint(q, jint, jflt, plink, pflt, rad, cams, dims, masks):
     """The evaluator's coverage of one pose as masks (C, Hmax, Wmax) uint8: the same rows as in evaluation."""
-    nlinks = jint.shape[0] + 1
-    nparts = plink.shape[0]
-    hmax = masks.shape[1]
-    Rl = np.empty((nlinks, 3, 3))
-    pl = np.empty((nlinks, 3))
-    cen = np.empty((nparts, 2, 3))
-    buf = np.zeros((hmax, nparts + 1), dtype=np.int64)
-    fl = np.empty(hmax)
-    fr = np.empty(hmax)
+    Rl, pl, cen, buf, fl, fr = _scratch(jint, plink, masks.shape[1])
     _fk(q, jint, jflt, plink, pflt, Rl, pl, cen)
     for c in range(cams.shape[0]):
         y0, y1 = _camera_rows(cen, rad, cams[c], dims[c, 0], dims[c, 1], buf, fl, fr)

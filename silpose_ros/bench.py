@@ -173,8 +173,9 @@ def write_fig2(path, estimate, truth, model):
     ax2 = ax.twinx()
     ax2.plot(idx, pos, color="red", label="positional residual")
     ax2.set_ylabel("positional residual [cm]", color="red")
-    ax.set_title(f"Fig. 2 reproduced: 640x480, nover=10, nlimit=5 — {estimate.evaluations} evaluations, "
-                 f"{estimate.seconds:.2f} s")
+    ax.set_title(f"Fig. 2 reproduced: 640x480, nover=10, nlimit=5 — the winning chain's "
+                 f"{estimate.anneal.evaluations} evaluations\n({estimate.evaluations} for the frame in all, "
+                 f"{estimate.seconds:.2f} s; final error {pos[-1]:.1f} cm)", fontsize=10)
     fig.legend(loc="upper right", bbox_to_anchor=(0.88, 0.88))
     fig.tight_layout()
     fig.savefig(path, dpi=120)

@@ -5,7 +5,7 @@
 Start pose (``single`` mode, the paper's protocol: nothing is known about the person but the silhouettes):
 1. the centroid of each camera's silhouette is back-projected to a ray; the point closest to all rays (least
    squares) gives the person's place on the floor;
-2. a few prototype stances (standing, crouching, bending, arms out, reaching, striding; feet on the floor) are tried there at
+2. prototype stances (every combination of 6 arm, 6 leg and 2 trunk postures; feet on the floor) are tried there at
    ``heading_candidates`` evenly spaced headings, and the ``restarts`` best silhouette matches become the start
    poses of as many independent annealing chains (each one exactly the paper's annealing, run in lockstep so
    their proposals share evaluator calls); the chain with the lowest silhouette residual wins. All these
@@ -23,25 +23,33 @@ from .anneal import AnnealConfig, Annealer, AnnealResult
 from .anneal_kernel import run_chains
 from .evaluator import SilhouetteEvaluator
 from .avatar import AvatarModel
-from .cameras import Rig, parse_resolution
+from .cameras import Rig, downscale_mask, parse_resolution
 from .poses import on_floor
 
-# Prototype stances for the start-pose search: joint values on top of the model's default pose.
-PROTOTYPES = {
-    "stand": {},
-    "crouch": {"left_hip_pitch": 1.2, "right_hip_pitch": 1.2, "left_knee": 1.6, "right_knee": 1.6,
-               "spine_pitch": 0.5},
-    "bend": {"spine_pitch": 0.9},
-    "arms_out": {"left_shoulder_roll": 1.5, "right_shoulder_roll": 1.5},
+# Prototype stances for the start-pose search: every combination of a few arm, leg and trunk postures (joint
+# values on top of the model's default pose). Each costs one evaluation per heading candidate.
+_ARMS = {
+    "down": {},
+    "out": {"left_shoulder_roll": 1.5, "right_shoulder_roll": 1.5},
+    "forward": {"left_shoulder_pitch": 1.5, "right_shoulder_pitch": 1.5},
     "left_reach": {"left_shoulder_pitch": 1.6, "left_elbow": 0.3},
     "right_reach": {"right_shoulder_pitch": 1.6, "right_elbow": 0.3},
-    "left_stride": {"left_hip_pitch": 0.45, "right_hip_pitch": -0.25, "right_knee": 0.4,
-                    "left_shoulder_pitch": -0.3, "right_shoulder_pitch": 0.3},
-    "right_stride": {"right_hip_pitch": 0.45, "left_hip_pitch": -0.25, "left_knee": 0.4,
-                     "right_shoulder_pitch": -0.3, "left_shoulder_pitch": 0.3},
+    "up": {"left_shoulder_pitch": 2.6, "right_shoulder_pitch": 2.6},
 }
+_LEGS = {
+    "stand": {},
+    "left_stride": {"left_hip_pitch": 0.45, "right_hip_pitch": -0.25, "right_knee": 0.4},
+    "right_stride": {"right_hip_pitch": 0.45, "left_hip_pitch": -0.25, "left_knee": 0.4},
+    "crouch": {"left_hip_pitch": 1.2, "right_hip_pitch": 1.2, "left_knee": 1.6, "right_knee": 1.6},
+    "left_lift": {"left_hip_pitch": 0.9, "left_knee": 1.2},
+    "right_lift": {"right_hip_pitch": 0.9, "right_knee": 1.2},
+}
+_TRUNK = {"upright": {}, "bent": {"spine_pitch": 0.7}}
+PROTOTYPES = {f"{a}/{l}/{t}": {**av, **lv, **tv}
+              for a, av in _ARMS.items() for l, lv in _LEGS.items() for t, tv in _TRUNK.items()}
 
 MODES = ("single", "tracking")
+START_RESOLUTION = (80, 60)
 
 
 @dataclass
@@ -107,6 +115,8 @@ class PoseEstimator:
         self.rig = rig.at_resolution(self.config.resolution)
         self.evaluator = evaluator or SilhouetteEvaluator(self.rig, model)
         self.previous: np.ndarray | None = None
+        self._prototypes = on_floor(model, np.stack([model.pose(**values) for values in PROTOTYPES.values()]))
+        self._coarse = None
 
     def reconfigure(self, **changes) -> None:
         """Change annealing or estimator settings; they apply from the next frame."""
@@ -122,6 +132,17 @@ class PoseEstimator:
         self.previous = None
 
     # ------------------------------------------------------------------ start pose
+    def _start_evaluator(self, silhouettes):
+        """Rank start candidates at a coarse resolution: a prototype never matches thin limbs, and at fine
+        resolutions the ranking then hangs on a few pixels of the trunk; coarse silhouettes rank by gross shape."""
+        w, h = START_RESOLUTION
+        if self.config.resolution[0] <= w:
+            return self.evaluator
+        if self._coarse is None:
+            self._coarse = SilhouetteEvaluator(self.rig.at_resolution((w, h)), self.model)
+        self._coarse.set_observation([downscale_mask(s, w, h) for s in silhouettes])
+        return self._coarse
+
     def locate(self, silhouettes) -> np.ndarray:
         """Triangulate the silhouettes' centroids: the least-squares point closest to all centroid rays."""
         A = np.zeros((3, 3))
@@ -147,14 +168,14 @@ class PoseEstimator:
         m = self.model
         count = self.config.restarts if count is None else count
         centre = self.locate(silhouettes)
-        protos = on_floor(m, np.stack([m.pose(**values) for values in PROTOTYPES.values()]))
+        protos = self._prototypes
         n = self.config.heading_candidates
         headings = -np.pi + 2 * np.pi * (np.arange(n) + 0.5) / n
         cands = np.repeat(protos, n, axis=0)
         cands[:, m.index("root_x")], cands[:, m.index("root_y")] = centre[0], centre[1]
         cands[:, m.index("root_yaw")] = np.tile(headings, len(protos))
         cands = m.clip(cands)
-        res = self.evaluator.evaluate(cands).reshape(len(protos), n)
+        res = self._start_evaluator(silhouettes).evaluate(cands).reshape(len(protos), n)
         # One start per heading (its best prototype), so that chains explore distinct headings: a silhouette
         # barely tells front from back, and a chain rarely turns a person round by itself.
         best_proto = np.argmin(res, axis=0)

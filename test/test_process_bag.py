@@ -380,8 +380,9 @@ def _wait_for_frames(out: Path, n: int, proc, timeout=60.0) -> None:
 def test_interrupted_output_is_readable_and_resumes(sig, storage, mode, long_bag, tmp_path):
     bag, stamps = long_bag
     out = tmp_path / "out"
-    # a slower schedule than CHEAP, so there is time to interrupt in the middle
-    params = _params(tmp_path, nover=4, nlimit=2, restarts=2, mode=mode)
+    # A schedule far slower than CHEAP (tenths of a second per frame, even tracking), so that the signal sent
+    # after the second written frame always lands before the last frame is done.
+    params = _params(tmp_path, nover=40, nlimit=20, restarts=2, mode=mode)
     args = [str(bag), str(out), "--params", str(params), "--storage", storage, "--csv", str(tmp_path / "f.csv")]
     proc = _spawn(args)
     _wait_for_frames(out, 2, proc)

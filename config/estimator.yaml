@@ -20,7 +20,7 @@ estimator:
     cooling: 0.9                       # temperature factor per step
     start_temperature: 0.0             # 0.0 = automatic (from the residual changes of random moves at the start pose)
     seed: 0
-    restarts: 8                        # annealing chains from the best silhouette-derived start poses
+    restarts: 12                        # annealing chains from the best silhouette-derived start poses
     tracking_start_temperature: 0.0    # 0.0 = automatic
     tracking_step_scale: 0.4           # smaller moves when starting from the last pose
     frame_policy: "latest"             # latest: newest set, skip the rest (live); all: every set in order (replay)

@@ -51,7 +51,7 @@ estimator:
     cooling: 0.9
     start_temperature: 0.0
     seed: 0
-    restarts: 8
+    restarts: 12
     tracking_start_temperature: 0.0
     tracking_step_scale: 0.4
     frame_policy: "latest"

@@ -5,11 +5,14 @@
 Start pose (``single`` mode, the paper's protocol: nothing is known about the person but the silhouettes):
 1. the centroid of each camera's silhouette is back-projected to a ray; the point closest to all rays (least
    squares) gives the person's place on the floor;
-2. prototype stances (every combination of 6 arm, 6 leg and 2 trunk postures; feet on the floor) are tried there at
-   ``heading_candidates`` evenly spaced headings, and the ``restarts`` best silhouette matches become the start
-   poses of as many independent annealing chains (each one exactly the paper's annealing, run in lockstep so
-   their proposals share evaluator calls); the chain with the lowest silhouette residual wins. All these
-   evaluations count in the totals. ``restarts = 1`` is the paper's single run.
+2. prototype stances (every combination of 6 arm, 6 leg and 2 trunk postures; feet on the floor) are tried
+   there at ``heading_candidates`` evenly spaced headings, ranked on silhouettes downscaled to
+   ``START_RESOLUTION``; the best stance of each heading, for the ``restarts`` best headings, starts one
+   independent annealing chain, each exactly the paper's annealing with its own seed;
+3. with ``prune_after_steps`` > 0, all chains first run that many temperature steps, and only the
+   ``survivors`` with the lowest residual so far are then run in full (from their start, with their seed, so a
+   result is exactly that chain's full run); the chain with the lowest silhouette residual wins.
+All these evaluations count in the totals. ``restarts = 1`` is the paper's single run.
 ``tracking`` mode starts from the previous estimate instead, with its own start temperature and step scale.
 """
 from __future__ import annotations
@@ -58,7 +61,9 @@ class EstimatorConfig:
     anneal: AnnealConfig = field(default_factory=AnnealConfig)
     mode: str = "single"
     heading_candidates: int = 16
-    restarts: int = 8
+    restarts: int = 12
+    prune_after_steps: int = 12
+    survivors: int = 4
     tracking_start_temperature: float | None = None  # None: automatic rule, scaled by the factor below
     tracking_temperature_factor: float = 0.1
     tracking_step_scale: float = 0.4
@@ -72,6 +77,9 @@ class EstimatorConfig:
             raise ValueError(f"heading_candidates must be >= 1, got {self.heading_candidates}")
         if self.restarts < 1:
             raise ValueError(f"restarts must be >= 1, got {self.restarts}")
+        if self.prune_after_steps < 0 or self.survivors < 1:
+            raise ValueError(f"prune_after_steps must be >= 0 and survivors >= 1, got {self.prune_after_steps} "
+                             f"and {self.survivors}")
         if self.tracking_start_temperature is not None and self.tracking_start_temperature <= 0:
             raise ValueError("tracking_start_temperature must be > 0 or automatic")
         if not 0 < self.tracking_step_scale:
@@ -218,13 +226,27 @@ class PoseEstimator:
             T0, extra = annealer.auto_start_temperature(start)
             T0 *= cfg.tracking_temperature_factor
         if isinstance(self.evaluator, SilhouetteEvaluator):
+            seeds = [anneal_cfg.seed + i for i in range(len(starts))]
+            runs = []
+            if cfg.prune_after_steps and len(starts) > cfg.survivors:
+                # Trial runs: every chain's first steps; the leaders are then run in full from the start with
+                # their own seeds, so each result is exactly that chain's full run.
+                trial = run_chains(self.evaluator, self.model.lower, self.model.upper, self.model.steps,
+                                   replace(anneal_cfg, max_temperature_steps=cfg.prune_after_steps), starts,
+                                   seeds=seeds, start_temperature=T0)
+                keep = np.argsort([r.residual for r in trial], kind="stable")[:cfg.survivors]
+                runs_trial = trial
+                starts, seeds = starts[keep], [seeds[i] for i in keep]
+            else:
+                runs_trial = []
             runs = run_chains(self.evaluator, self.model.lower, self.model.upper, self.model.steps, anneal_cfg,
-                              starts, start_temperature=T0)
+                              starts, seeds=seeds, start_temperature=T0)
         else:
+            runs_trial = []
             runs = annealer.run_many(list(starts), start_temperature=T0)
         result = min(runs, key=lambda r: r.residual)
-        extra += sum(r.evaluations for r in runs) - result.evaluations
-        computed_extra = sum(r.computed_evaluations for r in runs) - result.computed_evaluations
+        extra += sum(r.evaluations for r in runs + runs_trial) - result.evaluations
+        computed_extra = sum(r.computed_evaluations for r in runs + runs_trial) - result.computed_evaluations
         self.previous = result.pose.copy()
         kp = self.model.keypoints_of(result.pose)[0]
         pos = float(self.model.positional_residual_cm(result.pose, truth)[0]) if truth is not None else None

@@ -243,7 +243,7 @@ class EstimatorNode(ThrottledWarnings, Node):
         p["mode"] = self._declare("mode", "tracking",
                                   "single: every frame from the silhouettes alone (the paper); tracking: start "
                                   "from the previous frame's estimate")
-        p["restarts"] = self._declare("restarts", 8, "independent annealing chains from the best start poses "
+        p["restarts"] = self._declare("restarts", 12, "independent annealing chains from the best start poses "
                                                      "(single mode and a tracking re-start)", (1, 64))
         p["tracking_start_temperature"] = self._declare(
             "tracking_start_temperature", 0.0, "start temperature in tracking mode (0 = automatic)", (0.0, 1e6))

@@ -18,7 +18,7 @@ from the last pose in OUTPUT).
 Parameters: ``--params`` takes the nodes' own files (``config/camera_sync.yaml``, ``config/estimator.yaml``, the
 ``config/preset_*.yaml`` presets); their ``camera_sync`` and ``estimator`` sections are read and live-only keys
 (queues, timers, QoS) ignored. Without a file the nodes' defaults apply, including ``mode: tracking`` and
-``restarts: 8``; options such as ``--mode`` and ``--nover`` override the files.
+``restarts: 12``; options such as ``--mode`` and ``--nover`` override the files.
 
 Output (a new rosbag2, Jazzy definitions and type hashes), every message with log time = the set's stamp and,
 where the type has a header, header.stamp = the set's stamp:

@@ -62,7 +62,6 @@ def add_arguments(parser):
                         help="where to write Fig. 2 (silhouette and positional residual over the improvements "
                              "of one run); '' to skip")
     parser.add_argument("--evaluator", action="store_true", help="also time the pose evaluator at every size")
-    parser.add_argument("--max-batch", type=int, default=64, help="speculative batch size limit (1 = sequential)")
 
 
 def _truth_silhouettes(rig, model, poses, which):
@@ -95,7 +94,7 @@ def _parse_rows(text, quick):
     return rows
 
 
-def run_rows(rows, frames, seed, truth_renderer="auto", max_batch=64, progress=None):
+def run_rows(rows, frames, seed, truth_renderer="auto", progress=None):
     """Run the protocol; returns (row dicts, per-frame records, Fig. 2 run or None, truth renderer name)."""
     model = AvatarModel.load()
     rig = default_rig()
@@ -106,7 +105,7 @@ def run_rows(rows, frames, seed, truth_renderer="auto", max_batch=64, progress=N
         w, h, nover, nlimit, p_tests, p_sec, p_steps, p_sil, p_pos = PAPER_TABLE1[r - 1]
         observed = [[downscale_mask(m, w, h) for m in masks] for masks in truth]
         est = PoseEstimator(rig, model, EstimatorConfig(
-            resolution=(w, h), anneal=AnnealConfig(nover=nover, nlimit=nlimit, seed=seed, max_batch=max_batch)))
+            resolution=(w, h), anneal=AnnealConfig(nover=nover, nlimit=nlimit, seed=seed)))
         est.estimate(observed[0])  # compile (or load the compiled kernels) outside the timing
         records = []
         for i, (q, sil) in enumerate(zip(poses, observed)):
@@ -191,7 +190,7 @@ def run(args) -> int:
         print(f"note: Fig. 2 uses row {FIG2_ROW}, which is not selected; no figure written", file=sys.stderr)
     tty = sys.stderr.isatty()
     t0 = time.perf_counter()
-    result_rows, fig2, renderer = run_rows(rows, frames, args.seed, args.truth_renderer, args.max_batch,
+    result_rows, fig2, renderer = run_rows(rows, frames, args.seed, args.truth_renderer,
                                            progress=(lambda s: print("\r" + s[:150].ljust(150), end="", file=sys.stderr,
                                                                      flush=True)) if tty else None)
     if tty:
@@ -212,7 +211,7 @@ def run(args) -> int:
         print(f"wrote Fig. 2 to {args.figure}")
     if args.json:
         doc = {"command": "silpose bench", "frames": frames, "seed": args.seed, "truth_renderer": renderer,
-               "max_batch": args.max_batch, "cpu_count": os.cpu_count(), "machine": platform.machine(),
+               "cpu_count": os.cpu_count(), "machine": platform.machine(),
                "rows": result_rows, "evaluator": evaluator_rows}
         with open(args.json, "w") as f:
             json.dump(doc, f, indent=2)

@@ -200,7 +200,8 @@ def test_record_sigint_sqlite_then_play_selected_topic_without_clock(graph, tmp_
     recorded = _check_recording(out, "sqlite3")
     node, ex, _ = graph
     got = []
-    qos = QoSProfile(depth=200, reliability=ReliabilityPolicy.BEST_EFFORT)  # best-effort subscriber matches too
+    # Reliable: the player publishes reliably, and a best-effort subscriber lost frames on a busy machine.
+    qos = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
     topic = f"/{CAMS[1]}/image_raw"
     subs = [node.create_subscription(Image, topic, lambda d: got.append(("img", d)), qos, raw=True),
             node.create_subscription(Clock, "/clock", lambda m: got.append(("clock", m)), qos)]

@@ -17,7 +17,7 @@ setup(
         ("share/" + package_name + "/urdf", glob("urdf/*.urdf")),
     ],
     # ROS packages (rclpy, message packages) are deliberately not listed here: inside a ROS install colcon takes
-    # them from package.xml, and on a pip-only machine requirements.txt brings the PyPI wheels of ROS 2 Jazzy.
+    # them from package.xml, and on a pip-only machine .ci/requirements.txt brings the PyPI wheels of ROS 2 Jazzy.
     install_requires=["numpy", "opencv-python-headless", "moderngl", "numba", "pyyaml", "rosbags"],
     zip_safe=True,
     maintainer="silpose_ros developers",

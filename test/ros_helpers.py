@@ -3,6 +3,7 @@ executor, and polling for a condition. Every test module keeps its own ROS_DOMAI
 parallel (or next to other rigs on the machine) do not see each other's nodes."""
 import contextlib
 import os
+import sys
 import threading
 import time
 
@@ -25,6 +26,30 @@ def environment(values: dict):
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+
+
+def cli(*args) -> list[str]:
+    """The command line of ``silpose ARGS`` with this interpreter (no PATH lookup)."""
+    return [sys.executable, "-m", "silpose_ros.cli", *args]
+
+
+@contextlib.contextmanager
+def probe_graph(name: str):
+    """(node, executor, context): a probe node in a fresh context, spun by the test itself with spin_once."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    context = rclpy.context.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node(name, context=context)
+    ex = SingleThreadedExecutor(context=context)
+    ex.add_node(node)
+    try:
+        yield node, ex, context
+    finally:
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
 
 
 @contextlib.contextmanager

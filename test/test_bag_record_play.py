@@ -5,7 +5,6 @@ camera publishers and the subscribers that check what play sends.
 """
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -13,13 +12,12 @@ import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Image  # noqa: E402
 
-from ros_helpers import environment, graph_env  # noqa: E402
+from ros_helpers import cli, environment, graph_env, probe_graph  # noqa: E402
 from silpose_ros import bag_io  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -31,8 +29,7 @@ STAMP0_NS = 100 * 1_000_000_000
 ROS_ENV = graph_env("58")
 
 
-def _cli(*args):
-    return [sys.executable, "-m", "silpose_ros.cli", *args]
+_cli = cli
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -44,15 +41,8 @@ def ros_env():
 
 @pytest.fixture(scope="module")
 def graph(ros_env):
-    context = rclpy.context.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node("bag_test_probe", context=context)
-    ex = SingleThreadedExecutor(context=context)
-    ex.add_node(node)
-    yield node, ex, context
-    ex.shutdown()
-    node.destroy_node()
-    rclpy.try_shutdown(context=context)
+    with probe_graph("bag_test_probe") as (node, ex, context):
+        yield node, ex, context
 
 
 def _wait(pred, timeout, ex=None, what="condition"):

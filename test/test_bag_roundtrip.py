@@ -15,7 +15,6 @@ No wall-clock speed is asserted; every wait has a generous timeout.
 import json
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -23,11 +22,10 @@ import numpy as np
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import Image, JointState  # noqa: E402
 
-from ros_helpers import environment, graph_env  # noqa: E402
+from ros_helpers import cli, environment, graph_env, probe_graph  # noqa: E402
 from silpose_ros import bag_io, images  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
@@ -41,8 +39,7 @@ ESTIMATOR = {"resolution": "160x120", "mode": "single", "nover": 2, "nlimit": 1,
              "frame_policy": "all", "publish_residual_image": False}
 
 
-def _cli(*args):
-    return [sys.executable, "-m", "silpose_ros.cli", *args]
+_cli = cli
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -54,15 +51,8 @@ def ros_env():
 
 @pytest.fixture(scope="module")
 def graph(ros_env):
-    context = rclpy.context.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node("roundtrip_probe", context=context)
-    ex = SingleThreadedExecutor(context=context)
-    ex.add_node(node)
-    yield node, ex
-    ex.shutdown()
-    node.destroy_node()
-    rclpy.try_shutdown(context=context)
+    with probe_graph("roundtrip_probe") as (node, ex, context):
+        yield node, ex
 
 
 @pytest.fixture(scope="module")

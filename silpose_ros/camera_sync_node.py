@@ -357,13 +357,17 @@ class CameraSyncNode(ThrottledWarnings, Node):
         frames = list(self._pool.map(self._decode, s.items))
         with self._lock:
             capture = self._capture
+        first_background = False
         if capture is not None:
             for lst, f in zip(capture, frames):
                 # decoded arrays may view the message buffer; the copy lets the message go
                 lst.append(np.array(f, copy=True))
             if len(capture[0]) >= self._capture_target:
+                first_background = not self._have_background
                 self._finish_capture(capture)
-        if not self._have_background:
+        # The set that completes a first capture is an empty scene like the others before it: publishing it would
+        # only give the estimator an empty silhouette. (A re-capture keeps publishing with the old background.)
+        if not self._have_background or first_background:
             with self._lock:
                 self._set_drops["no_background"] += 1
             if capture is None:

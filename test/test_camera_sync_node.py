@@ -145,11 +145,14 @@ def test_02_capture_background_then_silhouettes(graph):
     res = future.result()
     assert res.success and "3" in res.message
     assert node.background_state == "capturing"
+    dropped_before = node.counters()["sets_dropped"]["no_background"]
     second = h.client.call_async(Trigger.Request())
     assert wait_for(second.done, timeout=10.0)
     assert not second.result().success and "already" in second.result().message
     assert wait_for(lambda: (h.publish_set(), node.background_state == "ready")[1], timeout=20.0, period=0.06)
     assert wait_for(lambda: h.log_matching("background ready"), timeout=5.0)
+    # the capture's sets are the empty scene: none of them, the last included, comes out as silhouettes
+    assert node.counters()["sets_dropped"]["no_background"] - dropped_before == 3
 
     stamps, sils = h.person_set_until_received()
     for i, (name, msg) in enumerate(sils.items()):

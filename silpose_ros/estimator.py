@@ -253,3 +253,25 @@ class PoseEstimator:
         return Estimate(result.pose, result.residual, kp, start, result.evaluations + extra,
                         result.computed_evaluations + extra + computed_extra, result.temperature_steps, result.start_temperature,
                         time.perf_counter() - t0, mode, result, pos)
+
+
+def warmup() -> float:
+    """Compile (or load from numba's on-disk cache) every kernel a pose estimate runs: the evaluator's, and the
+    compiled annealing chains for one and for several chains. A tiny problem, a fraction of a second once
+    cached; the first time after an install it is the whole compile (tens of seconds on a small CPU).
+    Returns the seconds it took."""
+    from .cameras import default_rig
+    from .evaluator import warmup as warmup_evaluator
+    from .raster import render_pose
+
+    t0 = time.perf_counter()
+    warmup_evaluator()
+    model = AvatarModel.load()
+    rig = default_rig()
+    cfg = EstimatorConfig(resolution=START_RESOLUTION, anneal=AnnealConfig(nover=0.5, nlimit=0.5, seed=0,
+                                                                           max_temperature_steps=2),
+                          restarts=3, heading_candidates=2, prune_after_steps=1, survivors=2)
+    est = PoseEstimator(rig, model, cfg)
+    est.estimate(render_pose(rig.at_resolution(START_RESOLUTION), model, model.default_pose))
+    est.estimate(render_pose(rig.at_resolution(START_RESOLUTION), model, model.default_pose), mode="tracking")
+    return time.perf_counter() - t0

@@ -416,10 +416,13 @@ class EstimatorNode(ThrottledWarnings, Node):
     # ----------------------------------------------------------------------------------- worker
     def _work_loop(self) -> None:
         try:
-            from .evaluator import warmup
-            warmup()  # compile or load the kernels now rather than on the first frame
+            from .estimator import warmup
+            seconds = warmup()  # compile or load the kernels now rather than on the first frame
+            if seconds > 2.0:  # a compile, not a cache load: say why the first pose was late
+                self.get_logger().info(f"compiled the estimator's kernels in {seconds:.0f} s (numba caches them on "
+                                       f"disk; later starts load them in well under a second)")
         except Exception as exc:  # noqa: BLE001 - the first frame then pays for it, nothing worse
-            self.get_logger().debug(f"kernel warm-up failed: {exc}")
+            self.get_logger().warning(f"kernel warm-up failed, the first frame compiles them instead: {exc}")
         while True:
             with self._cond:
                 while not self._work and not self._stop:

@@ -8,6 +8,12 @@ message, so nodes with ``use_sim_time:=true`` see each message at the time it wa
 Publishers are reliable and volatile with a deep queue: reliable-volatile matches reliable and best-effort
 subscribers alike, and volatile keeps late joiners from getting a burst of stale frames. Playback ends after the
 last message (or loops with ``--loop``); Ctrl-C / SIGTERM stop it cleanly.
+
+Before it exits, the player waits (``--wait-for-all-acked``, default 10 s) until every reliable subscriber has
+acknowledged every message. Without the wait the last frames of a recording can be lost: a full-size image is
+sent in fragments, a lost fragment is repaired only after the next Fast DDS heartbeat (seconds apart), and a
+publisher that is gone repairs nothing. Topics still unacknowledged at the deadline are named in a warning and in
+the summary (``unacknowledged``).
 """
 from __future__ import annotations
 
@@ -37,6 +43,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--wait-for-subscribers", type=float, default=0.0, metavar="S",
                         help="wait up to S seconds until every topic has a subscriber")
     parser.add_argument("--qos-depth", type=int, default=100, metavar="N", help="publisher queue depth")
+    parser.add_argument("--wait-for-all-acked", type=float, default=10.0, metavar="S",
+                        help="at the end, wait up to S seconds until reliable subscribers acknowledged every "
+                             "message, so the last frames are not lost (default 10; 0: do not wait)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
 
 
@@ -45,8 +54,8 @@ def _validate(args) -> str | None:
         return f"--rate must be > 0, got {args.rate}"
     if not args.clock_rate > 0:
         return f"--clock-rate must be > 0, got {args.clock_rate}"
-    if args.start_offset < 0 or args.delay < 0 or args.wait_for_subscribers < 0:
-        return "--start-offset, --delay and --wait-for-subscribers must be >= 0"
+    if args.start_offset < 0 or args.delay < 0 or args.wait_for_subscribers < 0 or args.wait_for_all_acked < 0:
+        return "--start-offset, --delay, --wait-for-subscribers and --wait-for-all-acked must be >= 0"
     if args.qos_depth < 1:
         return f"--qos-depth must be >= 1, got {args.qos_depth}"
     return None
@@ -75,7 +84,6 @@ def run(args) -> int:
 
 def _play(args, reader: bag_io.BagReader, topics: list[str]) -> int:
     import rclpy
-    from rclpy.duration import Duration
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     stop, restore_signals = bag_cli.catch_stop_signals()
@@ -149,14 +157,10 @@ def _play(args, reader: bag_io.BagReader, topics: list[str]) -> int:
                 sent[m.topic] += 1
             if not args.loop or not any(sent.values()):
                 break
-        # Reliable delivery of the tail: give subscribers the chance to acknowledge before the node goes.
-        # Acks ride on Fast DDS heartbeats (seconds apart), so the wait is bounded by one shared budget.
-        deadline = time.monotonic() + 1.0
-        for p in [*pubs.values(), *([clock_pub] if clock_pub else [])]:
-            remaining = deadline - time.monotonic()
-            if remaining <= 0 or stop.is_set():
-                break
-            p.wait_for_all_acked(Duration(nanoseconds=int(remaining * 1e9)))
+        unacked = _wait_for_acks(pubs, args.wait_for_all_acked, stop)
+        if unacked:
+            log.warning(f"not acknowledged by every subscriber within --wait-for-all-acked "
+                        f"{args.wait_for_all_acked:g} s, the last messages may be lost on: {', '.join(unacked)}")
     except bag_io.BagError as err:
         log.error(str(err))
         return 1
@@ -166,6 +170,7 @@ def _play(args, reader: bag_io.BagReader, topics: list[str]) -> int:
         restore_signals()
     summary = {"bag": str(reader.path), "seconds": round(time.monotonic() - t_start, 3), "rate": args.rate,
                "published": sent, "clock_messages": clocks if args.clock else 0, "not_played": skipped,
+               "unacknowledged": unacked,
                "interrupted": stop.is_set()}
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -173,6 +178,20 @@ def _play(args, reader: bag_io.BagReader, topics: list[str]) -> int:
         print(f"played {sum(sent.values())} messages from {summary['bag']} in {summary['seconds']} s"
               + (f", {clocks} /clock" if args.clock else ""))
     return 0 if not skipped else 1
+
+
+def _wait_for_acks(pubs: dict, budget_s: float, stop) -> list[str]:
+    """Wait, within one shared budget, until every publisher's messages are acknowledged; returns the topics
+    that are not. After Ctrl-C it only checks, without waiting."""
+    from rclpy.duration import Duration
+
+    deadline = time.monotonic() + budget_s
+    unacked = []
+    for name, p in pubs.items():
+        remaining = 0.0 if stop.is_set() else max(0.0, deadline - time.monotonic())
+        if not p.wait_for_all_acked(Duration(nanoseconds=int(remaining * 1e9))):
+            unacked.append(name)
+    return unacked
 
 
 def main(argv=None) -> int:

@@ -70,6 +70,9 @@ def run(args) -> int:
 
     from .camera_sync_node import CameraSyncNode
     from .estimator_node import EstimatorNode
+    from .node_common import enable_stack_dumps
+
+    enable_stack_dumps()
 
     ros_args = list(getattr(args, "ros_args", []) or [])
     # rcl skips argv[0]; a later --params-file or -p in the user's --ros-args overrides the file's values

@@ -2,6 +2,8 @@
 profiles, per-key throttled warnings and the diagnostics status they publish."""
 from __future__ import annotations
 
+import faulthandler
+import signal
 import time
 
 import rclpy
@@ -14,9 +16,17 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 HARDWARE_ID = "silpose_ros"
 
 
+def enable_stack_dumps() -> None:
+    """``kill -USR1 <pid>`` prints every thread's Python stack to stderr: the way to see where a node that
+    stopped publishing is waiting, without stopping it."""
+    if hasattr(signal, "SIGUSR1"):
+        faulthandler.register(signal.SIGUSR1, all_threads=True)
+
+
 def run_node(node_class, node_name: str, args=None) -> int:
     """A node's ``main``: spin ``node_class()`` until Ctrl-C or shutdown; a bad configuration (ValueError,
     ParameterException: the message names the parameter) is logged as fatal and gives exit status 1."""
+    enable_stack_dumps()
     rclpy.init(args=args)
     node = None
     try:

@@ -3,6 +3,7 @@
 record and play run as subprocesses of the ``silpose`` CLI, as a user would run them; the test process holds the
 camera publishers and the subscribers that check what play sends.
 """
+import json
 import signal
 import subprocess
 import time
@@ -156,6 +157,8 @@ def test_record_stops_on_max_messages_then_play_with_clock(graph, tmp_path):
         _wait(lambda: proc.poll() is not None, 40, ex, what="play to finish")
         output = proc.stdout.read()
         assert proc.returncode == 0, output
+        # every reliable subscriber (ours) acknowledged every message before the player left
+        assert json.loads(output[output.index("{"):])["unacknowledged"] == [], output
         n_img = N_FRAMES * len(CAMS)
         _wait(lambda: len(raw_got) >= n_img and sum(t != "/clock" for t, _ in got) >= n_img, 5, ex,
               what="all played frames")

@@ -23,6 +23,7 @@ import pytest
 
 rclpy = pytest.importorskip("rclpy")
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from sensor_msgs.msg import Image, JointState  # noqa: E402
 
 from ros_helpers import cli, environment, graph_env, probe_graph  # noqa: E402
@@ -176,9 +177,6 @@ def _params(path: Path, topics) -> Path:
     return path
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "known bug, open: from a fresh clone (cold numba cache), silpose run stops publishing silhouettes after "
-    "learning the background during replay at 4 Hz, so no joint_states arrive; passes with a warm cache"))
 def test_record_play_estimate_roundtrip(graph, scene, tmp_path):
     node, ex = graph
     rig, poses, sets = scene
@@ -202,6 +200,8 @@ def test_record_play_estimate_roundtrip(graph, scene, tmp_path):
     got = []
     sub = node.create_subscription(JointState, "joint_states", got.append,
                                    QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+    diags = []
+    dsub = node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 50)
     log = tmp_path / "run.log"
     log_fh = open(log, "w")
     run = subprocess.Popen(_cli("run", "--params", str(params), "--ros-args", "-p", "use_sim_time:=true"),
@@ -216,17 +216,24 @@ def test_record_play_estimate_roundtrip(graph, scene, tmp_path):
         _wait(lambda: play.poll() is not None, 60, ex, what="play to finish", procs=[run])
         play_out = play.stdout.read()
         assert play.returncode == 0, play_out
-        assert json.loads(play_out[play_out.index("{"):])["published"] == {t: len(sets) for t in topics}
+        summary = json.loads(play_out[play_out.index("{"):])
+        assert summary["published"] == {t: len(sets) for t in topics}
+        assert summary["unacknowledged"] == [], play_out
         # (4) one pose per person set
         _wait(lambda: len(got) >= N_PERSON, 60, ex, what=f"{N_PERSON} joint_states", procs=[run])
         end = time.monotonic() + 0.5  # anything extra (there must be nothing) would show up now
         while time.monotonic() < end:
             ex.spin_once(timeout_sec=0.02)
     except AssertionError as exc:
+        if run.poll() is None:  # where its threads wait (enable_stack_dumps), then stop it
+            run.send_signal(signal.SIGUSR1)
+            time.sleep(1.0)
         _stop(run)
-        raise AssertionError(f"{exc}\n--- silpose run:\n{log.read_text()}") from None
+        last = {st.name: "; ".join(f"{kv.key}={kv.value}" for kv in st.values) for d in diags for st in d.status}
+        raise AssertionError(f"{exc}\n--- last /diagnostics: {last}\n--- silpose run:\n{log.read_text()}") from None
     finally:
         node.destroy_subscription(sub)
+        node.destroy_subscription(dsub)
         if play is not None and play.poll() is None:
             _stop(play)
         _stop(run)

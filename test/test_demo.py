@@ -1,5 +1,6 @@
 """The commands that run the graph: ``silpose demo`` end to end (subprocess, real DDS on loopback) and
-``silpose run`` (both nodes from a preset, a bad value refused, Ctrl-C ends it cleanly); the demo motion."""
+``silpose run`` (both nodes from a preset, a bad value refused, SIGUSR1 dumps the stacks, Ctrl-C ends it
+cleanly); the demo motion."""
 import json
 import os
 import signal
@@ -94,12 +95,17 @@ def test_silpose_run_starts_both_nodes_from_a_preset(tmp_path):
         assert "parameters from" in text and "preset_fast.yaml" in text, text
         assert "[camera_sync]: cameras cam_front_left, cam_back_right" in text, text
         assert "nover 3, nlimit 1" in text, text  # the preset, with the --ros-args override on top
+        proc.send_signal(signal.SIGUSR1)  # a stack dump of every thread; the process goes on
+        time.sleep(1.0)
+        assert proc.poll() is None
         proc.send_signal(signal.SIGINT)
         rest, _ = proc.communicate(timeout=20)
     finally:
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 0, text + rest
+    for where in ("camera_sync_node.py", "estimator_node.py", "in _work_loop", "launcher.py"):
+        assert where in rest, rest
 
 
 def test_silpose_run_refuses_bad_values():

@@ -22,74 +22,90 @@ from .evaluator import SilhouetteEvaluator, _residual, _scratch
 MAX_TRACE = 8192
 
 
+# Per-chain state kept between calls, so a chain can be paused after some temperature steps and resumed exactly.
+_F_E, _F_BEST, _F_T, _F_T0, _F_STEP = 0, 1, 2, 3, 4  # float state
+_I_EVALS, _I_STEPS, _I_TRACE, _I_CONVERGED, _I_CURSOR, _I_PHASE = 0, 1, 2, 3, 4, 5  # int state
+_FRESH, _RUNNING, _DONE = 0, 1, 2
+
+
 @njit(cache=True, nogil=True)
-def _chain(start, rnd, lower, upper, steps, fpar, ipar, jint, jflt, plink, pflt, rad, cams, dims, pref, nr,
-           best_out, stats, trace, counts, temps):
-    """One chain. fpar = (p_random, step_scale, min_step_factor, cooling, min_ratio, initial_acceptance, T0 or
-    <= 0 for automatic, accept_limit, stop_below); ipar = (max_tests, max_steps).
-    counts out = (evaluations, steps, trace entries, converged, cursor); temps out = (T0,)."""
+def _advance(start, rnd, lower, upper, steps, fpar, ipar, pause_at, jint, jflt, plink, pflt, rad, cams, dims, pref,
+             nr, state, best_out, stats, trace, fst, ist):
+    """Run one chain until it ends or has done ``pause_at`` temperature steps; a later call resumes it where it
+    stopped, so any sequence of calls gives the very chain of one uninterrupted call.
+
+    fpar = (p_random, step_scale, min_step_factor, cooling, min_ratio, initial_acceptance, T0 or <= 0 for
+    automatic, accept_limit, stop_below); ipar = (max_tests, max_steps). ``state``, ``best_out``, ``stats``,
+    ``trace``, ``fst`` (e, best e, T, T0, step factor) and ``ist`` (evaluations, steps, trace entries, converged,
+    cursor, phase) persist between calls."""
+    if ist[_I_PHASE] == _DONE:
+        return
     D = start.shape[0]
     Rl, pl, cen, buf, fl, fr = _scratch(jint, plink, pref.shape[1])
     p_random, step_scale, min_step_factor, cooling, min_ratio, p0, T0, accept_limit, stop_below = (
         fpar[0], fpar[1], fpar[2], fpar[3], fpar[4], fpar[5], fpar[6], fpar[7], fpar[8])
     max_tests, max_steps = ipar[0], ipar[1]
-    state = np.empty(D)
-    for i in range(D):
-        state[i] = min(max(start[i], lower[i]), upper[i])
-    prop = state.copy()
-    e = _residual(state, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr)
-    evaluations = 1
-    best_e = e
-    best_out[:] = state
-    ntr = 0
-    trace[0, 0] = 1
-    trace[0, 1] = e
-    trace[0, 2:] = state
-    ntr = 1
-    cursor = 0
     nrnd = rnd.shape[0]
-    if T0 <= 0.0:
-        n = 2 * D
-        de = np.empty(n)
-        probes = np.empty((n, D))
-        for k in range(n):
-            j = int(rnd[k, 0])
-            prop[:] = state
-            v = state[j] + rnd[k, 3] * steps[j] * step_scale * 1.0
-            prop[j] = min(max(v, lower[j]), upper[j])
-            probes[k] = prop
-            de[k] = _residual(prop, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr) - e
-        cursor = n
-        npos = 0
-        for k in range(n):
-            if de[k] > 0:
-                npos += 1
-        if npos > 0:
-            worse = np.empty(npos)
-            m = 0
+    if ist[_I_PHASE] == _FRESH:
+        for i in range(D):
+            state[i] = min(max(start[i], lower[i]), upper[i])
+        prop = state.copy()
+        e = _residual(state, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr)
+        evaluations = 1
+        best_e = e
+        best_out[:] = state
+        trace[0, 0] = 1
+        trace[0, 1] = e
+        trace[0, 2:] = state
+        ntr = 1
+        cursor = 0
+        if T0 <= 0.0:
+            n = 2 * D
+            de = np.empty(n)
+            probes = np.empty((n, D))
+            for k in range(n):
+                j = int(rnd[k, 0])
+                prop[:] = state
+                v = state[j] + rnd[k, 3] * steps[j] * step_scale * 1.0
+                prop[j] = min(max(v, lower[j]), upper[j])
+                probes[k] = prop
+                de[k] = _residual(prop, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl,
+                                  fr) - e
+            cursor = n
+            npos = 0
             for k in range(n):
                 if de[k] > 0:
-                    worse[m] = de[k]
-                    m += 1
-            scale = np.median(worse)
-        else:
-            scale = 1e-3
-        evaluations += n
-        kbest = int(np.argmin(de))
-        if de[kbest] < 0:
-            best_out[:] = probes[kbest]
-            best_e = e + de[kbest]
-            trace[ntr, 0] = evaluations
-            trace[ntr, 1] = best_e
-            trace[ntr, 2:] = probes[kbest]
-            ntr += 1
-        T0 = -scale / math.log(p0)
-    temps[0] = T0
-    T = T0
-    step_factor = 1.0
-    nsteps = 0
-    converged = 0
-    while True:
+                    npos += 1
+            if npos > 0:
+                worse = np.empty(npos)
+                m = 0
+                for k in range(n):
+                    if de[k] > 0:
+                        worse[m] = de[k]
+                        m += 1
+                scale = np.median(worse)
+            else:
+                scale = 1e-3
+            evaluations += n
+            kbest = int(np.argmin(de))
+            if de[kbest] < 0:
+                best_out[:] = probes[kbest]
+                best_e = e + de[kbest]
+                trace[ntr, 0] = evaluations
+                trace[ntr, 1] = best_e
+                trace[ntr, 2:] = probes[kbest]
+                ntr += 1
+            T0 = -scale / math.log(p0)
+        T = T0
+        step_factor = 1.0
+        nsteps = 0
+        converged = 0
+    else:
+        e, best_e, T, T0, step_factor = fst[_F_E], fst[_F_BEST], fst[_F_T], fst[_F_T0], fst[_F_STEP]
+        evaluations, nsteps, ntr, converged, cursor = (ist[_I_EVALS], ist[_I_STEPS], ist[_I_TRACE],
+                                                       ist[_I_CONVERGED], ist[_I_CURSOR])
+    phase = _RUNNING
+    while nsteps < pause_at:
         tested = 0
         accepted = 0
         while tested < max_tests and accepted <= accept_limit and cursor < nrnd:
@@ -130,25 +146,26 @@ def _chain(start, rnd, lower, upper, steps, fpar, ipar, jint, jflt, plink, pflt,
         nsteps += 1
         if accepted < stop_below:
             converged = 1
+            phase = _DONE
             break
         if T < min_ratio * T0 or nsteps >= max_steps or cursor >= nrnd:
+            phase = _DONE
             break
         T *= cooling
         step_factor = max(min_step_factor, math.sqrt(T / T0))
-    counts[0] = evaluations
-    counts[1] = nsteps
-    counts[2] = ntr
-    counts[3] = converged
-    counts[4] = cursor
-    return best_e
+    fst[_F_E], fst[_F_BEST], fst[_F_T], fst[_F_T0], fst[_F_STEP] = e, best_e, T, T0, step_factor
+    ist[_I_EVALS], ist[_I_STEPS], ist[_I_TRACE], ist[_I_CONVERGED], ist[_I_CURSOR] = (evaluations, nsteps, ntr,
+                                                                                     converged, cursor)
+    ist[_I_PHASE] = phase
 
 
 @njit(cache=True, parallel=True, nogil=True)
-def _chains(starts, rnds, lower, upper, steps, fpar, ipar, jint, jflt, plink, pflt, rad, cams, dims, pref, nr,
-            best, stats, trace, counts, temps):
-    for c in prange(starts.shape[0]):
-        temps[c, 1] = _chain(starts[c], rnds[c], lower, upper, steps, fpar, ipar, jint, jflt, plink, pflt, rad, cams,
-                             dims, pref, nr, best[c], stats[c], trace[c], counts[c], temps[c])
+def _advance_many(which, starts, rnds, lower, upper, steps, fpar, ipar, pause_at, jint, jflt, plink, pflt, rad, cams,
+                  dims, pref, nr, state, best, stats, trace, fst, ist):
+    for i in prange(which.shape[0]):
+        c = which[i]
+        _advance(starts[c], rnds[c], lower, upper, steps, fpar, ipar, pause_at, jint, jflt, plink, pflt, rad, cams,
+                 dims, pref, nr, state[c], best[c], stats[c], trace[c], fst[c], ist[c])
 
 
 def step_cap(config: AnnealConfig) -> int:
@@ -157,49 +174,99 @@ def step_cap(config: AnnealConfig) -> int:
     return int(min(config.max_temperature_steps, by_temperature))
 
 
+class Chains:
+    """Annealing chains of one silhouette energy, each the compiled twin of :meth:`Annealer.run` with its own
+    seed, advanced together over numba's threads. They can be run in stages: ``advance(steps=k)`` runs every
+    chain to its k-th temperature step, ``advance(chains=keep)`` runs the chosen ones on to their end. A chain
+    run in stages is the very chain of one uninterrupted run (its random stream is consumed in order and its state
+    kept), so pruning to the leaders after a few steps costs nothing for the leaders' repeat."""
+
+    def __init__(self, evaluator: SilhouetteEvaluator, lower, upper, steps, config: AnnealConfig, starts, seeds=None,
+                 start_temperature: float | None = None):
+        cfg = config.validate()
+        self.starts = np.ascontiguousarray(np.atleast_2d(starts), dtype=np.float64)
+        n, D = self.starts.shape
+        self.seeds = [cfg.seed + i for i in range(n)] if seeds is None else list(seeds)
+        if len(self.seeds) != n:
+            raise ValueError(f"{n} starts but {len(self.seeds)} seeds")
+        if evaluator._obs is None:
+            raise RuntimeError("Chains: call evaluator.set_observation(masks) first")
+        self._ev = evaluator
+        self._bounds = (np.asarray(lower, float), np.asarray(upper, float), np.asarray(steps, float))
+        self._max_tests = max(1, int(round(cfg.nover * D)))
+        self._max_steps = step_cap(cfg)
+        self._auto_t0 = start_temperature is None and cfg.start_temperature is None
+        T0 = start_temperature if start_temperature is not None else cfg.start_temperature
+        self._fpar = np.array([cfg.random_move_probability, cfg.step_scale, cfg.min_step_factor, cfg.cooling,
+                               cfg.min_temperature_ratio, cfg.initial_acceptance, -1.0 if T0 is None else float(T0),
+                               cfg.nlimit * D, 0.2 * cfg.nlimit * D])
+        self._ipar = np.array([self._max_tests, self._max_steps], dtype=np.int64)
+        self._streams = [_RandomStream(seed, D) for seed in self.seeds]
+        self._rnds = np.empty((n, 2 * D + self._max_tests * self._max_steps, 5))
+        self._filled = np.zeros(n, dtype=np.int64)
+        self._state = np.empty((n, D))
+        self._best = np.empty((n, D))
+        self._stats = np.empty((n, self._max_steps, 4))
+        self._trace = np.empty((n, MAX_TRACE, D + 2))
+        self._fst = np.zeros((n, 5))
+        self._ist = np.zeros((n, 6), dtype=np.int64)
+        self._seconds = np.zeros(n)
+
+    def __len__(self) -> int:
+        return len(self.starts)
+
+    def advance(self, steps: int | None = None, chains=None) -> "Chains":
+        """Run ``chains`` (indices; default all) until each has done ``steps`` temperature steps in all, or to
+        its end (``steps=None``). Chains that have ended stay as they are."""
+        n, D = self.starts.shape
+        which = np.arange(n, dtype=np.int64) if chains is None else np.asarray(chains, dtype=np.int64).ravel()
+        if which.size and (which.min() < 0 or which.max() >= n):
+            raise IndexError(f"chain indices must be in 0..{n - 1}, got {which.tolist()}")
+        pause = self._max_steps if steps is None else int(min(max(steps, 1), self._max_steps))
+        rows = min(self._rnds.shape[1], 2 * D + self._max_tests * pause)  # the most a chain can consume by then
+        for c in which:
+            if self._filled[c] < rows:
+                self._rnds[c, self._filled[c]:rows] = self._streams[c].peek(rows)[self._filled[c]:]
+                if self._auto_t0 and self._filled[c] == 0:
+                    self._rnds[c, :2 * D, 1] = 1.0
+                self._filled[c] = rows
+        lower, upper, stp = self._bounds
+        m = self._ev._m
+        obs = self._ev._obs
+        args = (self._rnds, lower, upper, stp, self._fpar, self._ipar, pause, m["jint"], m["jflt"], m["plink"],
+                m["pflt"], m["rad"], self._ev._cams, self._ev._dims, obs[0], obs[1])
+        t0 = time.perf_counter()
+        if which.size > 1:
+            _advance_many(which, self.starts, *args, self._state, self._best, self._stats, self._trace, self._fst,
+                          self._ist)
+        elif which.size == 1:
+            c = int(which[0])
+            _advance(self.starts[c], self._rnds[c], *args[1:], self._state[c], self._best[c], self._stats[c],
+                     self._trace[c], self._fst[c], self._ist[c])
+        self._seconds[which] += time.perf_counter() - t0
+        return self
+
+    def best_residuals(self) -> np.ndarray:
+        """The lowest residual each chain has found so far (nan for a chain not started)."""
+        return np.where(self._ist[:, _I_PHASE] == _FRESH, np.nan, self._fst[:, _F_BEST])
+
+    def results(self, chains=None) -> list[AnnealResult]:
+        """One :class:`AnnealResult` per chain (indices; default all), as far as each has run."""
+        which = range(len(self)) if chains is None else [int(c) for c in np.asarray(chains).ravel()]
+        out = []
+        for c in which:
+            if self._ist[c, _I_PHASE] == _FRESH:
+                raise RuntimeError(f"chain {c} has not run yet")
+            ev, ns, ntr, conv = (int(v) for v in self._ist[c, :4])
+            step_list = [StepStats(float(s[0]), int(s[1]), int(s[2]), float(s[3])) for s in self._stats[c, :ns]]
+            tr = [(int(t[0]), float(t[1]), t[2:].copy()) for t in self._trace[c, :ntr]]
+            out.append(AnnealResult(self._best[c].copy(), float(self._fst[c, _F_BEST]), ev, ev, ns,
+                                    float(self._fst[c, _F_T0]), float(self._seconds[c]), bool(conv), step_list, tr))
+        return out
+
+
 def run_chains(evaluator: SilhouetteEvaluator, lower, upper, steps, config: AnnealConfig, starts, seeds=None,
                start_temperature: float | None = None) -> list[AnnealResult]:
-    """Compiled twin of :meth:`Annealer.run_many` for the silhouette energy of ``evaluator``."""
-    cfg = config.validate()
-    starts = np.ascontiguousarray(np.atleast_2d(starts), dtype=np.float64)
-    n, D = starts.shape
-    seeds = [cfg.seed + i for i in range(n)] if seeds is None else list(seeds)
-    obs = evaluator._obs
-    if obs is None:
-        raise RuntimeError("run_chains: call evaluator.set_observation(masks) first")
-    max_tests = max(1, int(round(cfg.nover * D)))
-    max_steps = step_cap(cfg)
-    T0 = start_temperature if start_temperature is not None else cfg.start_temperature
-    need = 2 * D + max_tests * max_steps
-    t0 = time.perf_counter()
-    rnds = np.empty((n, need, 5))
-    for c, seed in enumerate(seeds):
-        rnds[c] = _RandomStream(seed, D).peek(need)
-        if T0 is None:
-            rnds[c, :2 * D, 1] = 1.0
-    fpar = np.array([cfg.random_move_probability, cfg.step_scale, cfg.min_step_factor, cfg.cooling,
-                     cfg.min_temperature_ratio, cfg.initial_acceptance, -1.0 if T0 is None else float(T0),
-                     cfg.nlimit * D, 0.2 * cfg.nlimit * D])
-    ipar = np.array([max_tests, max_steps], dtype=np.int64)
-    best = np.empty((n, D))
-    stats = np.empty((n, max_steps, 4))
-    trace = np.empty((n, MAX_TRACE, D + 2))
-    counts = np.zeros((n, 5), dtype=np.int64)
-    temps = np.empty((n, 2))  # T0, best residual
-    m = evaluator._m
-    args = (starts, rnds, np.asarray(lower, float), np.asarray(upper, float), np.asarray(steps, float), fpar, ipar,
-            m["jint"], m["jflt"], m["plink"], m["pflt"], m["rad"], evaluator._cams, evaluator._dims, obs[0],
-            obs[1], best, stats, trace, counts, temps)
-    if n > 1:
-        _chains(*args)
-    else:
-        temps[0, 1] = _chain(starts[0], rnds[0], *args[2:16], best[0], stats[0], trace[0], counts[0], temps[0])
-    seconds = time.perf_counter() - t0
-    results = []
-    for c in range(n):
-        ev, ns, ntr, conv = (int(v) for v in counts[c, :4])
-        step_list = [StepStats(float(s[0]), int(s[1]), int(s[2]), float(s[3])) for s in stats[c, :ns]]
-        tr = [(int(t[0]), float(t[1]), t[2:].copy()) for t in trace[c, :ntr]]
-        results.append(AnnealResult(best[c].copy(), float(temps[c, 1]), ev, ev, ns, float(temps[c, 0]), seconds, bool(conv),
-                                    step_list, tr))
-    return results
+    """Compiled twin of :meth:`Annealer.run_many` for the silhouette energy of ``evaluator``: every chain to its
+    end in one go."""
+    return Chains(evaluator, lower, upper, steps, config, starts, seeds, start_temperature).advance().results()

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from silpose_ros.anneal import AnnealConfig, Annealer
-from silpose_ros.anneal_kernel import run_chains, step_cap
+from silpose_ros.anneal_kernel import Chains, run_chains, step_cap
 from silpose_ros.avatar import AvatarModel
 from silpose_ros.cameras import default_rig
 from silpose_ros.evaluator import SilhouetteEvaluator
@@ -56,3 +56,38 @@ def test_parallel_chains_equal_single_chains(scene):
 def test_step_cap_follows_the_temperature_floor():
     assert step_cap(AnnealConfig(min_temperature_ratio=1e-3)) == 67
     assert step_cap(AnnealConfig(max_temperature_steps=10)) == 10
+
+
+@pytest.mark.parametrize("pauses", [(1,), (3, 7), (1, 2, 3, 40)])
+def test_chains_run_in_stages_equal_one_uninterrupted_run(scene, pauses):
+    model, ev, truth = scene
+    cfg = AnnealConfig(nover=2, nlimit=1, seed=5)
+    starts = np.repeat(model.default_pose[None], 3, 0)
+    starts[:, :2] = truth[0, :2]
+    starts[:, 3] = [0.5, 2.5, -1.5]
+    whole = run_chains(ev, model.lower, model.upper, model.steps, cfg, starts)
+    staged = Chains(ev, model.lower, model.upper, model.steps, cfg, starts)
+    for k in pauses:
+        staged.advance(steps=k)
+        assert all(r.temperature_steps <= k for r in staged.results())
+    staged.advance(chains=[2]).advance(chains=[0, 1])  # the rest, one alone and two together
+    for a, b in zip(whole, staged.results()):
+        np.testing.assert_array_equal(a.pose, b.pose)
+        assert (a.residual, a.evaluations, a.temperature_steps, a.converged) == \
+            (b.residual, b.evaluations, b.temperature_steps, b.converged)
+        assert [(s.temperature, s.evaluations, s.accepted) for s in a.steps] == \
+            [(s.temperature, s.evaluations, s.accepted) for s in b.steps]
+        assert [t[0] for t in a.trace] == [t[0] for t in b.trace]
+
+
+def test_chains_refuse_bad_use(scene):
+    model, ev, truth = scene
+    cfg = AnnealConfig(nover=2, nlimit=1)
+    chains = Chains(ev, model.lower, model.upper, model.steps, cfg, [model.default_pose] * 2)
+    assert np.isnan(chains.best_residuals()).all()
+    with pytest.raises(RuntimeError, match="chain 0 has not run"):
+        chains.results()
+    with pytest.raises(IndexError, match="0..1"):
+        chains.advance(chains=[2])
+    with pytest.raises(ValueError, match="2 starts but 1 seeds"):
+        Chains(ev, model.lower, model.upper, model.steps, cfg, [model.default_pose] * 2, seeds=[1])

@@ -235,6 +235,61 @@ class AvatarModel:
             q[self._index[name]] = v
         return q
 
+    def turned_round(self, poses: np.ndarray, heading_joint: str = "root_yaw") -> np.ndarray:
+        """The same body facing the other way: every pose turned a half turn about its own vertical axis and
+        its left and right sides swapped, so each part lies about where it lay (exactly where the model is
+        front-back symmetric and the limits allow; clipped to the limits otherwise, e.g. a knee cannot bend
+        forwards). Silhouettes barely tell these two apart, which is why the estimator checks this pose too.
+
+        Formally the half turn conjugates every joint below ``heading_joint``: its origin and axis map by
+        (x, y, z) -> (-x, -y, z), onto the joint of the mirrored side (or onto itself on the midline), whose
+        value is then +-the original by how the axes compare. ``heading_joint`` turns by pi; the joints above
+        it (the root's position) stay."""
+        q = np.array(poses, dtype=np.float64, copy=True)
+        src, sign = self._mirror_map(heading_joint)
+        out = q[..., src] * sign
+        h = self.index(heading_joint)
+        out[..., h] = (q[..., h] + 2.0 * np.pi) % (2.0 * np.pi) - np.pi
+        return self.clip(out)
+
+    def _mirror_map(self, heading_joint: str):
+        cached = getattr(self, "_mirror", None)
+        if cached is not None and cached[0] == heading_joint:
+            return cached[1], cached[2]
+        h = self.index(heading_joint)
+        body = {self.joints[h].child}
+        below = []
+        for j, joint in enumerate(self.joints):  # topological order: a parent link comes first
+            if joint.parent in body:
+                body.add(joint.child)
+                below.append(j)
+        flip = np.array([-1.0, -1.0, 1.0])
+        mirror_link = {self.joints[h].child: self.joints[h].child}
+        src = np.arange(self.dof)
+        sign = np.ones(self.dof)
+        for j in below:
+            joint = self.joints[j]
+            parent = mirror_link.get(joint.parent)
+            match = None
+            for k in below:
+                other = self.joints[k]
+                if (other.parent == parent and other.type == joint.type
+                        and np.allclose(other.origin, flip * joint.origin, atol=1e-9)
+                        and abs(abs(float(np.dot(other.axis, flip * joint.axis))) - 1.0) < 1e-9):
+                    match = k
+                    break
+            if match is None:
+                raise AvatarError(f"{self.source}: joint {joint.name!r} has no mirror image (a joint at origin "
+                                  f"{(flip * joint.origin).tolist()} with axis +-{(flip * joint.axis).tolist()} "
+                                  f"under {parent!r}), so the model cannot be turned round")
+            other = self.joints[match]
+            # the value of `other` that reproduces `joint`'s motion, mirrored
+            src[match] = j
+            sign[match] = float(np.sign(np.dot(other.axis, flip * joint.axis)))
+            mirror_link[joint.child] = other.child
+        self._mirror = (heading_joint, src, sign)
+        return src, sign
+
     # ------------------------------------------------------------------ kinematics
     def forward(self, poses: np.ndarray) -> Kinematics:
         """Batched forward kinematics: (N, D) or (D,) joint values -> world geometry (always batched)."""

@@ -99,6 +99,43 @@ def test_committed_urdf_is_up_to_date(model):
     assert urdf.read_text() == model.to_urdf(), "regenerate with: silpose urdf -o urdf/silpose_avatar.urdf"
 
 
+def test_turned_round_puts_every_part_where_it_was(model):
+    """A pose within the limits both ways (no bent elbows or knees, which cannot bend backwards): turned round,
+    the person faces the other way, its right side is where the left side was, and each keypoint stays put
+    (up to the head's and the feet's small front-back asymmetry)."""
+    rng = np.random.default_rng(5)
+    names = KEYPOINT_NAMES
+    swap = [names.index(n.replace("left_", "right_") if n.startswith("left_") else n.replace("right_", "left_"))
+            for n in names]
+    for _ in range(20):
+        q = model.pose(root_x=rng.uniform(-2, 2), root_y=rng.uniform(-1, 1), root_yaw=rng.uniform(-3, 3),
+                       **{n: rng.uniform(-0.3, 0.3) for n in model.joint_names[4:] if "elbow" not in n
+                          and "knee" not in n}, left_elbow=0.0, right_elbow=0.0, left_knee=0.0, right_knee=0.0)
+        q = model.clip(q)
+        g = model.turned_round(q)
+        dyaw = (g[model.index("root_yaw")] - q[model.index("root_yaw")]) % (2 * np.pi)
+        assert dyaw == pytest.approx(np.pi, abs=1e-9)
+        np.testing.assert_array_equal(g[:3], q[:3])
+        np.testing.assert_allclose(model.keypoints_of(g)[0][swap], model.keypoints_of(q)[0], atol=0.025)
+        np.testing.assert_allclose(model.turned_round(g), q, atol=1e-12)  # twice: the same pose
+    # batched, and joints that cannot follow are clipped to their limits
+    bent = model.pose(left_knee=1.0, right_elbow=1.2)
+    out = model.turned_round(np.stack([bent, bent]))
+    assert out.shape == (2, model.dof)
+    assert out[0, model.index("right_knee")] == 0.0 and out[0, model.index("left_elbow")] == 0.0
+
+
+def test_turned_round_needs_mirror_joints(tmp_path):
+    from importlib import resources
+    spec = yaml.safe_load((resources.files("silpose_ros") / "data" / "avatar.yaml").read_text())
+    j = next(j for j in spec["joints"] if j["name"] == "right_shoulder_pitch")
+    j["origin"] = [0.0, -0.2, 0.455]  # no longer the left shoulder's mirror image
+    path = tmp_path / "lopsided.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    with pytest.raises(AvatarError, match="'left_shoulder_pitch' has no mirror image"):
+        AvatarModel.load(path).turned_round(AvatarModel.load(path).default_pose)
+
+
 @pytest.mark.parametrize("edit,match", [
     (lambda s: s["joints"][4].update(parent="nowhere"), "parent link 'nowhere'"),
     (lambda s: s["joints"][5].update(limits=[1, 0]), "lower < upper"),

@@ -9,21 +9,26 @@ Start pose (``single`` mode, the paper's protocol: nothing is known about the pe
    there at ``heading_candidates`` evenly spaced headings, ranked on silhouettes downscaled to
    ``START_RESOLUTION``; the best stance of each heading, for the ``restarts`` best headings, starts one
    independent annealing chain, each exactly the paper's annealing with its own seed;
-3. with ``prune_after_steps`` > 0, all chains first run that many temperature steps, and only the
-   ``survivors`` with the lowest residual so far are then run in full (from their start, with their seed, so a
-   result is exactly that chain's full run); the chain with the lowest silhouette residual wins.
+3. with ``prune_after_steps`` = k > 0, successive halving: all chains run k temperature steps, the better half
+   (lowest residual so far) runs on to 2k, the better half of those to 4k, and so on until ``survivors`` are
+   left, which run to their end. Each chain resumes where it paused, so a result is exactly that chain's
+   uninterrupted run. The chain with the lowest silhouette residual wins;
+4. in single mode, that winner turned round (front and back swapped, ``AvatarModel.turned_round``: what
+   silhouettes tell apart worst) is scored, and refined by one short chain when it comes close
+   (``turned_round_ratio``); the refinement wins if it ends lower.
 All these evaluations count in the totals. ``restarts = 1`` is the paper's single run.
 ``tracking`` mode starts from the previous estimate instead, with its own start temperature and step scale.
 """
 from __future__ import annotations
 
+import itertools
 import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from .anneal import AnnealConfig, Annealer, AnnealResult
-from .anneal_kernel import run_chains
+from .anneal_kernel import Chains
 from .evaluator import SilhouetteEvaluator
 from .avatar import AvatarModel
 from .cameras import Rig, downscale_mask, parse_resolution
@@ -51,6 +56,28 @@ _TRUNK = {"upright": {}, "bent": {"spine_pitch": 0.7}}
 PROTOTYPES = {f"{a}/{l}/{t}": {**av, **lv, **tv}
               for a, av in _ARMS.items() for l, lv in _LEGS.items() for t, tv in _TRUNK.items()}
 
+# Posture search after the prototypes: each group's joints take every combination of these values in turn, the
+# rest of the body held, and the best is kept (block coordinate descent). Arms and legs move independently here,
+# which the symmetric prototypes cannot, and the root's offsets correct the centroid, which lies off the pelvis
+# whenever the trunk bends or the arms reach out.
+_ROOT_OFFSETS = (-0.16, -0.08, 0.0, 0.08, 0.16)  # metres, in x and in y
+_ARM_VALUES = {"shoulder_pitch": (-0.5, 0.0, 0.8, 1.5, 2.4), "shoulder_roll": (0.15, 0.8, 1.5), "elbow": (0.2, 1.2, 2.0)}
+_LEG_VALUES = {"hip_pitch": (-0.3, 0.0, 0.5, 1.1), "knee": (0.1, 0.8, 1.6)}
+_TRUNK_VALUES = {"spine_pitch": (0.0, 0.3, 0.6, 0.9)}
+POSTURE_SWEEPS = 2
+
+
+def _grid(values: dict, prefix: str = "") -> tuple[list[str], np.ndarray]:
+    names = [prefix + k for k in values]
+    return names, np.array(list(itertools.product(*values.values())), dtype=float)
+
+
+POSTURE_GROUPS = {  # group -> (joint names, (options, joints) values); legs move the root height (feet on floor)
+    "trunk": _grid(_TRUNK_VALUES),
+    "left_arm": _grid(_ARM_VALUES, "left_"), "right_arm": _grid(_ARM_VALUES, "right_"),
+    "left_leg": _grid(_LEG_VALUES, "left_"), "right_leg": _grid(_LEG_VALUES, "right_"),
+}
+
 MODES = ("single", "tracking")
 START_RESOLUTION = (80, 60)
 
@@ -62,8 +89,14 @@ class EstimatorConfig:
     mode: str = "single"
     heading_candidates: int = 16
     restarts: int = 12
-    prune_after_steps: int = 12
-    survivors: int = 4
+    prune_after_steps: int = 6
+    survivors: int = 2
+    # single mode: the winner turned round (AvatarModel.turned_round) is refined by one short low-temperature
+    # chain when its residual is within turned_round_ratio of the winner's (0 = never), and replaces the winner
+    # when it ends below turned_round_gain times the winner's residual: a clear gain, not a coin toss between
+    # two poor fits
+    turned_round_ratio: float = 1.3
+    turned_round_gain: float = 0.9
     tracking_start_temperature: float | None = None  # None: automatic rule, scaled by the factor below
     tracking_temperature_factor: float = 0.1
     tracking_step_scale: float = 0.4
@@ -80,6 +113,10 @@ class EstimatorConfig:
         if self.prune_after_steps < 0 or self.survivors < 1:
             raise ValueError(f"prune_after_steps must be >= 0 and survivors >= 1, got {self.prune_after_steps} "
                              f"and {self.survivors}")
+        if not self.turned_round_ratio >= 0:
+            raise ValueError(f"turned_round_ratio must be >= 0 (0: off), got {self.turned_round_ratio}")
+        if not 0 < self.turned_round_gain <= 1:
+            raise ValueError(f"turned_round_gain must be in (0, 1], got {self.turned_round_gain}")
         if self.tracking_start_temperature is not None and self.tracking_start_temperature <= 0:
             raise ValueError("tracking_start_temperature must be > 0 or automatic")
         if not 0 < self.tracking_step_scale:
@@ -125,6 +162,7 @@ class PoseEstimator:
         self.previous: np.ndarray | None = None
         self._prototypes = on_floor(model, np.stack([model.pose(**values) for values in PROTOTYPES.values()]))
         self._coarse = None
+        self._groups = None
 
     def reconfigure(self, **changes) -> None:
         """Change annealing or estimator settings; they apply from the next frame."""
@@ -189,7 +227,47 @@ class PoseEstimator:
         best_proto = np.argmin(res, axis=0)
         per_heading = cands.reshape(len(protos), n, -1)[best_proto, np.arange(n)]
         order = np.argsort(res[best_proto, np.arange(n)], kind="stable")
-        return per_heading[order[:count]], len(cands)
+        starts, res_starts, spent = self.refine_posture(per_heading[order[:count]],
+                                                        self._start_evaluator(silhouettes))
+        order = np.argsort(res_starts, kind="stable")
+        return starts[order], len(cands) + spent
+
+    def refine_posture(self, poses: np.ndarray, evaluator) -> tuple[np.ndarray, np.ndarray, int]:
+        """Block coordinate descent over ``POSTURE_GROUPS`` and the root's offsets, every pose at once:
+        ``POSTURE_SWEEPS`` times, each group tries all its options with the rest of the body held and keeps the
+        best (the current values are among the candidates, so nothing gets worse). Returns (poses, residuals,
+        evaluations)."""
+        m = self.model
+        out = m.clip(np.array(poses, dtype=float))
+        S = len(out)
+        if self._groups is None:
+            ix, iy = m.index("root_x"), m.index("root_y")
+            offsets = np.zeros((len(_ROOT_OFFSETS) ** 2, m.dof))
+            offsets[:, [ix, iy]] = list(itertools.product(_ROOT_OFFSETS, _ROOT_OFFSETS))
+            self._groups = [(None, offsets, False)] + [
+                (np.array([m.index(j) for j in names]), values, "leg" in g)
+                for g, (names, values) in POSTURE_GROUPS.items()]
+        spent = 0
+        best = evaluator.evaluate(out)
+        spent += S
+        for _ in range(POSTURE_SWEEPS):
+            for joints, values, feet in self._groups:
+                G = len(values)
+                cands = np.repeat(out[:, None], G + 1, axis=1)  # option G: unchanged
+                if joints is None:
+                    cands[:, :G] += values[None]
+                else:
+                    cands[:, :G, joints] = values[None]
+                cands = cands.reshape(S * (G + 1), -1)
+                if feet:
+                    cands = on_floor(m, cands)
+                cands = m.clip(cands)
+                r = evaluator.evaluate(cands).reshape(S, G + 1)
+                spent += S * (G + 1)
+                pick = np.argmin(r, axis=1)
+                out = cands.reshape(S, G + 1, -1)[np.arange(S), pick]
+                best = r[np.arange(S), pick]
+        return out, best, spent
 
     # ------------------------------------------------------------------ estimation
     def estimate(self, silhouettes, truth: np.ndarray | None = None, mode: str | None = None) -> Estimate:
@@ -226,25 +304,32 @@ class PoseEstimator:
             T0, extra = annealer.auto_start_temperature(start)
             T0 *= cfg.tracking_temperature_factor
         if isinstance(self.evaluator, SilhouetteEvaluator):
-            seeds = [anneal_cfg.seed + i for i in range(len(starts))]
-            runs = []
-            if cfg.prune_after_steps and len(starts) > cfg.survivors:
-                # Trial runs: every chain's first steps; the leaders are then run in full from the start with
-                # their own seeds, so each result is exactly that chain's full run.
-                trial = run_chains(self.evaluator, self.model.lower, self.model.upper, self.model.steps,
-                                   replace(anneal_cfg, max_temperature_steps=cfg.prune_after_steps), starts,
-                                   seeds=seeds, start_temperature=T0)
-                keep = np.argsort([r.residual for r in trial], kind="stable")[:cfg.survivors]
-                runs_trial = trial
-                starts, seeds = starts[keep], [seeds[i] for i in keep]
-            else:
-                runs_trial = []
-            runs = run_chains(self.evaluator, self.model.lower, self.model.upper, self.model.steps, anneal_cfg,
-                              starts, seeds=seeds, start_temperature=T0)
+            chains = Chains(self.evaluator, self.model.lower, self.model.upper, self.model.steps, anneal_cfg, starts,
+                            seeds=[anneal_cfg.seed + i for i in range(len(starts))], start_temperature=T0)
+            keep = np.arange(len(chains))
+            at = cfg.prune_after_steps
+            # Successive halving: the chains still running go to `at` steps, the better half (by the lowest
+            # residual found so far) goes on, `at` doubles, until `survivors` are left; they run to their end.
+            # A chain resumes where it paused, so each result is exactly that chain's uninterrupted run and
+            # no step is paid twice.
+            while at and len(keep) > cfg.survivors:
+                chains.advance(steps=at, chains=keep)
+                n = max(cfg.survivors, (len(keep) + 1) // 2)
+                keep = keep[np.argsort(chains.best_residuals()[keep], kind="stable")[:n]]
+                at *= 2
+            runs_trial = chains.results(np.setdiff1d(np.arange(len(chains)), keep))
+            runs = chains.advance(chains=keep).results(keep)
         else:
             runs_trial = []
             runs = annealer.run_many(list(starts), start_temperature=T0)
         result = min(runs, key=lambda r: r.residual)
+        if mode == "single" and cfg.turned_round_ratio > 0 and isinstance(self.evaluator, SilhouetteEvaluator):
+            turned, n = self._turned_round(result, annealer, anneal_cfg, seed=anneal_cfg.seed + len(starts))
+            extra += n
+            if turned is not None:
+                runs.append(turned)
+                if turned.residual < cfg.turned_round_gain * result.residual:
+                    result, start = turned, turned.trace[0][2]
         extra += sum(r.evaluations for r in runs + runs_trial) - result.evaluations
         computed_extra = sum(r.computed_evaluations for r in runs + runs_trial) - result.computed_evaluations
         self.previous = result.pose.copy()
@@ -253,6 +338,28 @@ class PoseEstimator:
         return Estimate(result.pose, result.residual, kp, start, result.evaluations + extra,
                         result.computed_evaluations + extra + computed_extra, result.temperature_steps, result.start_temperature,
                         time.perf_counter() - t0, mode, result, pos)
+
+    def _turned_round(self, winner: AnnealResult, annealer: Annealer, anneal_cfg: AnnealConfig, seed: int):
+        """Front and back are what silhouettes tell apart worst, and a chain seldom turns a person round by
+        itself. So the winner turned round is scored (after the posture search); if it comes within
+        ``turned_round_ratio`` of the winner, one chain refines it from there, at the tracking mode's lower
+        start temperature and finer steps (it starts near a fit). Returns (that chain's result or None, the
+        evaluations spent outside it)."""
+        cfg = self.config
+        # Elbows and knees cannot bend the other way, so the turned pose's limbs get the posture search first.
+        turned, res, spent = self.refine_posture(self.model.turned_round(winner.pose)[None], self.evaluator)
+        pose = turned[0]
+        if float(res[0]) > cfg.turned_round_ratio * winner.residual:
+            return None, spent
+        T0, n = annealer.auto_start_temperature(pose)
+        if cfg.tracking_start_temperature is None:
+            T0 *= cfg.tracking_temperature_factor
+        else:
+            T0 = cfg.tracking_start_temperature
+        refine = replace(anneal_cfg, step_scale=anneal_cfg.step_scale * cfg.tracking_step_scale)
+        run = Chains(self.evaluator, self.model.lower, self.model.upper, self.model.steps, refine, pose[None],
+                     seeds=[seed], start_temperature=T0).advance().results()[0]
+        return run, spent + n
 
 
 def warmup() -> float:

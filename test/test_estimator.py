@@ -6,7 +6,8 @@ from silpose_ros.anneal import AnnealConfig
 from silpose_ros.anneal_kernel import run_chains
 from silpose_ros.avatar import AvatarModel
 from silpose_ros.cameras import default_rig
-from silpose_ros.estimator import PROTOTYPES, EstimatorConfig, PoseEstimator, SilhouetteMissing
+from silpose_ros.estimator import (POSTURE_GROUPS, POSTURE_SWEEPS, PROTOTYPES, EstimatorConfig, PoseEstimator,
+                                   SilhouetteMissing)
 from silpose_ros.poses import sample_poses
 from silpose_ros.raster import render_pose
 
@@ -36,9 +37,54 @@ def test_start_poses_cost_and_shape(scene):
     est = PoseEstimator(rig, model, EstimatorConfig(anneal=CHEAP, restarts=5, heading_candidates=8))
     est.evaluator.set_observation(sils[0])
     starts, cost = est.start_poses(sils[0])
-    assert starts.shape == (5, model.dof) and cost == len(PROTOTYPES) * 8
+    # the prototypes at 8 headings, then the posture search for the 5 starts: one evaluation each, and per
+    # sweep every group's options plus the unchanged pose, with the 5 x 5 root offsets as one more group
+    per_sweep = 25 + 1 + sum(len(values) + 1 for _, values in POSTURE_GROUPS.values())
+    assert starts.shape == (5, model.dof) and cost == len(PROTOTYPES) * 8 + 5 + POSTURE_SWEEPS * 5 * per_sweep
     assert np.all((starts >= model.lower) & (starts <= model.upper))
     assert len({round(float(s[model.index("root_yaw")]), 6) for s in starts}) == 5  # distinct headings
+
+
+def test_posture_search_never_worsens_and_puts_a_wrong_limb_right(scene):
+    model, rig, truth, sils = scene
+    est = PoseEstimator(rig, model, EstimatorConfig(anneal=CHEAP))
+    q = truth[0].copy()
+    for k, v in {"left_shoulder_pitch": 1.5, "left_shoulder_roll": 0.15, "left_elbow": 0.2}.items():
+        q[model.index(k)] = v  # the person's arm at one of the grid's options
+    est.evaluator.set_observation(render_pose(rig.at_resolution((160, 120)), model, q))
+    wrong = q.copy()
+    wrong[model.index("left_shoulder_pitch")] = -0.5
+    wrong[model.index("left_elbow")] = 2.0
+    poses = np.stack([wrong, model.default_pose])
+    before = est.evaluator.evaluate(poses)
+    out, res, spent = est.refine_posture(poses, est.evaluator)
+    np.testing.assert_allclose(est.evaluator.evaluate(out), res)
+    assert np.all(res <= before) and res[0] < before[0]
+    arm = [model.index(k) for k in ("left_shoulder_pitch", "left_shoulder_roll", "left_elbow")]
+    np.testing.assert_allclose(out[0, arm], q[arm])  # the arm found its place
+    assert spent > 2 * 40
+
+
+def test_a_fit_facing_the_wrong_way_is_turned_round(scene):
+    """The winner of the search faces away from the truth: the turned-round check scores the pose turned round
+    and refines it, and the refinement ends far lower and near the truth."""
+    from silpose_ros.anneal import Annealer
+    from silpose_ros.anneal_kernel import Chains
+
+    model, rig, truth, sils = scene
+    est = PoseEstimator(rig, model, EstimatorConfig(anneal=CHEAP))
+    est.evaluator.set_observation(sils[0])
+    away = model.turned_round(truth[0])
+    winner = Chains(est.evaluator, model.lower, model.upper, model.steps, CHEAP, away[None],
+                    start_temperature=1e-6).advance().results()[0]  # a local fit facing the wrong way
+    annealer = Annealer(est.evaluator.evaluate, model.lower, model.upper, model.steps, CHEAP)
+    run, spent = est._turned_round(winner, annealer, CHEAP, seed=99)
+    assert run is not None and spent > 0
+    assert run.residual < 0.9 * winner.residual
+    yaw = model.index("root_yaw")
+    assert abs((run.pose[yaw] - truth[0, yaw] + np.pi) % (2 * np.pi) - np.pi) < 0.5
+    assert model.positional_residual_cm(run.pose, truth[0])[0] < model.positional_residual_cm(winner.pose,
+                                                                                                truth[0])[0]
 
 
 def test_estimate_fits_better_than_its_start_and_counts_everything(scene):
@@ -52,15 +98,20 @@ def test_estimate_fits_better_than_its_start_and_counts_everything(scene):
     assert e.evaluations > e.anneal.evaluations + len(PROTOTYPES) * 16 - 1  # start search + other chains count
 
 
-def test_pruned_winner_is_exactly_that_chains_full_run(scene):
+@pytest.mark.parametrize("restarts,survivors,prune", [(4, 2, 5), (8, 2, 2)])  # one stage; 8 -> 4 -> 2
+def test_pruned_winner_is_exactly_that_chains_full_run(scene, restarts, survivors, prune):
     model, rig, truth, sils = scene
-    cfg = EstimatorConfig(anneal=CHEAP, restarts=4, survivors=2, prune_after_steps=5)
+    cfg = EstimatorConfig(anneal=CHEAP, restarts=restarts, survivors=survivors, prune_after_steps=prune,
+                          turned_round_ratio=0)
     est = PoseEstimator(rig, model, cfg)
     e = est.estimate(sils[1])
-    starts, _ = est.start_poses(sils[1])
+    starts, spent = est.start_poses(sils[1])
     full = run_chains(est.evaluator, model.lower, model.upper, model.steps, CHEAP, starts,
-                      seeds=[CHEAP.seed + i for i in range(4)])
+                      seeds=[CHEAP.seed + i for i in range(restarts)])
     assert any(np.array_equal(r.pose, e.pose) and r.residual == e.residual for r in full)
+    # the pruned chains stopped early: fewer evaluations than every chain run in full, more than the survivors'
+    ranked = sorted(r.evaluations for r in full)
+    assert spent + ranked[0] * survivors < e.evaluations < spent + sum(ranked)
     again = PoseEstimator(rig, model, cfg).estimate(sils[1])
     np.testing.assert_array_equal(again.pose, e.pose)  # seeded: reproducible
 

@@ -95,7 +95,7 @@ def _parse_rows(text, quick):
 
 
 def run_rows(rows, frames, seed, truth_renderer="auto", progress=None):
-    """Run the protocol; returns (row dicts, per-frame records, Fig. 2 run or None, truth renderer name)."""
+    """Run the protocol; returns (row dicts, Fig. 2 run (estimate, truth, model) or None, truth renderer name)."""
     model = AvatarModel.load()
     rig = default_rig()
     poses = sample_poses(model, rig, frames, seed=seed)

@@ -17,7 +17,9 @@ Start pose (``single`` mode, the paper's protocol: nothing is known about the pe
    silhouettes tell apart worst) is scored, and refined by one short chain when it comes close
    (``turned_round_ratio``); the refinement wins if it ends lower.
 All these evaluations count in the totals. ``restarts = 1`` is the paper's single run.
-``tracking`` mode starts from the previous estimate instead, with its own start temperature and step scale.
+``tracking`` mode starts from the previous estimate instead, with its own start temperature and step scale: one
+chain from the previous pose and one from it after the posture search (which re-finds a limb the last frames
+lost), side by side on two cores.
 """
 from __future__ import annotations
 
@@ -295,7 +297,10 @@ class PoseEstimator:
             start, extra = self.previous.copy(), 0
             anneal_cfg = replace(anneal_cfg, step_scale=anneal_cfg.step_scale * cfg.tracking_step_scale)
             T0 = cfg.tracking_start_temperature
-            starts = start[None]
+            # A second chain from the previous pose after the posture search, which re-finds a limb the last
+            # frames lost; on two cores it runs beside the first at no cost in wall time.
+            refined, _, extra = self.refine_posture(start[None], self.evaluator)
+            starts = np.concatenate([start[None], refined])
         else:
             starts, extra = self.start_poses(silhouettes)
             start = starts[0]

@@ -122,6 +122,8 @@ def test_tracking_starts_from_the_last_estimate_and_reset_forgets_it(scene):
     first = est.estimate(sils[2])
     second = est.estimate(sils[2])
     np.testing.assert_array_equal(second.start_pose, first.pose)
+    # the posture search and the second chain beside the winner's count too
+    assert second.evaluations > second.anneal.evaluations + POSTURE_SWEEPS * 100
     assert second.residual <= first.residual
     est.reset()
     assert est.previous is None

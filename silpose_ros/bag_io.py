@@ -18,6 +18,7 @@ from __future__ import annotations
 import os
 import shutil
 import sqlite3
+import threading
 import time
 from dataclasses import dataclass, field
 from io import StringIO
@@ -965,6 +966,89 @@ class BagWriter:
 
     def __exit__(self, exc_type, exc, tb):
         # Close even on exceptions (Ctrl-C): what was written is valid and worth keeping.
+        self.close()
+        return False
+
+
+class ThreadedBagWriter:
+    """A :class:`BagWriter` owned by a thread of its own, for callers that write from several threads (the
+    callbacks of a multi-threaded executor): sqlite3 objects may only be used in the thread that made them.
+    ``add_topic`` and ``close`` wait for the writer thread and raise what it raised; ``write_raw`` only queues
+    (a write error is raised by the next call and by ``close``). Same arguments as :class:`BagWriter`."""
+
+    def __init__(self, path, storage: str = "sqlite3", **kwargs):
+        import queue
+        self._q: "queue.Queue" = queue.Queue()
+        self._error: BaseException | None = None
+        self._closed = False
+        self._thread = threading.Thread(target=self._serve, args=(path, storage, kwargs), name="bag_writer",
+                                        daemon=True)
+        self._thread.start()
+        self._call("open")  # raises BagError (exists, unknown storage, ...) here, in the caller's thread
+        self.path = self._path
+
+    def _serve(self, path, storage, kwargs):
+        writer = None
+        while True:
+            op, args, done = self._q.get()
+            try:
+                if op == "open":
+                    writer = BagWriter(path, storage, **kwargs)
+                    self._path = writer.path
+                elif op == "add_topic":
+                    writer.add_topic(*args[0], **args[1])
+                elif op == "write":
+                    if self._error is None:
+                        writer.write_raw(*args)
+                        writer.maybe_flush()
+                elif op == "close":
+                    if writer is not None:
+                        writer.close()
+                    return
+            except BaseException as err:  # noqa: BLE001 - handed to the caller
+                if self._error is None:
+                    self._error = err
+                if op == "open":
+                    done.set()
+                    return
+            finally:
+                if done is not None:
+                    done.set()
+
+    def _call(self, op, *args):
+        done = threading.Event()
+        self._q.put((op, args, done))
+        done.wait()
+        self._raise()
+
+    def _raise(self):
+        if self._error is not None:
+            err, self._error = self._error, None
+            raise err
+
+    def add_topic(self, *args, **kwargs):
+        self._call("add_topic", args, kwargs)
+
+    def write_raw(self, topic: str, log_time_ns: int, data):
+        self._raise()
+        self._q.put(("write", (topic, log_time_ns, bytes(data)), None))
+
+    def maybe_flush(self):
+        """Flushing happens in the writer thread, after every write that is due for one."""
+
+    def close(self):
+        if self._closed:
+            return
+        self._closed = True
+        if self._thread.is_alive():
+            self._call("close")
+        self._thread.join()
+        self._raise()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
         self.close()
         return False
 

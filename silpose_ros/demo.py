@@ -216,8 +216,9 @@ class _Demo:
     def _open_bag(self):
         if not self.args.record:
             return None
-        from .bag_io import BagWriter
-        return BagWriter(self.args.record, storage=self.args.storage)
+        from .bag_io import ThreadedBagWriter
+        # the recorder's callbacks run on the executor's threads; sqlite3 wants one thread
+        return ThreadedBagWriter(self.args.record, storage=self.args.storage)
 
     def _teardown(self):
         for name in ("exe",):
@@ -279,9 +280,15 @@ class _Demo:
                 progress = self.cs.counters()["capture_progress"]
                 self.stand_in.publish_set(room_images(self.rig, None, rng, model=self.model), None)
                 sent += 1
-                # pace by camera_sync's capture progress: sets it has no time for would only be dropped
-                self._wait(lambda: self.cs.background_state == "ready"
-                           or (self.cs.counters()["capture_progress"] or 0) > (progress or 0), 2.0)
+                # pace by camera_sync's capture progress: sets it has no time for would only be dropped; once
+                # the capture holds every set it needs, wait for the model instead of sending one set too many
+                # (the room is still empty, and the estimator would only warn that it found no person)
+                def advanced(before=progress or 0):
+                    now = self.cs.counters()["capture_progress"] or 0
+                    return self.cs.background_state == "ready" or before < now < a.background_frames
+
+                full = (self.cs.counters()["capture_progress"] or 0) >= a.background_frames - 1
+                self._wait(advanced, 30.0 if full else 2.0)
             print(f"background: camera_sync learnt the empty room from {a.background_frames} sets "
                   f"({sent} sent, {time.perf_counter() - t_bg:.1f} s)", flush=True)
             # --- motion

@@ -458,3 +458,33 @@ def test_directory_without_metadata_is_read_and_repaired(tmp_path):
     with b.open_reader(bag) as r:
         assert r.warnings == [] and r.message_count == 8 and r.version == b.METADATA_VERSION
         assert all(t.type_hash.startswith("RIHS01_") for t in r.topics.values())
+
+
+@pytest.mark.parametrize("storage", ["sqlite3", "mcap"])
+def test_threaded_writer_takes_writes_from_any_thread(tmp_path, storage):
+    """sqlite3 objects refuse use from another thread; the threaded writer owns its BagWriter in one."""
+    import threading
+    from std_msgs.msg import Float64
+    from rclpy.serialization import serialize_message
+
+    out = tmp_path / "threads"
+    w = b.ThreadedBagWriter(out, storage=storage)
+    w.add_topic("/x", "std_msgs/msg/Float64")
+
+    def burst(k):
+        for i in range(50):
+            w.write_raw("/x", 1_000_000_000 * (k + 1) + i, serialize_message(Float64(data=float(k * 100 + i))))
+    threads = [threading.Thread(target=burst, args=(k,)) for k in range(3)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    w.close()
+    with b.open_reader(out) as r:
+        assert r.topics["/x"].count == 150
+    with pytest.raises(b.BagError, match="exists"):  # the writer's errors reach the caller's thread
+        b.ThreadedBagWriter(out, storage=storage)
+    w = b.ThreadedBagWriter(tmp_path / "bad", storage=storage)
+    w.write_raw("/not_added", 1, b"\x00")
+    with pytest.raises(b.BagError, match="/not_added"):
+        w.close()

@@ -49,10 +49,18 @@ def test_demo_motion_is_smooth_visible_and_on_the_floor():
 
 
 def test_demo_runs_end_to_end(tmp_path):
-    fig, js = tmp_path / "demo.png", tmp_path / "demo.json"
-    proc = subprocess.run(_silpose("demo", "--frames", "3", "--figure", str(fig), "--json", str(js)),
+    fig, js, bag = tmp_path / "demo.png", tmp_path / "demo.json", tmp_path / "demo_bag"
+    proc = subprocess.run(_silpose("demo", "--frames", "3", "--figure", str(fig), "--json", str(js),
+                                   "--record", str(bag)),
                           cwd=tmp_path, env=_env(DEMO_DOMAIN_ID), capture_output=True, text=True, timeout=150)
     assert proc.returncode == 0, proc.stdout + proc.stderr
+    # exactly the sets the background needs, so no empty set reaches the estimator
+    assert "(10 sent," in proc.stdout and "need a silhouette" not in proc.stdout + proc.stderr, proc.stdout
+    # --record (sqlite3, written from the executor's threads): the estimates and silhouettes are in the bag
+    from silpose_ros import bag_io
+    with bag_io.open_reader(bag) as r:
+        counts = {n: t.count for n, t in r.topics.items()}
+    assert counts["/joint_states"] == 3 and counts["/silhouettes/cam_front_left"] >= 3, counts
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("frame ")]
     assert len(lines) == 3, proc.stdout
     assert all("error" in ln and "cm" in ln and "residual" in ln for ln in lines), proc.stdout

@@ -21,6 +21,10 @@ estimator:
     start_temperature: 0.0             # 0.0 = automatic (from the residual changes of random moves at the start pose)
     seed: 0
     restarts: 12                        # annealing chains from the best silhouette-derived start poses
+    prune_after_steps: 6               # successive halving: the better half goes on after 6, 12, 24 ... steps
+    survivors: 2                       # ... until this many chains are left; they run to their end
+    turned_round_ratio: 1.3            # single mode: refine the winner turned round if within 1.3x (0 = never)
+    turned_round_gain: 0.9             # ... and take it only below 0.9x the winner's residual
     tracking_start_temperature: 0.0    # 0.0 = automatic
     tracking_step_scale: 0.4           # smaller moves when starting from the last pose
     frame_policy: "latest"             # latest: newest set, skip the rest (live); all: every set in order (replay)

@@ -52,6 +52,10 @@ estimator:
     start_temperature: 0.0
     seed: 0
     restarts: 12
+    prune_after_steps: 6
+    survivors: 2
+    turned_round_ratio: 1.3
+    turned_round_gain: 0.9
     tracking_start_temperature: 0.0
     tracking_step_scale: 0.4
     frame_policy: "latest"

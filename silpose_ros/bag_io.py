@@ -973,10 +973,12 @@ class BagWriter:
 class ThreadedBagWriter:
     """A :class:`BagWriter` owned by a thread of its own, for callers that write from several threads (the
     callbacks of a multi-threaded executor): sqlite3 objects may only be used in the thread that made them.
-    ``add_topic`` and ``close`` wait for the writer thread and raise what it raised; ``write_raw`` only queues
-    (a write error is raised by the next call and by ``close``). Same arguments as :class:`BagWriter`."""
+    ``add_topic`` and ``close`` wait for the writer thread and raise what it raised; ``write_raw`` only queues.
+    A write error stays: every later call, and ``close``, raises it (the bag keeps what was written before).
+    A writer never closed is closed at interpreter exit. Same arguments as :class:`BagWriter`."""
 
     def __init__(self, path, storage: str = "sqlite3", **kwargs):
+        import atexit
         import queue
         self._q: "queue.Queue" = queue.Queue()
         self._error: BaseException | None = None
@@ -986,6 +988,7 @@ class ThreadedBagWriter:
         self._thread.start()
         self._call("open")  # raises BagError (exists, unknown storage, ...) here, in the caller's thread
         self.path = self._path
+        atexit.register(self.close)
 
     def _serve(self, path, storage, kwargs):
         writer = None
@@ -995,12 +998,11 @@ class ThreadedBagWriter:
                 if op == "open":
                     writer = BagWriter(path, storage, **kwargs)
                     self._path = writer.path
-                elif op == "add_topic":
+                elif op == "add_topic" and self._error is None:
                     writer.add_topic(*args[0], **args[1])
-                elif op == "write":
-                    if self._error is None:
-                        writer.write_raw(*args)
-                        writer.maybe_flush()
+                elif op == "write" and self._error is None:
+                    writer.write_raw(*args)
+                    writer.maybe_flush()
                 elif op == "close":
                     if writer is not None:
                         writer.close()
@@ -1009,41 +1011,50 @@ class ThreadedBagWriter:
                 if self._error is None:
                     self._error = err
                 if op == "open":
-                    done.set()
                     return
             finally:
                 if done is not None:
                     done.set()
 
+    def _check(self):
+        if self._error is not None:
+            raise self._error
+        if self._closed or not self._thread.is_alive():
+            raise BagError(f"{getattr(self, 'path', '?')}: the bag writer is closed")
+
     def _call(self, op, *args):
+        self._check()
         done = threading.Event()
         self._q.put((op, args, done))
-        done.wait()
-        self._raise()
-
-    def _raise(self):
+        while not done.wait(0.5):
+            if not self._thread.is_alive():
+                break
         if self._error is not None:
-            err, self._error = self._error, None
-            raise err
+            raise self._error
 
     def add_topic(self, *args, **kwargs):
         self._call("add_topic", args, kwargs)
 
     def write_raw(self, topic: str, log_time_ns: int, data):
-        self._raise()
+        self._check()
         self._q.put(("write", (topic, log_time_ns, bytes(data)), None))
 
     def maybe_flush(self):
         """Flushing happens in the writer thread, after every write that is due for one."""
 
     def close(self):
+        import atexit
         if self._closed:
             return
-        self._closed = True
+        atexit.unregister(self.close)
         if self._thread.is_alive():
-            self._call("close")
+            done = threading.Event()
+            self._q.put(("close", (), done))
+            done.wait()
+        self._closed = True
         self._thread.join()
-        self._raise()
+        if self._error is not None:
+            raise self._error
 
     def __enter__(self):
         return self

@@ -13,7 +13,7 @@ Before it exits, the player waits (``--wait-for-all-acked``, default 10 s) until
 acknowledged every message. Without the wait the last frames of a recording can be lost: a full-size image is
 sent in fragments, a lost fragment is repaired only after the next Fast DDS heartbeat (seconds apart), and a
 publisher that is gone repairs nothing. Topics still unacknowledged at the deadline are named in a warning and in
-the summary (``unacknowledged``).
+the summary (``unacknowledged``; None with ``--wait-for-all-acked 0``, which neither waits nor checks).
 """
 from __future__ import annotations
 
@@ -23,6 +23,8 @@ import sys
 import time
 
 from silpose_ros import bag_cli, bag_io
+
+MAX_ACK_WAIT_S = 3600.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -45,7 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--qos-depth", type=int, default=100, metavar="N", help="publisher queue depth")
     parser.add_argument("--wait-for-all-acked", type=float, default=10.0, metavar="S",
                         help="at the end, wait up to S seconds until reliable subscribers acknowledged every "
-                             "message, so the last frames are not lost (default 10; 0: do not wait)")
+                             "message, so the last frames are not lost (default 10; 0: do not wait or check)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
 
 
@@ -54,8 +56,11 @@ def _validate(args) -> str | None:
         return f"--rate must be > 0, got {args.rate}"
     if not args.clock_rate > 0:
         return f"--clock-rate must be > 0, got {args.clock_rate}"
-    if args.start_offset < 0 or args.delay < 0 or args.wait_for_subscribers < 0 or args.wait_for_all_acked < 0:
-        return "--start-offset, --delay, --wait-for-subscribers and --wait-for-all-acked must be >= 0"
+    for name in ("start_offset", "delay", "wait_for_subscribers"):
+        if not getattr(args, name) >= 0:
+            return f"--{name.replace('_', '-')} must be >= 0, got {getattr(args, name)}"
+    if not 0 <= args.wait_for_all_acked <= MAX_ACK_WAIT_S:
+        return f"--wait-for-all-acked must be 0 .. {MAX_ACK_WAIT_S:g} s, got {args.wait_for_all_acked}"
     if args.qos_depth < 1:
         return f"--qos-depth must be >= 1, got {args.qos_depth}"
     return None
@@ -180,18 +185,21 @@ def _play(args, reader: bag_io.BagReader, topics: list[str]) -> int:
     return 0 if not skipped else 1
 
 
-def _wait_for_acks(pubs: dict, budget_s: float, stop) -> list[str]:
+def _wait_for_acks(pubs: dict, budget_s: float, stop) -> list[str] | None:
     """Wait, within one shared budget, until every publisher's messages are acknowledged; returns the topics
-    that are not. After Ctrl-C it only checks, without waiting."""
+    that are not, or None when not asked to wait (budget 0). Ctrl-C ends the wait within 0.1 s."""
     from rclpy.duration import Duration
 
+    if budget_s <= 0:
+        return None
     deadline = time.monotonic() + budget_s
-    unacked = []
-    for name, p in pubs.items():
-        remaining = 0.0 if stop.is_set() else max(0.0, deadline - time.monotonic())
-        if not p.wait_for_all_acked(Duration(nanoseconds=int(remaining * 1e9))):
-            unacked.append(name)
-    return unacked
+    pending = dict(pubs)
+    while pending and not stop.is_set() and time.monotonic() < deadline:
+        slice_s = min(0.1, max(0.0, deadline - time.monotonic()))
+        for name in list(pending):
+            if pending[name].wait_for_all_acked(Duration(nanoseconds=int(slice_s * 1e9 / len(pending)))):
+                del pending[name]
+    return list(pending)
 
 
 def main(argv=None) -> int:

@@ -7,16 +7,20 @@ Start pose (``single`` mode, the paper's protocol: nothing is known about the pe
    squares) gives the person's place on the floor;
 2. prototype stances (every combination of 6 arm, 6 leg and 2 trunk postures; feet on the floor) are tried
    there at ``heading_candidates`` evenly spaced headings, ranked on silhouettes downscaled to
-   ``START_RESOLUTION``; the best stance of each heading, for the ``restarts`` best headings, starts one
-   independent annealing chain, each exactly the paper's annealing with its own seed;
+   ``START_RESOLUTION``; the best stance of each heading, for the ``restarts`` best headings, is refined by
+   the posture search (:meth:`PoseEstimator.refine_posture`: block coordinate descent over the root's offset,
+   the trunk, each arm and each leg) and starts one independent annealing chain, each exactly the paper's
+   annealing with its own seed;
 3. with ``prune_after_steps`` = k > 0, successive halving: all chains run k temperature steps, the better half
    (lowest residual so far) runs on to 2k, the better half of those to 4k, and so on until ``survivors`` are
    left, which run to their end. Each chain resumes where it paused, so a result is exactly that chain's
    uninterrupted run. The chain with the lowest silhouette residual wins;
 4. in single mode, that winner turned round (front and back swapped, ``AvatarModel.turned_round``: what
-   silhouettes tell apart worst) is scored, and refined by one short chain when it comes close
-   (``turned_round_ratio``); the refinement wins if it ends lower.
-All these evaluations count in the totals. ``restarts = 1`` is the paper's single run.
+   silhouettes tell apart worst) gets the posture search, and is refined by one short chain when it comes
+   within ``turned_round_ratio`` of the winner; the refinement replaces the winner only when it ends below
+   ``turned_round_gain`` times the winner's residual.
+All these evaluations count in the totals. ``restarts = 1`` with ``turned_round_ratio = 0`` is closest to the
+paper's single run (its start still gets the posture search).
 ``tracking`` mode starts from the previous estimate instead, with its own start temperature and step scale: one
 chain from the previous pose and one from it after the posture search (which re-finds a limb the last frames
 lost), side by side on two cores.
@@ -32,7 +36,7 @@ import numpy as np
 from .anneal import AnnealConfig, Annealer, AnnealResult
 from .anneal_kernel import Chains
 from .evaluator import SilhouetteEvaluator
-from .avatar import AvatarModel
+from .avatar import AvatarError, AvatarModel
 from .cameras import Rig, downscale_mask, parse_resolution
 from .poses import on_floor
 
@@ -112,6 +116,9 @@ class EstimatorConfig:
             raise ValueError(f"heading_candidates must be >= 1, got {self.heading_candidates}")
         if self.restarts < 1:
             raise ValueError(f"restarts must be >= 1, got {self.restarts}")
+        if self.restarts > self.heading_candidates:
+            raise ValueError(f"restarts ({self.restarts}) cannot exceed heading_candidates "
+                             f"({self.heading_candidates}): every chain starts at a heading of its own")
         if self.prune_after_steps < 0 or self.survivors < 1:
             raise ValueError(f"prune_after_steps must be >= 0 and survivors >= 1, got {self.prune_after_steps} "
                              f"and {self.survivors}")
@@ -165,6 +172,13 @@ class PoseEstimator:
         self._prototypes = on_floor(model, np.stack([model.pose(**values) for values in PROTOTYPES.values()]))
         self._coarse = None
         self._groups = None
+        # A model without an exact mirror image cannot be turned round: the check is then skipped, and the
+        # reason kept for the caller to report (the estimator node logs it).
+        try:
+            model.turned_round(model.default_pose)
+            self.turned_round_problem = ""
+        except AvatarError as exc:
+            self.turned_round_problem = f"{exc}; the turned-round check is off"
 
     def reconfigure(self, **changes) -> None:
         """Change annealing or estimator settings; they apply from the next frame."""
@@ -260,10 +274,9 @@ class PoseEstimator:
                     cands[:, :G] += values[None]
                 else:
                     cands[:, :G, joints] = values[None]
-                cands = cands.reshape(S * (G + 1), -1)
-                if feet:
-                    cands = on_floor(m, cands)
-                cands = m.clip(cands)
+                if feet:  # the changed options only: "unchanged" must stay the very pose, off the floor or not
+                    cands[:, :G] = on_floor(m, cands[:, :G].reshape(S * G, -1)).reshape(S, G, -1)
+                cands = m.clip(cands.reshape(S * (G + 1), -1))
                 r = evaluator.evaluate(cands).reshape(S, G + 1)
                 spent += S * (G + 1)
                 pick = np.argmin(r, axis=1)
@@ -306,7 +319,8 @@ class PoseEstimator:
             start = starts[0]
         annealer = Annealer(self.evaluator.evaluate, self.model.lower, self.model.upper, self.model.steps, anneal_cfg)
         if mode == "tracking" and self.previous is not None and T0 is None:
-            T0, extra = annealer.auto_start_temperature(start)
+            T0, n = annealer.auto_start_temperature(start)
+            extra += n
             T0 *= cfg.tracking_temperature_factor
         if isinstance(self.evaluator, SilhouetteEvaluator):
             chains = Chains(self.evaluator, self.model.lower, self.model.upper, self.model.steps, anneal_cfg, starts,
@@ -328,7 +342,8 @@ class PoseEstimator:
             runs_trial = []
             runs = annealer.run_many(list(starts), start_temperature=T0)
         result = min(runs, key=lambda r: r.residual)
-        if mode == "single" and cfg.turned_round_ratio > 0 and isinstance(self.evaluator, SilhouetteEvaluator):
+        if (mode == "single" and cfg.turned_round_ratio > 0 and not self.turned_round_problem
+                and isinstance(self.evaluator, SilhouetteEvaluator)):
             turned, n = self._turned_round(result, annealer, anneal_cfg, seed=anneal_cfg.seed + len(starts))
             extra += n
             if turned is not None:

@@ -79,7 +79,9 @@ TIME_JUMP_BACK_S = 1.0
 # Parameters that change at run time: name -> the PoseEstimator field it feeds (None: node-only).
 LIVE_PARAMETERS = {
     "nover": "nover", "nlimit": "nlimit", "cooling": "cooling", "start_temperature": "start_temperature",
-    "seed": "seed", "mode": "mode", "restarts": "restarts",
+    "seed": "seed", "mode": "mode", "restarts": "restarts", "survivors": "survivors",
+    "prune_after_steps": "prune_after_steps", "turned_round_ratio": "turned_round_ratio",
+    "turned_round_gain": "turned_round_gain",
     "tracking_start_temperature": "tracking_start_temperature", "tracking_step_scale": "tracking_step_scale",
     "frame_policy": None, "publish_residual_image": None,
 }
@@ -111,6 +113,8 @@ class EstimatorNode(ThrottledWarnings, Node):
         except Exception:
             super().destroy_node()  # do not leave a half-built node in the graph
             raise
+        if self._estimator.turned_round_problem:
+            self.get_logger().warning(self._estimator.turned_round_problem)
         n = len(self._cameras)
         self._lock = threading.Lock()
         self._cond = threading.Condition(self._lock)
@@ -245,6 +249,18 @@ class EstimatorNode(ThrottledWarnings, Node):
                                   "from the previous frame's estimate")
         p["restarts"] = self._declare("restarts", 12, "independent annealing chains from the best start poses "
                                                      "(single mode and a tracking re-start)", (1, 64))
+        p["survivors"] = self._declare("survivors", 2, "chains that successive halving runs to their end",
+                                       (1, 64))
+        p["prune_after_steps"] = self._declare(
+            "prune_after_steps", 6, "successive halving: the better half of the chains goes on after this many "
+                                    "temperature steps, then after twice as many, ... (0 = every chain in full)",
+            (0, 1000))
+        p["turned_round_ratio"] = self._declare(
+            "turned_round_ratio", 1.3, "single mode: refine the winner turned round when its residual is within "
+                                       "this factor of the winner's (0 = never)", (0.0, 100.0))
+        p["turned_round_gain"] = self._declare(
+            "turned_round_gain", 0.9, "the turned-round refinement replaces the winner only below this factor "
+                                      "of its residual", (0.01, 1.0))
         p["tracking_start_temperature"] = self._declare(
             "tracking_start_temperature", 0.0, "start temperature in tracking mode (0 = automatic)", (0.0, 1e6))
         p["tracking_step_scale"] = self._declare(

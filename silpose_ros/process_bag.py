@@ -82,7 +82,8 @@ _SYNC_NODE_ONLY = {"worker_queue", "learn_background_on_start", "silent_timeout"
 _ANNEAL_KEYS = ("nover", "nlimit", "cooling", "start_temperature", "initial_acceptance", "random_move_probability",
                 "step_scale", "min_step_factor", "min_temperature_ratio", "max_temperature_steps", "seed",
                 "max_batch")
-_ESTIMATOR_KEYS = ("heading_candidates", "restarts", "tracking_start_temperature", "tracking_temperature_factor",
+_ESTIMATOR_KEYS = ("heading_candidates", "restarts", "survivors", "prune_after_steps", "turned_round_ratio",
+                   "turned_round_gain", "tracking_start_temperature", "tracking_temperature_factor",
                    "tracking_step_scale", "min_silhouette_pixels")
 _EST_KEYS = {"rig_file", "cameras", "resolution", "mode", "avatar_file", "body_height", "world_frame",
              *_ANNEAL_KEYS, *_ESTIMATOR_KEYS}
@@ -374,6 +375,8 @@ class SetProcessor:
                            for c, bg in zip(rig, spec.backgrounds)]
         evaluator = SilhouetteEvaluator(rig.at_resolution(spec.resolution), self.model, threads=spec.threads)
         self.estimator = PoseEstimator(rig, self.model, spec.config, evaluator=evaluator)
+        if self.estimator.turned_round_problem:
+            print(f"{PROG}: warning: {self.estimator.turned_round_problem}", file=sys.stderr)
         if spec.previous is not None:
             self.estimator.previous = np.array(spec.previous, dtype=np.float64)
         self.typestore = get_typestore(Stores[spec.store])

@@ -488,3 +488,11 @@ def test_threaded_writer_takes_writes_from_any_thread(tmp_path, storage):
     w.write_raw("/not_added", 1, b"\x00")
     with pytest.raises(b.BagError, match="/not_added"):
         w.close()
+    with pytest.raises(b.BagError, match="/not_added"):  # the error stays, and nothing waits forever
+        w.add_topic("/y", "std_msgs/msg/Float64")
+    w = b.ThreadedBagWriter(tmp_path / "closed", storage=storage)
+    w.close()
+    with pytest.raises(b.BagError, match="closed"):
+        w.add_topic("/y", "std_msgs/msg/Float64")
+    with pytest.raises(b.BagError, match="closed"):
+        w.write_raw("/y", 1, b"\x00")

@@ -225,5 +225,9 @@ def test_play_reports_missing_topic_and_bad_rate(tmp_path):
     r = subprocess.run(_cli("play", str(bag), "--rate", "0"), cwd=str(REPO), capture_output=True, text=True,
                        timeout=60)
     assert r.returncode == 2 and "--rate" in r.stderr
+    for bad in ("inf", "nan", "-1"):
+        r = subprocess.run(_cli("play", str(bag), "--wait-for-all-acked", bad), cwd=str(REPO), capture_output=True,
+                           text=True, timeout=60)
+        assert r.returncode == 2 and "--wait-for-all-acked must be 0 .. 3600 s" in r.stderr, r.stderr
     r = subprocess.run(_cli("record", str(bag)), cwd=str(REPO), capture_output=True, text=True, timeout=60)
     assert r.returncode == 1 and "exists already" in r.stderr

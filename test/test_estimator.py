@@ -122,8 +122,9 @@ def test_tracking_starts_from_the_last_estimate_and_reset_forgets_it(scene):
     first = est.estimate(sils[2])
     second = est.estimate(sils[2])
     np.testing.assert_array_equal(second.start_pose, first.pose)
-    # the posture search and the second chain beside the winner's count too
-    assert second.evaluations > second.anneal.evaluations + POSTURE_SWEEPS * 100
+    # the start temperature's probes, the posture search and the second chain beside the winner's count too
+    posture = 1 + POSTURE_SWEEPS * (25 + 1 + sum(len(v) + 1 for _, v in POSTURE_GROUPS.values()))
+    assert second.evaluations > second.anneal.evaluations + posture + 2 * model.dof
     assert second.residual <= first.residual
     est.reset()
     assert est.previous is None
@@ -146,3 +147,26 @@ def test_bad_input_names_the_problem(scene):
         est.reconfigure(nlimit=-1)
     with pytest.raises(ValueError, match="mode"):
         EstimatorConfig(mode="fast").validate()
+    with pytest.raises(ValueError, match=r"restarts \(20\) cannot exceed heading_candidates \(16\)"):
+        EstimatorConfig(restarts=20).validate()
+    with pytest.raises(ValueError, match="turned_round_gain"):
+        EstimatorConfig(turned_round_gain=1.5).validate()
+
+
+def test_a_model_without_a_mirror_image_estimates_without_the_turned_round_check(scene, tmp_path):
+    """A custom avatar with one hip 5 mm off its mirror position: the estimator still runs (single mode), says
+    why the turned-round check is off, and never calls it."""
+    import yaml
+    from importlib import resources
+
+    model, rig, truth, sils = scene
+    spec = yaml.safe_load((resources.files("silpose_ros") / "data" / "avatar.yaml").read_text())
+    hip = next(j for j in spec["joints"] if j["name"] == "right_hip_pitch")
+    hip["origin"] = [0.0, -0.095, 0.0]
+    path = tmp_path / "lopsided.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    lopsided = AvatarModel.load(path)
+    est = PoseEstimator(rig, lopsided, EstimatorConfig(anneal=CHEAP, restarts=2))
+    assert "left_hip_pitch" in est.turned_round_problem and "turned-round check is off" in est.turned_round_problem
+    e = est.estimate(sils[0], truth=truth[0])
+    assert e.positional_residual_cm < 60

@@ -170,3 +170,11 @@ def test_a_model_without_a_mirror_image_estimates_without_the_turned_round_check
     assert "left_hip_pitch" in est.turned_round_problem and "turned-round check is off" in est.turned_round_problem
     e = est.estimate(sils[0], truth=truth[0])
     assert e.positional_residual_cm < 60
+
+
+def test_the_posture_search_floor_rule_is_on_floor(scene):
+    from silpose_ros.poses import on_floor
+    model, rig, truth, sils = scene
+    est = PoseEstimator(rig, model, EstimatorConfig(anneal=CHEAP))
+    q = np.concatenate([truth, np.stack([model.pose(left_knee=1.5, left_hip_pitch=1.0, root_z=0.6)])])
+    np.testing.assert_allclose(est._on_floor(q), on_floor(model, q), atol=1e-9)

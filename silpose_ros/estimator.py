@@ -172,7 +172,6 @@ class PoseEstimator:
         self._prototypes = on_floor(model, np.stack([model.pose(**values) for values in PROTOTYPES.values()]))
         self._coarse = None
         self._groups = None
-        self._fk_arrays = None
         # A model without an exact mirror image cannot be turned round: the check is then skipped, and the
         # reason kept for the caller to report (the estimator node logs it).
         try:
@@ -249,18 +248,6 @@ class PoseEstimator:
         order = np.argsort(res_starts, kind="stable")
         return starts[order], len(cands) + spent
 
-    def _on_floor(self, poses: np.ndarray) -> np.ndarray:
-        """:func:`silpose_ros.poses.on_floor` with the kernels' forward kinematics (the same arithmetic, a test
-        holds them equal), which is what keeps the posture search cheap."""
-        q = np.array(poses, dtype=np.float64)
-        iz = self.model.index("root_z")
-        q[:, iz] = 0.0
-        if self._fk_arrays is None:
-            self._fk_arrays = model_arrays(self.model)
-        centers = forward_centers(self._fk_arrays, q)
-        q[:, iz] = -(centers[..., 2] - self.model.radii[None]).reshape(len(q), -1).min(axis=1)
-        return q
-
     def refine_posture(self, poses: np.ndarray, evaluator) -> tuple[np.ndarray, np.ndarray, int]:
         """Block coordinate descent over ``POSTURE_GROUPS`` and the root's offsets, every pose at once:
         ``POSTURE_SWEEPS`` times, each group tries all its options with the rest of the body held and keeps the
@@ -270,6 +257,8 @@ class PoseEstimator:
         out = m.clip(np.array(poses, dtype=float))
         S = len(out)
         if self._groups is None:
+            arrays = model_arrays(m)
+            self._fk = lambda q: forward_centers(arrays, q)
             ix, iy = m.index("root_x"), m.index("root_y")
             offsets = np.zeros((len(_ROOT_OFFSETS) ** 2, m.dof))
             offsets[:, [ix, iy]] = list(itertools.product(_ROOT_OFFSETS, _ROOT_OFFSETS))
@@ -288,7 +277,7 @@ class PoseEstimator:
                 else:
                     cands[:, :G, joints] = values[None]
                 if feet:  # the changed options only: "unchanged" must stay the very pose, off the floor or not
-                    cands[:, :G] = self._on_floor(cands[:, :G].reshape(S * G, -1)).reshape(S, G, -1)
+                    cands[:, :G] = on_floor(m, cands[:, :G].reshape(S * G, -1), self._fk).reshape(S, G, -1)
                 cands = m.clip(cands.reshape(S * (G + 1), -1))
                 r = evaluator.evaluate(cands).reshape(S, G + 1)
                 spent += S * (G + 1)
@@ -410,7 +399,7 @@ def warmup() -> float:
     rig = default_rig()
     cfg = EstimatorConfig(resolution=START_RESOLUTION, anneal=AnnealConfig(nover=0.5, nlimit=0.5, seed=0,
                                                                            max_temperature_steps=2),
-                          restarts=3, heading_candidates=2, prune_after_steps=1, survivors=2)
+                          restarts=3, heading_candidates=3, prune_after_steps=1, survivors=2)
     est = PoseEstimator(rig, model, cfg)
     est.estimate(render_pose(rig.at_resolution(START_RESOLUTION), model, model.default_pose))
     est.estimate(render_pose(rig.at_resolution(START_RESOLUTION), model, model.default_pose), mode="tracking")

@@ -14,13 +14,16 @@ from .cameras import Rig
 ACTIVITIES = ("stand", "walk", "reach", "crouch", "bend", "balance")
 
 
-def on_floor(model: AvatarModel, poses: np.ndarray) -> np.ndarray:
-    """Set root_z of each pose so that the lowest point of the body touches the floor."""
+def on_floor(model: AvatarModel, poses: np.ndarray, centers=None) -> np.ndarray:
+    """Set root_z of each pose so that the lowest point of the body touches the floor.
+
+    ``centers(poses) -> (N, P, 2, 3)`` sphere centres, default ``model.forward``; the estimator's posture search
+    passes the compiled kinematics (:func:`silpose_ros.evaluator.forward_centers`), which is much cheaper."""
     q = np.atleast_2d(np.array(poses, float))
     iz = model.index("root_z")
     q[:, iz] = 0.0
-    kin = model.forward(q)
-    bottom = (kin.centers[..., 2] - kin.radii[None]).reshape(len(q), -1).min(axis=1)
+    c = model.forward(q).centers if centers is None else centers(q)
+    bottom = (c[..., 2] - model.radii[None]).reshape(len(q), -1).min(axis=1)
     q[:, iz] = -bottom
     return q
 

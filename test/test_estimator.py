@@ -173,8 +173,15 @@ def test_a_model_without_a_mirror_image_estimates_without_the_turned_round_check
 
 
 def test_the_posture_search_floor_rule_is_on_floor(scene):
+    from silpose_ros.evaluator import forward_centers
     from silpose_ros.poses import on_floor
     model, rig, truth, sils = scene
-    est = PoseEstimator(rig, model, EstimatorConfig(anneal=CHEAP))
     q = np.concatenate([truth, np.stack([model.pose(left_knee=1.5, left_hip_pitch=1.0, root_z=0.6)])])
-    np.testing.assert_allclose(est._on_floor(q), on_floor(model, q), atol=1e-9)
+    np.testing.assert_allclose(on_floor(model, q, lambda p: forward_centers(model, p)), on_floor(model, q),
+                               atol=1e-9)
+
+
+def test_warmup_runs_every_kernel_without_error():
+    """The nodes call it at start and only log a failure, so a broken warm-up would go unnoticed there."""
+    from silpose_ros.estimator import warmup
+    assert warmup() >= 0.0

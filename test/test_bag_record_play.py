@@ -30,9 +30,6 @@ STAMP0_NS = 100 * 1_000_000_000
 ROS_ENV = graph_env("58")
 
 
-_cli = cli
-
-
 @pytest.fixture(scope="module", autouse=True)
 def ros_env():
     # Set before any rclpy.init in this process and inherited by the record/play subprocesses.
@@ -80,7 +77,7 @@ def _record(graph, tmp_path, storage, stop):
     pubs = {c: node.create_publisher(Image, f"{c}/image_raw", qos) for c in CAMS}
     out = tmp_path / f"rec_{storage}"
     extra = ["--max-messages", str(N_FRAMES * len(CAMS))] if stop == "max" else []
-    proc = subprocess.Popen(_cli("record", str(out), "--storage", storage, "--duration", "40", *extra),
+    proc = subprocess.Popen(cli("record", str(out), "--storage", storage, "--duration", "40", *extra),
                             cwd=str(REPO), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         _wait(lambda: all(p.get_subscription_count() > 0 for p in pubs.values()), 20,
@@ -152,7 +149,7 @@ def test_record_stops_on_max_messages_then_play_with_clock(graph, tmp_path):
                             parameter_overrides=[Parameter("use_sim_time", value=True)])
     ex.add_node(sim)
     try:
-        proc = subprocess.Popen(_cli("play", str(out), "--rate", "2", "--wait-for-subscribers", "15", "--json"),
+        proc = subprocess.Popen(cli("play", str(out), "--rate", "2", "--wait-for-subscribers", "15", "--json"),
                                 cwd=str(REPO), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         _wait(lambda: proc.poll() is not None, 40, ex, what="play to finish")
         output = proc.stdout.read()
@@ -199,7 +196,7 @@ def test_record_sigint_sqlite_then_play_selected_topic_without_clock(graph, tmp_
     subs = [node.create_subscription(Image, topic, lambda d: got.append(("img", d)), qos, raw=True),
             node.create_subscription(Clock, "/clock", lambda m: got.append(("clock", m)), qos)]
     try:
-        proc = subprocess.Popen(_cli("play", str(out), "--rate", "4", "--no-clock", "--topics", topic.lstrip("/"),
+        proc = subprocess.Popen(cli("play", str(out), "--rate", "4", "--no-clock", "--topics", topic.lstrip("/"),
                                      "--wait-for-subscribers", "15", "--start-offset", "0.04"),
                                 cwd=str(REPO), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         _wait(lambda: proc.poll() is not None, 40, ex, what="play to finish")
@@ -219,15 +216,15 @@ def test_record_sigint_sqlite_then_play_selected_topic_without_clock(graph, tmp_
 
 def test_play_reports_missing_topic_and_bad_rate(tmp_path):
     bag = bag_io.write_camera_bag(tmp_path / "bag", bag_io.synthetic_frames(1, 8, 6))
-    r = subprocess.run(_cli("play", str(bag), "--topics", "/nope"), cwd=str(REPO), capture_output=True,
+    r = subprocess.run(cli("play", str(bag), "--topics", "/nope"), cwd=str(REPO), capture_output=True,
                        text=True, timeout=60)
     assert r.returncode == 1 and "/nope" in r.stderr and "/cam_front_left/image_raw [sensor_msgs/msg/Image]" in r.stderr
-    r = subprocess.run(_cli("play", str(bag), "--rate", "0"), cwd=str(REPO), capture_output=True, text=True,
+    r = subprocess.run(cli("play", str(bag), "--rate", "0"), cwd=str(REPO), capture_output=True, text=True,
                        timeout=60)
     assert r.returncode == 2 and "--rate" in r.stderr
     for bad in ("inf", "nan", "-1"):
-        r = subprocess.run(_cli("play", str(bag), "--wait-for-all-acked", bad), cwd=str(REPO), capture_output=True,
+        r = subprocess.run(cli("play", str(bag), "--wait-for-all-acked", bad), cwd=str(REPO), capture_output=True,
                            text=True, timeout=60)
         assert r.returncode == 2 and "--wait-for-all-acked must be 0 .. 3600 s" in r.stderr, r.stderr
-    r = subprocess.run(_cli("record", str(bag)), cwd=str(REPO), capture_output=True, text=True, timeout=60)
+    r = subprocess.run(cli("record", str(bag)), cwd=str(REPO), capture_output=True, text=True, timeout=60)
     assert r.returncode == 1 and "exists already" in r.stderr

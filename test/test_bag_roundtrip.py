@@ -40,9 +40,6 @@ ESTIMATOR = {"resolution": "160x120", "mode": "single", "nover": 2, "nlimit": 1,
              "frame_policy": "all", "publish_residual_image": False}
 
 
-_cli = cli
-
-
 @pytest.fixture(scope="module", autouse=True)
 def ros_env():
     # Set before any rclpy.init in this process and inherited by every subprocess.
@@ -135,7 +132,7 @@ def _record(graph, scene, out):
     qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
     pubs = [node.create_publisher(Image, t, qos) for t in topics]
     n = len(sets) * len(rig)
-    proc = subprocess.Popen(_cli("record", str(out), "--topics", *topics, "--max-messages", str(n),
+    proc = subprocess.Popen(cli("record", str(out), "--topics", *topics, "--max-messages", str(n),
                                  "--duration", "60", "--json"),
                             cwd=str(REPO), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
@@ -204,14 +201,14 @@ def test_record_play_estimate_roundtrip(graph, scene, tmp_path):
     dsub = node.create_subscription(DiagnosticArray, "/diagnostics", diags.append, 50)
     log = tmp_path / "run.log"
     log_fh = open(log, "w")
-    run = subprocess.Popen(_cli("run", "--params", str(params), "--ros-args", "-p", "use_sim_time:=true"),
+    run = subprocess.Popen(cli("run", "--params", str(params), "--ros-args", "-p", "use_sim_time:=true"),
                            cwd=str(REPO), stdout=log_fh, stderr=subprocess.STDOUT, text=True)
     play = None
     try:
         _wait(lambda: all(node.count_subscribers(t) > 0 for t in topics) and node.count_publishers("/joint_states") > 0
               and sub.get_publisher_count() > 0, 40, ex, what="camera_sync and estimator on the graph", procs=[run])
         # (3) replay with /clock
-        play = subprocess.Popen(_cli("play", str(bag), "--clock", "--wait-for-subscribers", "20", "--json"),
+        play = subprocess.Popen(cli("play", str(bag), "--clock", "--wait-for-subscribers", "20", "--json"),
                                 cwd=str(REPO), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         _wait(lambda: play.poll() is not None, 60, ex, what="play to finish", procs=[run])
         play_out = play.stdout.read()

@@ -31,7 +31,8 @@ _LAYOUT = {
     "uyvy": (2, 1),
     "yuyv": (2, 1),
 }
-_ALIASES = {"yuv422": "uyvy", "yuv422_yuy2": "yuyv"}
+# 8UC1/16UC1 are the same bytes as mono8/mono16 (one unsigned channel), as cv_bridge reads them.
+_ALIASES = {"yuv422": "uyvy", "yuv422_yuy2": "yuyv", "8UC1": "mono8", "16UC1": "mono16"}
 
 SUPPORTED_ENCODINGS = tuple(sorted(set(_LAYOUT) | set(_ALIASES)))
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import faulthandler
 import signal
+import sys
 import time
 
 import rclpy
@@ -87,7 +88,25 @@ class ThrottledWarnings:
         if last is not None and now - last < period:
             return
         self._warned[key] = now
-        getattr(self.get_logger(), level)(text)
+        log_safely(self.get_logger(), level, text)
+
+
+def log_safely(logger, level: str, text: str) -> None:
+    """Log ``text`` at ``level`` ('info', 'warning' or 'error') and never raise.
+
+    rclpy remembers the severity of each call site and raises ValueError when one site logs at another level,
+    so each level has a call site of its own here. A worker that reports its own failure must not die of the
+    report: a logging error goes to stderr instead.
+    """
+    try:
+        if level == "error":
+            logger.error(text)
+        elif level == "info":
+            logger.info(text)
+        else:
+            logger.warning(text)
+    except Exception as exc:  # noqa: BLE001 - the report must never end the worker that makes it
+        print(f"[{level}] {text} (rclpy logging failed: {exc})", file=sys.stderr, flush=True)
 
 
 def diagnostic_status(level, name: str, message: str, values) -> DiagnosticStatus:

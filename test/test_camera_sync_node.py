@@ -310,3 +310,27 @@ def test_10_out_of_order_and_runtime_parameters(graph):
     assert all(ex.model.params.close_size == 9 for ex in node._extractors)
     res = node.set_parameters([Parameter("close_size", value=7)])
     assert res[0].successful
+
+
+def test_11_a_warning_then_malformed_images_never_stop_the_worker(graph):
+    """A driver's bad frames, as they come live: an unsupported encoding (a warning) and then images whose fields
+    contradict each other (errors, raised in the worker). Every one is counted, and silhouettes keep coming."""
+    node, h = graph
+    h.person_set_until_received()
+    unsupported = images.ImageFields(H, W, "32FC1", 0, W * 4, images.encode_image(
+        np.zeros((H, W * 4), np.uint8), "mono8").data)
+    full = images.encode_image(np.zeros((H, W, 3), np.uint8), "rgb8")
+    short = images.ImageFields(H, W, "rgb8", 0, W * 3, full.data[: W * 3 * (H - 1)])
+    narrow_step = images.ImageFields(H, W, "rgb8", 0, W, full.data)
+    h.publish_set(person=True, override={0: unsupported})
+    assert wait_for(lambda: h.log_matching("'32FC1'", level=Log.WARN), timeout=10.0)
+    for k, bad in enumerate((short, narrow_step, short)):
+        before = node.counters()["sets_dropped"].get("processing_error", 0)
+        # best effort may lose the bad image: send until the worker has met it
+        assert wait_for(lambda: (h.publish_set(person=True, override={1 + k % 3: bad}),
+                                 node.counters()["sets_dropped"].get("processing_error", 0) > before)[1],
+                        timeout=15.0, period=0.2), k
+        h.person_set_until_received()
+    assert node._worker.is_alive()
+    assert h.log_matching("dropped a set", "bytes", level=Log.ERROR)
+    assert h.log_matching("dropped a set", "step", level=Log.ERROR)

@@ -451,6 +451,40 @@ def test_bad_input_is_reported_and_the_node_keeps_running(graph, scene):
     assert node.counters().get("processing_errors", 0) == base.get("processing_errors", 0)
 
 
+def test_a_warning_then_malformed_silhouettes_never_stop_the_worker(graph, scene):
+    """A warning (wrong encoding), then silhouettes labelled 8UC1 (the same bytes as mono8: estimated), then
+    silhouettes whose fields contradict each other (errors, raised in the worker): each error is counted and
+    logged, and the node goes on estimating."""
+    node, h = graph
+    model, rig, poses, sils = scene
+    rgb = images.array_to_image_msg(np.zeros((RES[1], RES[0], 3), np.uint8), "rgb8")
+    h.publish(sils[0], next_stamp(), override={0: rgb})
+    assert wait_for(lambda: h.log_matching("mono8", "rgb8", level=Log.WARN), timeout=5.0)
+
+    as_8uc1 = []
+    for m in sils[0]:
+        msg = images.mask_to_image_msg(m)
+        msg.encoding = "8UC1"
+        as_8uc1.append(msg)
+    stamp = next_stamp()
+    h.publish(sils[0], stamp, override=dict(enumerate(as_8uc1)))
+    assert wait_for(lambda: h.joint_state(stamp) is not None, timeout=30.0), "8UC1 silhouettes not estimated"
+
+    good = images.mask_to_image_msg(sils[0][3])
+    short = images.mask_to_image_msg(sils[0][3])
+    short.data = good.data[: RES[0] * (RES[1] - 1)]
+    narrow = images.mask_to_image_msg(sils[0][3])
+    narrow.step = RES[0] // 2
+    for bad in (short, narrow):
+        before = node.counters().get("processing_errors", 0)
+        h.publish(sils[0], next_stamp(), override={3: bad})
+        assert wait_for(lambda: node.counters().get("processing_errors", 0) > before, timeout=15.0)
+        estimate(h, sils[1])
+    assert node._worker.is_alive()
+    assert h.log_matching("failed", "bytes", level=Log.ERROR)
+    assert h.log_matching("failed", "step", level=Log.ERROR)
+
+
 # ------------------------------------------------------------------------------------------------ launch file
 class _Recorder:
     def __init__(self, *args, **kwargs):

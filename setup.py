@@ -28,9 +28,9 @@ setup(
     entry_points={
         "console_scripts": [
             "silpose = silpose_ros.cli:main",
-            "camera_sync = silpose_ros.camera_sync_node:main",
-            "estimator = silpose_ros.estimator_node:main",
-            "process_bag = silpose_ros.process_bag:main",
+            "camera_sync = silpose_ros.ros.camera_sync_node:main",
+            "estimator = silpose_ros.ros.estimator_node:main",
+            "process_bag = silpose_ros.offline.process_bag:main",
         ],
     },
 )

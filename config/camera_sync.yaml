@@ -1,4 +1,4 @@
-# Parameters of the camera_sync node (silpose_ros/camera_sync_node.py), all at their defaults.
+# Parameters of the camera_sync node (silpose_ros/ros/camera_sync_node.py), all at their defaults.
 # Use: ros2 run silpose_ros camera_sync --ros-args --params-file config/camera_sync.yaml
 camera_sync:
   ros__parameters:
@@ -16,7 +16,7 @@ camera_sync:
     background_dir: ""                 # <dir>/<camera>/*.png|jpg, <dir>/<camera>.npz or one .npz per rig; "" = none
     silent_timeout: 3.0                # s without images before a camera is reported silent
     diagnostics_period: 1.0            # s
-    # kernel density background model (Elgammal et al. 2000), see silpose_ros/background.py
+    # kernel density background model (Elgammal et al. 2000), see silpose_ros/core/background.py
     background_scale: 1.0              # < 1: model on downscaled images (0.5 is about 4x cheaper)
     threshold: 0.002                   # per-channel density threshold; foreground below threshold**channels
     min_sigma: 2.0                     # kernel bandwidth clamp, 8-bit units

@@ -1,4 +1,4 @@
-# Parameters of the estimator node (silpose_ros/estimator_node.py), all at their defaults.
+# Parameters of the estimator node (silpose_ros/ros/estimator_node.py), all at their defaults.
 # Use: ros2 run silpose_ros estimator --ros-args --params-file config/estimator.yaml
 # Types matter: integers without a decimal point, floating-point values with one (0.0, not 0).
 estimator:

@@ -34,7 +34,7 @@ def robot_description(share):
         with open(path) as f:
             return f.read()
     # an install without the generated file: the same URDF straight from the avatar model
-    from silpose_ros.avatar import AvatarModel
+    from silpose_ros.core.avatar import AvatarModel
     return AvatarModel.load().to_urdf()
 
 

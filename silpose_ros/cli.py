@@ -11,13 +11,13 @@ import sys
 
 SUBCOMMANDS = {
     # name: (module, one-line help)
-    "demo": ("silpose_ros.demo", "live demo: simulated cameras -> camera_sync -> estimator over DDS"),
-    "bench": ("silpose_ros.bench", "reproduce the paper's Table 1 in simulation (and time the evaluator)"),
-    "run": ("silpose_ros.launcher", "start camera_sync and estimator from a parameter file (no ros2 launch needed)"),
-    "process-bag": ("silpose_ros.process_bag", "estimate poses for a whole rosbag2 recording offline"),
-    "record": ("silpose_ros.bag_record", "record topics of the live graph into a rosbag2"),
-    "play": ("silpose_ros.bag_play", "play a rosbag2 with its original timing and /clock"),
-    "urdf": ("silpose_ros.urdf", "write the avatar's URDF (joint names = JointState names)"),
+    "demo": ("silpose_ros.tools.demo", "live demo: simulated cameras -> camera_sync -> estimator over DDS"),
+    "bench": ("silpose_ros.tools.bench", "reproduce the paper's Table 1 in simulation (and time the evaluator)"),
+    "run": ("silpose_ros.ros.launcher", "start camera_sync and estimator from a parameter file (no ros2 launch needed)"),
+    "process-bag": ("silpose_ros.offline.process_bag", "estimate poses for a whole rosbag2 recording offline"),
+    "record": ("silpose_ros.bag.record", "record topics of the live graph into a rosbag2"),
+    "play": ("silpose_ros.bag.play", "play a rosbag2 with its original timing and /clock"),
+    "urdf": ("silpose_ros.tools.urdf", "write the avatar's URDF (joint names = JointState names)"),
 }
 
 

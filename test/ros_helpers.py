@@ -8,9 +8,15 @@ import threading
 import time
 
 
+def domain(domain_id: str) -> str:
+    """``domain_id`` moved by ``SILPOSE_TEST_DOMAIN_OFFSET`` (default 0), so two checkouts can run the graph tests
+    on one machine at once without their nodes meeting."""
+    return str(int(domain_id) + int(os.environ.get("SILPOSE_TEST_DOMAIN_OFFSET", "0")))
+
+
 def graph_env(domain_id: str) -> dict:
-    """The environment of a private graph: discovery on loopback only, in domain ``domain_id``."""
-    return {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": domain_id}
+    """The environment of a private graph: discovery on loopback only, in domain ``domain(domain_id)``."""
+    return {"ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST", "ROS_DOMAIN_ID": domain(domain_id)}
 
 
 @contextlib.contextmanager

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from silpose_ros.anneal import AnnealConfig, Annealer
+from silpose_ros.core.anneal import AnnealConfig, Annealer
 
 
 def _box(d, lo=-5.0, hi=5.0):

@@ -2,12 +2,12 @@
 import numpy as np
 import pytest
 
-from silpose_ros.anneal import AnnealConfig, Annealer
-from silpose_ros.anneal_kernel import Chains, run_chains, step_cap
-from silpose_ros.avatar import AvatarModel
-from silpose_ros.cameras import default_rig
-from silpose_ros.evaluator import SilhouetteEvaluator
-from silpose_ros.poses import sample_poses
+from silpose_ros.core.anneal import AnnealConfig, Annealer
+from silpose_ros.core.anneal_kernel import Chains, run_chains, step_cap
+from silpose_ros.core.avatar import AvatarModel
+from silpose_ros.core.cameras import default_rig
+from silpose_ros.core.evaluator import SilhouetteEvaluator
+from silpose_ros.core.poses import sample_poses
 
 
 @pytest.fixture(scope="module")

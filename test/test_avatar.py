@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 import yaml
 
-from silpose_ros.avatar import KEYPOINT_NAMES, AvatarError, AvatarModel
-from silpose_ros.poses import on_floor
+from silpose_ros.core.avatar import KEYPOINT_NAMES, AvatarError, AvatarModel
+from silpose_ros.core.poses import on_floor
 
 
 @pytest.fixture(scope="module")

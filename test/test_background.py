@@ -6,8 +6,8 @@ import cv2
 import numpy as np
 import pytest
 
-from silpose_ros import background as bgmod
-from silpose_ros.background import (BackgroundError, BackgroundModel, BackgroundParams, BackgroundSizeError,
+from silpose_ros.core import background as bgmod
+from silpose_ros.core.background import (BackgroundError, BackgroundModel, BackgroundParams, BackgroundSizeError,
                                     SilhouetteExtractor, clean_mask, load_camera_backgrounds, load_frames,
                                     save_frames)
 
@@ -235,7 +235,7 @@ def test_clean_mask():
 
 
 def test_silhouette_extractor_downscales_to_working_resolution():
-    from silpose_ros.cameras import load_rig
+    from silpose_ros.core.cameras import load_rig
     cam = load_rig(None)[0]
     rng = np.random.default_rng(0)
     frames = rng.integers(90, 110, (4, cam.height, cam.width, 3), dtype=np.uint8)

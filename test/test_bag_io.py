@@ -12,7 +12,7 @@ import cv2
 import numpy as np
 import pytest
 
-from silpose_ros import bag_io as b
+from silpose_ros.bag import io as b
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_BAGS = REPO.parent / "shared" / "data" / "rosbag2"
@@ -391,7 +391,7 @@ def test_exception_inside_with_block_still_closes_the_bag(tmp_path, storage):
 
 _KILL_WRITER = textwrap.dedent("""
     import sys, numpy as np
-    from silpose_ros import bag_io as b
+    from silpose_ros.bag import io as b
     out, storage = sys.argv[1], sys.argv[2]
     img = np.random.default_rng(0).integers(0, 255, (60, 80, 3), dtype=np.uint8)
     w = b.BagWriter(out, storage, flush_interval_s=-1)  # flush only when told: deterministic for the test

@@ -19,7 +19,7 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Image  # noqa: E402
 
 from ros_helpers import cli, environment, graph_env, probe_graph  # noqa: E402
-from silpose_ros import bag_io  # noqa: E402
+from silpose_ros.bag import io as bag_io  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 CAMS = list(bag_io.CAMERA_NAMES)

@@ -27,7 +27,9 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from sensor_msgs.msg import Image, JointState  # noqa: E402
 
 from ros_helpers import cli, environment, graph_env, probe_graph  # noqa: E402
-from silpose_ros import bag_io, images  # noqa: E402
+from silpose_ros.bag import io as bag_io  # noqa: E402
+from silpose_ros.core import images
+from silpose_ros.ros import messages  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 ROS_ENV = graph_env("83")
@@ -56,10 +58,10 @@ def graph(ros_env):
 @pytest.fixture(scope="module")
 def scene():
     """(rig, poses, sets): sets = [(stamp_ns, [image per camera])], N_EMPTY empty-room sets then one per pose."""
-    from silpose_ros.avatar import AvatarModel
-    from silpose_ros.cameras import default_rig
-    from silpose_ros.poses import sample_poses
-    from silpose_ros.scene import room_images
+    from silpose_ros.core.avatar import AvatarModel
+    from silpose_ros.core.cameras import default_rig
+    from silpose_ros.core.poses import sample_poses
+    from silpose_ros.sim.scene import room_images
 
     model = AvatarModel.load()
     rig = default_rig()
@@ -79,12 +81,12 @@ def _warm_kernel_cache(rig, model, pose, sets):
     """Compile the numba kernels here, so they land in numba's on-disk cache and ``silpose run`` loads them.
     With a cold cache the nodes' first pose waits for the compile (over a minute on a busy machine); this test
     is about the graph, not about compile times."""
-    from silpose_ros.anneal import AnnealConfig
-    from silpose_ros.background import warm_up
-    from silpose_ros.estimator import EstimatorConfig, PoseEstimator
-    from silpose_ros.raster import render_pose
+    from silpose_ros.core.anneal import AnnealConfig
+    from silpose_ros.core.background import warm_up
+    from silpose_ros.core.estimator import EstimatorConfig, PoseEstimator
+    from silpose_ros.core.raster import render_pose
 
-    from silpose_ros.background import BackgroundModel, SilhouetteExtractor, silhouettes_from_images
+    from silpose_ros.core.background import BackgroundModel, SilhouetteExtractor, silhouettes_from_images
 
     warm_up()
     # camera_sync's path on a frame with a person (clean-up kernels only run on foreground), as in the node
@@ -140,7 +142,7 @@ def _record(graph, scene, out):
               procs=[proc])
         for stamp, imgs in sets:
             for p, cam, img in zip(pubs, rig, imgs):
-                msg = images.array_to_image_msg(img, "rgb8")
+                msg = messages.array_to_image_msg(img, "rgb8")
                 msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
                 msg.header.frame_id = cam.frame_id
                 p.publish(msg)

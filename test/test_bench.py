@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from silpose_ros.bench import PAPER_TABLE1, _parse_rows, format_table, run_rows
+from silpose_ros.tools.bench import PAPER_TABLE1, _parse_rows, format_table, run_rows
 
 
 def test_paper_table_has_the_16_rows_with_22_dof_test_counts():

@@ -18,8 +18,8 @@ from std_srvs.srv import Trigger  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 
 from ros_helpers import environment, graph_env, spinning_context, wait_for  # noqa: E402
-from silpose_ros import images  # noqa: E402
-from silpose_ros.cameras import load_rig  # noqa: E402
+from silpose_ros.core import images  # noqa: E402
+from silpose_ros.core.cameras import load_rig  # noqa: E402
 
 DOMAIN_ID = "73"
 W, H = 640, 480
@@ -107,7 +107,7 @@ class Harness:
 
 @pytest.fixture(scope="module")
 def graph(ros):
-    from silpose_ros.camera_sync_node import CameraSyncNode
+    from silpose_ros.ros.camera_sync_node import CameraSyncNode
     ctx, exe = ros
     names = load_rig(None).names
     node = CameraSyncNode(context=ctx, parameter_overrides=[
@@ -212,7 +212,7 @@ def test_05_diagnostics(graph):
 
 
 def test_06_silent_camera_is_reported_with_publisher_qos(ros, graph):
-    from silpose_ros.camera_sync_node import CameraSyncNode
+    from silpose_ros.ros.camera_sync_node import CameraSyncNode
     ctx, exe = ros
     _, h = graph
     node = CameraSyncNode(context=ctx, namespace="silent_test", parameter_overrides=[
@@ -238,7 +238,7 @@ def test_06_silent_camera_is_reported_with_publisher_qos(ros, graph):
 
 
 def test_07_bad_parameters_fail_at_start_naming_the_parameter(ros):
-    from silpose_ros.camera_sync_node import CameraSyncNode
+    from silpose_ros.ros.camera_sync_node import CameraSyncNode
     ctx, _ = ros
     with pytest.raises(ParameterException, match="slop"):
         CameraSyncNode(context=ctx, namespace="bad1", parameter_overrides=[Parameter("slop", value=5.0)])
@@ -252,8 +252,8 @@ def test_07_bad_parameters_fail_at_start_naming_the_parameter(ros):
 
 
 def test_08_background_dir_makes_it_ready_at_start(ros, tmp_path):
-    from silpose_ros.background import save_frames
-    from silpose_ros.camera_sync_node import CameraSyncNode
+    from silpose_ros.core.background import save_frames
+    from silpose_ros.ros.camera_sync_node import CameraSyncNode
     ctx, _ = ros
     rng = np.random.default_rng(0)
     for name in ("cam_front_left", "cam_back_left"):
@@ -274,7 +274,7 @@ def test_09_parameter_file_matches_the_declarations(ros):
     from pathlib import Path
 
     from rclpy.parameter import parameter_dict_from_yaml_file
-    from silpose_ros.camera_sync_node import CameraSyncNode
+    from silpose_ros.ros.camera_sync_node import CameraSyncNode
     ctx, _ = ros
     path = Path(__file__).resolve().parents[1] / "config" / "camera_sync.yaml"
     msgs = parameter_dict_from_yaml_file(str(path))

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from silpose_ros.cameras import (CalibrationError, default_rig, downscale_mask, load_camera_info, load_rig,
+from silpose_ros.core.cameras import (CalibrationError, default_rig, downscale_mask, load_camera_info, load_rig,
                                  look_at_rotation, matrix_to_quaternion, quaternion_to_matrix)
 
 DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "camera_info"

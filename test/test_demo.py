@@ -14,14 +14,15 @@ import pytest
 
 pytest.importorskip("rclpy")
 
+from ros_helpers import graph_env  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 DEMO_DOMAIN_ID = "76"
 RUN_DOMAIN_ID = "78"
 
 
 def _env(domain):
-    return dict(os.environ, ROS_DOMAIN_ID=domain, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-                PYTHONUNBUFFERED="1")
+    return dict(os.environ, **graph_env(domain), PYTHONUNBUFFERED="1")
 
 
 def _silpose(*args):
@@ -29,10 +30,10 @@ def _silpose(*args):
 
 
 def test_demo_motion_is_smooth_visible_and_on_the_floor():
-    from silpose_ros.avatar import AvatarModel
-    from silpose_ros.cameras import default_rig
-    from silpose_ros.demo import demo_motion
-    from silpose_ros.poses import fully_visible
+    from silpose_ros.core.avatar import AvatarModel
+    from silpose_ros.core.cameras import default_rig
+    from silpose_ros.tools.demo import demo_motion
+    from silpose_ros.core.poses import fully_visible
     model, rig = AvatarModel.load(), default_rig()
     q = demo_motion(model, rig, 60, seed=5)
     assert q.shape == (60, model.dof)
@@ -57,7 +58,7 @@ def test_demo_runs_end_to_end(tmp_path):
     # exactly the sets the background needs, so no empty set reaches the estimator
     assert "(10 sent," in proc.stdout and "need a silhouette" not in proc.stdout + proc.stderr, proc.stdout
     # --record (sqlite3, written from the executor's threads): the estimates and silhouettes are in the bag
-    from silpose_ros import bag_io
+    from silpose_ros.bag import io as bag_io
     with bag_io.open_reader(bag) as r:
         counts = {n: t.count for n, t in r.topics.items()}
     assert counts["/joint_states"] == 3 and counts["/silhouettes/cam_front_left"] >= 3, counts
@@ -78,7 +79,7 @@ def test_demo_runs_end_to_end(tmp_path):
 
 def test_demo_sets_local_discovery_when_unset(tmp_path):
     env = {k: v for k, v in _env(DEMO_DOMAIN_ID).items() if k not in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
-    code = ("import argparse, os; from silpose_ros import demo; notes = demo._local_discovery(); "
+    code = ("import argparse, os; from silpose_ros.tools import demo; notes = demo._local_discovery(); "
             "print(os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'], os.environ['ROS_DOMAIN_ID'], len(notes))")
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=30)
     assert out.stdout.split() == ["LOCALHOST", "61", "2"], out.stderr

@@ -2,14 +2,14 @@
 import numpy as np
 import pytest
 
-from silpose_ros.anneal import AnnealConfig
-from silpose_ros.anneal_kernel import run_chains
-from silpose_ros.avatar import AvatarModel
-from silpose_ros.cameras import default_rig
-from silpose_ros.estimator import (POSTURE_GROUPS, POSTURE_SWEEPS, PROTOTYPES, EstimatorConfig, PoseEstimator,
+from silpose_ros.core.anneal import AnnealConfig
+from silpose_ros.core.anneal_kernel import run_chains
+from silpose_ros.core.avatar import AvatarModel
+from silpose_ros.core.cameras import default_rig
+from silpose_ros.core.estimator import (POSTURE_GROUPS, POSTURE_SWEEPS, PROTOTYPES, EstimatorConfig, PoseEstimator,
                                    SilhouetteMissing)
-from silpose_ros.poses import sample_poses
-from silpose_ros.raster import render_pose
+from silpose_ros.core.poses import sample_poses
+from silpose_ros.core.raster import render_pose
 
 CHEAP = AnnealConfig(nover=2, nlimit=1, seed=3)
 
@@ -68,8 +68,8 @@ def test_posture_search_never_worsens_and_puts_a_wrong_limb_right(scene):
 def test_a_fit_facing_the_wrong_way_is_turned_round(scene):
     """The winner of the search faces away from the truth: the turned-round check scores the pose turned round
     and refines it, and the refinement ends far lower and near the truth."""
-    from silpose_ros.anneal import Annealer
-    from silpose_ros.anneal_kernel import Chains
+    from silpose_ros.core.anneal import Annealer
+    from silpose_ros.core.anneal_kernel import Chains
 
     model, rig, truth, sils = scene
     est = PoseEstimator(rig, model, EstimatorConfig(anneal=CHEAP))
@@ -173,8 +173,8 @@ def test_a_model_without_a_mirror_image_estimates_without_the_turned_round_check
 
 
 def test_the_posture_search_floor_rule_is_on_floor(scene):
-    from silpose_ros.evaluator import forward_centers
-    from silpose_ros.poses import on_floor
+    from silpose_ros.core.evaluator import forward_centers
+    from silpose_ros.core.poses import on_floor
     model, rig, truth, sils = scene
     q = np.concatenate([truth, np.stack([model.pose(left_knee=1.5, left_hip_pitch=1.0, root_z=0.6)])])
     np.testing.assert_allclose(on_floor(model, q, lambda p: forward_centers(model, p)), on_floor(model, q),
@@ -183,5 +183,5 @@ def test_the_posture_search_floor_rule_is_on_floor(scene):
 
 def test_warmup_runs_every_kernel_without_error():
     """The nodes call it at start and only log a failure, so a broken warm-up would go unnoticed there."""
-    from silpose_ros.estimator import warmup
+    from silpose_ros.core.estimator import warmup
     assert warmup() >= 0.0

@@ -31,12 +31,13 @@ from std_msgs.msg import Float64  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
-from ros_helpers import environment, graph_env, spinning_context, wait_for  # noqa: E402
-from silpose_ros import images  # noqa: E402
-from silpose_ros.avatar import AvatarModel  # noqa: E402
-from silpose_ros.cameras import default_rig  # noqa: E402
-from silpose_ros.demo import demo_motion  # noqa: E402
-from silpose_ros.raster import render_pose  # noqa: E402
+from ros_helpers import domain, environment, graph_env, spinning_context, wait_for  # noqa: E402
+from silpose_ros.core import images
+from silpose_ros.ros import messages  # noqa: E402
+from silpose_ros.core.avatar import AvatarModel  # noqa: E402
+from silpose_ros.core.cameras import default_rig  # noqa: E402
+from silpose_ros.tools.demo import demo_motion  # noqa: E402
+from silpose_ros.core.raster import render_pose  # noqa: E402
 
 DOMAIN_ID = "75"
 CONFIG_DOMAIN_ID = "77"  # parameter-file nodes live apart, so their 'estimator' does not join the main graph
@@ -97,7 +98,7 @@ class Harness:
         for i, (pub, mask) in enumerate(zip(self.pubs, masks)):
             if cameras is not None and i not in cameras:
                 continue
-            msg = images.mask_to_image_msg(mask)
+            msg = messages.mask_to_image_msg(mask)
             if override and i in override:
                 msg = override[i]
             msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nsec
@@ -127,7 +128,7 @@ def next_stamp():
 
 @pytest.fixture(scope="module")
 def graph(ros):
-    from silpose_ros.estimator_node import EstimatorNode
+    from silpose_ros.ros.estimator_node import EstimatorNode
     ctx, exe = ros
     names = default_rig().names
     node = EstimatorNode(context=ctx, parameter_overrides=[
@@ -313,7 +314,7 @@ def test_reset_service(graph):
     (Parameter("body_height", value=4.0), ["'body_height'", "1.0 .. 2.5"]),
 ])
 def test_bad_start_up_values_fail_clearly(ros, override, words):
-    from silpose_ros.estimator_node import EstimatorNode
+    from silpose_ros.ros.estimator_node import EstimatorNode
     ctx, _ = ros
     with pytest.raises(ValueError) as info:
         EstimatorNode(context=ctx, namespace="/bad", parameter_overrides=[override])
@@ -326,12 +327,12 @@ CONFIGS = ["estimator.yaml", "preset_fast.yaml", "preset_balanced.yaml", "preset
 
 @pytest.mark.parametrize("name", CONFIGS)
 def test_parameter_files_load_into_the_nodes(name):
-    from silpose_ros.camera_sync_node import CameraSyncNode
-    from silpose_ros.estimator_node import EstimatorNode
+    from silpose_ros.ros.camera_sync_node import CameraSyncNode
+    from silpose_ros.ros.estimator_node import EstimatorNode
     path = ROOT / "config" / name
     doc = yaml.safe_load(path.read_text())
     ctx = rclpy.context.Context()
-    with environment({"ROS_DOMAIN_ID": CONFIG_DOMAIN_ID}):
+    with environment({"ROS_DOMAIN_ID": domain(CONFIG_DOMAIN_ID)}):
         rclpy.init(context=ctx, args=["test", "--ros-args", "--params-file", str(path)])
     nodes = []
     try:
@@ -367,7 +368,7 @@ def test_presets_follow_table_1():
 
 # ------------------------------------------------------------------------------------------------ sim time
 def test_use_sim_time_outputs_carry_the_simulated_stamps(ros, scene):
-    from silpose_ros.estimator_node import EstimatorNode
+    from silpose_ros.ros.estimator_node import EstimatorNode
     ctx, exe = ros
     model, rig, poses, sils = scene
     node = EstimatorNode(context=ctx, namespace="/sim", parameter_overrides=[
@@ -405,10 +406,10 @@ def test_bad_input_is_reported_and_the_node_keeps_running(graph, scene):
     base = node.counters()
 
     # wrong encoding on one camera: that set never completes, the others' images wait in the buffer
-    rgb = images.array_to_image_msg(np.zeros((RES[1], RES[0], 3), np.uint8), "rgb8")
+    rgb = messages.array_to_image_msg(np.zeros((RES[1], RES[0], 3), np.uint8), "rgb8")
     h.publish(sils[0], next_stamp(), override={1: rgb})
     # wrong size on another
-    small = images.mask_to_image_msg(np.zeros((60, 80), bool))
+    small = messages.mask_to_image_msg(np.zeros((60, 80), bool))
     h.publish(sils[0], next_stamp(), override={2: small})
     assert wait_for(lambda: node.counters()["unsupported_encoding"]["cam_front_right"]
                     > base["unsupported_encoding"]["cam_front_right"]
@@ -457,23 +458,23 @@ def test_a_warning_then_malformed_silhouettes_never_stop_the_worker(graph, scene
     logged, and the node goes on estimating."""
     node, h = graph
     model, rig, poses, sils = scene
-    rgb = images.array_to_image_msg(np.zeros((RES[1], RES[0], 3), np.uint8), "rgb8")
+    rgb = messages.array_to_image_msg(np.zeros((RES[1], RES[0], 3), np.uint8), "rgb8")
     h.publish(sils[0], next_stamp(), override={0: rgb})
     assert wait_for(lambda: h.log_matching("mono8", "rgb8", level=Log.WARN), timeout=5.0)
 
     as_8uc1 = []
     for m in sils[0]:
-        msg = images.mask_to_image_msg(m)
+        msg = messages.mask_to_image_msg(m)
         msg.encoding = "8UC1"
         as_8uc1.append(msg)
     stamp = next_stamp()
     h.publish(sils[0], stamp, override=dict(enumerate(as_8uc1)))
     assert wait_for(lambda: h.joint_state(stamp) is not None, timeout=30.0), "8UC1 silhouettes not estimated"
 
-    good = images.mask_to_image_msg(sils[0][3])
-    short = images.mask_to_image_msg(sils[0][3])
+    good = messages.mask_to_image_msg(sils[0][3])
+    short = messages.mask_to_image_msg(sils[0][3])
     short.data = good.data[: RES[0] * (RES[1] - 1)]
-    narrow = images.mask_to_image_msg(sils[0][3])
+    narrow = messages.mask_to_image_msg(sils[0][3])
     narrow.step = RES[0] // 2
     for bad in (short, narrow):
         before = node.counters().get("processing_errors", 0)
@@ -551,7 +552,7 @@ def test_best_effort_input_through_qos_overrides(ros, scene):
     """Reliable by default; a best-effort source (sensor-data publishers) is reached with the standard
     qos_overrides parameters, no code change."""
     from rclpy.qos import qos_profile_sensor_data
-    from silpose_ros.estimator_node import EstimatorNode
+    from silpose_ros.ros.estimator_node import EstimatorNode
     ctx, exe = ros
     names = default_rig().names
     overrides = [Parameter(f"qos_overrides./qos/silhouettes/{n}.subscription.reliability", value="best_effort")

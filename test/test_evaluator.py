@@ -15,11 +15,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from silpose_ros import evaluator, raster, residual
-from silpose_ros.avatar import AvatarModel
-from silpose_ros.cameras import Rig, default_rig, look_at_rotation
-from silpose_ros.evaluator import SilhouetteEvaluator
-from silpose_ros.poses import sample_poses
+from silpose_ros.core import evaluator, raster, residual
+from silpose_ros.core.avatar import AvatarModel
+from silpose_ros.core.cameras import Rig, default_rig, look_at_rotation
+from silpose_ros.core.evaluator import SilhouetteEvaluator
+from silpose_ros.core.poses import sample_poses
 
 TOL_RESIDUAL_MAX = 0.04  # |evaluator - exact reference| for any one pose
 TOL_RESIDUAL_MEAN = 0.006
@@ -265,7 +265,7 @@ def test_errors_name_what_is_wrong(model):
 
 
 def test_bench_measure_rows(model):
-    from silpose_ros.bench_evaluator import format_rows, measure
+    from silpose_ros.tools.bench_evaluator import format_rows, measure
     rows = measure(["80x60"], [1, 16], seconds=0.05)
     methods = [r["method"] for r in rows]
     assert methods == ["numpy_raster", "numba_spans", "numba_spans"]

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from silpose_ros import images
-from silpose_ros.images import MalformedImage, UnsupportedEncoding, decode_image, encode_image, encode_mask
+from silpose_ros.core import images
+from silpose_ros.core.images import MalformedImage, UnsupportedEncoding, decode_image, encode_image, encode_mask
 
 
 def _rgb(h=6, w=8, seed=0):
@@ -109,13 +109,14 @@ def test_encode_mask_is_mono8_0_255():
 
 def test_message_helpers():
     sensor_msgs = pytest.importorskip("sensor_msgs.msg")
+    from silpose_ros.ros import messages
     img = _rgb(4, 6)
-    msg = images.array_to_image_msg(img, "bgr8")
+    msg = messages.array_to_image_msg(img, "bgr8")
     assert isinstance(msg, sensor_msgs.Image) and msg.encoding == "bgr8" and msg.step == 18
     np.testing.assert_array_equal(images.image_msg_to_array(msg), img)
     from std_msgs.msg import Header
     h = Header(frame_id="cam_optical_frame")
     h.stamp.sec, h.stamp.nanosec = 12, 34
-    m = images.mask_to_image_msg(img[..., 0] > 128, h)
+    m = messages.mask_to_image_msg(img[..., 0] > 128, h)
     assert m.header.frame_id == "cam_optical_frame" and m.header.stamp.nanosec == 34
     assert m.encoding == "mono8" and m.step == 6

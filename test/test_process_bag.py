@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from silpose_ros import bag_io as b
-from silpose_ros import process_bag as pb
-from silpose_ros.avatar import AvatarModel
-from silpose_ros.cameras import default_rig
-from silpose_ros.poses import sample_poses
+from silpose_ros.bag import io as b
+from silpose_ros.offline import process_bag as pb
+from silpose_ros.core.avatar import AvatarModel
+from silpose_ros.core.cameras import default_rig
+from silpose_ros.core.poses import sample_poses
 
 REPO = Path(__file__).resolve().parents[1]
 T0 = 1_700_000_000_000_000_000
@@ -38,7 +38,7 @@ def world():
 
 def _render(world, poses, seed=0):
     """Per camera [(stamp, image)]: N_EMPTY frames of the empty room, then one frame per pose."""
-    from silpose_ros.scene import room_images
+    from silpose_ros.sim.scene import room_images
     model, rig = world
     rng = np.random.default_rng(seed)
     frames = {c.name: [] for c in rig}
@@ -290,7 +290,7 @@ def test_bad_messages_are_skipped_and_counted(scene, tmp_path, capsys):
 def test_background_from_files(scene, bags, tmp_path):
     """--background-dir (camera_sync's background_dir layouts): then every set is estimated, the empty ones
     are skipped as having no person."""
-    from silpose_ros.background import save_frames
+    from silpose_ros.core.background import save_frames
     _, frames = scene
     for cam, seq in frames.items():
         save_frames(tmp_path / "bg" / f"{cam}.npz", np.stack([img for _, img in seq[:N_EMPTY]]))
@@ -354,7 +354,7 @@ def long_bag(world, tmp_path_factory):
 
 def _spawn(args):
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    return subprocess.Popen([sys.executable, "-m", "silpose_ros.process_bag", *args], env=env,
+    return subprocess.Popen([sys.executable, "-m", "silpose_ros.offline.process_bag", *args], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
@@ -404,7 +404,7 @@ def test_interrupted_output_is_readable_and_resumes(sig, storage, mode, long_bag
         n_res = reader.topics["/estimator/residual"].count
     assert 2 <= len(got) < len(stamps) and got == stamps[:len(got)] and n_res == len(got)
 
-    res = subprocess.run([sys.executable, "-m", "silpose_ros.process_bag", *args, "--resume", "--json",
+    res = subprocess.run([sys.executable, "-m", "silpose_ros.offline.process_bag", *args, "--resume", "--json",
                           str(tmp_path / "s.json")], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stdout + res.stderr
     s = json.loads((tmp_path / "s.json").read_text())

@@ -3,15 +3,15 @@ and the synthetic room. They need a headless EGL OpenGL context and skip (with t
 import numpy as np
 import pytest
 
-from silpose_ros.avatar import KEYPOINT_NAMES, AvatarModel
-from silpose_ros.cameras import default_rig
+from silpose_ros.core.avatar import KEYPOINT_NAMES, AvatarModel
+from silpose_ros.core.cameras import default_rig
 
 
 def _context_or_skip():
     try:
-        from silpose_ros.render import RendererUnavailable, create_context
+        from silpose_ros.sim.render import RendererUnavailable, create_context
     except ImportError as exc:  # moderngl itself missing
-        pytest.skip(f"silpose_ros.render cannot be imported: {exc}")
+        pytest.skip(f"silpose_ros.sim.render cannot be imported: {exc}")
     try:
         ctx = create_context()
     except RendererUnavailable as exc:
@@ -38,7 +38,7 @@ def rig():
 
 @pytest.fixture(scope="module")
 def renderer(ctx, rig, model):
-    from silpose_ros.render import Renderer
+    from silpose_ros.sim.render import Renderer
     r = Renderer(rig, model, ctx=ctx)
     yield r
     r.release()
@@ -114,7 +114,7 @@ def compare_exact(cam, mask, centers, radii, margin=3):
 
 # ---------------------------------------------------------------------------------------------- projection
 def test_projection_matrix_maps_camera_project_to_pixel_centres(rig):
-    from silpose_ros.render import clip_from_world
+    from silpose_ros.sim.render import clip_from_world
     cam = rig[0]
     pts = np.random.default_rng(0).uniform(rig.volume.lower, rig.volume.upper, (50, 3))
     uv, _ = cam.project(pts)
@@ -128,7 +128,7 @@ def test_projection_matrix_maps_camera_project_to_pixel_centres(rig):
 @pytest.mark.parametrize("resolution", ["640x480", "160x120"])
 def test_rendered_point_lands_on_projected_pixel(ctx, resolution):
     """A tiny sphere (0.3 px) around the back-projection of (u, v) lights exactly pixel round(u, v)."""
-    from silpose_ros.render import Renderer
+    from silpose_ros.sim.render import Renderer
     rig = default_rig(resolution)
     cam = rig[1]
     W, H = cam.width, cam.height
@@ -148,7 +148,7 @@ def test_rendered_point_lands_on_projected_pixel(ctx, resolution):
 
 
 def test_small_sphere_centroid_matches_projection(ctx, rig):
-    from silpose_ros.render import Renderer
+    from silpose_ros.sim.render import Renderer
     ball = ball_model(0.06)
     centres = np.array([[0.0, 0.0, 1.0], [1.7, -0.8, 0.3], [-2.2, 1.0, 1.8], [2.4, 1.1, 0.1]])
     with Renderer(rig, ball, ctx=ctx) as r:
@@ -204,7 +204,7 @@ def test_silhouettes_batch_equals_single(renderer, model):
 
 
 def test_low_resolution_silhouette(ctx, model):
-    from silpose_ros.render import Renderer
+    from silpose_ros.sim.render import Renderer
     rig = default_rig("160x120")
     pose = pose_a(model)
     kin = model.forward(pose)
@@ -219,7 +219,7 @@ def test_low_resolution_silhouette(ctx, model):
 @pytest.fixture(scope="module")
 def small(ctx, model):
     """A 320x240 rig and renderer: image-level checks need no more pixels."""
-    from silpose_ros.render import Renderer
+    from silpose_ros.sim.render import Renderer
     rig = default_rig("320x240")
     r = Renderer(rig, model, ctx=ctx)
     yield rig, r
@@ -282,7 +282,7 @@ def test_bad_inputs(renderer, model):
 # ---------------------------------------------------------------------------------------------- room images
 @pytest.fixture(scope="module")
 def scene(ctx, rig, model):
-    from silpose_ros.scene import SceneRenderer
+    from silpose_ros.sim.scene import SceneRenderer
     s = SceneRenderer(rig, model, ctx=ctx)
     yield s
     s.release()
@@ -320,7 +320,7 @@ def test_room_noise_is_seeded(scene, model):
 
 
 def test_room_images_function_and_empty_room_is_textured(ctx, rig):
-    from silpose_ros.scene import room_images
+    from silpose_ros.sim.scene import room_images
     imgs = room_images(rig, None, rng=1, noise_sigma=0.0)
     again = room_images(rig, None, rng=2, noise_sigma=0.0)
     assert len(imgs) == len(rig)

@@ -4,9 +4,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from silpose_ros import raster, residual
-from silpose_ros.avatar import AvatarModel
-from silpose_ros.cameras import default_rig, look_at_rotation
+from silpose_ros.core import raster, residual
+from silpose_ros.core.avatar import AvatarModel
+from silpose_ros.core.cameras import default_rig, look_at_rotation
 
 
 def _m(rows):

@@ -1,7 +1,7 @@
 """Approximate-time synchroniser, without ROS."""
 import pytest
 
-from silpose_ros.sync import (DUPLICATE, LATE, QUEUE_FULL, RESET, SUPERSEDED, UNMATCHED,
+from silpose_ros.pipeline.sets import (DUPLICATE, LATE, QUEUE_FULL, RESET, SUPERSEDED, UNMATCHED,
                               ApproximateTimeSynchronizer, stamp_to_ns)
 
 MS = 1_000_000

@@ -11,7 +11,7 @@ metadata version 8 (the version Jazzy's rosbag2 writes and reads). Interruption 
 
 Image decoding (``image_to_array``, ``compressed_to_array``) turns ``sensor_msgs/Image`` and
 ``sensor_msgs/CompressedImage`` into numpy arrays: ``(H, W)`` uint8/uint16 for mono, ``(H, W, 3)`` uint8 RGB
-for colour. Raw images go through ``silpose_ros.images.decode_image``, the decoder the live nodes use.
+for colour. Raw images go through ``silpose_ros.core.images.decode_image``, the decoder the live nodes use.
 """
 from __future__ import annotations
 
@@ -43,7 +43,7 @@ try:  # rosbags is a hard dependency of the package; keep the import error reada
     from rosbags.rosbag2.metadata import dump_qos_v8, parse_qos
     from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 except ImportError as err:  # pragma: no cover
-    raise ImportError(f"silpose_ros.bag_io needs the 'rosbags' package (pip install rosbags): {err}") from err
+    raise ImportError(f"silpose_ros.bag.io needs the 'rosbags' package (pip install rosbags): {err}") from err
 
 from ruamel.yaml import YAML
 
@@ -387,7 +387,7 @@ class BagReader:
                 side = f.with_name(f.name + suffix)
                 if side.exists() and side.stat().st_size > 0:
                     self.warnings.append(f"{side.name} exists: the writer of {f.name} did not finish; "
-                                         "run silpose_ros.bag_io.repair() on a copy you may modify")
+                                         "run silpose_ros.bag.io.repair() on a copy you may modify")
         if self.metadata is not None:
             listed = int(self.metadata["rosbag2_bagfile_information"].get("message_count", 0) or 0)
             if listed != self.message_count:
@@ -505,7 +505,7 @@ def _check_mcap_complete(f: Path):
         raise BagError(f"{f}: not an MCAP file (bad magic)")
     if tail != _MCAP_MAGIC or size < 8 + 37:
         raise BagError(f"{f}: MCAP footer missing — the file is truncated (its writer was interrupted); "
-                       "silpose_ros.bag_io.repair(bag_dir) rewrites it with every complete message")
+                       "silpose_ros.bag.io.repair(bag_dir) rewrites it with every complete message")
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -521,11 +521,11 @@ def _as_bytes(data) -> np.ndarray:
 def image_to_array(msg) -> np.ndarray:
     """``sensor_msgs/Image`` -> ``(H, W)`` mono (uint8; uint16 for mono16) or ``(H, W, 3)`` uint8 RGB.
 
-    The decoding is ``silpose_ros.images.decode_image`` (the live nodes use the same function): mono8, mono16,
+    The decoding is ``silpose_ros.core.images.decode_image`` (the live nodes use the same function): mono8, mono16,
     rgb8, bgr8, rgba8, bgra8 (alpha dropped), yuv422/uyvy, yuv422_yuy2/yuyv; ``step`` and ``is_bigendian``
     honoured. Works for rosbags and rclpy message objects. Raises ImageDecodeError.
     """
-    from silpose_ros import images
+    from silpose_ros.core import images
 
     try:
         return images.decode_image(msg.height, msg.width, str(msg.encoding), msg.step, _as_bytes(msg.data),

@@ -166,13 +166,13 @@ class Settings:
     estimator: dict = field(default_factory=dict)  # EstimatorConfig fields other than resolution/mode/anneal
 
     def estimator_config(self):
-        from .anneal import AnnealConfig
-        from .estimator import EstimatorConfig
+        from silpose_ros.core.anneal import AnnealConfig
+        from silpose_ros.core.estimator import EstimatorConfig
         return EstimatorConfig(resolution=self.resolution, mode=self.mode, anneal=AnnealConfig(**self.anneal),
                                **self.estimator).validate()
 
     def background_params(self):
-        from .background import BackgroundParams
+        from silpose_ros.core.background import BackgroundParams
         return BackgroundParams(**self.background).validated()
 
 
@@ -200,10 +200,10 @@ def _agree(name: str, sync: dict, est: dict, cli, empty=("", None)):
 
 
 def resolve_settings(args) -> tuple[Settings, list[str]]:
-    from .anneal import AnnealConfig
-    from .background import BackgroundError
-    from .cameras import parse_resolution
-    from .estimator import MODES
+    from silpose_ros.core.anneal import AnnealConfig
+    from silpose_ros.core.background import BackgroundError
+    from silpose_ros.core.cameras import parse_resolution
+    from silpose_ros.core.estimator import MODES
 
     sync, est, notes = read_param_files(args.params)
     s = Settings()
@@ -286,9 +286,9 @@ def resolve_settings(args) -> tuple[Settings, list[str]]:
 # ================================================================================================ per set
 def keypoint_markers(names, keypoints: np.ndarray, stamp_ns: int, frame_id: str):
     """``visualization_msgs/MarkerArray`` laid out as the estimator node's ``~/keypoints``
-    (:func:`silpose_ros.markers.keypoint_marker_specs`)."""
-    from . import bag_io
-    from .markers import keypoint_marker_specs
+    (:func:`silpose_ros.core.markers.keypoint_marker_specs`)."""
+    from silpose_ros.bag import io as bag_io
+    from silpose_ros.core.markers import keypoint_marker_specs
     markers = []
     for spec in keypoint_marker_specs(names, keypoints):
         m = bag_io.marker_msg(spec.points, stamp_ns, frame_id, ns=spec.ns, marker_id=spec.id, kind=spec.type,
@@ -342,7 +342,7 @@ class ProcessorSpec:
 
 
 def load_cameras(rig_file: str | None, names: list[str] | None):
-    from .cameras import CalibrationError, load_rig
+    from silpose_ros.core.cameras import CalibrationError, load_rig
     try:
         rig = load_rig(rig_file)
     except CalibrationError as exc:
@@ -362,10 +362,10 @@ class SetProcessor:
     def __init__(self, spec: ProcessorSpec):
         from rosbags.typesys import Stores, get_typestore
 
-        from .avatar import AvatarModel
-        from .background import SilhouetteExtractor
-        from .estimator import PoseEstimator
-        from .evaluator import SilhouetteEvaluator
+        from silpose_ros.core.avatar import AvatarModel
+        from silpose_ros.core.background import SilhouetteExtractor
+        from silpose_ros.core.estimator import PoseEstimator
+        from silpose_ros.core.evaluator import SilhouetteEvaluator
 
         self.spec = spec
         rig = load_cameras(spec.rig_file, spec.cameras)
@@ -386,9 +386,9 @@ class SetProcessor:
         return decode_item(self.typestore, msgtype, item)
 
     def process(self, task: SetTask) -> FrameResult:
-        from . import bag_io
-        from .background import BackgroundSizeError, silhouettes_from_images
-        from .estimator import SilhouetteMissing
+        from silpose_ros.bag import io as bag_io
+        from silpose_ros.core.background import BackgroundSizeError, silhouettes_from_images
+        from silpose_ros.core.estimator import SilhouetteMissing
 
         t0 = time.perf_counter()
         r = FrameResult(task.index, task.stamp_ns, "ok")
@@ -421,7 +421,7 @@ class SetProcessor:
             r.pose, r.residual, r.keypoints = e.pose, float(e.residual), e.keypoints
             r.evaluations, r.seconds = int(e.evaluations), float(e.seconds)
             if self.spec.residual_image:
-                from .residual import residual_image, tile
+                from silpose_ros.core.residual import residual_image, tile
                 rendered = self.estimator.evaluator.spans_masks(e.pose)
                 r.residual_image = tile([residual_image(o, s) for o, s in zip(masks, rendered)])
             return r
@@ -434,7 +434,7 @@ class SetProcessor:
 
 def decode_item(typestore, msgtype: str, item) -> np.ndarray:
     """An Image / CompressedImage (serialised or deserialised) -> array; raises bag_io.ImageDecodeError."""
-    from . import bag_io
+    from silpose_ros.bag import io as bag_io
     msg = item
     if isinstance(item, (bytes, bytearray, memoryview)):
         try:
@@ -481,7 +481,7 @@ class CameraTopic:
 
 def find_camera_topics(bag, cameras, pattern: str) -> list[CameraTopic]:
     """The image topic of each camera: ``<pattern>`` (Image) or ``<pattern>/compressed`` (CompressedImage)."""
-    from . import bag_io
+    from silpose_ros.bag import io as bag_io
     topics = bag.topics
     out, missing = [], []
     for cam in cameras:
@@ -505,7 +505,7 @@ class SetReader:
     """Image messages of the camera topics -> synchronised sets, with camera_sync's pre-sync checks."""
 
     def __init__(self, bag, ctopics: list[CameraTopic], rig, slop: float, queue_size: int, keep: str):
-        from .sync import ApproximateTimeSynchronizer
+        from silpose_ros.pipeline.sets import ApproximateTimeSynchronizer
         self.bag, self.ctopics, self.rig = bag, ctopics, rig
         self.keep = keep  # 'bytes' (send to worker processes) or 'msg'
         self.by_topic = {ct.topic: i for i, ct in enumerate(ctopics)}
@@ -518,7 +518,8 @@ class SetReader:
         self.read_error: str | None = None
 
     def sets(self, start_ns=None, stop_ns=None):
-        from . import bag_io, images
+        from silpose_ros.bag import io as bag_io
+        from silpose_ros.core import images
         it = self.bag.messages([ct.topic for ct in self.ctopics], start_ns=start_ns, stop_ns=stop_ns)
         while True:
             try:
@@ -569,7 +570,7 @@ class SetReader:
 # ================================================================================================ background
 def learn_background(settings: Settings, bag, ctopics, rig, processor_for_decode) -> tuple[list, set, str]:
     """(BackgroundModel per camera, stamps of the sets used, description)."""
-    from .background import BackgroundError, BackgroundModel, SilhouetteExtractor, load_camera_backgrounds
+    from silpose_ros.core.background import BackgroundError, BackgroundModel, SilhouetteExtractor, load_camera_backgrounds
     params = settings.background_params()
     names = [c.name for c in rig]
     w, h = settings.resolution
@@ -635,7 +636,7 @@ def learn_background(settings: Settings, bag, ctopics, rig, processor_for_decode
 
 # ================================================================================================ output
 def output_topics(rig, settings: Settings, silhouettes: bool, residual_images: bool) -> dict[str, str]:
-    from . import bag_io
+    from silpose_ros.bag import io as bag_io
     t = {JOINT_STATES: "sensor_msgs/msg/JointState", RESIDUAL: "std_msgs/msg/Float64",
          KEYPOINTS: "visualization_msgs/msg/MarkerArray"}
     if residual_images:
@@ -652,7 +653,7 @@ def silhouette_topic(settings: Settings, camera: str) -> str:
 
 def write_frame(writer, r: FrameResult, model, rig, settings: Settings) -> None:
     """Estimated frames: joint_states first, silhouettes last (``_Resume`` relies on the order)."""
-    from . import bag_io
+    from silpose_ros.bag import io as bag_io
     t = r.stamp_ns
     frame = settings.world_frame
     if r.status == "ok":
@@ -692,7 +693,7 @@ class _Resume:
     """
 
     def __init__(self, out: Path, expected_topics: dict[str, str], storage_opt: str | None):
-        from . import bag_io
+        from silpose_ros.bag import io as bag_io
         self.out = out
         self.tmp = out.with_name(out.name + ".resume-tmp")
         self.old = out.with_name(out.name + ".resume-old")
@@ -914,7 +915,7 @@ class _SignalGuard:
 def check_output_location(inp: Path, out: Path) -> None:
     """Refuse, before any work, an OUTPUT that is, holds or lies inside INPUT (whatever --overwrite says); the
     rule is bag_io's (beside a bare .db3/.mcap is fine), on the paths with links resolved."""
-    from . import bag_io
+    from silpose_ros.bag import io as bag_io
     if bag_io.overlaps_input(out.resolve(), inp.resolve()):
         raise ProcessBagError(f"refusing to write {out}: it would overwrite or write into the input {inp}")
 
@@ -936,8 +937,8 @@ def run(args) -> int:
 
 
 def _run(args, guard) -> int:
-    from . import bag_io
-    from .avatar import AvatarError, AvatarModel
+    from silpose_ros.bag import io as bag_io
+    from silpose_ros.core.avatar import AvatarError, AvatarModel
 
     t_start = time.monotonic()
     settings, notes = resolve_settings(args)
@@ -970,7 +971,7 @@ def _run(args, guard) -> int:
 
 
 def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) -> int:
-    from . import bag_io
+    from silpose_ros.bag import io as bag_io
 
     for w in bag.warnings:
         print(f"{PROG}: warning: input: {w}", file=sys.stderr)

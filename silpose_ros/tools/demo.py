@@ -6,7 +6,7 @@
 Three nodes share one MultiThreadedExecutor and talk over DDS on loopback:
 
 - ``demo_cameras``, a stand-in for four camera drivers: 640x480 rgb8 images of the textured room
-  (:func:`silpose_ros.scene.room_images`) on ``<camera>/image_raw`` for the default rig's cameras, one stamp
+  (:func:`silpose_ros.sim.scene.room_images`) on ``<camera>/image_raw`` for the default rig's cameras, one stamp
   per set, ``frame_id`` = the camera's optical frame. First empty-room frames, from which camera_sync learns its
   background (``learn_background_on_start``), then the avatar moving through a built-in seeded motion
   (:func:`demo_motion`: walking along a loop, turning with the path, swinging and now and then waving the arms,
@@ -58,7 +58,7 @@ def demo_motion(model, rig, n_frames: int, seed: int = 0, dt: float = FRAME_INTE
     knees flex in the swing, arms swing against the legs, the spine counter-rotates. One arm waves now and then
     (raised sideways, elbow oscillating), blended in and out smoothly.
     """
-    from .poses import fully_visible, on_floor
+    from silpose_ros.core.poses import fully_visible, on_floor
     rng = np.random.default_rng(seed)
     cx, cy = rig.volume.center[:2]
     ax, ay = rng.uniform(0.9, 1.3), rng.uniform(0.45, 0.65)
@@ -176,10 +176,10 @@ class _Demo:
         from rclpy.logging import LoggingSeverity
         from rclpy.parameter import Parameter
 
-        from .avatar import AvatarModel
-        from .camera_sync_node import CameraSyncNode
-        from .cameras import default_rig, parse_resolution
-        from .estimator_node import EstimatorNode
+        from silpose_ros.core.avatar import AvatarModel
+        from silpose_ros.ros.camera_sync_node import CameraSyncNode
+        from silpose_ros.core.cameras import default_rig, parse_resolution
+        from silpose_ros.ros.estimator_node import EstimatorNode
 
         a = self.args
         self.resolution = parse_resolution(a.resolution)
@@ -216,7 +216,7 @@ class _Demo:
     def _open_bag(self):
         if not self.args.record:
             return None
-        from .bag_io import ThreadedBagWriter
+        from silpose_ros.bag.io import ThreadedBagWriter
         # the recorder's callbacks run on the executor's threads; sqlite3 wants one thread
         return ThreadedBagWriter(self.args.record, storage=self.args.storage)
 
@@ -267,7 +267,7 @@ class _Demo:
                 _err("silpose demo: the nodes did not discover each other within 30 s (is DDS on loopback "
                      "blocked?)")
                 return 1
-            from .scene import room_images
+            from silpose_ros.sim.scene import room_images
             rng = np.random.default_rng(a.seed)
             motion = demo_motion(self.model, self.rig, a.frames, seed=a.seed)
             # --- background: empty-room sets until camera_sync has learnt its model
@@ -317,7 +317,7 @@ class _Demo:
         return 0 if summary["frames_estimated"] == a.frames or (a.rate > 0 and records) else 1
 
     def _motion(self, motion, rng):
-        from .scene import room_images
+        from silpose_ros.sim.scene import room_images
         a = self.args
         records, kept, published = [], [], []
         next_images = room_images(self.rig, motion[0], rng, model=self.model)
@@ -463,8 +463,8 @@ class _Demo:
     def _figure(self, kept_item) -> str | None:
         import cv2
 
-        from .render import Renderer
-        from .residual import residual_image
+        from silpose_ros.sim.render import Renderer
+        from silpose_ros.core.residual import residual_image
         k, stamp_ns, imgs, truth = kept_item
         js = self.stand_in.estimate_for(stamp_ns)
         pose = np.array(js["position"])
@@ -514,7 +514,7 @@ class _CameraStandIn:
         from std_msgs.msg import Float64
         from visualization_msgs.msg import MarkerArray
 
-        from . import images
+        from silpose_ros.core import images
 
         class CameraStandIn(Node):
             def __init__(self):

@@ -1,7 +1,7 @@
 """OpenGL (moderngl) rendering of the avatar: exact-silhouette masks, shaded views and overlays. No ROS here.
 
 Used for the ground-truth silhouettes of the paper-reproduction benchmark, for figures and overlays, and (through
-``silpose_ros.scene``) for the synthetic camera images of the live demo. The estimator's own residual does not
+``silpose_ros.sim.scene``) for the synthetic camera images of the live demo. The estimator's own residual does not
 render meshes (see DESIGN.md: analytic scanline spans are far faster on a CPU); this module is the reference
 picture of the same shape.
 
@@ -33,8 +33,8 @@ from typing import Sequence
 
 import numpy as np
 
-from .avatar import AvatarModel
-from .cameras import Camera, Rig
+from silpose_ros.core.avatar import AvatarModel
+from silpose_ros.core.cameras import Camera, Rig
 
 
 class RendererUnavailable(RuntimeError):
@@ -330,7 +330,7 @@ class _Tiles:
 
 
 class GLRenderer:
-    """The GL set-up :class:`Renderer` and :class:`silpose_ros.scene.SceneRenderer` share: a standalone context
+    """The GL set-up :class:`Renderer` and :class:`silpose_ros.sim.scene.SceneRenderer` share: a standalone context
     of their own or the given one (with that context's lock), the multisample count the context allows, the
     cameras' projection matrices, sphere uploads; ``release()`` (also on leaving a ``with`` block) frees what
     :meth:`_release_gl` names and an own context."""
@@ -379,7 +379,7 @@ class Renderer(GLRenderer):
 
     ``samples`` is the multisample count of shaded and overlay images (0 or 1: none); masks never use it.
     ``max_error_px`` bounds the tessellation error of silhouettes (see the module notes). One standalone EGL
-    context per renderer (or the given ``ctx``, shared with e.g. a :class:`~silpose_ros.scene.SceneRenderer`);
+    context per renderer (or the given ``ctx``, shared with e.g. a :class:`~silpose_ros.sim.scene.SceneRenderer`);
     calls are serialised by the context's lock and make the context current on the calling thread, so renderers
     may be used from worker threads.
     """

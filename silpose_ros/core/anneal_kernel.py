@@ -1,6 +1,6 @@
 """The annealing chain compiled with the silhouette energy: the paper's schedule without Python in the loop.
 
-:class:`silpose_ros.anneal.Annealer` is the reference: generic energy, speculative batches, readable. For the
+:class:`silpose_ros.core.anneal.Annealer` is the reference: generic energy, speculative batches, readable. For the
 silhouette residual the per-proposal Python work (building a batch, calling the evaluator, bookkeeping) costs
 more than evaluating the pose, so this module runs whole chains inside numba: proposal, forward kinematics,
 span evaluation and the Metropolis decision in one compiled loop, several chains in parallel over numba's
@@ -16,8 +16,8 @@ import time
 import numpy as np
 from numba import njit, prange
 
-from .anneal import AnnealConfig, AnnealResult, StepStats, _RandomStream
-from .evaluator import SilhouetteEvaluator, _residual, _scratch
+from silpose_ros.core.anneal import AnnealConfig, AnnealResult, StepStats, _RandomStream
+from silpose_ros.core.evaluator import SilhouetteEvaluator, _residual, _scratch
 
 MAX_TRACE = 8192
 

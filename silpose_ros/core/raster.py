@@ -10,7 +10,7 @@ clipped stationary point, which has a closed form (see :func:`_line_cover`). Tha
 approximation of the projected outline; the fast evaluator's disc approximation is measured against it.
 
 This is the oracle for tests and the renderer for synthetic ground truth; it is far too slow for the annealer
-(use :class:`silpose_ros.evaluator.SilhouetteEvaluator`).
+(use :class:`silpose_ros.core.evaluator.SilhouetteEvaluator`).
 """
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """estimator: synchronised silhouettes -> avatar pose by simulated annealing -> sensor_msgs/JointState.
 
-A thin rclpy shell around :class:`silpose_ros.estimator.PoseEstimator`: the node translates messages and
+A thin rclpy shell around :class:`silpose_ros.core.estimator.PoseEstimator`: the node translates messages and
 parameters, the core does the work (and runs without ROS in ``silpose process-bag`` and ``silpose bench``).
 
 Topics
@@ -58,15 +58,16 @@ from std_msgs.msg import ColorRGBA, Float64
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
-from . import images
-from .anneal import AnnealConfig
-from .avatar import AvatarError, AvatarModel
-from .cameras import CalibrationError, load_rig, parse_resolution
-from .estimator import MODES, EstimatorConfig, PoseEstimator, SilhouetteMissing
-from .markers import keypoint_marker_specs
-from .node_common import (ThrottledWarnings, descriptor, diagnostic_array, diagnostic_status, policy_name,
+from silpose_ros.core import images
+from silpose_ros.ros import messages
+from silpose_ros.core.anneal import AnnealConfig
+from silpose_ros.core.avatar import AvatarError, AvatarModel
+from silpose_ros.core.cameras import CalibrationError, load_rig, parse_resolution
+from silpose_ros.core.estimator import MODES, EstimatorConfig, PoseEstimator, SilhouetteMissing
+from silpose_ros.core.markers import keypoint_marker_specs
+from silpose_ros.ros.common import (ThrottledWarnings, descriptor, diagnostic_array, diagnostic_status, policy_name,
                           reliable_qos, run_node)
-from .residual import residual_image, tile
+from silpose_ros.core.residual import residual_image, tile
 
 NODE_NAME = "estimator"
 FRAME_POLICIES = ("latest", "all")
@@ -432,7 +433,7 @@ class EstimatorNode(ThrottledWarnings, Node):
     # ----------------------------------------------------------------------------------- worker
     def _work_loop(self) -> None:
         try:
-            from .estimator import warmup
+            from silpose_ros.core.estimator import warmup
             seconds = warmup()  # compile or load the kernels now rather than on the first frame
             if seconds > 2.0:  # a compile, not a cache load: say why the first pose was late
                 self.get_logger().info(f"compiled the estimator's kernels in {seconds:.0f} s (numba caches them on "
@@ -493,7 +494,7 @@ class EstimatorNode(ThrottledWarnings, Node):
         if self._publish_image and self._image_pub.get_subscription_count() > 0:
             rendered = self._estimator.evaluator.spans_masks(estimate.pose)
             strip = tile([residual_image(o, r) for o, r in zip(masks, rendered)])
-            img = images.array_to_image_msg(strip, "rgb8")
+            img = messages.array_to_image_msg(strip, "rgb8")
             img.header.stamp = stamp
             img.header.frame_id = self._world_frame
             self._image_pub.publish(img)

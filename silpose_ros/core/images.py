@@ -9,8 +9,9 @@ Conventions:
   (BT.601, limited range).
 
 The pure functions take and return plain fields ``(height, width, encoding, step, data)`` so they are testable
-without a ROS graph; :func:`image_msg_to_array` and :func:`mask_to_image_msg` are thin wrappers for message
-objects (the latter imports sensor_msgs lazily).
+without a ROS graph; :func:`image_msg_to_array` and :func:`fill_image_msg` work on
+any object with the message's fields, so no message class is imported here (``silpose_ros.ros.messages`` builds
+the rclpy messages).
 """
 from __future__ import annotations
 
@@ -186,20 +187,3 @@ def fill_image_msg(msg, fields: ImageFields):
     msg.height, msg.width, msg.encoding = fields.height, fields.width, fields.encoding
     msg.is_bigendian, msg.step, msg.data = fields.is_bigendian, fields.step, fields.data
     return msg
-
-
-def array_to_image_msg(image: np.ndarray, encoding: str, header=None):
-    from sensor_msgs.msg import Image
-    msg = Image()
-    if header is not None:
-        msg.header = header
-    return fill_image_msg(msg, encode_image(image, encoding))
-
-
-def mask_to_image_msg(mask: np.ndarray, header=None):
-    """A mask -> sensor_msgs/Image mono8 0/255, step = width, with the given header."""
-    from sensor_msgs.msg import Image
-    msg = Image()
-    if header is not None:
-        msg.header = header
-    return fill_image_msg(msg, encode_mask(mask))

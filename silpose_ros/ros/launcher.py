@@ -28,7 +28,7 @@ def share_dirs() -> list[Path]:
     except Exception:  # noqa: BLE001 - not a ROS install, or the package is not in its index
         pass
     dirs.append(Path(sys.prefix) / "share" / PACKAGE)
-    dirs.append(Path(__file__).resolve().parents[1])  # source checkout / editable install
+    dirs.append(Path(__file__).resolve().parents[2])  # source checkout / editable install
     return dirs
 
 
@@ -68,9 +68,9 @@ def run(args) -> int:
     from rclpy.exceptions import ParameterException
     from rclpy.parameter import Parameter
 
-    from .camera_sync_node import CameraSyncNode
-    from .estimator_node import EstimatorNode
-    from .node_common import enable_stack_dumps
+    from silpose_ros.ros.camera_sync_node import CameraSyncNode
+    from silpose_ros.ros.estimator_node import EstimatorNode
+    from silpose_ros.ros.common import enable_stack_dumps
 
     enable_stack_dumps()
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .avatar import AvatarModel
+from silpose_ros.core.avatar import AvatarModel
 
 
 def add_arguments(parser):

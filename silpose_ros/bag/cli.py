@@ -8,11 +8,11 @@ import signal
 import sys
 import threading
 
-from .cli import split_ros_args
+from silpose_ros.cli import split_ros_args
 
 
 def main(prog: str, doc: str, add_arguments, run, argv=None) -> int:
-    """A subcommand run on its own (``python -m silpose_ros.bag_play``): arguments after ``--ros-args`` go to
+    """A subcommand run on its own (``python -m silpose_ros.bag.play``): arguments after ``--ros-args`` go to
     ROS as ``args.ros_args``."""
     parser = argparse.ArgumentParser(prog=prog, description=doc.splitlines()[0])
     add_arguments(parser)

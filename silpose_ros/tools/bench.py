@@ -17,11 +17,11 @@ import sys
 import time
 import numpy as np
 
-from .anneal import AnnealConfig
-from .avatar import AvatarModel
-from .cameras import default_rig, downscale_mask
-from .estimator import EstimatorConfig, PoseEstimator
-from .poses import sample_poses
+from silpose_ros.core.anneal import AnnealConfig
+from silpose_ros.core.avatar import AvatarModel
+from silpose_ros.core.cameras import default_rig, downscale_mask
+from silpose_ros.core.estimator import EstimatorConfig, PoseEstimator
+from silpose_ros.core.poses import sample_poses
 
 # Paper, Table 1: (width, height, nover, nlimit, max tests per step, seconds, temperature steps,
 # silhouette residual, positional residual cm). Measured on a 3.07 GHz Core i7 with a GeForce GTX 470.
@@ -68,14 +68,14 @@ def _truth_silhouettes(rig, model, poses, which):
     """640x480 ground-truth masks per pose, and the name of the renderer that made them."""
     if which in ("auto", "gl"):
         try:
-            from .render import Renderer
+            from silpose_ros.sim.render import Renderer
             renderer = Renderer(rig, model)
             return [renderer.silhouettes(q) for q in poses], "opengl"
         except Exception as exc:  # noqa: BLE001 - any failure to get a GL context falls back below
             if which == "gl":
                 raise SystemExit(f"silpose bench: the OpenGL renderer is unavailable: {exc}")
             print(f"note: OpenGL renderer unavailable ({exc}); using the exact CPU ray caster", file=sys.stderr)
-    from .raster import render_pose
+    from silpose_ros.core.raster import render_pose
     return [render_pose(rig, model, q) for q in poses], "exact-cpu"
 
 
@@ -201,7 +201,7 @@ def run(args) -> int:
     print(format_table(result_rows))
     evaluator_rows = None
     if args.evaluator:
-        from .bench_evaluator import format_rows, measure
+        from silpose_ros.tools.bench_evaluator import format_rows, measure
         evaluator_rows = measure([(80, 60), (160, 120), (320, 240), (640, 480)])
         print("\nEvaluator throughput (4 cameras):")
         print(format_rows(evaluator_rows))

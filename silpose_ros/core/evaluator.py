@@ -1,16 +1,16 @@
 """The fast silhouette evaluator: the annealer's hot loop. numba on the CPU; no masks, no OpenGL.
 
 For a batch of poses it returns the pooled silhouette residual ``|r XOR s| / |r OR s|`` (the reading of Eq. 1 in
-:func:`silpose_ros.residual.silhouette_residual`) against the observed silhouettes set with
+:func:`silpose_ros.core.residual.silhouette_residual`) against the observed silhouettes set with
 :meth:`SilhouetteEvaluator.set_observation`. Method (DESIGN.md, "What measurements here showed"):
 
-1. Forward kinematics inside numba from flat arrays taken from the :class:`~silpose_ros.avatar.AvatarModel`
+1. Forward kinematics inside numba from flat arrays taken from the :class:`~silpose_ros.core.avatar.AvatarModel`
    (the same arithmetic as ``AvatarModel.forward``; a test holds them equal to 1e-9).
 2. Per camera, each tapered capsule's two spheres are projected to discs. **Approximation:** a sphere of radius
    ``r`` at camera-frame depth ``z`` becomes the disc centred at the projection of the sphere centre with radius
    ``f r / z``. The exact outline is an ellipse, stretched away from the principal point by about ``1/cos`` of
    the viewing angle and slightly shifted outwards. The disc always lies inside that ellipse, so the evaluator
-   never covers a pixel the exact silhouette lacks; against the pixel-exact :mod:`silpose_ros.raster`, with
+   never covers a pixel the exact silhouette lacks; against the pixel-exact :mod:`silpose_ros.core.raster`, with
    plausible poses in the default rig, it misses 0.6-1.0 % of the silhouette area on average and at most about
    2 % (residuals differ by 0.002-0.003 on average, at most 0.02; see test/test_evaluator.py). The capsule's
    outline is then taken as the convex hull of the two discs (exact for
@@ -45,8 +45,8 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from .avatar import AvatarModel
-from .cameras import Rig
+from silpose_ros.core.avatar import AvatarModel
+from silpose_ros.core.cameras import Rig
 
 # Metres. Parts with a sphere nearer than this to the camera plane are skipped in that camera (see module doc).
 ZNEAR = 0.01
@@ -591,7 +591,7 @@ class SilhouetteEvaluator:
 
 def warmup() -> None:
     """Compile (or load from the on-disk cache) every kernel now, on a tiny problem, instead of at first use."""
-    from .cameras import default_rig
+    from silpose_ros.core.cameras import default_rig
     model = AvatarModel.load()
     ev = SilhouetteEvaluator(default_rig((80, 60)), model)
     ev.set_observation([np.zeros((60, 80), bool)] * len(ev.rig))

@@ -1,7 +1,7 @@
 """Benchmark of camera_sync's per-set work, without a ROS graph: for four 640x480 colour images, decode the
 rgb8 message data, subtract the background, rectify and downscale to the working resolution.
 
-    python -m silpose_ros.bench_sync [--sets 40] [--resolution 160x120] [--workers 2] [--backend auto]
+    python -m silpose_ros.tools.bench_sync [--sets 40] [--resolution 160x120] [--workers 2] [--backend auto]
                                      [--rig RIG.yaml] [--json FILE]
 
 The scene is synthetic: a textured background with sensor noise and a person-sized bright ellipse with a cast
@@ -22,9 +22,9 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from . import images
-from .background import BackgroundModel, SilhouetteExtractor
-from .cameras import load_rig, parse_resolution, rig_from_dict
+from silpose_ros.core import images
+from silpose_ros.core.background import BackgroundModel, SilhouetteExtractor
+from silpose_ros.core.cameras import load_rig, parse_resolution, rig_from_dict
 
 RATE_HZ = 30.0
 
@@ -158,7 +158,7 @@ def format_table(r: dict) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m silpose_ros.bench_sync", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m silpose_ros.tools.bench_sync", description=__doc__.split("\n\n")[0])
     ap.add_argument("--sets", type=int, default=40, help="timed sets (default 40)")
     ap.add_argument("--resolution", default="160x120", help="working resolution (default 160x120)")
     ap.add_argument("--workers", type=int, default=2, help="threads per set, as the node's 'workers' (default 2)")

@@ -18,9 +18,9 @@ import threading
 
 import numpy as np
 
-from .avatar import AvatarModel
-from .cameras import Rig
-from .render import SHADED_CAPSULE_VS, GLRenderer, _Tiles, avatar_mesh
+from silpose_ros.core.avatar import AvatarModel
+from silpose_ros.core.cameras import Rig
+from silpose_ros.sim.render import SHADED_CAPSULE_VS, GLRenderer, _Tiles, avatar_mesh
 
 ROOM_LOWER = (-4.0, -2.0, 0.0)
 ROOM_UPPER = (4.0, 2.0, 3.0)

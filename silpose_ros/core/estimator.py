@@ -33,12 +33,12 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .anneal import AnnealConfig, Annealer, AnnealResult
-from .anneal_kernel import Chains
-from .evaluator import SilhouetteEvaluator, forward_centers, model_arrays
-from .avatar import AvatarError, AvatarModel
-from .cameras import Rig, downscale_mask, parse_resolution
-from .poses import on_floor
+from silpose_ros.core.anneal import AnnealConfig, Annealer, AnnealResult
+from silpose_ros.core.anneal_kernel import Chains
+from silpose_ros.core.evaluator import SilhouetteEvaluator, forward_centers, model_arrays
+from silpose_ros.core.avatar import AvatarError, AvatarModel
+from silpose_ros.core.cameras import Rig, downscale_mask, parse_resolution
+from silpose_ros.core.poses import on_floor
 
 # Prototype stances for the start-pose search: every combination of a few arm, leg and trunk postures (joint
 # values on top of the model's default pose). Each costs one evaluation per heading candidate.
@@ -389,9 +389,9 @@ def warmup() -> float:
     compiled annealing chains for one and for several chains. A tiny problem, a fraction of a second once
     cached; the first time after an install it is the whole compile (tens of seconds on a small CPU).
     Returns the seconds it took."""
-    from .cameras import default_rig
-    from .evaluator import warmup as warmup_evaluator
-    from .raster import render_pose
+    from silpose_ros.core.cameras import default_rig
+    from silpose_ros.core.evaluator import warmup as warmup_evaluator
+    from silpose_ros.core.raster import render_pose
 
     t0 = time.perf_counter()
     warmup_evaluator()

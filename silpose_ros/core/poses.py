@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .avatar import AvatarModel
-from .cameras import Rig
+from silpose_ros.core.avatar import AvatarModel
+from silpose_ros.core.cameras import Rig
 
 ACTIVITIES = ("stand", "walk", "reach", "crouch", "bend", "balance")
 
@@ -18,7 +18,7 @@ def on_floor(model: AvatarModel, poses: np.ndarray, centers=None) -> np.ndarray:
     """Set root_z of each pose so that the lowest point of the body touches the floor.
 
     ``centers(poses) -> (N, P, 2, 3)`` sphere centres, default ``model.forward``; the estimator's posture search
-    passes the compiled kinematics (:func:`silpose_ros.evaluator.forward_centers`), which is much cheaper."""
+    passes the compiled kinematics (:func:`silpose_ros.core.evaluator.forward_centers`), which is much cheaper."""
     q = np.atleast_2d(np.array(poses, float))
     iz = model.index("root_z")
     q[:, iz] = 0.0

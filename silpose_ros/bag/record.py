@@ -20,7 +20,7 @@ import sys
 import threading
 import time
 
-from silpose_ros import bag_cli, bag_io
+from silpose_ros.bag import cli as bag_cli, io as bag_io
 
 DEFAULT_TOPICS = bag_io.DEFAULT_CAMERA_TOPICS
 

@@ -1,5 +1,5 @@
 """The silhouette residual (the paper's Eq. 1) and its picture. Plain numpy: this is the reference the fast
-evaluator (:mod:`silpose_ros.evaluator`) is tested against, and what figures and the residual-image topic use.
+evaluator (:mod:`silpose_ros.core.evaluator`) is tested against, and what figures and the residual-image topic use.
 """
 from __future__ import annotations
 

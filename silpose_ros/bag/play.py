@@ -22,7 +22,7 @@ import json
 import sys
 import time
 
-from silpose_ros import bag_cli, bag_io
+from silpose_ros.bag import cli as bag_cli, io as bag_io
 
 MAX_ACK_WAIT_S = 3600.0
 

@@ -1,7 +1,7 @@
 """camera_sync: N camera image streams -> synchronised, background-subtracted, rectified, downscaled silhouettes.
 
-A thin rclpy shell around ROS-free pieces: :mod:`silpose_ros.images` (decoding), :mod:`silpose_ros.sync`
-(approximate-time grouping), :mod:`silpose_ros.background` (kernel density background model and the per-camera
+A thin rclpy shell around ROS-free pieces: :mod:`silpose_ros.core.images` (decoding), :mod:`silpose_ros.pipeline.sets`
+(approximate-time grouping), :mod:`silpose_ros.core.background` (kernel density background model and the per-camera
 silhouette path).
 
 Topics
@@ -10,7 +10,7 @@ Topics
        ``qos_overrides.<topic>.subscription.*``).
   out  ``silhouettes/<camera>``, sensor_msgs/Image mono8 0/255, step = width, reliable. All cameras of a set carry
        the same ``header.stamp``: the stamp of the set's image from the first camera in ``cameras`` (see
-       :mod:`silpose_ros.sync`); ``frame_id`` is the camera's optical frame ``<camera>_optical_frame``.
+       :mod:`silpose_ros.pipeline.sets`); ``frame_id`` is the camera's optical frame ``<camera>_optical_frame``.
   out  ``/diagnostics``, diagnostic_msgs/DiagnosticArray: input rates, sets published and dropped (by reason),
        time per set, background state.
 Service
@@ -40,13 +40,14 @@ from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Image
 from std_srvs.srv import Trigger
 
-from . import images
-from .background import (BackgroundError, BackgroundModel, BackgroundParams, SilhouetteExtractor,
+from silpose_ros.core import images
+from silpose_ros.ros import messages
+from silpose_ros.core.background import (BackgroundError, BackgroundModel, BackgroundParams, SilhouetteExtractor,
                          load_camera_backgrounds, silhouettes_from_images, warm_up)
-from .cameras import CalibrationError, load_rig, parse_resolution
-from .node_common import (ThrottledWarnings, descriptor, diagnostic_array, diagnostic_status, policy_name,
+from silpose_ros.core.cameras import CalibrationError, load_rig, parse_resolution
+from silpose_ros.ros.common import (ThrottledWarnings, descriptor, diagnostic_array, diagnostic_status, policy_name,
                           reliable_qos, run_node, sensor_qos)
-from .sync import DROP_REASONS, ApproximateTimeSynchronizer, stamp_to_ns
+from silpose_ros.pipeline.sets import DROP_REASONS, ApproximateTimeSynchronizer, stamp_to_ns
 
 NODE_NAME = "camera_sync"
 
@@ -379,7 +380,7 @@ class CameraSyncNode(ThrottledWarnings, Node):
         sils = silhouettes_from_images(self._extractors, frames, self._pool.map)
         stamp = s.items[0].header.stamp
         for pub, cam, sil in zip(self._pubs, self._cameras, sils):
-            msg = images.mask_to_image_msg(sil)
+            msg = messages.mask_to_image_msg(sil)
             msg.header.stamp = stamp
             msg.header.frame_id = cam.frame_id
             pub.publish(msg)

@@ -1,14 +1,14 @@
 """Throughput of the silhouette evaluator, with the numpy reference measured in the same run.
 
 ``measure()`` returns table rows; ``silpose bench --evaluator`` prints them, and so does
-``python -m silpose_ros.bench_evaluator [--json FILE]``.
+``python -m silpose_ros.tools.bench_evaluator [--json FILE]``.
 
 Each row: ``method`` ("numba_spans" the fast evaluator, "numpy_raster" the reference path: the exact
-:mod:`silpose_ros.raster` masks scored by :func:`silpose_ros.residual.silhouette_residual`), ``width``,
+:mod:`silpose_ros.core.raster` masks scored by :func:`silpose_ros.core.residual.silhouette_residual`), ``width``,
 ``height``, ``cameras``, ``batch`` (poses per call), ``poses_per_s``, ``us_per_call`` (mean wall time of one call),
 ``threads`` (numba threads) and, for the fast rows, ``speedup`` over the reference at the same resolution.
 Rates are those of the fastest of several timing windows per row (see ``_timed``).
-The poses are seeded plausible poses (:func:`silpose_ros.poses.sample_poses`) scored against the exact
+The poses are seeded plausible poses (:func:`silpose_ros.core.poses.sample_poses`) scored against the exact
 silhouettes of one of them, which is what the annealer sees near convergence.
 """
 from __future__ import annotations
@@ -22,12 +22,12 @@ from typing import Iterable, Sequence
 import numba
 import numpy as np
 
-from .avatar import AvatarModel
-from .cameras import default_rig, parse_resolution
-from .evaluator import SilhouetteEvaluator, warmup
-from .poses import sample_poses
-from .raster import render_pose
-from .residual import silhouette_residual
+from silpose_ros.core.avatar import AvatarModel
+from silpose_ros.core.cameras import default_rig, parse_resolution
+from silpose_ros.core.evaluator import SilhouetteEvaluator, warmup
+from silpose_ros.core.poses import sample_poses
+from silpose_ros.core.raster import render_pose
+from silpose_ros.core.residual import silhouette_residual
 
 DEFAULT_RESOLUTIONS = ("80x60", "160x120", "320x240", "640x480")
 DEFAULT_BATCHES = (4096, 64, 16, 1)
@@ -114,7 +114,7 @@ format_table = format_rows
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m silpose_ros.bench_evaluator",
+    p = argparse.ArgumentParser(prog="python -m silpose_ros.tools.bench_evaluator",
                                 description="Poses per second of the silhouette evaluator vs the numpy reference.")
     p.add_argument("--resolutions", nargs="+", default=list(DEFAULT_RESOLUTIONS), metavar="WxH")
     p.add_argument("--batch", nargs="+", type=int, default=list(DEFAULT_BATCHES), metavar="N")

@@ -1,0 +1,48 @@
+"""The layers' import rules, read from the source (every import, also those inside functions): ``core`` imports
+no ROS, bag or GL library, and no layer imports one above it."""
+import ast
+from pathlib import Path
+
+import pytest
+
+PKG = Path(__file__).resolve().parents[1] / "silpose_ros"
+# What each layer may import of the package's own layers (besides itself).
+ALLOWED = {
+    "core": set(),
+    "pipeline": {"core"},
+    "sim": {"core"},
+    "bag": {"core", "pipeline"},
+    "ros": {"core", "pipeline", "sim"},
+    "offline": {"core", "pipeline", "bag", "sim"},
+    "tools": {"core", "pipeline", "sim", "bag", "ros", "offline"},
+}
+FOREIGN_IN_CORE = ("rclpy", "rosbags", "moderngl", "glcontext", "mcap", "sensor_msgs", "std_msgs", "std_srvs",
+                   "diagnostic_msgs", "visualization_msgs", "rcl_interfaces", "builtin_interfaces", "rosgraph_msgs",
+                   "geometry_msgs", "matplotlib")
+
+
+def _imports(path: Path):
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            yield from (a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            yield node.module
+
+
+@pytest.mark.parametrize("layer", sorted(ALLOWED))
+def test_layer_imports_point_down(layer):
+    wrong = []
+    for path in sorted((PKG / layer).rglob("*.py")):
+        for name in _imports(path):
+            parts = name.split(".")
+            if layer == "core" and parts[0] in FOREIGN_IN_CORE:
+                wrong.append(f"{path.relative_to(PKG)} imports {name}")
+            if parts[0] == "silpose_ros" and len(parts) > 1 and parts[1] in ALLOWED and parts[1] != layer \
+                    and parts[1] not in ALLOWED[layer]:
+                wrong.append(f"{path.relative_to(PKG)} imports {name}")
+    assert not wrong, "\n".join(wrong)
+
+
+def test_every_module_lives_in_a_layer():
+    top = sorted(p.name for p in PKG.glob("*.py"))
+    assert top == ["__init__.py", "cli.py"], top

@@ -16,7 +16,7 @@ pytest.importorskip("rclpy")
 
 from ros_helpers import graph_env  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DEMO_DOMAIN_ID = "76"
 RUN_DOMAIN_ID = "78"
 

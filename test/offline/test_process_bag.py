@@ -20,7 +20,7 @@ from silpose_ros.core.avatar import AvatarModel
 from silpose_ros.core.cameras import default_rig
 from silpose_ros.core.poses import sample_poses
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 T0 = 1_700_000_000_000_000_000
 PERIOD = 40_000_000  # 25 Hz
 N_EMPTY = 5

@@ -14,7 +14,7 @@ import pytest
 
 from silpose_ros.bag import io as b
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SHARED_BAGS = REPO.parent / "shared" / "data" / "rosbag2"
 STORAGES = ["sqlite3", "mcap"]
 

@@ -9,7 +9,7 @@ import yaml
 from silpose_ros.core.cameras import (CalibrationError, default_rig, downscale_mask, load_camera_info, load_rig,
                                  look_at_rotation, matrix_to_quaternion, quaternion_to_matrix)
 
-DATA = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "camera_info"
+DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "camera_info"
 needs_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"real camera_info files not found at {DATA}")
 
 

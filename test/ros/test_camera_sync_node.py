@@ -276,7 +276,7 @@ def test_09_parameter_file_matches_the_declarations(ros):
     from rclpy.parameter import parameter_dict_from_yaml_file
     from silpose_ros.ros.camera_sync_node import CameraSyncNode
     ctx, _ = ros
-    path = Path(__file__).resolve().parents[1] / "config" / "camera_sync.yaml"
+    path = Path(__file__).resolve().parents[2] / "config" / "camera_sync.yaml"
     msgs = parameter_dict_from_yaml_file(str(path))
     overrides = [Parameter.from_parameter_msg(m) for m in msgs.values()]
     node = CameraSyncNode(context=ctx, namespace="yaml_test", parameter_overrides=overrides)

@@ -31,7 +31,7 @@ from silpose_ros.bag import io as bag_io  # noqa: E402
 from silpose_ros.core import images
 from silpose_ros.ros import messages  # noqa: E402
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 ROS_ENV = graph_env("83")
 N_EMPTY = 4
 N_PERSON = 2

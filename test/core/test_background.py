@@ -254,7 +254,7 @@ def test_silhouette_extractor_downscales_to_working_resolution():
     assert (half.process(img) != sil).mean() < 0.005
 
 
-STUDIO = Path(__file__).resolve().parents[2] / "shared" / "data" / "footage" / "studio_4cam_background"
+STUDIO = Path(__file__).resolve().parents[3] / "shared" / "data" / "footage" / "studio_4cam_background"
 
 
 def _read_video(path, n, start=0):

@@ -21,7 +21,7 @@ from sensor_msgs.msg import Image  # noqa: E402
 from ros_helpers import cli, environment, graph_env, probe_graph  # noqa: E402
 from silpose_ros.bag import io as bag_io  # noqa: E402
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 CAMS = list(bag_io.CAMERA_NAMES)
 N_FRAMES = 5
 STAMP0_NS = 100 * 1_000_000_000

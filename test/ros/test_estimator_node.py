@@ -41,7 +41,7 @@ from silpose_ros.core.raster import render_pose  # noqa: E402
 
 DOMAIN_ID = "75"
 CONFIG_DOMAIN_ID = "77"  # parameter-file nodes live apart, so their 'estimator' does not join the main graph
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 RES = (160, 120)
 
 

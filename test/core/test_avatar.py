@@ -95,7 +95,7 @@ def test_urdf_has_the_jointstate_names_and_limits(model):
 
 def test_committed_urdf_is_up_to_date(model):
     from pathlib import Path
-    urdf = Path(__file__).resolve().parents[1] / "urdf" / "silpose_avatar.urdf"
+    urdf = Path(__file__).resolve().parents[2] / "urdf" / "silpose_avatar.urdf"
     assert urdf.read_text() == model.to_urdf(), "regenerate with: silpose urdf -o urdf/silpose_avatar.urdf"
 
 

@@ -1,0 +1,160 @@
+"""The per-set silhouette step that camera_sync and ``silpose process-bag`` share: the checks on an image's
+header before it is synchronised, the background (captured from sets, learnt from frames or loaded from files),
+and decoded camera images -> working-resolution silhouettes. ROS-free.
+
+Background states: ``missing`` (no silhouettes yet), ``capturing`` (the next sets are collected; an older
+background, if any, stays in use meanwhile) and ``ready``.
+"""
+from __future__ import annotations
+
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from silpose_ros.core import images
+from silpose_ros.core.background import (BackgroundModel, BackgroundParams, SilhouetteExtractor,
+                                         load_camera_backgrounds, silhouettes_from_images)
+
+MISSING, CAPTURING, READY = "missing", "capturing", "ready"
+# Why an image is refused before synchronisation (the counters' keys).
+UNSUPPORTED_ENCODING, WRONG_SIZE = "unsupported_encoding", "wrong_size"
+
+
+@dataclass
+class SetOutcome:
+    """What became of one set: silhouettes (uint8 0/255 per camera), or None with the reason."""
+    silhouettes: list | None
+    reason: str = ""  # 'no_background' when there are no silhouettes
+    captured: int = 0  # > 0: this set completed a background capture of that many sets
+
+
+class SilhouetteStage:
+    """Extractors for the cameras of one rig, their background, and a small thread pool for the cameras of a set
+    (numba, numpy and OpenCV release the GIL)."""
+
+    def __init__(self, cameras: Sequence, resolution: tuple[int, int], params: BackgroundParams,
+                 scale: float = 1.0, threads: int = 1):
+        self.cameras = list(cameras)
+        self.width, self.height = (int(v) for v in resolution)
+        self.params = params
+        self.extractors = [SilhouetteExtractor(c, self.width, self.height, BackgroundModel(c.name, params), scale)
+                           for c in self.cameras]
+        self._pool = ThreadPoolExecutor(threads, thread_name_prefix="silhouettes") if threads > 1 else None
+        self._lock = threading.Lock()
+        self.state = MISSING
+        self.source = ""
+        self._have_background = False
+        self._capture: list[list[np.ndarray]] | None = None
+        self._capture_target = 0
+        self._pending_params: BackgroundParams | None = None
+
+    def map(self, fn, items):
+        return list(self._pool.map(fn, items) if self._pool else map(fn, items))
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+
+    # ------------------------------------------------------------------------------- before synchronisation
+    def check_header(self, i: int, width: int, height: int, encoding: str) -> tuple[str, str] | None:
+        """(cause, text) when camera ``i``'s image cannot be used, judged from its header alone; else None."""
+        cam = self.cameras[i]
+        if not images.is_supported(encoding):
+            return UNSUPPORTED_ENCODING, (f"unsupported image encoding '{encoding}' (supported: "
+                                          f"{', '.join(images.SUPPORTED_ENCODINGS)}); skipping these images")
+        if (width, height) != (cam.width, cam.height):
+            return WRONG_SIZE, (f"camera {cam.name}: image is {width}x{height}, the calibration expects "
+                                f"{cam.width}x{cam.height}; skipping these images")
+        return None
+
+    # ------------------------------------------------------------------------------- background
+    @property
+    def has_background(self) -> bool:
+        return self._have_background
+
+    def capture_progress(self) -> tuple[int, int] | None:
+        """(sets collected, sets wanted) while capturing, else None."""
+        with self._lock:
+            if self._capture is None:
+                return None
+            return len(self._capture[0]), self._capture_target
+
+    def start_capture(self, n_sets: int) -> bool:
+        """Collect the next ``n_sets`` sets as the background; False if a capture is already running."""
+        with self._lock:
+            if self._capture is not None:
+                return False
+            self._capture = [[] for _ in self.cameras]
+            self._capture_target = int(n_sets)
+            self.state = CAPTURING
+            return True
+
+    def set_params(self, params: BackgroundParams) -> None:
+        """New clean-up and threshold settings; they apply from the next set (a worker may be mid-set now)."""
+        with self._lock:
+            self.params = params
+            self._pending_params = params
+
+    def learn(self, frames_per_camera: Sequence[Sequence[np.ndarray]], source: str) -> list[BackgroundModel]:
+        """Learn every camera's background from its frames (checked against its calibration)."""
+        params = self.params
+        models = self.map(lambda a: a[0].learn(a[1], params), list(zip(self.extractors, frames_per_camera)))
+        with self._lock:
+            self._have_background = True
+            self.state = READY
+            self.source = source
+        return models
+
+    def load(self, path: str) -> None:
+        """Learn from background files under ``path`` (see :func:`load_camera_backgrounds`); raises BackgroundError."""
+        shapes = {c.name: (c.height, c.width) for c in self.cameras}
+        stacks = load_camera_backgrounds(path, [c.name for c in self.cameras], shapes)
+        self.learn([stacks[c.name] for c in self.cameras], f"loaded from {path}")
+
+    def use_models(self, models: Sequence[BackgroundModel], source: str) -> None:
+        """Take backgrounds learnt elsewhere (another process's, or a resumed run's)."""
+        for ex, m in zip(self.extractors, models):
+            ex.model = m
+        with self._lock:
+            self._have_background = True
+            self.state = READY
+            self.source = source
+
+    # ------------------------------------------------------------------------------- per set
+    def silhouettes(self, frames: Sequence[np.ndarray]) -> list[np.ndarray]:
+        """Decoded images of one set, in camera order -> silhouettes; BackgroundSizeError names a wrong size."""
+        for ex, img in zip(self.extractors, frames):
+            ex.check_size(img)
+        return silhouettes_from_images(self.extractors, frames, self.map)
+
+    def process(self, frames: Sequence[np.ndarray]) -> SetOutcome:
+        """One set as camera_sync meets it: collected while capturing, silhouettes once a background exists.
+
+        The set that completes a first capture is an empty scene like the sets before it, so it gives no
+        silhouettes (it would only hand the estimator an empty set); a re-capture keeps the old background in use.
+        """
+        with self._lock:
+            pending, self._pending_params = self._pending_params, None
+            capture = self._capture
+        if pending is not None:
+            for ex in self.extractors:
+                ex.model.set_params(pending)
+        captured = 0
+        if capture is not None:
+            for lst, f in zip(capture, frames):
+                lst.append(np.array(f, copy=True))  # a decoded array may view the message buffer
+            if len(capture[0]) >= self._capture_target:
+                first = not self._have_background
+                self.learn(capture, f"captured {len(capture[0])} sets")
+                with self._lock:
+                    self._capture = None
+                captured = len(capture[0])
+                if first:
+                    return SetOutcome(None, "no_background", captured)
+        if not self._have_background:
+            return SetOutcome(None, "no_background")
+        return SetOutcome(self.silhouettes(frames), captured=captured)
+

@@ -1,6 +1,7 @@
-"""What the ROS graph tests share: a private DDS domain on loopback, an rclpy context spun by a background
-executor, and polling for a condition. Every test module keeps its own ROS_DOMAIN_ID, so modules run in
-parallel (or next to other rigs on the machine) do not see each other's nodes."""
+"""What the graph tests share outside fixtures (harness classes, subprocesses, test/bag): a private DDS domain on
+loopback, an rclpy context spun by a background executor, and polling for a condition (``wait_for``, also the
+conftest fixture of that name). Nothing here imports rclpy at import time. Every test module keeps its own
+ROS_DOMAIN_ID, so modules run in parallel (or next to other rigs on the machine) do not see each other's nodes."""
 import contextlib
 import os
 import sys
@@ -78,11 +79,28 @@ def spinning_context(num_threads: int = 4):
         thread.join(timeout=5.0)
 
 
-def wait_for(pred, timeout: float = 20.0, period: float = 0.02) -> bool:
-    """Poll ``pred`` every ``period`` s until it is true or ``timeout`` s have passed; its last value."""
+def wait_for(pred, timeout: float = 20.0, period: float = 0.02, *, spin=None, procs=(), what: str | None = None
+             ) -> bool:
+    """Poll ``pred`` every ``period`` s until it is true or ``timeout`` s have passed.
+
+    ``spin``: an executor to ``spin_once`` between polls (for a test that spins its own node) instead of sleeping.
+    ``procs``: subprocesses that must keep running; one that exits fails the wait with its output.
+    ``what``: a timeout raises AssertionError naming it; without it the result is pred's last value."""
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         if pred():
             return True
-        time.sleep(period)
-    return bool(pred())
+        for p in procs:
+            if p.poll() is not None:
+                out = p.communicate()[0] if p.stdout else ""
+                raise AssertionError(f"a subprocess exited ({p.returncode}) while waiting for "
+                                     f"{what or 'a condition'}:\n{out or ''}")
+        if spin is not None:
+            spin.spin_once(timeout_sec=period)
+        else:
+            time.sleep(period)
+    if pred():
+        return True
+    if what is not None:
+        raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+    return False

@@ -4,15 +4,14 @@ import pytest
 
 from silpose_ros.core.anneal import AnnealConfig, Annealer
 from silpose_ros.core.anneal_kernel import Chains, run_chains, step_cap
-from silpose_ros.core.avatar import AvatarModel
 from silpose_ros.core.cameras import default_rig
 from silpose_ros.core.evaluator import SilhouetteEvaluator
 from silpose_ros.core.poses import sample_poses
 
 
 @pytest.fixture(scope="module")
-def scene():
-    model = AvatarModel.load()
+def scene(model):
+    """Not conftest's scene: the evaluator's own spans as the observation, at 80x60."""
     rig = default_rig((80, 60))
     ev = SilhouetteEvaluator(rig, model)
     truth = sample_poses(model, default_rig(), 2, seed=4)

@@ -9,11 +9,6 @@ from silpose_ros.core.avatar import KEYPOINT_NAMES, AvatarError, AvatarModel
 from silpose_ros.core.poses import on_floor
 
 
-@pytest.fixture(scope="module")
-def model():
-    return AvatarModel.load()
-
-
 def test_22_dof_with_root_on_the_floor_and_heading(model):
     assert model.dof == 22
     assert model.joint_names[:4] == ["root_x", "root_y", "root_z", "root_yaw"]

@@ -1,40 +1,28 @@
-"""PoseEstimator: start pose from the silhouettes alone, chains, pruning, tracking, input checks."""
+"""PoseEstimator: start pose from the silhouettes alone, chains, pruning, tracking, input checks. The scene
+(three poses, seed 11, at 160x120) and the cheap schedule come from conftest."""
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from silpose_ros.core.anneal import AnnealConfig
 from silpose_ros.core.anneal_kernel import run_chains
 from silpose_ros.core.avatar import AvatarModel
-from silpose_ros.core.cameras import default_rig
 from silpose_ros.core.estimator import (POSTURE_GROUPS, POSTURE_SWEEPS, PROTOTYPES, EstimatorConfig, PoseEstimator,
-                                   SilhouetteMissing)
-from silpose_ros.core.poses import sample_poses
+                                        SilhouetteMissing)
 from silpose_ros.core.raster import render_pose
 
-CHEAP = AnnealConfig(nover=2, nlimit=1, seed=3)
 
-
-@pytest.fixture(scope="module")
-def scene():
-    model = AvatarModel.load()
-    rig = default_rig()
-    truth = sample_poses(model, rig, 3, seed=11)
-    small = rig.at_resolution((160, 120))
-    sils = [render_pose(small, model, q) for q in truth]
-    return model, rig, truth, sils
-
-
-def test_locate_triangulates_the_person(scene):
+def test_locate_triangulates_the_person(scene, cheap_estimator):
     model, rig, truth, sils = scene
-    est = PoseEstimator(rig, model, EstimatorConfig(anneal=CHEAP))
+    est = PoseEstimator(rig, model, cheap_estimator)
     for q, s in zip(truth, sils):
         c = est.locate(s)
         assert np.hypot(c[0] - q[0], c[1] - q[1]) < 0.15
 
 
-def test_start_poses_cost_and_shape(scene):
+def test_start_poses_cost_and_shape(scene, cheap_estimator):
     model, rig, truth, sils = scene
-    est = PoseEstimator(rig, model, EstimatorConfig(anneal=CHEAP, restarts=5, heading_candidates=8))
+    est = PoseEstimator(rig, model, replace(cheap_estimator, restarts=5, heading_candidates=8))
     est.evaluator.set_observation(sils[0])
     starts, cost = est.start_poses(sils[0])
     # the prototypes at 8 headings, then the posture search for the 5 starts: one evaluation each, and per
@@ -45,9 +33,9 @@ def test_start_poses_cost_and_shape(scene):
     assert len({round(float(s[model.index("root_yaw")]), 6) for s in starts}) == 5  # distinct headings
 
 
-def test_posture_search_never_worsens_and_puts_a_wrong_limb_right(scene):
+def test_posture_search_never_worsens_and_puts_a_wrong_limb_right(scene, cheap_estimator):
     model, rig, truth, sils = scene
-    est = PoseEstimator(rig, model, EstimatorConfig(anneal=CHEAP))
+    est = PoseEstimator(rig, model, cheap_estimator)
     q = truth[0].copy()
     for k, v in {"left_shoulder_pitch": 1.5, "left_shoulder_roll": 0.15, "left_elbow": 0.2}.items():
         q[model.index(k)] = v  # the person's arm at one of the grid's options
@@ -65,20 +53,20 @@ def test_posture_search_never_worsens_and_puts_a_wrong_limb_right(scene):
     assert spent > 2 * 40
 
 
-def test_a_fit_facing_the_wrong_way_is_turned_round(scene):
+def test_a_fit_facing_the_wrong_way_is_turned_round(scene, cheap_estimator, cheap_anneal):
     """The winner of the search faces away from the truth: the turned-round check scores the pose turned round
     and refines it, and the refinement ends far lower and near the truth."""
     from silpose_ros.core.anneal import Annealer
     from silpose_ros.core.anneal_kernel import Chains
 
     model, rig, truth, sils = scene
-    est = PoseEstimator(rig, model, EstimatorConfig(anneal=CHEAP))
+    est = PoseEstimator(rig, model, cheap_estimator)
     est.evaluator.set_observation(sils[0])
     away = model.turned_round(truth[0])
-    winner = Chains(est.evaluator, model.lower, model.upper, model.steps, CHEAP, away[None],
+    winner = Chains(est.evaluator, model.lower, model.upper, model.steps, cheap_anneal, away[None],
                     start_temperature=1e-6).advance().results()[0]  # a local fit facing the wrong way
-    annealer = Annealer(est.evaluator.evaluate, model.lower, model.upper, model.steps, CHEAP)
-    run, spent = est._turned_round(winner, annealer, CHEAP, seed=99)
+    annealer = Annealer(est.evaluator.evaluate, model.lower, model.upper, model.steps, cheap_anneal)
+    run, spent = est._turned_round(winner, annealer, cheap_anneal, seed=99)
     assert run is not None and spent > 0
     assert run.residual < 0.9 * winner.residual
     yaw = model.index("root_yaw")
@@ -87,9 +75,9 @@ def test_a_fit_facing_the_wrong_way_is_turned_round(scene):
                                                                                                 truth[0])[0]
 
 
-def test_estimate_fits_better_than_its_start_and_counts_everything(scene):
+def test_estimate_fits_better_than_its_start_and_counts_everything(scene, cheap_estimator):
     model, rig, truth, sils = scene
-    est = PoseEstimator(rig, model, EstimatorConfig(anneal=CHEAP, restarts=4, survivors=2, prune_after_steps=5))
+    est = PoseEstimator(rig, model, replace(cheap_estimator, restarts=4, survivors=2, prune_after_steps=5))
     e = est.estimate(sils[0], truth=truth[0])
     start_res = est.evaluator.evaluate(e.start_pose[None])[0]
     assert e.residual < start_res
@@ -99,15 +87,16 @@ def test_estimate_fits_better_than_its_start_and_counts_everything(scene):
 
 
 @pytest.mark.parametrize("restarts,survivors,prune", [(4, 2, 5), (8, 2, 2)])  # one stage; 8 -> 4 -> 2
-def test_pruned_winner_is_exactly_that_chains_full_run(scene, restarts, survivors, prune):
+def test_pruned_winner_is_exactly_that_chains_full_run(scene, restarts, survivors, prune, cheap_estimator,
+                                                       cheap_anneal):
     model, rig, truth, sils = scene
-    cfg = EstimatorConfig(anneal=CHEAP, restarts=restarts, survivors=survivors, prune_after_steps=prune,
-                          turned_round_ratio=0)
+    cfg = replace(cheap_estimator, restarts=restarts, survivors=survivors, prune_after_steps=prune,
+                  turned_round_ratio=0)
     est = PoseEstimator(rig, model, cfg)
     e = est.estimate(sils[1])
     starts, spent = est.start_poses(sils[1])
-    full = run_chains(est.evaluator, model.lower, model.upper, model.steps, CHEAP, starts,
-                      seeds=[CHEAP.seed + i for i in range(restarts)])
+    full = run_chains(est.evaluator, model.lower, model.upper, model.steps, cheap_anneal, starts,
+                      seeds=[cheap_anneal.seed + i for i in range(restarts)])
     assert any(np.array_equal(r.pose, e.pose) and r.residual == e.residual for r in full)
     # the pruned chains stopped early: fewer evaluations than every chain run in full, more than the survivors'
     ranked = sorted(r.evaluations for r in full)
@@ -116,9 +105,9 @@ def test_pruned_winner_is_exactly_that_chains_full_run(scene, restarts, survivor
     np.testing.assert_array_equal(again.pose, e.pose)  # seeded: reproducible
 
 
-def test_tracking_starts_from_the_last_estimate_and_reset_forgets_it(scene):
+def test_tracking_starts_from_the_last_estimate_and_reset_forgets_it(scene, cheap_estimator):
     model, rig, truth, sils = scene
-    est = PoseEstimator(rig, model, EstimatorConfig(anneal=CHEAP, mode="tracking", restarts=2))
+    est = PoseEstimator(rig, model, replace(cheap_estimator, mode="tracking", restarts=2))
     first = est.estimate(sils[2])
     second = est.estimate(sils[2])
     np.testing.assert_array_equal(second.start_pose, first.pose)
@@ -130,9 +119,9 @@ def test_tracking_starts_from_the_last_estimate_and_reset_forgets_it(scene):
     assert est.previous is None
 
 
-def test_bad_input_names_the_problem(scene):
+def test_bad_input_names_the_problem(scene, cheap_estimator):
     model, rig, truth, sils = scene
-    est = PoseEstimator(rig, model, EstimatorConfig(anneal=CHEAP))
+    est = PoseEstimator(rig, model, cheap_estimator)
     with pytest.raises(ValueError, match="expected 4 silhouettes"):
         est.estimate(sils[0][:3])
     with pytest.raises(ValueError, match="cam_front_left is 80x60, expected 160x120"):
@@ -153,7 +142,7 @@ def test_bad_input_names_the_problem(scene):
         EstimatorConfig(turned_round_gain=1.5).validate()
 
 
-def test_a_model_without_a_mirror_image_estimates_without_the_turned_round_check(scene, tmp_path):
+def test_a_model_without_a_mirror_image_estimates_without_the_turned_round_check(scene, tmp_path, cheap_estimator):
     """A custom avatar with one hip 5 mm off its mirror position: the estimator still runs (single mode), says
     why the turned-round check is off, and never calls it."""
     import yaml
@@ -166,7 +155,7 @@ def test_a_model_without_a_mirror_image_estimates_without_the_turned_round_check
     path = tmp_path / "lopsided.yaml"
     path.write_text(yaml.safe_dump(spec))
     lopsided = AvatarModel.load(path)
-    est = PoseEstimator(rig, lopsided, EstimatorConfig(anneal=CHEAP, restarts=2))
+    est = PoseEstimator(rig, lopsided, replace(cheap_estimator, restarts=2))
     assert "left_hip_pitch" in est.turned_round_problem and "turned-round check is off" in est.turned_round_problem
     e = est.estimate(sils[0], truth=truth[0])
     assert e.positional_residual_cm < 60

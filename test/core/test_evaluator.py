@@ -30,11 +30,6 @@ TOL_EXTRA = 0.001  # evaluator-only pixels / exact area: boundary ties only
 RESOLUTIONS = {(80, 60): 16, (160, 120): 12, (640, 480): 6}
 
 
-@pytest.fixture(scope="module")
-def model():
-    return AvatarModel.load()
-
-
 @pytest.fixture(scope="module", autouse=True)
 def compiled():
     evaluator.warmup()

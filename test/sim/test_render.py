@@ -27,16 +27,6 @@ def ctx():
 
 
 @pytest.fixture(scope="module")
-def model():
-    return AvatarModel.load()
-
-
-@pytest.fixture(scope="module")
-def rig():
-    return default_rig()
-
-
-@pytest.fixture(scope="module")
 def renderer(ctx, rig, model):
     from silpose_ros.sim.render import Renderer
     r = Renderer(rig, model, ctx=ctx)
@@ -281,17 +271,17 @@ def test_bad_inputs(renderer, model):
 
 # ---------------------------------------------------------------------------------------------- room images
 @pytest.fixture(scope="module")
-def scene(ctx, rig, model):
+def room(ctx, rig, model):
     from silpose_ros.sim.scene import SceneRenderer
     s = SceneRenderer(rig, model, ctx=ctx)
     yield s
     s.release()
 
 
-def test_room_images_differ_exactly_at_silhouette(scene, renderer, model, rig):
+def test_room_images_differ_exactly_at_silhouette(room, renderer, model, rig):
     pose = pose_a(model)
-    empty = scene.render(None, rng=11, noise_sigma=2.0)
-    occupied = scene.render(pose, rng=11, noise_sigma=2.0)
+    empty = room.render(None, rng=11, noise_sigma=2.0)
+    occupied = room.render(pose, rng=11, noise_sigma=2.0)
     masks = renderer.silhouettes(pose)
     for e, o, mask, cam in zip(empty, occupied, masks, rig):
         assert e.shape == o.shape == (cam.height, cam.width, 3) and e.dtype == np.uint8
@@ -304,12 +294,12 @@ def test_room_images_differ_exactly_at_silhouette(scene, renderer, model, rig):
         assert (diff[inner] > 12).mean() > 0.97, cam.name
 
 
-def test_room_noise_is_seeded(scene, model):
+def test_room_noise_is_seeded(room, model):
     pose = pose_a(model)
-    a = scene.render(pose, rng=np.random.default_rng(4), noise_sigma=3.0)
-    b = scene.render(pose, rng=np.random.default_rng(4), noise_sigma=3.0)
-    c = scene.render(pose, rng=np.random.default_rng(5), noise_sigma=3.0)
-    clean = scene.render(pose, rng=0, noise_sigma=0.0)
+    a = room.render(pose, rng=np.random.default_rng(4), noise_sigma=3.0)
+    b = room.render(pose, rng=np.random.default_rng(4), noise_sigma=3.0)
+    c = room.render(pose, rng=np.random.default_rng(5), noise_sigma=3.0)
+    clean = room.render(pose, rng=0, noise_sigma=0.0)
     for x, y, z, k in zip(a, b, c, clean):
         assert np.array_equal(x, y)
         assert not np.array_equal(x, z)

@@ -1,5 +1,11 @@
 """camera_sync in-process with real rclpy and DDS on loopback: synthetic 640x480 images on 4 topics (two reliable,
-two best-effort publishers), background capture through the service, silhouettes out; bad inputs keep it running."""
+two best-effort publishers), background capture through the service, silhouettes out; bad inputs keep it running.
+
+Every test runs alone: ``graph`` is a node whose background is already captured (shared by the module's tests,
+which only count from where they start), ``fresh_graph`` a node of the test's own, in a namespace of its own,
+that has none yet."""
+import contextlib
+import itertools
 import threading
 import time
 
@@ -17,27 +23,24 @@ from sensor_msgs.msg import Image  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 
-from ros_helpers import environment, graph_env, spinning_context, wait_for  # noqa: E402
+from ros_helpers import wait_for  # noqa: E402
 from silpose_ros.core import images  # noqa: E402
 from silpose_ros.core.cameras import load_rig  # noqa: E402
 
-DOMAIN_ID = "73"
+DOMAIN_ID = "73"  # the conftest 'ros' fixture's graph
 W, H = 640, 480
 RES = (160, 120)
 PERSON = (slice(160, 320), slice(280, 360))  # rows, cols at 640x480
-
-
-@pytest.fixture(scope="module")
-def ros():
-    with environment(graph_env(DOMAIN_ID)), spinning_context() as (ctx, exe):
-        yield ctx, exe
+NODE_PARAMETERS = {"background_frames": 3, "resolution": f"{RES[0]}x{RES[1]}", "diagnostics_period": 0.3}
+_fresh_namespaces = (f"fresh_{k}" for k in itertools.count(1))
 
 
 class Harness:
-    """The test's side of the graph: image publishers, silhouette/rosout/diagnostics subscribers."""
+    """The test's side of the graph: image publishers, silhouette/rosout/diagnostics subscribers, in namespace
+    ``ns`` (None = root) like the node under test."""
 
-    def __init__(self, ctx, exe, names):
-        self.node = Node("camera_sync_test_harness", context=ctx)
+    def __init__(self, ctx, exe, names, ns=None):
+        self.node = Node("camera_sync_test_harness", context=ctx, namespace=ns)
         self.names = names
         self.lock = threading.Lock()
         self.sils = {n: [] for n in names}
@@ -105,30 +108,55 @@ class Harness:
         raise AssertionError(f"no complete silhouette set after {attempts} attempts")
 
 
-@pytest.fixture(scope="module")
-def graph(ros):
+@contextlib.contextmanager
+def camera_sync_graph(ros, ns=None):
+    """(node, harness): a camera_sync node (the test parameters) and its harness in namespace ``ns``, once each
+    side has discovered the other; both destroyed afterwards."""
     from silpose_ros.ros.camera_sync_node import CameraSyncNode
     ctx, exe = ros
     names = load_rig(None).names
-    node = CameraSyncNode(context=ctx, parameter_overrides=[
-        Parameter("background_frames", value=3),
-        Parameter("resolution", value=f"{RES[0]}x{RES[1]}"),
-        Parameter("diagnostics_period", value=0.3),
-    ])
+    node = CameraSyncNode(context=ctx, namespace=ns, parameter_overrides=[
+        Parameter(k, value=v) for k, v in NODE_PARAMETERS.items()])
     exe.add_node(node)
-    h = Harness(ctx, exe, names)
-    assert wait_for(lambda: all(p.get_subscription_count() >= 1 for p in h.pubs), timeout=20.0), "discovery"
-    assert wait_for(lambda: all(node.count_publishers(s.topic_name) >= 1 for s in node._subs), timeout=20.0)
-    assert wait_for(lambda: all(node.count_subscribers(p.topic_name) >= 1 for p in node._pubs), timeout=20.0)
-    yield node, h
-    exe.remove_node(h.node)
-    exe.remove_node(node)
-    h.node.destroy_node()
-    node.destroy_node()
+    h = Harness(ctx, exe, names, ns=ns)
+    try:
+        assert wait_for(lambda: all(p.get_subscription_count() >= 1 for p in h.pubs), timeout=20.0), "discovery"
+        assert wait_for(lambda: all(node.count_publishers(s.topic_name) >= 1 for s in node._subs), timeout=20.0)
+        assert wait_for(lambda: all(node.count_subscribers(p.topic_name) >= 1 for p in node._pubs), timeout=20.0)
+        yield node, h
+    finally:
+        exe.remove_node(h.node)
+        exe.remove_node(node)
+        h.node.destroy_node()
+        node.destroy_node()
 
 
-def test_01_no_silhouettes_before_a_background(graph):
-    node, h = graph
+def capture_background(node, h):
+    """Ask for a background over the service and send empty-scene sets until the node has it."""
+    assert h.client.wait_for_service(timeout_sec=10.0)
+    future = h.client.call_async(Trigger.Request())
+    assert wait_for(future.done, timeout=10.0)
+    assert future.result().success, future.result().message
+    assert wait_for(lambda: (h.publish_set(), node.background_state == "ready")[1], timeout=20.0, period=0.06)
+
+
+@pytest.fixture(scope="module")
+def graph(ros):
+    """(node, harness) in the root namespace, the background captured: silhouettes come out."""
+    with camera_sync_graph(ros) as (node, h):
+        capture_background(node, h)
+        yield node, h
+
+
+@pytest.fixture
+def fresh_graph(ros):
+    """(node, harness) of this test alone, in a namespace of its own: no background yet."""
+    with camera_sync_graph(ros, ns=next(_fresh_namespaces)) as (node, h):
+        yield node, h
+
+
+def test_no_silhouettes_before_a_background(fresh_graph):
+    node, h = fresh_graph
     assert node.background_state == "missing"
     assert wait_for(lambda: (h.publish_set(), node.counters()["sets_dropped"].get("no_background", 0) >= 2)[1],
                     timeout=15.0, period=0.05)
@@ -137,15 +165,15 @@ def test_01_no_silhouettes_before_a_background(graph):
     assert all(not v for v in h.sils.values())
 
 
-def test_02_capture_background_then_silhouettes(graph):
-    node, h = graph
+def test_capture_background_then_silhouettes(fresh_graph):
+    node, h = fresh_graph
     assert h.client.wait_for_service(timeout_sec=10.0)
     future = h.client.call_async(Trigger.Request())
     assert wait_for(future.done, timeout=10.0)
     res = future.result()
     assert res.success and "3" in res.message
     assert node.background_state == "capturing"
-    dropped_before = node.counters()["sets_dropped"]["no_background"]
+    dropped_before = node.counters()["sets_dropped"].get("no_background", 0)
     second = h.client.call_async(Trigger.Request())
     assert wait_for(second.done, timeout=10.0)
     assert not second.result().success and "already" in second.result().message
@@ -171,7 +199,7 @@ def test_02_capture_background_then_silhouettes(graph):
         assert iou > 0.9, (name, iou)
 
 
-def test_03_unsupported_encoding_warns_and_keeps_running(graph):
+def test_unsupported_encoding_warns_and_keeps_running(graph):
     node, h = graph
     bad = images.ImageFields(H, W, "32FC1", 0, W * 4, images.encode_image(np.zeros((H, W * 4), np.uint8),
                                                                             "mono8").data)
@@ -182,7 +210,7 @@ def test_03_unsupported_encoding_warns_and_keeps_running(graph):
     h.person_set_until_received()
 
 
-def test_04_wrong_size_warns_and_keeps_running(graph):
+def test_wrong_size_warns_and_keeps_running(graph):
     node, h = graph
     small = images.encode_image(np.zeros((240, 320, 3), np.uint8), "rgb8")
     h.publish_set(person=True, override={1: small})
@@ -190,7 +218,7 @@ def test_04_wrong_size_warns_and_keeps_running(graph):
     h.person_set_until_received()
 
 
-def test_05_diagnostics(graph):
+def test_diagnostics_report_the_ready_background_rates_and_times_per_set(graph):
     node, h = graph
     h.person_set_until_received()
 
@@ -211,7 +239,7 @@ def test_05_diagnostics(graph):
     assert float(vals["time per set mean (ms)"]) > 0
 
 
-def test_06_silent_camera_is_reported_with_publisher_qos(ros, graph):
+def test_silent_camera_is_reported_with_publisher_qos(ros, graph):
     from silpose_ros.ros.camera_sync_node import CameraSyncNode
     ctx, exe = ros
     _, h = graph
@@ -237,7 +265,7 @@ def test_06_silent_camera_is_reported_with_publisher_qos(ros, graph):
         h.node.destroy_publisher(pub)
 
 
-def test_07_bad_parameters_fail_at_start_naming_the_parameter(ros):
+def test_bad_parameters_fail_at_start_naming_the_parameter(ros):
     from silpose_ros.ros.camera_sync_node import CameraSyncNode
     ctx, _ = ros
     with pytest.raises(ParameterException, match="slop"):
@@ -251,7 +279,7 @@ def test_07_bad_parameters_fail_at_start_naming_the_parameter(ros):
                        parameter_overrides=[Parameter("background_dir", value="/nonexistent/backgrounds")])
 
 
-def test_08_background_dir_makes_it_ready_at_start(ros, tmp_path):
+def test_background_dir_makes_it_ready_at_start(ros, tmp_path):
     from silpose_ros.core.background import save_frames
     from silpose_ros.ros.camera_sync_node import CameraSyncNode
     ctx, _ = ros
@@ -269,7 +297,7 @@ def test_08_background_dir_makes_it_ready_at_start(ros, tmp_path):
         node.destroy_node()
 
 
-def test_09_parameter_file_matches_the_declarations(ros):
+def test_parameter_file_matches_the_declarations(ros):
     """config/camera_sync.yaml holds every declared parameter, with the declared type and default."""
     from pathlib import Path
 
@@ -292,7 +320,7 @@ def test_09_parameter_file_matches_the_declarations(ros):
         defaults.destroy_node()
 
 
-def test_10_out_of_order_and_runtime_parameters(graph):
+def test_out_of_order_sets_are_dropped_and_parameters_change_at_run_time(graph):
     node, h = graph
     h.person_set_until_received()
     before = node.counters()["messages_dropped"]["late"]
@@ -307,12 +335,12 @@ def test_10_out_of_order_and_runtime_parameters(graph):
     res = node.set_parameters([Parameter("close_size", value=9)])
     assert res[0].successful
     h.person_set_until_received()
-    assert all(ex.model.params.close_size == 9 for ex in node._extractors)
+    assert all(ex.model.params.close_size == 9 for ex in node._stage.extractors)
     res = node.set_parameters([Parameter("close_size", value=7)])
     assert res[0].successful
 
 
-def test_11_a_warning_then_malformed_images_never_stop_the_worker(graph):
+def test_a_warning_then_malformed_images_never_stop_the_worker(graph):
     """A driver's bad frames, as they come live: an unsupported encoding (a warning) and then images whose fields
     contradict each other (errors, raised in the worker). Every one is counted, and silhouettes keep coming."""
     node, h = graph

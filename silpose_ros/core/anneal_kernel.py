@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit, prange
 
 from silpose_ros.core.anneal import AnnealConfig, AnnealResult, StepStats, _RandomStream
-from silpose_ros.core.evaluator import SilhouetteEvaluator, _residual, _scratch
+from silpose_ros.core.evaluator import SilhouetteEvaluator, kernel_scratch, residual_kernel
 
 MAX_TRACE = 8192
 
@@ -41,7 +41,7 @@ def _advance(start, rnd, lower, upper, steps, fpar, ipar, pause_at, jint, jflt, 
     if ist[_I_PHASE] == _DONE:
         return
     D = start.shape[0]
-    Rl, pl, cen, buf, fl, fr = _scratch(jint, plink, pref.shape[1])
+    Rl, pl, cen, buf, fl, fr = kernel_scratch(jint, plink, pref.shape[1])
     p_random, step_scale, min_step_factor, cooling, min_ratio, p0, T0, accept_limit, stop_below = (
         fpar[0], fpar[1], fpar[2], fpar[3], fpar[4], fpar[5], fpar[6], fpar[7], fpar[8])
     max_tests, max_steps = ipar[0], ipar[1]
@@ -50,7 +50,7 @@ def _advance(start, rnd, lower, upper, steps, fpar, ipar, pause_at, jint, jflt, 
         for i in range(D):
             state[i] = min(max(start[i], lower[i]), upper[i])
         prop = state.copy()
-        e = _residual(state, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr)
+        e = residual_kernel(state, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr)
         evaluations = 1
         best_e = e
         best_out[:] = state
@@ -69,7 +69,7 @@ def _advance(start, rnd, lower, upper, steps, fpar, ipar, pause_at, jint, jflt, 
                 v = state[j] + rnd[k, 3] * steps[j] * step_scale * 1.0
                 prop[j] = min(max(v, lower[j]), upper[j])
                 probes[k] = prop
-                de[k] = _residual(prop, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl,
+                de[k] = residual_kernel(prop, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl,
                                   fr) - e
             cursor = n
             npos = 0
@@ -118,7 +118,7 @@ def _advance(start, rnd, lower, upper, steps, fpar, ipar, pause_at, jint, jflt, 
                 v = state[j] + rnd[cursor, 3] * steps[j] * step_scale * step_factor
             old = state[j]
             state[j] = min(max(v, lo), hi)
-            en = _residual(state, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr)
+            en = residual_kernel(state, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr)
             d = en - e
             ok = d <= 0.0
             if not ok:
@@ -189,7 +189,7 @@ class Chains:
         self.seeds = [cfg.seed + i for i in range(n)] if seeds is None else list(seeds)
         if len(self.seeds) != n:
             raise ValueError(f"{n} starts but {len(self.seeds)} seeds")
-        if evaluator._obs is None:
+        if not evaluator.has_observation:
             raise RuntimeError("Chains: call evaluator.set_observation(masks) first")
         self._ev = evaluator
         self._bounds = (np.asarray(lower, float), np.asarray(upper, float), np.asarray(steps, float))
@@ -231,10 +231,7 @@ class Chains:
                     self._rnds[c, :2 * D, 1] = 1.0
                 self._filled[c] = rows
         lower, upper, stp = self._bounds
-        m = self._ev._m
-        obs = self._ev._obs
-        args = (self._rnds, lower, upper, stp, self._fpar, self._ipar, pause, m["jint"], m["jflt"], m["plink"],
-                m["pflt"], m["rad"], self._ev._cams, self._ev._dims, obs[0], obs[1])
+        args = (self._rnds, lower, upper, stp, self._fpar, self._ipar, pause, *self._ev.kernel_arguments())
         t0 = time.perf_counter()
         if which.size > 1:
             _advance_many(which, self.starts, *args, self._state, self._best, self._stats, self._trace, self._fst,

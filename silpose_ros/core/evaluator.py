@@ -284,7 +284,7 @@ def _count_rows(pref, y0, y1, buf):
 
 
 @njit(cache=True, nogil=True)
-def _scratch(jint, plink, hmax):
+def kernel_scratch(jint, plink, hmax):
     """Working memory of the per-pose kernels, one set per thread: link rotations and positions, sphere centres,
     and per image row the span list (count, then packed (left, right) keys) with the spans' edges."""
     nlinks = jint.shape[0] + 1
@@ -299,9 +299,9 @@ def _scratch(jint, plink, hmax):
 
 
 @njit(cache=True, fastmath=_FM, nogil=True)
-def _residual(q, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr):
+def residual_kernel(q, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr):
     """The silhouette residual (1 - IoU pooled over the cameras) of one pose ``q`` against the observation
-    (``pref`` row prefix sums, ``nr`` observed pixels), in the scratch memory of :func:`_scratch`. The one
+    (``pref`` row prefix sums, ``nr`` observed pixels), in the scratch memory of :func:`kernel_scratch`. The one
     per-pose energy: the evaluator's batches and the compiled annealing chains (anneal_kernel) both call it."""
     _fk(q, jint, jflt, plink, pflt, Rl, pl, cen)
     ns = 0
@@ -321,7 +321,7 @@ def _eval_range(Q, lo, hi, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, o
 
     Returns how many poses were not finite (their residual is NaN); checking here is cheaper than a numpy pass
     in the caller, which matters for the annealer's small batches."""
-    Rl, pl, cen, buf, fl, fr = _scratch(jint, plink, pref.shape[1])
+    Rl, pl, cen, buf, fl, fr = kernel_scratch(jint, plink, pref.shape[1])
     bad = 0
     for i in range(lo, hi):
         finite = True
@@ -331,7 +331,7 @@ def _eval_range(Q, lo, hi, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, o
             out[i] = np.nan
             bad += 1
             continue
-        out[i] = _residual(Q[i], jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr)
+        out[i] = residual_kernel(Q[i], jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr)
     return bad
 
 
@@ -353,7 +353,7 @@ def _evaluate_parallel(Q, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, ou
 @njit(cache=True, nogil=True)
 def _paint(q, jint, jflt, plink, pflt, rad, cams, dims, masks):
     """The evaluator's coverage of one pose as masks (C, Hmax, Wmax) uint8: the same rows as in evaluation."""
-    Rl, pl, cen, buf, fl, fr = _scratch(jint, plink, masks.shape[1])
+    Rl, pl, cen, buf, fl, fr = kernel_scratch(jint, plink, masks.shape[1])
     _fk(q, jint, jflt, plink, pflt, Rl, pl, cen)
     for c in range(cams.shape[0]):
         y0, y1 = _camera_rows(cen, rad, cams[c], dims[c, 0], dims[c, 1], buf, fl, fr)
@@ -506,6 +506,18 @@ class SilhouetteEvaluator:
             np.cumsum(a != 0, axis=1, dtype=np.int32, out=pref[i, :h, 1:w + 1])
         nr = int(sum(int(pref[i, :h, w].sum(dtype=np.int64)) for i, (w, h) in enumerate(self._dims)))
         self._obs = (pref, nr)
+
+    @property
+    def has_observation(self) -> bool:
+        return self._obs is not None
+
+    def kernel_arguments(self) -> tuple:
+        """(jint, jflt, plink, pflt, rad, cams, dims, pref, nr): what :func:`residual_kernel` takes besides the
+        pose and its scratch memory, for compiled callers such as the annealing chains."""
+        if self._obs is None:
+            raise RuntimeError("call set_observation(masks) first")
+        m = self._m
+        return (m["jint"], m["jflt"], m["plink"], m["pflt"], m["rad"], self._cams, self._dims, *self._obs)
 
     @property
     def observed_area(self) -> int:

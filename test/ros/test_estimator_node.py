@@ -31,13 +31,12 @@ from std_msgs.msg import Float64  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
-from ros_helpers import domain, environment, graph_env, spinning_context, wait_for  # noqa: E402
+from ros_helpers import domain, environment, graph_env, wait_for  # noqa: E402
 from silpose_ros.core import images
 from silpose_ros.ros import messages  # noqa: E402
 from silpose_ros.core.avatar import AvatarModel  # noqa: E402
 from silpose_ros.core.cameras import default_rig  # noqa: E402
 from silpose_ros.tools.demo import demo_motion  # noqa: E402
-from silpose_ros.core.raster import render_pose  # noqa: E402
 
 DOMAIN_ID = "75"
 CONFIG_DOMAIN_ID = "77"  # parameter-file nodes live apart, so their 'estimator' does not join the main graph
@@ -46,18 +45,9 @@ RES = (160, 120)
 
 
 @pytest.fixture(scope="module")
-def ros():
-    with environment(graph_env(DOMAIN_ID)), spinning_context() as (ctx, exe):
-        yield ctx, exe
-
-
-@pytest.fixture(scope="module")
-def scene():
-    model = AvatarModel.load()
-    rig = default_rig()
-    poses = demo_motion(model, rig, 13, seed=3)[[0, 12]]  # walking poses
-    low = rig.at_resolution(RES)
-    return model, rig, poses, [render_pose(low, model, p) for p in poses]
+def scene(make_scene, model, rig):
+    """conftest's make_scene with two walking poses of the demo at RES. The graph is conftest's 'ros'."""
+    return make_scene(demo_motion(model, rig, 13, seed=3)[[0, 12]], RES)
 
 
 class Harness:

@@ -1,7 +1,9 @@
 """The ``silpose`` command: one entry point, one subcommand per job.
 
 Each subcommand lives in its own module with ``add_arguments(parser)`` and ``run(args) -> int``; modules are
-imported only when their subcommand runs, so ``silpose bench`` never loads rclpy.
+imported only when their subcommand runs, so ``silpose bench`` never loads rclpy. The same two functions give a
+module its stand-alone ``main`` (:func:`standalone`): what ``python -m`` and the console scripts for ``ros2 run``
+call.
 """
 from __future__ import annotations
 
@@ -18,6 +20,9 @@ SUBCOMMANDS = {
     "record": ("silpose_ros.bag.record", "record topics of the live graph into a rosbag2"),
     "play": ("silpose_ros.bag.play", "play a rosbag2 with its original timing and /clock"),
     "urdf": ("silpose_ros.tools.urdf", "write the avatar's URDF (joint names = JointState names)"),
+    "bench-evaluator": ("silpose_ros.tools.bench_evaluator",
+                        "poses per second of the silhouette evaluator against the numpy reference"),
+    "bench-sync": ("silpose_ros.tools.bench_sync", "camera_sync's time per set of four 640x480 images"),
 }
 
 
@@ -29,6 +34,17 @@ def split_ros_args(argv) -> tuple[list[str], list[str]]:
         i = argv.index("--ros-args")
         return argv[:i], argv[i:]
     return argv, []
+
+
+def standalone(prog: str, doc: str, add_arguments, run, argv=None) -> int:
+    """A subcommand run on its own (``python -m silpose_ros.bag.play``, a console script): arguments after
+    ``--ros-args`` go to ROS as ``args.ros_args``."""
+    parser = argparse.ArgumentParser(prog=prog, description=doc.strip().splitlines()[0])
+    add_arguments(parser)
+    argv, ros_args = split_ros_args(sys.argv[1:] if argv is None else argv)
+    args = parser.parse_args(argv)
+    args.ros_args = ros_args
+    return int(run(args) or 0)
 
 
 def main(argv=None) -> int:

@@ -1,7 +1,7 @@
 """Throughput of the silhouette evaluator, with the numpy reference measured in the same run.
 
 ``measure()`` returns table rows; ``silpose bench --evaluator`` prints them, and so does
-``python -m silpose_ros.tools.bench_evaluator [--json FILE]``.
+``silpose bench-evaluator [--json FILE]``.
 
 Each row: ``method`` ("numba_spans" the fast evaluator, "numpy_raster" the reference path: the exact
 :mod:`silpose_ros.core.raster` masks scored by :func:`silpose_ros.core.residual.silhouette_residual`), ``width``,
@@ -13,7 +13,6 @@ silhouettes of one of them, which is what the annealer sees near convergence.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -113,19 +112,20 @@ def format_rows(rows: list[dict]) -> str:
 format_table = format_rows
 
 
-def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m silpose_ros.tools.bench_evaluator",
-                                description="Poses per second of the silhouette evaluator vs the numpy reference.")
+def add_arguments(p) -> None:
     p.add_argument("--resolutions", nargs="+", default=list(DEFAULT_RESOLUTIONS), metavar="WxH")
     p.add_argument("--batch", nargs="+", type=int, default=list(DEFAULT_BATCHES), metavar="N")
     p.add_argument("--seconds", type=float, default=1.0, help="time per table row (default 1.0)")
     p.add_argument("--no-baseline", action="store_true", help="skip the (slow) numpy reference rows")
     p.add_argument("--json", metavar="FILE", help="also write the rows as JSON ('-' for stdout)")
-    a = p.parse_args(argv)
+
+
+def run(a) -> int:
     try:
         rows = measure(a.resolutions, a.batch, a.seconds, baseline=not a.no_baseline)
     except ValueError as exc:
-        p.error(str(exc))
+        print(f"silpose bench-evaluator: {exc}", file=sys.stderr)
+        return 2
     print(format_rows(rows))
     if a.json:
         text = json.dumps(rows, indent=2)
@@ -135,6 +135,11 @@ def main(argv=None) -> int:
             with open(a.json, "w") as f:
                 f.write(text + "\n")
     return 0
+
+
+def main(argv=None) -> int:
+    from silpose_ros.cli import standalone
+    return standalone("silpose bench-evaluator", __doc__, add_arguments, run, argv)
 
 
 if __name__ == "__main__":

@@ -1,8 +1,8 @@
 """Benchmark of camera_sync's per-set work, without a ROS graph: for four 640x480 colour images, decode the
 rgb8 message data, subtract the background, rectify and downscale to the working resolution.
 
-    python -m silpose_ros.tools.bench_sync [--sets 40] [--resolution 160x120] [--workers 2] [--backend auto]
-                                     [--rig RIG.yaml] [--json FILE]
+    silpose bench-sync [--sets 40] [--resolution 160x120] [--workers 2] [--backend auto]
+                       [--rig RIG.yaml] [--json FILE]
 
 The scene is synthetic: a textured background with sensor noise and a person-sized bright ellipse with a cast
 shadow (about 12 % of each image foreground). Unless ``--rig`` is given, the built-in rig gets mild barrel
@@ -12,7 +12,6 @@ set on ``--workers`` threads as the node does.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import platform
@@ -157,8 +156,7 @@ def format_table(r: dict) -> str:
     return "\n".join(lines)
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m silpose_ros.tools.bench_sync", description=__doc__.split("\n\n")[0])
+def add_arguments(ap) -> None:
     ap.add_argument("--sets", type=int, default=40, help="timed sets (default 40)")
     ap.add_argument("--resolution", default="160x120", help="working resolution (default 160x120)")
     ap.add_argument("--workers", type=int, default=2, help="threads per set, as the node's 'workers' (default 2)")
@@ -168,13 +166,20 @@ def main(argv=None) -> int:
                     "'background_scale' (default 1)")
     ap.add_argument("--rig", default=None, help="rig YAML (default: built-in rig with mild distortion)")
     ap.add_argument("--json", default=None, metavar="FILE", help="also write the numbers as JSON")
-    a = ap.parse_args(argv)
+
+
+def run(a) -> int:
     r = run_bench(a.sets, a.resolution, a.workers, a.backend, a.rig, a.frames, scale=a.scale)
     sys.stdout.write(format_table(r) + "\n")
     if a.json:
         with open(a.json, "w") as fh:
             json.dump(r, fh, indent=2)
     return 0
+
+
+def main(argv=None) -> int:
+    from silpose_ros.cli import standalone
+    return standalone("silpose bench-sync", __doc__, add_arguments, run, argv)
 
 
 if __name__ == "__main__":

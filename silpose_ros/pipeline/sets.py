@@ -27,6 +27,9 @@ import bisect
 from dataclasses import dataclass, field
 from typing import Any, Hashable, Sequence
 
+# (sec, nanosec) -> ns under the name camera_sync and the tests know it by here.
+from silpose_ros.core.stamps import to_ns as stamp_to_ns  # noqa: F401
+
 QUEUE_FULL = "queue_full"
 UNMATCHED = "unmatched"
 SUPERSEDED = "superseded"
@@ -34,10 +37,6 @@ LATE = "late"
 DUPLICATE = "duplicate"
 RESET = "reset"
 DROP_REASONS = (QUEUE_FULL, UNMATCHED, SUPERSEDED, LATE, DUPLICATE, RESET)
-
-
-def stamp_to_ns(sec: int, nanosec: int) -> int:
-    return int(sec) * 1_000_000_000 + int(nanosec)
 
 
 @dataclass(frozen=True)

@@ -68,6 +68,7 @@ from silpose_ros.core.markers import keypoint_marker_specs
 from silpose_ros.ros.common import (ThrottledWarnings, descriptor, diagnostic_array, diagnostic_status, policy_name,
                           reliable_qos, run_node)
 from silpose_ros.core.residual import residual_image, tile
+from silpose_ros.core.stamps import stamp_to_ns
 
 NODE_NAME = "estimator"
 FRAME_POLICIES = ("latest", "all")
@@ -99,10 +100,6 @@ def _estimator_value(name, value):
     if name in ("nover", "nlimit"):
         return float(value)
     return value
-
-
-def _stamp_ns(stamp) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 class EstimatorNode(ThrottledWarnings, Node):
@@ -370,7 +367,7 @@ class EstimatorNode(ThrottledWarnings, Node):
                              f"{topic}: silhouette is {msg.width}x{msg.height}, the parameter 'resolution' is "
                              f"{w}x{h} (camera_sync and estimator must agree); skipping these images")
             return
-        ns = _stamp_ns(msg.header.stamp)
+        ns = stamp_to_ns(msg.header.stamp)
         with self._cond:
             last = self._last_set_ns
             if last is not None and ns <= last and last - ns < TIME_JUMP_BACK_S * 1e9:

@@ -22,7 +22,8 @@ import json
 import sys
 import time
 
-from silpose_ros.bag import cli as bag_cli, io as bag_io
+from silpose_ros.bag import BagError, BagReader, cli as bag_cli, open_reader
+from silpose_ros.core.stamps import from_ns
 
 MAX_ACK_WAIT_S = 3600.0
 
@@ -72,8 +73,8 @@ def run(args) -> int:
         print(f"silpose play: {problem}", file=sys.stderr)
         return 2
     try:
-        reader = bag_io.open_reader(args.bag)
-    except (bag_io.BagError, FileNotFoundError) as err:
+        reader = open_reader(args.bag)
+    except (BagError, FileNotFoundError) as err:
         print(f"silpose play: {err}", file=sys.stderr)
         return 1
     with reader:
@@ -81,13 +82,13 @@ def run(args) -> int:
             print(f"silpose play: warning: {w}", file=sys.stderr)
         try:
             topics = reader.resolve_topics(args.topics)
-        except bag_io.BagError as err:
+        except BagError as err:
             print(f"silpose play: {err}", file=sys.stderr)
             return 1
         return _play(args, reader, topics)
 
 
-def _play(args, reader: bag_io.BagReader, topics: list[str]) -> int:
+def _play(args, reader: BagReader, topics: list[str]) -> int:
     import rclpy
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -115,7 +116,7 @@ def _play(args, reader: bag_io.BagReader, topics: list[str]) -> int:
 
     def publish_clock(t_ns: int):
         if clock_pub is not None:
-            clock_msg.clock.sec, clock_msg.clock.nanosec = divmod(int(t_ns), 1_000_000_000)
+            clock_msg.clock.sec, clock_msg.clock.nanosec = from_ns(t_ns)
             clock_pub.publish(clock_msg)
 
     sent = {n: 0 for n in pubs}
@@ -166,7 +167,7 @@ def _play(args, reader: bag_io.BagReader, topics: list[str]) -> int:
         if unacked:
             log.warning(f"not acknowledged by every subscriber within --wait-for-all-acked "
                         f"{args.wait_for_all_acked:g} s, the last messages may be lost on: {', '.join(unacked)}")
-    except bag_io.BagError as err:
+    except BagError as err:
         log.error(str(err))
         return 1
     finally:

@@ -9,7 +9,7 @@ clock, as ``ros2 bag record`` does (``use_sim_time:=true`` makes it sim time). `
 message's ``header.stamp`` instead, for messages that have one; others fall back to the receive time.
 
 Stops on Ctrl-C / SIGTERM, after ``--duration`` seconds or ``--max-messages`` messages, and always closes the
-bag properly; a SIGKILL loses at most the last flush interval (see ``bag_io.BagWriter``).
+bag properly; a SIGKILL loses at most the last flush interval (see ``silpose_ros.bag.BagWriter``).
 """
 from __future__ import annotations
 
@@ -20,9 +20,14 @@ import sys
 import threading
 import time
 
-from silpose_ros.bag import cli as bag_cli, io as bag_io
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 
-DEFAULT_TOPICS = bag_io.DEFAULT_CAMERA_TOPICS
+from silpose_ros.bag import STORAGES, BagError, BagWriter, cli as bag_cli
+from silpose_ros.core.stamps import NS_PER_S, from_ns, to_ns
+
+# The cameras of the default rig (test_bag_roundtrip holds the two equal); recorded unless --topics says otherwise.
+CAMERA_NAMES = ("cam_front_left", "cam_front_right", "cam_back_right", "cam_back_left")
+DEFAULT_TOPICS = tuple(f"{c}/image_raw" for c in CAMERA_NAMES)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -31,7 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="topics to record (default: the four camera image topics "
                              + ", ".join(DEFAULT_TOPICS) + ")")
     parser.add_argument("--all", action="store_true", help="record every topic that appears on the graph")
-    parser.add_argument("--storage", choices=bag_io.STORAGES, default="sqlite3", help="storage format")
+    parser.add_argument("--storage", choices=STORAGES, default="sqlite3", help="storage format")
     parser.add_argument("--duration", type=float, default=None, metavar="S",
                         help="stop after S seconds (wall clock)")
     parser.add_argument("--max-messages", type=int, default=None, metavar="N", help="stop after N messages in total")
@@ -43,18 +48,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
 
 
-def _qos_time(duration) -> "bag_io.QosTime":
+def _qos_time(duration) -> QosTime:
     ns = int(duration.nanoseconds)
     if ns <= 0 or ns >= 2**63 - 1:  # rclpy's Infinite; 0/0 is what rmw reads as "unset" (infinite)
-        return bag_io.QosTime(0, 0)
-    return bag_io.QosTime(ns // 1_000_000_000, ns % 1_000_000_000)
+        return QosTime(0, 0)
+    return QosTime(*from_ns(ns))
 
 
-def _to_bag_qos(profile) -> "bag_io.Qos":
-    return bag_io.Qos(
-        bag_io.QosHistory(int(profile.history)), int(profile.depth),
-        bag_io.QosReliability(int(profile.reliability)), bag_io.QosDurability(int(profile.durability)),
-        _qos_time(profile.deadline), _qos_time(profile.lifespan), bag_io.QosLiveliness(int(profile.liveliness)),
+def _to_bag_qos(profile) -> Qos:
+    return Qos(
+        QosHistory(int(profile.history)), int(profile.depth),
+        QosReliability(int(profile.reliability)), QosDurability(int(profile.durability)),
+        _qos_time(profile.deadline), _qos_time(profile.lifespan), QosLiveliness(int(profile.liveliness)),
         _qos_time(profile.liveliness_lease_duration), bool(profile.avoid_ros_namespace_conventions))
 
 
@@ -64,15 +69,15 @@ def _header_stamp_ns(data: bytes) -> int | None:
         return None
     little = data[1] == 1
     sec, nsec = struct.unpack_from("<iI" if little else ">iI", data, 4)
-    if sec < 0 or nsec >= 1_000_000_000:
+    if sec < 0 or nsec >= NS_PER_S:
         return None
-    return sec * 1_000_000_000 + nsec
+    return to_ns(sec, nsec)
 
 
 class Recorder:
     """Subscribes to the requested topics as they appear and writes what arrives into a BagWriter."""
 
-    def __init__(self, node, writer: bag_io.BagWriter, topics: list[str] | None, log_time: str = "receive",
+    def __init__(self, node, writer: BagWriter, topics: list[str] | None, log_time: str = "receive",
                  max_messages: int | None = None):
         self.node = node
         self.writer = writer
@@ -145,7 +150,7 @@ class Recorder:
         try:
             self.writer.add_topic(name, msgtype, qos=[_to_bag_qos(p) for p in profiles] or None,
                                   msgdef=msgdef, type_hash=type_hash if msgdef is not None else None)
-        except bag_io.BagError as err:
+        except BagError as err:
             self.skipped[name] = str(err)
             self.node.get_logger().error(f"not recording {name}: {err}")
             return
@@ -177,9 +182,9 @@ def run(args) -> int:
 
     topics = None if args.all else list(args.topics or DEFAULT_TOPICS)
     try:
-        writer = bag_io.BagWriter(args.output, args.storage, overwrite=args.overwrite,
-                                  flush_interval_s=args.flush_interval)
-    except bag_io.BagError as err:
+        writer = BagWriter(args.output, args.storage, overwrite=args.overwrite,
+                           flush_interval_s=args.flush_interval)
+    except BagError as err:
         print(f"silpose record: {err}", file=sys.stderr)
         return 1
 

@@ -1,7 +1,7 @@
 """``silpose process-bag``: estimate poses for a whole rosbag2 recording offline, without a ROS graph.
 
 Pipeline per synchronised image set, the same steps the live nodes run:
-  decode (``bag_io.image_to_array`` / ``compressed_to_array``, i.e. ``images.decode_image``) ->
+  decode (``bag.image_to_array`` / ``compressed_to_array``, i.e. ``images.decode_image``) ->
   background subtraction, rectification, downscaling (``background.silhouettes_from_images``, what
   camera_sync's worker calls per set) -> ``PoseEstimator.estimate`` on the ``> 0`` masks.
 Sets are formed by ``sync.ApproximateTimeSynchronizer`` with camera_sync's ``slop`` and ``queue_size``, fed in the
@@ -34,7 +34,7 @@ starts from the silhouettes alone, as in the node.
 
 Interruption: SIGINT/SIGTERM finish the frames already being computed, write them and close the bag (exit 130).
 The writer flushes only between frames (every second), so a SIGKILL loses at most the last second; an MCAP
-output then needs ``bag_io.repair`` (``--resume`` does it). ``--resume`` keeps every complete frame of OUTPUT,
+output then needs ``bag.repair`` (``--resume`` does it). ``--resume`` keeps every complete frame of OUTPUT,
 recomputes the rest and swaps the finished bag in (see ``_Resume``).
 """
 from __future__ import annotations
@@ -284,20 +284,6 @@ def resolve_settings(args) -> tuple[Settings, list[str]]:
 
 
 # ================================================================================================ per set
-def keypoint_markers(names, keypoints: np.ndarray, stamp_ns: int, frame_id: str):
-    """``visualization_msgs/MarkerArray`` laid out as the estimator node's ``~/keypoints``
-    (:func:`silpose_ros.core.markers.keypoint_marker_specs`)."""
-    from silpose_ros.bag import io as bag_io
-    from silpose_ros.core.markers import keypoint_marker_specs
-    markers = []
-    for spec in keypoint_marker_specs(names, keypoints):
-        m = bag_io.marker_msg(spec.points, stamp_ns, frame_id, ns=spec.ns, marker_id=spec.id, kind=spec.type,
-                              scale=spec.scale, color=spec.color)
-        m.pose.position.x, m.pose.position.y, m.pose.position.z = spec.position
-        markers.append(m)
-    return bag_io.marker_array_msg(markers)
-
-
 @dataclass
 class SetTask:
     index: int
@@ -386,7 +372,7 @@ class SetProcessor:
         return decode_item(self.typestore, msgtype, item)
 
     def process(self, task: SetTask) -> FrameResult:
-        from silpose_ros.bag import io as bag_io
+        from silpose_ros.bag import ImageDecodeError
         from silpose_ros.core.background import BackgroundSizeError, silhouettes_from_images
         from silpose_ros.core.estimator import SilhouetteMissing
 
@@ -398,7 +384,7 @@ class SetProcessor:
             for cam, (msgtype, item) in zip(cams, task.items):
                 try:
                     images.append(self.decode(msgtype, item))
-                except bag_io.ImageDecodeError as exc:
+                except ImageDecodeError as exc:
                     r.status, r.detail = "undecodable", f"{cam.name}: {exc}"
                     return r
             try:
@@ -433,17 +419,17 @@ class SetProcessor:
 
 
 def decode_item(typestore, msgtype: str, item) -> np.ndarray:
-    """An Image / CompressedImage (serialised or deserialised) -> array; raises bag_io.ImageDecodeError."""
-    from silpose_ros.bag import io as bag_io
+    """An Image / CompressedImage (serialised or deserialised) -> array; raises bag.ImageDecodeError."""
+    from silpose_ros.bag import COMPRESSED_TYPE, ImageDecodeError, compressed_to_array, image_to_array
     msg = item
     if isinstance(item, (bytes, bytearray, memoryview)):
         try:
             msg = typestore.deserialize_cdr(item, msgtype)
         except Exception as exc:  # noqa: BLE001 - any malformed CDR
-            raise bag_io.ImageDecodeError(f"cannot deserialise: {exc}") from exc
-    if msgtype == bag_io.COMPRESSED_TYPE:
-        return bag_io.compressed_to_array(msg)
-    return bag_io.image_to_array(msg)
+            raise ImageDecodeError(f"cannot deserialise: {exc}") from exc
+    if msgtype == COMPRESSED_TYPE:
+        return compressed_to_array(msg)
+    return image_to_array(msg)
 
 
 _WORKER: SetProcessor | None = None
@@ -481,12 +467,12 @@ class CameraTopic:
 
 def find_camera_topics(bag, cameras, pattern: str) -> list[CameraTopic]:
     """The image topic of each camera: ``<pattern>`` (Image) or ``<pattern>/compressed`` (CompressedImage)."""
-    from silpose_ros.bag import io as bag_io
+    from silpose_ros.bag import COMPRESSED_TYPE, IMAGE_TYPE
     topics = bag.topics
     out, missing = [], []
     for cam in cameras:
         base = "/" + pattern.format(camera=cam).lstrip("/")
-        wanted = ((base, bag_io.IMAGE_TYPE), (base + "/compressed", bag_io.COMPRESSED_TYPE))
+        wanted = ((base, IMAGE_TYPE), (base + "/compressed", COMPRESSED_TYPE))
         hit = next(((n, t) for n, t in wanted if n in topics and topics[n].msgtype == t), None)
         if hit is None:
             wrong = [f"{n} is {topics[n].msgtype}" for n, _ in wanted if n in topics]
@@ -518,15 +504,16 @@ class SetReader:
         self.read_error: str | None = None
 
     def sets(self, start_ns=None, stop_ns=None):
-        from silpose_ros.bag import io as bag_io
+        from silpose_ros.bag import IMAGE_TYPE, BagError
         from silpose_ros.core import images
+        from silpose_ros.core.stamps import stamp_to_ns
         it = self.bag.messages([ct.topic for ct in self.ctopics], start_ns=start_ns, stop_ns=stop_ns)
         while True:
             try:
                 m = next(it)
             except StopIteration:
                 return
-            except bag_io.BagError as exc:
+            except BagError as exc:
                 # Everything before the damage is good and has been handed out; say where reading stopped.
                 self.read_error = str(exc)
                 return
@@ -540,7 +527,7 @@ class SetReader:
                 self.examples.setdefault("undecodable", f"{m.topic} at log time {m.log_time_ns}: cannot "
                                                         f"deserialise ({exc})")
                 continue
-            if m.msgtype == bag_io.IMAGE_TYPE:
+            if m.msgtype == IMAGE_TYPE:
                 if not images.is_supported(str(msg.encoding)):
                     self.undecodable[i] += 1
                     self.examples.setdefault("undecodable", f"{m.topic}: unsupported encoding {msg.encoding!r}")
@@ -551,7 +538,7 @@ class SetReader:
                                                            f"calibration of {cam.name} expects "
                                                            f"{cam.width}x{cam.height}")
                     continue
-            stamp = bag_io.stamp_to_ns(msg.header.stamp)
+            stamp = stamp_to_ns(msg.header.stamp)
             item = (m.msgtype, m.data if self.keep == "bytes" else msg)
             yield from self.sync.add(i, stamp, item)
 
@@ -636,14 +623,14 @@ def learn_background(settings: Settings, bag, ctopics, rig, processor_for_decode
 
 # ================================================================================================ output
 def output_topics(rig, settings: Settings, silhouettes: bool, residual_images: bool) -> dict[str, str]:
-    from silpose_ros.bag import io as bag_io
+    from silpose_ros.bag import IMAGE_TYPE
     t = {JOINT_STATES: "sensor_msgs/msg/JointState", RESIDUAL: "std_msgs/msg/Float64",
          KEYPOINTS: "visualization_msgs/msg/MarkerArray"}
     if residual_images:
-        t[RESIDUAL_IMAGE] = bag_io.IMAGE_TYPE
+        t[RESIDUAL_IMAGE] = IMAGE_TYPE
     if silhouettes:
         for c in rig:
-            t[silhouette_topic(settings, c.name)] = bag_io.IMAGE_TYPE
+            t[silhouette_topic(settings, c.name)] = IMAGE_TYPE
     return t
 
 
@@ -653,18 +640,18 @@ def silhouette_topic(settings: Settings, camera: str) -> str:
 
 def write_frame(writer, r: FrameResult, model, rig, settings: Settings) -> None:
     """Estimated frames: joint_states first, silhouettes last (``_Resume`` relies on the order)."""
-    from silpose_ros.bag import io as bag_io
+    from silpose_ros.bag import float64_msg, image_msg, joint_state_msg, keypoint_markers
     t = r.stamp_ns
     frame = settings.world_frame
     if r.status == "ok":
-        writer.write(JOINT_STATES, t, bag_io.joint_state_msg(model.joint_names, r.pose, t, frame))
-        writer.write(RESIDUAL, t, bag_io.float64_msg(r.residual))
+        writer.write(JOINT_STATES, t, joint_state_msg(model.joint_names, r.pose, t, frame))
+        writer.write(RESIDUAL, t, float64_msg(r.residual))
         writer.write(KEYPOINTS, t, keypoint_markers(model.keypoint_names, r.keypoints, t, frame))
         if r.residual_image is not None:
-            writer.write(RESIDUAL_IMAGE, t, bag_io.image_msg(r.residual_image, t, frame))
+            writer.write(RESIDUAL_IMAGE, t, image_msg(r.residual_image, t, frame))
     if r.silhouettes is not None:
         for cam, sil in zip(rig, r.silhouettes):
-            writer.write(silhouette_topic(settings, cam.name), t, bag_io.image_msg(sil, t, cam.frame_id))
+            writer.write(silhouette_topic(settings, cam.name), t, image_msg(sil, t, cam.frame_id))
 
 
 def csv_columns(model) -> list[str]:
@@ -693,7 +680,7 @@ class _Resume:
     """
 
     def __init__(self, out: Path, expected_topics: dict[str, str], storage_opt: str | None):
-        from silpose_ros.bag import io as bag_io
+        from silpose_ros.bag import BagError, open_reader, repair
         self.out = out
         self.tmp = out.with_name(out.name + ".resume-tmp")
         self.old = out.with_name(out.name + ".resume-old")
@@ -705,18 +692,18 @@ class _Resume:
             shutil.rmtree(self.tmp)
         self.repaired = False
         try:
-            bag = bag_io.open_reader(out)
+            bag = open_reader(out)
             if bag.warnings:
                 bag.close()
-                raise bag_io.BagError("; ".join(bag.warnings))
-        except bag_io.BagError as exc:
+                raise BagError("; ".join(bag.warnings))
+        except BagError as exc:
             try:
-                bag_io.repair(out)
-            except bag_io.BagError as exc2:
+                repair(out)
+            except BagError as exc2:
                 raise ProcessBagError(f"--resume: {out} cannot be read ({exc}) nor repaired ({exc2})") from None
             self.repaired = True
             self.notes.append(f"repaired {out} (its writer was killed)")
-            bag = bag_io.open_reader(out)
+            bag = open_reader(out)
         self.bag = bag
         self.storage = bag.storage
         if storage_opt and storage_opt != self.storage:
@@ -914,9 +901,9 @@ class _SignalGuard:
 
 def check_output_location(inp: Path, out: Path) -> None:
     """Refuse, before any work, an OUTPUT that is, holds or lies inside INPUT (whatever --overwrite says); the
-    rule is bag_io's (beside a bare .db3/.mcap is fine), on the paths with links resolved."""
-    from silpose_ros.bag import io as bag_io
-    if bag_io.overlaps_input(out.resolve(), inp.resolve()):
+    rule is silpose_ros.bag's (beside a bare .db3/.mcap is fine), on the paths with links resolved."""
+    from silpose_ros.bag import overlaps_input
+    if overlaps_input(out.resolve(), inp.resolve()):
         raise ProcessBagError(f"refusing to write {out}: it would overwrite or write into the input {inp}")
 
 
@@ -937,7 +924,7 @@ def run(args) -> int:
 
 
 def _run(args, guard) -> int:
-    from silpose_ros.bag import io as bag_io
+    from silpose_ros.bag import BagError, open_reader
     from silpose_ros.core.avatar import AvatarError, AvatarModel
 
     t_start = time.monotonic()
@@ -960,10 +947,10 @@ def _run(args, guard) -> int:
     except AvatarError as exc:
         raise ProcessBagError(f"avatar: {exc}") from None
     try:
-        bag = bag_io.open_reader(inp)
+        bag = open_reader(inp)
     except FileNotFoundError as exc:
         raise ProcessBagError(str(exc)) from None
-    except bag_io.BagError as exc:
+    except BagError as exc:
         hint = " (process-bag never modifies its input: repair a copy)" if "repair" in str(exc) else ""
         raise ProcessBagError(f"cannot read the input: {exc}{hint}") from None
     with bag:
@@ -971,7 +958,7 @@ def _run(args, guard) -> int:
 
 
 def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) -> int:
-    from silpose_ros.bag import io as bag_io
+    from silpose_ros.bag import BagError, BagWriter
 
     for w in bag.warnings:
         print(f"{PROG}: warning: input: {w}", file=sys.stderr)
@@ -1007,8 +994,8 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
         storage = args.storage or bag.storage
     target = resume.tmp if resume else out
     try:
-        writer = bag_io.BagWriter(target, storage, overwrite=args.overwrite, inputs=[inp], flush_interval_s=-1)
-    except bag_io.BagError as exc:
+        writer = BagWriter(target, storage, overwrite=args.overwrite, inputs=[inp], flush_interval_s=-1)
+    except BagError as exc:
         if resume:
             resume.bag.close()
         raise ProcessBagError(str(exc)) from None

@@ -216,7 +216,7 @@ class _Demo:
     def _open_bag(self):
         if not self.args.record:
             return None
-        from silpose_ros.bag.io import ThreadedBagWriter
+        from silpose_ros.bag import ThreadedBagWriter
         # the recorder's callbacks run on the executor's threads; sqlite3 wants one thread
         return ThreadedBagWriter(self.args.record, storage=self.args.storage)
 

@@ -1,5 +1,6 @@
-"""bag_io without a ROS graph: round trips in both storage formats, image decoding, the real rosbag2-written
-bags in ../shared/data/rosbag2, error reporting, overwrite protection and surviving a killed writer."""
+"""The bag library without a ROS graph: round trips in both storage formats, image decoding, the real
+rosbag2-written bags in ../shared/data/rosbag2, error reporting, overwrite protection and surviving a killed
+writer."""
 import os
 import shutil
 import signal
@@ -12,7 +13,9 @@ import cv2
 import numpy as np
 import pytest
 
-from silpose_ros.bag import io as b
+from bag_fixtures import CAMERA_NAMES, synthetic_frames, write_camera_bag
+from silpose_ros import bag as b
+from silpose_ros.core.stamps import stamp_to_ns
 
 REPO = Path(__file__).resolve().parents[2]
 SHARED_BAGS = REPO.parent / "shared" / "data" / "rosbag2"
@@ -20,7 +23,7 @@ STORAGES = ["sqlite3", "mcap"]
 
 
 def _frames(n=4, w=32, h=24, mono=False):
-    return b.synthetic_frames(n, w, h, mono=mono)
+    return synthetic_frames(n, w, h, mono=mono)
 
 
 # ------------------------------------------------------------------------------------------------- round trips
@@ -30,20 +33,20 @@ def _frames(n=4, w=32, h=24, mono=False):
 @pytest.mark.parametrize("encoding", ["rgb8", "bgr8", "mono8"])
 def test_raw_image_round_trip(tmp_path, storage, encoding):
     frames = _frames(mono=encoding == "mono8")
-    path = b.write_camera_bag(tmp_path / "bag", frames, storage=storage,
-                              encoding=None if encoding == "mono8" else encoding)
+    path = write_camera_bag(tmp_path / "bag", frames, storage=storage,
+                            encoding=None if encoding == "mono8" else encoding)
     with b.open_reader(path) as r:
         assert r.storage == storage
         assert r.warnings == []
         topics = r.topics
-        assert sorted(topics) == sorted(f"/{c}/image_raw" for c in b.CAMERA_NAMES)
+        assert sorted(topics) == sorted(f"/{c}/image_raw" for c in CAMERA_NAMES)
         for t in topics.values():
             assert t.msgtype == b.IMAGE_TYPE and t.count == 4
             assert t.type_hash == b.jazzy_typestore().hash_rihs01(b.IMAGE_TYPE)
         assert r.message_count == 16
-        first = frames[b.CAMERA_NAMES[0]][0][0]
+        first = frames[CAMERA_NAMES[0]][0][0]
         assert r.start_ns == first + 1_000_000
-        assert r.end_ns == frames[b.CAMERA_NAMES[0]][-1][0] + 1_000_000
+        assert r.end_ns == frames[CAMERA_NAMES[0]][-1][0] + 1_000_000
         seen = []
         for f in r.images():
             cam = f.topic.split("/")[1]
@@ -58,7 +61,7 @@ def test_raw_image_round_trip(tmp_path, storage, encoding):
         only = list(r.messages(["cam_back_left/image_raw"]))
         assert [m.topic for m in only] == ["/cam_back_left/image_raw"] * 4
         # start/stop select by log time, [start, stop)
-        mid = frames[b.CAMERA_NAMES[0]][2][0] + 1_000_000
+        mid = frames[CAMERA_NAMES[0]][2][0] + 1_000_000
         assert {m.log_time_ns for m in r.messages(start_ns=mid)} == {mid, mid + 33_333_333}
 
 
@@ -66,7 +69,7 @@ def test_raw_image_round_trip(tmp_path, storage, encoding):
 @pytest.mark.parametrize("codec", ["png", "jpeg"])
 def test_compressed_image_round_trip(tmp_path, storage, codec):
     frames = _frames(n=3, w=48, h=32)
-    path = b.write_camera_bag(tmp_path / "bag", frames, storage=storage, compressed=codec)
+    path = write_camera_bag(tmp_path / "bag", frames, storage=storage, compressed=codec)
     with b.open_reader(path) as r:
         assert all(t.msgtype == b.COMPRESSED_TYPE for t in r.topics.values())
         assert all(n.endswith("/image_raw/compressed") for n in r.topics)
@@ -113,7 +116,7 @@ def test_output_message_types_round_trip(tmp_path, storage):
         msgs = {m.topic: m.msg for m in r.messages(decode=True)}
     js = msgs["/joint_states"]
     assert list(js.name) == names and np.allclose(js.position, [0.1, -0.2, 1.5])
-    assert b.stamp_to_ns(js.header.stamp) == stamp and len(js.velocity) == 0
+    assert stamp_to_ns(js.header.stamp) == stamp and len(js.velocity) == 0
     assert msgs["/estimator/residual"].data == 0.125
     assert msgs["/estimator/residual32"].data == 0.5
     ma = msgs["/estimator/keypoints"].markers
@@ -121,7 +124,7 @@ def test_output_message_types_round_trip(tmp_path, storage):
     assert msgs["/estimator/residual_image"].encoding == "mono8"
     d = msgs["/diagnostics"].status[0]
     assert d.level == 1 and d.values[0].key == "fps" and d.values[0].value == "7.5"
-    assert b.stamp_to_ns(msgs["/clock"].clock) == stamp
+    assert stamp_to_ns(msgs["/clock"].clock) == stamp
 
 
 # ------------------------------------------------------------------------------------------------- decoding
@@ -225,7 +228,7 @@ def test_real_rosbag2_bags(sub, bare):
     d = SHARED_BAGS / sub
     if not d.is_dir():
         pytest.skip(f"{d} not available")
-    target = b._bag_files(d)[0] if bare else d
+    target = b.bag_files(d)[0] if bare else d
     with b.open_reader(target) as r:
         s = r.summary()
         if not bare:
@@ -280,7 +283,7 @@ def test_errors_missing_path_unknown_storage_and_corruption(tmp_path):
     with pytest.raises(b.BagError, match="unknown storage format '.bag'"):
         b.open_reader(tmp_path / "x.bag")
     with pytest.raises(b.BagError, match="unknown storage format 'leveldb'"):
-        bag = b.write_camera_bag(tmp_path / "lvl", _frames(n=1))
+        bag = write_camera_bag(tmp_path / "lvl", _frames(n=1))
         meta = bag / "metadata.yaml"
         meta.write_text(meta.read_text().replace("storage_identifier: sqlite3", "storage_identifier: leveldb"))
         b.open_reader(bag)
@@ -298,8 +301,8 @@ def test_errors_missing_path_unknown_storage_and_corruption(tmp_path):
 
 @pytest.mark.parametrize("storage", STORAGES)
 def test_truncated_storage_file_is_a_clear_error(tmp_path, storage):
-    bag = b.write_camera_bag(tmp_path / "bag", _frames(n=6, w=64, h=48), storage=storage)
-    f = b._bag_files(bag)[0]
+    bag = write_camera_bag(tmp_path / "bag", _frames(n=6, w=64, h=48), storage=storage)
+    f = b.bag_files(bag)[0]
     data = f.read_bytes()
     f.write_bytes(data[: len(data) // 2])
     with pytest.raises(b.BagError) as err:
@@ -310,7 +313,7 @@ def test_truncated_storage_file_is_a_clear_error(tmp_path, storage):
 
 
 def test_missing_topic_error_lists_topics(tmp_path):
-    bag = b.write_camera_bag(tmp_path / "bag", _frames(n=1), compressed="png")
+    bag = write_camera_bag(tmp_path / "bag", _frames(n=1), compressed="png")
     with b.open_reader(bag) as r:
         with pytest.raises(b.BagError) as err:
             r.resolve_topics(["cam_front_left/image_raw"])
@@ -319,12 +322,12 @@ def test_missing_topic_error_lists_topics(tmp_path):
 
 def test_overwrite_protection(tmp_path):
     out = tmp_path / "bag"
-    b.write_camera_bag(out, _frames(n=1))
+    write_camera_bag(out, _frames(n=1))
     with pytest.raises(b.BagError, match="exists already"):
-        b.write_camera_bag(out, _frames(n=2))
+        write_camera_bag(out, _frames(n=2))
     with b.open_reader(out) as r:
         assert r.message_count == 4  # untouched
-    b.write_camera_bag(out, _frames(n=2), overwrite=True, storage="mcap")
+    write_camera_bag(out, _frames(n=2), overwrite=True, storage="mcap")
     with b.open_reader(out) as r:
         assert r.message_count == 8 and r.storage == "mcap"
     precious = tmp_path / "notes"
@@ -341,8 +344,8 @@ def test_overwrite_protection(tmp_path):
 
 @pytest.mark.parametrize("storage", STORAGES)
 def test_bare_storage_file_input_protects_itself_and_only_its_own_bag(tmp_path, storage):
-    bag = b.write_camera_bag(tmp_path / "bag", _frames(n=1), storage=storage)
-    listed = b._bag_files(bag)[0]
+    bag = write_camera_bag(tmp_path / "bag", _frames(n=1), storage=storage)
+    listed = b.bag_files(bag)[0]
     loose = tmp_path / "loose" / listed.name  # a bare file in an ordinary folder
     loose.parent.mkdir()
     shutil.copy(listed, loose)
@@ -391,7 +394,7 @@ def test_exception_inside_with_block_still_closes_the_bag(tmp_path, storage):
 
 _KILL_WRITER = textwrap.dedent("""
     import sys, numpy as np
-    from silpose_ros.bag import io as b
+    from silpose_ros import bag as b
     out, storage = sys.argv[1], sys.argv[2]
     img = np.random.default_rng(0).integers(0, 255, (60, 80, 3), dtype=np.uint8)
     w = b.BagWriter(out, storage, flush_interval_s=-1)  # flush only when told: deterministic for the test
@@ -450,7 +453,7 @@ def test_sigkill_mid_write_leaves_a_readable_bag(tmp_path, storage):
 
 
 def test_directory_without_metadata_is_read_and_repaired(tmp_path):
-    bag = b.write_camera_bag(tmp_path / "bag", _frames(n=2))
+    bag = write_camera_bag(tmp_path / "bag", _frames(n=2))
     (bag / "metadata.yaml").unlink()
     with b.open_reader(bag) as r:
         assert r.message_count == 8 and any("no metadata.yaml" in w for w in r.warnings)

@@ -19,10 +19,11 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Image  # noqa: E402
 
 from ros_helpers import cli, environment, graph_env, probe_graph  # noqa: E402
-from silpose_ros.bag import io as bag_io  # noqa: E402
+from bag_fixtures import CAMERA_NAMES, synthetic_frames, write_camera_bag  # noqa: E402
+from silpose_ros.bag import jazzy_typestore, open_reader  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
-CAMS = list(bag_io.CAMERA_NAMES)
+CAMS = list(CAMERA_NAMES)
 N_FRAMES = 5
 STAMP0_NS = 100 * 1_000_000_000
 
@@ -100,19 +101,19 @@ def _record(graph, tmp_path, storage, stop):
 
 def _count_in(out):
     try:
-        with bag_io.open_reader(out) as r:
+        with open_reader(out) as r:
             return r.message_count
     except Exception:  # noqa: BLE001 - not written yet / not flushed yet
         return 0
 
 
 def _check_recording(out, storage):
-    with bag_io.open_reader(out) as r:
+    with open_reader(out) as r:
         assert r.warnings == [] and r.storage == storage
         assert {n: (t.msgtype, t.count) for n, t in r.topics.items()} == {
             f"/{c}/image_raw": ("sensor_msgs/msg/Image", N_FRAMES) for c in CAMS}
         h = r.topics[f"/{CAMS[0]}/image_raw"].type_hash
-        assert h == bag_io.jazzy_typestore().hash_rihs01("sensor_msgs/msg/Image")
+        assert h == jazzy_typestore().hash_rihs01("sensor_msgs/msg/Image")
         frames = list(r.images())
         assert r.undecodable == 0
         for f in frames:
@@ -215,7 +216,7 @@ def test_record_sigint_sqlite_then_play_selected_topic_without_clock(graph, tmp_
 
 
 def test_play_reports_missing_topic_and_bad_rate(tmp_path):
-    bag = bag_io.write_camera_bag(tmp_path / "bag", bag_io.synthetic_frames(1, 8, 6))
+    bag = write_camera_bag(tmp_path / "bag", synthetic_frames(1, 8, 6))
     r = subprocess.run(cli("play", str(bag), "--topics", "/nope"), cwd=str(REPO), capture_output=True,
                        text=True, timeout=60)
     assert r.returncode == 1 and "/nope" in r.stderr and "/cam_front_left/image_raw [sensor_msgs/msg/Image]" in r.stderr

@@ -27,8 +27,8 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from sensor_msgs.msg import Image, JointState  # noqa: E402
 
 from ros_helpers import cli, environment, graph_env, probe_graph  # noqa: E402
-from silpose_ros.bag import io as bag_io  # noqa: E402
-from silpose_ros.core import images
+from silpose_ros.bag import open_reader  # noqa: E402
+from silpose_ros.bag.record import CAMERA_NAMES  # noqa: E402
 from silpose_ros.ros import messages  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
@@ -65,7 +65,7 @@ def scene():
 
     model = AvatarModel.load()
     rig = default_rig()
-    assert [c.name for c in rig] == list(bag_io.CAMERA_NAMES)
+    assert [c.name for c in rig] == list(CAMERA_NAMES)
     assert all((c.width, c.height) == (640, 480) for c in rig)
     poses = sample_poses(model, rig, 3, seed=3)[:N_PERSON]  # poses the cheap schedule finds (test_process_bag)
     rng = np.random.default_rng(0)
@@ -183,7 +183,7 @@ def test_record_play_estimate_roundtrip(graph, scene, tmp_path):
 
     # (1) record the live images
     topics = _record(graph, scene, bag)
-    with bag_io.open_reader(bag) as r:
+    with open_reader(bag) as r:
         assert r.warnings == []
         assert {n: t.count for n, t in r.topics.items()} == {t: len(sets) for t in topics}
         frames = list(r.images())

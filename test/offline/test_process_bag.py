@@ -1,5 +1,5 @@
 """silpose process-bag without a ROS graph: synthetic room recordings (empty frames, then a person in known poses)
-in both storage formats, raw and compressed; outputs read back with bag_io and, for MCAP, with the mcap library;
+in both storage formats, raw and compressed; outputs read back with our reader and, for MCAP, with the mcap library;
 determinism across --jobs; refusals and bad input; interruption (SIGINT, SIGKILL) and --resume."""
 import csv
 import json
@@ -14,7 +14,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from silpose_ros.bag import io as b
+import bag_fixtures
+from silpose_ros import bag as b
+from silpose_ros.core.stamps import stamp_to_ns
 from silpose_ros.offline import process_bag as pb
 from silpose_ros.core.avatar import AvatarModel
 from silpose_ros.core.cameras import default_rig
@@ -62,8 +64,8 @@ def bags(scene, tmp_path_factory):
     _, frames = scene
     root = tmp_path_factory.mktemp("inputs")
     return {
-        "sqlite3-raw": b.write_camera_bag(root / "raw_db3", frames, storage="sqlite3"),
-        "mcap-jpeg": b.write_camera_bag(root / "jpeg_mcap", frames, storage="mcap", compressed="jpeg"),
+        "sqlite3-raw": bag_fixtures.write_camera_bag(root / "raw_db3", frames, storage="sqlite3"),
+        "mcap-jpeg": bag_fixtures.write_camera_bag(root / "jpeg_mcap", frames, storage="mcap", compressed="jpeg"),
     }
 
 
@@ -116,7 +118,7 @@ def test_end_to_end(kind, bags, scene, world, tmp_path, capsys):
             assert t.count == 3 and t.type_hash == ts.hash_rihs01(t.msgtype)
         js = list(r.messages(["/joint_states"], decode=True))
         assert [m.log_time_ns for m in js] == stamps
-        assert [b.stamp_to_ns(m.msg.header.stamp) for m in js] == stamps
+        assert [stamp_to_ns(m.msg.header.stamp) for m in js] == stamps
         for m, truth in zip(js, poses):
             assert list(m.msg.name) == model.joint_names
             q = np.asarray(m.msg.position)
@@ -124,7 +126,7 @@ def test_end_to_end(kind, bags, scene, world, tmp_path, capsys):
         for m in r.messages(decode=True):
             assert m.log_time_ns in stamps
             if hasattr(m.msg, "header"):
-                assert b.stamp_to_ns(m.msg.header.stamp) == m.log_time_ns
+                assert stamp_to_ns(m.msg.header.stamp) == m.log_time_ns
         kp = next(r.messages(["/estimator/keypoints"], decode=True)).msg
         assert [m.ns for m in kp.markers] == model.keypoint_names + ["skeleton"]  # the node's layout
         assert all(m.header.frame_id == "world" for m in kp.markers) and len(kp.markers[-1].points) == 26
@@ -189,7 +191,7 @@ def test_refuses_to_overwrite(bags, tmp_path, capsys):
 def test_output_beside_a_bare_storage_file(bags, tmp_path):
     # a bare .mcap protects itself and the folders holding it, not the files beside it
     bare = tmp_path / "run.mcap"
-    shutil.copy(b._bag_files(bags["mcap-jpeg"])[0], bare)
+    shutil.copy(b.bag_files(bags["mcap-jpeg"])[0], bare)
     out = tmp_path / "out"
     assert pb.main([str(bare), str(out), "--params", str(_params(tmp_path)), "--quiet"]) == 0
     with b.open_reader(out) as r:
@@ -201,8 +203,8 @@ def test_output_beside_a_bare_storage_file(bags, tmp_path):
 
 
 def test_missing_topic_names_the_topics_there(tmp_path, capsys):
-    frames = b.synthetic_frames(3, 64, 48, cameras=b.CAMERA_NAMES[:3])
-    bag = b.write_camera_bag(tmp_path / "three", frames, storage="mcap")
+    frames = bag_fixtures.synthetic_frames(3, 64, 48, cameras=bag_fixtures.CAMERA_NAMES[:3])
+    bag = bag_fixtures.write_camera_bag(tmp_path / "three", frames, storage="mcap")
     assert pb.main([str(bag), str(tmp_path / "out")]) == 1
     err = capsys.readouterr().err
     assert "cam_back_left" in err and "/cam_front_left/image_raw [sensor_msgs/msg/Image, 3 msgs]" in err
@@ -279,7 +281,7 @@ def test_bad_messages_are_skipped_and_counted(scene, tmp_path, capsys):
     raw = {c: list(v) for c, v in frames.items()}
     stamp, img = raw[cams[3]][N_EMPTY + 1]
     raw[cams[3]][N_EMPTY + 1] = (stamp, cv2.resize(img, (320, 240)))
-    bag2 = b.write_camera_bag(tmp_path / "raw_bad", raw, storage="sqlite3")
+    bag2 = bag_fixtures.write_camera_bag(tmp_path / "raw_bad", raw, storage="sqlite3")
     assert pb.main([str(bag2), str(tmp_path / "out2"), "--params", str(_params(tmp_path)), "--json",
                     str(tmp_path / "s2.json"), "--quiet"]) == 0
     s = json.loads((tmp_path / "s2.json").read_text())
@@ -348,8 +350,8 @@ def long_bag(world, tmp_path_factory):
     model, rig = world
     poses = sample_poses(model, rig, 3, seed=3)[np.arange(14) % 3]
     frames = _render(world, poses, seed=1)
-    return b.write_camera_bag(tmp_path_factory.mktemp("long") / "long", frames, storage="mcap",
-                              compressed="jpeg"), _person_stamps(frames)
+    return bag_fixtures.write_camera_bag(tmp_path_factory.mktemp("long") / "long", frames, storage="mcap",
+                                         compressed="jpeg"), _person_stamps(frames)
 
 
 def _spawn(args):

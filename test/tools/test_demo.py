@@ -58,8 +58,8 @@ def test_demo_runs_end_to_end(tmp_path):
     # exactly the sets the background needs, so no empty set reaches the estimator
     assert "(10 sent," in proc.stdout and "need a silhouette" not in proc.stdout + proc.stderr, proc.stdout
     # --record (sqlite3, written from the executor's threads): the estimates and silhouettes are in the bag
-    from silpose_ros.bag import io as bag_io
-    with bag_io.open_reader(bag) as r:
+    from silpose_ros.bag import open_reader
+    with open_reader(bag) as r:
         counts = {n: t.count for n, t in r.topics.items()}
     assert counts["/joint_states"] == 3 and counts["/silhouettes/cam_front_left"] >= 3, counts
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("frame ")]

@@ -1,35 +1,73 @@
-# Parameters of the camera_sync node (silpose_ros/ros/camera_sync_node.py), all at their defaults.
+# Parameters of the camera_sync node, all at their defaults.
+# Generated from silpose_ros/pipeline/params.py by `silpose params --write-config config`; edit that.
 # Use: ros2 run silpose_ros camera_sync --ros-args --params-file config/camera_sync.yaml
+# Types matter: integers without a decimal point, floating-point values with one (0.0, not 0).
 camera_sync:
   ros__parameters:
-    rig_file: ""                       # rig YAML; "" = the built-in default rig (4 cameras, 640x480)
-    cameras: [cam_front_left, cam_front_right, cam_back_right, cam_back_left]  # order: the first gives the set stamp
-    resolution: "160x120"              # working resolution of the published silhouettes
-    image_topic: "{camera}/image_raw"  # input topic pattern
+    # --- inputs, outputs and frames
+    # rig YAML file ('' = the built-in default rig: 4 cameras, 640x480); the same in both nodes
+    rig_file: ""
+    # cameras to use, in order; the first gives the set stamp (default: the rig's cameras)
+    cameras: [cam_front_left, cam_front_right, cam_back_right, cam_back_left]
+    # working resolution of the silhouettes, WIDTHxHEIGHT (4:3, width 80..640); camera_sync publishes and the
+    #   estimator expects it
+    resolution: "160x120"
+    # input topic pattern; {camera} is replaced by the camera name
+    image_topic: "{camera}/image_raw"
+    # silhouette topic pattern (camera_sync's output, the estimator's input); {camera} is replaced by the camera
+    #   name
     silhouette_topic: "silhouettes/{camera}"
-    slop: 0.02                         # s, largest stamp difference within a set
-    queue_size: 10                     # images kept per camera while waiting for a set
-    worker_queue: 2                    # complete sets waiting for processing (older ones are dropped)
-    workers: 2                         # threads processing the cameras of a set
-    background_frames: 20              # sets captured by ~/capture_background
-    learn_background_on_start: false   # capture right after start (the scene must be empty)
-    background_dir: ""                 # <dir>/<camera>/*.png|jpg, <dir>/<camera>.npz or one .npz per rig; "" = none
-    silent_timeout: 3.0                # s without images before a camera is reported silent
-    diagnostics_period: 1.0            # s
-    # kernel density background model (Elgammal et al. 2000), see silpose_ros/core/background.py
-    background_scale: 1.0              # < 1: model on downscaled images (0.5 is about 4x cheaper)
-    threshold: 0.002                   # per-channel density threshold; foreground below threshold**channels
-    min_sigma: 2.0                     # kernel bandwidth clamp, 8-bit units
+    # largest stamp difference within a set, s; 0.0 .. 1.0
+    slop: 0.02
+    # --- queues, threads and timers
+    # images kept per camera while waiting for a set; 1 .. 1000
+    queue_size: 10
+    # complete sets waiting for processing; older ones are dropped; 1 .. 100
+    worker_queue: 2
+    # threads processing the cameras of a set; 1 .. 64
+    workers: 2
+    # warn about cameras without input for this long, s; 0.1 .. 3600.0
+    silent_timeout: 3.0
+    # period of /diagnostics, s; 0.05 .. 60.0
+    diagnostics_period: 1.0
+    # --- kernel density background model (Elgammal et al. 2000), see silpose_ros/core/background.py
+    # synchronised sets to learn the background from (~/capture_background, learn_background_on_start); 2 .. 1000
+    background_frames: 20
+    # capture the background from the first sets after start (the scene must be empty)
+    learn_background_on_start: false
+    # load backgrounds at start: <dir>/<camera>/*.png|jpg, <dir>/<camera>.npz, or one .npz with an array per camera
+    #   ('' = none)
+    background_dir: ""
+    # run the background model on images scaled by this factor (1 = camera resolution; 0.5 is about 4x cheaper,
+    #   clean-up sizes then count pixels of the smaller image); 0.05 .. 1.0
+    background_scale: 1.0
+    # per-channel kernel density threshold (8-bit units^-1): a pixel is foreground when its density is below
+    #   threshold**channels; 1e-30 .. 1.0
+    threshold: 0.002
+    # smallest kernel bandwidth, 8-bit intensity units; 0.01 .. 255.0
+    min_sigma: 2.0
+    # largest kernel bandwidth, 8-bit intensity units (>= min_sigma); 0.01 .. 1000.0
     max_sigma: 40.0
-    max_samples: 0                     # 0 = all captured frames per pixel
-    shadow_suppression: true           # chromaticity + brightness-ratio shadow model (colour cameras)
+    # evaluate at most this many of the learnt frames per pixel (0 = all); faster; 0 .. 100000
+    max_samples: 0
+    # relabel shadows and mild highlights as background (chromaticity model, colour cameras only)
+    shadow_suppression: true
+    # per-channel density threshold of the chromaticity (shadow) model; 1e-30 .. 1.0
     shadow_threshold: 0.002
+    # darkest brightness ratio image/background still taken for a shadow; 0.0 .. 1.0
     shadow_min_ratio: 0.5
+    # brightest ratio still taken for a mild highlight; 1.0 .. 10.0
     shadow_max_ratio: 1.1
+    # smallest chromaticity bandwidth (chromaticity * 255); 0.01 .. 255.0
     min_chroma_sigma: 1.0
-    # clean-up, at camera resolution
+    # --- clean-up of the silhouettes, pixels and fractions at camera resolution
+    # morphological opening, pixels (0/1 = off); 0 .. 101
     open_size: 3
+    # morphological closing, pixels (0/1 = off); 0 .. 101
     close_size: 7
+    # drop foreground blobs smaller than this fraction of the image; 0.0 .. 1.0
     min_blob_fraction: 0.0005
+    # keep at most this many largest blobs (0 = all); 0 .. 100000
     max_components: 3
+    # fill holes smaller than this fraction of the image (0 = off); 0.0 .. 1.0
     max_hole_fraction: 0.002

@@ -1,31 +1,95 @@
-# Parameters of the estimator node (silpose_ros/ros/estimator_node.py), all at their defaults.
+# Parameters of the estimator node, all at their defaults.
+# Generated from silpose_ros/pipeline/params.py by `silpose params --write-config config`; edit that.
 # Use: ros2 run silpose_ros estimator --ros-args --params-file config/estimator.yaml
 # Types matter: integers without a decimal point, floating-point values with one (0.0, not 0).
 estimator:
   ros__parameters:
-    rig_file: ""                       # rig YAML; "" = the built-in default rig (4 cameras); same as camera_sync's
+    # --- inputs, outputs and frames
+    # rig YAML file ('' = the built-in default rig: 4 cameras, 640x480); the same in both nodes
+    rig_file: ""
+    # cameras to use, in order; the first gives the set stamp (default: the rig's cameras)
     cameras: [cam_front_left, cam_front_right, cam_back_right, cam_back_left]
-    resolution: "160x120"              # must equal camera_sync's resolution
+    # working resolution of the silhouettes, WIDTHxHEIGHT (4:3, width 80..640); camera_sync publishes and the
+    #   estimator expects it
+    resolution: "160x120"
+    # silhouette topic pattern (camera_sync's output, the estimator's input); {camera} is replaced by the camera
+    #   name
     silhouette_topic: "silhouettes/{camera}"
-    avatar_file: ""                    # avatar YAML; "" = the built-in avatar (22 DOF)
-    body_height: 1.75                  # m
-    world_frame: "world"               # frame_id of joint_states and ~/keypoints
-    queue_size: 10                     # stamps kept while waiting for a complete set
-    silent_timeout: 3.0                # s without silhouettes before a camera is reported silent
-    diagnostics_period: 1.0            # s
-    # --- these change at run time (ros2 param set /estimator nover 20); they apply from the next frame
-    mode: "tracking"                   # single: the paper's protocol, every frame from scratch; tracking: from the last pose
-    nover: 10                          # max tests per temperature step = nover * DOF
-    nlimit: 5                          # a step ends after nlimit * DOF accepted moves; stop below 0.2 * nlimit * DOF
-    cooling: 0.9                       # temperature factor per step
-    start_temperature: 0.0             # 0.0 = automatic (from the residual changes of random moves at the start pose)
+    # avatar model YAML ('' = the built-in avatar, 22 DOF)
+    avatar_file: ""
+    # body height of the person, m (scales the avatar); 1.0 .. 2.5
+    body_height: 1.75
+    # frame_id of joint_states and ~/keypoints
+    world_frame: "world"
+    # --- queues, threads and timers
+    # stamps kept while waiting for a complete set; 1 .. 1000
+    queue_size: 10
+    # warn about cameras without input for this long, s; 0.1 .. 3600.0
+    silent_timeout: 3.0
+    # period of /diagnostics, s; 0.05 .. 60.0
+    diagnostics_period: 1.0
+    # latest: estimate the newest set, skipping older ones (live); all: every set in order (replay); one of latest,
+    #   all
+    frame_policy: "latest"
+    # compute ~/residual_image (only while it has subscribers)
+    publish_residual_image: true
+    # --- annealing schedule (paper section 3.1); these change at run time, from the next frame
+    # single: every frame from the silhouettes alone (the paper's protocol); tracking: start from the previous
+    #   frame's estimate; one of single, tracking
+    mode: "tracking"
+    # max tests per temperature step = nover * DOF (paper: 2..50); 1 .. 10000
+    nover: 10
+    # a temperature step ends after nlimit * DOF accepted moves; the run stops after a step below 0.2 * nlimit *
+    #   DOF; 1 .. 10000
+    nlimit: 5
+    # temperature factor per step; 0.01 .. 0.999
+    cooling: 0.9
+    # start temperature of single-mode runs (0 = automatic, from the residual changes of random moves at the start
+    #   pose); 0.0 .. 1000000.0
+    start_temperature: 0.0
+    # seed of the annealing's random stream (every set uses it); 0 .. 2147483647
     seed: 0
-    restarts: 12                        # annealing chains from the best silhouette-derived start poses
-    prune_after_steps: 6               # successive halving: the better half goes on after 6, 12, 24 ... steps
-    survivors: 2                       # ... until this many chains are left; they run to their end
-    turned_round_ratio: 1.3            # single mode: refine the winner turned round if within 1.3x (0 = never)
-    turned_round_gain: 0.9             # ... and take it only below 0.9x the winner's residual
-    tracking_start_temperature: 0.0    # 0.0 = automatic
-    tracking_step_scale: 0.4           # smaller moves when starting from the last pose
-    frame_policy: "latest"             # latest: newest set, skip the rest (live); all: every set in order (replay)
-    publish_residual_image: true       # ~/residual_image, computed only while subscribed
+    # --- start poses, restarts and tracking; these change at run time, from the next frame
+    # annealing chains from the best silhouette-derived start poses (single mode and a tracking re-start); at most
+    #   heading_candidates; 1 .. 64
+    restarts: 12
+    # successive halving: the better half of the chains goes on after this many temperature steps, then after twice
+    #   as many, ... (0 = every chain in full); 0 .. 1000
+    prune_after_steps: 6
+    # chains that successive halving runs to their end; 1 .. 64
+    survivors: 2
+    # single mode: refine the winner turned round when its residual is within this factor of the winner's (0 =
+    #   never); 0.0 .. 100.0
+    turned_round_ratio: 1.3
+    # the turned-round refinement replaces the winner only below this factor of its residual; 0.01 .. 1.0
+    turned_round_gain: 0.9
+    # start temperature in tracking mode (0 = automatic: the automatic rule times tracking_temperature_factor); 0.0
+    #   .. 1000000.0
+    tracking_start_temperature: 0.0
+    # step size factor of the generator in tracking mode (smaller moves when starting from the last pose); 0.001 ..
+    #   10.0
+    tracking_step_scale: 0.4
+    # --- generator and safety limits of the annealing; rarely changed
+    # evenly spaced headings tried for each start posture; 1 .. 360
+    heading_candidates: 16
+    # tracking mode: factor on the automatic start temperature; 1e-06 .. 100.0
+    tracking_temperature_factor: 0.1
+    # fewest silhouette pixels per camera for a camera to count; with fewer than two such cameras the set has no
+    #   person; 0 .. 1000000
+    min_silhouette_pixels: 20
+    # automatic start temperature: acceptance probability of an average worse move at the start pose; 0.001 ..
+    #   0.999
+    initial_acceptance: 0.5
+    # generator: probability of setting a joint to a uniform value instead of a small change; 0.0 .. 1.0
+    random_move_probability: 0.2
+    # generator: factor on the joints' typical steps; 0.001 .. 100.0
+    step_scale: 1.0
+    # generator: the steps shrink with sqrt(T / T0) down to this factor; 0.001 .. 1.0
+    min_step_factor: 0.1
+    # a run ends once the temperature falls below this fraction of the start temperature; 1e-12 .. 0.999
+    min_temperature_ratio: 0.001
+    # a run ends after this many temperature steps at most; 1 .. 100000
+    max_temperature_steps: 500
+    # proposals evaluated together (speculative batches; the chain is the same for any value, 1 = one at a time); 1
+    #   .. 4096
+    max_batch: 64

@@ -1,62 +1,165 @@
 # Preset "balanced": Table 1 row 11 (160x120, nover 10, nlimit 5): good accuracy at interactive rates.
+# Generated from silpose_ros/pipeline/params.py by `silpose params --write-config config`; edit that.
 # One file configures a whole run (both nodes):
 #   silpose run --params config/preset_balanced.yaml
 #   ros2 launch silpose_ros silpose.launch.py params_file:=$(ros2 pkg prefix silpose_ros)/share/silpose_ros/config/preset_balanced.yaml
-# camera_sync keys: see config/camera_sync.yaml; estimator keys: see config/estimator.yaml.
 camera_sync:
   ros__parameters:
+    # --- inputs, outputs and frames
+    # rig YAML file ('' = the built-in default rig: 4 cameras, 640x480); the same in both nodes
     rig_file: ""
+    # cameras to use, in order; the first gives the set stamp (default: the rig's cameras)
     cameras: [cam_front_left, cam_front_right, cam_back_right, cam_back_left]
+    # working resolution of the silhouettes, WIDTHxHEIGHT (4:3, width 80..640); camera_sync publishes and the
+    #   estimator expects it
     resolution: "160x120"
+    # input topic pattern; {camera} is replaced by the camera name
     image_topic: "{camera}/image_raw"
+    # silhouette topic pattern (camera_sync's output, the estimator's input); {camera} is replaced by the camera
+    #   name
     silhouette_topic: "silhouettes/{camera}"
+    # largest stamp difference within a set, s; 0.0 .. 1.0
     slop: 0.02
+    # --- queues, threads and timers
+    # images kept per camera while waiting for a set; 1 .. 1000
     queue_size: 10
+    # complete sets waiting for processing; older ones are dropped; 1 .. 100
     worker_queue: 2
+    # threads processing the cameras of a set; 1 .. 64
     workers: 2
-    background_frames: 20
-    learn_background_on_start: false   # true: learn the background from the first sets (keep the room empty)
-    background_dir: ""
+    # warn about cameras without input for this long, s; 0.1 .. 3600.0
     silent_timeout: 3.0
+    # period of /diagnostics, s; 0.05 .. 60.0
     diagnostics_period: 1.0
+    # --- kernel density background model (Elgammal et al. 2000), see silpose_ros/core/background.py
+    # synchronised sets to learn the background from (~/capture_background, learn_background_on_start); 2 .. 1000
+    background_frames: 20
+    # capture the background from the first sets after start (the scene must be empty)
+    learn_background_on_start: false
+    # load backgrounds at start: <dir>/<camera>/*.png|jpg, <dir>/<camera>.npz, or one .npz with an array per camera
+    #   ('' = none)
+    background_dir: ""
+    # run the background model on images scaled by this factor (1 = camera resolution; 0.5 is about 4x cheaper,
+    #   clean-up sizes then count pixels of the smaller image); 0.05 .. 1.0
+    background_scale: 1.0
+    # per-channel kernel density threshold (8-bit units^-1): a pixel is foreground when its density is below
+    #   threshold**channels; 1e-30 .. 1.0
     threshold: 0.002
+    # smallest kernel bandwidth, 8-bit intensity units; 0.01 .. 255.0
     min_sigma: 2.0
+    # largest kernel bandwidth, 8-bit intensity units (>= min_sigma); 0.01 .. 1000.0
     max_sigma: 40.0
+    # evaluate at most this many of the learnt frames per pixel (0 = all); faster; 0 .. 100000
     max_samples: 0
+    # relabel shadows and mild highlights as background (chromaticity model, colour cameras only)
     shadow_suppression: true
+    # per-channel density threshold of the chromaticity (shadow) model; 1e-30 .. 1.0
     shadow_threshold: 0.002
+    # darkest brightness ratio image/background still taken for a shadow; 0.0 .. 1.0
     shadow_min_ratio: 0.5
+    # brightest ratio still taken for a mild highlight; 1.0 .. 10.0
     shadow_max_ratio: 1.1
+    # smallest chromaticity bandwidth (chromaticity * 255); 0.01 .. 255.0
     min_chroma_sigma: 1.0
+    # --- clean-up of the silhouettes, pixels and fractions at camera resolution
+    # morphological opening, pixels (0/1 = off); 0 .. 101
     open_size: 3
+    # morphological closing, pixels (0/1 = off); 0 .. 101
     close_size: 7
+    # drop foreground blobs smaller than this fraction of the image; 0.0 .. 1.0
     min_blob_fraction: 0.0005
+    # keep at most this many largest blobs (0 = all); 0 .. 100000
     max_components: 3
+    # fill holes smaller than this fraction of the image (0 = off); 0.0 .. 1.0
     max_hole_fraction: 0.002
 estimator:
   ros__parameters:
+    # --- inputs, outputs and frames
+    # rig YAML file ('' = the built-in default rig: 4 cameras, 640x480); the same in both nodes
     rig_file: ""
+    # cameras to use, in order; the first gives the set stamp (default: the rig's cameras)
     cameras: [cam_front_left, cam_front_right, cam_back_right, cam_back_left]
-    resolution: "160x120"                   # must equal camera_sync's
+    # working resolution of the silhouettes, WIDTHxHEIGHT (4:3, width 80..640); camera_sync publishes and the
+    #   estimator expects it
+    resolution: "160x120"
+    # silhouette topic pattern (camera_sync's output, the estimator's input); {camera} is replaced by the camera
+    #   name
     silhouette_topic: "silhouettes/{camera}"
+    # avatar model YAML ('' = the built-in avatar, 22 DOF)
     avatar_file: ""
+    # body height of the person, m (scales the avatar); 1.0 .. 2.5
     body_height: 1.75
+    # frame_id of joint_states and ~/keypoints
     world_frame: "world"
+    # --- queues, threads and timers
+    # stamps kept while waiting for a complete set; 1 .. 1000
     queue_size: 10
+    # warn about cameras without input for this long, s; 0.1 .. 3600.0
     silent_timeout: 3.0
+    # period of /diagnostics, s; 0.05 .. 60.0
     diagnostics_period: 1.0
-    mode: "tracking"
-    nover: 10
-    nlimit: 5
-    cooling: 0.9
-    start_temperature: 0.0
-    seed: 0
-    restarts: 12
-    prune_after_steps: 6
-    survivors: 2
-    turned_round_ratio: 1.3
-    turned_round_gain: 0.9
-    tracking_start_temperature: 0.0
-    tracking_step_scale: 0.4
+    # latest: estimate the newest set, skipping older ones (live); all: every set in order (replay); one of latest,
+    #   all
     frame_policy: "latest"
+    # compute ~/residual_image (only while it has subscribers)
     publish_residual_image: true
+    # --- annealing schedule (paper section 3.1); these change at run time, from the next frame
+    # single: every frame from the silhouettes alone (the paper's protocol); tracking: start from the previous
+    #   frame's estimate; one of single, tracking
+    mode: "tracking"
+    # max tests per temperature step = nover * DOF (paper: 2..50); 1 .. 10000
+    nover: 10
+    # a temperature step ends after nlimit * DOF accepted moves; the run stops after a step below 0.2 * nlimit *
+    #   DOF; 1 .. 10000
+    nlimit: 5
+    # temperature factor per step; 0.01 .. 0.999
+    cooling: 0.9
+    # start temperature of single-mode runs (0 = automatic, from the residual changes of random moves at the start
+    #   pose); 0.0 .. 1000000.0
+    start_temperature: 0.0
+    # seed of the annealing's random stream (every set uses it); 0 .. 2147483647
+    seed: 0
+    # --- start poses, restarts and tracking; these change at run time, from the next frame
+    # annealing chains from the best silhouette-derived start poses (single mode and a tracking re-start); at most
+    #   heading_candidates; 1 .. 64
+    restarts: 12
+    # successive halving: the better half of the chains goes on after this many temperature steps, then after twice
+    #   as many, ... (0 = every chain in full); 0 .. 1000
+    prune_after_steps: 6
+    # chains that successive halving runs to their end; 1 .. 64
+    survivors: 2
+    # single mode: refine the winner turned round when its residual is within this factor of the winner's (0 =
+    #   never); 0.0 .. 100.0
+    turned_round_ratio: 1.3
+    # the turned-round refinement replaces the winner only below this factor of its residual; 0.01 .. 1.0
+    turned_round_gain: 0.9
+    # start temperature in tracking mode (0 = automatic: the automatic rule times tracking_temperature_factor); 0.0
+    #   .. 1000000.0
+    tracking_start_temperature: 0.0
+    # step size factor of the generator in tracking mode (smaller moves when starting from the last pose); 0.001 ..
+    #   10.0
+    tracking_step_scale: 0.4
+    # --- generator and safety limits of the annealing; rarely changed
+    # evenly spaced headings tried for each start posture; 1 .. 360
+    heading_candidates: 16
+    # tracking mode: factor on the automatic start temperature; 1e-06 .. 100.0
+    tracking_temperature_factor: 0.1
+    # fewest silhouette pixels per camera for a camera to count; with fewer than two such cameras the set has no
+    #   person; 0 .. 1000000
+    min_silhouette_pixels: 20
+    # automatic start temperature: acceptance probability of an average worse move at the start pose; 0.001 ..
+    #   0.999
+    initial_acceptance: 0.5
+    # generator: probability of setting a joint to a uniform value instead of a small change; 0.0 .. 1.0
+    random_move_probability: 0.2
+    # generator: factor on the joints' typical steps; 0.001 .. 100.0
+    step_scale: 1.0
+    # generator: the steps shrink with sqrt(T / T0) down to this factor; 0.001 .. 1.0
+    min_step_factor: 0.1
+    # a run ends once the temperature falls below this fraction of the start temperature; 1e-12 .. 0.999
+    min_temperature_ratio: 0.001
+    # a run ends after this many temperature steps at most; 1 .. 100000
+    max_temperature_steps: 500
+    # proposals evaluated together (speculative batches; the chain is the same for any value, 1 = one at a time); 1
+    #   .. 4096
+    max_batch: 64

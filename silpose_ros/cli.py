@@ -20,6 +20,7 @@ SUBCOMMANDS = {
     "record": ("silpose_ros.bag.record", "record topics of the live graph into a rosbag2"),
     "play": ("silpose_ros.bag.play", "play a rosbag2 with its original timing and /clock"),
     "urdf": ("silpose_ros.tools.urdf", "write the avatar's URDF (joint names = JointState names)"),
+    "params": ("silpose_ros.tools.params", "list the nodes' parameters; write config/ from the schema"),
     "bench-evaluator": ("silpose_ros.tools.bench_evaluator",
                         "poses per second of the silhouette evaluator against the numpy reference"),
     "bench-sync": ("silpose_ros.tools.bench_sync", "camera_sync's time per set of four 640x480 images"),

@@ -47,9 +47,8 @@ import numpy as np
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Point
-from rcl_interfaces.msg import ParameterType, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.node import Node
 from rclpy.qos import ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
@@ -60,46 +59,25 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from silpose_ros.core import images
 from silpose_ros.ros import messages
-from silpose_ros.core.anneal import AnnealConfig
 from silpose_ros.core.avatar import AvatarError, AvatarModel
-from silpose_ros.core.cameras import CalibrationError, load_rig, parse_resolution
-from silpose_ros.core.estimator import MODES, EstimatorConfig, PoseEstimator, SilhouetteMissing
+from silpose_ros.core.cameras import CalibrationError, load_rig
+from silpose_ros.core.estimator import PoseEstimator, SilhouetteMissing
 from silpose_ros.core.markers import keypoint_marker_specs
-from silpose_ros.ros.common import (ThrottledWarnings, descriptor, diagnostic_array, diagnostic_status, policy_name,
+from silpose_ros.pipeline import params
+from silpose_ros.pipeline.params import ParameterError
+from silpose_ros.ros import parameters
+from silpose_ros.ros.common import (ThrottledWarnings, diagnostic_array, diagnostic_status, policy_name,
                           reliable_qos, run_node)
 from silpose_ros.core.residual import residual_image, tile
 from silpose_ros.core.stamps import stamp_to_ns
 
 NODE_NAME = "estimator"
-FRAME_POLICIES = ("latest", "all")
+FRAME_POLICIES = params.FRAME_POLICIES
 # 'all' keeps every set for replay; this bound only stops a runaway producer from eating the memory.
 ALL_POLICY_LIMIT = 1000
 # A set whose stamp is this much older than the last one is a restart (a bag played again, a clock reset),
 # not a late set: the node starts over instead of refusing every later set.
 TIME_JUMP_BACK_S = 1.0
-
-# Parameters that change at run time: name -> the PoseEstimator field it feeds (None: node-only).
-LIVE_PARAMETERS = {
-    "nover": "nover", "nlimit": "nlimit", "cooling": "cooling", "start_temperature": "start_temperature",
-    "seed": "seed", "mode": "mode", "restarts": "restarts", "survivors": "survivors",
-    "prune_after_steps": "prune_after_steps", "turned_round_ratio": "turned_round_ratio",
-    "turned_round_gain": "turned_round_gain",
-    "tracking_start_temperature": "tracking_start_temperature", "tracking_step_scale": "tracking_step_scale",
-    "frame_policy": None, "publish_residual_image": None,
-}
-
-
-_TYPE_WORDS = {int: "an integer", float: "a floating-point number (write 2.0, not 2)", str: "a string",
-               bool: "true or false", list: "a list of strings"}
-
-
-def _estimator_value(name, value):
-    """A parameter value as PoseEstimator wants it (0 temperatures mean 'automatic' = None)."""
-    if name in ("start_temperature", "tracking_start_temperature"):
-        return None if value == 0.0 else float(value)
-    if name in ("nover", "nlimit"):
-        return float(value)
-    return value
 
 
 class EstimatorNode(ThrottledWarnings, Node):
@@ -160,6 +138,7 @@ class EstimatorNode(ThrottledWarnings, Node):
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._worker = threading.Thread(target=self._work_loop, name="estimator_worker", daemon=True)
         self._worker.start()
+        parameters.warn_unknown_overrides(self, NODE_NAME)
         a = self._config.anneal
         self.get_logger().info(
             f"cameras {', '.join(c.name for c in self._cameras)} on '{self._sil_pattern}' at "
@@ -168,154 +147,56 @@ class EstimatorNode(ThrottledWarnings, Node):
             f"publishing joint_states in '{self._world_frame}'")
 
     # ----------------------------------------------------------------------------------- parameters
-    def _declare(self, name, default, description, rng=None, read_only=False, type_=None):
-        """declare_parameter, with a start-up error that names the parameter, the value and the allowed range."""
-        try:
-            return self.declare_parameter(name, default, descriptor(description, rng, read_only, type_)).value
-        except InvalidParameterTypeException:
-            raise ValueError(f"parameter '{name}' = {self._given(name)!r} has the wrong type: expected "
-                             f"{_TYPE_WORDS.get(type(default), type(default).__name__)} ({description})") from None
-        except ParameterException as exc:
-            if rng is None:
-                raise ValueError(f"parameter '{name}' = {self._given(name)!r} is invalid ({description}): "
-                                 f"{exc}") from None
-            raise ValueError(f"parameter '{name}' = {self._given(name)!r} is out of range: allowed {rng[0]} .. "
-                             f"{rng[1]} ({description})") from None
-
-    def _given(self, name):
-        given = getattr(self, "_parameter_overrides", {}).get(name)
-        return given.value if given is not None else None
-
     def _declare_and_read_parameters(self):
-        ro = dict(read_only=True)
-        rig_file = self._declare("rig_file", "", "rig YAML file ('' = the built-in default rig)", **ro)
+        """Every parameter from the schema (silpose_ros.pipeline.params); a bad value names the parameter."""
+        rig_file = parameters.declare(self, NODE_NAME, "rig_file")
         try:
             rig = load_rig(rig_file or None)
         except CalibrationError as exc:
-            raise ValueError(f"parameter 'rig_file': {exc}") from None
-        names = list(self._declare(
-            "cameras", rig.names, f"cameras to use, in order; rig cameras: {', '.join(rig.names)}",
-            type_=ParameterType.PARAMETER_STRING_ARRAY, **ro))
-        unknown = [c for c in names if c not in rig.names]
-        if not names or unknown or len(set(names)) != len(names):
-            raise ValueError(f"parameter 'cameras' must be distinct names from the rig ({', '.join(rig.names)}), "
-                             f"got {names}")
+            raise ParameterError(f"parameter 'rig_file': {exc}") from None
+        names = parameters.declare(self, NODE_NAME, "cameras", default=list(rig.names),
+                                   extra=f"; rig cameras: {', '.join(rig.names)}")
+        if not names or any(c not in rig.names for c in names) or len(set(names)) != len(names):
+            raise ParameterError(f"parameter 'cameras' must be distinct names from the rig ({', '.join(rig.names)})"
+                                 f", got {names}")
         by_name = {c.name: c for c in rig}
         self._rig = replace(rig, cameras=tuple(by_name[c] for c in names))
         self._cameras = list(self._rig.cameras)
-        res = self._declare("resolution", "160x120",
-                            "working resolution of the silhouettes, WIDTHxHEIGHT (as camera_sync publishes them)",
-                            **ro)
+        values = parameters.declare_all(self, NODE_NAME, {"rig_file": rig_file, "cameras": names})
         try:
-            resolution = parse_resolution(res)
-        except ValueError as exc:
-            raise ValueError(f"parameter 'resolution': {exc}") from None
-        avatar_file = self._declare("avatar_file", "", "avatar model YAML ('' = the built-in avatar)", **ro)
-        height = self._declare("body_height", 1.75, "body height of the person, m (scales the avatar)",
-                               (1.0, 2.5), **ro)
-        try:
-            self._model = AvatarModel.load(avatar_file or None, height=height)
+            self._model = AvatarModel.load(values["avatar_file"] or None, height=values["body_height"])
         except AvatarError as exc:
-            raise ValueError(f"parameter 'avatar_file': {exc}") from None
-        self._world_frame = self._declare("world_frame", "world", "frame of joint_states and keypoints", **ro)
-        if not self._world_frame:
-            raise ValueError("parameter 'world_frame' must not be empty")
-        self._sil_pattern = self._declare(
-            "silhouette_topic", "silhouettes/{camera}",
-            "input topic pattern; {camera} is replaced by the camera name", **ro)
-        if "{camera}" not in self._sil_pattern:
-            raise ValueError(f"parameter 'silhouette_topic' must contain '{{camera}}', got {self._sil_pattern!r}")
-        self._queue_size = self._declare("queue_size", 10, "stamps kept while waiting for a complete set",
-                                         (1, 1000), **ro)
-        self._silent_timeout = self._declare("silent_timeout", 3.0, "warn about cameras silent this long, s",
-                                             (0.1, 3600.0), **ro)
-        self._diag_period = self._declare("diagnostics_period", 1.0, "period of /diagnostics, s", (0.05, 60.0),
-                                          **ro)
-        # live parameters
-        p = {}
-        p["nover"] = self._declare("nover", 10, "max tests per temperature step = nover * DOF (paper: 2..50)",
-                                   (1, 10000))
-        p["nlimit"] = self._declare("nlimit", 5, "a temperature step ends after nlimit * DOF accepted moves",
-                                    (1, 10000))
-        p["cooling"] = self._declare("cooling", 0.9, "temperature factor per step", (0.01, 0.999))
-        p["start_temperature"] = self._declare(
-            "start_temperature", 0.0, "start temperature of single-mode runs (0 = automatic from the scene)",
-            (0.0, 1e6))
-        p["seed"] = self._declare("seed", 0, "seed of the annealing's random stream", (0, 2**31 - 1))
-        p["mode"] = self._declare("mode", "tracking",
-                                  "single: every frame from the silhouettes alone (the paper); tracking: start "
-                                  "from the previous frame's estimate")
-        p["restarts"] = self._declare("restarts", 12, "independent annealing chains from the best start poses "
-                                                     "(single mode and a tracking re-start)", (1, 64))
-        p["survivors"] = self._declare("survivors", 2, "chains that successive halving runs to their end",
-                                       (1, 64))
-        p["prune_after_steps"] = self._declare(
-            "prune_after_steps", 6, "successive halving: the better half of the chains goes on after this many "
-                                    "temperature steps, then after twice as many, ... (0 = every chain in full)",
-            (0, 1000))
-        p["turned_round_ratio"] = self._declare(
-            "turned_round_ratio", 1.3, "single mode: refine the winner turned round when its residual is within "
-                                       "this factor of the winner's (0 = never)", (0.0, 100.0))
-        p["turned_round_gain"] = self._declare(
-            "turned_round_gain", 0.9, "the turned-round refinement replaces the winner only below this factor "
-                                      "of its residual", (0.01, 1.0))
-        p["tracking_start_temperature"] = self._declare(
-            "tracking_start_temperature", 0.0, "start temperature in tracking mode (0 = automatic)", (0.0, 1e6))
-        p["tracking_step_scale"] = self._declare(
-            "tracking_step_scale", 0.4, "step size factor of the generator in tracking mode", (0.001, 10.0))
-        self._frame_policy = self._declare(
-            "frame_policy", "latest",
-            "latest: estimate the newest set, skipping older ones (live); all: every set in order (replay)")
-        self._publish_image = self._declare("publish_residual_image", True,
-                                            "compute ~/residual_image (only while it has subscribers)")
-        reason = self._check_choices(p["mode"], self._frame_policy)
-        if reason:
-            raise ValueError(reason)
-        est = {k: _estimator_value(k, v) for k, v in p.items()}
-        anneal = {k: est.pop(k) for k in list(est) if k in AnnealConfig.__dataclass_fields__}
-        try:
-            self._config = EstimatorConfig(resolution=resolution, anneal=AnnealConfig(**anneal), **est).validate()
-        except ValueError as exc:
-            raise ValueError(f"estimator parameters: {exc}") from None
+            raise ParameterError(f"parameter 'avatar_file': {exc}") from None
+        self._values = values
+        self._world_frame = values["world_frame"]
+        self._sil_pattern = values["silhouette_topic"]
+        self._queue_size = values["queue_size"]
+        self._silent_timeout = values["silent_timeout"]
+        self._diag_period = values["diagnostics_period"]
+        self._frame_policy = values["frame_policy"]
+        self._publish_image = values["publish_residual_image"]
+        self._config = params.estimator_config(values)
 
-    @staticmethod
-    def _check_choices(mode, frame_policy) -> str:
-        if mode not in MODES:
-            return f"parameter 'mode' must be one of {', '.join(MODES)}, got {mode!r}"
-        if frame_policy not in FRAME_POLICIES:
-            return f"parameter 'frame_policy' must be one of {', '.join(FRAME_POLICIES)}, got {frame_policy!r}"
-        return ""
+    def _validate_parameters(self, changed) -> SetParametersResult:
+        reason = parameters.check_changes(NODE_NAME, changed)
+        if not reason:
+            try:  # the changes together with the rest: e.g. restarts may not exceed heading_candidates
+                params.estimator_config({**self._values, **{p.name: p.value for p in changed}})
+            except ParameterError as exc:
+                reason = str(exc)
+        return SetParametersResult(successful=not reason, reason=reason)
 
-    def _validate_parameters(self, params) -> SetParametersResult:
-        changes = {p.name: p.value for p in params if p.name in LIVE_PARAMETERS}
-        reason = self._check_choices(changes.get("mode", self._config.mode),
-                                     changes.get("frame_policy", self._frame_policy))
-        if reason:
-            return SetParametersResult(successful=False, reason=reason)
-        est = {LIVE_PARAMETERS[k]: _estimator_value(k, v) for k, v in changes.items() if LIVE_PARAMETERS[k]}
-        if est:
-            a = {k: v for k, v in est.items() if k in AnnealConfig.__dataclass_fields__}
-            e = {k: v for k, v in est.items() if k not in a}
-            try:
-                replace(self._config, anneal=replace(self._config.anneal, **a), **e).validate()
-            except (ValueError, TypeError) as exc:
-                return SetParametersResult(successful=False, reason=str(exc))
-        return SetParametersResult(successful=True)
-
-    def _apply_parameters(self, params) -> None:
+    def _apply_parameters(self, changed) -> None:
+        known = params.for_node(NODE_NAME)
+        updates = {p.name: p.value for p in changed if p.name in known}
         with self._lock:
-            for p in params:
-                if p.name not in LIVE_PARAMETERS:
-                    continue
-                field = LIVE_PARAMETERS[p.name]
-                if field:
-                    self._pending[field] = _estimator_value(p.name, p.value)
-                elif p.name == "frame_policy":
-                    self._frame_policy = p.value
-                elif p.name == "publish_residual_image":
-                    self._publish_image = bool(p.value)
-        changed = ", ".join(f"{p.name}={p.value}" for p in params)
-        self.get_logger().info(f"parameters changed ({changed}); effective from the next frame")
+            self._values.update(updates)
+            for core_class in ("AnnealConfig", "EstimatorConfig"):
+                self._pending.update(params.core_fields(NODE_NAME, updates, core_class))
+            self._frame_policy = self._values["frame_policy"]
+            self._publish_image = bool(self._values["publish_residual_image"])
+        changes = ", ".join(f"{p.name}={p.value}" for p in changed)
+        self.get_logger().info(f"parameters changed ({changes}); effective from the next frame")
 
     # ----------------------------------------------------------------------------------- helpers
     def add_result_listener(self, fn) -> None:

@@ -1,0 +1,38 @@
+"""``silpose params``: the nodes' parameters, from the one schema (:mod:`silpose_ros.pipeline.params`).
+
+    silpose params                      # every parameter: node(s), type, default, allowed values, live or not
+    silpose params --write-config DIR   # (re)write DIR/camera_sync.yaml, estimator.yaml, preset_*.yaml
+    silpose params --check DIR          # exit 1 if the files in DIR are not the generated ones
+
+The files in ``config/`` are generated: change the schema, then run ``silpose params --write-config config``.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+
+def add_arguments(parser):
+    parser.add_argument("--write-config", metavar="DIR", help="write the generated parameter files into DIR")
+    parser.add_argument("--check", metavar="DIR", help="compare the parameter files in DIR with the generated ones")
+
+
+def run(args) -> int:
+    from silpose_ros.pipeline import params
+
+    if args.write_config:
+        for path in params.write_config(args.write_config):
+            print(f"wrote {path}")
+        return 0
+    if args.check:
+        stale = [name for name, text in params.config_files().items()
+                 if not (Path(args.check) / name).is_file() or (Path(args.check) / name).read_text() != text]
+        for name in stale:
+            sys.stderr.write(f"silpose params: {Path(args.check) / name} is not the generated file; run "
+                             f"silpose params --write-config {args.check}\n")
+        return 1 if stale else 0
+    for p in params.PARAMETERS:
+        shown = params.default(p.nodes[0], p.name)
+        print(f"{'/'.join(p.nodes):<22} {p.name:<28} {p.type.__name__:<5} {str(shown):<22} "
+              f"{p.allowed():<24} {'live' if p.live else 'read-only':<9} {p.field or ''}")
+    return 0

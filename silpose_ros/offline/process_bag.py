@@ -17,8 +17,11 @@ from the last pose in OUTPUT).
 
 Parameters: ``--params`` takes the nodes' own files (``config/camera_sync.yaml``, ``config/estimator.yaml``, the
 ``config/preset_*.yaml`` presets); their ``camera_sync`` and ``estimator`` sections are read and live-only keys
-(queues, timers, QoS) ignored. Without a file the nodes' defaults apply, including ``mode: tracking`` and
-``restarts: 12``; options such as ``--mode`` and ``--nover`` override the files.
+(queues, timers, QoS) ignored. They are read, checked and turned into the core's configurations by the one
+schema the nodes declare their parameters from (:mod:`silpose_ros.pipeline.params`), so a file gives the same
+estimates here as in the nodes, and a key that is no parameter of its node is reported by name. Without a file
+the nodes' defaults apply, including ``mode: tracking`` and ``restarts: 12``; options such as ``--mode`` and
+``--nover`` override the files.
 
 Output (a new rosbag2, Jazzy definitions and type hashes), every message with log time = the set's stamp and,
 where the type has a header, header.stamp = the set's stamp:
@@ -51,7 +54,7 @@ import signal
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -71,109 +74,46 @@ class ProcessBagError(RuntimeError):
 
 
 # ================================================================================================ parameters
-_BACKGROUND_KEYS = ("threshold", "min_sigma", "max_sigma", "max_samples", "shadow_suppression", "shadow_threshold",
-                    "shadow_min_ratio", "shadow_max_ratio", "min_chroma_sigma", "open_size", "close_size",
-                    "min_blob_fraction", "max_components", "max_hole_fraction")
-_SYNC_KEYS = {"rig_file", "cameras", "resolution", "image_topic", "silhouette_topic", "slop", "queue_size",
-              "background_frames", "background_dir", "background_scale", "workers", *_BACKGROUND_KEYS}
-# Live-only settings (threads, queues, timers): meaningless offline, so not worth a note.
-_SYNC_NODE_ONLY = {"worker_queue", "learn_background_on_start", "silent_timeout", "diagnostics_period",
-                   "use_sim_time"}
-_ANNEAL_KEYS = ("nover", "nlimit", "cooling", "start_temperature", "initial_acceptance", "random_move_probability",
-                "step_scale", "min_step_factor", "min_temperature_ratio", "max_temperature_steps", "seed",
-                "max_batch")
-_ESTIMATOR_KEYS = ("heading_candidates", "restarts", "survivors", "prune_after_steps", "turned_round_ratio",
-                   "turned_round_gain", "tracking_start_temperature", "tracking_temperature_factor",
-                   "tracking_step_scale", "min_silhouette_pixels")
-_EST_KEYS = {"rig_file", "cameras", "resolution", "mode", "avatar_file", "body_height", "world_frame",
-             *_ANNEAL_KEYS, *_ESTIMATOR_KEYS}
-_EST_NODE_ONLY = {"use_sim_time", "diagnostics_period", "silent_timeout", "queue_size", "silhouette_topic",
-                  "publish_residual_image", "frame_policy"}
-# The estimator node's defaults where they differ from EstimatorConfig's (config/estimator.yaml): without a
-# parameter file a bag gives what the nodes would give.
-ESTIMATOR_NODE_DEFAULTS = {"mode": "tracking", "body_height": 1.75, "world_frame": "world"}
-
-
-def _node_sections(data, node: str, where: str) -> dict:
-    """``ros__parameters`` for ``node`` in a ROS 2 parameter file: ``/**`` first, then ``node``, ``/node`` or
-    ``/<namespace>/node`` (later ones win, as in rcl)."""
-    if data is None:
-        return {}
-    if not isinstance(data, dict):
-        raise ProcessBagError(f"{where}: not a ROS 2 parameter file (expected 'node_name: {{ros__parameters: "
-                              "...}}' at the top level)")
-    out = {}
-    keys = sorted(data, key=lambda k: 0 if str(k).strip("/") == "**" else 1)
-    for key in keys:
-        name = str(key).strip("/")
-        if name != "**" and name.split("/")[-1] != node:
-            continue
-        body = data[key]
-        if not isinstance(body, dict) or not isinstance(body.get("ros__parameters", {}), dict):
-            raise ProcessBagError(f"{where}: section '{key}' must hold 'ros__parameters: {{...}}'")
-        out.update(body.get("ros__parameters") or {})
-    return out
-
-
-def read_param_files(paths) -> tuple[dict, dict, list[str]]:
-    """(camera_sync parameters, estimator parameters, notes) from ROS 2 parameter YAML files, later files win."""
-    import yaml
-
-    sync, est, notes = {}, {}, []
-    for p in paths or ():
-        path = Path(p)
-        try:
-            data = yaml.safe_load(path.read_text())
-        except OSError as exc:
-            raise ProcessBagError(f"--params {path}: cannot read ({exc.strerror or exc})") from None
-        except yaml.YAMLError as exc:
-            raise ProcessBagError(f"--params {path}: not valid YAML ({exc})") from None
-        s = _node_sections(data, "camera_sync", str(path))
-        e = _node_sections(data, "estimator", str(path))
-        if not s and not e:
-            notes.append(f"{path}: no camera_sync or estimator section; nothing used from it")
-        sync.update(s)
-        est.update(e)
-    unknown = sorted(k for k in sync if k not in _SYNC_KEYS | _SYNC_NODE_ONLY and not k.startswith("qos_overrides"))
-    unknown += sorted(f"estimator.{k}" for k in est if k not in _EST_KEYS | _EST_NODE_ONLY
-                      and not k.startswith("qos_overrides"))
-    if unknown:
-        notes.append(f"parameters not used offline: {', '.join(unknown)}")
-    return sync, est, notes
+def read_param_files(paths):
+    """The nodes' parameter files through the schema (silpose_ros.pipeline.params): later files win."""
+    from silpose_ros.pipeline import params
+    try:
+        return params.read_param_files(paths)
+    except params.ParamFileError as exc:
+        raise ProcessBagError(f"--params {exc}") from None
 
 
 @dataclass
 class Settings:
     """Everything one run needs, after defaults < parameter files < command-line options."""
+    sync: dict  # every camera_sync parameter (schema defaults filled in)
+    est: dict  # every estimator parameter
     rig_file: str | None = None
-    cameras: list[str] | None = None
+    cameras: list[str] | None = None  # None: every camera of the rig
     resolution: tuple[int, int] = (160, 120)
-    image_topic: str = "{camera}/image_raw"
-    silhouette_topic: str = "silhouettes/{camera}"
-    slop: float = 0.02
-    queue_size: int = 10
-    workers: int = 2
-    background: dict = field(default_factory=dict)  # BackgroundParams fields
-    background_scale: float = 1.0
     background_sets: int = DEFAULT_BACKGROUND_SETS
     background_range: tuple[float, float] | None = None
     background_dir: str | None = None
-    avatar_file: str | None = None
-    body_height: float | None = ESTIMATOR_NODE_DEFAULTS["body_height"]
-    world_frame: str = ESTIMATOR_NODE_DEFAULTS["world_frame"]
-    mode: str = ESTIMATOR_NODE_DEFAULTS["mode"]
-    anneal: dict = field(default_factory=dict)  # AnnealConfig fields
-    estimator: dict = field(default_factory=dict)  # EstimatorConfig fields other than resolution/mode/anneal
+
+    # the nodes' parameters that the run reads, in the schema's types
+    image_topic = property(lambda self: self.sync["image_topic"])
+    silhouette_topic = property(lambda self: self.sync["silhouette_topic"])
+    slop = property(lambda self: self.sync["slop"])
+    queue_size = property(lambda self: self.sync["queue_size"])
+    workers = property(lambda self: self.sync["workers"])
+    background_scale = property(lambda self: self.sync["background_scale"])
+    avatar_file = property(lambda self: self.est["avatar_file"] or None)
+    body_height = property(lambda self: self.est["body_height"])
+    world_frame = property(lambda self: self.est["world_frame"])
+    mode = property(lambda self: self.est["mode"])
 
     def estimator_config(self):
-        from silpose_ros.core.anneal import AnnealConfig
-        from silpose_ros.core.estimator import EstimatorConfig
-        return EstimatorConfig(resolution=self.resolution, mode=self.mode, anneal=AnnealConfig(**self.anneal),
-                               **self.estimator).validate()
+        from silpose_ros.pipeline import params
+        return params.estimator_config(self.est)
 
     def background_params(self):
-        from silpose_ros.core.background import BackgroundParams
-        return BackgroundParams(**self.background).validated()
+        from silpose_ros.pipeline import params
+        return params.background_params(self.sync)
 
 
 def _parse_range(text: str) -> tuple[float, float]:
@@ -200,86 +140,46 @@ def _agree(name: str, sync: dict, est: dict, cli, empty=("", None)):
 
 
 def resolve_settings(args) -> tuple[Settings, list[str]]:
-    from silpose_ros.core.anneal import AnnealConfig
-    from silpose_ros.core.background import BackgroundError
     from silpose_ros.core.cameras import parse_resolution
-    from silpose_ros.core.estimator import MODES
+    from silpose_ros.pipeline import params
 
-    sync, est, notes = read_param_files(args.params)
-    s = Settings()
-    rig = _agree("rig_file", sync, est, None)
-    s.rig_file = rig or None
-    cams = _agree("cameras", sync, est, args.cameras, empty=("", None, []))
-    s.cameras = list(cams) if cams else None
-    res = _agree("resolution", sync, est, args.resolution)
+    files = read_param_files(args.params)
+    notes = list(files.notes)
+    if files.unknown:
+        notes.append(f"unknown parameters (no parameter of the node), ignored: {', '.join(files.unknown)}")
+    given_sync, given_est = files.given[params.CAMERA_SYNC], files.given[params.ESTIMATOR]
+    shared = {}  # what both nodes declare must agree: one value for the whole run
+    for name, cli in (("rig_file", None), ("cameras", args.cameras), ("resolution", args.resolution)):
+        value = _agree(name, given_sync, given_est, cli, empty=("", None, []))
+        if value not in ("", None, []):
+            shared[name] = list(value) if name == "cameras" else value
+    cli = {k: getattr(args, k) for k in ("mode", "nover", "nlimit", "seed", "restarts")
+           if getattr(args, k) is not None}
     try:
-        s.resolution = parse_resolution(res) if res else s.resolution
-    except ValueError as exc:
-        raise ProcessBagError(f"resolution: {exc}") from None
-    for key in ("image_topic", "silhouette_topic"):
-        if key in sync:
-            if "{camera}" not in str(sync[key]):
-                raise ProcessBagError(f"camera_sync.{key} must contain '{{camera}}', got {sync[key]!r}")
-            setattr(s, key, str(sync[key]))
-    s.slop = float(sync.get("slop", s.slop))
-    if not 0.0 <= s.slop <= 1.0:
-        raise ProcessBagError(f"camera_sync.slop must be within [0, 1] s, got {s.slop}")
-    s.queue_size = int(sync.get("queue_size", s.queue_size))
-    if s.queue_size < 1:
-        raise ProcessBagError(f"camera_sync.queue_size must be >= 1, got {s.queue_size}")
-    s.workers = max(1, int(sync.get("workers", s.workers)))
-    s.background = {k: sync[k] for k in _BACKGROUND_KEYS if k in sync}
-    s.background_scale = float(sync.get("background_scale", s.background_scale))
-    if not 0.05 <= s.background_scale <= 1.0:
-        raise ProcessBagError(f"camera_sync.background_scale must be within [0.05, 1], got {s.background_scale}")
-    try:
+        sync = params.resolve(params.CAMERA_SYNC, {**given_sync, **shared})
+        est = params.resolve(params.ESTIMATOR, {**given_est, **shared, **cli})
+        s = Settings(sync, est, rig_file=sync["rig_file"] or None, cameras=shared.get("cameras"),
+                     resolution=parse_resolution(sync["resolution"]))
         s.background_params()
-    except (BackgroundError, TypeError) as exc:
-        raise ProcessBagError(f"camera_sync background parameters: {exc}") from None
+        s.estimator_config()
+    except params.ParameterError as exc:
+        raise ProcessBagError(str(exc)) from None
     chosen = [o for o in ("background_sets", "background_range", "background_dir") if getattr(args, o) is not None]
     if len(chosen) > 1:
         raise ProcessBagError("give only one of --background-sets, --background-range, --background-dir")
-    s.background_sets = int(sync.get("background_frames", s.background_sets))
+    # camera_sync's default (20) is for a live capture; offline the empty stretch at a bag's start is shorter
+    s.background_sets = sync["background_frames"] if "background_frames" in given_sync else DEFAULT_BACKGROUND_SETS
     if args.background_sets is not None:
         s.background_sets = args.background_sets
     if args.background_range is not None:
         s.background_range = _parse_range(args.background_range)
     elif args.background_dir is not None:
         s.background_dir = args.background_dir
-    elif args.background_sets is None and sync.get("background_dir"):
-        s.background_dir = str(sync["background_dir"])
+    elif args.background_sets is None and sync["background_dir"]:
+        s.background_dir = sync["background_dir"]
     if s.background_sets < 2 and not (s.background_range or s.background_dir):
         raise ProcessBagError(f"--background-sets must be >= 2 (bandwidths come from consecutive frames), "
                               f"got {s.background_sets}")
-    s.avatar_file = est.get("avatar_file") or None
-    s.body_height = float(est.get("body_height", s.body_height))
-    s.world_frame = str(est.get("world_frame", s.world_frame))
-    if not s.world_frame:
-        raise ProcessBagError("estimator.world_frame must not be empty")
-    s.mode = args.mode or str(est.get("mode", s.mode))
-    if s.mode not in MODES:
-        raise ProcessBagError(f"mode must be one of {', '.join(MODES)}, got {s.mode!r}")
-    anneal = {k: est[k] for k in _ANNEAL_KEYS if k in est}
-    for k in ("nover", "nlimit", "seed"):
-        if getattr(args, k) is not None:
-            anneal[k] = getattr(args, k)
-    for k in ("nover", "nlimit"):
-        if k in anneal:
-            anneal[k] = float(anneal[k])
-    if anneal.get("start_temperature") is not None and float(anneal["start_temperature"]) <= 0:
-        anneal["start_temperature"] = None  # ROS parameters cannot be null: 0 means automatic, as in the node
-    s.anneal = anneal
-    estimator = {k: est[k] for k in _ESTIMATOR_KEYS if k in est}
-    if args.restarts is not None:
-        estimator["restarts"] = args.restarts
-    if estimator.get("tracking_start_temperature") is not None and float(estimator["tracking_start_temperature"]) <= 0:
-        estimator["tracking_start_temperature"] = None
-    s.estimator = estimator
-    try:
-        AnnealConfig(**anneal).validate()
-        s.estimator_config()
-    except (ValueError, TypeError) as exc:
-        raise ProcessBagError(f"estimator parameters: {exc}") from None
     return s, notes
 
 
@@ -832,8 +732,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                      help="single: every set from the silhouettes alone (the paper; parallel with --jobs); "
                           "tracking: start from the previous estimate, in order (the estimator node's default)")
     est.add_argument("--resolution", help="working resolution, e.g. 160x120")
-    est.add_argument("--nover", type=float, help="evaluations per temperature step / DOF")
-    est.add_argument("--nlimit", type=float, help="accepted moves that end a step / DOF")
+    est.add_argument("--nover", type=int, help="evaluations per temperature step / DOF (an integer, as in the "
+                     "parameter files)")
+    est.add_argument("--nlimit", type=int, help="accepted moves that end a step / DOF (an integer)")
     est.add_argument("--restarts", type=int, help="annealing chains per set (single mode)")
     est.add_argument("--seed", type=int, help="annealing seed (every set uses it: results are reproducible)")
     parser.add_argument("--jobs", type=int, default=1, metavar="N",

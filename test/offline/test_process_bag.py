@@ -329,9 +329,21 @@ def test_parameter_files(tmp_path):
     parser = pb.argparse.ArgumentParser()
     pb.add_arguments(parser)
     s, notes = pb.resolve_settings(parser.parse_args(["in", "out", "--params", str(p), "--nlimit", "2"]))
-    assert s.resolution == (80, 60) and s.slop == 0.01 and s.background == {"threshold": 0.001}
-    assert s.anneal == {"nover": 3, "start_temperature": None, "nlimit": 2.0} and s.mode == "tracking"
-    assert any("bogus" in n for n in notes)
+    assert s.resolution == (80, 60) and s.slop == 0.01 and s.background_params().threshold == 0.001
+    a = s.estimator_config().anneal
+    assert (a.nover, a.nlimit, a.start_temperature, s.mode) == (3.0, 2.0, None, "tracking")
+    assert any("camera_sync.bogus" in n for n in notes), notes
+    # the nodes' own checks: a float where the node declares an integer, a value out of range
+    for text, words in (("nover: 2.5", ["'nover'", "integer"]), ("cooling: 1.5", ["'cooling'", "0.01 .. 0.999"]),
+                        ("nvoer: 3", None)):
+        p.write_text(f"estimator:\n  ros__parameters:\n    {text}\n")
+        if words is None:  # a typo is named, with the parameter it probably meant
+            _, notes = pb.resolve_settings(parser.parse_args(["in", "out", "--params", str(p)]))
+            assert any("estimator.nvoer" in n and "did you mean nover" in n for n in notes), notes
+            continue
+        with pytest.raises(pb.ProcessBagError) as info:
+            pb.resolve_settings(parser.parse_args(["in", "out", "--params", str(p)]))
+        assert all(w in str(info.value) for w in words), str(info.value)
     p.write_text("camera_sync:\n  ros__parameters:\n    resolution: '80x60'\n"
                  "estimator:\n  ros__parameters:\n    resolution: '160x120'\n")
     with pytest.raises(pb.ProcessBagError, match="differ"):
@@ -341,7 +353,7 @@ def test_parameter_files(tmp_path):
     shipped = REPO / "config" / "camera_sync.yaml"
     if shipped.exists():  # the node's own file is accepted as it is
         s, notes = pb.resolve_settings(parser.parse_args(["in", "out", "--params", str(shipped)]))
-        assert not any("not used" in n for n in notes), notes
+        assert notes == [], notes
 
 
 # ------------------------------------------------------------------------------------------- interruption

@@ -49,6 +49,20 @@ def find_params(value: str) -> Path:
                             f"looked for {', '.join([str(p)] + tried)}")
 
 
+def check_params(path: Path, cameras=None) -> str:
+    """Read the file through the parameter schema before any node starts: a bad value gives one line that names
+    the file and the parameter ('' if the file is usable). Unknown keys the nodes themselves report by name."""
+    from silpose_ros.pipeline import params
+    try:
+        files = params.read_param_files([path])
+        over = {"cameras": list(cameras)} if cameras else {}
+        for node in params.NODES:
+            files.values(node, over)
+    except (params.ParamFileError, params.ParameterError) as exc:
+        return f"{path}: {exc}" if isinstance(exc, params.ParameterError) else str(exc)
+    return ""
+
+
 def add_arguments(parser):
     parser.add_argument("--params", default="balanced",
                         help=f"parameter file, or a preset: {', '.join(PRESETS)} (default balanced)")
@@ -62,6 +76,10 @@ def run(args) -> int:
         params = find_params(args.params)
     except FileNotFoundError as exc:
         sys.stderr.write(f"silpose run: {exc}\n")
+        return 2
+    problem = check_params(params, args.cameras)
+    if problem:
+        sys.stderr.write(f"silpose run: {problem}\n")
         return 2
     import rclpy
     from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor

@@ -109,11 +109,16 @@ def demo_motion(model, rig, n_frames: int, seed: int = 0, dt: float = FRAME_INTE
 # ----------------------------------------------------------------------------------------------- CLI
 def add_arguments(parser):
     parser.add_argument("--frames", type=int, default=20, help="frames of motion to estimate (default 20)")
-    parser.add_argument("--mode", choices=("single", "tracking"), default="tracking",
+    # the defaults are the nodes' (silpose_ros.pipeline.params); None: from --params, else that default
+    parser.add_argument("--params", action="append", default=[], metavar="FILE",
+                        help="parameter files for the nodes (camera_sync and estimator sections; later files "
+                             "win); the options below override them")
+    parser.add_argument("--mode", choices=("single", "tracking"), default=None,
                         help="estimator mode (default tracking: each frame starts from the last estimate)")
-    parser.add_argument("--resolution", default="160x120", help="working resolution (default 160x120)")
-    parser.add_argument("--nover", type=int, default=10, help="annealing: tests per step = nover * DOF (10)")
-    parser.add_argument("--nlimit", type=int, default=5, help="annealing: accepted moves per step = nlimit * DOF (5)")
+    parser.add_argument("--resolution", default=None, help="working resolution (default 160x120)")
+    parser.add_argument("--nover", type=int, default=None, help="annealing: tests per step = nover * DOF (10)")
+    parser.add_argument("--nlimit", type=int, default=None,
+                        help="annealing: accepted moves per step = nlimit * DOF (5)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the motion, the noise and the annealing")
     parser.add_argument("--background-frames", type=int, default=10,
                         help="empty-room sets camera_sync learns its background from (default 10)")
@@ -132,6 +137,22 @@ def add_arguments(parser):
     parser.add_argument("--bench-seconds", type=float, default=4.0, help="length of the 30 Hz phase (default 4 s)")
     parser.add_argument("--timeout", type=float, default=60.0, help="give up on a frame after this long, s")
     parser.add_argument("--verbose", action="store_true", help="show the nodes' info logs")
+
+
+def _node_parameters(a) -> dict:
+    """The nodes' parameters from ``--params``, read through the schema; fills in ``a.mode``, ``a.resolution``,
+    ``a.nover`` and ``a.nlimit`` (option > file > the nodes' default). Unknown keys are named on stderr."""
+    from silpose_ros.pipeline import params
+    files = params.read_param_files(a.params)
+    for text in files.notes + [f"unknown parameter {k}, ignored" for k in files.unknown]:
+        _err(f"silpose demo: {text}")
+    chosen = {k: getattr(a, k) for k in ("mode", "resolution", "nover", "nlimit") if getattr(a, k) is not None}
+    est = files.values(params.ESTIMATOR, chosen)  # checked: a bad value names the parameter
+    for k in ("mode", "resolution", "nover", "nlimit"):
+        setattr(a, k, est[k])
+    files.values(params.CAMERA_SYNC, {"resolution": a.resolution})
+    return {node: {k: v for k, v in files.given[node].items() if k in params.for_node(node)}
+            for node in params.NODES}
 
 
 def _err(text: str) -> None:
@@ -159,6 +180,11 @@ def run(args) -> int:
     if notes:
         _err(f"silpose demo: set {' and '.join(notes)} (discovery stays on this machine; export them to override)")
     try:
+        args.node_params = _node_parameters(args)
+    except ValueError as exc:  # a parameter file that cannot be read, or a bad value: named in the message
+        _err(f"silpose demo: {exc}")
+        return 2
+    try:
         return _Demo(args).run()
     except KeyboardInterrupt:
         _err("silpose demo: interrupted")
@@ -182,6 +208,7 @@ class _Demo:
         from silpose_ros.ros.estimator_node import EstimatorNode
 
         a = self.args
+        node_params = a.node_params
         self.resolution = parse_resolution(a.resolution)
         res = f"{self.resolution[0]}x{self.resolution[1]}"
         self.model = AvatarModel.load()
@@ -193,10 +220,12 @@ class _Demo:
             for name in ("camera_sync", "estimator", "demo_cameras"):
                 rclpy.logging.set_logger_level(name, LoggingSeverity.WARN)
         self.cs = CameraSyncNode(context=self.ctx, parameter_overrides=[
+            *(Parameter(k, value=v) for k, v in node_params["camera_sync"].items()),
             Parameter("resolution", value=res), Parameter("learn_background_on_start", value=True),
             Parameter("background_frames", value=int(a.background_frames)),
             Parameter("silent_timeout", value=60.0)])
         self.est = EstimatorNode(context=self.ctx, parameter_overrides=[
+            *(Parameter(k, value=v) for k, v in node_params["estimator"].items()),
             Parameter("resolution", value=res), Parameter("mode", value=a.mode),
             Parameter("nover", value=int(a.nover)), Parameter("nlimit", value=int(a.nlimit)),
             Parameter("seed", value=int(a.seed)),

@@ -8,7 +8,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -18,9 +17,8 @@ import bag_fixtures
 from silpose_ros import bag as b
 from silpose_ros.core.stamps import stamp_to_ns
 from silpose_ros.offline import process_bag as pb
-from silpose_ros.core.avatar import AvatarModel
-from silpose_ros.core.cameras import default_rig
 from silpose_ros.core.poses import sample_poses
+from ros_helpers import wait_for
 
 REPO = Path(__file__).resolve().parents[2]
 T0 = 1_700_000_000_000_000_000
@@ -32,9 +30,8 @@ CHEAP = {"resolution": "160x120", "mode": "single", "nover": 2, "nlimit": 1, "re
 
 
 @pytest.fixture(scope="module")
-def world():
-    model = AvatarModel.load()
-    rig = default_rig()
+def world(model, rig):
+    """conftest's avatar and default rig."""
     return model, rig
 
 
@@ -375,18 +372,16 @@ def _spawn(args):
 def _wait_for_frames(out: Path, n: int, proc, timeout=60.0) -> None:
     """Until metadata.yaml (rewritten at every flush) counts n joint_states messages."""
     import yaml
-    t_end = time.monotonic() + timeout
-    while time.monotonic() < t_end:
+
+    def written():
         assert proc.poll() is None, proc.communicate()[0]
         try:
             info = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
             counts = {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]}
-            if counts.get("/joint_states", 0) >= n:
-                return
+            return counts.get("/joint_states", 0) >= n
         except (OSError, TypeError, KeyError, yaml.YAMLError):
-            pass
-        time.sleep(0.05)
-    raise AssertionError("process-bag wrote no frames in time")
+            return False
+    wait_for(written, timeout, period=0.05, what=f"process-bag to write {n} frames")
 
 
 @pytest.mark.parametrize("sig,storage,mode", [(signal.SIGINT, "sqlite3", "tracking"),

@@ -14,7 +14,7 @@ import pytest
 
 pytest.importorskip("rclpy")
 
-from ros_helpers import graph_env  # noqa: E402
+from ros_helpers import cli, graph_env  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 DEMO_DOMAIN_ID = "76"
@@ -23,10 +23,6 @@ RUN_DOMAIN_ID = "78"
 
 def _env(domain):
     return dict(os.environ, **graph_env(domain), PYTHONUNBUFFERED="1")
-
-
-def _silpose(*args):
-    return [sys.executable, "-m", "silpose_ros.cli", *args]
 
 
 def test_demo_motion_is_smooth_visible_and_on_the_floor():
@@ -51,8 +47,8 @@ def test_demo_motion_is_smooth_visible_and_on_the_floor():
 
 def test_demo_runs_end_to_end(tmp_path):
     fig, js, bag = tmp_path / "demo.png", tmp_path / "demo.json", tmp_path / "demo_bag"
-    proc = subprocess.run(_silpose("demo", "--frames", "3", "--figure", str(fig), "--json", str(js),
-                                   "--record", str(bag)),
+    proc = subprocess.run(cli("demo", "--frames", "3", "--figure", str(fig), "--json", str(js),
+                              "--record", str(bag)),
                           cwd=tmp_path, env=_env(DEMO_DOMAIN_ID), capture_output=True, text=True, timeout=150)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     # exactly the sets the background needs, so no empty set reaches the estimator
@@ -86,8 +82,8 @@ def test_demo_sets_local_discovery_when_unset(tmp_path):
 
 
 def test_silpose_run_starts_both_nodes_from_a_preset(tmp_path):
-    proc = subprocess.Popen(_silpose("run", "--params", "fast", "--cameras", "cam_front_left", "cam_back_right",
-                                     "--ros-args", "-p", "estimator:nover:=3"),
+    proc = subprocess.Popen(cli("run", "--params", "fast", "--cameras", "cam_front_left", "cam_back_right",
+                                "--ros-args", "-p", "estimator:nover:=3"),
                             cwd=ROOT, env=_env(RUN_DOMAIN_ID), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                             text=True)
     out = []
@@ -118,10 +114,10 @@ def test_silpose_run_starts_both_nodes_from_a_preset(tmp_path):
 
 
 def test_silpose_run_refuses_bad_values():
-    out = subprocess.run(_silpose("run", "--params", "fast", "--ros-args", "-p", "estimator:nover:=0"),
+    out = subprocess.run(cli("run", "--params", "fast", "--ros-args", "-p", "estimator:nover:=0"),
                          cwd=ROOT, env=_env(RUN_DOMAIN_ID), capture_output=True, text=True, timeout=60)
     assert out.returncode == 1
     assert "'nover'" in out.stderr and "1 .. 10000" in out.stderr, out.stderr
-    out = subprocess.run(_silpose("run", "--params", "no_such_preset"), cwd=ROOT, env=_env(RUN_DOMAIN_ID),
+    out = subprocess.run(cli("run", "--params", "no_such_preset"), cwd=ROOT, env=_env(RUN_DOMAIN_ID),
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 2 and "fast, balanced, accurate" in out.stderr

@@ -115,7 +115,46 @@ def diagnostic_status(level, name: str, message: str, values) -> DiagnosticStatu
                             values=[KeyValue(key=k, value=v) for k, v in values])
 
 
-def diagnostic_array(status: DiagnosticStatus, stamp) -> DiagnosticArray:
-    arr = DiagnosticArray(status=[status])
+def diagnostic_array(statuses, stamp) -> DiagnosticArray:
+    """``statuses``: pipeline.health.Status records (or DiagnosticStatus messages) -> one DiagnosticArray."""
+    arr = DiagnosticArray(status=[s if isinstance(s, DiagnosticStatus)
+                                  else diagnostic_status(s.level, s.name, s.message, s.values) for s in statuses])
     arr.header.stamp = stamp
     return arr
+
+
+def qos_text(qos, with_history: bool = True) -> str:
+    # Discovery does not carry a remote endpoint's history and depth, so they are left out for publishers.
+    text = f"reliability={policy_name(qos.reliability)}, durability={policy_name(qos.durability)}"
+    return text + (f", history={policy_name(qos.history)}, depth={qos.depth}" if with_history else "")
+
+
+def qos_mismatch(offered, requested) -> str:
+    """Why a publisher's offered QoS cannot reach a subscription ('' if the usual policies are compatible)."""
+    why = []
+    if (requested.reliability == ReliabilityPolicy.RELIABLE
+            and offered.reliability == ReliabilityPolicy.BEST_EFFORT):
+        why.append("the subscription asks RELIABLE but the publisher offers BEST_EFFORT (set "
+                   "qos_overrides.<topic>.subscription.reliability: best_effort)")
+    if (requested.durability == DurabilityPolicy.TRANSIENT_LOCAL
+            and offered.durability == DurabilityPolicy.VOLATILE):
+        why.append("the subscription asks TRANSIENT_LOCAL but the publisher offers VOLATILE")
+    return "; ".join(why)
+
+
+def silent_topic_details(node, sub, msg_type: str) -> str:
+    """Why a subscription hears nothing, from the graph: no publishers, or each publisher's QoS and type against
+    the subscription's (a QoS mismatch silently delivers nothing)."""
+    infos = node.get_publishers_info_by_topic(sub.topic_name)
+    if not infos:
+        return f"{sub.topic_name}: no publishers"
+    offers = []
+    for info in infos:
+        who = (info.node_namespace.rstrip("/") + "/" + info.node_name) if info.node_name else "?"
+        why = qos_mismatch(info.qos_profile, sub.qos_profile)
+        if info.topic_type != msg_type:
+            why = (why + "; " if why else "") + f"its type is {info.topic_type}"
+        offers.append(f"{who} offers {qos_text(info.qos_profile, False)}"
+                      + (f" -> incompatible: {why}" if why else " (compatible, not publishing yet?)"))
+    return (f"{sub.topic_name}: {len(infos)} publisher(s), nothing arrived: {'; '.join(offers)}; "
+            f"this subscription asks {qos_text(sub.qos_profile)}")

@@ -501,7 +501,7 @@ class EstimatorNode(ThrottledWarnings, Node):
         return diagnostic_status(level, f"{self.get_name()}: pose estimation", text, values)
 
     def _on_diagnostics(self) -> None:
-        self._diag_pub.publish(diagnostic_array(self.diagnostic_status(), self.get_clock().now().to_msg()))
+        self._diag_pub.publish(diagnostic_array([self.diagnostic_status()], self.get_clock().now().to_msg()))
 
     # ----------------------------------------------------------------------------------- shutdown
     def destroy_node(self):

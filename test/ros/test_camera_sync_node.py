@@ -15,7 +15,6 @@ import pytest
 rclpy = pytest.importorskip("rclpy")
 
 from rcl_interfaces.msg import Log  # noqa: E402
-from rclpy.exceptions import ParameterException  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
@@ -268,8 +267,12 @@ def test_silent_camera_is_reported_with_publisher_qos(ros, graph):
 def test_bad_parameters_fail_at_start_naming_the_parameter(ros):
     from silpose_ros.ros.camera_sync_node import CameraSyncNode
     ctx, _ = ros
-    with pytest.raises(ParameterException, match="slop"):
+    with pytest.raises(ValueError, match=r"'slop' = 5.0 is out of range: allowed 0.0 \.\. 1.0"):
         CameraSyncNode(context=ctx, namespace="bad1", parameter_overrides=[Parameter("slop", value=5.0)])
+    with pytest.raises(ValueError, match="'workers' = 2.0 has the wrong type: expected an integer"):
+        CameraSyncNode(context=ctx, namespace="bad1", parameter_overrides=[Parameter("workers", value=2.0)])
+    with pytest.raises(ValueError, match="max_sigma"):  # each value in range, together they conflict
+        CameraSyncNode(context=ctx, namespace="bad1", parameter_overrides=[Parameter("min_sigma", value=50.0)])
     with pytest.raises(ValueError, match="'cameras'.*cam_front_left"):
         CameraSyncNode(context=ctx, namespace="bad2", parameter_overrides=[Parameter("cameras", value=["nope"])])
     with pytest.raises(ValueError, match="'resolution'"):

@@ -28,6 +28,7 @@ class EstimationResult:
     residual: float = float("nan")
     keypoints: np.ndarray | None = None
     evaluations: int = 0
+    temperature_steps: int = 0  # the winning chain's
     seconds: float = 0.0  # the estimator's own time
     residual_image: np.ndarray | None = None  # rgb8, the cameras tiled left to right
 
@@ -63,7 +64,8 @@ class EstimationStage:
         except Exception as exc:  # noqa: BLE001 - one bad set must not end a live worker or a long batch
             return EstimationResult(FAILED, f"{type(exc).__name__}: {exc}", type(exc).__name__)
         r = EstimationResult(OK, pose=e.pose, residual=float(e.residual), keypoints=e.keypoints,
-                             evaluations=int(e.evaluations), seconds=float(e.seconds))
+                             evaluations=int(e.evaluations), temperature_steps=int(e.temperature_steps),
+                             seconds=float(e.seconds))
         if residual_image:
             r.residual_image = self.residual_image(masks, e.pose)
         return r

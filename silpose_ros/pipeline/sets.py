@@ -185,3 +185,70 @@ class ApproximateTimeSynchronizer:
             st.max_spread = max(st.max_spread, (hi - lo) * 1e-9)
             out.append(SyncSet(heads[0], tuple(heads), items))
         return out
+
+
+@dataclass
+class Assembled:
+    """What one item did to a :class:`SetAssembler`."""
+    complete: tuple | None = None  # (stamp ns, items in stream order, restart) when it completed a set
+    refused: str = ""  # OUT_OF_ORDER or DUPLICATE when the item was not taken
+    incomplete: list = field(default_factory=list)  # per set given up: the stream indices it lacked
+
+
+OUT_OF_ORDER = "out_of_order"
+
+
+class SetAssembler:
+    """Sets of one item per stream with *identical* stamps, as camera_sync publishes its silhouettes; in stamp
+    order. ROS-free: the estimator node feeds it, and any other consumer of silhouette sets can.
+
+    - Up to ``queue_size`` stamps wait for their missing items; beyond that the oldest is given up (incomplete).
+    - A set completes when every stream has delivered; stamps older than it can no longer complete in order and
+      are given up too.
+    - An item not newer than the last completed set is refused (``duplicate`` when equal, else
+      ``out_of_order``), unless it lies more than ``jump_back_s`` behind: a bag played again or a clock reset,
+      which starts over, and the set that completes then says ``restart``.
+    """
+
+    def __init__(self, n_streams: int, queue_size: int = 10, jump_back_s: float = 1.0):
+        self.n = int(n_streams)
+        self.queue_size = int(queue_size)
+        self.jump_back_ns = int(jump_back_s * 1e9)
+        self.last_ns: int | None = None  # stamp of the newest complete set
+        self._buffer: dict[int, list] = {}  # stamp -> items per stream, in arrival order of the stamps
+        self.refused = {OUT_OF_ORDER: [0] * self.n, DUPLICATE: [0] * self.n}
+        self.replaced = [0] * self.n  # a stream sent a second item for a waiting stamp: the later one is kept
+        self.missing = [0] * self.n  # per stream: sets given up that lacked it
+        self.incomplete = 0
+
+    def _give_up(self, items, out: Assembled) -> None:
+        lacking = [k for k, m in enumerate(items) if m is None]
+        self.incomplete += 1
+        for k in lacking:
+            self.missing[k] += 1
+        out.incomplete.append(lacking)
+
+    def add(self, i: int, stamp_ns: int, item) -> Assembled:
+        out = Assembled()
+        last = self.last_ns
+        if last is not None and stamp_ns <= last and last - stamp_ns < self.jump_back_ns:
+            out.refused = DUPLICATE if stamp_ns == last else OUT_OF_ORDER
+            self.refused[out.refused][i] += 1
+            return out
+        items = self._buffer.get(stamp_ns)
+        if items is None:
+            items = self._buffer[stamp_ns] = [None] * self.n
+            while len(self._buffer) > self.queue_size:
+                oldest = next(iter(self._buffer))
+                self._give_up(self._buffer.pop(oldest), out)
+        if items[i] is not None:
+            self.replaced[i] += 1
+        items[i] = item
+        if all(m is not None for m in items):
+            del self._buffer[stamp_ns]
+            for old in [k for k in self._buffer if k < stamp_ns]:
+                self._give_up(self._buffer.pop(old), out)
+            restart = last is not None and stamp_ns < last
+            self.last_ns = stamp_ns
+            out.complete = (stamp_ns, items, restart)
+        return out

@@ -110,7 +110,11 @@ def log_safely(logger, level: str, text: str) -> None:
 
 
 def diagnostic_status(level, name: str, message: str, values) -> DiagnosticStatus:
-    """The nodes' /diagnostics entry; ``values``: (key, text) pairs."""
+    """The nodes' /diagnostics entry; ``level`` an int (pipeline.health) or the message's byte constant;
+    ``values``: (key, text) pairs."""
+    # The level field is a byte: an int is accepted by the setter but serialised as garbage.
+    if isinstance(level, int):
+        level = bytes([level])
     return DiagnosticStatus(level=level, name=name, message=message, hardware_id=HARDWARE_ID,
                             values=[KeyValue(key=k, value=v) for k, v in values])
 

@@ -1,7 +1,8 @@
 """estimator: synchronised silhouettes -> avatar pose by simulated annealing -> sensor_msgs/JointState.
 
-A thin rclpy shell around :class:`silpose_ros.core.estimator.PoseEstimator`: the node translates messages and
-parameters, the core does the work (and runs without ROS in ``silpose process-bag`` and ``silpose bench``).
+A thin rclpy shell around ROS-free pieces: :class:`silpose_ros.pipeline.sets.SetAssembler` (silhouettes of one
+stamp), :class:`silpose_ros.pipeline.estimation.EstimationStage` (the per-set step ``silpose process-bag`` runs
+too) and :class:`silpose_ros.pipeline.health.Health` (diagnostics). The node translates messages and parameters.
 
 Topics
   in   ``silhouettes/<camera>`` (pattern: parameter ``silhouette_topic``), sensor_msgs/Image mono8 (non-zero =
@@ -18,7 +19,8 @@ Topics
        Fig. 1(d): grey overlap, red observed only, blue avatar only), cameras tiled left to right; only computed
        while someone subscribes.
   out  ``/diagnostics``, diagnostic_msgs/DiagnosticArray: input rates, sets estimated / skipped / incomplete,
-       bad input by kind, time per frame, evaluations per second, last residual.
+       bad input by kind, time per frame, evaluations per second, last residual; one entry per cause of failure,
+       with its last example.
 Service
   ``~/reset`` (std_srvs/Trigger): forget the tracking state; the next frame starts from the silhouettes alone.
 
@@ -43,33 +45,27 @@ import threading
 import time
 from dataclasses import replace
 
-import numpy as np
-from builtin_interfaces.msg import Time as TimeMsg
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import Point
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Image, JointState
-from std_msgs.msg import ColorRGBA, Float64
+from std_msgs.msg import Float64
 from std_srvs.srv import Trigger
-from visualization_msgs.msg import Marker, MarkerArray
+from visualization_msgs.msg import MarkerArray
 
 from silpose_ros.core import images
-from silpose_ros.ros import messages
 from silpose_ros.core.avatar import AvatarError, AvatarModel
 from silpose_ros.core.cameras import CalibrationError, load_rig
-from silpose_ros.core.estimator import PoseEstimator, SilhouetteMissing
-from silpose_ros.core.markers import keypoint_marker_specs
-from silpose_ros.pipeline import params
-from silpose_ros.pipeline.params import ParameterError
-from silpose_ros.ros import parameters
-from silpose_ros.ros.common import (ThrottledWarnings, diagnostic_array, diagnostic_status, policy_name,
-                          reliable_qos, run_node)
-from silpose_ros.core.residual import residual_image, tile
+from silpose_ros.core.estimator import PoseEstimator
 from silpose_ros.core.stamps import stamp_to_ns
+from silpose_ros.pipeline import estimation, health, params
+from silpose_ros.pipeline.params import ParameterError
+from silpose_ros.pipeline.sets import DUPLICATE, OUT_OF_ORDER, SetAssembler
+from silpose_ros.ros import messages, parameters
+from silpose_ros.ros.common import (ThrottledWarnings, diagnostic_array, log_safely, reliable_qos, run_node,
+                                    silent_topic_details)
 
 NODE_NAME = "estimator"
 FRAME_POLICIES = params.FRAME_POLICIES
@@ -78,6 +74,7 @@ ALL_POLICY_LIMIT = 1000
 # A set whose stamp is this much older than the last one is a restart (a bag played again, a clock reset),
 # not a late set: the node starts over instead of refusing every later set.
 TIME_JUMP_BACK_S = 1.0
+SILHOUETTE_ENCODINGS = ("mono8", "8UC1")
 
 
 class EstimatorNode(ThrottledWarnings, Node):
@@ -85,39 +82,28 @@ class EstimatorNode(ThrottledWarnings, Node):
         super().__init__(NODE_NAME, **kwargs)
         try:
             self._declare_and_read_parameters()
-            self._estimator = PoseEstimator(self._rig, self._model, self._config)
+            self._stage = estimation.EstimationStage(PoseEstimator(self._rig, self._model, self._config))
         except Exception:
             super().destroy_node()  # do not leave a half-built node in the graph
             raise
-        if self._estimator.turned_round_problem:
-            self.get_logger().warning(self._estimator.turned_round_problem)
+        if self._stage.estimator.turned_round_problem:
+            self.get_logger().warning(self._stage.estimator.turned_round_problem)
         n = len(self._cameras)
         self._lock = threading.Lock()
         self._cond = threading.Condition(self._lock)
         self._pending: dict = {}  # parameter changes for the worker, applied between frames
         self._reset_requested = False
         self._stop = False
-        self._buffer: collections.OrderedDict[int, list] = collections.OrderedDict()  # stamp -> msgs per camera
+        self._sets = SetAssembler(n, self._queue_size, TIME_JUMP_BACK_S)
         self._work: collections.deque = collections.deque()
-        self._last_set_ns: int | None = None  # stamp of the newest set handed to the worker
         self._listeners = []
         self._warned: dict = {}
-        # counters (totals) and per-diagnostics-window counts
-        self._received = [0] * n
-        self._rx_window = [0] * n
-        self._last_rx = [None] * n  # monotonic time of the last message per camera
-        self._bad = {"unsupported_encoding": [0] * n, "wrong_size": [0] * n, "out_of_order": [0] * n,
-                     "duplicate": [0] * n}
-        self._missing_in_incomplete = [0] * n
-        self._counts = collections.Counter()  # sets_complete, sets_incomplete, sets_skipped, sets_estimated, ...
-        self._window = collections.Counter()
-        self._times: collections.deque = collections.deque(maxlen=100)
+        self._health = health.Health([c.name for c in self._cameras], self._silent_timeout, times_kept=100)
+        self._bad = {"unsupported_encoding": [0] * n, "wrong_size": [0] * n}
         self._evals_per_s: collections.deque = collections.deque(maxlen=100)
         self._last_residual = float("nan")
         self._last_latency = float("nan")
         self._last_error = ""
-        self._start = time.monotonic()
-        self._last_diag = self._start
 
         self._subs = []
         for i, cam in enumerate(self._cameras):
@@ -207,35 +193,39 @@ class EstimatorNode(ThrottledWarnings, Node):
 
     @property
     def estimator(self) -> PoseEstimator:
-        return self._estimator
+        return self._stage.estimator
 
     @property
     def joint_names(self) -> list[str]:
         return list(self._model.joint_names)
 
     def counters(self) -> dict:
+        names = [c.name for c in self._cameras]
+        t = self._health.totals
+        times = self._health.times()
         with self._lock:
-            names = [c.name for c in self._cameras]
             return {
-                "received": dict(zip(names, self._received)),
+                "received": dict(zip(names, self._health.received_counts())),
                 **{k: dict(zip(names, v)) for k, v in self._bad.items()},
-                "missing_from_incomplete_sets": dict(zip(names, self._missing_in_incomplete)),
-                **dict(self._counts),
-                "time_per_frame_ms": 1e3 * float(np.mean(self._times)) if self._times else float("nan"),
-                "evaluations_per_second": float(np.mean(self._evals_per_s)) if self._evals_per_s else float("nan"),
+                "out_of_order": dict(zip(names, self._sets.refused[OUT_OF_ORDER])),
+                "duplicate": dict(zip(names, [a + b for a, b in zip(self._sets.refused[DUPLICATE],
+                                                                     self._sets.replaced)])),
+                "missing_from_incomplete_sets": dict(zip(names, self._sets.missing)),
+                **{k: t[k] for k in ("sets_complete", "sets_incomplete", "sets_skipped", "sets_estimated",
+                                     "silhouette_missing", "processing_errors") if t[k]},
+                "time_per_frame_ms": 1e3 * sum(times) / len(times) if times else float("nan"),
+                "evaluations_per_second": (sum(self._evals_per_s) / len(self._evals_per_s) if self._evals_per_s
+                                           else float("nan")),
                 "last_residual": self._last_residual,
+                "errors": self._health.errors(),
             }
 
     # ----------------------------------------------------------------------------------- input
     def _on_silhouette(self, i: int, msg: Image) -> None:
-        cam = self._cameras[i]
         topic = self._subs[i].topic_name
         w, h = self._config.resolution
-        with self._lock:
-            self._received[i] += 1
-            self._rx_window[i] += 1
-            self._last_rx[i] = time.monotonic()
-        if msg.encoding not in ("mono8", "8UC1"):
+        self._health.received(i)
+        if msg.encoding not in SILHOUETTE_ENCODINGS:
             with self._lock:
                 self._bad["unsupported_encoding"][i] += 1
             self._warn_every(("encoding", topic, msg.encoding), 10.0,
@@ -250,54 +240,29 @@ class EstimatorNode(ThrottledWarnings, Node):
             return
         ns = stamp_to_ns(msg.header.stamp)
         with self._cond:
-            last = self._last_set_ns
-            if last is not None and ns <= last and last - ns < TIME_JUMP_BACK_S * 1e9:
-                kind = "duplicate" if ns == last else "out_of_order"
-                self._bad[kind][i] += 1
-                self._window["bad_stamp"] += 1
-                bad = self._bad[kind][i]
-                ooo = True
-            else:
-                ooo = False
-                entry = self._buffer.get(ns)
-                if entry is None:
-                    entry = self._buffer[ns] = [None] * len(self._cameras)
-                    while len(self._buffer) > self._queue_size:
-                        _, old = self._buffer.popitem(last=False)
-                        self._drop_incomplete(old)
-                if entry[i] is not None:
-                    self._bad["duplicate"][i] += 1
-                entry[i] = msg
-                if all(m is not None for m in entry):
-                    self._complete(ns)
-        if ooo:
+            last = self._sets.last_ns
+            out = self._sets.add(i, ns, msg)
+            refused = self._sets.refused[out.refused][i] if out.refused else 0
+            for lacking in out.incomplete:
+                self._health.count("sets_incomplete")
+                for k in lacking:
+                    self._health.count(("missing", k))
+            if out.complete is not None:
+                self._queue(*out.complete)
+        if out.refused:
+            self._health.count("bad_stamp")
             self._warn_every(("stamp", topic), 10.0,
                              f"{topic}: stamp {ns * 1e-9:.6f} s is not newer than the last set's "
-                             f"({last * 1e-9:.6f} s); {bad} such images so far, skipped")
+                             f"({last * 1e-9:.6f} s); {refused} such images so far, skipped")
 
-    def _drop_incomplete(self, entry) -> None:
-        self._counts["sets_incomplete"] += 1
-        self._window["sets_incomplete"] += 1
-        for k, m in enumerate(entry):
-            if m is None:
-                self._missing_in_incomplete[k] += 1
-                self._window[("missing", k)] += 1
-
-    def _complete(self, ns: int) -> None:
-        """A set is complete (lock held): drop what can no longer complete in order, queue it for the worker."""
-        entry = self._buffer.pop(ns)
-        for old in [k for k in self._buffer if k < ns]:
-            self._drop_incomplete(self._buffer.pop(old))
-        restart = self._last_set_ns is not None and ns < self._last_set_ns
-        self._last_set_ns = ns
-        self._counts["sets_complete"] += 1
-        self._window["sets_complete"] += 1
+    def _queue(self, ns: int, msgs, restart: bool) -> None:
+        """A complete set for the worker (lock held); 'latest' keeps only the newest."""
+        self._health.count("sets_complete")
         limit = 1 if self._frame_policy == "latest" else ALL_POLICY_LIMIT
         while len(self._work) >= limit:
             self._work.popleft()
-            self._counts["sets_skipped"] += 1
-            self._window["sets_skipped"] += 1
-        self._work.append((ns, entry, restart))
+            self._health.count("sets_skipped")
+        self._work.append((ns, msgs, restart))
         self._cond.notify()
 
     def _on_reset(self, request, response):
@@ -317,7 +282,8 @@ class EstimatorNode(ThrottledWarnings, Node):
                 self.get_logger().info(f"compiled the estimator's kernels in {seconds:.0f} s (numba caches them on "
                                        f"disk; later starts load them in well under a second)")
         except Exception as exc:  # noqa: BLE001 - the first frame then pays for it, nothing worse
-            self.get_logger().warning(f"kernel warm-up failed, the first frame compiles them instead: {exc}")
+            log_safely(self.get_logger(), "warning",
+                       f"kernel warm-up failed, the first frame compiles them instead: {exc}")
         while True:
             with self._cond:
                 while not self._work and not self._stop:
@@ -329,136 +295,88 @@ class EstimatorNode(ThrottledWarnings, Node):
                 reset, self._reset_requested = self._reset_requested, False
             try:
                 if pending:
-                    self._estimator.reconfigure(**pending)
-                    self._config = self._estimator.config
+                    self._stage.reconfigure(**pending)
+                    self._config = self._stage.config
                 if reset or restart:
-                    self._estimator.reset()
+                    self._stage.reset()
                     if restart:
                         self.get_logger().info(f"stamps jumped back to {ns * 1e-9:.3f} s: starting over (tracking "
                                                "state dropped)")
                 self._process(ns, msgs)
-            except SilhouetteMissing as exc:
-                # Tracking a person who left would start from a stale place: begin afresh when they return.
-                self._estimator.reset()
-                with self._lock:
-                    self._counts["silhouette_missing"] += 1
-                    self._window["silhouette_missing"] += 1
-                    self._last_error = f"no person: {exc}"
-                self._warn_every("missing", 10.0, f"set at {ns * 1e-9:.3f} s: {exc}; no pose published")
-                for fn in list(self._listeners):
-                    fn(ns, None, 0.0)
-            except Exception as exc:  # the worker must survive anything a bad message or parameter can cause
-                with self._lock:
-                    self._counts["processing_errors"] += 1
-                    self._window["processing_errors"] += 1
-                    self._last_error = f"{type(exc).__name__}: {exc}"
-                self._warn_every(("worker", type(exc).__name__), 5.0, f"set at {ns * 1e-9:.3f} s failed: {exc}",
-                                 level="error")
+            except Exception as exc:  # noqa: BLE001 - the worker must survive anything a message or parameter causes
+                self._failed(ns, type(exc).__name__, f"{type(exc).__name__}: {exc}")
+
+    def _failed(self, ns: int, cause: str, detail: str) -> None:
+        self._health.count("processing_errors")
+        self._health.error(cause, detail)
+        with self._lock:
+            self._last_error = detail
+        self._warn_every(("worker", cause), 5.0, f"set at {ns * 1e-9:.3f} s failed: {detail}", level="error")
 
     def _process(self, ns: int, msgs) -> None:
         t0 = time.perf_counter()
         masks = [images.image_msg_to_array(m) != 0 for m in msgs]
-        estimate = self._estimator.estimate(masks)
-        stamp = TimeMsg(sec=msgs[0].header.stamp.sec, nanosec=msgs[0].header.stamp.nanosec)
-        js = JointState()
-        js.header.stamp = stamp
-        js.header.frame_id = self._world_frame
-        js.name = self._model.joint_names
-        js.position = [float(v) for v in estimate.pose]
-        self._joint_pub.publish(js)
-        self._residual_pub.publish(Float64(data=float(estimate.residual)))
+        want_image = self._publish_image and self._image_pub.get_subscription_count() > 0
+        r = self._stage.estimate(masks, residual_image=want_image)
+        if r.status == estimation.NO_PERSON:
+            self._health.count("silhouette_missing")
+            with self._lock:
+                self._last_error = f"no person: {r.detail}"
+            self._warn_every("missing", 10.0, f"set at {ns * 1e-9:.3f} s: {r.detail}; no pose published")
+            for fn in list(self._listeners):
+                fn(ns, None, 0.0)
+            return
+        if not r.ok:
+            self._failed(ns, r.cause, r.detail)
+            return
+        stamp = msgs[0].header.stamp
+        self._joint_pub.publish(messages.joint_state_msg(self._model.joint_names, r.pose, stamp, self._world_frame))
+        self._residual_pub.publish(Float64(data=r.residual))
         if self._marker_pub.get_subscription_count() > 0:
-            self._marker_pub.publish(self._markers(estimate.keypoints, stamp))
-        if self._publish_image and self._image_pub.get_subscription_count() > 0:
-            rendered = self._estimator.evaluator.spans_masks(estimate.pose)
-            strip = tile([residual_image(o, r) for o, r in zip(masks, rendered)])
-            img = messages.array_to_image_msg(strip, "rgb8")
+            self._marker_pub.publish(messages.keypoint_markers_msg(self._model.keypoint_names, r.keypoints, stamp,
+                                                                   self._world_frame))
+        if r.residual_image is not None:
+            img = messages.array_to_image_msg(r.residual_image, "rgb8")
             img.header.stamp = stamp
             img.header.frame_id = self._world_frame
             self._image_pub.publish(img)
         dt = time.perf_counter() - t0
         now_ns = self.get_clock().now().nanoseconds
         latency = (now_ns - ns) * 1e-9 if now_ns > 0 else float("nan")  # sim time before the first /clock: 0
+        self._health.count("sets_estimated")
+        self._health.took(dt)
         with self._lock:
-            self._counts["sets_estimated"] += 1
-            self._window["sets_estimated"] += 1
-            self._times.append(dt)
-            if estimate.seconds > 0:
-                self._evals_per_s.append(estimate.evaluations / estimate.seconds)
-            self._last_residual = float(estimate.residual)
+            if r.seconds > 0:
+                self._evals_per_s.append(r.evaluations / r.seconds)
+            self._last_residual = r.residual
             self._last_latency = latency
             self._last_error = ""
         for fn in list(self._listeners):
-            fn(ns, estimate, dt)
-
-    def _markers(self, keypoints: np.ndarray, stamp) -> MarkerArray:
-        arr = MarkerArray()
-        for spec in keypoint_marker_specs(self._model.keypoint_names, keypoints):
-            m = Marker(ns=spec.ns, id=spec.id, type=getattr(Marker, spec.type.upper()), action=Marker.ADD)
-            m.header.stamp = stamp
-            m.header.frame_id = self._world_frame
-            m.pose.position = Point(x=spec.position[0], y=spec.position[1], z=spec.position[2])
-            m.pose.orientation.w = 1.0
-            m.scale.x, m.scale.y, m.scale.z = spec.scale
-            m.color = ColorRGBA(r=spec.color[0], g=spec.color[1], b=spec.color[2], a=spec.color[3])
-            m.points = [Point(x=x, y=y, z=z) for x, y, z in spec.points]
-            arr.markers.append(m)
-        return arr
+            fn(ns, r, dt)
 
     # ----------------------------------------------------------------------------------- watchdog
     def _on_watchdog(self) -> None:
-        now = time.monotonic()
-        with self._lock:
-            last = list(self._last_rx)
-        silent = [i for i, t in enumerate(last) if (t is None and now - self._start > self._silent_timeout)
-                  or (t is not None and now - t > self._silent_timeout)]
+        silent = self._health.silent()
         if not silent:
             return
-        details = []
-        for i in silent:
-            sub = self._subs[i]
-            infos = self.get_publishers_info_by_topic(sub.topic_name)
-            if not infos:
-                details.append(f"{sub.topic_name}: no publishers")
-                continue
-            offers = []
-            for info in infos:
-                q = info.qos_profile
-                why = ""
-                if (sub.qos_profile.reliability == ReliabilityPolicy.RELIABLE
-                        and q.reliability == ReliabilityPolicy.BEST_EFFORT):
-                    why = ("the publisher offers BEST_EFFORT but this subscription asks RELIABLE (set "
-                           f"qos_overrides.{sub.topic_name}.subscription.reliability: best_effort)")
-                if info.topic_type != "sensor_msgs/msg/Image":
-                    why = (why + "; " if why else "") + f"its type is {info.topic_type}"
-                offers.append(f"{info.node_name or '?'} offers reliability={policy_name(q.reliability)}"
-                              + (f" -> incompatible: {why}" if why else " (compatible; nothing published yet)"))
-            details.append(f"{sub.topic_name}: {'; '.join(offers)}")
+        details = [silent_topic_details(self, self._subs[i], "sensor_msgs/msg/Image") for i in silent]
         self._warn_every("silent", 10.0, f"no silhouettes for {self._silent_timeout:g} s on: "
                                          f"{', '.join(self._subs[i].topic_name for i in silent)} | "
                                          + " | ".join(details))
 
     # ----------------------------------------------------------------------------------- diagnostics
-    def diagnostic_status(self) -> DiagnosticStatus:
-        now = time.monotonic()
+    def diagnostic_statuses(self) -> list[health.Status]:
+        w = self._health.take_window()
         with self._lock:
-            elapsed = max(now - self._last_diag, 1e-9)
-            self._last_diag = now
-            rates = [c / elapsed for c in self._rx_window]
-            self._rx_window = [0] * len(self._rx_window)
-            window, self._window = self._window, collections.Counter()
-            last_rx = list(self._last_rx)
             latency = self._last_latency
             last_error = self._last_error
         c = self.counters()
-        times = list(self._times)
-        silent = [cam.name for cam, t in zip(self._cameras, last_rx)
-                  if (t is None and now - self._start > self._silent_timeout)
-                  or (t is not None and now - t > self._silent_timeout)]
-        values = [(f"input rate {cam.name} (Hz)", f"{r:.2f}") for cam, r in zip(self._cameras, rates)]
+        times = self._health.times()
+        est_rate = w.rate("sets_estimated")
+        values = [(f"input rate {cam.name} (Hz)", f"{r:.2f}") for cam, r in zip(self._cameras, w.stream_rates)]
         values += [
-            ("set rate (Hz)", f"{window['sets_complete'] / elapsed:.2f}"),
-            ("estimation rate (Hz)", f"{window['sets_estimated'] / elapsed:.2f}"),
+            ("set rate (Hz)", f"{w.rate('sets_complete'):.2f}"),
+            ("estimation rate (Hz)", f"{est_rate:.2f}"),
             ("sets complete", str(c.get("sets_complete", 0))),
             ("sets estimated", str(c.get("sets_estimated", 0))),
             ("sets skipped", str(c.get("sets_skipped", 0))),
@@ -469,39 +387,40 @@ class EstimatorNode(ThrottledWarnings, Node):
             ("images with wrong size", str(sum(c["wrong_size"].values()))),
             ("images out of order", str(sum(c["out_of_order"].values()))),
             ("images duplicated", str(sum(c["duplicate"].values()))),
-            ("time per frame mean (ms)", f"{c['time_per_frame_ms']:.1f}" if times else "n/a"),
-            ("time per frame max (ms)", f"{1e3 * max(times):.1f}" if times else "n/a"),
+            *self._health.time_values("frame"),
             ("evaluations per second", f"{c['evaluations_per_second']:.0f}" if times else "n/a"),
             ("last residual", f"{c['last_residual']:.4f}" if times else "n/a"),
             ("latency (s)", f"{latency:.3f}" if not math.isnan(latency) else "n/a"),
             ("mode", self._config.mode),
             ("frame policy", self._frame_policy),
         ]
-        bad_input = (sum(c["unsupported_encoding"].values()) + sum(c["wrong_size"].values()))
-        if window["processing_errors"]:
-            level, text = DiagnosticStatus.ERROR, f"estimation failed: {last_error}"
-        elif len(silent) == len(self._cameras) and any(t is not None for t in last_rx):
-            level, text = DiagnosticStatus.ERROR, "input stopped: no silhouettes from any camera"
+        silent = [self._cameras[i].name for i in self._health.silent()]
+        bad_input = sum(c["unsupported_encoding"].values()) + sum(c["wrong_size"].values())
+        if w.counts["processing_errors"]:
+            level, text = health.ERROR, f"estimation failed: {last_error}"
+        elif len(silent) == len(self._cameras) and self._health.heard_from_any():
+            level, text = health.ERROR, "input stopped: no silhouettes from any camera"
         elif silent:
-            level, text = DiagnosticStatus.WARN, f"no silhouettes from {', '.join(silent)}"
-        elif window["silhouette_missing"] and not window["sets_estimated"]:
-            level, text = DiagnosticStatus.WARN, "no person in view"
-        elif bad_input and (window["sets_complete"] == 0):
-            level, text = DiagnosticStatus.WARN, "unusable silhouettes (encoding or size), see the log"
-        elif window["bad_stamp"] or window["sets_incomplete"]:
-            missing = [cam.name for k, cam in enumerate(self._cameras) if window[("missing", k)]]
-            level, text = DiagnosticStatus.WARN, (
-                f"{window['sets_incomplete']} incomplete sets"
+            level, text = health.WARN, f"no silhouettes from {', '.join(silent)}"
+        elif w.counts["silhouette_missing"] and not w.counts["sets_estimated"]:
+            level, text = health.WARN, "no person in view"
+        elif bad_input and not w.counts["sets_complete"]:
+            level, text = health.WARN, "unusable silhouettes (encoding or size), see the log"
+        elif w.counts["bad_stamp"] or w.counts["sets_incomplete"]:
+            missing = [cam.name for k, cam in enumerate(self._cameras) if w.counts[("missing", k)]]
+            level, text = health.WARN, (
+                f"{w.counts['sets_incomplete']} incomplete sets"
                 + (f" (missing {', '.join(missing)})" if missing else "")
-                + f", {window['bad_stamp']} images with old stamps")
+                + f", {w.counts['bad_stamp']} images with old stamps")
         else:
-            level = DiagnosticStatus.OK
-            text = (f"estimating at {window['sets_estimated'] / elapsed:.1f} Hz, residual "
-                    f"{c['last_residual']:.3f}" if times else "waiting for silhouettes")
-        return diagnostic_status(level, f"{self.get_name()}: pose estimation", text, values)
+            level = health.OK
+            text = (f"estimating at {est_rate:.1f} Hz, residual {c['last_residual']:.3f}" if times
+                    else "waiting for silhouettes")
+        status = health.Status(level, f"{self.get_name()}: pose estimation", text, values)
+        return [status, *self._health.error_statuses(self.get_name(), w)]
 
     def _on_diagnostics(self) -> None:
-        self._diag_pub.publish(diagnostic_array([self.diagnostic_status()], self.get_clock().now().to_msg()))
+        self._diag_pub.publish(diagnostic_array(self.diagnostic_statuses(), self.get_clock().now().to_msg()))
 
     # ----------------------------------------------------------------------------------- shutdown
     def destroy_node(self):

@@ -2,9 +2,13 @@
 from __future__ import annotations
 
 import numpy as np
-from sensor_msgs.msg import Image
+from geometry_msgs.msg import Point
+from sensor_msgs.msg import Image, JointState
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
 
 from silpose_ros.core.images import encode_image, encode_mask, fill_image_msg
+from silpose_ros.core.markers import keypoint_marker_specs
 
 
 def array_to_image_msg(image: np.ndarray, encoding: str, header=None):
@@ -20,3 +24,29 @@ def mask_to_image_msg(mask: np.ndarray, header=None):
     if header is not None:
         msg.header = header
     return fill_image_msg(msg, encode_mask(mask))
+
+
+def joint_state_msg(names, positions, stamp, frame_id: str) -> JointState:
+    """Positions in m / rad, velocity and effort empty (REP: JointState of the avatar's URDF joints)."""
+    js = JointState()
+    js.header.stamp = stamp
+    js.header.frame_id = frame_id
+    js.name = list(names)
+    js.position = [float(v) for v in positions]
+    return js
+
+
+def keypoint_markers_msg(names, keypoints, stamp, frame_id: str) -> MarkerArray:
+    """The keypoints and skeleton of one pose as core.markers lays them out."""
+    arr = MarkerArray()
+    for spec in keypoint_marker_specs(names, keypoints):
+        m = Marker(ns=spec.ns, id=spec.id, type=getattr(Marker, spec.type.upper()), action=Marker.ADD)
+        m.header.stamp = stamp
+        m.header.frame_id = frame_id
+        m.pose.position = Point(x=spec.position[0], y=spec.position[1], z=spec.position[2])
+        m.pose.orientation.w = 1.0
+        m.scale.x, m.scale.y, m.scale.z = spec.scale
+        m.color = ColorRGBA(r=spec.color[0], g=spec.color[1], b=spec.color[2], a=spec.color[3])
+        m.points = [Point(x=x, y=y, z=z) for x, y, z in spec.points]
+        arr.markers.append(m)
+    return arr

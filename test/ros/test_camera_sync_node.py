@@ -20,7 +20,7 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
 from sensor_msgs.msg import Image  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 
 from ros_helpers import wait_for  # noqa: E402
 from silpose_ros.core import images  # noqa: E402
@@ -365,3 +365,12 @@ def test_a_warning_then_malformed_images_never_stop_the_worker(graph):
     assert node._worker.is_alive()
     assert h.log_matching("dropped a set", "bytes", level=Log.ERROR)
     assert h.log_matching("dropped a set", "step", level=Log.ERROR)
+
+    def cause_entry():
+        with h.lock:
+            return [st for arr in h.diags for st in arr.status if st.name.endswith(": MalformedImage")
+                    and st.level == DiagnosticStatus.ERROR]
+    # one /diagnostics entry for this cause of failure, with its last example
+    assert wait_for(lambda: cause_entry(), timeout=10.0)
+    values = {kv.key: kv.value for kv in cause_entry()[-1].values}
+    assert int(values["count"]) >= 3 and ("bytes" in values["last example"] or "step" in values["last example"])

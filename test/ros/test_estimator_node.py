@@ -474,6 +474,11 @@ def test_a_warning_then_malformed_silhouettes_never_stop_the_worker(graph, scene
     assert node._worker.is_alive()
     assert h.log_matching("failed", "bytes", level=Log.ERROR)
     assert h.log_matching("failed", "step", level=Log.ERROR)
+    # one /diagnostics entry for this cause of failure, with its last example
+    assert wait_for(lambda: any(s.level == DiagnosticStatus.ERROR for s in h.statuses("estimator: MalformedImage")),
+                    timeout=10.0)
+    values = {kv.key: kv.value for kv in h.statuses("estimator: MalformedImage")[-1].values}
+    assert int(values["count"]) >= 2 and "step" in values["last example"]
 
 
 # ------------------------------------------------------------------------------------------------ launch file

@@ -31,6 +31,18 @@ class SetOutcome:
     captured: int = 0  # > 0: this set completed a background capture of that many sets
 
 
+def header_problem(cam, width: int, height: int, encoding: str) -> tuple[str, str] | None:
+    """(cause, text) when an image of camera ``cam`` cannot be used, judged from its header alone; else None.
+    The check camera_sync makes before synchronisation, and process-bag on every image it reads."""
+    if not images.is_supported(encoding):
+        return UNSUPPORTED_ENCODING, (f"unsupported image encoding '{encoding}' (supported: "
+                                      f"{', '.join(images.SUPPORTED_ENCODINGS)}); skipping these images")
+    if (width, height) != (cam.width, cam.height):
+        return WRONG_SIZE, (f"camera {cam.name}: image is {width}x{height}, the calibration expects "
+                            f"{cam.width}x{cam.height}; skipping these images")
+    return None
+
+
 class SilhouetteStage:
     """Extractors for the cameras of one rig, their background, and a small thread pool for the cameras of a set
     (numba, numpy and OpenCV release the GIL)."""
@@ -61,14 +73,7 @@ class SilhouetteStage:
     # ------------------------------------------------------------------------------- before synchronisation
     def check_header(self, i: int, width: int, height: int, encoding: str) -> tuple[str, str] | None:
         """(cause, text) when camera ``i``'s image cannot be used, judged from its header alone; else None."""
-        cam = self.cameras[i]
-        if not images.is_supported(encoding):
-            return UNSUPPORTED_ENCODING, (f"unsupported image encoding '{encoding}' (supported: "
-                                          f"{', '.join(images.SUPPORTED_ENCODINGS)}); skipping these images")
-        if (width, height) != (cam.width, cam.height):
-            return WRONG_SIZE, (f"camera {cam.name}: image is {width}x{height}, the calibration expects "
-                                f"{cam.width}x{cam.height}; skipping these images")
-        return None
+        return header_problem(self.cameras[i], width, height, encoding)
 
     # ------------------------------------------------------------------------------- background
     @property

@@ -1,0 +1,163 @@
+"""The per-set work of ``silpose process-bag``: decode a synchronised set, cut its silhouettes
+(:class:`~silpose_ros.pipeline.silhouettes.SilhouetteStage`) and estimate the pose
+(:class:`~silpose_ros.pipeline.estimation.EstimationStage`), the very stages the live nodes run. One processor per
+process; ``--jobs`` starts worker processes that build their own from a picklable :class:`ProcessorSpec`."""
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from silpose_ros.offline.settings import PROG, load_cameras
+from silpose_ros.pipeline.estimation import FAILED, NO_PERSON, EstimationStage
+from silpose_ros.pipeline.silhouettes import SilhouetteStage
+
+SET_SKIP_REASONS = (NO_PERSON, "undecodable", "wrong_size", FAILED)
+
+
+# ================================================================================================ per set
+@dataclass
+class SetTask:
+    index: int
+    stamp_ns: int
+    # per camera: (msgtype, serialised CDR bytes or an already deserialised message)
+    items: tuple
+
+
+@dataclass
+class FrameResult:
+    index: int
+    stamp_ns: int
+    status: str  # 'ok' or one of SET_SKIP_REASONS
+    detail: str = ""
+    pose: np.ndarray | None = None
+    residual: float = float("nan")
+    keypoints: np.ndarray | None = None
+    evaluations: int = 0
+    seconds: float = 0.0  # the estimator's own time
+    set_seconds: float = 0.0  # decode + silhouettes + estimate
+    silhouettes: list | None = None
+    residual_image: np.ndarray | None = None
+
+
+@dataclass
+class ProcessorSpec:
+    """What a worker process needs to build its own processor (picklable)."""
+    rig_file: str | None
+    cameras: list[str]
+    resolution: tuple[int, int]
+    background_scale: float
+    avatar_file: str | None
+    body_height: float | None
+    config: object  # EstimatorConfig
+    backgrounds: list  # BackgroundModel per camera, learnt
+    store: str  # rosbags typestore name of the input bag
+    threads: int | None  # numba threads per process (None: numba's default, for a single process)
+    camera_threads: int  # threads for the cameras of one set
+    silhouettes: bool
+    residual_image: bool
+    previous: np.ndarray | None = None  # tracking: the pose to continue from (resume)
+
+
+class SetProcessor:
+    """Decode -> silhouettes -> estimate for one synchronised set; one per process."""
+
+    def __init__(self, spec: ProcessorSpec):
+        from rosbags.typesys import Stores, get_typestore
+
+        from silpose_ros.core.avatar import AvatarModel
+        from silpose_ros.core.estimator import PoseEstimator
+        from silpose_ros.core.evaluator import SilhouetteEvaluator
+
+        self.spec = spec
+        rig = load_cameras(spec.rig_file, spec.cameras)
+        self.model = AvatarModel.load(spec.avatar_file, height=spec.body_height)
+        self.silhouettes = SilhouetteStage(rig, spec.resolution, spec.backgrounds[0].params if spec.backgrounds
+                                           else None, spec.background_scale, threads=spec.camera_threads)
+        self.silhouettes.use_models(spec.backgrounds, "learnt by process-bag")
+        evaluator = SilhouetteEvaluator(rig.at_resolution(spec.resolution), self.model, threads=spec.threads)
+        self.estimation = EstimationStage(PoseEstimator(rig, self.model, spec.config, evaluator=evaluator))
+        problem = self.estimation.estimator.turned_round_problem
+        if problem:
+            print(f"{PROG}: warning: {problem}", file=sys.stderr)
+        if spec.previous is not None:
+            self.estimation.estimator.previous = np.array(spec.previous, dtype=np.float64)
+        self.typestore = get_typestore(Stores[spec.store])
+
+    def decode(self, msgtype: str, item) -> np.ndarray:
+        return decode_item(self.typestore, msgtype, item)
+
+    def process(self, task: SetTask) -> FrameResult:
+        from silpose_ros.bag import ImageDecodeError
+        from silpose_ros.core.background import BackgroundSizeError
+
+        t0 = time.perf_counter()
+        r = FrameResult(task.index, task.stamp_ns, "ok")
+        try:
+            frames = []
+            for cam, (msgtype, item) in zip(self.silhouettes.cameras, task.items):
+                try:
+                    frames.append(self.decode(msgtype, item))
+                except ImageDecodeError as exc:
+                    r.status, r.detail = "undecodable", f"{cam.name}: {exc}"
+                    return r
+            try:
+                sils = self.silhouettes.silhouettes(frames)
+            except BackgroundSizeError as exc:
+                r.status, r.detail = "wrong_size", str(exc)
+                return r
+            if self.spec.silhouettes:
+                r.silhouettes = sils
+            e = self.estimation.estimate(sils, residual_image=self.spec.residual_image)
+            if not e.ok:
+                r.status, r.detail = e.status, e.detail  # NO_PERSON is 'no_silhouette', FAILED is 'error'
+                return r
+            r.pose, r.residual, r.keypoints = e.pose, e.residual, e.keypoints
+            r.evaluations, r.seconds, r.residual_image = e.evaluations, e.seconds, e.residual_image
+            return r
+        except Exception as exc:  # noqa: BLE001 - one bad set must not end a long batch
+            r.status, r.detail = "error", f"{type(exc).__name__}: {exc}"
+            return r
+        finally:
+            r.set_seconds = time.perf_counter() - t0
+
+
+def decode_item(typestore, msgtype: str, item) -> np.ndarray:
+    """An Image / CompressedImage (serialised or deserialised) -> array; raises bag.ImageDecodeError."""
+    from silpose_ros.bag import COMPRESSED_TYPE, ImageDecodeError, compressed_to_array, image_to_array
+    msg = item
+    if isinstance(item, (bytes, bytearray, memoryview)):
+        try:
+            msg = typestore.deserialize_cdr(item, msgtype)
+        except Exception as exc:  # noqa: BLE001 - any malformed CDR
+            raise ImageDecodeError(f"cannot deserialise: {exc}") from exc
+    if msgtype == COMPRESSED_TYPE:
+        return compressed_to_array(msg)
+    return image_to_array(msg)
+
+
+_WORKER: SetProcessor | None = None
+
+
+def worker_init(spec: ProcessorSpec) -> None:
+    global _WORKER
+    # Ctrl-C reaches the whole process group; the parent decides what happens, workers just finish their frame.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # The processes share the cores: more threads each (numba's evaluator and chain kernels, OpenCV) would only
+    # oversubscribe them.
+    try:
+        import cv2
+        cv2.setNumThreads(1)
+    except ImportError:  # pragma: no cover
+        pass
+    if spec.threads:
+        import numba
+        numba.set_num_threads(max(1, min(spec.threads, numba.config.NUMBA_NUM_THREADS)))
+    _WORKER = SetProcessor(spec)
+
+
+def worker_run(task: SetTask) -> FrameResult:
+    return _WORKER.process(task)

@@ -1,25 +1,10 @@
-"""What ``silpose record`` and ``silpose play`` share: their stand-alone ``main``, message classes by type name,
+"""What ``silpose record`` and ``silpose play`` share: message classes by type name,
 Ctrl-C / SIGTERM handling and a private rclpy context. rclpy is imported only when a context is made."""
 from __future__ import annotations
 
-import argparse
 import importlib
 import signal
-import sys
 import threading
-
-from silpose_ros.cli import split_ros_args
-
-
-def main(prog: str, doc: str, add_arguments, run, argv=None) -> int:
-    """A subcommand run on its own (``python -m silpose_ros.bag.play``): arguments after ``--ros-args`` go to
-    ROS as ``args.ros_args``."""
-    parser = argparse.ArgumentParser(prog=prog, description=doc.splitlines()[0])
-    add_arguments(parser)
-    argv, ros_args = split_ros_args(sys.argv[1:] if argv is None else argv)
-    args = parser.parse_args(argv)
-    args.ros_args = ros_args
-    return run(args)
 
 
 def msg_class(msgtype: str):

@@ -204,7 +204,8 @@ def _wait_for_acks(pubs: dict, budget_s: float, stop) -> list[str] | None:
 
 
 def main(argv=None) -> int:
-    return bag_cli.main("silpose play", __doc__, add_arguments, run, argv)
+    from silpose_ros.cli import standalone
+    return standalone("silpose play", __doc__, add_arguments, run, argv)
 
 
 if __name__ == "__main__":

@@ -229,7 +229,8 @@ def run(args) -> int:
 
 
 def main(argv=None) -> int:
-    return bag_cli.main("silpose record", __doc__, add_arguments, run, argv)
+    from silpose_ros.cli import standalone
+    return standalone("silpose record", __doc__, add_arguments, run, argv)
 
 
 if __name__ == "__main__":

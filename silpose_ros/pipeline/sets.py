@@ -27,8 +27,6 @@ import bisect
 from dataclasses import dataclass, field
 from typing import Any, Hashable, Sequence
 
-# (sec, nanosec) -> ns under the name camera_sync and the tests know it by here.
-from silpose_ros.core.stamps import to_ns as stamp_to_ns  # noqa: F401
 
 QUEUE_FULL = "queue_full"
 UNMATCHED = "unmatched"

@@ -44,7 +44,8 @@ from silpose_ros.core.background import BackgroundError, warm_up
 from silpose_ros.core.cameras import CalibrationError, load_rig, parse_resolution
 from silpose_ros.pipeline import health, params
 from silpose_ros.pipeline.params import ParameterError
-from silpose_ros.pipeline.sets import DROP_REASONS, ApproximateTimeSynchronizer, stamp_to_ns
+from silpose_ros.core.stamps import stamp_to_ns
+from silpose_ros.pipeline.sets import DROP_REASONS, ApproximateTimeSynchronizer
 from silpose_ros.pipeline.silhouettes import CAPTURING, MISSING, SilhouetteStage
 from silpose_ros.ros import messages, parameters
 from silpose_ros.ros.common import (ThrottledWarnings, diagnostic_array, log_safely, reliable_qos,
@@ -175,7 +176,7 @@ class CameraSyncNode(ThrottledWarnings, Node):
             self._warn_every((cause, i, msg.encoding), 30.0, f"{self._subs[i].topic_name}: {text}")
             return
         with self._cond:
-            sets = self._sync.add(i, stamp_to_ns(msg.header.stamp.sec, msg.header.stamp.nanosec), msg)
+            sets = self._sync.add(i, stamp_to_ns(msg.header.stamp), msg)
             for s in sets:
                 self._health.count("sets_synchronised")
                 if len(self._work) >= self._worker_queue:

@@ -1,8 +1,9 @@
 """Approximate-time synchroniser, without ROS."""
 import pytest
 
-from silpose_ros.pipeline.sets import (DUPLICATE, LATE, QUEUE_FULL, RESET, SUPERSEDED, UNMATCHED,
-                              ApproximateTimeSynchronizer, stamp_to_ns)
+from silpose_ros.core.stamps import from_ns, stamp_to_ns, to_ns
+from silpose_ros.pipeline.sets import (DUPLICATE, LATE, OUT_OF_ORDER, QUEUE_FULL, RESET, SUPERSEDED, UNMATCHED,
+                                       ApproximateTimeSynchronizer, SetAssembler)
 
 MS = 1_000_000
 
@@ -103,7 +104,44 @@ def test_single_stream_and_validation():
 
 
 def test_stamp_to_ns_and_stats_dict():
-    assert stamp_to_ns(3, 5) == 3_000_000_005
+    class Stamp:
+        sec, nanosec = 3, 5
+    assert to_ns(3, 5) == stamp_to_ns(Stamp) == 3_000_000_005
+    assert from_ns(3_000_000_005) == (3, 5) and from_ns(-1) == (-1, 999_999_999)
     s = ApproximateTimeSynchronizer(["a", "b"])
     d = s.stats.as_dict()
     assert d["received"] == {"a": 0, "b": 0} and set(d["dropped"]) >= {QUEUE_FULL, UNMATCHED, LATE}
+
+
+# ------------------------------------------------------------------------------------------------ SetAssembler
+def test_assembler_completes_sets_of_identical_stamps_in_order():
+    a = SetAssembler(3, queue_size=4)
+    assert a.add(0, 10 * MS, "a0").complete is None
+    assert a.add(1, 10 * MS, "b0").complete is None
+    out = a.add(2, 10 * MS, "c0")
+    assert out.complete == (10 * MS, ["a0", "b0", "c0"], False) and a.last_ns == 10 * MS
+    # a stamp not newer than the last set is refused: equal is a duplicate, older is out of order
+    assert a.add(0, 10 * MS, "late").refused == DUPLICATE
+    assert a.add(1, 5 * MS, "older").refused == OUT_OF_ORDER
+    assert a.refused[DUPLICATE] == [1, 0, 0] and a.refused[OUT_OF_ORDER] == [0, 1, 0]
+
+
+def test_assembler_gives_up_what_can_no_longer_complete():
+    a = SetAssembler(2, queue_size=2)
+    a.add(0, 20 * MS, "a1")  # camera 1 never sends 20 ms
+    a.add(0, 30 * MS, "a2")
+    out = a.add(0, 40 * MS, "a3")  # a third waiting stamp: the oldest is given up
+    assert out.incomplete == [[1]] and a.incomplete == 1 and a.missing == [0, 1]
+    a.add(1, 40 * MS, "b3")  # completes 40 ms: 30 ms, older, can no longer complete in order
+    assert a.incomplete == 2 and a.missing == [0, 2] and a.last_ns == 40 * MS
+    # a second item for a waiting stamp replaces the first, and is counted
+    a.add(0, 50 * MS, "x")
+    a.add(0, 50 * MS, "y")
+    assert a.add(1, 50 * MS, "b").complete[1] == ["y", "b"] and a.replaced == [1, 0]
+
+
+def test_assembler_starts_over_when_stamps_jump_back():
+    a = SetAssembler(1, queue_size=2, jump_back_s=1.0)
+    a.add(0, 5_000 * MS, "a")
+    out = a.add(0, 1_000 * MS, "b")  # 4 s back: a bag played again, not a late image
+    assert out.complete == (1_000 * MS, ["b"], True) and not out.refused

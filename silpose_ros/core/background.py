@@ -118,7 +118,7 @@ def _sigma_levels(lo: float, hi: float) -> np.ndarray:
     return np.exp(np.linspace(math.log(lo), math.log(hi), 256)).astype(np.float32)
 
 
-def _describe(shape) -> str:
+def describe_shape(shape) -> str:
     h, w = shape[:2]
     c = shape[2] if len(shape) == 3 else 1
     return f"{w}x{h} {'mono' if c == 1 else f'{c}-channel'}"
@@ -422,7 +422,7 @@ class BackgroundModel:
             for i, f in enumerate(frames):
                 if np.asarray(f).shape != first:
                     raise BackgroundSizeError(f"{self._where()}background frame {i} is "
-                                              f"{_describe(np.asarray(f).shape)}, expected {_describe(first)} "
+                                              f"{describe_shape(np.asarray(f).shape)}, expected {describe_shape(first)} "
                                               f"like frame 0")
             stack = np.stack([np.asarray(f) for f in frames])
         if stack.ndim not in (3, 4) or (stack.ndim == 4 and stack.shape[3] not in (1, 3, 4)):
@@ -511,8 +511,8 @@ class BackgroundModel:
         if img.ndim == 3 and img.shape[2] == 1:
             img = img[..., 0]
         if img.shape != self._shape:
-            raise BackgroundSizeError(f"{self._where()}image is {_describe(img.shape)}, the background model "
-                                      f"expects {_describe(self._shape)}")
+            raise BackgroundSizeError(f"{self._where()}image is {describe_shape(img.shape)}, the background model "
+                                      f"expects {describe_shape(self._shape)}")
         return img
 
     def foreground(self, image: np.ndarray) -> np.ndarray:
@@ -557,11 +557,13 @@ class BackgroundModel:
         """Save the learnt frames (an .npz, or a directory of PNGs); :meth:`from_file` learns them again."""
         if self._frames is None:
             raise BackgroundError(f"{self._where()}nothing to save: no background learnt yet")
+        from silpose_ros.core.background_files import save_frames  # the files' module imports this one
         save_frames(path, self._frames)
 
     @classmethod
     def from_file(cls, path: str | Path, name: str = "", params: BackgroundParams | None = None,
                   **overrides) -> "BackgroundModel":
+        from silpose_ros.core.background_files import load_frames
         return cls(name, params, **overrides).learn(load_frames(path))
 
     def params_dict(self) -> dict:
@@ -572,176 +574,3 @@ def warm_up() -> None:
     """Compile (or load from numba's cache) the kernel for 8-bit images, so the first real image is not late."""
     tiny = np.random.default_rng(0).integers(0, 255, (3, 4, 4, 3), dtype=np.uint8)
     BackgroundModel().learn(tiny).segment(tiny[0])
-
-
-# ------------------------------------------------------------------------------------------ files
-def save_frames(path: str | Path, frames: np.ndarray) -> None:
-    """Write a background stack: ``*.npz`` (array 'frames', colour RGB) or a directory of ``frame_NNNN.png``."""
-    import cv2
-    path = Path(path)
-    frames = np.asarray(frames)
-    if path.suffix == ".npz":
-        path.parent.mkdir(parents=True, exist_ok=True)
-        np.savez_compressed(path, frames=frames)
-        return
-    path.mkdir(parents=True, exist_ok=True)
-    for i, f in enumerate(frames):
-        img = f[..., ::-1] if f.ndim == 3 else f  # RGB -> OpenCV's BGR
-        if not cv2.imwrite(str(path / f"frame_{i:04d}.png"), np.ascontiguousarray(img)):
-            raise BackgroundError(f"{path / f'frame_{i:04d}.png'}: cannot write image")
-
-
-def load_frames(path: str | Path, expected_shape: tuple[int, ...] | None = None, name: str = "") -> np.ndarray:
-    """Read a background stack: an ``.npz`` (array 'frames' or its only array) or a directory of images
-    (sorted by file name; colour is returned RGB). All frames must have one size (and ``expected_shape``'s
-    width and height when given); errors name the file, the expected and the found size."""
-    import cv2
-    path = Path(path)
-    where = f"{name}: " if name else ""
-    if path.is_file() and path.suffix == ".npz":
-        try:
-            with np.load(path) as z:
-                keys = list(z.keys())
-                key = "frames" if "frames" in keys else (keys[0] if len(keys) == 1 else None)
-                if key is None:
-                    raise BackgroundError(f"{where}{path}: expected an array 'frames', found {keys}")
-                stack = z[key]
-        except (OSError, ValueError) as exc:
-            if isinstance(exc, BackgroundError):
-                raise
-            raise BackgroundError(f"{where}{path}: cannot read npz ({exc})") from None
-        if stack.ndim not in (3, 4):
-            raise BackgroundError(f"{where}{path}: frames must be (N, H, W) or (N, H, W, C), got {stack.shape}")
-        if expected_shape is not None and tuple(stack.shape[1:3]) != tuple(expected_shape[:2]):
-            raise BackgroundSizeError(f"{where}{path}: frames are {_describe(stack.shape[1:])}, expected "
-                                      f"{expected_shape[1]}x{expected_shape[0]}")
-        return stack
-    if not path.is_dir():
-        raise BackgroundError(f"{where}{path}: no such background directory or .npz file")
-    files = sorted(f for f in path.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES)
-    if not files:
-        raise BackgroundError(f"{where}{path}: no background images ({', '.join(IMAGE_SUFFIXES)})")
-    out, first = [], None
-    for f in files:
-        img = cv2.imread(str(f), cv2.IMREAD_UNCHANGED)
-        if img is None:
-            raise BackgroundError(f"{where}{f}: cannot read image")
-        if img.ndim == 3:
-            img = cv2.cvtColor(img, cv2.COLOR_BGRA2RGB if img.shape[2] == 4 else cv2.COLOR_BGR2RGB)
-        if first is None:
-            first = f
-            if expected_shape is not None and img.shape[:2] != tuple(expected_shape[:2]):
-                raise BackgroundSizeError(f"{where}{f}: image is {_describe(img.shape)}, expected "
-                                          f"{expected_shape[1]}x{expected_shape[0]}")
-        elif img.shape != out[0].shape:
-            raise BackgroundSizeError(f"{where}{f}: image is {_describe(img.shape)}, expected "
-                                      f"{_describe(out[0].shape)} like {first.name}")
-        out.append(img)
-    return np.stack(out)
-
-
-def find_camera_backgrounds(root: str | Path, names: Sequence[str]) -> dict[str, Path]:
-    """Where each camera's background stack lives under ``root``: ``<root>/<camera>/`` (images),
-    ``<root>/<camera>.npz``, or ``root`` itself an .npz holding one array per camera name."""
-    root = Path(root)
-    found, missing = {}, []
-    if root.is_file():
-        raise BackgroundError(f"{root}: use load_camera_backgrounds for a single .npz with one array per camera")
-    for n in names:
-        if (root / n).is_dir():
-            found[n] = root / n
-        elif (root / f"{n}.npz").is_file():
-            found[n] = root / f"{n}.npz"
-        else:
-            missing.append(n)
-    if missing:
-        raise BackgroundError(f"{root}: no background for camera(s) {', '.join(missing)} "
-                              f"(expected <dir>/<camera>/*.png or <dir>/<camera>.npz)")
-    return found
-
-
-def load_camera_backgrounds(root: str | Path, names: Sequence[str],
-                            shapes: dict[str, tuple[int, ...]] | None = None) -> dict[str, np.ndarray]:
-    """Background stacks for several cameras (see :func:`find_camera_backgrounds` for the layouts)."""
-    root = Path(root)
-    shapes = shapes or {}
-    if root.is_file() and root.suffix == ".npz":
-        with np.load(root) as z:
-            missing = [n for n in names if n not in z]
-            if missing:
-                raise BackgroundError(f"{root}: no array for camera(s) {', '.join(missing)}; found {list(z.keys())}")
-            out = {n: z[n] for n in names}
-        for n, stack in out.items():
-            exp = shapes.get(n)
-            if exp is not None and tuple(stack.shape[1:3]) != tuple(exp[:2]):
-                raise BackgroundSizeError(f"{n}: {root}: frames are {_describe(stack.shape[1:])}, expected "
-                                          f"{exp[1]}x{exp[0]}")
-        return out
-    return {n: load_frames(p, shapes.get(n), n) for n, p in find_camera_backgrounds(root, names).items()}
-
-
-# ------------------------------------------------------------------------------------------ per camera
-class SilhouetteExtractor:
-    """One camera's path from a raw image to a working-resolution silhouette: background subtraction on the
-    raw image, rectification of the mask (``Camera.rectify``, bilinear so partial coverage survives), area
-    downscaling (cv2.INTER_AREA) and a 50 % threshold. Output: uint8 0/255, (height, width).
-
-    ``scale`` < 1 runs the background model on area-downscaled images (learning and segmenting alike; the
-    clean-up sizes then count pixels of the smaller image) and scales the mask back up before rectification:
-    about 1/scale^2 times cheaper, and at a working resolution well below the camera's the silhouette barely
-    changes. 1 (the default) keeps the model at the camera's resolution."""
-
-    def __init__(self, camera, width: int, height: int, model: BackgroundModel | None = None, scale: float = 1.0):
-        if not 0.05 <= scale <= 1.0:
-            raise BackgroundError(f"{camera.name}: background scale must be in [0.05, 1], got {scale}")
-        self.camera = camera
-        self.width, self.height = int(width), int(height)
-        self.scale = float(scale)
-        self.model_size = (max(1, round(camera.width * scale)), max(1, round(camera.height * scale)))
-        self.model = model or BackgroundModel(camera.name)
-
-    def check_size(self, image: np.ndarray) -> None:
-        h, w = image.shape[:2]
-        if (w, h) != (self.camera.width, self.camera.height):
-            raise BackgroundSizeError(f"{self.camera.name}: image is {w}x{h}, the calibration expects "
-                                      f"{self.camera.width}x{self.camera.height}")
-
-    def _to_model_size(self, image: np.ndarray) -> np.ndarray:
-        if self.scale == 1.0:
-            return image
-        import cv2
-        return cv2.resize(image, self.model_size, interpolation=cv2.INTER_AREA)
-
-    def learn(self, frames, params: BackgroundParams | None = None) -> BackgroundModel:
-        """Learn a new model from raw camera frames (checked against the calibration); returns it, and uses it."""
-        frames = list(frames) if not isinstance(frames, np.ndarray) else frames
-        for f in frames:
-            self.check_size(np.asarray(f))
-        model = BackgroundModel(self.camera.name, params or self.model.params)
-        model.learn([self._to_model_size(np.asarray(f)) for f in frames])
-        self.model = model
-        return model
-
-    def process(self, image: np.ndarray) -> np.ndarray:
-        self.check_size(image)
-        mask = self.model.segment(self._to_model_size(image))
-        return self.downscale(mask)
-
-    def downscale(self, mask: np.ndarray) -> np.ndarray:
-        import cv2
-        m8 = np.where(mask, np.uint8(255), np.uint8(0))
-        if m8.shape[:2] != (self.camera.height, self.camera.width):
-            m8 = cv2.resize(m8, (self.camera.width, self.camera.height), interpolation=cv2.INTER_LINEAR)
-        rect = self.camera.rectify(m8, interpolation=cv2.INTER_LINEAR)
-        if rect.shape[1] != self.width or rect.shape[0] != self.height:
-            rect = cv2.resize(rect, (self.width, self.height), interpolation=cv2.INTER_AREA)
-        return np.where(rect >= 128, np.uint8(255), np.uint8(0))
-
-
-def silhouettes_from_images(extractors: Sequence[SilhouetteExtractor], images: Sequence[np.ndarray],
-                            map_fn=map) -> list[np.ndarray]:
-    """One synchronised set of decoded camera images -> working-resolution silhouettes (uint8 0/255), in the
-    extractors' camera order: background subtraction, rectification and downscaling per camera
-    (:meth:`SilhouetteExtractor.process`). The per-set step of camera_sync's worker and of ``silpose
-    process-bag``; ``map_fn`` may be a thread pool's map, since numba, numpy and OpenCV release the GIL."""
-    return list(map_fn(lambda pair: pair[0].process(pair[1]), zip(extractors, images)))

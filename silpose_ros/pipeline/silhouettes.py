@@ -15,8 +15,9 @@ from typing import Sequence
 import numpy as np
 
 from silpose_ros.core import images
-from silpose_ros.core.background import (BackgroundModel, BackgroundParams, SilhouetteExtractor,
-                                         load_camera_backgrounds, silhouettes_from_images)
+from silpose_ros.core.background import BackgroundModel, BackgroundParams
+from silpose_ros.core.background_files import load_camera_backgrounds
+from silpose_ros.core.extractor import SilhouetteExtractor, silhouettes_from_images
 
 MISSING, CAPTURING, READY = "missing", "capturing", "ready"
 # Why an image is refused before synchronisation (the counters' keys).

@@ -22,7 +22,8 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 
 from silpose_ros.core import images
-from silpose_ros.core.background import BackgroundModel, SilhouetteExtractor
+from silpose_ros.core.background import BackgroundModel
+from silpose_ros.core.extractor import SilhouetteExtractor
 from silpose_ros.core.cameras import load_rig, parse_resolution, rig_from_dict
 
 RATE_HZ = 30.0

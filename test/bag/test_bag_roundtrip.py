@@ -86,7 +86,8 @@ def _warm_kernel_cache(rig, model, pose, sets):
     from silpose_ros.core.estimator import EstimatorConfig, PoseEstimator
     from silpose_ros.core.raster import render_pose
 
-    from silpose_ros.core.background import BackgroundModel, SilhouetteExtractor, silhouettes_from_images
+    from silpose_ros.core.background import BackgroundModel
+    from silpose_ros.core.extractor import SilhouetteExtractor, silhouettes_from_images
 
     warm_up()
     # camera_sync's path on a frame with a person (clean-up kernels only run on foreground), as in the node

@@ -8,8 +8,9 @@ import pytest
 
 from silpose_ros.core import background as bgmod
 from silpose_ros.core.background import (BackgroundError, BackgroundModel, BackgroundParams, BackgroundSizeError,
-                                    SilhouetteExtractor, clean_mask, load_camera_backgrounds, load_frames,
-                                    save_frames)
+                                         clean_mask)
+from silpose_ros.core.background_files import load_camera_backgrounds, load_frames, save_frames
+from silpose_ros.core.extractor import SilhouetteExtractor
 
 H, W = 240, 320
 BACKENDS = ["numpy"] + (["numba"] if bgmod._numba is not None else [])

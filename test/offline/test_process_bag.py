@@ -289,7 +289,7 @@ def test_bad_messages_are_skipped_and_counted(scene, tmp_path, capsys):
 def test_background_from_files(scene, bags, tmp_path):
     """--background-dir (camera_sync's background_dir layouts): then every set is estimated, the empty ones
     are skipped as having no person."""
-    from silpose_ros.core.background import save_frames
+    from silpose_ros.core.background_files import save_frames
     _, frames = scene
     for cam, seq in frames.items():
         save_frames(tmp_path / "bg" / f"{cam}.npz", np.stack([img for _, img in seq[:N_EMPTY]]))

@@ -283,7 +283,7 @@ def test_bad_parameters_fail_at_start_naming_the_parameter(ros):
 
 
 def test_background_dir_makes_it_ready_at_start(ros, tmp_path):
-    from silpose_ros.core.background import save_frames
+    from silpose_ros.core.background_files import save_frames
     from silpose_ros.ros.camera_sync_node import CameraSyncNode
     ctx, _ = ros
     rng = np.random.default_rng(0)

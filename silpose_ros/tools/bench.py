@@ -62,6 +62,11 @@ def add_arguments(parser):
                         help="where to write Fig. 2 (silhouette and positional residual over the improvements "
                              "of one run); '' to skip")
     parser.add_argument("--evaluator", action="store_true", help="also time the pose evaluator at every size")
+    parser.add_argument('--motion', action='store_true',
+                        help='instead of Table 1: accuracy on real mocap clips and bodies that are not the '
+                             'avatar (silpose_ros/tools/bench_motion.py; its options below)')
+    from silpose_ros.tools import bench_motion
+    bench_motion.add_arguments(parser)
 
 
 def _truth_silhouettes(rig, model, poses, which):
@@ -182,6 +187,9 @@ def write_fig2(path, estimate, truth, model):
 
 
 def run(args) -> int:
+    if getattr(args, 'motion', False):
+        from silpose_ros.tools import bench_motion
+        return bench_motion.run(args)
     rows = _parse_rows(args.rows, args.quick)
     frames = 5 if args.quick and args.frames == 20 else args.frames
     if frames < 1:

@@ -1,0 +1,476 @@
+"""
+``silpose bench --motion``: accuracy on real motion and on bodies that are not the avatar.
+
+Real mocap clips (``../shared/data/mocap``: CMU subject 131 and Bandai Namco BVH) pose bodies of
+other proportions and another surface (``silpose_ros.core.anatomy``,
+``silpose_ros.sim.body_mesh``). Each frame is rendered into scene.py's room as colour images with
+sensor noise, cut by camera_sync's own background model (learnt from empty-room images; the
+camera_sync parameters of the preset) and downscaled to the working resolution. The estimator
+(default avatar, the balanced preset) runs frame by frame in single and in tracking mode. Scores:
+the 12 anatomical keypoints of ``anatomy.KEYPOINTS``, defined alike on both sides. Clips and bodies
+are split into a development set and a held-out set, fixed here.
+"""
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+from importlib import resources
+import json
+import os
+from pathlib import Path
+import platform
+import sys
+import time
+
+import numpy as np
+
+from silpose_ros.core import anatomy
+from silpose_ros.core.avatar import AvatarModel
+from silpose_ros.core.bvh import load_bvh
+from silpose_ros.core.cameras import downscale_mask, load_rig, parse_resolution
+from silpose_ros.core.estimator import PoseEstimator, SilhouetteMissing
+from silpose_ros.pipeline import params
+
+DATA_DIR = Path(__file__).resolve().parents[2].parent / 'shared' / 'data' / 'mocap'
+DEV, HELD_OUT, EXTRA = 'dev', 'held-out', 'extra'
+
+
+@dataclass(frozen=True)
+class Clip:
+    """A mocap clip of the catalogue: its file under the data folder, metres per unit and split."""
+
+    name: str
+    path: str
+    scale: float
+    split: str
+    what: str
+
+
+CLIPS = {c.name: c for c in (
+    Clip('walk', 'bandai_namco/dataset-1_walk_normal_001.bvh', 0.01, DEV, 'Bandai Namco walk'),
+    Clip('hop', 'cmu/bvh_cgspeed/scaled_131_03.bvh', 1.0, DEV, 'CMU 131_03 start-hop-stop'),
+    Clip('kick', 'bandai_namco/dataset-1_kick_normal_001.bvh', 0.01, DEV, 'Bandai Namco kick'),
+    Clip('run', 'bandai_namco/dataset-1_run_normal_001.bvh', 0.01, HELD_OUT,
+         'Bandai Namco run (0.8 s)'),
+    Clip('dance', 'bandai_namco/dataset-1_dance-short_normal_001.bvh', 0.01, HELD_OUT,
+         'Bandai Namco dance'),
+    Clip('bow', 'bandai_namco/dataset-1_bow_normal_001.bvh', 0.01, HELD_OUT, 'Bandai Namco bow'),
+    Clip('cmu_walk', 'cmu/bvh_cgspeed/scaled_131_01.bvh', 1.0, EXTRA,
+         'CMU 131_01 start-walk-stop'),
+    Clip('punch', 'bandai_namco/dataset-1_punch_normal_001.bvh', 0.01, EXTRA,
+         'Bandai Namco punch'),
+    Clip('byebye', 'bandai_namco/dataset-1_byebye_normal_001.bvh', 0.01, EXTRA,
+         'Bandai Namco wave'),
+)}
+
+# Bodies: stature, segment factors against the avatar's proportions (anatomy.make_body), girth,
+# clothes.
+_BODY = anatomy.make_body
+BODIES = {b.name: (split, b) for split, b in (
+    (DEV, _BODY('short_stocky', 1.58, {'leg': 0.91, 'trunk': 1.08, 'upper_arm': 0.95,
+                                       'forearm': 0.92, 'shoulder_width': 1.06, 'hip_width': 1.12},
+                girth=1.15, head=1.05, clothing='green')),
+    (DEV, _BODY('tall_slim', 1.92, {'leg': 1.10, 'trunk': 0.92, 'upper_arm': 1.06, 'forearm': 1.10,
+                                    'shoulder_width': 0.90, 'hip_width': 0.92},
+                girth=0.88, head=0.95, clothing='yellow')),
+    (DEV, _BODY('broad', 1.74, {'leg': 0.97, 'trunk': 1.04, 'upper_arm': 0.87, 'forearm': 0.95,
+                                'shoulder_width': 1.14, 'hip_width': 1.0},
+                girth=1.06, clothing='default')),
+    (HELD_OUT, _BODY('long_legs', 1.86, {'leg': 1.14, 'trunk': 0.88, 'upper_arm': 1.0,
+                                         'forearm': 1.04, 'shoulder_width': 0.92,
+                                         'hip_width': 0.87},
+                     girth=0.95, clothing='purple')),
+    (HELD_OUT, _BODY('long_arms', 1.64, {'leg': 0.95, 'trunk': 1.05, 'upper_arm': 1.13,
+                                         'forearm': 1.10, 'shoulder_width': 0.86,
+                                         'hip_width': 1.15},
+                     girth=1.0, head=1.04, clothing='teal')),
+)}
+RIGS = {'default': None, 'mixed': 'bench_rig_mixed.yaml'}
+MODES = ('single', 'tracking')
+QUICK = {'clips': ['walk'], 'bodies': ['broad'], 'rigs': ['default'], 'frames': 6}
+DEFAULT_FRAMES = 30
+DEFAULT_RATE = 15.0  # Hz: a clip's frames are taken at about this rate (stride = fps / rate)
+
+
+def add_arguments(parser):
+    """Add the motion benchmark's options (to ``silpose bench``, or to a parser of its own)."""
+    g = parser.add_argument_group('motion benchmark (--motion)')
+    g.add_argument('--clips', default='dev,held-out',
+                   help=f'clips or splits, comma-separated: {", ".join(CLIPS)}, dev, held-out, '
+                        'all (default dev,held-out)')
+    g.add_argument('--bodies', default='dev,held-out',
+                   help=f'bodies or splits: {", ".join(BODIES)}, dev, held-out (default both '
+                        'splits; a clip runs with the bodies of its own split)')
+    g.add_argument('--rigs', default='default,mixed',
+                   help=f'rigs: {", ".join(RIGS)} (default both)')
+    g.add_argument('--modes', default='single,tracking',
+                   help='estimator modes (default single,tracking)')
+    g.add_argument('--clip-frames', type=int, default=None,
+                   help=f'frames per clip (default {DEFAULT_FRAMES}): the window where the joints '
+                        'move most')
+    g.add_argument('--stride', type=int, default=None,
+                   help='take every STRIDE-th frame of a clip (default: about '
+                        f'{DEFAULT_RATE:g} frames/s)')
+    g.add_argument('--resolution', default=None,
+                   help="working resolution (default: the preset's, 160x120)")
+    g.add_argument('--params', action='append', metavar='FILE',
+                   help='parameter files for camera_sync and the estimator (default: the balanced '
+                        'preset)')
+    g.add_argument('--avatar', metavar='FILE',
+                   help='avatar file for the estimator (default: the built-in)')
+    g.add_argument('--avatar-height', default=None,
+                   help="body height of the avatar, m, or 'truth' for each body's stature "
+                        "(default: the "
+                        "avatar file's nominal height)")
+    g.add_argument('--silhouettes', choices=('background', 'exact'), default='background',
+                   help='cut by the background model from colour images (default), or the exact '
+                        'rendered masks (no segmentation error)')
+    g.add_argument('--all-pairs', action='store_true',
+                   help='run every chosen clip with every chosen body (default: each body with '
+                        'the clips of its own split)')
+    g.add_argument('--data', metavar='DIR', default=str(DATA_DIR),
+                   help='the mocap folder (default ../shared/data/mocap)')
+
+
+def _select(text: str, catalogue, splits: dict, what: str) -> list[str]:
+    out = []
+    for item in (t.strip() for t in text.split(',') if t.strip()):
+        if item == 'all':
+            out += [n for n in catalogue if splits[n] != EXTRA]
+        elif item in (DEV, HELD_OUT, EXTRA):
+            out += [n for n in catalogue if splits[n] == item]
+        elif item in catalogue:
+            out.append(item)
+        else:
+            raise SystemExit(f'silpose bench --motion: unknown {what} {item!r}; known: '
+                             f'{", ".join(catalogue)}')
+    return list(dict.fromkeys(out))
+
+
+def load_clip(clip: Clip, data_dir, frames: int, stride: int | None):
+    """
+    Return the motion source of a clip's window, or the reason it cannot be had.
+
+    The window is the ``frames`` frames (every ``stride``-th) where the source's joints move most.
+    """
+    path = Path(data_dir) / clip.path
+    if not path.is_file():
+        return None, f'{path} is absent (the mocap data folder is not here)'
+    bvh = load_bvh(path)
+    stride = stride or max(1, round(bvh.fps / DEFAULT_RATE))
+    src = anatomy.source_from_bvh(bvh, clip.scale, frames=slice(0, None, stride))
+    n = len(src['left_hip'])
+    moving = np.stack([v for v in src.values() if v is not None], axis=1)
+    speed = np.linalg.norm(np.diff(moving, axis=0), axis=-1).mean(axis=1)
+    count = min(frames, n)
+    if count > 1:
+        sums = np.convolve(speed, np.ones(count - 1), mode='valid')
+    else:
+        sums = np.zeros(n)
+    start = int(np.argmax(sums)) if count > 1 else 0
+    window = {k: (None if v is None else v[start:start + count]) for k, v in src.items()}
+    # The pelvis travel along the room's long axis (its principal direction), centred in the room.
+    hips = 0.5 * (window['left_hip'] + window['right_hip'])[:, :2]
+    cov = np.cov((hips - hips.mean(axis=0)).T) if count > 2 else np.eye(2)
+    major = np.linalg.eigh(cov)[1][:, -1]
+    heading = -float(np.arctan2(major[1], major[0]))
+    info = {'file': str(path), 'fps': bvh.fps, 'stride': stride, 'start_frame': start * stride,
+            'frames': count, 'seconds': count * stride / bvh.fps, 'heading': heading}
+    return (window, info), ''
+
+
+class Scene:
+    """One rig's renderers and background models: colour images of a body, cut into silhouettes."""
+
+    def __init__(self, rig, resolution, camera_values: dict, seed: int):
+        from silpose_ros.sim.mesh_render import MeshMasks, MeshScene
+        self._classes = (MeshMasks, MeshScene)
+        self.rig = rig
+        self.resolution = resolution
+        self.camera_values = camera_values
+        self.seed = seed
+        self._body = None
+
+    def use_body(self, mesh):
+        """Make renderers for this body's mesh; learn the background from the empty room (once)."""
+        from silpose_ros.core.extractor import SilhouetteExtractor
+        masks_cls, scene_cls = self._classes
+        if self._body is not None:
+            for r in self._body:
+                r.release()
+        scene = scene_cls(self.rig, mesh.triangles, mesh.colors)
+        masks = masks_cls(self.rig, mesh.triangles, mesh.vertex_count, ctx=scene.ctx)
+        self._body = (masks, scene)
+        if not hasattr(self, 'extractors'):
+            w, h = self.resolution
+            bg = params.background_params(self.camera_values)
+            n = int(self.camera_values['background_frames'])
+            empty = [scene.render(None, rng=self.seed + 1000 + i) for i in range(n)]
+            scale = float(self.camera_values['background_scale'])
+            self.extractors = [SilhouetteExtractor(c, w, h, scale=scale) for c in self.rig.cameras]
+            for i, ex in enumerate(self.extractors):
+                ex.learn([e[i] for e in empty], bg)
+
+    def silhouettes(self, mesh, vertices, frame: int, how: str):
+        """Return (silhouettes at the working resolution, exact masks there) of one frame."""
+        from silpose_ros.sim.body_mesh import vertex_normals
+        masks, scene = self._body
+        w, h = self.resolution
+        exact = [downscale_mask(m, w, h) for m in masks.masks(vertices)]
+        if how == 'exact':
+            return exact, exact
+        images = scene.render(vertices, vertex_normals(vertices, mesh.triangles),
+                              rng=self.seed + frame)
+        return [ex.process(im) > 0 for ex, im in zip(self.extractors, images)], exact
+
+    def release(self):
+        for r in self._body or ():
+            r.release()
+        self._body = None
+
+
+def _stats(errors: np.ndarray) -> dict:
+    """Score (F, 12) keypoint errors, cm: the per-frame mean (positional residual) over frames."""
+    per_frame = errors.mean(axis=1)
+    return {'mean_cm': float(per_frame.mean()), 'median_cm': float(np.median(per_frame)),
+            'max_cm': float(per_frame.max()), 'worst_keypoint_cm': float(errors.max()),
+            'per_keypoint_cm': dict(zip(anatomy.KEYPOINTS, map(float, errors.mean(axis=0)))),
+            'per_frame_cm': [float(v) for v in per_frame]}
+
+
+def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None, resolution=None,
+                  param_files=None, overrides=None, avatar_file=None, avatar_height=None,
+                  silhouettes='background', data_dir=DATA_DIR, seed=0, all_pairs=False,
+                  progress=None) -> dict:
+    """
+    Run the benchmark; return every number (the ``--json`` document less the command line).
+
+    A body runs the clips of its own split (and the extra clips), or every clip with ``all_pairs``.
+    """
+    files = params.read_param_files(param_files or [])
+    preset = {} if param_files else dict(params.PRESETS['balanced'][1])
+    est_values = files.values('estimator', {**preset, **(overrides or {})})
+    if resolution:
+        est_values['resolution'] = resolution
+    cam_values = files.values('camera_sync', {'resolution': est_values['resolution']})
+    config = params.estimator_config(est_values)
+    res = tuple(config.resolution)
+    out = {'resolution': f'{res[0]}x{res[1]}', 'silhouettes': silhouettes, 'modes': list(modes),
+           'avatar_file': avatar_file or 'silpose_ros/data/avatar.yaml', 'estimator': est_values,
+           'clips': {}, 'bodies': {}, 'rigs': {}, 'skipped': [], 'results': []}
+    windows = {}
+    for name in clips:
+        clip = CLIPS[name]
+        got, reason = load_clip(clip, data_dir, frames, stride)
+        if got is None:
+            out['skipped'].append({'clip': name, 'reason': reason})
+            if progress:
+                progress(f'skipping clip {name}: {reason}', True)
+            continue
+        windows[name] = got[0]
+        out['clips'][name] = {'split': clip.split, 'what': clip.what, **got[1]}
+    for name in bodies:
+        split, body = BODIES[name]
+        out['bodies'][name] = {'split': split, 'stature_m': body.stature, 'girth': body.girth,
+                               'segments_m': body.segments()}
+    t_all = time.perf_counter()
+    for rig_name in rigs:
+        rig_file = RIGS[rig_name]
+        rig_path = None if rig_file is None else resources.files('silpose_ros') / 'data' / rig_file
+        rig = load_rig(rig_path)
+        out['rigs'][rig_name] = {'file': rig_file or 'silpose_ros/data/default_rig.yaml',
+                                 'cameras': rig.names}
+        scene = Scene(rig, res, cam_values, seed)
+        for body_name in bodies:
+            split, body = BODIES[body_name]
+            todo = [c for c in windows if all_pairs or CLIPS[c].split in (split, EXTRA)]
+            if not todo:
+                continue
+            from silpose_ros.sim.body_mesh import BodyMesh
+            mesh = BodyMesh(body)
+            scene.use_body(mesh)
+            height = body.stature if avatar_height == 'truth' else avatar_height
+            model = AvatarModel.load(avatar_file, height=height)
+            seg_avatar = anatomy.avatar_segments(model)
+            seg_truth = body.segments()
+            seg_err = {k: 100.0 * (seg_avatar[k] - seg_truth[k]) for k in anatomy.SEGMENTS}
+            for clip_name in todo:
+                info = out['clips'][clip_name]
+                posed = anatomy.retarget(body, windows[clip_name], heading=info['heading'])
+                truth = posed.keypoints()
+                verts = mesh.vertices(posed)
+                t0 = time.perf_counter()
+                sets, ious = [], []
+                for f in range(len(verts)):
+                    sil, exact = scene.silhouettes(mesh, verts[f], f, silhouettes)
+                    sets.append(sil)
+                    inter = sum(int(np.count_nonzero(a & b)) for a, b in zip(sil, exact))
+                    union = sum(int(np.count_nonzero(a | b)) for a, b in zip(sil, exact))
+                    ious.append(inter / max(union, 1))
+                t_images = time.perf_counter() - t0
+                for mode in modes:
+                    est = PoseEstimator(rig, model, config)
+                    errors, residuals, secs, missed = [], [], [], 0
+                    for f, sil in enumerate(sets):
+                        try:
+                            e = est.estimate(sil, mode=mode)
+                        except SilhouetteMissing:
+                            missed += 1
+                            continue
+                        kp = anatomy.avatar_keypoints(model, e.pose)[0]
+                        errors.append(100.0 * np.linalg.norm(kp - truth[f], axis=-1))
+                        residuals.append(e.residual)
+                        secs.append(e.seconds)
+                    row = {'clip': clip_name, 'body': body_name, 'rig': rig_name, 'mode': mode,
+                           'split': split if CLIPS[clip_name].split == split else 'mixed',
+                           'frames': len(sets), 'missed': missed,
+                           'silhouette_residual': float(np.mean(residuals)) if residuals else None,
+                           'silhouette_iou': float(np.mean(ious)),
+                           'seconds_per_frame': float(np.mean(secs)) if secs else None,
+                           'estimation_seconds': float(np.sum(secs)), 'image_seconds': t_images,
+                           'segment_error_cm': seg_err,
+                           'segment_error_mean_abs_cm': float(np.mean(np.abs(
+                               list(seg_err.values()))))}
+                    row.update(_stats(np.array(errors)) if errors else {'mean_cm': None})
+                    out['results'].append(row)
+                    if progress and errors:
+                        progress(f'{clip_name:6s} {body_name:12s} {rig_name:7s} {mode:8s} '
+                                 f'{row["mean_cm"]:6.1f} cm mean, {row["median_cm"]:6.1f} median, '
+                                 f'{row["max_cm"]:6.1f} max; {row["seconds_per_frame"]:.2f} '
+                                 's/frame', False)
+        scene.release()
+    out['seconds'] = time.perf_counter() - t_all
+    out['summary'] = summarise(out['results'])
+    return out
+
+
+def summarise(results) -> list[dict]:
+    """Return the mean of the per-row means per split and mode (and per split, mode and rig)."""
+    out = []
+    keys = sorted({(r['split'], r['mode']) for r in results if r.get('mean_cm') is not None})
+    for split, mode in keys:
+        rows = [r for r in results
+                if (r['split'], r['mode']) == (split, mode) and r.get('mean_cm') is not None]
+        out.append({'split': split, 'mode': mode, 'rows': len(rows),
+                    'mean_cm': float(np.mean([r['mean_cm'] for r in rows])),
+                    'median_cm': float(np.median([r['median_cm'] for r in rows])),
+                    'max_cm': float(np.max([r['max_cm'] for r in rows])),
+                    'segment_error_mean_abs_cm': float(np.mean(
+                        [r['segment_error_mean_abs_cm'] for r in rows]))})
+    return out
+
+
+def format_table(doc) -> str:
+    """Return the markdown table: clip x body x rig, then mean/median/max cm per mode."""
+    modes = doc['modes']
+    head = ['split', 'clip', 'body', 'rig'] + [f'{m} mean / median / max cm' for m in modes] + \
+        ['segments cm', 'sil. IoU']
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    rows = {}
+    for r in doc['results']:
+        rows.setdefault((r['split'], r['clip'], r['body'], r['rig']), {})[r['mode']] = r
+    order = {DEV: 0, HELD_OUT: 1, EXTRA: 2, 'mixed': 3}
+    for key in sorted(rows, key=lambda k: (order[k[0]], k[1], k[2], k[3])):
+        by_mode = rows[key]
+        cells = list(key)
+        for m in modes:
+            r = by_mode.get(m)
+            if r is None or r.get('mean_cm') is None:
+                cells.append('—')
+            else:
+                miss = f' ({r["missed"]} missed)' if r['missed'] else ''
+                cells.append(f'{r["mean_cm"]:.1f} / {r["median_cm"]:.1f} / '
+                             f'{r["max_cm"]:.1f}{miss}')
+        any_row = next(iter(by_mode.values()))
+        cells += [f'{any_row["segment_error_mean_abs_cm"]:.1f}',
+                  f'{any_row["silhouette_iou"]:.3f}']
+        lines.append('| ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
+
+
+def format_summary(doc) -> str:
+    lines = []
+    for s in doc['summary']:
+        lines.append(f'{s["split"]:8s} {s["mode"]:8s}: mean {s["mean_cm"]:.1f} cm over '
+                     f'{s["rows"]} '
+                     f'clip/body/rig runs (median of medians {s["median_cm"]:.1f}, worst frame '
+                     f'{s["max_cm"]:.1f}); avatar segment lengths off by '
+                     f'{s["segment_error_mean_abs_cm"]:.1f} '
+                     'cm on average')
+    return '\n'.join(lines)
+
+
+def run(args) -> int:
+    quick = getattr(args, 'quick', False)
+    clip_text = QUICK['clips'][0] if quick and args.clips == 'dev,held-out' else args.clips
+    clips = _select(clip_text, CLIPS, {n: c.split for n, c in CLIPS.items()}, 'clip')
+    body_text = QUICK['bodies'][0] if quick and args.bodies == 'dev,held-out' else args.bodies
+    bodies = _select(body_text, BODIES, {n: s for n, (s, _) in BODIES.items()}, 'body')
+    rigs = [r.strip() for r in (QUICK['rigs'][0] if quick and args.rigs == 'default,mixed'
+                                else args.rigs).split(',') if r.strip()]
+    modes = [m.strip() for m in args.modes.split(',') if m.strip()]
+    for r in rigs:
+        if r not in RIGS:
+            raise SystemExit(f'silpose bench --motion: unknown rig {r!r}; known: '
+                             f'{", ".join(RIGS)}')
+    for m in modes:
+        if m not in MODES:
+            raise SystemExit(f'silpose bench --motion: unknown mode {m!r}; known: '
+                             f'{", ".join(MODES)}')
+    frames = args.clip_frames or (QUICK['frames'] if quick else DEFAULT_FRAMES)
+    if frames < 1 or (args.stride is not None and args.stride < 1):
+        raise SystemExit('silpose bench --motion: --clip-frames and --stride must be >= 1')
+    height = args.avatar_height
+    if height not in (None, 'truth'):
+        try:
+            height = float(height)
+        except ValueError:
+            raise SystemExit("silpose bench --motion: --avatar-height must be metres or 'truth', "
+                             f'got {height!r}')
+    if args.resolution:
+        parse_resolution(args.resolution)
+
+    def progress(text, warn):
+        print(('note: ' if warn else '') + text, file=sys.stderr if warn else sys.stdout,
+              flush=True)
+
+    t0 = time.perf_counter()
+    doc = run_benchmark(clips, bodies, rigs, modes, frames, args.stride, args.resolution,
+                        args.params, avatar_file=args.avatar, avatar_height=height,
+                        silhouettes=args.silhouettes, data_dir=args.data, seed=args.seed,
+                        all_pairs=args.all_pairs, progress=progress)
+    total = time.perf_counter() - t0
+    if not doc['results']:
+        print('silpose bench --motion: nothing was measured (every clip was skipped)',
+              file=sys.stderr)
+    else:
+        print(f'\nAccuracy on other bodies: {doc["resolution"]}, silhouettes '
+              f'{doc["silhouettes"]}, '
+              f'{len(doc["clips"])} clips, {len(doc["bodies"])} bodies, {len(doc["rigs"])} rigs '
+              f'({platform.processor() or platform.machine()}, {os.cpu_count()} cores)')
+        print(format_table(doc))
+        print(format_summary(doc))
+    print(f'\ntotal {total:.1f} s')
+    if args.json:
+        doc.update(command='silpose bench --motion', argv=sys.argv[1:], total_seconds=total,
+                   cpu_count=os.cpu_count(), machine=platform.machine())
+        with open(args.json, 'w') as f:
+            json.dump(doc, f, indent=2)
+        print(f'wrote {args.json}')
+    return 0
+
+
+def main(argv=None) -> int:
+    from silpose_ros.cli import standalone
+
+    def add(parser: argparse.ArgumentParser):
+        parser.add_argument('--quick', action='store_true',
+                            help='one clip, one body, one rig, 6 frames')
+        parser.add_argument('--seed', type=int, default=0, help='seed of the camera noise')
+        parser.add_argument('--json', metavar='FILE', help='write every number to FILE')
+        add_arguments(parser)
+    return standalone('silpose bench --motion', __doc__, add, run, argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,36 +1,57 @@
-"""Simulated annealing with the paper's schedule, evaluated in speculative batches. No ROS here.
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Simulated annealing with the paper's schedule, evaluated in speculative batches.
+
+No ROS here.
 
 The schedule (paper section 3.1, DESIGN.md "Schedule"):
 - the temperature falls by ``cooling`` (0.9) per temperature step;
 - a step evaluates at most ``nover * D`` poses (D = degrees of freedom, 22 for the default avatar);
 - a step ends early once more than ``nlimit * D`` moves were accepted;
-- the run ends after a step with fewer than ``0.2 * nlimit * D`` acceptances (convergence), or once the
-  temperature is effectively zero (below ``min_temperature_ratio`` times the start temperature), which is how the
-  paper's nover = 50 rows end.
-Acceptance is Metropolis: a worse move (dE > 0) is accepted with probability exp(-dE / T); Boltzmann's k is folded
-into T. The best state ever evaluated is kept and returned.
+- the run ends after a step with fewer than ``0.2 * nlimit * D`` acceptances (convergence), or once
+  the temperature is effectively zero (below ``min_temperature_ratio`` times the start
+  temperature), which is how the paper's nover = 50 rows end.
+Acceptance is Metropolis: a worse move (dE > 0) is accepted with probability exp(-dE / T);
+Boltzmann's k is folded into T. The best state ever evaluated is kept and returned.
 
-The generator (paper: "either sets one of the joints to a random value or slightly changes one of the joint
-rotations"): pick one joint uniformly; with probability ``random_move_probability`` set it to a uniform value
-within its limits, otherwise add a normal change of standard deviation ``step_j * step_scale * s(T)`` where
-``step_j`` is the joint's typical step from the model file and ``s(T) = max(min_step_factor, sqrt(T / T0))``, so
-moves get finer as the system cools. Values are clipped to the joint limits.
+The generator (paper: "either sets one of the joints to a random value or slightly changes one of
+the joint rotations"): pick one joint uniformly; with probability ``random_move_probability`` set
+it to a uniform value within its limits, otherwise add a normal change of standard deviation
+``step_j * step_scale * s(T)`` where ``step_j`` is the joint's typical step from the model file and
+``s(T) = max(min_step_factor, sqrt(T / T0))``, so moves get finer as the system cools. Values are
+clipped to the joint limits.
 
-Start temperature (the paper gives none): unless given, T0 is chosen so that a worse move of average size is
-accepted with probability ``initial_acceptance`` (0.5) at the start pose: T0 = -median(dE | dE > 0) / ln(0.5),
-with dE measured on ``2 * D`` generator moves from the start pose. Those probe evaluations count in the totals.
+Start temperature (the paper gives none): unless given, T0 is chosen so that a worse move of
+average size is accepted with probability ``initial_acceptance`` (0.5) at the start pose: T0 =
+-median(dE | dE > 0) / ln(0.5), with dE measured on ``2 * D`` generator moves from the start pose.
+Those probe evaluations count in the totals.
 
-Speculative batches (DESIGN.md): K proposals are drawn from the current state and evaluated together; the first
-accepted one is taken and the rest discarded. Every proposal consumes the next entry of one seeded random stream
-and is built from the state at the moment it would have been drawn sequentially, so the chain — every accepted
-move, the result, the evaluation counts — is identical to plain one-at-a-time annealing whatever K is; only the
-number of evaluations actually computed (``computed_evaluations``) grows.
+Speculative batches (DESIGN.md): K proposals are drawn from the current state and evaluated
+together; the first accepted one is taken and the rest discarded. Every proposal consumes the next
+entry of one seeded random stream and is built from the state at the moment it would have been
+drawn sequentially, so the chain — every accepted move, the result, the evaluation counts — is
+identical to plain one-at-a-time annealing whatever K is; only the number of evaluations actually
+computed (``computed_evaluations``) grows.
 """
+
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 import math
 import time
-from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
@@ -51,24 +72,29 @@ class AnnealConfig:
     seed: int = 0
     max_batch: int = 64  # 1 = plain sequential evaluation
 
-    def validate(self) -> "AnnealConfig":
+    def validate(self) -> 'AnnealConfig':
         checks = [
-            ("nover", self.nover > 0, "> 0"), ("nlimit", self.nlimit > 0, "> 0"),
-            ("cooling", 0 < self.cooling < 1, "in (0, 1)"),
-            ("initial_acceptance", 0 < self.initial_acceptance < 1, "in (0, 1)"),
-            ("random_move_probability", 0 <= self.random_move_probability <= 1, "in [0, 1]"),
-            ("step_scale", self.step_scale > 0, "> 0"),
-            ("min_step_factor", 0 < self.min_step_factor <= 1, "in (0, 1]"),
-            ("min_temperature_ratio", 0 < self.min_temperature_ratio < 1, "in (0, 1)"),
-            ("max_temperature_steps", self.max_temperature_steps >= 1, ">= 1"),
-            ("max_batch", self.max_batch >= 1, ">= 1"),
+            ('nover', self.nover > 0, '> 0'),
+            ('nlimit', self.nlimit > 0, '> 0'),
+            ('cooling', 0 < self.cooling < 1, 'in (0, 1)'),
+            ('initial_acceptance', 0 < self.initial_acceptance < 1, 'in (0, 1)'),
+            ('random_move_probability', 0 <= self.random_move_probability <= 1, 'in [0, 1]'),
+            ('step_scale', self.step_scale > 0, '> 0'),
+            ('min_step_factor', 0 < self.min_step_factor <= 1, 'in (0, 1]'),
+            ('min_temperature_ratio', 0 < self.min_temperature_ratio < 1, 'in (0, 1)'),
+            ('max_temperature_steps', self.max_temperature_steps >= 1, '>= 1'),
+            ('max_batch', self.max_batch >= 1, '>= 1'),
         ]
         for name, ok, rule in checks:
             if not ok:
-                raise ValueError(f"anneal parameter {name} must be {rule}, got {getattr(self, name)!r}")
+                raise ValueError(
+                    f'anneal parameter {name} must be {rule}, got {getattr(self, name)!r}'
+                )
         if self.start_temperature is not None and not self.start_temperature > 0:
-            raise ValueError(f"anneal parameter start_temperature must be > 0 or automatic, "
-                             f"got {self.start_temperature!r}")
+            raise ValueError(
+                f'anneal parameter start_temperature must be > 0 or automatic, '
+                f'got {self.start_temperature!r}'
+            )
         return self
 
 
@@ -84,14 +110,19 @@ class StepStats:
 class AnnealResult:
     pose: np.ndarray
     residual: float
-    evaluations: int  # evaluations of the sequential chain (what the paper counts), probes included
+    evaluations: (
+        int  # evaluations of the sequential chain (what the paper counts), probes included
+    )
     computed_evaluations: int  # evaluations actually computed, speculative ones included
     temperature_steps: int
     start_temperature: float
     seconds: float
-    converged: bool  # True: ended by the acceptance criterion; False: temperature reached ~0 or step cap
+    converged: (
+        bool  # True: ended by the acceptance criterion; False: temperature reached ~0 or step cap
+    )
     steps: list[StepStats] = field(default_factory=list)
-    # Every improvement of the best state: (evaluation index, residual, pose) — the data of the paper's Fig. 2.
+    # Every improvement of the best state: (evaluation index, residual, pose) — the data of the
+    # paper's Fig. 2.
     trace: list[tuple[int, float, np.ndarray]] = field(default_factory=list)
 
     def trace_arrays(self):
@@ -102,7 +133,11 @@ class AnnealResult:
 
 
 class _RandomStream:
-    """One random tuple per proposal, consumed strictly in order, so batching cannot change the chain."""
+    """
+    One random tuple per proposal, consumed strictly in order.
+
+    So batching cannot change the chain.
+    """
 
     def __init__(self, seed: int, dof: int, chunk: int = 512):
         self._rng = np.random.Generator(np.random.Philox(seed))
@@ -131,9 +166,15 @@ class _RandomStream:
 
 
 class Annealer:
-    """Minimise ``energy(poses (K, D)) -> (K,)`` over a box ``[lower, upper]`` with the paper's schedule."""
+    """
+    Minimise ``energy(poses (K, D)) -> (K,)`` over a box ``[lower, upper]``.
 
-    def __init__(self, energy: Callable[[np.ndarray], np.ndarray], lower, upper, steps, config: AnnealConfig):
+    The schedule is the paper's.
+    """
+
+    def __init__(
+        self, energy: Callable[[np.ndarray], np.ndarray], lower, upper, steps, config: AnnealConfig
+    ):
         self.energy = energy
         self.lower = np.asarray(lower, float)
         self.upper = np.asarray(upper, float)
@@ -153,7 +194,7 @@ class Annealer:
         return props
 
     def auto_start_temperature(self, start) -> tuple[float, int]:
-        """The automatic start temperature at ``start`` and the evaluations it took."""
+        """Return the automatic start temperature at ``start`` and the evaluations it took."""
         chain = _Chain(self, np.asarray(start, float), self.config.seed + 7919)
         chain.begin(float(self.energy(chain.state[None, :])[0]))
         probes = chain.probes()
@@ -164,12 +205,20 @@ class Annealer:
         """One chain from ``start``."""
         return self.run_many([start], start_temperature=start_temperature)[0]
 
-    def run_many(self, starts, seeds=None, start_temperature: float | None = None) -> list[AnnealResult]:
-        """Independent chains, one per start pose, run in lockstep so that their proposals share one energy call.
-
-        Each chain is exactly the chain ``run`` would produce alone with its seed (default: config.seed + i).
+    def run_many(
+        self, starts, seeds=None, start_temperature: float | None = None
+    ) -> list[AnnealResult]:
         """
-        seeds = [self.config.seed + i for i in range(len(starts))] if seeds is None else list(seeds)
+        Run independent chains, one per start pose, in lockstep.
+
+        Their proposals share one energy call.
+
+        Each chain is exactly the chain ``run`` would produce alone with its seed (default:
+        config.seed + i).
+        """
+        seeds = (
+            [self.config.seed + i for i in range(len(starts))] if seeds is None else list(seeds)
+        )
         t0 = time.perf_counter()
         chains = [_Chain(self, np.asarray(s, float), seed) for s, seed in zip(starts, seeds)]
         e0 = self.energy(np.stack([c.state for c in chains]))
@@ -224,7 +273,10 @@ class _Chain:
     def probes(self) -> np.ndarray:
         n = 2 * self.a.dof
         rnd = self.stream.peek(n).copy()
-        rnd[:, 1] = 1.0  # small changes only: a random-value move's dE says nothing about the local landscape
+        rnd[:, 1] = (
+            # small changes only: a random-value move's dE says nothing about the local landscape
+            1.0
+        )
         self.stream.consume(n)
         return self.a._proposals(self.state, rnd, 1.0)
 
@@ -245,8 +297,13 @@ class _Chain:
         self.step_factor = 1.0
 
     def propose(self) -> np.ndarray:
-        k = int(min(self.max_tests - self.tested, self.cfg.max_batch,
-                    max(1, round(1.0 / max(self.recent_rate, 1e-3)))))
+        k = int(
+            min(
+                self.max_tests - self.tested,
+                self.cfg.max_batch,
+                max(1, round(1.0 / max(self.recent_rate, 1e-3))),
+            )
+        )
         self._rnd = self.stream.peek(k)
         return self.a._proposals(self.state, self._rnd, self.step_factor)
 
@@ -254,7 +311,7 @@ class _Chain:
         k = len(props)
         self.computed += k
         de = energies - self.e
-        with np.errstate(over="ignore"):
+        with np.errstate(over='ignore'):
             ok = (de <= 0) | (self._rnd[:, 4] < np.exp(-np.maximum(de, 0) / self.T))
         hit = np.flatnonzero(ok)
         used = int(hit[0]) + 1 if hit.size else k
@@ -262,7 +319,8 @@ class _Chain:
         self.tested += used
         self.stream.consume(used)
         if hit.size:
-            # Rejected proposals were worse than the current state, so only the accepted one can beat the best.
+            # Rejected proposals were worse than the current state, so only the accepted one can
+            # beat the best.
             self.state, self.e = props[hit[0]].copy(), float(energies[hit[0]])
             self.accepted += 1
             if self.e < self.best_e:
@@ -277,7 +335,10 @@ class _Chain:
         self.steps.append(StepStats(self.T, self.tested, self.accepted, self.best_e))
         if self.accepted < self.stop_below:
             self.converged = self.done = True
-        elif self.T < cfg.min_temperature_ratio * self.T0 or len(self.steps) >= cfg.max_temperature_steps:
+        elif (
+            self.T < cfg.min_temperature_ratio * self.T0
+            or len(self.steps) >= cfg.max_temperature_steps
+        ):
             self.done = True
         else:
             self.T *= cfg.cooling
@@ -285,5 +346,15 @@ class _Chain:
         self.tested = self.accepted = 0
 
     def result(self, seconds: float) -> AnnealResult:
-        return AnnealResult(self.best, self.best_e, self.evaluations, self.computed, len(self.steps), self.T0,
-                            seconds, self.converged, self.steps, self.trace)
+        return AnnealResult(
+            self.best,
+            self.best_e,
+            self.evaluations,
+            self.computed,
+            len(self.steps),
+            self.T0,
+            seconds,
+            self.converged,
+            self.steps,
+            self.trace,
+        )

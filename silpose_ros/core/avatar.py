@@ -1,16 +1,35 @@
-"""The articulated avatar: joints, limits, tapered-capsule body parts and keypoints, from one data file.
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
 
-No ROS here. The model file (``silpose_ros/data/avatar.yaml``) is the single source of the joint names the
-estimator publishes in ``sensor_msgs/JointState`` and of the URDF that robot_state_publisher and RViz use.
-
-Forward kinematics is batched: ``AvatarModel.forward(poses)`` takes an ``(N, D)`` array of joint values and
-returns world-frame capsule end points, radii and keypoints for all N poses at once.
 """
+The articulated avatar.
+
+joints, limits, tapered-capsule body parts and keypoints, from one data file.
+
+No ROS here. The model file (``silpose_ros/data/avatar.yaml``) is the single source of the joint
+names the estimator publishes in ``sensor_msgs/JointState`` and of the URDF that
+robot_state_publisher and RViz use.
+
+Forward kinematics is batched: ``AvatarModel.forward(poses)`` takes an ``(N, D)`` array of joint
+values and returns world-frame capsule end points, radii and keypoints for all N poses at once.
+"""
+
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from importlib import resources
+import math
 from pathlib import Path
 from typing import Sequence
 from xml.sax.saxutils import escape
@@ -18,9 +37,20 @@ from xml.sax.saxutils import escape
 import numpy as np
 import yaml
 
+
 KEYPOINT_NAMES = (
-    "head", "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_hand", "right_hand",
-    "hip", "left_knee", "right_knee", "left_foot", "right_foot",
+    'head',
+    'left_shoulder',
+    'right_shoulder',
+    'left_elbow',
+    'right_elbow',
+    'left_hand',
+    'right_hand',
+    'hip',
+    'left_knee',
+    'right_knee',
+    'left_foot',
+    'right_foot',
 )
 
 
@@ -31,7 +61,7 @@ class AvatarError(ValueError):
 @dataclass(frozen=True)
 class Joint:
     name: str
-    type: str  # 'prismatic' | 'revolute'
+    type: str  # noqa: A003 (the URDF attribute's name) 'prismatic' | 'revolute'
     parent: str
     child: str
     origin: np.ndarray  # (3,)
@@ -60,6 +90,7 @@ class Keypoint:
 @dataclass
 class Kinematics:
     """World-frame geometry of N poses."""
+
     centers: np.ndarray  # (N, P, 2, 3) capsule sphere centres
     radii: np.ndarray  # (P, 2) sphere radii (pose independent)
     keypoints: np.ndarray  # (N, 12, 3)
@@ -90,92 +121,114 @@ def _vec(value, length, where):
     try:
         arr = np.asarray(value, dtype=float).reshape(-1)
     except (TypeError, ValueError):
-        raise AvatarError(f"{where}: expected {length} numbers, got {value!r}") from None
+        raise AvatarError(f'{where}: expected {length} numbers, got {value!r}') from None
     if arr.size != length or not np.all(np.isfinite(arr)):
-        raise AvatarError(f"{where}: expected {length} finite numbers, got {value!r}")
+        raise AvatarError(f'{where}: expected {length} finite numbers, got {value!r}')
     return arr
 
 
 class AvatarModel:
-    """An articulated human. Every joint listed in the model file is one estimated degree of freedom."""
+    """
+    An articulated human.
 
-    def __init__(self, spec: dict, height: float | None = None, source: str = "<dict>"):
+    Every joint listed in the model file is one estimated degree of freedom.
+    """
+
+    def __init__(self, spec: dict, height: float | None = None, source: str = '<dict>'):
         self.source = source
         where = source
         try:
-            self.name = str(spec.get("name", "silpose_avatar"))
-            self.nominal_height = float(spec["nominal_height"])
-            self.world_frame = str(spec.get("world_frame", "world"))
-            joint_specs = spec["joints"]
-            part_specs = spec["parts"]
-            keypoint_specs = spec["keypoints"]
+            self.name = str(spec.get('name', 'silpose_avatar'))
+            self.nominal_height = float(spec['nominal_height'])
+            self.world_frame = str(spec.get('world_frame', 'world'))
+            joint_specs = spec['joints']
+            part_specs = spec['parts']
+            keypoint_specs = spec['keypoints']
         except KeyError as exc:
-            raise AvatarError(f"{where}: missing field {exc.args[0]!r}") from None
+            raise AvatarError(f'{where}: missing field {exc.args[0]!r}') from None
         self.height = float(height) if height is not None else self.nominal_height
         if not (0.8 <= self.height <= 2.4):
-            raise AvatarError(f"{where}: body height must be within [0.8, 2.4] m, got {self.height}")
+            raise AvatarError(
+                f'{where}: body height must be within [0.8, 2.4] m, got {self.height}'
+            )
         k = self.height / self.nominal_height
         self.scale = k
 
         links = {self.world_frame}
         joints = []
         for i, js in enumerate(joint_specs):
-            jw = f"{where}: joints[{i}]"
+            jw = f'{where}: joints[{i}]'
             try:
-                name = js["name"]
-                jtype = js["type"]
-                parent, child = js["parent"], js["child"]
-                lo, hi = (float(v) for v in js["limits"])
+                name = js['name']
+                jtype = js['type']
+                parent, child = js['parent'], js['child']
+                lo, hi = (float(v) for v in js['limits'])
             except (KeyError, TypeError, ValueError) as exc:
-                raise AvatarError(f"{jw}: missing or malformed field ({exc})") from None
-            jw = f"{where}: joint {name!r}"
-            if jtype not in ("prismatic", "revolute"):
+                raise AvatarError(f'{jw}: missing or malformed field ({exc})') from None
+            jw = f'{where}: joint {name!r}'
+            if jtype not in ('prismatic', 'revolute'):
                 raise AvatarError(f"{jw}: type must be 'prismatic' or 'revolute', got {jtype!r}")
             if parent not in links:
-                raise AvatarError(f"{jw}: parent link {parent!r} is not defined by an earlier joint")
+                raise AvatarError(
+                    f'{jw}: parent link {parent!r} is not defined by an earlier joint'
+                )
             if child in links:
-                raise AvatarError(f"{jw}: child link {child!r} is defined twice")
+                raise AvatarError(f'{jw}: child link {child!r} is defined twice')
             if not lo < hi:
-                raise AvatarError(f"{jw}: limits must satisfy lower < upper, got [{lo}, {hi}]")
-            axis = _vec(js.get("axis"), 3, f"{jw}: axis")
+                raise AvatarError(f'{jw}: limits must satisfy lower < upper, got [{lo}, {hi}]')
+            axis = _vec(js.get('axis'), 3, f'{jw}: axis')
             if np.linalg.norm(axis) < 1e-9:
-                raise AvatarError(f"{jw}: axis must be non-zero")
+                raise AvatarError(f'{jw}: axis must be non-zero')
             axis = axis / np.linalg.norm(axis)
-            scales = jtype == "prismatic" and js.get("scale", True)
+            scales = jtype == 'prismatic' and js.get('scale', True)
             f = k if scales else 1.0
-            step = float(js.get("step", 0.05 * (hi - lo)))
-            default = float(js.get("default", 0.5 * (lo + hi)))
+            step = float(js.get('step', 0.05 * (hi - lo)))
+            default = float(js.get('default', 0.5 * (lo + hi)))
             if not lo <= default <= hi:
-                raise AvatarError(f"{jw}: default {default} is outside the limits [{lo}, {hi}]")
-            joints.append(Joint(name, jtype, parent, child, _vec(js.get("origin", [0, 0, 0]), 3, f"{jw}: origin") * k,
-                                axis, lo * f, hi * f, default * f, step * (k if jtype == "prismatic" else 1.0)))
+                raise AvatarError(f'{jw}: default {default} is outside the limits [{lo}, {hi}]')
+            joints.append(
+                Joint(
+                    name,
+                    jtype,
+                    parent,
+                    child,
+                    _vec(js.get('origin', [0, 0, 0]), 3, f'{jw}: origin') * k,
+                    axis,
+                    lo * f,
+                    hi * f,
+                    default * f,
+                    step * (k if jtype == 'prismatic' else 1.0),
+                )
+            )
             links.add(child)
         names = [j.name for j in joints]
         if len(set(names)) != len(names):
-            raise AvatarError(f"{where}: joint names must be unique")
+            raise AvatarError(f'{where}: joint names must be unique')
         self.joints: tuple[Joint, ...] = tuple(joints)
         self.links = tuple(links)
 
         parts = []
         for i, ps in enumerate(part_specs):
-            pw = f"{where}: parts[{i}]"
-            if ps.get("link") not in links:
-                raise AvatarError(f"{pw}: link {ps.get('link')!r} is not a link of the model")
-            a, b = _vec(ps.get("a"), 4, f"{pw}: a") * k, _vec(ps.get("b"), 4, f"{pw}: b") * k
+            pw = f'{where}: parts[{i}]'
+            if ps.get('link') not in links:
+                raise AvatarError(f'{pw}: link {ps.get("link")!r} is not a link of the model')
+            a, b = _vec(ps.get('a'), 4, f'{pw}: a') * k, _vec(ps.get('b'), 4, f'{pw}: b') * k
             if a[3] <= 0 or b[3] <= 0:
-                raise AvatarError(f"{pw}: radii must be positive")
-            parts.append(Part(str(ps.get("name", f"part{i}")), ps["link"], a, b))
+                raise AvatarError(f'{pw}: radii must be positive')
+            parts.append(Part(str(ps.get('name', f'part{i}')), ps['link'], a, b))
         self.parts: tuple[Part, ...] = tuple(parts)
 
         kps = {}
         for i, ks in enumerate(keypoint_specs):
-            kw = f"{where}: keypoints[{i}]"
-            if ks.get("link") not in links:
-                raise AvatarError(f"{kw}: link {ks.get('link')!r} is not a link of the model")
-            kps[ks.get("name")] = Keypoint(ks["name"], ks["link"], _vec(ks.get("point"), 3, f"{kw}: point") * k)
+            kw = f'{where}: keypoints[{i}]'
+            if ks.get('link') not in links:
+                raise AvatarError(f'{kw}: link {ks.get("link")!r} is not a link of the model')
+            kps[ks.get('name')] = Keypoint(
+                ks['name'], ks['link'], _vec(ks.get('point'), 3, f'{kw}: point') * k
+            )
         missing = [n for n in KEYPOINT_NAMES if n not in kps]
         if missing:
-            raise AvatarError(f"{where}: keypoints missing: {', '.join(missing)}")
+            raise AvatarError(f'{where}: keypoints missing: {", ".join(missing)}')
         self.keypoints: tuple[Keypoint, ...] = tuple(kps[n] for n in KEYPOINT_NAMES)
 
         self.lower = np.array([j.lower for j in self.joints])
@@ -187,24 +240,24 @@ class AvatarModel:
 
     # ------------------------------------------------------------------ construction
     @classmethod
-    def load(cls, path: str | Path | None = None, height: float | None = None) -> "AvatarModel":
+    def load(cls, path: str | Path | None = None, height: float | None = None) -> 'AvatarModel':
         """Load a model file; ``None`` loads the built-in avatar."""
         if path is None:
-            ref = resources.files("silpose_ros") / "data" / "avatar.yaml"
-            text, source = ref.read_text(), "silpose_ros/data/avatar.yaml"
+            ref = resources.files('silpose_ros') / 'data' / 'avatar.yaml'
+            text, source = ref.read_text(), 'silpose_ros/data/avatar.yaml'
         else:
             p = Path(path)
             try:
                 text = p.read_text()
             except OSError as exc:
-                raise AvatarError(f"{p}: cannot read avatar file ({exc.strerror})") from None
+                raise AvatarError(f'{p}: cannot read avatar file ({exc.strerror})') from None
             source = str(p)
         try:
             spec = yaml.safe_load(text)
         except yaml.YAMLError as exc:
-            raise AvatarError(f"{source}: not valid YAML ({exc})") from None
+            raise AvatarError(f'{source}: not valid YAML ({exc})') from None
         if not isinstance(spec, dict):
-            raise AvatarError(f"{source}: expected a mapping at the top level")
+            raise AvatarError(f'{source}: expected a mapping at the top level')
         return cls(spec, height=height, source=source)
 
     # ------------------------------------------------------------------ properties
@@ -227,24 +280,33 @@ class AvatarModel:
         return np.clip(poses, self.lower, self.upper)
 
     def pose(self, **values: float) -> np.ndarray:
-        """The default pose with some joints set by name, e.g. ``model.pose(root_x=1.0, left_elbow=1.2)``."""
+        """
+        Return the default pose with some joints set by name.
+
+        For example ``model.pose(root_x=1.0, left_elbow=1.2)``.
+        """
         q = self.default_pose.copy()
         for name, v in values.items():
             if name not in self._index:
-                raise KeyError(f"unknown joint {name!r}; joints are {', '.join(self.joint_names)}")
+                raise KeyError(f'unknown joint {name!r}; joints are {", ".join(self.joint_names)}')
             q[self._index[name]] = v
         return q
 
-    def turned_round(self, poses: np.ndarray, heading_joint: str = "root_yaw") -> np.ndarray:
-        """The same body facing the other way: every pose turned a half turn about its own vertical axis and
-        its left and right sides swapped, so each part lies about where it lay (exactly where the model is
-        front-back symmetric and the limits allow; clipped to the limits otherwise, e.g. a knee cannot bend
-        forwards). Silhouettes barely tell these two apart, which is why the estimator checks this pose too.
+    def turned_round(self, poses: np.ndarray, heading_joint: str = 'root_yaw') -> np.ndarray:
+        """
+        Return the same body facing the other way.
 
-        Formally the half turn conjugates every joint below ``heading_joint``: its origin and axis map by
-        (x, y, z) -> (-x, -y, z), onto the joint of the mirrored side (or onto itself on the midline), whose
-        value is then +-the original by how the axes compare. ``heading_joint`` turns by pi; the joints above
-        it (the root's position) stay."""
+        Every pose turned a half turn about its own vertical axis and its left and right sides
+        swapped, so each part lies about where it lay (exactly where the model is front-back
+        symmetric and the limits allow; clipped to the limits otherwise, e.g. a knee cannot bend
+        forwards). Silhouettes barely tell these two apart, which is why the estimator checks this
+        pose too.
+
+        Formally the half turn conjugates every joint below ``heading_joint``: its origin and axis
+        map by (x, y, z) -> (-x, -y, z), onto the joint of the mirrored side (or onto itself on the
+        midline), whose value is then +-the original by how the axes compare. ``heading_joint``
+        turns by pi; the joints above it (the root's position) stay.
+        """
         q = np.array(poses, dtype=np.float64, copy=True)
         src, sign = self._mirror_map(heading_joint)
         out = q[..., src] * sign
@@ -253,7 +315,7 @@ class AvatarModel:
         return self.clip(out)
 
     def _mirror_map(self, heading_joint: str):
-        cached = getattr(self, "_mirror", None)
+        cached = getattr(self, '_mirror', None)
         if cached is not None and cached[0] == heading_joint:
             return cached[1], cached[2]
         h = self.index(heading_joint)
@@ -273,15 +335,20 @@ class AvatarModel:
             match = None
             for k in below:
                 other = self.joints[k]
-                if (other.parent == parent and other.type == joint.type
-                        and np.allclose(other.origin, flip * joint.origin, atol=1e-9)
-                        and abs(abs(float(np.dot(other.axis, flip * joint.axis))) - 1.0) < 1e-9):
+                if (
+                    other.parent == parent
+                    and other.type == joint.type
+                    and np.allclose(other.origin, flip * joint.origin, atol=1e-9)
+                    and abs(abs(float(np.dot(other.axis, flip * joint.axis))) - 1.0) < 1e-9
+                ):
                     match = k
                     break
             if match is None:
-                raise AvatarError(f"{self.source}: joint {joint.name!r} has no mirror image (a joint at origin "
-                                  f"{(flip * joint.origin).tolist()} with axis +-{(flip * joint.axis).tolist()} "
-                                  f"under {parent!r}), so the model cannot be turned round")
+                raise AvatarError(
+                    f'{self.source}: joint {joint.name!r} has no mirror image (a joint at origin '
+                    f'{(flip * joint.origin).tolist()} with axis +-{(flip * joint.axis).tolist()} '
+                    f'under {parent!r}), so the model cannot be turned round'
+                )
             other = self.joints[match]
             # the value of `other` that reproduces `joint`'s motion, mirrored
             src[match] = j
@@ -292,17 +359,23 @@ class AvatarModel:
 
     # ------------------------------------------------------------------ kinematics
     def forward(self, poses: np.ndarray) -> Kinematics:
-        """Batched forward kinematics: (N, D) or (D,) joint values -> world geometry (always batched)."""
+        """
+        Batched forward kinematics.
+
+        (N, D) or (D,) joint values -> world geometry (always batched).
+        """
         q = np.atleast_2d(np.asarray(poses, dtype=float))
         if q.shape[1] != self.dof:
-            raise ValueError(f"poses must have {self.dof} columns (one per joint), got shape {q.shape}")
+            raise ValueError(
+                f'poses must have {self.dof} columns (one per joint), got shape {q.shape}'
+            )
         n = q.shape[0]
         R = {self.world_frame: np.broadcast_to(np.eye(3), (n, 3, 3))}
         p = {self.world_frame: np.zeros((n, 3))}
         for i, j in enumerate(self.joints):
             Rp, pp = R[j.parent], p[j.parent]
             origin = pp + Rp @ j.origin
-            if j.type == "revolute":
+            if j.type == 'revolute':
                 R[j.child] = Rp @ _rotation(j.axis, q[:, i])
                 p[j.child] = origin
             else:
@@ -322,18 +395,29 @@ class AvatarModel:
         return self.forward(poses).keypoints
 
     def positional_residual_cm(self, poses: np.ndarray, truth: np.ndarray) -> np.ndarray:
-        """The paper's positional residual: mean 3D distance over the 12 keypoints, in cm, per pose."""
+        """
+        Return the paper's positional residual.
+
+        Mean 3D distance over the 12 keypoints, in cm, per pose.
+        """
         a = self.keypoints_of(poses)
         b = self.keypoints_of(truth)
         return 100.0 * np.linalg.norm(a - b, axis=-1).mean(axis=-1)
 
     # ------------------------------------------------------------------ URDF
     def to_urdf(self) -> str:
-        """A URDF whose joint names equal the JointState names; capsules are drawn as two spheres + a cylinder."""
-        out = ['<?xml version="1.0"?>',
-               f'<!-- Generated from {escape(self.source)} by silpose_ros (height {self.height:.3f} m). -->',
-               f'<robot name="{escape(self.name)}">',
-               '  <material name="skin"><color rgba="0.85 0.65 0.5 1"/></material>']
+        """
+        Return a URDF whose joint names equal the JointState names.
+
+        Capsules are drawn as two spheres + a cylinder.
+        """
+        out = [
+            '<?xml version="1.0"?>',
+            f'<!-- Generated from {escape(self.source)} by silpose_ros (height {self.height:.3f} '
+            'm). -->',
+            f'<robot name="{escape(self.name)}">',
+            '  <material name="skin"><color rgba="0.85 0.65 0.5 1"/></material>',
+        ]
         parts_by_link: dict[str, list[Part]] = {}
         for part in self.parts:
             parts_by_link.setdefault(part.link, []).append(part)
@@ -345,22 +429,28 @@ class AvatarModel:
         for j in self.joints:
             ox, oy, oz = j.origin
             ax, ay, az = j.axis
-            out += [f'  <joint name="{j.name}" type="{j.type}">',
-                    f'    <parent link="{j.parent}"/>', f'    <child link="{j.child}"/>',
-                    f'    <origin xyz="{ox:.6g} {oy:.6g} {oz:.6g}" rpy="0 0 0"/>',
-                    f'    <axis xyz="{ax:.6g} {ay:.6g} {az:.6g}"/>',
-                    f'    <limit lower="{j.lower:.6g}" upper="{j.upper:.6g}" effort="100" velocity="10"/>',
-                    '  </joint>']
+            out += [
+                f'  <joint name="{j.name}" type="{j.type}">',
+                f'    <parent link="{j.parent}"/>',
+                f'    <child link="{j.child}"/>',
+                f'    <origin xyz="{ox:.6g} {oy:.6g} {oz:.6g}" rpy="0 0 0"/>',
+                f'    <axis xyz="{ax:.6g} {ay:.6g} {az:.6g}"/>',
+                f'    <limit lower="{j.lower:.6g}" upper="{j.upper:.6g}" effort="100" '
+                'velocity="10"/>',
+                '  </joint>',
+            ]
         out.append('</robot>')
-        return "\n".join(out) + "\n"
+        return '\n'.join(out) + '\n'
 
 
 def _capsule_visuals(part: Part) -> list[str]:
     a, b = part.a, part.b
     lines = []
     for end in (a, b):
-        lines.append(f'    <visual><origin xyz="{end[0]:.6g} {end[1]:.6g} {end[2]:.6g}"/>'
-                     f'<geometry><sphere radius="{end[3]:.6g}"/></geometry><material name="skin"/></visual>')
+        lines.append(
+            f'    <visual><origin xyz="{end[0]:.6g} {end[1]:.6g} {end[2]:.6g}"/>'
+            f'<geometry><sphere radius="{end[3]:.6g}"/></geometry><material name="skin"/></visual>'
+        )
     d = b[:3] - a[:3]
     length = float(np.linalg.norm(d))
     if length > 1e-9:
@@ -370,9 +460,12 @@ def _capsule_visuals(part: Part) -> list[str]:
         pitch = math.acos(max(-1.0, min(1.0, u[2])))
         yaw = math.atan2(u[1], u[0])
         r = 0.5 * (a[3] + b[3])
-        lines.append(f'    <visual><origin xyz="{mid[0]:.6g} {mid[1]:.6g} {mid[2]:.6g}" rpy="0 {pitch:.6g} {yaw:.6g}"/>'
-                     f'<geometry><cylinder radius="{r:.6g}" length="{length:.6g}"/></geometry>'
-                     '<material name="skin"/></visual>')
+        lines.append(
+            f'    <visual><origin xyz="{mid[0]:.6g} {mid[1]:.6g} {mid[2]:.6g}" rpy="0 {pitch:.6g} '
+            f'{yaw:.6g}"/>'
+            f'<geometry><cylinder radius="{r:.6g}" length="{length:.6g}"/></geometry>'
+            '<material name="skin"/></visual>'
+        )
     return lines
 
 

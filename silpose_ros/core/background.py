@@ -1,59 +1,84 @@
-"""Background subtraction for silhouettes: the non-parametric kernel density model of Elgammal, Harwood & Davis,
-"Non-parametric Model for Background Subtraction" (ECCV 2000). No ROS here.
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
 
-Model (per pixel, learnt from N frames of the empty scene, in the order given, so "consecutive" means
-consecutive in that order):
+"""
+Background subtraction for silhouettes.
+
+The non-parametric kernel density model of Elgammal, Harwood & Davis, "Non-parametric Model for
+Background Subtraction" (ECCV 2000). No ROS here.
+
+Model (per pixel, learnt from N frames of the empty scene, in the order given, so "consecutive"
+means consecutive in that order):
 
 - Density of a new value x_t (C channels, channels independent, Gaussian kernel per channel)::
 
       Pr(x_t) = 1/N * sum_i prod_j 1/sqrt(2 pi sigma_j^2) * exp(-(x_tj - x_ij)^2 / (2 sigma_j^2))
 
-- Bandwidth per pixel and channel from the median absolute deviation m of consecutive samples
-  (|x_i - x_i+1| is distributed N(0, 2 sigma^2)): ``sigma = m / (0.68 * sqrt(2))``, clamped to
-  ``[min_sigma, max_sigma]`` (8-bit intensity units) so a perfectly still pixel does not get a zero bandwidth.
-- Foreground when ``Pr(x_t) < threshold ** C``. ``threshold`` is given per channel (the C-th root of the
-  paper's global threshold) so the same value suits mono and colour images.
-- Shadow suppression (colour images only), Elgammal et al.'s chromaticity model: with s = R + G + B,
-  r = R / s, g = G / s (scaled by 255 to share units with intensities), a foreground pixel is relabelled
-  background (shadow or mild highlight) when::
+- Bandwidth per pixel and channel from the median absolute deviation m of consecutive samples (|x_i
+  - x_i+1| is distributed N(0, 2 sigma^2)): ``sigma = m / (0.68 * sqrt(2))``, clamped to
+  ``[min_sigma, max_sigma]`` (8-bit intensity units) so a perfectly still pixel does not get a zero
+  bandwidth.
+- Foreground when ``Pr(x_t) < threshold ** C``. ``threshold`` is given per channel (the C-th root
+  of the paper's global threshold) so the same value suits mono and colour images.
+- Shadow suppression (colour images only), Elgammal et al.'s chromaticity model: with s = R + G +
+  B, r = R / s, g = G / s (scaled by 255 to share units with intensities), a foreground pixel is
+  relabelled background (shadow or mild highlight) when::
 
-      1/N * sum_i K_r(r_t - r_i) K_g(g_t - g_i) * [shadow_min_ratio <= s_t / s_i <= shadow_max_ratio]
+      1/N * sum_i K_r(r_t - r_i) K_g(g_t - g_i) * [shadow_min_ratio <= s_t / s_i <=
+      shadow_max_ratio]
           >= shadow_threshold ** 2
 
-  i.e. its chromaticity matches a background sample whose brightness differs only by a plausible factor. Mono
-  images have no chromaticity, so this step is skipped for them (a ratio-only test would erase every object
-  darker than the background).
-- Clean-up, in this order: morphological opening (``open_size``), closing (``close_size``), removal of connected
-  components smaller than ``min_blob_fraction`` of the image, keeping the ``max_components`` largest, filling
-  holes smaller than ``max_hole_fraction`` of the image (larger holes are real, e.g. between an arm and the body).
+  i.e. its chromaticity matches a background sample whose brightness differs only by a plausible
+  factor. Mono images have no chromaticity, so this step is skipped for them (a ratio-only test
+  would erase every object darker than the background).
+- Clean-up, in this order: morphological opening (``open_size``), closing (``close_size``), removal
+  of connected components smaller than ``min_blob_fraction`` of the image, keeping the
+  ``max_components`` largest, filling holes smaller than ``max_hole_fraction`` of the image (larger
+  holes are real, e.g. between an arm and the body).
 
-Speed: the sum is evaluated sample by sample and stops as soon as the partial sum reaches the threshold (the
-terms are positive, so the decision is exact); most background pixels stop after the first sample, so the cost
-is dominated by the foreground. With numba (a dependency of the package) the loop runs per pixel without the
-GIL; without numba, the numpy backend evaluates sample by sample over the still-undecided pixels.
-``max_samples`` uses an evenly spaced subset of the learnt frames per pixel when even that is too slow.
-Clearly foreign colours skip the samples altogether: the distance to the per-pixel box of sample values bounds
-every kernel from above. Bandwidths are stored as one of 256 log-spaced levels between the clamps (1.2 % apart
-by default), a byte per pixel and channel. :func:`warm_up` compiles the numba kernel ahead of the first image.
+Speed: the sum is evaluated sample by sample and stops as soon as the partial sum reaches the
+threshold (the terms are positive, so the decision is exact); most background pixels stop after the
+first sample, so the cost is dominated by the foreground. With numba (a dependency of the package)
+the loop runs per pixel without the GIL; without numba, the numpy backend evaluates sample by
+sample over the still-undecided pixels. ``max_samples`` uses an evenly spaced subset of the learnt
+frames per pixel when even that is too slow. Clearly foreign colours skip the samples altogether:
+the distance to the per-pixel box of sample values bounds every kernel from above. Bandwidths are
+stored as one of 256 log-spaced levels between the clamps (1.2 % apart by default), a byte per
+pixel and channel. :func:`warm_up` compiles the numba kernel ahead of the first image.
 
-Colour channel order does not matter to the model (the shadow test uses the first two channels' chromaticity,
-which is as good as any two); images.decode_image always gives RGB.
+Colour channel order does not matter to the model (the shadow test uses the first two channels'
+chromaticity, which is as good as any two); images.decode_image always gives RGB.
 """
+
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, fields, replace
+import math
 from pathlib import Path
 from typing import Iterable, Sequence
 
 import numpy as np
 
-IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".ppm", ".tif", ".tiff")
+
+IMAGE_SUFFIXES = ('.png', '.jpg', '.jpeg', '.bmp', '.pgm', '.ppm', '.tif', '.tiff')
 _SQRT_2PI = math.sqrt(2.0 * math.pi)
-# exp(-88) is below float32's smallest normal number: terms past it add nothing, so they are skipped.
+# exp(-88) is below float32's smallest normal number: terms past it add nothing, so they are
+# skipped.
 _EXP_CUTOFF = 88.0
 
-try:  # numba is a package dependency; the numpy path keeps the module usable (and testable) without it.
+# numba is a package dependency; the numpy path keeps the module usable (and testable) without it.
+try:
     import numba as _numba
 except ImportError:  # pragma: no cover - exercised only where numba is missing
     _numba = None
@@ -69,7 +94,9 @@ class BackgroundSizeError(BackgroundError):
 
 @dataclass(frozen=True)
 class BackgroundParams:
-    threshold: float = 2e-3  # per-channel density threshold (8-bit units^-1); foreground below threshold**C
+    threshold: float = (
+        2e-3  # per-channel density threshold (8-bit units^-1); foreground below threshold**C
+    )
     min_sigma: float = 2.0  # kernel bandwidth clamp, 8-bit intensity units
     max_sigma: float = 40.0
     max_samples: int = 0  # 0: all learnt frames; else an evenly spaced subset per pixel (faster)
@@ -83,29 +110,32 @@ class BackgroundParams:
     min_blob_fraction: float = 5e-4  # of the image area
     max_components: int = 3  # 0: keep all
     max_hole_fraction: float = 2e-3  # of the image area; 0 disables hole filling
-    backend: str = "auto"  # 'auto' | 'numba' | 'numpy'
+    backend: str = 'auto'  # 'auto' | 'numba' | 'numpy'
 
-    def validated(self) -> "BackgroundParams":
+    def validated(self) -> 'BackgroundParams':
         def rng(name, lo, hi):
             v = getattr(self, name)
             if not (lo <= v <= hi):
                 raise BackgroundError(f"parameter '{name}' must be in [{lo}, {hi}], got {v}")
-        rng("threshold", 1e-30, 1.0)
-        rng("shadow_threshold", 1e-30, 1.0)
-        rng("min_sigma", 0.01, 255.0)
-        rng("max_sigma", self.min_sigma, 1000.0)
-        rng("min_chroma_sigma", 0.01, 255.0)
-        rng("max_samples", 0, 100000)
-        rng("shadow_min_ratio", 0.0, 1.0)
-        rng("shadow_max_ratio", 1.0, 10.0)
-        rng("open_size", 0, 101)
-        rng("close_size", 0, 101)
-        rng("min_blob_fraction", 0.0, 1.0)
-        rng("max_components", 0, 100000)
-        rng("max_hole_fraction", 0.0, 1.0)
-        if self.backend not in ("auto", "numba", "numpy"):
-            raise BackgroundError(f"parameter 'backend' must be 'auto', 'numba' or 'numpy', got {self.backend!r}")
-        if self.backend == "numba" and _numba is None:
+
+        rng('threshold', 1e-30, 1.0)
+        rng('shadow_threshold', 1e-30, 1.0)
+        rng('min_sigma', 0.01, 255.0)
+        rng('max_sigma', self.min_sigma, 1000.0)
+        rng('min_chroma_sigma', 0.01, 255.0)
+        rng('max_samples', 0, 100000)
+        rng('shadow_min_ratio', 0.0, 1.0)
+        rng('shadow_max_ratio', 1.0, 10.0)
+        rng('open_size', 0, 101)
+        rng('close_size', 0, 101)
+        rng('min_blob_fraction', 0.0, 1.0)
+        rng('max_components', 0, 100000)
+        rng('max_hole_fraction', 0.0, 1.0)
+        if self.backend not in ('auto', 'numba', 'numpy'):
+            raise BackgroundError(
+                f"parameter 'backend' must be 'auto', 'numba' or 'numpy', got {self.backend!r}"
+            )
+        if self.backend == 'numba' and _numba is None:
             raise BackgroundError("parameter 'backend' is 'numba' but numba is not installed")
         return self
 
@@ -121,38 +151,52 @@ def _sigma_levels(lo: float, hi: float) -> np.ndarray:
 def describe_shape(shape) -> str:
     h, w = shape[:2]
     c = shape[2] if len(shape) == 3 else 1
-    return f"{w}x{h} {'mono' if c == 1 else f'{c}-channel'}"
+    return f'{w}x{h} {"mono" if c == 1 else f"{c}-channel"}'
 
 
 def _as_8bit_units(a: np.ndarray) -> np.ndarray:
-    """uint8 stays uint8 (compact, exact); anything else becomes float32 in 8-bit intensity units."""
+    """
+    uint8 stays uint8 (compact, exact).
+
+    Anything else becomes float32 in 8-bit intensity units.
+    """
     if a.dtype == np.uint8:
         return a
     if a.dtype == np.uint16:
         return a.astype(np.float32) / np.float32(257.0)
     if np.issubdtype(a.dtype, np.floating):
         # float images in [0, 1] (the usual OpenCV/ROS convention for 32FC*)
-        return (a.astype(np.float32) * np.float32(255.0))
+        return a.astype(np.float32) * np.float32(255.0)
     return a.astype(np.float32)
 
 
 def _to_cp(img: np.ndarray) -> np.ndarray:
-    """(H, W[, C]) -> (C, P): per-channel planes, so per-channel arithmetic runs over contiguous memory."""
+    """
+    (H, W[, C]) -> (C, P).
+
+    per-channel planes, so per-channel arithmetic runs over contiguous memory.
+    """
     if img.ndim == 2:
         return img.reshape(1, -1)
     return np.ascontiguousarray(np.moveaxis(img, 2, 0)).reshape(img.shape[2], -1)
 
 
-# ------------------------------------------------------------------------------------------ kernels
+# ------------------------------------------------------------------------------------------
+# kernels
 def _outside(x, lo, hi):
     """Distance of x from the interval [lo, hi] (0 inside)."""
     return np.maximum(np.maximum(lo - x, x - hi), np.float32(0.0))
 
 
-def _segment_numpy(x, samples, k, target, log_target, box, shadow, kc, target_s, log_target_s, cbox, lo, hi,
-                   log_n):
-    """Plane layout: x (C, P), samples (N, C, P), k (C, P) = 1/(2 sigma^2), target (P,) = N thr^C / norm,
-    box (2, C, P) per-pixel sample min/max, cbox (6, P) chromaticity r, g and brightness s min/max -> fg (P,)."""
+def _segment_numpy(
+    x, samples, k, target, log_target, box, shadow, kc, target_s, log_target_s, cbox, lo, hi, log_n
+):
+    """
+    Plane layout: x (C, P), samples (N, C, P), k (C, P) = 1/(2 sigma^2), target.
+
+    (P,) = N thr^C / norm, box (2, C, P) per-pixel sample min/max, cbox (6, P) chromaticity r, g
+    and brightness s min/max -> fg (P,).
+    """
     n, c, p = samples.shape
     xf = x.astype(np.float32)
     e = np.zeros(p, np.float32)
@@ -162,8 +206,9 @@ def _segment_numpy(x, samples, k, target, log_target, box, shadow, kc, target_s,
     # exp(-e) >= target <=> e <= -log(target): decides most background pixels without an exp pass
     idx = np.flatnonzero(e > log_target)
     xs, ks = xf[:, idx], k[:, idx]
-    # Every sample lies inside the per-pixel box, so the distance to the box bounds every e_i from below: far
-    # outside it the whole sum is below the threshold and the samples need not be read (most of a person).
+    # Every sample lies inside the per-pixel box, so the distance to the box bounds every e_i from
+    # below: far outside it the whole sum is below the threshold and the samples need not be read
+    # (most of a person).
     eb = np.zeros(idx.size, np.float32)
     for j in range(c):
         d = _outside(xs[j], box[0, j, idx].astype(np.float32), box[1, j, idx].astype(np.float32))
@@ -171,7 +216,13 @@ def _segment_numpy(x, samples, k, target, log_target, box, shadow, kc, target_s,
     sure = eb > log_n + log_target[idx]
     fg_idx = [idx[sure]]
     keep = ~sure
-    idx, xs, ks, ts, accs = idx[keep], xs[:, keep], ks[:, keep], target[idx[keep]], np.exp(-e[idx[keep]])
+    idx, xs, ks, ts, accs = (
+        idx[keep],
+        xs[:, keep],
+        ks[:, keep],
+        target[idx[keep]],
+        np.exp(-e[idx[keep]]),
+    )
     for i in range(1, n):
         if idx.size == 0:
             break
@@ -189,8 +240,18 @@ def _segment_numpy(x, samples, k, target, log_target, box, shadow, kc, target_s,
     fg = np.zeros(p, bool)
     fg[idx] = True
     if shadow and idx.size:
-        fg[idx] = ~_shadow_numpy(xf[:, idx], samples, idx, kc[:, idx], log_target_s[idx], target_s[idx],
-                                 cbox[:, idx], lo, hi, log_n)
+        fg[idx] = ~_shadow_numpy(
+            xf[:, idx],
+            samples,
+            idx,
+            kc[:, idx],
+            log_target_s[idx],
+            target_s[idx],
+            cbox[:, idx],
+            lo,
+            hi,
+            log_n,
+        )
     return fg
 
 
@@ -203,14 +264,22 @@ def _chroma(v):
 
 
 def _shadow_numpy(xs, samples, idx, kc, log_ts, target_s, cbox, lo, hi, log_n):
-    """Which of the pixels idx (values xs (3, M)) are shadows or highlights (see the module doc)."""
+    """
+    Which of the pixels idx (values xs (3, M)) are shadows or highlights.
+
+    (see the module doc).
+    """
     rt, gt, st = _chroma(xs)
     out = np.zeros(idx.size, bool)
-    # no sample in the brightness-ratio window, or chromaticity far outside the samples' range: not a shadow
+    # no sample in the brightness-ratio window, or chromaticity far outside the samples' range: not
+    # a shadow
     dr = _outside(rt, cbox[0], cbox[1])
     dg = _outside(gt, cbox[2], cbox[3])
-    possible = ((st >= lo * cbox[4]) & (st <= hi * cbox[5])
-                & (dr * dr * kc[0] + dg * dg * kc[1] <= log_n + log_ts))
+    possible = (
+        (st >= lo * cbox[4])
+        & (st <= hi * cbox[5])
+        & (dr * dr * kc[0] + dg * dg * kc[1] <= log_n + log_ts)
+    )
     sel = np.flatnonzero(possible)
     if sel.size == 0:
         return out
@@ -223,13 +292,34 @@ def _shadow_numpy(xs, samples, idx, kc, log_ts, target_s, cbox, lo, hi, log_n):
     return out
 
 
-def _segment_numba_py(x, first, samples, sidx, klut, llut, log_t0, box, shadow, kc, target_s, log_target_s,
-                      cbox, lo, hi, log_n, out):
-    """Pixel layout: x (P, C), first (P, C) = sample 0, samples (P, N, C), sidx (P, C) bandwidth level,
-    box (P, 2, C), kc (P, 2), cbox (P, 6). klut/llut: 1/(2 sigma^2) and log(sqrt(2 pi) sigma) per level;
-    log_t0 = log N + C log thr. A pixel's samples are contiguous, so an undecided pixel reads straight on; a
-    background pixel reads 3 bytes each of x, sample 0 and bandwidth levels, which keeps the memory traffic of
-    four cameras' models out of the way of each other."""
+def _segment_numba_py(
+    x,
+    first,
+    samples,
+    sidx,
+    klut,
+    llut,
+    log_t0,
+    box,
+    shadow,
+    kc,
+    target_s,
+    log_target_s,
+    cbox,
+    lo,
+    hi,
+    log_n,
+    out,
+):
+    """
+    Pixel layout: x (P, C), first (P, C) = sample 0, samples (P, N, C), sidx.
+
+    (P, C) bandwidth level, box (P, 2, C), kc (P, 2), cbox (P, 6). klut/llut: 1/(2 sigma^2) and
+    log(sqrt(2 pi) sigma) per level; log_t0 = log N + C log thr. A pixel's samples are contiguous,
+    so an undecided pixel reads straight on; a background pixel reads 3 bytes each of x, sample 0
+    and bandwidth levels, which keeps the memory traffic of four cameras' models out of the way of
+    each other.
+    """
     p, n, c = samples.shape
     kq = np.empty(c, np.float32)
     for q in range(p):
@@ -271,12 +361,19 @@ def _segment_numba_py(x, first, samples, sidx, klut, llut, log_t0, box, shadow, 
             gt = np.float32(x[q, 1]) * inv
             dr = max(cbox[q, 0] - rt, rt - cbox[q, 1], 0.0)
             dg = max(cbox[q, 2] - gt, gt - cbox[q, 3], 0.0)
-            if (st >= lo * cbox[q, 4] and st <= hi * cbox[q, 5]
-                    and dr * dr * kc[q, 0] + dg * dg * kc[q, 1] <= log_n + log_target_s[q]):
+            if (
+                st >= lo * cbox[q, 4]
+                and st <= hi * cbox[q, 5]
+                and dr * dr * kc[q, 0] + dg * dg * kc[q, 1] <= log_n + log_target_s[q]
+            ):
                 acc = 0.0
                 tq = target_s[q]
                 for i in range(n):
-                    si = np.float32(samples[q, i, 0]) + np.float32(samples[q, i, 1]) + np.float32(samples[q, i, 2])
+                    si = (
+                        np.float32(samples[q, i, 0])
+                        + np.float32(samples[q, i, 1])
+                        + np.float32(samples[q, i, 2])
+                    )
                     if st < lo * si or st > hi * si:
                         continue
                     inv = 255.0 / max(si, 1e-3)
@@ -297,7 +394,8 @@ else:  # pragma: no cover
     _segment_numba = None
 
 
-# ------------------------------------------------------------------------------------------ clean-up
+# ------------------------------------------------------------------------------------------
+# clean-up
 def _bbox(m: np.ndarray):
     rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
     if rows.size == 0:
@@ -306,18 +404,26 @@ def _bbox(m: np.ndarray):
 
 
 def clean_mask(mask: np.ndarray, params: BackgroundParams | None = None) -> np.ndarray:
-    """Morphological open/close, small-blob removal, largest components, hole filling (see module doc).
+    """
+    Morphological open/close, small-blob removal, largest components, hole filling.
 
-    Labelling runs on the foreground's bounding box only, and areas come from a bincount of the labels: OpenCV's
-    connectedComponentsWithStats costs several times the labelling itself."""
+    (see module doc).
+
+    Labelling runs on the foreground's bounding box only, and areas come from a bincount of the
+    labels: OpenCV's connectedComponentsWithStats costs several times the labelling itself.
+    """
     import cv2
+
     p = params or BackgroundParams()
     m = (np.asarray(mask) != 0).astype(np.uint8)  # a copy: the caller's mask is never modified
     if p.open_size > 1:
-        m = cv2.morphologyEx(m, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (p.open_size,) * 2))
+        m = cv2.morphologyEx(
+            m, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (p.open_size,) * 2)
+        )
     if p.close_size > 1:
-        m = cv2.morphologyEx(m, cv2.MORPH_CLOSE,
-                             cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (p.close_size,) * 2))
+        m = cv2.morphologyEx(
+            m, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (p.close_size,) * 2)
+        )
     box = _bbox(m)
     if box is None:
         return m.astype(bool)
@@ -329,7 +435,7 @@ def clean_mask(mask: np.ndarray, params: BackgroundParams | None = None) -> np.n
         n, labels = cv2.connectedComponents(sub, connectivity=8, ltype=cv2.CV_32S)
         if n > 1:
             areas = np.bincount(labels.ravel(), minlength=n)[1:]
-            order = np.argsort(-areas, kind="stable")
+            order = np.argsort(-areas, kind='stable')
             keep_ids = [i + 1 for i in order if areas[i] >= min_area]
             if p.max_components > 0:
                 keep_ids = keep_ids[: p.max_components]
@@ -340,27 +446,40 @@ def clean_mask(mask: np.ndarray, params: BackgroundParams | None = None) -> np.n
                 box = _bbox(m)
     max_hole = p.max_hole_fraction * area
     if max_hole > 0 and box is not None:
-        # Holes lie inside the foreground's bounding box; one pixel more all round is background that connects
-        # to everything outside, so labelling that window finds the same holes as labelling the whole image.
+        # Holes lie inside the foreground's bounding box; one pixel more all round is background
+        # that connects to everything outside, so labelling that window finds the same holes as
+        # labelling the whole image.
         y0, y1, x0, x1 = box
-        y0, y1, x0, x1 = max(y0 - 1, 0), min(y1 + 1, m.shape[0]), max(x0 - 1, 0), min(x1 + 1, m.shape[1])
+        y0, y1, x0, x1 = (
+            max(y0 - 1, 0),
+            min(y1 + 1, m.shape[0]),
+            max(x0 - 1, 0),
+            min(x1 + 1, m.shape[1]),
+        )
         win = m[y0:y1, x0:x1]
         n, labels = cv2.connectedComponents(1 - win, connectivity=4, ltype=cv2.CV_32S)
         if n > 1:
             areas = np.bincount(labels.ravel(), minlength=n)
             fill = areas <= max_hole
             fill[0] = False  # label 0 is the foreground itself in the inverted window
-            fill[np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))] = False
+            fill[
+                np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
+            ] = False
             if fill.any():
                 m[y0:y1, x0:x1] = win | fill.astype(np.uint8)[labels]
     return m.astype(bool)
 
 
-# ------------------------------------------------------------------------------------------ the model
+# ------------------------------------------------------------------------------------------ the
+# model
 class BackgroundModel:
-    """Per-pixel kernel density background model. ``learn(frames)`` then ``segment(image) -> bool mask``."""
+    """
+    Per-pixel kernel density background model.
 
-    def __init__(self, name: str = "", params: BackgroundParams | None = None, **overrides):
+    ``learn(frames)`` then ``segment(image) -> bool mask``.
+    """
+
+    def __init__(self, name: str = '', params: BackgroundParams | None = None, **overrides):
         self.name = name
         self.params = replace(params or BackgroundParams(), **overrides).validated()
         self._frames: np.ndarray | None = None  # (N, H, W[, C]) as learnt, for save()
@@ -398,7 +517,7 @@ class BackgroundModel:
     @property
     def backend(self) -> str:
         b = self.params.backend
-        return ("numba" if _numba is not None else "numpy") if b == "auto" else b
+        return ('numba' if _numba is not None else 'numpy') if b == 'auto' else b
 
     def set_params(self, params: BackgroundParams | None = None, **overrides) -> None:
         """Change parameters; thresholds and bandwidth clamps re-derive from the learnt frames."""
@@ -407,34 +526,46 @@ class BackgroundModel:
             self._fit(self._frames)
 
     def _where(self) -> str:
-        return f"{self.name}: " if self.name else ""
+        return f'{self.name}: ' if self.name else ''
 
     # ------------------------------------------------------------------ learning
-    def learn(self, frames: np.ndarray | Sequence[np.ndarray] | Iterable[np.ndarray]) -> "BackgroundModel":
-        """Learn from N >= 2 frames of the empty scene, all of one size: (N, H, W) or (N, H, W, C)."""
+    def learn(
+        self, frames: np.ndarray | Sequence[np.ndarray] | Iterable[np.ndarray]
+    ) -> 'BackgroundModel':
+        """
+        Learn from N >= 2 frames of the empty scene, all of one size.
+
+        (N, H, W) or (N, H, W, C).
+        """
         if isinstance(frames, np.ndarray):
             stack = frames
         else:
             frames = list(frames)
             if not frames:
-                raise BackgroundError(f"{self._where()}no background frames given")
+                raise BackgroundError(f'{self._where()}no background frames given')
             first = np.asarray(frames[0]).shape
             for i, f in enumerate(frames):
                 if np.asarray(f).shape != first:
-                    raise BackgroundSizeError(f"{self._where()}background frame {i} is "
-                                              f"{describe_shape(np.asarray(f).shape)}, expected {describe_shape(first)} "
-                                              f"like frame 0")
+                    raise BackgroundSizeError(
+                        f'{self._where()}background frame {i} is '
+                        f'{describe_shape(np.asarray(f).shape)}, expected {describe_shape(first)} '
+                        f'like frame 0'
+                    )
             stack = np.stack([np.asarray(f) for f in frames])
         if stack.ndim not in (3, 4) or (stack.ndim == 4 and stack.shape[3] not in (1, 3, 4)):
-            raise BackgroundError(f"{self._where()}background frames must be (N, H, W) or (N, H, W, C), "
-                                  f"got shape {stack.shape}")
+            raise BackgroundError(
+                f'{self._where()}background frames must be (N, H, W) or (N, H, W, C), '
+                f'got shape {stack.shape}'
+            )
         if stack.ndim == 4 and stack.shape[3] == 4:
             stack = stack[..., :3]  # alpha carries no scene information
         if stack.ndim == 4 and stack.shape[3] == 1:
             stack = stack[..., 0]
         if stack.shape[0] < 2:
-            raise BackgroundError(f"{self._where()}need at least 2 background frames (bandwidths come from "
-                                  f"consecutive frames), got {stack.shape[0]}")
+            raise BackgroundError(
+                f'{self._where()}need at least 2 background frames (bandwidths come from '
+                f'consecutive frames), got {stack.shape[0]}'
+            )
         self._fit(np.ascontiguousarray(stack))
         return self
 
@@ -444,12 +575,21 @@ class BackgroundModel:
         units = _as_8bit_units(stack)
         samples = np.stack([_to_cp(f) for f in units])  # (N, C, P)
         # Bandwidths use all consecutive pairs, even when only a subset of samples is evaluated.
-        diffs = np.abs(np.diff(samples.astype(np.float32) if samples.dtype != np.uint8
-                               else samples.astype(np.int16), axis=0))
+        diffs = np.abs(
+            np.diff(
+                samples.astype(np.float32)
+                if samples.dtype != np.uint8
+                else samples.astype(np.int16),
+                axis=0,
+            )
+        )
         m = np.median(diffs, axis=0).astype(np.float32)
-        sigma = np.clip(m / np.float32(0.68 * math.sqrt(2.0)), p.min_sigma, p.max_sigma).astype(np.float32)
-        # Bandwidths are kept as one of 256 log-spaced levels (1.2 % apart for the default clamp): a byte per
-        # pixel and channel instead of float arrays, which is most of the memory a background pixel reads.
+        sigma = np.clip(m / np.float32(0.68 * math.sqrt(2.0)), p.min_sigma, p.max_sigma).astype(
+            np.float32
+        )
+        # Bandwidths are kept as one of 256 log-spaced levels (1.2 % apart for the default clamp):
+        # a byte per pixel and channel instead of float arrays, which is most of the memory a
+        # background pixel reads.
         levels = _sigma_levels(p.min_sigma, p.max_sigma)
         span = math.log(p.max_sigma / p.min_sigma)
         if span > 0:
@@ -462,15 +602,21 @@ class BackgroundModel:
             pick = np.unique(np.linspace(0, n_all - 1, p.max_samples).round().astype(int))
             samples = samples[pick]
         n, c, npx = samples.shape
-        self._pixel_major = self.backend == "numba"
-        # numpy works plane by plane (N, C, P); numba pixel by pixel (P, N, C), where one pixel's samples are
-        # contiguous so a pixel decided after one sample touches one cache line.
-        self._samples = np.ascontiguousarray(samples.transpose(2, 0, 1) if self._pixel_major else samples)
+        self._pixel_major = self.backend == 'numba'
+        # numpy works plane by plane (N, C, P); numba pixel by pixel (P, N, C), where one pixel's
+        # samples are contiguous so a pixel decided after one sample touches one cache line.
+        self._samples = np.ascontiguousarray(
+            samples.transpose(2, 0, 1) if self._pixel_major else samples
+        )
         self._first = np.ascontiguousarray(samples[0].T)
         self._sigma = sigma
         self._k = (0.5 / (sigma * sigma)).astype(np.float32)
         # Pr < thr^C  <=>  sum_i exp(-e_i) < N thr^C prod_j (sqrt(2 pi) sigma_j)
-        log_t = math.log(n) + c * math.log(p.threshold) + np.log(_SQRT_2PI * sigma.astype(np.float64)).sum(0)
+        log_t = (
+            math.log(n)
+            + c * math.log(p.threshold)
+            + np.log(_SQRT_2PI * sigma.astype(np.float64)).sum(0)
+        )
         self._target = np.exp(log_t).astype(np.float32)
         self._log_target = (-log_t).astype(np.float32)
         self._log_n = np.float32(math.log(n))
@@ -480,9 +626,15 @@ class BackgroundModel:
             cbox = np.stack([r.min(0), r.max(0), g.min(0), g.max(0), bright.min(0), bright.max(0)])
             cd = np.stack([np.abs(np.diff(r, axis=0)), np.abs(np.diff(g, axis=0))], axis=1)
             mc = np.median(cd, axis=0) if cd.shape[0] else np.zeros((2, npx), np.float32)
-            sc = np.clip(mc / np.float32(0.68 * math.sqrt(2.0)), p.min_chroma_sigma, None).astype(np.float32)
+            sc = np.clip(mc / np.float32(0.68 * math.sqrt(2.0)), p.min_chroma_sigma, None).astype(
+                np.float32
+            )
             self._kc = (0.5 / (sc * sc)).astype(np.float32)
-            log_ts = math.log(n) + 2 * math.log(p.shadow_threshold) + np.log(_SQRT_2PI * sc.astype(np.float64)).sum(0)
+            log_ts = (
+                math.log(n)
+                + 2 * math.log(p.shadow_threshold)
+                + np.log(_SQRT_2PI * sc.astype(np.float64)).sum(0)
+            )
             self._target_s = np.exp(log_ts).astype(np.float32)
             self._log_target_s = (-log_ts).astype(np.float32)
         else:
@@ -504,15 +656,17 @@ class BackgroundModel:
     # ------------------------------------------------------------------ applying
     def _check(self, image: np.ndarray) -> np.ndarray:
         if not self.ready:
-            raise BackgroundError(f"{self._where()}no background learnt yet")
+            raise BackgroundError(f'{self._where()}no background learnt yet')
         img = np.asarray(image)
         if img.ndim == 3 and img.shape[2] == 4 and len(self._shape) == 3:
             img = img[..., :3]
         if img.ndim == 3 and img.shape[2] == 1:
             img = img[..., 0]
         if img.shape != self._shape:
-            raise BackgroundSizeError(f"{self._where()}image is {describe_shape(img.shape)}, the background model "
-                                      f"expects {describe_shape(self._shape)}")
+            raise BackgroundSizeError(
+                f'{self._where()}image is {describe_shape(img.shape)}, the background model '
+                f'expects {describe_shape(self._shape)}'
+            )
         return img
 
     def foreground(self, image: np.ndarray) -> np.ndarray:
@@ -530,12 +684,42 @@ class BackgroundModel:
         if self._pixel_major:
             x = units.reshape(-1, c)
             out = np.empty(x.shape[0], bool)
-            _segment_numba(x, first, samples, self._sidx_pc, self._klut, self._llut, self._log_t0, self._box_pc,
-                           shadow, self._kc_pc, self._target_s, self._log_target_s, self._cbox_pc, lo, hi,
-                           self._log_n, out)
+            _segment_numba(
+                x,
+                first,
+                samples,
+                self._sidx_pc,
+                self._klut,
+                self._llut,
+                self._log_t0,
+                self._box_pc,
+                shadow,
+                self._kc_pc,
+                self._target_s,
+                self._log_target_s,
+                self._cbox_pc,
+                lo,
+                hi,
+                self._log_n,
+                out,
+            )
         else:
-            out = _segment_numpy(_to_cp(units), samples, self._k, self._target, self._log_target, self._box, shadow,
-                                 self._kc, self._target_s, self._log_target_s, self._cbox, lo, hi, self._log_n)
+            out = _segment_numpy(
+                _to_cp(units),
+                samples,
+                self._k,
+                self._target,
+                self._log_target,
+                self._box,
+                shadow,
+                self._kc,
+                self._target_s,
+                self._log_target_s,
+                self._cbox,
+                lo,
+                hi,
+                self._log_n,
+            )
         return out.reshape(self._shape[:2])
 
     def segment(self, image: np.ndarray) -> np.ndarray:
@@ -543,10 +727,16 @@ class BackgroundModel:
         return clean_mask(self.foreground(image), self.params)
 
     def density(self, image: np.ndarray) -> np.ndarray:
-        """The full kernel density estimate Pr(x_t) per pixel (H, W), float64, all samples; for inspection."""
+        """
+        Return the full kernel density estimate Pr(x_t) per pixel (H, W), float64, all samples.
+
+        For inspection.
+        """
         img = self._check(image)
         x = _to_cp(_as_8bit_units(img)).astype(np.float64)
-        s = (self._samples.transpose(1, 2, 0) if self._pixel_major else self._samples).astype(np.float64)
+        s = (self._samples.transpose(1, 2, 0) if self._pixel_major else self._samples).astype(
+            np.float64
+        )
         sig = self._sigma.astype(np.float64)
         z = (x[None] - s) / sig[None]
         kern = np.exp(-0.5 * z * z) / (_SQRT_2PI * sig[None])
@@ -554,16 +744,25 @@ class BackgroundModel:
 
     # ------------------------------------------------------------------ files
     def save(self, path: str | Path) -> None:
-        """Save the learnt frames (an .npz, or a directory of PNGs); :meth:`from_file` learns them again."""
+        """
+        Save the learnt frames (an .npz, or a directory of PNGs).
+
+        :meth:`from_file` learns them again.
+        """
         if self._frames is None:
-            raise BackgroundError(f"{self._where()}nothing to save: no background learnt yet")
-        from silpose_ros.core.background_files import save_frames  # the files' module imports this one
+            raise BackgroundError(f'{self._where()}nothing to save: no background learnt yet')
+        from silpose_ros.core.background_files import (
+            save_frames,
+        )  # the files' module imports this one
+
         save_frames(path, self._frames)
 
     @classmethod
-    def from_file(cls, path: str | Path, name: str = "", params: BackgroundParams | None = None,
-                  **overrides) -> "BackgroundModel":
+    def from_file(
+        cls, path: str | Path, name: str = '', params: BackgroundParams | None = None, **overrides
+    ) -> 'BackgroundModel':
         from silpose_ros.core.background_files import load_frames
+
         return cls(name, params, **overrides).learn(load_frames(path))
 
     def params_dict(self) -> dict:
@@ -571,6 +770,10 @@ class BackgroundModel:
 
 
 def warm_up() -> None:
-    """Compile (or load from numba's cache) the kernel for 8-bit images, so the first real image is not late."""
+    """
+    Compile (or load from numba's cache) the kernel for 8-bit images.
+
+    So the first real image is not late.
+    """
     tiny = np.random.default_rng(0).integers(0, 255, (3, 4, 4, 3), dtype=np.uint8)
     BackgroundModel().learn(tiny).segment(tiny[0])

@@ -1,36 +1,56 @@
-"""Calibrated cameras and camera rigs. No ROS here.
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Calibrated cameras and camera rigs.
+
+No ROS here.
 
 Conventions (REP 103):
 - World: metres, right-handed, z up. The floor is z = 0.
 - Camera optical frame ``<name>_optical_frame``: z forward, x right, y down.
-- Pixels: OpenCV's convention, pixel (u, v) has its centre at integer coordinates (u, v); the image spans
-  [-0.5, width - 0.5] x [-0.5, height - 0.5].
-- A rig file gives each camera's *pose in the world*: the position of its optical centre and the orientation of
-  its optical frame (the rotation that maps optical-frame vectors to world vectors, i.e. ``world_R_optical``). From
-  it, a world point X projects as ``x_cam = R @ X + t`` with ``R = world_R_optical.T`` and
-  ``t = -R @ position`` (what ``cv2.projectPoints`` calls rvec/tvec).
+- Pixels: OpenCV's convention, pixel (u, v) has its centre at integer coordinates (u, v); the image
+  spans [-0.5, width - 0.5] x [-0.5, height - 0.5].
+- A rig file gives each camera's *pose in the world*: the position of its optical centre and the
+  orientation of its optical frame (the rotation that maps optical-frame vectors to world vectors,
+  i.e. ``world_R_optical``). From it, a world point X projects as ``x_cam = R @ X + t`` with
+  ``R = world_R_optical.T`` and ``t = -R @ position`` (what ``cv2.projectPoints`` calls rvec/tvec).
 
-Intrinsics are read in the ``camera_calibration_parsers`` YAML format (what ``cameracalibrator`` writes). The
-estimator works on rectified silhouettes, so a ``Camera`` projects with the pinhole model of the rectified image:
-the left 3x3 of the projection matrix P (or K when P is absent or zero), in the frame rotated by the
-rectification matrix. ``Camera.rectify`` turns a raw image into that rectified image.
+Intrinsics are read in the ``camera_calibration_parsers`` YAML format (what ``cameracalibrator``
+writes). The estimator works on rectified silhouettes, so a ``Camera`` projects with the pinhole
+model of the rectified image: the left 3x3 of the projection matrix P (or K when P is absent or
+zero), in the frame rotated by the rectification matrix. ``Camera.rectify`` turns a raw image into
+that rectified image.
 """
+
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 from importlib import resources
+import math
 from pathlib import Path
 
 import numpy as np
 import yaml
 
+
 DISTORTION_MODELS = {
     # model name -> allowed numbers of coefficients
-    "plumb_bob": (4, 5),
-    "rational_polynomial": (8, 12, 14),
-    "equidistant": (4,),
-    "none": (0,),
+    'plumb_bob': (4, 5),
+    'rational_polynomial': (8, 12, 14),
+    'equidistant': (4,),
+    'none': (0,),
 }
 
 
@@ -41,12 +61,13 @@ class CalibrationError(ValueError):
 @dataclass(frozen=True)
 class CaptureVolume:
     """The box the person moves in (world frame)."""
+
     lower: np.ndarray = field(default_factory=lambda: np.array([-4.0, -2.0, 0.0]))
     upper: np.ndarray = field(default_factory=lambda: np.array([4.0, 2.0, 2.0]))
 
     def sample_points(self, n: int = 5) -> np.ndarray:
         axes = [np.linspace(self.lower[i], self.upper[i], n) for i in range(3)]
-        g = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+        g = np.stack(np.meshgrid(*axes, indexing='ij'), axis=-1)
         return g.reshape(-1, 3)
 
     @property
@@ -56,22 +77,27 @@ class CaptureVolume:
 
 @dataclass(frozen=True)
 class Camera:
-    """A calibrated camera, as the estimator sees it: a rectified pinhole camera with a pose in the world.
-
-    ``K`` (3x3) are the rectified intrinsics at ``width`` x ``height``; ``R``/``t`` map world points to the
-    rectified optical frame. ``raw`` keeps the unrectified calibration for :meth:`rectify`.
     """
+    A calibrated camera, as the estimator sees it.
+
+    a rectified pinhole camera with a pose in the world.
+
+    ``K`` (3x3) are the rectified intrinsics at ``width`` x ``height``; ``R``/``t`` map world
+    points to the rectified optical frame. ``raw`` keeps the unrectified calibration for
+    :meth:`rectify`.
+    """
+
     name: str
     width: int
     height: int
     K: np.ndarray
     R: np.ndarray
     t: np.ndarray
-    raw: "RawCalibration | None" = None
+    raw: 'RawCalibration | None' = None
 
     @property
     def frame_id(self) -> str:
-        return f"{self.name}_optical_frame"
+        return f'{self.name}_optical_frame'
 
     @property
     def position(self) -> np.ndarray:
@@ -81,45 +107,69 @@ class Camera:
         return np.asarray(points) @ self.R.T + self.t
 
     def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """World points (..., 3) -> pixel coordinates (..., 2) and depth along the optical axis (...)."""
+        """
+        World points (..., 3) -> pixel coordinates (..., 2) and depth along the optical axis.
+
+        (...).
+        """
         pc = self.world_to_camera(points)
         z = pc[..., 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide='ignore', invalid='ignore'):
             u = self.K[0, 0] * pc[..., 0] / z + self.K[0, 1] * pc[..., 1] / z + self.K[0, 2]
             v = self.K[1, 1] * pc[..., 1] / z + self.K[1, 2]
         return np.stack([u, v], axis=-1), z
 
-    def scaled(self, width: int, height: int) -> "Camera":
-        """The same camera at another working resolution (what cv2.resize with INTER_AREA produces)."""
+    def scaled(self, width: int, height: int) -> 'Camera':
+        """
+        Return the same camera at another working resolution.
+
+        (what cv2.resize with INTER_AREA produces).
+        """
         sx, sy = width / self.width, height / self.height
         S = np.array([[sx, 0, 0.5 * sx - 0.5], [0, sy, 0.5 * sy - 0.5], [0, 0, 1.0]])
         return replace(self, width=int(width), height=int(height), K=S @ self.K)
 
     def rvec_tvec(self) -> tuple[np.ndarray, np.ndarray]:
         import cv2
+
         rvec, _ = cv2.Rodrigues(self.R)
         return rvec.reshape(3), self.t.copy()
 
     def sees(self, points: np.ndarray, margin: float = 0.0) -> np.ndarray:
         """Which world points project inside the image and lie in front of the camera."""
         uv, z = self.project(points)
-        return ((z > 0.05) & (uv[..., 0] >= -0.5 + margin) & (uv[..., 0] <= self.width - 0.5 - margin)
-                & (uv[..., 1] >= -0.5 + margin) & (uv[..., 1] <= self.height - 0.5 - margin))
+        return (
+            (z > 0.05)
+            & (uv[..., 0] >= -0.5 + margin)
+            & (uv[..., 0] <= self.width - 0.5 - margin)
+            & (uv[..., 1] >= -0.5 + margin)
+            & (uv[..., 1] <= self.height - 0.5 - margin)
+        )
 
     def rectify(self, image: np.ndarray, interpolation: int | None = None) -> np.ndarray:
         """Raw image of the calibrated size -> rectified image at the camera's calibrated size."""
         if self.raw is None or self.raw.is_identity():
             return image
         import cv2
+
         maps = self.raw.maps()
         if interpolation is None:
-            interpolation = cv2.INTER_NEAREST if image.dtype == np.uint8 and image.ndim == 2 else cv2.INTER_LINEAR
+            interpolation = (
+                cv2.INTER_NEAREST
+                if image.dtype == np.uint8 and image.ndim == 2
+                else cv2.INTER_LINEAR
+            )
         return cv2.remap(image, maps[0], maps[1], interpolation)
 
 
 @dataclass(frozen=True)
 class RawCalibration:
-    """One camera_calibration_parsers file: the raw camera's intrinsics, distortion, rectification, projection."""
+    """
+    One camera_calibration_parsers file.
+
+    The raw camera's intrinsics, distortion, rectification, projection.
+    """
+
     width: int
     height: int
     K: np.ndarray
@@ -133,39 +183,53 @@ class RawCalibration:
         return P3.copy() if abs(P3[0, 0]) > 0 and abs(P3[1, 1]) > 0 else self.K.copy()
 
     def is_identity(self) -> bool:
-        return (not np.any(self.D)) and np.allclose(self.R_rect, np.eye(3)) and np.allclose(self.rectified_K(), self.K)
+        return (
+            (not np.any(self.D))
+            and np.allclose(self.R_rect, np.eye(3))
+            and np.allclose(self.rectified_K(), self.K)
+        )
 
     def maps(self):
-        cache = self.__dict__.get("_maps")
+        cache = self.__dict__.get('_maps')
         if cache is None:
             import cv2
+
             size = (self.width, self.height)
-            if self.model == "equidistant":
-                cache = cv2.fisheye.initUndistortRectifyMap(self.K, self.D[:4], self.R_rect, self.rectified_K(),
-                                                            size, cv2.CV_32FC1)
+            if self.model == 'equidistant':
+                cache = cv2.fisheye.initUndistortRectifyMap(
+                    self.K, self.D[:4], self.R_rect, self.rectified_K(), size, cv2.CV_32FC1
+                )
             else:
-                cache = cv2.initUndistortRectifyMap(self.K, self.D, self.R_rect, self.rectified_K(), size,
-                                                    cv2.CV_32FC1)
-            object.__setattr__(self, "_maps", cache)
+                cache = cv2.initUndistortRectifyMap(
+                    self.K, self.D, self.R_rect, self.rectified_K(), size, cv2.CV_32FC1
+                )
+            object.__setattr__(self, '_maps', cache)
         return cache
 
 
-# ---------------------------------------------------------------------------------------------- parsing
+# ----------------------------------------------------------------------------------------------
+# parsing
 def _matrix(node, rows, cols, where, name):
     if not isinstance(node, dict):
-        raise CalibrationError(f"{where}: field '{name}' must be a mapping with rows, cols and data, got {node!r}")
-    for key in ("rows", "cols", "data"):
+        raise CalibrationError(
+            f"{where}: field '{name}' must be a mapping with rows, cols and data, got {node!r}"
+        )
+    for key in ('rows', 'cols', 'data'):
         if key not in node:
             raise CalibrationError(f"{where}: field '{name}.{key}' is missing")
-    r, c, data = node["rows"], node["cols"], node["data"]
+    r, c, data = node['rows'], node['cols'], node['data']
     if rows is not None and (r, c) != (rows, cols):
         raise CalibrationError(f"{where}: field '{name}' must be {rows}x{cols}, got {r}x{c}")
     try:
         arr = np.asarray(data, dtype=float).reshape(-1)
     except (TypeError, ValueError):
-        raise CalibrationError(f"{where}: field '{name}.data' must be numbers, got {data!r}") from None
+        raise CalibrationError(
+            f"{where}: field '{name}.data' must be numbers, got {data!r}"
+        ) from None
     if arr.size != int(r) * int(c):
-        raise CalibrationError(f"{where}: field '{name}.data' has {arr.size} values, expected {r}x{c} = {r * c}")
+        raise CalibrationError(
+            f"{where}: field '{name}.data' has {arr.size} values, expected {r}x{c} = {r * c}"
+        )
     if not np.all(np.isfinite(arr)):
         raise CalibrationError(f"{where}: field '{name}' contains non-finite values")
     return arr.reshape(int(r), int(c))
@@ -174,42 +238,60 @@ def _matrix(node, rows, cols, where, name):
 def parse_camera_info(info: dict, where: str) -> tuple[str | None, RawCalibration]:
     """Parse a camera_calibration_parsers mapping. Returns (camera_name, calibration)."""
     if not isinstance(info, dict):
-        raise CalibrationError(f"{where}: expected a camera_info mapping, got {type(info).__name__}")
-    for key in ("image_width", "image_height", "camera_matrix"):
+        raise CalibrationError(
+            f'{where}: expected a camera_info mapping, got {type(info).__name__}'
+        )
+    for key in ('image_width', 'image_height', 'camera_matrix'):
         if key not in info:
             raise CalibrationError(f"{where}: field '{key}' is missing")
     try:
-        w, h = int(info["image_width"]), int(info["image_height"])
+        w, h = int(info['image_width']), int(info['image_height'])
     except (TypeError, ValueError):
-        raise CalibrationError(f"{where}: fields 'image_width'/'image_height' must be integers") from None
+        raise CalibrationError(
+            f"{where}: fields 'image_width'/'image_height' must be integers"
+        ) from None
     if w <= 0 or h <= 0:
-        raise CalibrationError(f"{where}: image size must be positive, got {w}x{h}")
-    K = _matrix(info["camera_matrix"], 3, 3, where, "camera_matrix")
+        raise CalibrationError(f'{where}: image size must be positive, got {w}x{h}')
+    K = _matrix(info['camera_matrix'], 3, 3, where, 'camera_matrix')
     if K[0, 0] <= 0 or K[1, 1] <= 0 or not np.allclose(K[2], [0, 0, 1]) or K[1, 0] != 0:
-        raise CalibrationError(f"{where}: field 'camera_matrix' is not an intrinsic matrix "
-                               f"(positive fx, fy and last row 0 0 1), got {K.tolist()}")
+        raise CalibrationError(
+            f"{where}: field 'camera_matrix' is not an intrinsic matrix "
+            f'(positive fx, fy and last row 0 0 1), got {K.tolist()}'
+        )
     # Older camera_info files say camera_model: instead of distortion_model:.
-    model = info.get("distortion_model", info.get("camera_model"))
-    if "distortion_coefficients" in info and info["distortion_coefficients"] is not None:
-        D = _matrix(info["distortion_coefficients"], None, None, where, "distortion_coefficients").reshape(-1)
+    model = info.get('distortion_model', info.get('camera_model'))
+    if 'distortion_coefficients' in info and info['distortion_coefficients'] is not None:
+        D = _matrix(
+            info['distortion_coefficients'], None, None, where, 'distortion_coefficients'
+        ).reshape(-1)
     else:
         D = np.zeros(0)
     if model is None:
-        model = "plumb_bob" if D.size else "none"
+        model = 'plumb_bob' if D.size else 'none'
     model = str(model)
     if model not in DISTORTION_MODELS:
-        raise CalibrationError(f"{where}: field 'distortion_model' is {model!r}; supported: "
-                               f"{', '.join(DISTORTION_MODELS)}")
-    if D.size not in DISTORTION_MODELS[model] and not (model == "plumb_bob" and D.size == 0):
-        raise CalibrationError(f"{where}: field 'distortion_coefficients' has {D.size} values; model {model!r} "
-                               f"takes {' or '.join(map(str, DISTORTION_MODELS[model]))}")
-    R_rect = (_matrix(info["rectification_matrix"], 3, 3, where, "rectification_matrix")
-              if info.get("rectification_matrix") is not None else np.eye(3))
+        raise CalibrationError(
+            f"{where}: field 'distortion_model' is {model!r}; supported: "
+            f'{", ".join(DISTORTION_MODELS)}'
+        )
+    if D.size not in DISTORTION_MODELS[model] and not (model == 'plumb_bob' and D.size == 0):
+        raise CalibrationError(
+            f"{where}: field 'distortion_coefficients' has {D.size} values; model {model!r} "
+            f'takes {" or ".join(map(str, DISTORTION_MODELS[model]))}'
+        )
+    R_rect = (
+        _matrix(info['rectification_matrix'], 3, 3, where, 'rectification_matrix')
+        if info.get('rectification_matrix') is not None
+        else np.eye(3)
+    )
     if not np.allclose(R_rect @ R_rect.T, np.eye(3), atol=1e-4):
         raise CalibrationError(f"{where}: field 'rectification_matrix' is not a rotation")
-    P = (_matrix(info["projection_matrix"], 3, 4, where, "projection_matrix")
-         if info.get("projection_matrix") is not None else np.hstack([K, np.zeros((3, 1))]))
-    name = info.get("camera_name")
+    P = (
+        _matrix(info['projection_matrix'], 3, 4, where, 'projection_matrix')
+        if info.get('projection_matrix') is not None
+        else np.hstack([K, np.zeros((3, 1))])
+    )
+    name = info.get('camera_name')
     return (str(name) if name is not None else None), RawCalibration(w, h, K, D, model, R_rect, P)
 
 
@@ -218,9 +300,9 @@ def load_camera_info(path: str | Path) -> tuple[str | None, RawCalibration]:
     try:
         info = yaml.safe_load(path.read_text())
     except OSError as exc:
-        raise CalibrationError(f"{path}: cannot read calibration file ({exc.strerror})") from None
+        raise CalibrationError(f'{path}: cannot read calibration file ({exc.strerror})') from None
     except yaml.YAMLError as exc:
-        raise CalibrationError(f"{path}: not valid YAML ({exc})") from None
+        raise CalibrationError(f'{path}: not valid YAML ({exc})') from None
     return parse_camera_info(info, str(path))
 
 
@@ -228,11 +310,13 @@ def quaternion_to_matrix(q) -> np.ndarray:
     x, y, z, w = q
     n = math.sqrt(x * x + y * y + z * z + w * w)
     x, y, z, w = x / n, y / n, z / n, w / n
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def matrix_to_quaternion(R: np.ndarray) -> np.ndarray:
@@ -241,27 +325,51 @@ def matrix_to_quaternion(R: np.ndarray) -> np.ndarray:
     tr = m[0, 0] + m[1, 1] + m[2, 2]
     if tr > 0:
         s = 2.0 * math.sqrt(tr + 1.0)
-        w, x, y, z = 0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s
+        w, x, y, z = (
+            0.25 * s,
+            (m[2, 1] - m[1, 2]) / s,
+            (m[0, 2] - m[2, 0]) / s,
+            (m[1, 0] - m[0, 1]) / s,
+        )
     elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
         s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        w, x, y, z = (m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s
+        w, x, y, z = (
+            (m[2, 1] - m[1, 2]) / s,
+            0.25 * s,
+            (m[0, 1] + m[1, 0]) / s,
+            (m[0, 2] + m[2, 0]) / s,
+        )
     elif m[1, 1] > m[2, 2]:
         s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        w, x, y, z = (m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s
+        w, x, y, z = (
+            (m[0, 2] - m[2, 0]) / s,
+            (m[0, 1] + m[1, 0]) / s,
+            0.25 * s,
+            (m[1, 2] + m[2, 1]) / s,
+        )
     else:
         s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        w, x, y, z = (m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s
+        w, x, y, z = (
+            (m[1, 0] - m[0, 1]) / s,
+            (m[0, 2] + m[2, 0]) / s,
+            (m[1, 2] + m[2, 1]) / s,
+            0.25 * s,
+        )
     return np.array([x, y, z, w])
 
 
 def look_at_rotation(position, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
-    """world_R_optical for a camera at ``position`` looking at ``target`` with image 'up' towards ``up``."""
+    """
+    Return world_R_optical for a camera at ``position`` looking at ``target``.
+
+    The image's 'up' points towards ``up``.
+    """
     position, target, up = (np.asarray(v, dtype=float) for v in (position, target, up))
     z = target - position
     z /= np.linalg.norm(z)
     x = np.cross(z, up)
     if np.linalg.norm(x) < 1e-9:
-        raise ValueError("look_at: the viewing direction is parallel to the up vector")
+        raise ValueError('look_at: the viewing direction is parallel to the up vector')
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
     return np.stack([x, y, z], axis=1)
@@ -271,38 +379,45 @@ def _pose(node, where):
     """Parse a camera pose: position + (orientation quaternion | look_at), or OpenCV rvec/tvec."""
     if not isinstance(node, dict):
         raise CalibrationError(f"{where}: field 'pose' must be a mapping")
-    if "rvec" in node or "tvec" in node:
+    if 'rvec' in node or 'tvec' in node:
         import cv2
-        for key in ("rvec", "tvec"):
+
+        for key in ('rvec', 'tvec'):
             if key not in node:
-                raise CalibrationError(f"{where}: field 'pose.{key}' is missing (rvec and tvec go together)")
-        rvec = _floats(node["rvec"], 3, where, "pose.rvec")
-        tvec = _floats(node["tvec"], 3, where, "pose.tvec")
+                raise CalibrationError(
+                    f"{where}: field 'pose.{key}' is missing (rvec and tvec go together)"
+                )
+        rvec = _floats(node['rvec'], 3, where, 'pose.rvec')
+        tvec = _floats(node['tvec'], 3, where, 'pose.tvec')
         R, _ = cv2.Rodrigues(rvec.reshape(3, 1))
         return R, tvec
-    if "position" not in node:
+    if 'position' not in node:
         raise CalibrationError(f"{where}: field 'pose.position' is missing")
-    position = _floats(node["position"], 3, where, "pose.position")
-    if "orientation" in node:
-        q = node["orientation"]
+    position = _floats(node['position'], 3, where, 'pose.position')
+    if 'orientation' in node:
+        q = node['orientation']
         if isinstance(q, dict):
             try:
-                q = [q["x"], q["y"], q["z"], q["w"]]
+                q = [q['x'], q['y'], q['z'], q['w']]
             except KeyError as exc:
-                raise CalibrationError(f"{where}: field 'pose.orientation.{exc.args[0]}' is missing") from None
-        q = _floats(q, 4, where, "pose.orientation")
+                raise CalibrationError(
+                    f"{where}: field 'pose.orientation.{exc.args[0]}' is missing"
+                ) from None
+        q = _floats(q, 4, where, 'pose.orientation')
         if np.linalg.norm(q) < 1e-9:
             raise CalibrationError(f"{where}: field 'pose.orientation' is a zero quaternion")
         world_R_opt = quaternion_to_matrix(q)
-    elif "look_at" in node:
-        target = _floats(node["look_at"], 3, where, "pose.look_at")
-        up = _floats(node.get("up", [0, 0, 1]), 3, where, "pose.up")
+    elif 'look_at' in node:
+        target = _floats(node['look_at'], 3, where, 'pose.look_at')
+        up = _floats(node.get('up', [0, 0, 1]), 3, where, 'pose.up')
         try:
             world_R_opt = look_at_rotation(position, target, up)
         except ValueError as exc:
             raise CalibrationError(f"{where}: field 'pose.look_at': {exc}") from None
     else:
-        raise CalibrationError(f"{where}: field 'pose' needs 'orientation' (quaternion x, y, z, w) or 'look_at'")
+        raise CalibrationError(
+            f"{where}: field 'pose' needs 'orientation' (quaternion x, y, z, w) or 'look_at'"
+        )
     R = world_R_opt.T
     return R, -R @ position
 
@@ -311,7 +426,9 @@ def _floats(value, n, where, name):
     try:
         arr = np.asarray(value, dtype=float).reshape(-1)
     except (TypeError, ValueError):
-        raise CalibrationError(f"{where}: field '{name}' must be {n} numbers, got {value!r}") from None
+        raise CalibrationError(
+            f"{where}: field '{name}' must be {n} numbers, got {value!r}"
+        ) from None
     if arr.size != n:
         raise CalibrationError(f"{where}: field '{name}' must be {n} numbers, got {arr.size}")
     if not np.all(np.isfinite(arr)):
@@ -323,7 +440,7 @@ def _floats(value, n, where, name):
 class Rig:
     cameras: tuple[Camera, ...]
     volume: CaptureVolume = field(default_factory=CaptureVolume)
-    source: str = "<rig>"
+    source: str = '<rig>'
 
     def __iter__(self):
         return iter(self.cameras)
@@ -346,10 +463,10 @@ class Rig:
     def height(self) -> int:
         return self.cameras[0].height
 
-    def scaled(self, width: int, height: int) -> "Rig":
+    def scaled(self, width: int, height: int) -> 'Rig':
         return replace(self, cameras=tuple(c.scaled(width, height) for c in self.cameras))
 
-    def at_resolution(self, resolution) -> "Rig":
+    def at_resolution(self, resolution) -> 'Rig':
         w, h = parse_resolution(resolution)
         return self.scaled(w, h)
 
@@ -358,94 +475,105 @@ def parse_resolution(value) -> tuple[int, int]:
     """'160x120' or (160, 120) -> (160, 120); accepts widths 80..640 with a 4:3 aspect."""
     if isinstance(value, str):
         try:
-            w, h = (int(v) for v in value.lower().replace("*", "x").split("x"))
+            w, h = (int(v) for v in value.lower().replace('*', 'x').split('x'))
         except ValueError:
             raise ValueError(f"resolution must look like '160x120', got {value!r}") from None
     else:
         w, h = (int(v) for v in value)
     if not (16 <= w <= 4096 and 16 <= h <= 4096):
-        raise ValueError(f"resolution must be between 16x16 and 4096x4096, got {w}x{h}")
+        raise ValueError(f'resolution must be between 16x16 and 4096x4096, got {w}x{h}')
     return w, h
 
 
 def load_rig(path: str | Path | None = None) -> Rig:
-    """Load a rig YAML file (``None``: the built-in default rig).
+    """
+    Load a rig YAML file (``None``: the built-in default rig).
 
     Format::
 
         capture_volume: {lower: [-4, -2, 0], upper: [4, 2, 2]}   # optional, world frame, metres
         cameras:
-          - name: cam_a
-            calibration: cam_a.yaml          # a camera_calibration_parsers file, relative to the rig file
-            # or camera_info: {image_width: ..., camera_matrix: {...}, ...} inline
-            pose:                            # the optical frame in the world
-              position: [x, y, z]
-              orientation: [qx, qy, qz, qw]  # world_R_optical; or look_at: [x, y, z] (+ optional up)
-              # or rvec: [...] / tvec: [...]  (OpenCV, world -> camera)
+          - name: cam_a calibration: cam_a.yaml          # a camera_calibration_parsers file,
+            relative to the rig file # or camera_info: {image_width: ..., camera_matrix: {...},
+            ...} inline pose:                            # the optical frame in the world
+              position: [x, y, z] orientation: [qx, qy, qz, qw]  # world_R_optical; or look_at: [x,
+              y, z] (+ optional up) # or rvec: [...] / tvec: [...]  (OpenCV, world -> camera)
     """
     if path is None:
-        text = (resources.files("silpose_ros") / "data" / "default_rig.yaml").read_text()
-        source, base = "silpose_ros/data/default_rig.yaml", None
+        text = (resources.files('silpose_ros') / 'data' / 'default_rig.yaml').read_text()
+        source, base = 'silpose_ros/data/default_rig.yaml', None
     else:
         p = Path(path)
         try:
             text = p.read_text()
         except OSError as exc:
-            raise CalibrationError(f"{p}: cannot read rig file ({exc.strerror})") from None
+            raise CalibrationError(f'{p}: cannot read rig file ({exc.strerror})') from None
         source, base = str(p), p.parent
     try:
         spec = yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise CalibrationError(f"{source}: not valid YAML ({exc})") from None
+        raise CalibrationError(f'{source}: not valid YAML ({exc})') from None
     return rig_from_dict(spec, source, base)
 
 
-def rig_from_dict(spec, source: str = "<rig>", base: Path | None = None) -> Rig:
-    if not isinstance(spec, dict) or "cameras" not in spec:
+def rig_from_dict(spec, source: str = '<rig>', base: Path | None = None) -> Rig:
+    if not isinstance(spec, dict) or 'cameras' not in spec:
         raise CalibrationError(f"{source}: field 'cameras' is missing")
-    cams_spec = spec["cameras"]
+    cams_spec = spec['cameras']
     if not isinstance(cams_spec, list) or not cams_spec:
         raise CalibrationError(f"{source}: field 'cameras' must be a non-empty list")
     vol = CaptureVolume()
-    if "capture_volume" in spec:
-        vs = spec["capture_volume"] or {}
-        lo = _floats(vs.get("lower"), 3, source, "capture_volume.lower")
-        hi = _floats(vs.get("upper"), 3, source, "capture_volume.upper")
+    if 'capture_volume' in spec:
+        vs = spec['capture_volume'] or {}
+        lo = _floats(vs.get('lower'), 3, source, 'capture_volume.lower')
+        hi = _floats(vs.get('upper'), 3, source, 'capture_volume.upper')
         if not np.all(lo < hi):
             raise CalibrationError(f"{source}: field 'capture_volume': lower must be below upper")
         vol = CaptureVolume(lo, hi)
     cameras = []
     for i, cs in enumerate(cams_spec):
         if not isinstance(cs, dict):
-            raise CalibrationError(f"{source}: cameras[{i}] must be a mapping")
-        name = cs.get("name")
+            raise CalibrationError(f'{source}: cameras[{i}] must be a mapping')
+        name = cs.get('name')
         if not name:
             raise CalibrationError(f"{source}: cameras[{i}]: field 'name' is missing")
         where = f"{source}: camera '{name}'"
-        if "calibration" in cs:
-            cal_path = Path(cs["calibration"])
+        if 'calibration' in cs:
+            cal_path = Path(cs['calibration'])
             if base is not None and not cal_path.is_absolute():
                 cal_path = base / cal_path
             try:
                 _, raw = load_camera_info(cal_path)
             except CalibrationError as exc:
-                raise CalibrationError(f"{where}: {exc}") from None
-        elif "camera_info" in cs:
-            _, raw = parse_camera_info(cs["camera_info"], f"{where}: camera_info")
+                raise CalibrationError(f'{where}: {exc}') from None
+        elif 'camera_info' in cs:
+            _, raw = parse_camera_info(cs['camera_info'], f'{where}: camera_info')
         else:
-            raise CalibrationError(f"{where}: needs 'calibration' (a file) or 'camera_info' (inline)")
-        if "pose" not in cs:
+            raise CalibrationError(
+                f"{where}: needs 'calibration' (a file) or 'camera_info' (inline)"
+            )
+        if 'pose' not in cs:
             raise CalibrationError(f"{where}: field 'pose' is missing")
-        R, t = _pose(cs["pose"], where)
-        cam = Camera(str(name), raw.width, raw.height, raw.rectified_K(), raw.R_rect @ R, raw.R_rect @ t, raw)
+        R, t = _pose(cs['pose'], where)
+        cam = Camera(
+            str(name),
+            raw.width,
+            raw.height,
+            raw.rectified_K(),
+            raw.R_rect @ R,
+            raw.R_rect @ t,
+            raw,
+        )
         seen = cam.sees(vol.sample_points())
         if not seen.any():
-            raise CalibrationError(f"{where}: the camera cannot see any part of the capture volume "
-                                   f"{vol.lower.tolist()}..{vol.upper.tolist()} (check 'pose')")
+            raise CalibrationError(
+                f'{where}: the camera cannot see any part of the capture volume '
+                f"{vol.lower.tolist()}..{vol.upper.tolist()} (check 'pose')"
+            )
         cameras.append(cam)
     names = [c.name for c in cameras]
     if len(set(names)) != len(names):
-        raise CalibrationError(f"{source}: camera names must be unique, got {names}")
+        raise CalibrationError(f'{source}: camera names must be unique, got {names}')
     return Rig(tuple(cameras), vol, source)
 
 
@@ -455,12 +583,19 @@ def default_rig(resolution=None) -> Rig:
 
 
 def downscale_mask(mask: np.ndarray, width: int, height: int) -> np.ndarray:
-    """Silhouette at another resolution: area-average, then a pixel is set when at least half of it was.
+    """
+    Silhouette at another resolution.
 
-    This is the image-side twin of :meth:`Camera.scaled` (INTER_AREA keeps the pixel-centre mapping used there).
+    area-average, then a pixel is set when at least half of it was.
+
+    This is the image-side twin of :meth:`Camera.scaled` (INTER_AREA keeps the pixel-centre mapping
+    used there).
     """
     import cv2
+
     if mask.shape[:2] == (height, width):
         return mask.astype(bool)
-    small = cv2.resize(mask.astype(np.float32), (int(width), int(height)), interpolation=cv2.INTER_AREA)
+    small = cv2.resize(
+        mask.astype(np.float32), (int(width), int(height)), interpolation=cv2.INTER_AREA
+    )
     return small >= 0.5

@@ -1,90 +1,123 @@
-"""Pose estimation from one set of silhouettes: start pose, annealing, result. No ROS here.
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
 
-``PoseEstimator`` is what the estimator node, ``silpose process-bag`` and ``silpose bench`` all run.
-
-Start pose (``single`` mode, the paper's protocol: nothing is known about the person but the silhouettes):
-1. the centroid of each camera's silhouette is back-projected to a ray; the point closest to all rays (least
-   squares) gives the person's place on the floor;
-2. prototype stances (every combination of 6 arm, 6 leg and 2 trunk postures; feet on the floor) are tried
-   there at ``heading_candidates`` evenly spaced headings, ranked on silhouettes downscaled to
-   ``START_RESOLUTION``; the best stance of each heading, for the ``restarts`` best headings, is refined by
-   the posture search (:meth:`PoseEstimator.refine_posture`: block coordinate descent over the root's offset,
-   the trunk, each arm and each leg) and starts one independent annealing chain, each exactly the paper's
-   annealing with its own seed;
-3. with ``prune_after_steps`` = k > 0, successive halving: all chains run k temperature steps, the better half
-   (lowest residual so far) runs on to 2k, the better half of those to 4k, and so on until ``survivors`` are
-   left, which run to their end. Each chain resumes where it paused, so a result is exactly that chain's
-   uninterrupted run. The chain with the lowest silhouette residual wins;
-4. in single mode, that winner turned round (front and back swapped, ``AvatarModel.turned_round``: what
-   silhouettes tell apart worst) gets the posture search, and is refined by one short chain when it comes
-   within ``turned_round_ratio`` of the winner; the refinement replaces the winner only when it ends below
-   ``turned_round_gain`` times the winner's residual.
-All these evaluations count in the totals. ``restarts = 1`` with ``turned_round_ratio = 0`` is closest to the
-paper's single run (its start still gets the posture search).
-``tracking`` mode starts from the previous estimate instead, with its own start temperature and step scale: one
-chain from the previous pose and one from it after the posture search (which re-finds a limb the last frames
-lost), side by side on two cores.
 """
+Pose estimation from one set of silhouettes: start pose, annealing, result.
+
+No ROS here.
+
+``PoseEstimator`` is what the estimator node, ``silpose process-bag`` and ``silpose bench`` all
+run.
+
+Start pose (``single`` mode, the paper's protocol: nothing is known about the person but the
+silhouettes):
+1. the centroid of each camera's silhouette is back-projected to a ray; the point closest to all
+   rays (least squares) gives the person's place on the floor;
+2. prototype stances (every combination of 6 arm, 6 leg and 2 trunk postures; feet on the floor)
+   are tried there at ``heading_candidates`` evenly spaced headings, ranked on silhouettes
+   downscaled to ``START_RESOLUTION``; the best stance of each heading, for the ``restarts`` best
+   headings, is refined by the posture search (:meth:`PoseEstimator.refine_posture`: block
+   coordinate descent over the root's offset, the trunk, each arm and each leg) and starts one
+   independent annealing chain, each exactly the paper's annealing with its own seed;
+3. with ``prune_after_steps`` = k > 0, successive halving: all chains run k temperature steps, the
+   better half (lowest residual so far) runs on to 2k, the better half of those to 4k, and so on
+   until ``survivors`` are left, which run to their end. Each chain resumes where it paused, so a
+   result is exactly that chain's uninterrupted run. The chain with the lowest silhouette residual
+   wins;
+4. in single mode, that winner turned round (front and back swapped, ``AvatarModel.turned_round``:
+   what silhouettes tell apart worst) gets the posture search, and is refined by one short chain
+   when it comes within ``turned_round_ratio`` of the winner; the refinement replaces the winner
+   only when it ends below ``turned_round_gain`` times the winner's residual.
+All these evaluations count in the totals. ``restarts = 1`` with ``turned_round_ratio = 0`` is
+closest to the paper's single run (its start still gets the posture search). ``tracking`` mode
+starts from the previous estimate instead, with its own start temperature and step scale: one chain
+from the previous pose and one from it after the posture search (which re-finds a limb the last
+frames lost), side by side on two cores.
+"""
+
 from __future__ import annotations
 
+from dataclasses import dataclass, field, replace
 import itertools
 import time
-from dataclasses import dataclass, field, replace
 
 import numpy as np
-
 from silpose_ros.core.anneal import AnnealConfig, Annealer, AnnealResult
 from silpose_ros.core.anneal_kernel import Chains
-from silpose_ros.core.evaluator import SilhouetteEvaluator, forward_centers, model_arrays
 from silpose_ros.core.avatar import AvatarError, AvatarModel
-from silpose_ros.core.cameras import Rig, downscale_mask, parse_resolution
+from silpose_ros.core.cameras import downscale_mask, parse_resolution, Rig
+from silpose_ros.core.evaluator import forward_centers, model_arrays, SilhouetteEvaluator
 from silpose_ros.core.poses import on_floor
 
-# Prototype stances for the start-pose search: every combination of a few arm, leg and trunk postures (joint
-# values on top of the model's default pose). Each costs one evaluation per heading candidate.
+
+# Prototype stances for the start-pose search: every combination of a few arm, leg and trunk
+# postures (joint values on top of the model's default pose). Each costs one evaluation per heading
+# candidate.
 _ARMS = {
-    "down": {},
-    "out": {"left_shoulder_roll": 1.5, "right_shoulder_roll": 1.5},
-    "forward": {"left_shoulder_pitch": 1.5, "right_shoulder_pitch": 1.5},
-    "left_reach": {"left_shoulder_pitch": 1.6, "left_elbow": 0.3},
-    "right_reach": {"right_shoulder_pitch": 1.6, "right_elbow": 0.3},
-    "up": {"left_shoulder_pitch": 2.6, "right_shoulder_pitch": 2.6},
+    'down': {},
+    'out': {'left_shoulder_roll': 1.5, 'right_shoulder_roll': 1.5},
+    'forward': {'left_shoulder_pitch': 1.5, 'right_shoulder_pitch': 1.5},
+    'left_reach': {'left_shoulder_pitch': 1.6, 'left_elbow': 0.3},
+    'right_reach': {'right_shoulder_pitch': 1.6, 'right_elbow': 0.3},
+    'up': {'left_shoulder_pitch': 2.6, 'right_shoulder_pitch': 2.6},
 }
 _LEGS = {
-    "stand": {},
-    "left_stride": {"left_hip_pitch": 0.45, "right_hip_pitch": -0.25, "right_knee": 0.4},
-    "right_stride": {"right_hip_pitch": 0.45, "left_hip_pitch": -0.25, "left_knee": 0.4},
-    "crouch": {"left_hip_pitch": 1.2, "right_hip_pitch": 1.2, "left_knee": 1.6, "right_knee": 1.6},
-    "left_lift": {"left_hip_pitch": 0.9, "left_knee": 1.2},
-    "right_lift": {"right_hip_pitch": 0.9, "right_knee": 1.2},
+    'stand': {},
+    'left_stride': {'left_hip_pitch': 0.45, 'right_hip_pitch': -0.25, 'right_knee': 0.4},
+    'right_stride': {'right_hip_pitch': 0.45, 'left_hip_pitch': -0.25, 'left_knee': 0.4},
+    'crouch': {'left_hip_pitch': 1.2, 'right_hip_pitch': 1.2, 'left_knee': 1.6, 'right_knee': 1.6},
+    'left_lift': {'left_hip_pitch': 0.9, 'left_knee': 1.2},
+    'right_lift': {'right_hip_pitch': 0.9, 'right_knee': 1.2},
 }
-_TRUNK = {"upright": {}, "bent": {"spine_pitch": 0.7}}
-PROTOTYPES = {f"{a}/{l}/{t}": {**av, **lv, **tv}
-              for a, av in _ARMS.items() for l, lv in _LEGS.items() for t, tv in _TRUNK.items()}
+_TRUNK = {'upright': {}, 'bent': {'spine_pitch': 0.7}}
+PROTOTYPES = {
+    f'{a}/{lg}/{t}': {**av, **lv, **tv}
+    for a, av in _ARMS.items()
+    for lg, lv in _LEGS.items()
+    for t, tv in _TRUNK.items()
+}
 
-# Posture search after the prototypes: each group's joints take every combination of these values in turn, the
-# rest of the body held, and the best is kept (block coordinate descent). Arms and legs move independently here,
-# which the symmetric prototypes cannot, and the root's offsets correct the centroid, which lies off the pelvis
-# whenever the trunk bends or the arms reach out.
+# Posture search after the prototypes: each group's joints take every combination of these values
+# in turn, the rest of the body held, and the best is kept (block coordinate descent). Arms and
+# legs move independently here, which the symmetric prototypes cannot, and the root's offsets
+# correct the centroid, which lies off the pelvis whenever the trunk bends or the arms reach out.
 _ROOT_OFFSETS = (-0.16, -0.08, 0.0, 0.08, 0.16)  # metres, in x and in y
-_ARM_VALUES = {"shoulder_pitch": (-0.5, 0.0, 0.8, 1.5, 2.4), "shoulder_roll": (0.15, 0.8, 1.5), "elbow": (0.2, 1.2, 2.0)}
-_LEG_VALUES = {"hip_pitch": (-0.3, 0.0, 0.5, 1.1), "knee": (0.1, 0.8, 1.6)}
-_TRUNK_VALUES = {"spine_pitch": (0.0, 0.3, 0.6, 0.9)}
+_ARM_VALUES = {
+    'shoulder_pitch': (-0.5, 0.0, 0.8, 1.5, 2.4),
+    'shoulder_roll': (0.15, 0.8, 1.5),
+    'elbow': (0.2, 1.2, 2.0),
+}
+_LEG_VALUES = {'hip_pitch': (-0.3, 0.0, 0.5, 1.1), 'knee': (0.1, 0.8, 1.6)}
+_TRUNK_VALUES = {'spine_pitch': (0.0, 0.3, 0.6, 0.9)}
 POSTURE_SWEEPS = 2
 
 
-def _grid(values: dict, prefix: str = "") -> tuple[list[str], np.ndarray]:
+def _grid(values: dict, prefix: str = '') -> tuple[list[str], np.ndarray]:
     names = [prefix + k for k in values]
     return names, np.array(list(itertools.product(*values.values())), dtype=float)
 
 
-POSTURE_GROUPS = {  # group -> (joint names, (options, joints) values); legs move the root height (feet on floor)
-    "trunk": _grid(_TRUNK_VALUES),
-    "left_arm": _grid(_ARM_VALUES, "left_"), "right_arm": _grid(_ARM_VALUES, "right_"),
-    "left_leg": _grid(_LEG_VALUES, "left_"), "right_leg": _grid(_LEG_VALUES, "right_"),
+# group -> (joint names, (options, joints) values); legs move the root height (feet on floor)
+POSTURE_GROUPS = {
+    'trunk': _grid(_TRUNK_VALUES),
+    'left_arm': _grid(_ARM_VALUES, 'left_'),
+    'right_arm': _grid(_ARM_VALUES, 'right_'),
+    'left_leg': _grid(_LEG_VALUES, 'left_'),
+    'right_leg': _grid(_LEG_VALUES, 'right_'),
 }
 
-MODES = ("single", "tracking")
+MODES = ('single', 'tracking')
 START_RESOLUTION = (80, 60)
 
 
@@ -92,44 +125,52 @@ START_RESOLUTION = (80, 60)
 class EstimatorConfig:
     resolution: tuple[int, int] = (160, 120)
     anneal: AnnealConfig = field(default_factory=AnnealConfig)
-    mode: str = "single"
+    mode: str = 'single'
     heading_candidates: int = 16
     restarts: int = 12
     prune_after_steps: int = 6
     survivors: int = 2
-    # single mode: the winner turned round (AvatarModel.turned_round) is refined by one short low-temperature
-    # chain when its residual is within turned_round_ratio of the winner's (0 = never), and replaces the winner
-    # when it ends below turned_round_gain times the winner's residual: a clear gain, not a coin toss between
-    # two poor fits
+    # single mode: the winner turned round (AvatarModel.turned_round) is refined by one short
+    # low-temperature chain when its residual is within turned_round_ratio of the winner's (0 =
+    # never), and replaces the winner when it ends below turned_round_gain times the winner's
+    # residual: a clear gain, not a coin toss between two poor fits
     turned_round_ratio: float = 1.3
     turned_round_gain: float = 0.9
-    tracking_start_temperature: float | None = None  # None: automatic rule, scaled by the factor below
+    tracking_start_temperature: float | None = (
+        None  # None: automatic rule, scaled by the factor below
+    )
     tracking_temperature_factor: float = 0.1
     tracking_step_scale: float = 0.4
     min_silhouette_pixels: int = 20
 
-    def validate(self) -> "EstimatorConfig":
+    def validate(self) -> 'EstimatorConfig':
         self.resolution = parse_resolution(self.resolution)
         if self.mode not in MODES:
-            raise ValueError(f"mode must be one of {', '.join(MODES)}, got {self.mode!r}")
+            raise ValueError(f'mode must be one of {", ".join(MODES)}, got {self.mode!r}')
         if self.heading_candidates < 1:
-            raise ValueError(f"heading_candidates must be >= 1, got {self.heading_candidates}")
+            raise ValueError(f'heading_candidates must be >= 1, got {self.heading_candidates}')
         if self.restarts < 1:
-            raise ValueError(f"restarts must be >= 1, got {self.restarts}")
+            raise ValueError(f'restarts must be >= 1, got {self.restarts}')
         if self.restarts > self.heading_candidates:
-            raise ValueError(f"restarts ({self.restarts}) cannot exceed heading_candidates "
-                             f"({self.heading_candidates}): every chain starts at a heading of its own")
+            raise ValueError(
+                f'restarts ({self.restarts}) cannot exceed heading_candidates '
+                f'({self.heading_candidates}): every chain starts at a heading of its own'
+            )
         if self.prune_after_steps < 0 or self.survivors < 1:
-            raise ValueError(f"prune_after_steps must be >= 0 and survivors >= 1, got {self.prune_after_steps} "
-                             f"and {self.survivors}")
+            raise ValueError(
+                f'prune_after_steps must be >= 0 and survivors >= 1, got {self.prune_after_steps} '
+                f'and {self.survivors}'
+            )
         if not self.turned_round_ratio >= 0:
-            raise ValueError(f"turned_round_ratio must be >= 0 (0: off), got {self.turned_round_ratio}")
+            raise ValueError(
+                f'turned_round_ratio must be >= 0 (0: off), got {self.turned_round_ratio}'
+            )
         if not 0 < self.turned_round_gain <= 1:
-            raise ValueError(f"turned_round_gain must be in (0, 1], got {self.turned_round_gain}")
+            raise ValueError(f'turned_round_gain must be in (0, 1], got {self.turned_round_gain}')
         if self.tracking_start_temperature is not None and self.tracking_start_temperature <= 0:
-            raise ValueError("tracking_start_temperature must be > 0 or automatic")
+            raise ValueError('tracking_start_temperature must be > 0 or automatic')
         if not 0 < self.tracking_step_scale:
-            raise ValueError("tracking_step_scale must be > 0")
+            raise ValueError('tracking_step_scale must be > 0')
         self.anneal.validate()
         return self
 
@@ -150,9 +191,18 @@ class Estimate:
     positional_residual_cm: float | None = None  # only when the truth was given
 
     def trace(self, model: AvatarModel, truth: np.ndarray | None = None):
-        """(evaluation index, silhouette residual, positional residual cm or None) for every improvement."""
+        """
+        Return the improvements of the last run.
+
+        One (evaluation index, silhouette residual, positional residual cm or None) per
+        improvement.
+        """
         ev, res, poses = self.anneal.trace_arrays()
-        pos = model.positional_residual_cm(poses, np.broadcast_to(truth, poses.shape)) if truth is not None else None
+        pos = (
+            model.positional_residual_cm(poses, np.broadcast_to(truth, poses.shape))
+            if truth is not None
+            else None
+        )
         return ev, res, pos
 
 
@@ -163,22 +213,26 @@ class SilhouetteMissing(ValueError):
 class PoseEstimator:
     """Estimate avatar poses from sets of silhouettes of a rig at the working resolution."""
 
-    def __init__(self, rig: Rig, model: AvatarModel, config: EstimatorConfig | None = None, evaluator=None):
+    def __init__(
+        self, rig: Rig, model: AvatarModel, config: EstimatorConfig | None = None, evaluator=None
+    ):
         self.config = (config or EstimatorConfig()).validate()
         self.model = model
         self.rig = rig.at_resolution(self.config.resolution)
         self.evaluator = evaluator or SilhouetteEvaluator(self.rig, model)
         self.previous: np.ndarray | None = None
-        self._prototypes = on_floor(model, np.stack([model.pose(**values) for values in PROTOTYPES.values()]))
+        self._prototypes = on_floor(
+            model, np.stack([model.pose(**values) for values in PROTOTYPES.values()])
+        )
         self._coarse = None
         self._groups = None
-        # A model without an exact mirror image cannot be turned round: the check is then skipped, and the
-        # reason kept for the caller to report (the estimator node logs it).
+        # A model without an exact mirror image cannot be turned round: the check is then skipped,
+        # and the reason kept for the caller to report (the estimator node logs it).
         try:
             model.turned_round(model.default_pose)
-            self.turned_round_problem = ""
+            self.turned_round_problem = ''
         except AvatarError as exc:
-            self.turned_round_problem = f"{exc}; the turned-round check is off"
+            self.turned_round_problem = f'{exc}; the turned-round check is off'
 
     def reconfigure(self, **changes) -> None:
         """Change annealing or estimator settings; they apply from the next frame."""
@@ -187,7 +241,9 @@ class PoseEstimator:
         e = {k: v for k, v in changes.items() if k not in anneal_fields}
         new = replace(self.config, anneal=replace(self.config.anneal, **a), **e)
         if tuple(parse_resolution(new.resolution)) != tuple(self.config.resolution):
-            raise ValueError("the resolution cannot change on a running estimator; create a new one")
+            raise ValueError(
+                'the resolution cannot change on a running estimator; create a new one'
+            )
         self.config = new.validate()
 
     def reset(self) -> None:
@@ -195,8 +251,12 @@ class PoseEstimator:
 
     # ------------------------------------------------------------------ start pose
     def _start_evaluator(self, silhouettes):
-        """Rank start candidates at a coarse resolution: a prototype never matches thin limbs, and at fine
-        resolutions the ranking then hangs on a few pixels of the trunk; coarse silhouettes rank by gross shape."""
+        """
+        Rank start candidates at a coarse resolution.
+
+        a prototype never matches thin limbs, and at fine resolutions the ranking then hangs on a
+        few pixels of the trunk; coarse silhouettes rank by gross shape.
+        """
         w, h = START_RESOLUTION
         if self.config.resolution[0] <= w:
             return self.evaluator
@@ -206,7 +266,11 @@ class PoseEstimator:
         return self._coarse
 
     def locate(self, silhouettes) -> np.ndarray:
-        """Triangulate the silhouettes' centroids: the least-squares point closest to all centroid rays."""
+        """
+        Triangulate the silhouettes' centroids.
+
+        The least-squares point closest to all centroid rays.
+        """
         A = np.zeros((3, 3))
         b = np.zeros(3)
         used = 0
@@ -221,12 +285,18 @@ class PoseEstimator:
             b += P @ cam.position
             used += 1
         if used < 2:
-            raise SilhouetteMissing(f"need a silhouette of at least {self.config.min_silhouette_pixels} pixels in "
-                                    f"two cameras to locate the person, got {used}")
+            raise SilhouetteMissing(
+                f'need a silhouette of at least {self.config.min_silhouette_pixels} pixels in '
+                f'two cameras to locate the person, got {used}'
+            )
         return np.linalg.solve(A, b)
 
     def start_poses(self, silhouettes, count: int | None = None) -> tuple[np.ndarray, int]:
-        """Start poses derived from the silhouettes alone, best first, and the evaluations they cost."""
+        """
+        Return start poses derived from the silhouettes alone, best first.
+
+        And the evaluations they cost.
+        """
         m = self.model
         count = self.config.restarts if count is None else count
         centre = self.locate(silhouettes)
@@ -234,37 +304,44 @@ class PoseEstimator:
         n = self.config.heading_candidates
         headings = -np.pi + 2 * np.pi * (np.arange(n) + 0.5) / n
         cands = np.repeat(protos, n, axis=0)
-        cands[:, m.index("root_x")], cands[:, m.index("root_y")] = centre[0], centre[1]
-        cands[:, m.index("root_yaw")] = np.tile(headings, len(protos))
+        cands[:, m.index('root_x')], cands[:, m.index('root_y')] = centre[0], centre[1]
+        cands[:, m.index('root_yaw')] = np.tile(headings, len(protos))
         cands = m.clip(cands)
         res = self._start_evaluator(silhouettes).evaluate(cands).reshape(len(protos), n)
-        # One start per heading (its best prototype), so that chains explore distinct headings: a silhouette
-        # barely tells front from back, and a chain rarely turns a person round by itself.
+        # One start per heading (its best prototype), so that chains explore distinct headings: a
+        # silhouette barely tells front from back, and a chain rarely turns a person round by
+        # itself.
         best_proto = np.argmin(res, axis=0)
         per_heading = cands.reshape(len(protos), n, -1)[best_proto, np.arange(n)]
-        order = np.argsort(res[best_proto, np.arange(n)], kind="stable")
-        starts, res_starts, spent = self.refine_posture(per_heading[order[:count]],
-                                                        self._start_evaluator(silhouettes))
-        order = np.argsort(res_starts, kind="stable")
+        order = np.argsort(res[best_proto, np.arange(n)], kind='stable')
+        starts, res_starts, spent = self.refine_posture(
+            per_heading[order[:count]], self._start_evaluator(silhouettes)
+        )
+        order = np.argsort(res_starts, kind='stable')
         return starts[order], len(cands) + spent
 
     def refine_posture(self, poses: np.ndarray, evaluator) -> tuple[np.ndarray, np.ndarray, int]:
-        """Block coordinate descent over ``POSTURE_GROUPS`` and the root's offsets, every pose at once:
-        ``POSTURE_SWEEPS`` times, each group tries all its options with the rest of the body held and keeps the
-        best (the current values are among the candidates, so nothing gets worse). Returns (poses, residuals,
-        evaluations)."""
+        """
+        Block coordinate descent over ``POSTURE_GROUPS`` and the root's offsets, all poses at once.
+
+        ``POSTURE_SWEEPS`` times, each group tries all its options with the rest of the body held
+        and keeps the best (the current values are among the candidates, so nothing gets worse).
+
+        Returns (poses, residuals, evaluations).
+        """
         m = self.model
         out = m.clip(np.array(poses, dtype=float))
         S = len(out)
         if self._groups is None:
             arrays = model_arrays(m)
             self._fk = lambda q: forward_centers(arrays, q)
-            ix, iy = m.index("root_x"), m.index("root_y")
+            ix, iy = m.index('root_x'), m.index('root_y')
             offsets = np.zeros((len(_ROOT_OFFSETS) ** 2, m.dof))
             offsets[:, [ix, iy]] = list(itertools.product(_ROOT_OFFSETS, _ROOT_OFFSETS))
             self._groups = [(None, offsets, False)] + [
-                (np.array([m.index(j) for j in names]), values, "leg" in g)
-                for g, (names, values) in POSTURE_GROUPS.items()]
+                (np.array([m.index(j) for j in names]), values, 'leg' in g)
+                for g, (names, values) in POSTURE_GROUPS.items()
+            ]
         spent = 0
         best = evaluator.evaluate(out)
         spent += S
@@ -276,8 +353,12 @@ class PoseEstimator:
                     cands[:, :G] += values[None]
                 else:
                     cands[:, :G, joints] = values[None]
-                if feet:  # the changed options only: "unchanged" must stay the very pose, off the floor or not
-                    cands[:, :G] = on_floor(m, cands[:, :G].reshape(S * G, -1), self._fk).reshape(S, G, -1)
+                # the changed options only: "unchanged" must stay the very pose, off the floor or
+                # not
+                if feet:
+                    cands[:, :G] = on_floor(m, cands[:, :G].reshape(S * G, -1), self._fk).reshape(
+                        S, G, -1
+                    )
                 cands = m.clip(cands.reshape(S * (G + 1), -1))
                 r = evaluator.evaluate(cands).reshape(S, G + 1)
                 spent += S * (G + 1)
@@ -287,56 +368,86 @@ class PoseEstimator:
         return out, best, spent
 
     # ------------------------------------------------------------------ estimation
-    def estimate(self, silhouettes, truth: np.ndarray | None = None, mode: str | None = None) -> Estimate:
-        """Estimate the pose for one set of silhouettes (one boolean mask per camera, working resolution)."""
+    def estimate(
+        self, silhouettes, truth: np.ndarray | None = None, mode: str | None = None
+    ) -> Estimate:
+        """
+        Estimate the pose for one set of silhouettes.
+
+        (one boolean mask per camera, working resolution).
+        """
         t0 = time.perf_counter()
         cfg = self.config
         mode = mode or cfg.mode
         if len(silhouettes) != len(self.rig):
-            raise ValueError(f"expected {len(self.rig)} silhouettes (cameras {', '.join(self.rig.names)}), "
-                             f"got {len(silhouettes)}")
+            raise ValueError(
+                f'expected {len(self.rig)} silhouettes (cameras {", ".join(self.rig.names)}), '
+                f'got {len(silhouettes)}'
+            )
         w, h = cfg.resolution
         for cam, s in zip(self.rig, silhouettes):
             if s.shape[:2] != (h, w):
-                raise ValueError(f"silhouette of camera {cam.name} is {s.shape[1]}x{s.shape[0]}, expected {w}x{h}")
+                raise ValueError(
+                    f'silhouette of camera {cam.name} is {s.shape[1]}x{s.shape[0]}, expected '
+                    f'{w}x{h}'
+                )
         need = cfg.min_silhouette_pixels
         seen = sum(int(np.count_nonzero(s)) >= need for s in silhouettes)
         if seen < 2:
-            # Also in tracking mode: annealing against empty images would only drift from a stale pose.
-            raise SilhouetteMissing(f"need a silhouette of at least {need} pixels in two cameras to locate the "
-                                    f"person, got {seen}")
+            # Also in tracking mode: annealing against empty images would only drift from a stale
+            # pose.
+            raise SilhouetteMissing(
+                f'need a silhouette of at least {need} pixels in two cameras to locate the '
+                f'person, got {seen}'
+            )
         self.evaluator.set_observation(silhouettes)
         anneal_cfg = cfg.anneal
         T0 = None
-        if mode == "tracking" and self.previous is not None:
+        if mode == 'tracking' and self.previous is not None:
             start, extra = self.previous.copy(), 0
-            anneal_cfg = replace(anneal_cfg, step_scale=anneal_cfg.step_scale * cfg.tracking_step_scale)
+            anneal_cfg = replace(
+                anneal_cfg, step_scale=anneal_cfg.step_scale * cfg.tracking_step_scale
+            )
             T0 = cfg.tracking_start_temperature
-            # A second chain from the previous pose after the posture search, which re-finds a limb the last
-            # frames lost; on two cores it runs beside the first at no cost in wall time.
+            # A second chain from the previous pose after the posture search, which re-finds a limb
+            # the last frames lost; on two cores it runs beside the first at no cost in wall time.
             refined, _, extra = self.refine_posture(start[None], self.evaluator)
             starts = np.concatenate([start[None], refined])
         else:
             starts, extra = self.start_poses(silhouettes)
             start = starts[0]
-        annealer = Annealer(self.evaluator.evaluate, self.model.lower, self.model.upper, self.model.steps, anneal_cfg)
-        if mode == "tracking" and self.previous is not None and T0 is None:
+        annealer = Annealer(
+            self.evaluator.evaluate,
+            self.model.lower,
+            self.model.upper,
+            self.model.steps,
+            anneal_cfg,
+        )
+        if mode == 'tracking' and self.previous is not None and T0 is None:
             T0, n = annealer.auto_start_temperature(start)
             extra += n
             T0 *= cfg.tracking_temperature_factor
         if isinstance(self.evaluator, SilhouetteEvaluator):
-            chains = Chains(self.evaluator, self.model.lower, self.model.upper, self.model.steps, anneal_cfg, starts,
-                            seeds=[anneal_cfg.seed + i for i in range(len(starts))], start_temperature=T0)
+            chains = Chains(
+                self.evaluator,
+                self.model.lower,
+                self.model.upper,
+                self.model.steps,
+                anneal_cfg,
+                starts,
+                seeds=[anneal_cfg.seed + i for i in range(len(starts))],
+                start_temperature=T0,
+            )
             keep = np.arange(len(chains))
             at = cfg.prune_after_steps
-            # Successive halving: the chains still running go to `at` steps, the better half (by the lowest
-            # residual found so far) goes on, `at` doubles, until `survivors` are left; they run to their end.
-            # A chain resumes where it paused, so each result is exactly that chain's uninterrupted run and
-            # no step is paid twice.
+            # Successive halving: the chains still running go to `at` steps, the better half (by
+            # the lowest residual found so far) goes on, `at` doubles, until `survivors` are left;
+            # they run to their end. A chain resumes where it paused, so each result is exactly
+            # that chain's uninterrupted run and no step is paid twice.
             while at and len(keep) > cfg.survivors:
                 chains.advance(steps=at, chains=keep)
                 n = max(cfg.survivors, (len(keep) + 1) // 2)
-                keep = keep[np.argsort(chains.best_residuals()[keep], kind="stable")[:n]]
+                keep = keep[np.argsort(chains.best_residuals()[keep], kind='stable')[:n]]
                 at *= 2
             runs_trial = chains.results(np.setdiff1d(np.arange(len(chains)), keep))
             runs = chains.advance(chains=keep).results(keep)
@@ -344,32 +455,64 @@ class PoseEstimator:
             runs_trial = []
             runs = annealer.run_many(list(starts), start_temperature=T0)
         result = min(runs, key=lambda r: r.residual)
-        if (mode == "single" and cfg.turned_round_ratio > 0 and not self.turned_round_problem
-                and isinstance(self.evaluator, SilhouetteEvaluator)):
-            turned, n = self._turned_round(result, annealer, anneal_cfg, seed=anneal_cfg.seed + len(starts))
+        if (
+            mode == 'single'
+            and cfg.turned_round_ratio > 0
+            and not self.turned_round_problem
+            and isinstance(self.evaluator, SilhouetteEvaluator)
+        ):
+            turned, n = self._turned_round(
+                result, annealer, anneal_cfg, seed=anneal_cfg.seed + len(starts)
+            )
             extra += n
             if turned is not None:
                 runs.append(turned)
                 if turned.residual < cfg.turned_round_gain * result.residual:
                     result, start = turned, turned.trace[0][2]
         extra += sum(r.evaluations for r in runs + runs_trial) - result.evaluations
-        computed_extra = sum(r.computed_evaluations for r in runs + runs_trial) - result.computed_evaluations
+        computed_extra = (
+            sum(r.computed_evaluations for r in runs + runs_trial) - result.computed_evaluations
+        )
         self.previous = result.pose.copy()
         kp = self.model.keypoints_of(result.pose)[0]
-        pos = float(self.model.positional_residual_cm(result.pose, truth)[0]) if truth is not None else None
-        return Estimate(result.pose, result.residual, kp, start, result.evaluations + extra,
-                        result.computed_evaluations + extra + computed_extra, result.temperature_steps, result.start_temperature,
-                        time.perf_counter() - t0, mode, result, pos)
+        pos = (
+            float(self.model.positional_residual_cm(result.pose, truth)[0])
+            if truth is not None
+            else None
+        )
+        return Estimate(
+            result.pose,
+            result.residual,
+            kp,
+            start,
+            result.evaluations + extra,
+            result.computed_evaluations + extra + computed_extra,
+            result.temperature_steps,
+            result.start_temperature,
+            time.perf_counter() - t0,
+            mode,
+            result,
+            pos,
+        )
 
-    def _turned_round(self, winner: AnnealResult, annealer: Annealer, anneal_cfg: AnnealConfig, seed: int):
-        """Front and back are what silhouettes tell apart worst, and a chain seldom turns a person round by
-        itself. So the winner turned round is scored (after the posture search); if it comes within
-        ``turned_round_ratio`` of the winner, one chain refines it from there, at the tracking mode's lower
-        start temperature and finer steps (it starts near a fit). Returns (that chain's result or None, the
-        evaluations spent outside it)."""
+    def _turned_round(
+        self, winner: AnnealResult, annealer: Annealer, anneal_cfg: AnnealConfig, seed: int
+    ):
+        """
+        Try the winner turned round.
+
+        Front and back are what silhouettes tell apart worst, and a chain seldom turns a person
+        round by itself. So the winner turned round is scored (after the posture search); if it
+        comes within ``turned_round_ratio`` of the winner, one chain refines it from there, at the tracking
+        mode's lower start temperature and finer steps (it starts near a fit). Returns (that
+        chain's result or None, the evaluations spent outside it).
+        """
         cfg = self.config
-        # Elbows and knees cannot bend the other way, so the turned pose's limbs get the posture search first.
-        turned, res, spent = self.refine_posture(self.model.turned_round(winner.pose)[None], self.evaluator)
+        # Elbows and knees cannot bend the other way, so the turned pose's limbs get the posture
+        # search first.
+        turned, res, spent = self.refine_posture(
+            self.model.turned_round(winner.pose)[None], self.evaluator
+        )
         pose = turned[0]
         if float(res[0]) > cfg.turned_round_ratio * winner.residual:
             return None, spent
@@ -379,16 +522,31 @@ class PoseEstimator:
         else:
             T0 = cfg.tracking_start_temperature
         refine = replace(anneal_cfg, step_scale=anneal_cfg.step_scale * cfg.tracking_step_scale)
-        run = Chains(self.evaluator, self.model.lower, self.model.upper, self.model.steps, refine, pose[None],
-                     seeds=[seed], start_temperature=T0).advance().results()[0]
+        run = (
+            Chains(
+                self.evaluator,
+                self.model.lower,
+                self.model.upper,
+                self.model.steps,
+                refine,
+                pose[None],
+                seeds=[seed],
+                start_temperature=T0,
+            )
+            .advance()
+            .results()[0]
+        )
         return run, spent + n
 
 
 def warmup() -> float:
-    """Compile (or load from numba's on-disk cache) every kernel a pose estimate runs: the evaluator's, and the
-    compiled annealing chains for one and for several chains. A tiny problem, a fraction of a second once
-    cached; the first time after an install it is the whole compile (tens of seconds on a small CPU).
-    Returns the seconds it took."""
+    """
+    Compile (or load from numba's on-disk cache) every kernel a pose estimate runs.
+
+    The evaluator's, and the compiled annealing chains for one and for several chains. A tiny
+    problem, a fraction of a second once cached; the first time after an install it is the whole
+    compile (tens of seconds on a small CPU). Returns the seconds it took.
+    """
     from silpose_ros.core.cameras import default_rig
     from silpose_ros.core.evaluator import warmup as warmup_evaluator
     from silpose_ros.core.raster import render_pose
@@ -397,10 +555,18 @@ def warmup() -> float:
     warmup_evaluator()
     model = AvatarModel.load()
     rig = default_rig()
-    cfg = EstimatorConfig(resolution=START_RESOLUTION, anneal=AnnealConfig(nover=0.5, nlimit=0.5, seed=0,
-                                                                           max_temperature_steps=2),
-                          restarts=3, heading_candidates=3, prune_after_steps=1, survivors=2)
+    cfg = EstimatorConfig(
+        resolution=START_RESOLUTION,
+        anneal=AnnealConfig(nover=0.5, nlimit=0.5, seed=0, max_temperature_steps=2),
+        restarts=3,
+        heading_candidates=3,
+        prune_after_steps=1,
+        survivors=2,
+    )
     est = PoseEstimator(rig, model, cfg)
     est.estimate(render_pose(rig.at_resolution(START_RESOLUTION), model, model.default_pose))
-    est.estimate(render_pose(rig.at_resolution(START_RESOLUTION), model, model.default_pose), mode="tracking")
+    est.estimate(
+        render_pose(rig.at_resolution(START_RESOLUTION), model, model.default_pose),
+        mode='tracking',
+    )
     return time.perf_counter() - t0

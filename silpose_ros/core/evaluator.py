@@ -1,39 +1,63 @@
-"""The fast silhouette evaluator: the annealer's hot loop. numba on the CPU; no masks, no OpenGL.
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
 
-For a batch of poses it returns the pooled silhouette residual ``|r XOR s| / |r OR s|`` (the reading of Eq. 1 in
-:func:`silpose_ros.core.residual.silhouette_residual`) against the observed silhouettes set with
-:meth:`SilhouetteEvaluator.set_observation`. Method (DESIGN.md, "What measurements here showed"):
-
-1. Forward kinematics inside numba from flat arrays taken from the :class:`~silpose_ros.core.avatar.AvatarModel`
-   (the same arithmetic as ``AvatarModel.forward``; a test holds them equal to 1e-9).
-2. Per camera, each tapered capsule's two spheres are projected to discs. **Approximation:** a sphere of radius
-   ``r`` at camera-frame depth ``z`` becomes the disc centred at the projection of the sphere centre with radius
-   ``f r / z``. The exact outline is an ellipse, stretched away from the principal point by about ``1/cos`` of
-   the viewing angle and slightly shifted outwards. The disc always lies inside that ellipse, so the evaluator
-   never covers a pixel the exact silhouette lacks; against the pixel-exact :mod:`silpose_ros.core.raster`, with
-   plausible poses in the default rig, it misses 0.6-1.0 % of the silhouette area on average and at most about
-   2 % (residuals differ by 0.002-0.003 on average, at most 0.02; see test/test_evaluator.py). The capsule's
-   outline is then taken as the convex hull of the two discs (exact for
-   the true ellipses, since perspective maps the hull of the spheres to the hull of their outlines).
-   A part with a sphere closer than ``ZNEAR`` to the camera plane (or behind it) is skipped in that camera: its
-   outline is unbounded there, and skipping keeps the residual finite and defined.
-3. For every image row the hull covers one interval: the union of the two disc chords and the points where the
-   row meets the two outer tangent segments (or just the bigger disc when one disc contains the other). A pixel
-   is covered iff its centre is inside: columns ``ceil(xl)..floor(xr)`` of rows ``ceil(ymin)..floor(ymax)``,
-   clipped to the image. The intervals of all parts in a row are sorted and merged.
-4. ``|s|`` is the sum of merged interval lengths, ``|r AND s|`` comes from per-row prefix sums of the observed
-   mask, and ``|r|`` is known once per observation; the residual is pooled over all cameras.
-
-Cameras with skew or ``fx != fy`` are handled: the hull is computed in isotropic coordinates in which rows stay
-rows, then mapped to columns by an affine function per row.
-
-Batches of at least ``PARALLEL_MIN_BATCH`` poses may be split over numba's threads; per range of batch sizes the
-evaluator times both ways and keeps the faster (see ``_ThreadChoice``), because on busy cores a thread team can
-stall for a scheduler time slice. Results are bit-identical either way.
-
-Compiled functions are cached on disk (numba ``cache=True``), so only the first import on a machine pays the
-compile (a few seconds); :func:`warmup` triggers it up front.
 """
+The fast silhouette evaluator: the annealer's hot loop.
+
+numba on the CPU; no masks, no OpenGL.
+
+For a batch of poses it returns the pooled silhouette residual ``|r XOR s| / |r OR s|`` (the
+reading of Eq. 1 in :func:`silpose_ros.core.residual.silhouette_residual`) against the observed
+silhouettes set with :meth:`SilhouetteEvaluator.set_observation`. Method (DESIGN.md, "What
+measurements here showed"):
+
+1. Forward kinematics inside numba from flat arrays taken from the
+   :class:`~silpose_ros.core.avatar.AvatarModel` (the same arithmetic as ``AvatarModel.forward``; a
+   test holds them equal to 1e-9).
+2. Per camera, each tapered capsule's two spheres are projected to discs. **Approximation:** a
+   sphere of radius ``r`` at camera-frame depth ``z`` becomes the disc centred at the projection of
+   the sphere centre with radius ``f r / z``. The exact outline is an ellipse, stretched away from
+   the principal point by about ``1/cos`` of the viewing angle and slightly shifted outwards. The
+   disc always lies inside that ellipse, so the evaluator never covers a pixel the exact silhouette
+   lacks; against the pixel-exact :mod:`silpose_ros.core.raster`, with plausible poses in the
+   default rig, it misses 0.6-1.0 % of the silhouette area on average and at most about 2 %
+   (residuals differ by 0.002-0.003 on average, at most 0.02; see test/test_evaluator.py). The
+   capsule's outline is then taken as the convex hull of the two discs (exact for the true
+   ellipses, since perspective maps the hull of the spheres to the hull of their outlines). A part
+   with a sphere closer than ``ZNEAR`` to the camera plane (or behind it) is skipped in that
+   camera: its outline is unbounded there, and skipping keeps the residual finite and defined.
+3. For every image row the hull covers one interval: the union of the two disc chords and the
+   points where the row meets the two outer tangent segments (or just the bigger disc when one disc
+   contains the other). A pixel is covered iff its centre is inside: columns
+   ``ceil(xl)..floor(xr)`` of rows ``ceil(ymin)..floor(ymax)``, clipped to the image. The intervals
+   of all parts in a row are sorted and merged.
+4. ``|s|`` is the sum of merged interval lengths, ``|r AND s|`` comes from per-row prefix sums of
+   the observed mask, and ``|r|`` is known once per observation; the residual is pooled over all
+   cameras.
+
+Cameras with skew or ``fx != fy`` are handled: the hull is computed in isotropic coordinates in
+which rows stay rows, then mapped to columns by an affine function per row.
+
+Batches of at least ``PARALLEL_MIN_BATCH`` poses may be split over numba's threads; per range of
+batch sizes the evaluator times both ways and keeps the faster (see ``_ThreadChoice``), because on
+busy cores a thread team can stall for a scheduler time slice. Results are bit-identical either
+way.
+
+Compiled functions are cached on disk (numba ``cache=True``), so only the first import on a machine
+pays the compile (a few seconds); :func:`warmup` triggers it up front.
+"""
+
 from __future__ import annotations
 
 import math
@@ -42,23 +66,25 @@ import time
 from typing import Sequence
 
 import numba
-import numpy as np
 from numba import njit, prange
-
+import numpy as np
 from silpose_ros.core.avatar import AvatarModel
 from silpose_ros.core.cameras import Rig
 
-# Metres. Parts with a sphere nearer than this to the camera plane are skipped in that camera (see module doc).
+
+# Metres. Parts with a sphere nearer than this to the camera plane are skipped in that camera (see
+# module doc).
 ZNEAR = 0.01
-# Below this many poses one thread does the work: starting the thread team costs more than it saves.
+# Below this many poses one thread does the work: starting the thread team costs more than it
+# saves.
 PARALLEL_MIN_BATCH = 4
 
-# No 'nnan'/'ninf': the kernels rely on comparisons behaving with large sentinels and skip degenerate parts
-# by explicit tests, which those flags would let LLVM assume away.
-_FM = {"nsz", "arcp", "contract", "afn", "reassoc"}
+# No 'nnan'/'ninf': the kernels rely on comparisons behaving with large sentinels and skip
+# degenerate parts by explicit tests, which those flags would let LLVM assume away.
+_FM = {'nsz', 'arcp', 'contract', 'afn', 'reassoc'}
 _BIG = 1e30
-# Pixels. A disc reaching beyond this is treated like one behind the camera; only a sphere almost touching the
-# camera plane, or a pose far outside any limit, gets there.
+# Pixels. A disc reaching beyond this is treated like one behind the camera; only a sphere almost
+# touching the camera plane, or a pose far outside any limit, gets there.
 _FAR = 1e8
 
 # Layout of the packed per-camera float row (see _camera_rows).
@@ -66,14 +92,18 @@ _CAM_R, _CAM_T, _CAM_FY, _CAM_CY, _CAM_CX, _CAM_A, _CAM_B, _CAM_C = 0, 9, 12, 13
 _CAM_FLOATS = 18
 
 
-# ---------------------------------------------------------------------------------------------- kernels
+# ----------------------------------------------------------------------------------------------
+# kernels
 @njit(cache=True, fastmath=_FM, nogil=True)
 def _fk(q, jint, jflt, plink, pflt, Rl, pl, cen):
-    """Forward kinematics of one pose into ``cen`` (P, 2, 3). Link 0 is the world; joint j's child is link j+1.
+    """
+    Forward kinematics of one pose into ``cen`` (P, 2, 3).
 
-    ``jint[j] = (parent link, type)`` with type 0 revolute, 1 prismatic; ``jflt[j] = origin(3), axis(3)``;
-    ``pflt[k] = a(3), b(3)`` in the frame of link ``plink[k]``. Mirrors AvatarModel.forward operation by
-    operation so the two agree to rounding.
+    Link 0 is the world; joint j's child is link j+1.
+
+    ``jint[j] = (parent link, type)`` with type 0 revolute, 1 prismatic;
+    ``jflt[j] = origin(3), axis(3)``; ``pflt[k] = a(3), b(3)`` in the frame of link ``plink[k]``.
+    Mirrors AvatarModel.forward operation by operation so the two agree to rounding.
     """
     for r in range(3):
         pl[0, r] = 0.0
@@ -117,16 +147,21 @@ def _fk(q, jint, jflt, plink, pflt, Rl, pl, cen):
         for e in range(2):
             a0, a1, a2 = pflt[k, 3 * e], pflt[k, 3 * e + 1], pflt[k, 3 * e + 2]
             for r in range(3):
-                cen[k, e, r] = pl[li, r] + (Rl[li, r, 0] * a0 + Rl[li, r, 1] * a1 + Rl[li, r, 2] * a2)
+                cen[k, e, r] = pl[li, r] + (
+                    Rl[li, r, 0] * a0 + Rl[li, r, 1] * a1 + Rl[li, r, 2] * a2
+                )
 
 
 @njit(cache=True, fastmath=_FM, nogil=True)
 def _camera_rows(cen, rad, cam, W, H, buf, fl, fr):
-    """Covered column intervals of every part in one camera, inserted into the row lists of ``buf``.
+    """
+    Covered column intervals of every part in one camera, inserted into the row lists of ``buf``.
 
-    ``buf[y, 0]`` is the number of intervals in row y and ``buf[y, 1:n + 1]`` the intervals, each packed as
-    ``start << 32 | end`` (inclusive columns) and kept sorted, so a row is one cache line and one compare orders
-    two intervals. Returns the (first, last) row touched, first > last if none."""
+    ``buf[y, 0]`` is the number of intervals in row y and ``buf[y, 1:n + 1]`` the intervals, each
+    packed as ``start << 32 | end`` (inclusive columns) and kept sorted, so a row is one cache line
+    and one compare orders two intervals. Returns the (first, last) row touched, first > last if
+    none.
+    """
     fy, cy, A, B, Cc = cam[_CAM_FY], cam[_CAM_CY], cam[_CAM_A], cam[_CAM_B], cam[_CAM_C]
     cx = cam[_CAM_CX]
     wmax = W - 1.0
@@ -134,17 +169,26 @@ def _camera_rows(cen, rad, cam, W, H, buf, fl, fr):
     ylo_all = H
     yhi_all = -1
     for k in range(cen.shape[0]):
-        # Project both spheres: X isotropic (fy-scaled) so discs stay discs; Y is the pixel row coordinate.
-        zs0 = cam[6] * cen[k, 0, 0] + cam[7] * cen[k, 0, 1] + cam[8] * cen[k, 0, 2] + cam[_CAM_T + 2]
-        zs1 = cam[6] * cen[k, 1, 0] + cam[7] * cen[k, 1, 1] + cam[8] * cen[k, 1, 2] + cam[_CAM_T + 2]
+        # Project both spheres: X isotropic (fy-scaled) so discs stay discs; Y is the pixel row
+        # coordinate.
+        zs0 = (
+            cam[6] * cen[k, 0, 0] + cam[7] * cen[k, 0, 1] + cam[8] * cen[k, 0, 2] + cam[_CAM_T + 2]
+        )
+        zs1 = (
+            cam[6] * cen[k, 1, 0] + cam[7] * cen[k, 1, 1] + cam[8] * cen[k, 1, 2] + cam[_CAM_T + 2]
+        )
         r1 = rad[k, 0]
         r2 = rad[k, 1]
         if zs0 - r1 < ZNEAR or zs1 - r2 < ZNEAR:
             continue
         xs0 = cam[0] * cen[k, 0, 0] + cam[1] * cen[k, 0, 1] + cam[2] * cen[k, 0, 2] + cam[_CAM_T]
-        ys0 = cam[3] * cen[k, 0, 0] + cam[4] * cen[k, 0, 1] + cam[5] * cen[k, 0, 2] + cam[_CAM_T + 1]
+        ys0 = (
+            cam[3] * cen[k, 0, 0] + cam[4] * cen[k, 0, 1] + cam[5] * cen[k, 0, 2] + cam[_CAM_T + 1]
+        )
         xs1 = cam[0] * cen[k, 1, 0] + cam[1] * cen[k, 1, 1] + cam[2] * cen[k, 1, 2] + cam[_CAM_T]
-        ys1 = cam[3] * cen[k, 1, 0] + cam[4] * cen[k, 1, 1] + cam[5] * cen[k, 1, 2] + cam[_CAM_T + 1]
+        ys1 = (
+            cam[3] * cen[k, 1, 0] + cam[4] * cen[k, 1, 1] + cam[5] * cen[k, 1, 2] + cam[_CAM_T + 1]
+        )
         iz0 = fy / zs0
         iz1 = fy / zs1
         X1 = xs0 * iz0 + cx
@@ -157,8 +201,16 @@ def _camera_rows(cen, rad, cam, W, H, buf, fl, fr):
         yhi = max(Y1 + R1, Y2 + R2)
         xlo = min(X1 - R1, X2 - R2)
         xhi = max(X1 + R1, X2 + R2)
-        # Written so that NaN fails it too: nothing non-finite or absurdly far reaches an int conversion.
-        if not (yhi >= 0.0 and ylo <= H - 1.0 and ylo > -_FAR and yhi < _FAR and xlo > -_FAR and xhi < _FAR):
+        # Written so that NaN fails it too: nothing non-finite or absurdly far reaches an int
+        # conversion.
+        if not (
+            yhi >= 0.0
+            and ylo <= H - 1.0
+            and ylo > -_FAR
+            and yhi < _FAR
+            and xlo > -_FAR
+            and xhi < _FAR
+        ):
             continue
         bmin = min(B * ylo, B * yhi)
         bmax = max(B * ylo, B * yhi)
@@ -205,8 +257,8 @@ def _camera_rows(cen, rad, cam, W, H, buf, fl, fr):
                 sa2, sb2 = min(ay, by), max(ay, by)
         R1s = R1 * R1
         R2s = R2 * R2
-        # Two passes: the first has no branches, so LLVM vectorises it (sqrt included); the second, scalar,
-        # inserts the non-empty intervals keeping each row sorted by start.
+        # Two passes: the first has no branches, so LLVM vectorises it (sqrt included); the second,
+        # scalar, inserts the non-empty intervals keeping each row sorted by start.
         nrow = iy1 - iy0 + 1
         for i in range(nrow):
             y = float(iy0 + i)
@@ -230,8 +282,9 @@ def _camera_rows(cen, rad, cam, W, H, buf, fl, fr):
             ok = (y >= sa2) & (y <= sb2)
             lo = min(lo, x if ok else _BIG)
             hi = max(hi, x if ok else -_BIG)
-            # Clamped to [-1, W] before rounding: a row the part misses by rounding (lo, hi still at the
-            # sentinels) comes out as the empty interval [W, -1], and no float beyond int range is ever converted.
+            # Clamped to [-1, W] before rounding: a row the part misses by rounding (lo, hi still
+            # at the sentinels) comes out as the empty interval [W, -1], and no float beyond int
+            # range is ever converted.
             fl[i] = np.ceil(min(max(A * lo + B * y + Cc, 0.0), wf))
             fr[i] = np.floor(max(min(A * hi + B * y + Cc, wmax), -1.0))
         for i in range(nrow):
@@ -255,7 +308,11 @@ def _camera_rows(cen, rad, cam, W, H, buf, fl, fr):
 
 @njit(cache=True, fastmath=_FM, nogil=True)
 def _count_rows(pref, y0, y1, buf):
-    """Merge each row's sorted intervals; return (|s|, |r AND s|) and clear the row lists for the next camera."""
+    """
+    Merge each row's sorted intervals.
+
+    Return (|s|, |r AND s|) and clear the row lists for the next camera.
+    """
     ns = 0
     nrs = 0
     for iy in range(y0, y1 + 1):
@@ -285,8 +342,12 @@ def _count_rows(pref, y0, y1, buf):
 
 @njit(cache=True, nogil=True)
 def kernel_scratch(jint, plink, hmax):
-    """Working memory of the per-pose kernels, one set per thread: link rotations and positions, sphere centres,
-    and per image row the span list (count, then packed (left, right) keys) with the spans' edges."""
+    """
+    Working memory of the per-pose kernels, one set per thread.
+
+    Link rotations and positions, sphere centres, and per image row the span list (count, then
+    packed (left, right) keys) with the spans' edges.
+    """
     nlinks = jint.shape[0] + 1
     nparts = plink.shape[0]
     Rl = np.empty((nlinks, 3, 3))
@@ -299,10 +360,17 @@ def kernel_scratch(jint, plink, hmax):
 
 
 @njit(cache=True, fastmath=_FM, nogil=True)
-def residual_kernel(q, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr):
-    """The silhouette residual (1 - IoU pooled over the cameras) of one pose ``q`` against the observation
-    (``pref`` row prefix sums, ``nr`` observed pixels), in the scratch memory of :func:`kernel_scratch`. The one
-    per-pose energy: the evaluator's batches and the compiled annealing chains (anneal_kernel) both call it."""
+def residual_kernel(
+    q, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr
+):
+    """
+    Return the silhouette residual.
+
+    (1 - IoU pooled over the cameras) of one pose ``q`` against the observation (``pref`` row
+    prefix sums, ``nr`` observed pixels), in the scratch memory of :func:`kernel_scratch`. The one
+    per-pose energy: the evaluator's batches and the compiled annealing chains (anneal_kernel) both
+    call it.
+    """
     _fk(q, jint, jflt, plink, pflt, Rl, pl, cen)
     ns = 0
     nrs = 0
@@ -317,10 +385,14 @@ def residual_kernel(q, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, p
 
 @njit(cache=True, fastmath=_FM, nogil=True)
 def _eval_range(Q, lo, hi, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, out):
-    """Residuals of poses Q[lo:hi] into out[lo:hi], with scratch memory of its own (one call per thread).
+    """
+    Residuals of poses Q[lo:hi] into out[lo:hi], with scratch memory of its own.
 
-    Returns how many poses were not finite (their residual is NaN); checking here is cheaper than a numpy pass
-    in the caller, which matters for the annealer's small batches."""
+    (one call per thread).
+
+    Returns how many poses were not finite (their residual is NaN); checking here is cheaper than a
+    numpy pass in the caller, which matters for the annealer's small batches.
+    """
     Rl, pl, cen, buf, fl, fr = kernel_scratch(jint, plink, pref.shape[1])
     bad = 0
     for i in range(lo, hi):
@@ -331,7 +403,9 @@ def _eval_range(Q, lo, hi, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, o
             out[i] = np.nan
             bad += 1
             continue
-        out[i] = residual_kernel(Q[i], jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr)
+        out[i] = residual_kernel(
+            Q[i], jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr
+        )
     return bad
 
 
@@ -345,14 +419,31 @@ def _evaluate_parallel(Q, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, ou
     n = Q.shape[0]
     bad = 0
     for c in prange(nchunks):
-        bad += _eval_range(Q, c * n // nchunks, (c + 1) * n // nchunks, jint, jflt, plink, pflt, rad, cams, dims,
-                           pref, nr, out)
+        bad += _eval_range(
+            Q,
+            c * n // nchunks,
+            (c + 1) * n // nchunks,
+            jint,
+            jflt,
+            plink,
+            pflt,
+            rad,
+            cams,
+            dims,
+            pref,
+            nr,
+            out,
+        )
     return bad
 
 
 @njit(cache=True, nogil=True)
 def _paint(q, jint, jflt, plink, pflt, rad, cams, dims, masks):
-    """The evaluator's coverage of one pose as masks (C, Hmax, Wmax) uint8: the same rows as in evaluation."""
+    """
+    Paint the evaluator's coverage of one pose as masks (C, Hmax, Wmax) uint8.
+
+    The same rows as in evaluation.
+    """
     Rl, pl, cen, buf, fl, fr = kernel_scratch(jint, plink, masks.shape[1])
     _fk(q, jint, jflt, plink, pflt, Rl, pl, cen)
     for c in range(cams.shape[0]):
@@ -373,32 +464,50 @@ def _fk_batch(Q, jint, jflt, plink, pflt, out):
         _fk(Q[i], jint, jflt, plink, pflt, Rl, pl, out[i])
 
 
-# ---------------------------------------------------------------------------------------------- packing
+# ----------------------------------------------------------------------------------------------
+# packing
 def model_arrays(model: AvatarModel) -> dict[str, np.ndarray]:
-    """The model as flat arrays for the kernels: jint (J, 2), jflt (J, 6), plink (P,), pflt (P, 6), rad (P, 2)."""
+    """
+    Return the model as flat arrays for the kernels.
+
+    Jint (J, 2), jflt (J, 6), plink (P,), pflt (P, 6), rad (P, 2).
+    """
     link_index = {model.world_frame: 0}
     for j, joint in enumerate(model.joints):
         link_index[joint.child] = j + 1
-    jint = np.array([[link_index[j.parent], 0 if j.type == "revolute" else 1] for j in model.joints],
-                    dtype=np.int64).reshape(-1, 2)
-    jflt = np.array([np.concatenate([j.origin, j.axis]) for j in model.joints], dtype=np.float64).reshape(-1, 6)
+    jint = np.array(
+        [[link_index[j.parent], 0 if j.type == 'revolute' else 1] for j in model.joints],
+        dtype=np.int64,
+    ).reshape(-1, 2)
+    jflt = np.array(
+        [np.concatenate([j.origin, j.axis]) for j in model.joints], dtype=np.float64
+    ).reshape(-1, 6)
     plink = np.array([link_index[p.link] for p in model.parts], dtype=np.int64)
-    pflt = np.array([np.concatenate([p.a[:3], p.b[:3]]) for p in model.parts], dtype=np.float64).reshape(-1, 6)
+    pflt = np.array(
+        [np.concatenate([p.a[:3], p.b[:3]]) for p in model.parts], dtype=np.float64
+    ).reshape(-1, 6)
     rad = np.ascontiguousarray(model.radii, dtype=np.float64).reshape(-1, 2)
-    return {"jint": jint, "jflt": jflt, "plink": plink, "pflt": pflt, "rad": rad}
+    return {'jint': jint, 'jflt': jflt, 'plink': plink, 'pflt': pflt, 'rad': rad}
 
 
 def camera_arrays(rig: Rig) -> tuple[np.ndarray, np.ndarray]:
-    """Per camera: floats (C, 18) = R (9), t (3), fy, cy, cx, A, B, Cc with column u = A X + B Y + Cc for
-    isotropic X = fy x/z + cx and row Y = v; ints (C, 2) = width, height."""
+    """
+    Per camera: floats (C, 18) = R (9), t.
+
+    (3), fy, cy, cx, A, B, Cc with column u = A X + B Y + Cc for isotropic X = fy x/z + cx and row
+    Y = v; ints (C, 2) = width, height.
+    """
     cams = np.zeros((len(rig), _CAM_FLOATS))
     dims = np.zeros((len(rig), 2), dtype=np.int64)
     for i, cam in enumerate(rig):
         K = np.asarray(cam.K, dtype=np.float64)
         fx, s, cx, fy, cy = K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2]
         if not (fx > 0 and fy > 0 and K[1, 0] == 0 and np.allclose(K[2], [0, 0, 1])):
-            raise ValueError(f"camera {cam.name!r}: K must be upper triangular with fx, fy > 0 and last row 0 0 1, "
-                             f"got {K.tolist()}")
+            raise ValueError(
+                f'camera {cam.name!r}: K must be upper triangular with fx, fy > 0 and last row 0 '
+                '0 1, '
+                f'got {K.tolist()}'
+            )
         A = fx / fy
         B = s / fy
         cams[i, _CAM_R:_CAM_R + 9] = np.asarray(cam.R, dtype=np.float64).reshape(9)
@@ -410,23 +519,34 @@ def camera_arrays(rig: Rig) -> tuple[np.ndarray, np.ndarray]:
 
 
 def forward_centers(model_or_arrays, poses: np.ndarray) -> np.ndarray:
-    """The kernels' forward kinematics: (N, D) poses -> (N, P, 2, 3) sphere centres (for tests)."""
-    arr = model_arrays(model_or_arrays) if isinstance(model_or_arrays, AvatarModel) else model_or_arrays
+    """
+    Return the kernels' forward kinematics.
+
+    (N, D) poses -> (N, P, 2, 3) sphere centres (for tests).
+    """
+    arr = (
+        model_arrays(model_or_arrays)
+        if isinstance(model_or_arrays, AvatarModel)
+        else model_or_arrays
+    )
     Q = np.ascontiguousarray(np.atleast_2d(poses), dtype=np.float64)
-    out = np.empty((Q.shape[0], arr["plink"].shape[0], 2, 3))
-    _fk_batch(Q, arr["jint"], arr["jflt"], arr["plink"], arr["pflt"], out)
+    out = np.empty((Q.shape[0], arr['plink'].shape[0], 2, 3))
+    _fk_batch(Q, arr['jint'], arr['jflt'], arr['plink'], arr['pflt'], out)
     return out
 
 
-# ---------------------------------------------------------------------------------------------- API
+# ----------------------------------------------------------------------------------------------
+# API
 class _ThreadChoice:
-    """Serial or parallel for one range of batch sizes: whichever was faster per pose lately.
+    """
+    Serial or parallel for one range of batch sizes: whichever was faster per pose lately.
 
-    A thread team only pays off when all its threads get a core at once. On a machine whose cores are busy with
-    other processes a worker can wait a whole scheduler time slice (milliseconds) while the caller waits for it
-    at the closing barrier, which turns a 100 us batch into 7 ms (measured on the shared 2-core development
-    machine). Both ways give identical results, so timing them and probing the slower one now and then, with
-    exponential back-off, keeps small batches fast on a quiet machine and on a busy one.
+    A thread team only pays off when all its threads get a core at once. On a machine whose cores
+    are busy with other processes a worker can wait a whole scheduler time slice (milliseconds)
+    while the caller waits for it at the closing barrier, which turns a 100 us batch into 7 ms
+    (measured on the shared 2-core development machine). Both ways give identical results, so
+    timing them and probing the slower one now and then, with exponential back-off, keeps small
+    batches fast on a quiet machine and on a busy one.
     """
 
     def __init__(self):
@@ -450,8 +570,9 @@ class _ThreadChoice:
         c = self.cost[parallel]
         before = None if None in self.cost else self.cost[1] < self.cost[0]
         if c is None or (parallel != before and seconds_per_pose < self.cost[before]):
-            # Good news about the slower way (the machine got quiet) is believed at once; if it was luck, the
-            # next slow calls of the new winner are large enough to turn the average back within a call or two.
+            # Good news about the slower way (the machine got quiet) is believed at once; if it was
+            # luck, the next slow calls of the new winner are large enough to turn the average back
+            # within a call or two.
             self.cost[parallel] = seconds_per_pose
         else:
             self.cost[parallel] = 0.75 * c + 0.25 * seconds_per_pose
@@ -466,18 +587,24 @@ class _ThreadChoice:
 
 
 class SilhouetteEvaluator:
-    """Pooled silhouette residuals of many poses against one set of observed silhouettes.
+    """
+    Pooled silhouette residuals of many poses against one set of observed silhouettes.
 
     ``rig`` must already be at the working resolution (any size, any number of cameras). Call
-    :meth:`set_observation` once per frame, then :meth:`evaluate` as often as needed. Thread safe for concurrent
-    ``evaluate`` calls on one observation (``set_observation`` swaps in new arrays atomically).
+    :meth:`set_observation` once per frame, then :meth:`evaluate` as often as needed. Thread safe
+    for concurrent ``evaluate`` calls on one observation (``set_observation`` swaps in new arrays
+    atomically).
     """
 
     def __init__(self, rig: Rig, model: AvatarModel, threads: int | None = None):
-        """``threads``: the most threads one evaluate() call uses (None: numba's current setting; 1: always on
-        the caller's thread, e.g. when several evaluators run side by side or the cores are busy)."""
+        """
+        ``threads``: the most threads one evaluate() call uses.
+
+        (None: numba's current setting; 1: always on the caller's thread, e.g. when several
+        evaluators run side by side or the cores are busy).
+        """
         if threads is not None and int(threads) < 1:
-            raise ValueError(f"threads must be None or >= 1, got {threads}")
+            raise ValueError(f'threads must be None or >= 1, got {threads}')
         self.threads = None if threads is None else int(threads)
         self.rig = rig
         self.model = model
@@ -486,8 +613,8 @@ class SilhouetteEvaluator:
         self._cams, self._dims = camera_arrays(rig)
         self._hmax = int(self._dims[:, 1].max())
         self._wmax = int(self._dims[:, 0].max())
-        # (row prefix sums (C, Hmax, Wmax + 1), |r|), replaced as one object so a concurrent evaluate() never
-        # pairs the prefix sums of one frame with the area of another.
+        # (row prefix sums (C, Hmax, Wmax + 1), |r|), replaced as one object so a concurrent
+        # evaluate() never pairs the prefix sums of one frame with the area of another.
         self._obs: tuple[np.ndarray, int] | None = None
         self._parallel_lock = threading.Lock()
         self._choices: dict[int, _ThreadChoice] = {}  # by batch size bit length
@@ -496,15 +623,22 @@ class SilhouetteEvaluator:
     def set_observation(self, masks: Sequence[np.ndarray]) -> None:
         """Observed silhouettes: one (H, W) mask per camera (bool or uint8, non-zero = person)."""
         if len(masks) != len(self.rig):
-            raise ValueError(f"set_observation: expected {len(self.rig)} masks (one per camera), got {len(masks)}")
+            raise ValueError(
+                f'set_observation: expected {len(self.rig)} masks (one per camera), got '
+                f'{len(masks)}'
+            )
         pref = np.zeros((len(self.rig), self._hmax, self._wmax + 1), dtype=np.int32)
         for i, (m, (w, h)) in enumerate(zip(masks, self._dims)):
             a = np.asarray(m)
             if a.shape != (h, w):
-                raise ValueError(f"set_observation: mask {i} ({self.rig[i].name}) must be {h}x{w} (H x W) like "
-                                 f"its camera, got shape {a.shape}")
+                raise ValueError(
+                    f'set_observation: mask {i} ({self.rig[i].name}) must be {h}x{w} (H x W) like '
+                    f'its camera, got shape {a.shape}'
+                )
             np.cumsum(a != 0, axis=1, dtype=np.int32, out=pref[i, :h, 1:w + 1])
-        nr = int(sum(int(pref[i, :h, w].sum(dtype=np.int64)) for i, (w, h) in enumerate(self._dims)))
+        nr = int(
+            sum(int(pref[i, :h, w].sum(dtype=np.int64)) for i, (w, h) in enumerate(self._dims))
+        )
         self._obs = (pref, nr)
 
     @property
@@ -512,12 +646,25 @@ class SilhouetteEvaluator:
         return self._obs is not None
 
     def kernel_arguments(self) -> tuple:
-        """(jint, jflt, plink, pflt, rad, cams, dims, pref, nr): what :func:`residual_kernel` takes besides the
-        pose and its scratch memory, for compiled callers such as the annealing chains."""
+        """
+        (jint, jflt, plink, pflt, rad, cams, dims, pref, nr).
+
+        What :func:`residual_kernel` takes besides the pose and its scratch memory, for compiled
+        callers such as the annealing chains.
+        """
         if self._obs is None:
-            raise RuntimeError("call set_observation(masks) first")
+            raise RuntimeError('call set_observation(masks) first')
         m = self._m
-        return (m["jint"], m["jflt"], m["plink"], m["pflt"], m["rad"], self._cams, self._dims, *self._obs)
+        return (
+            m['jint'],
+            m['jflt'],
+            m['plink'],
+            m['pflt'],
+            m['rad'],
+            self._cams,
+            self._dims,
+            *self._obs,
+        )
 
     @property
     def observed_area(self) -> int:
@@ -530,24 +677,41 @@ class SilhouetteEvaluator:
         if Q.ndim == 1:
             Q = Q[None]
         if Q.ndim != 2 or Q.shape[1] != self.dof:
-            raise ValueError(f"poses must have shape (N, {self.dof}), got {np.shape(poses)}")
+            raise ValueError(f'poses must have shape (N, {self.dof}), got {np.shape(poses)}')
         return np.ascontiguousarray(Q)
 
     def _not_finite(self, Q):
         i, j = np.argwhere(~np.isfinite(Q))[0]
-        return ValueError(f"poses must be finite; pose {i}, joint {self.model.joint_names[j]!r} is {Q[i, j]}")
+        return ValueError(
+            f'poses must be finite; pose {i}, joint {self.model.joint_names[j]!r} is {Q[i, j]}'
+        )
 
     def evaluate(self, poses: np.ndarray) -> np.ndarray:
-        """Residuals (N,) float64 in [0, 1] of poses (N, D); 0 where neither observation nor avatar covers a pixel."""
+        """
+        Residuals (N,) float64 in [0, 1] of poses (N, D).
+
+        0 where neither observation nor avatar covers a pixel.
+        """
         obs = self._obs
         if obs is None:
-            raise RuntimeError("evaluate: call set_observation(masks) first")
+            raise RuntimeError('evaluate: call set_observation(masks) first')
         Q = self._poses(poses)
         n = Q.shape[0]
         out = np.empty(n)
         m = self._m
-        args = (Q, m["jint"], m["jflt"], m["plink"], m["pflt"], m["rad"], self._cams, self._dims, obs[0],
-                obs[1], out)
+        args = (
+            Q,
+            m['jint'],
+            m['jflt'],
+            m['plink'],
+            m['pflt'],
+            m['rad'],
+            self._cams,
+            self._dims,
+            obs[0],
+            obs[1],
+            out,
+        )
         if n < PARALLEL_MIN_BATCH or self.threads == 1:
             bad = _evaluate_serial(*args)
         else:
@@ -558,14 +722,16 @@ class SilhouetteEvaluator:
 
     def _evaluate_batch(self, args, n) -> int:
         current = numba.get_num_threads()
-        threads = current if self.threads is None else min(self.threads, numba.config.NUMBA_NUM_THREADS)
+        threads = (
+            current if self.threads is None else min(self.threads, numba.config.NUMBA_NUM_THREADS)
+        )
         if threads <= 1:
             return _evaluate_serial(*args)
         choice = self._choices.get(n.bit_length())
         if choice is None:
             choice = self._choices.setdefault(n.bit_length(), _ThreadChoice())
-        # The lock keeps two Python threads from launching thread teams at once (the workqueue layer aborts on
-        # that); a caller that finds it taken simply computes on its own thread.
+        # The lock keeps two Python threads from launching thread teams at once (the workqueue
+        # layer aborts on that); a caller that finds it taken simply computes on its own thread.
         parallel = choice.pick() and self._parallel_lock.acquire(blocking=False)
         t0 = time.perf_counter()
         if parallel:
@@ -591,19 +757,40 @@ class SilhouetteEvaluator:
 
     # -------------------------------------------------------------- inspection
     def spans_masks(self, pose: np.ndarray) -> list[np.ndarray]:
-        """The coverage evaluate() counts for one pose, as one (H, W) bool mask per camera (tests, figures)."""
+        """
+        Return the coverage evaluate() counts for one pose, as one (H, W) bool mask per camera.
+
+        (tests, figures).
+        """
         q = self._poses(pose)
         if q.shape[0] != 1:
-            raise ValueError(f"spans_masks takes one pose of shape ({self.dof},), got shape {np.shape(pose)}")
+            raise ValueError(
+                f'spans_masks takes one pose of shape ({self.dof},), got shape {np.shape(pose)}'
+            )
         masks = np.zeros((len(self.rig), self._hmax, self._wmax), dtype=np.uint8)
         m = self._m
-        _paint(q[0], m["jint"], m["jflt"], m["plink"], m["pflt"], m["rad"], self._cams, self._dims, masks)
+        _paint(
+            q[0],
+            m['jint'],
+            m['jflt'],
+            m['plink'],
+            m['pflt'],
+            m['rad'],
+            self._cams,
+            self._dims,
+            masks,
+        )
         return [masks[i, :h, :w].astype(bool) for i, (w, h) in enumerate(self._dims)]
 
 
 def warmup() -> None:
-    """Compile (or load from the on-disk cache) every kernel now, on a tiny problem, instead of at first use."""
+    """
+    Compile (or load from the on-disk cache) every kernel now, on a tiny problem.
+
+    Instead of at first use.
+    """
     from silpose_ros.core.cameras import default_rig
+
     model = AvatarModel.load()
     ev = SilhouetteEvaluator(default_rig((80, 60)), model)
     ev.set_observation([np.zeros((60, 80), bool)] * len(ev.rig))

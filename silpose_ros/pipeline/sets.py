@@ -1,26 +1,49 @@
-"""Approximate-time synchronisation of N message streams (like message_filters' ApproximateTimeSynchronizer).
-No ROS here: stamps are integer nanoseconds, items are anything.
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Approximate-time synchronisation of N message streams.
+
+(like message_filters' ApproximateTimeSynchronizer). No ROS here: stamps are integer nanoseconds,
+items are anything.
 
 Contract:
-- Each stream keeps up to ``queue_size`` messages sorted by stamp; when full, the oldest is dropped.
-- A set holds exactly one message per stream and is emitted as soon as the oldest queued message of every
-  stream (the heads) lie within ``slop`` seconds of each other (max stamp - min stamp <= slop).
-- A head that cannot belong to any future set is dropped: when the heads span more than ``slop``, the oldest head
-  is too old for the stream with the newest head (whose later messages are newer still), so it goes.
-- Before emitting, a head is dropped as *superseded* when the next message of its own stream, already queued,
-  would make the set tighter. Matching is greedy otherwise (no waiting for future messages, hence no added
-  latency); with free-running cameras this can pair a looser set than the optimum when ``slop`` exceeds half the
-  frame period, but every emitted set still lies within ``slop``.
-- **Set stamp**: the stamp of the first stream in the configured order (``SyncSet.stamp``). It is an actual
-  input stamp, so downstream results can be matched to the images of that camera exactly.
-- Out-of-order stamps: a message older than the newest queued one of its stream is inserted in order and counted
-  (``out_of_order``). One not newer than the last message that left its queue is too late and is dropped
-  (``late``); an equal stamp to a queued one is dropped (``duplicate``). A jump back by more than
-  ``reset_on_jump_back`` seconds (a bag replayed in a loop, a simulator reset) clears every queue (``reset``)
-  and starts afresh.
+- Each stream keeps up to ``queue_size`` messages sorted by stamp; when full, the oldest is
+  dropped.
+- A set holds exactly one message per stream and is emitted as soon as the oldest queued message of
+  every stream (the heads) lie within ``slop`` seconds of each other (max stamp - min stamp <=
+  slop).
+- A head that cannot belong to any future set is dropped: when the heads span more than ``slop``,
+  the oldest head is too old for the stream with the newest head (whose later messages are newer
+  still), so it goes.
+- Before emitting, a head is dropped as *superseded* when the next message of its own stream,
+  already queued, would make the set tighter. Matching is greedy otherwise (no waiting for future
+  messages, hence no added latency); with free-running cameras this can pair a looser set than the
+  optimum when ``slop`` exceeds half the frame period, but every emitted set still lies within
+  ``slop``.
+- **Set stamp**: the stamp of the first stream in the configured order (``SyncSet.stamp``). It is
+  an actual input stamp, so downstream results can be matched to the images of that camera exactly.
+- Out-of-order stamps: a message older than the newest queued one of its stream is inserted in
+  order and counted (``out_of_order``). One not newer than the last message that left its queue is
+  too late and is dropped (``late``); an equal stamp to a queued one is dropped (``duplicate``). A
+  jump back by more than ``reset_on_jump_back`` seconds (a bag replayed in a loop, a simulator
+  reset) clears every queue (``reset``) and starts afresh.
 
-Dropped messages are counted per stream and per reason in :attr:`ApproximateTimeSynchronizer.stats`.
+Dropped messages are counted per stream and per reason in
+:attr:`ApproximateTimeSynchronizer.stats`.
 """
+
 from __future__ import annotations
 
 import bisect
@@ -28,12 +51,12 @@ from dataclasses import dataclass, field
 from typing import Any, Hashable, Sequence
 
 
-QUEUE_FULL = "queue_full"
-UNMATCHED = "unmatched"
-SUPERSEDED = "superseded"
-LATE = "late"
-DUPLICATE = "duplicate"
-RESET = "reset"
+QUEUE_FULL = 'queue_full'
+UNMATCHED = 'unmatched'
+SUPERSEDED = 'superseded'
+LATE = 'late'
+DUPLICATE = 'duplicate'
+RESET = 'reset'
 DROP_REASONS = (QUEUE_FULL, UNMATCHED, SUPERSEDED, LATE, DUPLICATE, RESET)
 
 
@@ -45,7 +68,7 @@ class SyncSet:
 
     @property
     def spread(self) -> float:
-        """max - min stamp, seconds."""
+        """Return max - min stamp, seconds."""
         return (max(self.stamps) - min(self.stamps)) * 1e-9
 
 
@@ -69,10 +92,12 @@ class SyncStats:
 
     def as_dict(self) -> dict:
         return {
-            "sets": self.sets, "resets": self.resets, "max_spread_s": self.max_spread,
-            "received": dict(zip(self.names, self.received)),
-            "out_of_order": dict(zip(self.names, self.out_of_order)),
-            "dropped": {r: dict(zip(self.names, v)) for r, v in self.dropped.items()},
+            'sets': self.sets,
+            'resets': self.resets,
+            'max_spread_s': self.max_spread,
+            'received': dict(zip(self.names, self.received)),
+            'out_of_order': dict(zip(self.names, self.out_of_order)),
+            'dropped': {r: dict(zip(self.names, v)) for r, v in self.dropped.items()},
         }
 
 
@@ -91,16 +116,21 @@ class _Queue:
 class ApproximateTimeSynchronizer:
     """Group messages of ``len(names)`` streams whose stamps lie within ``slop`` seconds."""
 
-    def __init__(self, names: Sequence[Hashable], queue_size: int = 10, slop: float = 0.02,
-                 reset_on_jump_back: float = 1.0):
+    def __init__(
+        self,
+        names: Sequence[Hashable],
+        queue_size: int = 10,
+        slop: float = 0.02,
+        reset_on_jump_back: float = 1.0,
+    ):
         if len(names) < 1:
-            raise ValueError("at least one stream is needed")
+            raise ValueError('at least one stream is needed')
         if len(set(names)) != len(names):
-            raise ValueError(f"stream names must be unique, got {list(names)}")
+            raise ValueError(f'stream names must be unique, got {list(names)}')
         if int(queue_size) < 1:
-            raise ValueError(f"queue_size must be >= 1, got {queue_size}")
+            raise ValueError(f'queue_size must be >= 1, got {queue_size}')
         if not slop >= 0.0:
-            raise ValueError(f"slop must be >= 0 seconds, got {slop}")
+            raise ValueError(f'slop must be >= 0 seconds, got {slop}')
         self.names = tuple(names)
         self._index = {n: i for i, n in enumerate(self.names)}
         self.queue_size = int(queue_size)
@@ -119,7 +149,7 @@ class ApproximateTimeSynchronizer:
             return self._index[stream]
         if isinstance(stream, int) and 0 <= stream < len(self.names):
             return stream
-        raise KeyError(f"unknown stream {stream!r}; streams: {list(self.names)}")
+        raise KeyError(f'unknown stream {stream!r}; streams: {list(self.names)}')
 
     def queued(self) -> list[int]:
         return [len(q.stamps) for q in self._queues]
@@ -188,24 +218,33 @@ class ApproximateTimeSynchronizer:
 @dataclass
 class Assembled:
     """What one item did to a :class:`SetAssembler`."""
-    complete: tuple | None = None  # (stamp ns, items in stream order, restart) when it completed a set
-    refused: str = ""  # OUT_OF_ORDER or DUPLICATE when the item was not taken
-    incomplete: list = field(default_factory=list)  # per set given up: the stream indices it lacked
+
+    complete: tuple | None = (
+        None  # (stamp ns, items in stream order, restart) when it completed a set
+    )
+    refused: str = ''  # OUT_OF_ORDER or DUPLICATE when the item was not taken
+    incomplete: list = field(
+        default_factory=list
+    )  # per set given up: the stream indices it lacked
 
 
-OUT_OF_ORDER = "out_of_order"
+OUT_OF_ORDER = 'out_of_order'
 
 
 class SetAssembler:
-    """Sets of one item per stream with *identical* stamps, as camera_sync publishes its silhouettes; in stamp
-    order. ROS-free: the estimator node feeds it, and any other consumer of silhouette sets can.
+    """
+    Sets of one item per stream with *identical* stamps, as camera_sync publishes its silhouettes.
 
-    - Up to ``queue_size`` stamps wait for their missing items; beyond that the oldest is given up (incomplete).
-    - A set completes when every stream has delivered; stamps older than it can no longer complete in order and
-      are given up too.
+    In stamp order. ROS-free: the estimator node feeds it, and any other consumer of silhouette
+    sets can.
+
+    - Up to ``queue_size`` stamps wait for their missing items; beyond that the oldest is given up
+      (incomplete).
+    - A set completes when every stream has delivered; stamps older than it can no longer complete
+      in order and are given up too.
     - An item not newer than the last completed set is refused (``duplicate`` when equal, else
-      ``out_of_order``), unless it lies more than ``jump_back_s`` behind: a bag played again or a clock reset,
-      which starts over, and the set that completes then says ``restart``.
+      ``out_of_order``), unless it lies more than ``jump_back_s`` behind: a bag played again or a
+      clock reset, which starts over, and the set that completes then says ``restart``.
     """
 
     def __init__(self, n_streams: int, queue_size: int = 10, jump_back_s: float = 1.0):
@@ -213,9 +252,13 @@ class SetAssembler:
         self.queue_size = int(queue_size)
         self.jump_back_ns = int(jump_back_s * 1e9)
         self.last_ns: int | None = None  # stamp of the newest complete set
-        self._buffer: dict[int, list] = {}  # stamp -> items per stream, in arrival order of the stamps
+        self._buffer: dict[
+            int, list
+        ] = {}  # stamp -> items per stream, in arrival order of the stamps
         self.refused = {OUT_OF_ORDER: [0] * self.n, DUPLICATE: [0] * self.n}
-        self.replaced = [0] * self.n  # a stream sent a second item for a waiting stamp: the later one is kept
+        self.replaced = [
+            0
+        ] * self.n  # a stream sent a second item for a waiting stamp: the later one is kept
         self.missing = [0] * self.n  # per stream: sets given up that lacked it
         self.incomplete = 0
 

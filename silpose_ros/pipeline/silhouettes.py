@@ -1,79 +1,126 @@
-"""The per-set silhouette step that camera_sync and ``silpose process-bag`` share: the checks on an image's
-header before it is synchronised, the background (captured from sets, learnt from frames or loaded from files),
-and decoded camera images -> working-resolution silhouettes. ROS-free.
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
 
-Background states: ``missing`` (no silhouettes yet), ``capturing`` (the next sets are collected; an older
-background, if any, stays in use meanwhile) and ``ready``.
 """
+The per-set silhouette step that camera_sync and ``silpose process-bag`` share.
+
+The checks on an image's header before it is synchronised, the background (captured from sets,
+learnt from frames or loaded from files), and decoded camera images -> working-resolution
+silhouettes. ROS-free.
+
+Background states: ``missing`` (no silhouettes yet), ``capturing`` (the next sets are collected; an
+older background, if any, stays in use meanwhile) and ``ready``.
+"""
+
 from __future__ import annotations
 
-import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+import threading
 from typing import Sequence
 
 import numpy as np
-
 from silpose_ros.core import images
 from silpose_ros.core.background import BackgroundModel, BackgroundParams
 from silpose_ros.core.background_files import load_camera_backgrounds
 from silpose_ros.core.extractor import SilhouetteExtractor, silhouettes_from_images
 
-MISSING, CAPTURING, READY = "missing", "capturing", "ready"
+
+MISSING, CAPTURING, READY = 'missing', 'capturing', 'ready'
 # Why an image is refused before synchronisation (the counters' keys).
-UNSUPPORTED_ENCODING, WRONG_SIZE = "unsupported_encoding", "wrong_size"
+UNSUPPORTED_ENCODING, WRONG_SIZE = 'unsupported_encoding', 'wrong_size'
 
 
 @dataclass
 class SetOutcome:
     """What became of one set: silhouettes (uint8 0/255 per camera), or None with the reason."""
+
     silhouettes: list | None
-    reason: str = ""  # 'no_background' when there are no silhouettes
+    reason: str = ''  # 'no_background' when there are no silhouettes
     captured: int = 0  # > 0: this set completed a background capture of that many sets
 
 
 def header_problem(cam, width: int, height: int, encoding: str) -> tuple[str, str] | None:
-    """(cause, text) when an image of camera ``cam`` cannot be used, judged from its header alone; else None.
-    The check camera_sync makes before synchronisation, and process-bag on every image it reads."""
+    """
+    (cause, text) when an image of camera ``cam`` cannot be used, judged from its header alone.
+
+    Else None. The check camera_sync makes before synchronisation, and process-bag on every image
+    it reads.
+    """
     if not images.is_supported(encoding):
-        return UNSUPPORTED_ENCODING, (f"unsupported image encoding '{encoding}' (supported: "
-                                      f"{', '.join(images.SUPPORTED_ENCODINGS)}); skipping these images")
+        return UNSUPPORTED_ENCODING, (
+            f"unsupported image encoding '{encoding}' (supported: "
+            f'{", ".join(images.SUPPORTED_ENCODINGS)}); skipping these images'
+        )
     if (width, height) != (cam.width, cam.height):
-        return WRONG_SIZE, (f"camera {cam.name}: image is {width}x{height}, the calibration expects "
-                            f"{cam.width}x{cam.height}; skipping these images")
+        return WRONG_SIZE, (
+            f'camera {cam.name}: image is {width}x{height}, the calibration expects '
+            f'{cam.width}x{cam.height}; skipping these images'
+        )
     return None
 
 
 class SilhouetteStage:
-    """Extractors for the cameras of one rig, their background, and a small thread pool for the cameras of a set
-    (numba, numpy and OpenCV release the GIL)."""
+    """
+    Extractors for the cameras of one rig, their background, and a small thread pool.
 
-    def __init__(self, cameras: Sequence, resolution: tuple[int, int], params: BackgroundParams,
-                 scale: float = 1.0, threads: int = 1):
+    The pool works on the cameras of a set (numba, numpy and OpenCV release the GIL).
+    """
+
+    def __init__(
+        self,
+        cameras: Sequence,
+        resolution: tuple[int, int],
+        params: BackgroundParams,
+        scale: float = 1.0,
+        threads: int = 1,
+    ):
         self.cameras = list(cameras)
         self.width, self.height = (int(v) for v in resolution)
         self.params = params
-        self.extractors = [SilhouetteExtractor(c, self.width, self.height, BackgroundModel(c.name, params), scale)
-                           for c in self.cameras]
-        self._pool = ThreadPoolExecutor(threads, thread_name_prefix="silhouettes") if threads > 1 else None
+        self.extractors = [
+            SilhouetteExtractor(c, self.width, self.height, BackgroundModel(c.name, params), scale)
+            for c in self.cameras
+        ]
+        self._pool = (
+            ThreadPoolExecutor(threads, thread_name_prefix='silhouettes') if threads > 1 else None
+        )
         self._lock = threading.Lock()
         self.state = MISSING
-        self.source = ""
+        self.source = ''
         self._have_background = False
         self._capture: list[list[np.ndarray]] | None = None
         self._capture_target = 0
         self._pending_params: BackgroundParams | None = None
 
-    def map(self, fn, items):
+    def map(self, fn, items):  # noqa: A003 (a method: the builtin stays usable inside)
         return list(self._pool.map(fn, items) if self._pool else map(fn, items))
 
     def close(self) -> None:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
 
-    # ------------------------------------------------------------------------------- before synchronisation
-    def check_header(self, i: int, width: int, height: int, encoding: str) -> tuple[str, str] | None:
-        """(cause, text) when camera ``i``'s image cannot be used, judged from its header alone; else None."""
+    # ------------------------------------------------------------------------------- before
+    # synchronisation
+    def check_header(
+        self, i: int, width: int, height: int, encoding: str
+    ) -> tuple[str, str] | None:
+        """
+        (cause, text) when camera ``i``'s image cannot be used, judged from its header alone.
+
+        Else None.
+        """
         return header_problem(self.cameras[i], width, height, encoding)
 
     # ------------------------------------------------------------------------------- background
@@ -82,14 +129,18 @@ class SilhouetteStage:
         return self._have_background
 
     def capture_progress(self) -> tuple[int, int] | None:
-        """(sets collected, sets wanted) while capturing, else None."""
+        """Return (sets collected, sets wanted) while capturing, else None."""
         with self._lock:
             if self._capture is None:
                 return None
             return len(self._capture[0]), self._capture_target
 
     def start_capture(self, n_sets: int) -> bool:
-        """Collect the next ``n_sets`` sets as the background; False if a capture is already running."""
+        """
+        Collect the next ``n_sets`` sets as the background.
+
+        False if a capture is already running.
+        """
         with self._lock:
             if self._capture is not None:
                 return False
@@ -99,15 +150,23 @@ class SilhouetteStage:
             return True
 
     def set_params(self, params: BackgroundParams) -> None:
-        """New clean-up and threshold settings; they apply from the next set (a worker may be mid-set now)."""
+        """
+        Take new clean-up and threshold settings.
+
+        They apply from the next set (a worker may be mid-set now).
+        """
         with self._lock:
             self.params = params
             self._pending_params = params
 
-    def learn(self, frames_per_camera: Sequence[Sequence[np.ndarray]], source: str) -> list[BackgroundModel]:
+    def learn(
+        self, frames_per_camera: Sequence[Sequence[np.ndarray]], source: str
+    ) -> list[BackgroundModel]:
         """Learn every camera's background from its frames (checked against its calibration)."""
         params = self.params
-        models = self.map(lambda a: a[0].learn(a[1], params), list(zip(self.extractors, frames_per_camera)))
+        models = self.map(
+            lambda a: a[0].learn(a[1], params), list(zip(self.extractors, frames_per_camera))
+        )
         with self._lock:
             self._have_background = True
             self.state = READY
@@ -115,10 +174,14 @@ class SilhouetteStage:
         return models
 
     def load(self, path: str) -> None:
-        """Learn from background files under ``path`` (see :func:`load_camera_backgrounds`); raises BackgroundError."""
+        """
+        Learn from background files under ``path`` (see :func:`load_camera_backgrounds`).
+
+        Raises BackgroundError.
+        """
         shapes = {c.name: (c.height, c.width) for c in self.cameras}
         stacks = load_camera_backgrounds(path, [c.name for c in self.cameras], shapes)
-        self.learn([stacks[c.name] for c in self.cameras], f"loaded from {path}")
+        self.learn([stacks[c.name] for c in self.cameras], f'loaded from {path}')
 
     def use_models(self, models: Sequence[BackgroundModel], source: str) -> None:
         """Take backgrounds learnt elsewhere (another process's, or a resumed run's)."""
@@ -131,16 +194,24 @@ class SilhouetteStage:
 
     # ------------------------------------------------------------------------------- per set
     def silhouettes(self, frames: Sequence[np.ndarray]) -> list[np.ndarray]:
-        """Decoded images of one set, in camera order -> silhouettes; BackgroundSizeError names a wrong size."""
+        """
+        Turn the decoded images of one set, in camera order, into silhouettes.
+
+        BackgroundSizeError names a wrong size.
+        """
         for ex, img in zip(self.extractors, frames):
             ex.check_size(img)
         return silhouettes_from_images(self.extractors, frames, self.map)
 
     def process(self, frames: Sequence[np.ndarray]) -> SetOutcome:
-        """One set as camera_sync meets it: collected while capturing, silhouettes once a background exists.
+        """
+        One set as camera_sync meets it.
 
-        The set that completes a first capture is an empty scene like the sets before it, so it gives no
-        silhouettes (it would only hand the estimator an empty set); a re-capture keeps the old background in use.
+        Collected while capturing, silhouettes once a background exists.
+
+        The set that completes a first capture is an empty scene like the sets before it, so it
+        gives no silhouettes (it would only hand the estimator an empty set); a re-capture keeps
+        the old background in use.
         """
         with self._lock:
             pending, self._pending_params = self._pending_params, None
@@ -154,13 +225,12 @@ class SilhouetteStage:
                 lst.append(np.array(f, copy=True))  # a decoded array may view the message buffer
             if len(capture[0]) >= self._capture_target:
                 first = not self._have_background
-                self.learn(capture, f"captured {len(capture[0])} sets")
+                self.learn(capture, f'captured {len(capture[0])} sets')
                 with self._lock:
                     self._capture = None
                 captured = len(capture[0])
                 if first:
-                    return SetOutcome(None, "no_background", captured)
+                    return SetOutcome(None, 'no_background', captured)
         if not self._have_background:
-            return SetOutcome(None, "no_background")
+            return SetOutcome(None, 'no_background')
         return SetOutcome(self.silhouettes(frames), captured=captured)
-

@@ -1,45 +1,88 @@
-"""The ``silpose`` command: one entry point, one subcommand per job.
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
 
-Each subcommand lives in its own module with ``add_arguments(parser)`` and ``run(args) -> int``; modules are
-imported only when their subcommand runs, so ``silpose bench`` never loads rclpy. The same two functions give a
-module its stand-alone ``main`` (:func:`standalone`): what ``python -m`` and the console scripts for ``ros2 run``
-call.
 """
+The ``silpose`` command: one entry point, one subcommand per job.
+
+Each subcommand lives in its own module with ``add_arguments(parser)`` and ``run(args) -> int``;
+modules are imported only when their subcommand runs, so ``silpose bench`` never loads rclpy. The
+same two functions give a module its stand-alone ``main`` (:func:`standalone`): what ``python -m``
+and the console scripts for ``ros2 run`` call.
+"""
+
 from __future__ import annotations
 
 import argparse
 import importlib
 import sys
 
+
 SUBCOMMANDS = {
     # name: (module, one-line help)
-    "demo": ("silpose_ros.tools.demo", "live demo: simulated cameras -> camera_sync -> estimator over DDS"),
-    "bench": ("silpose_ros.tools.bench", "reproduce the paper's Table 1 in simulation (and time the evaluator)"),
-    "run": ("silpose_ros.ros.launcher", "start camera_sync and estimator from a parameter file (no ros2 launch needed)"),
-    "process-bag": ("silpose_ros.offline.process_bag", "estimate poses for a whole rosbag2 recording offline"),
-    "record": ("silpose_ros.bag.record", "record topics of the live graph into a rosbag2"),
-    "play": ("silpose_ros.bag.play", "play a rosbag2 with its original timing and /clock"),
-    "urdf": ("silpose_ros.tools.urdf", "write the avatar's URDF (joint names = JointState names)"),
-    "params": ("silpose_ros.tools.params", "list the nodes' parameters; write config/ from the schema"),
-    "bench-evaluator": ("silpose_ros.tools.bench_evaluator",
-                        "poses per second of the silhouette evaluator against the numpy reference"),
-    "bench-sync": ("silpose_ros.tools.bench_sync", "camera_sync's time per set of four 640x480 images"),
+    'demo': (
+        'silpose_ros.tools.demo',
+        'live demo: simulated cameras -> camera_sync -> estimator over DDS',
+    ),
+    'bench': (
+        'silpose_ros.tools.bench',
+        "reproduce the paper's Table 1 in simulation (and time the evaluator)",
+    ),
+    'run': (
+        'silpose_ros.ros.launcher',
+        'start camera_sync and estimator from a parameter file (no ros2 launch needed)',
+    ),
+    'process-bag': (
+        'silpose_ros.offline.process_bag',
+        'estimate poses for a whole rosbag2 recording offline',
+    ),
+    'record': ('silpose_ros.bag.record', 'record topics of the live graph into a rosbag2'),
+    'play': ('silpose_ros.bag.play', 'play a rosbag2 with its original timing and /clock'),
+    'urdf': ('silpose_ros.tools.urdf', "write the avatar's URDF (joint names = JointState names)"),
+    'params': (
+        'silpose_ros.tools.params',
+        "list the nodes' parameters; write config/ from the schema",
+    ),
+    'bench-evaluator': (
+        'silpose_ros.tools.bench_evaluator',
+        'poses per second of the silhouette evaluator against the numpy reference',
+    ),
+    'bench-sync': (
+        'silpose_ros.tools.bench_sync',
+        "camera_sync's time per set of four 640x480 images",
+    ),
 }
 
 
 def split_ros_args(argv) -> tuple[list[str], list[str]]:
-    """(our arguments, ROS arguments): everything from ``--ros-args`` on belongs to ROS; keep it away from
-    argparse."""
+    """
+    (our arguments, ROS arguments): everything from ``--ros-args`` on belongs to ROS.
+
+    Keep it away from argparse.
+    """
     argv = list(argv)
-    if "--ros-args" in argv:
-        i = argv.index("--ros-args")
+    if '--ros-args' in argv:
+        i = argv.index('--ros-args')
         return argv[:i], argv[i:]
     return argv, []
 
 
 def standalone(prog: str, doc: str, add_arguments, run, argv=None) -> int:
-    """A subcommand run on its own (``python -m silpose_ros.bag.play``, a console script): arguments after
-    ``--ros-args`` go to ROS as ``args.ros_args``."""
+    """
+    Run a subcommand on its own (``python -m silpose_ros.bag.play``, a console script).
+
+    Arguments after ``--ros-args`` go to ROS as ``args.ros_args``.
+    """
     parser = argparse.ArgumentParser(prog=prog, description=doc.strip().splitlines()[0])
     add_arguments(parser)
     argv, ros_args = split_ros_args(sys.argv[1:] if argv is None else argv)
@@ -50,22 +93,22 @@ def standalone(prog: str, doc: str, add_arguments, run, argv=None) -> int:
 
 def main(argv=None) -> int:
     argv, ros_args = split_ros_args(sys.argv[1:] if argv is None else argv)
-    parser = argparse.ArgumentParser(prog="silpose", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    parser = argparse.ArgumentParser(prog='silpose', description=__doc__.strip().splitlines()[0])
+    sub = parser.add_subparsers(dest='command', metavar='COMMAND')
     # Only the chosen subcommand's module is imported (a bench never pays for rclpy's import).
-    chosen = next((a for a in argv if not a.startswith("-")), None)
+    chosen = next((a for a in argv if not a.startswith('-')), None)
     for name, (module, help_text) in SUBCOMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
         p.set_defaults(_module=module)
         if name == chosen:
             importlib.import_module(module).add_arguments(p)
     args = parser.parse_args(argv)
-    if not getattr(args, "command", None):
+    if not getattr(args, 'command', None):
         parser.print_help()
         return 2
     args.ros_args = ros_args
     return int(importlib.import_module(args._module).run(args) or 0)
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

@@ -1,41 +1,73 @@
-"""rosbag2 metadata: the storage formats, ``metadata.yaml`` (read, built, written atomically) and the QoS
-profiles it records (what ``ros2 bag play`` configures its publishers with)."""
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+rosbag2 metadata.
+
+The storage formats, ``metadata.yaml`` (read, built, written atomically) and the QoS profiles it
+records (what ``ros2 bag play`` configures its publishers with).
+"""
+
 from __future__ import annotations
 
-import os
 from io import StringIO
+import os
 from pathlib import Path
 from typing import Sequence
 
-from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 from rosbags.rosbag2.metadata import dump_qos_v8
 from ruamel.yaml import YAML
-
 from silpose_ros.bag.errors import BagError
 
-METADATA_VERSION = 8  # Jazzy writes 8; 9 changes the QoS encoding, which Jazzy's rosbag2 cannot parse.
-STORAGES = ("sqlite3", "mcap")
-STORAGE_SUFFIX = {".db3": "sqlite3", ".mcap": "mcap"}
+
+METADATA_VERSION = (
+    8  # Jazzy writes 8; 9 changes the QoS encoding, which Jazzy's rosbag2 cannot parse.
+)
+STORAGES = ('sqlite3', 'mcap')
+STORAGE_SUFFIX = {'.db3': 'sqlite3', '.mcap': 'mcap'}
 
 
 def norm_topic(name: str) -> str:
-    """A topic name as rosbag2 stores it: absolute."""
-    return name if name.startswith("/") else "/" + name
+    """Return a topic name as rosbag2 stores it: absolute."""
+    return name if name.startswith('/') else '/' + name
 
 
 def bag_files(path: Path) -> list[Path]:
-    """The storage files (.db3 / .mcap) in a bag directory, sorted."""
+    """Return the storage files (.db3 / .mcap) in a bag directory, sorted."""
     return sorted(p for p in path.iterdir() if p.suffix in STORAGE_SUFFIX and p.is_file())
 
 
 def load_metadata(path: Path) -> dict:
-    """The parsed ``metadata.yaml`` of the bag directory ``path``; BagError when it is not rosbag2 metadata."""
-    meta = path / "metadata.yaml"
+    """
+    Return the parsed ``metadata.yaml`` of the bag directory ``path``.
+
+    BagError when it is not rosbag2 metadata.
+    """
+    meta = path / 'metadata.yaml'
     try:
-        data = YAML(typ="safe").load(meta.read_text())
+        data = YAML(typ='safe').load(meta.read_text())
     except Exception as err:  # noqa: BLE001
-        raise BagError(f"{meta}: cannot parse metadata ({err})") from err
-    if not isinstance(data, dict) or "rosbag2_bagfile_information" not in data:
+        raise BagError(f'{meta}: cannot parse metadata ({err})') from err
+    if not isinstance(data, dict) or 'rosbag2_bagfile_information' not in data:
         raise BagError(f"{meta}: not rosbag2 metadata (no 'rosbag2_bagfile_information')")
     return data
 
@@ -44,49 +76,87 @@ _NO_TIME = QosTime(0, 0)
 
 
 def make_qos(reliable: bool = True, transient_local: bool = False, depth: int = 10) -> Qos:
-    return Qos(QosHistory.KEEP_LAST, int(depth),
-               QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
-               QosDurability.TRANSIENT_LOCAL if transient_local else QosDurability.VOLATILE,
-               _NO_TIME, _NO_TIME, QosLiveliness.AUTOMATIC, _NO_TIME, False)
+    return Qos(
+        QosHistory.KEEP_LAST,
+        int(depth),
+        QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
+        QosDurability.TRANSIENT_LOCAL if transient_local else QosDurability.VOLATILE,
+        _NO_TIME,
+        _NO_TIME,
+        QosLiveliness.AUTOMATIC,
+        _NO_TIME,
+        False,
+    )
 
 
-def build_metadata(storage: str, files: Sequence[str], topics: Sequence[tuple], start_ns: int, duration_ns: int,
-                   file_infos: Sequence[tuple], ros_distro: str = "jazzy") -> dict:
-    """rosbag2 metadata (version 8). ``topics``: (name, type, count, type_hash, [Qos]);
-    ``file_infos``: (file name, start_ns, duration_ns, count)."""
+def build_metadata(
+    storage: str,
+    files: Sequence[str],
+    topics: Sequence[tuple],
+    start_ns: int,
+    duration_ns: int,
+    file_infos: Sequence[tuple],
+    ros_distro: str = 'jazzy',
+) -> dict:
+    """
+    rosbag2 metadata (version 8).
+
+    ``topics``: (name, type, count, type_hash, [Qos]); ``file_infos``: (file name, start_ns,
+    duration_ns, count).
+    """
     count = sum(t[2] for t in topics)
-    return {"rosbag2_bagfile_information": {
-        "version": METADATA_VERSION,
-        "storage_identifier": storage,
-        "relative_file_paths": list(files),
-        "duration": {"nanoseconds": int(duration_ns)},
-        "starting_time": {"nanoseconds_since_epoch": int(start_ns)},
-        "message_count": int(count),
-        "topics_with_message_count": [
-            {"topic_metadata": {"name": name, "type": msgtype, "serialization_format": "cdr",
-                                "offered_qos_profiles": dump_qos_v8(list(qos)),
-                                "type_description_hash": type_hash or ""},
-             "message_count": int(n)}
-            for name, msgtype, n, type_hash, qos in topics],
-        "compression_format": "",
-        "compression_mode": "",
-        "files": [{"path": f, "starting_time": {"nanoseconds_since_epoch": int(s)},
-                   "duration": {"nanoseconds": int(d)}, "message_count": int(c)} for f, s, d, c in file_infos],
-        "custom_data": None,
-        "ros_distro": ros_distro,
-    }}
+    return {
+        'rosbag2_bagfile_information': {
+            'version': METADATA_VERSION,
+            'storage_identifier': storage,
+            'relative_file_paths': list(files),
+            'duration': {'nanoseconds': int(duration_ns)},
+            'starting_time': {'nanoseconds_since_epoch': int(start_ns)},
+            'message_count': int(count),
+            'topics_with_message_count': [
+                {
+                    'topic_metadata': {
+                        'name': name,
+                        'type': msgtype,
+                        'serialization_format': 'cdr',
+                        'offered_qos_profiles': dump_qos_v8(list(qos)),
+                        'type_description_hash': type_hash or '',
+                    },
+                    'message_count': int(n),
+                }
+                for name, msgtype, n, type_hash, qos in topics
+            ],
+            'compression_format': '',
+            'compression_mode': '',
+            'files': [
+                {
+                    'path': f,
+                    'starting_time': {'nanoseconds_since_epoch': int(s)},
+                    'duration': {'nanoseconds': int(d)},
+                    'message_count': int(c),
+                }
+                for f, s, d, c in file_infos
+            ],
+            'custom_data': None,
+            'ros_distro': ros_distro,
+        }
+    }
 
 
 def write_metadata(bag_dir: Path, metadata: dict, fsync: bool = False):
-    """Replace ``bag_dir/metadata.yaml`` atomically (write + rename): a reader never sees half a file."""
-    yaml = YAML(typ="safe")
+    """
+    Replace ``bag_dir/metadata.yaml`` atomically (write + rename).
+
+    a reader never sees half a file.
+    """
+    yaml = YAML(typ='safe')
     yaml.default_flow_style = False
     text = StringIO()
     yaml.dump(metadata, text)
-    tmp = bag_dir / "metadata.yaml.tmp"
-    with tmp.open("w", encoding="utf8") as fh:
+    tmp = bag_dir / 'metadata.yaml.tmp'
+    with tmp.open('w', encoding='utf8') as fh:
         fh.write(text.getvalue())
         fh.flush()
         if fsync:
             os.fsync(fh.fileno())
-    os.replace(tmp, bag_dir / "metadata.yaml")
+    os.replace(tmp, bag_dir / 'metadata.yaml')

@@ -1,29 +1,51 @@
-"""Reading rosbag2 recordings with the pure-Python ``rosbags`` library (no rclpy, no ROS install).
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
 
-``open_reader`` opens rosbag2 directories (``metadata.yaml`` + storage files) and bare ``.db3`` / ``.mcap``
-files, as written by ``ros2 bag record`` on Humble, Jazzy and later (metadata versions 4-9, sqlite3 schemas 1-4,
-MCAP with ``ros2msg``/``ros2idl`` schemas). Messages are deserialised with the typestore of the distro that wrote
-the bag (see ``_pick_store``); types the store lacks are taken from the definitions embedded in the bag.
 """
+Reading rosbag2 recordings with the pure-Python ``rosbags`` library (no rclpy, no ROS install).
+
+``open_reader`` opens rosbag2 directories (``metadata.yaml`` + storage files) and bare ``.db3`` /
+``.mcap`` files, as written by ``ros2 bag record`` on Humble, Jazzy and later (metadata versions
+4-9, sqlite3 schemas 1-4, MCAP with ``ros2msg``/``ros2idl`` schemas). Messages are deserialised
+with the typestore of the distro that wrote the bag (see ``_pick_store``); types the store lacks
+are taken from the definitions embedded in the bag.
+"""
+
 from __future__ import annotations
 
-import os
-import sqlite3
 from dataclasses import dataclass
+import os
 from pathlib import Path
+import sqlite3
 from typing import Iterable, Iterator, NamedTuple, Sequence
 
 import numpy as np
 from rosbags.interfaces import MessageDefinitionFormat
 from rosbags.rosbag2 import Reader as _Reader
-from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
-
+from rosbags.typesys import get_types_from_idl, get_types_from_msg, get_typestore, Stores
 from silpose_ros.bag.errors import BagError, ImageDecodeError
-from silpose_ros.bag.messages import COMPRESSED_TYPE, IMAGE_TYPE, compressed_to_array, image_to_array
-from silpose_ros.bag.metadata import STORAGE_SUFFIX, STORAGES, bag_files, load_metadata, norm_topic
+from silpose_ros.bag.messages import (
+    compressed_to_array,
+    COMPRESSED_TYPE,
+    image_to_array,
+    IMAGE_TYPE,
+)
+from silpose_ros.bag.metadata import bag_files, load_metadata, norm_topic, STORAGE_SUFFIX, STORAGES
 from silpose_ros.core.stamps import stamp_to_ns
 
-_MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+_MCAP_MAGIC = b'\x89MCAP0\r\n'
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -31,42 +53,47 @@ _MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
 _DISTRO_STORES = {
-    "foxy": Stores.ROS2_FOXY,
-    "galactic": Stores.ROS2_GALACTIC,
-    "humble": Stores.ROS2_HUMBLE,
-    "iron": Stores.ROS2_IRON,
-    "jazzy": Stores.ROS2_JAZZY,
-    "kilted": Stores.ROS2_KILTED,
-    "rolling": Stores.LATEST,
+    'foxy': Stores.ROS2_FOXY,
+    'galactic': Stores.ROS2_GALACTIC,
+    'humble': Stores.ROS2_HUMBLE,
+    'iron': Stores.ROS2_IRON,
+    'jazzy': Stores.ROS2_JAZZY,
+    'kilted': Stores.ROS2_KILTED,
+    'rolling': Stores.LATEST,
 }
 
 
 def _pick_store(ros_distro: str | None, metadata_version: int | None) -> Stores:
-    # Bags say which distro wrote them only since metadata v8 (Jazzy). Older ones are dated by their version:
-    # Foxy/Galactic/Humble write <= 5, Iron 6-7. The CDR layout of the common message packages is the same
-    # across these distros, so a wrong guess only matters for the few types that changed.
-    # 'rolling' names no fixed set of definitions, so the metadata version dates such a bag better.
-    distro = (ros_distro or "").lower()
-    if distro in _DISTRO_STORES and distro != "rolling":
+    # Bags say which distro wrote them only since metadata v8 (Jazzy). Older ones are dated by
+    # their version: Foxy/Galactic/Humble write <= 5, Iron 6-7. The CDR layout of the common
+    # message packages is the same across these distros, so a wrong guess only matters for the few
+    # types that changed. 'rolling' names no fixed set of definitions, so the metadata version
+    # dates such a bag better.
+    distro = (ros_distro or '').lower()
+    if distro in _DISTRO_STORES and distro != 'rolling':
         return _DISTRO_STORES[distro]
     if metadata_version is not None and metadata_version <= 5:
         return Stores.ROS2_HUMBLE
     if metadata_version is not None and metadata_version <= 7:
         return Stores.ROS2_IRON
-    return Stores.LATEST if distro == "rolling" else Stores.ROS2_JAZZY
+    return Stores.LATEST if distro == 'rolling' else Stores.ROS2_JAZZY
 
 
 def _types_from_definition(msgtype: str, msgdef) -> dict:
     if msgdef.format == MessageDefinitionFormat.MSG and msgdef.data.strip():
         return get_types_from_msg(msgdef.data, msgtype)
     if msgdef.format == MessageDefinitionFormat.IDL and msgdef.data.strip():
-        sep = "=" * 80 + "\n"
+        sep = '=' * 80 + '\n'
         types = {}
-        parts = msgdef.data.split(sep)[1:] if msgdef.data.startswith(sep + "IDL: ") else [None, msgdef.data]
+        parts = (
+            msgdef.data.split(sep)[1:]
+            if msgdef.data.startswith(sep + 'IDL: ')
+            else [None, msgdef.data]
+        )
         for part in parts:
             if part is None:
                 continue
-            idl = part.split("\n", 1)[1] if part.startswith("IDL: ") else part
+            idl = part.split('\n', 1)[1] if part.startswith('IDL: ') else part
             types.update(get_types_from_idl(idl))
         return types
     return {}
@@ -81,7 +108,7 @@ class TopicInfo:
     name: str
     msgtype: str
     count: int
-    type_hash: str = ""
+    type_hash: str = ''
     qos: tuple = ()  # rosbags Qos profiles the publishers offered when recorded
 
 
@@ -112,7 +139,11 @@ def _zstd():
 
 
 class BagReader:
-    """An open rosbag2 recording. Use ``open_reader(path)``; close with ``close()`` or a ``with`` block."""
+    """
+    An open rosbag2 recording.
+
+    Use ``open_reader(path)``; close with ``close()`` or a ``with`` block.
+    """
 
     def __init__(self, path: Path, reader, storage: str, metadata: dict | None, files: list[Path]):
         self.path = path
@@ -120,34 +151,43 @@ class BagReader:
         self.storage = storage
         self.files = files
         self.metadata = metadata  # the parsed metadata.yaml, None for a bare storage file
-        info = (metadata or {}).get("rosbag2_bagfile_information", {})
-        self.version: int | None = info.get("version")
-        self.ros_distro: str | None = info.get("ros_distro") or _storage_distro(files) or None
+        info = (metadata or {}).get('rosbag2_bagfile_information', {})
+        self.version: int | None = info.get('version')
+        self.ros_distro: str | None = info.get('ros_distro') or _storage_distro(files) or None
         self.store_name = _pick_store(self.ros_distro, self.version)
         self.typestore = get_typestore(self.store_name)
         self.warnings: list[str] = []
         self.undecodable = 0  # images() that could not be decoded in the last images() pass
-        # Messages are read from the storage files directly: rosbags' directory reader pairs metadata.yaml topics
-        # with storage topics by QoS too, and rosbag2 itself often writes different QoS text into the two
-        # (the shared talker bags do), which silently yields no messages at all.
+        # Messages are read from the storage files directly: rosbags' directory reader pairs
+        # metadata.yaml topics with storage topics by QoS too, and rosbag2 itself often writes
+        # different QoS text into the two (the shared talker bags do), which silently yields no
+        # messages at all.
         inner = reader.storage
-        self._storages = list(getattr(inner, "storages", None) or [inner])
-        self._message_compressed = (reader.compression_mode or "") == "message"
+        self._storages = list(getattr(inner, 'storages', None) or [inner])
+        self._message_compressed = (reader.compression_mode or '') == 'message'
         meta_conns = {c.topic: c for c in reader.connections} if metadata is not None else {}
         self._meta_conns = meta_conns
         self._conns: dict[str, list] = {}
         for st in self._storages:
             for conn in st.connections:
                 self._conns.setdefault(conn.topic, []).append((st, conn))
-        for name, conn in meta_conns.items():  # topics listed in metadata but without a storage entry
+        for (
+            name,
+            conn,
+        ) in meta_conns.items():  # topics listed in metadata but without a storage entry
             self._conns.setdefault(name, [])
         self._register_embedded_types()
         self._check_consistency()
 
-    # -- metadata -----------------------------------------------------------------------------------------------
+    # -- metadata
+    # -----------------------------------------------------------------------------------------------
     @property
     def message_count(self) -> int:
-        """Messages in the storage files (the truth; metadata.yaml may be stale after an interruption)."""
+        """
+        Messages in the storage files.
+
+        (the truth; metadata.yaml may be stale after an interruption).
+        """
         return sum(st.metadata.message_count for st in self._storages)
 
     @property
@@ -179,43 +219,53 @@ class BagReader:
                 name=name,
                 msgtype=first.msgtype,
                 count=sum(c.msgcount for c in conns),
-                type_hash=next((c.digest for c in conns if c.digest), "") or (meta.digest if meta else "") or "",
+                type_hash=next((c.digest for c in conns if c.digest), '')
+                or (meta.digest if meta else '')
+                or '',
                 qos=qos,
             )
         return out
 
     def summary(self) -> dict:
-        """A JSON-friendly description (what ``ros2 bag info`` prints)."""
+        """Return a JSON-friendly description (what ``ros2 bag info`` prints)."""
         return {
-            "path": str(self.path),
-            "storage": self.storage,
-            "metadata_version": self.version,
-            "ros_distro": self.ros_distro,
-            "typestore": self.store_name.name,
-            "files": [p.name for p in self.files],
-            "message_count": self.message_count,
-            "start_ns": self.start_ns,
-            "end_ns": self.end_ns,
-            "duration_s": self.duration_ns * 1e-9,
-            "topics": {t.name: {"type": t.msgtype, "count": t.count, "type_hash": t.type_hash}
-                       for t in self.topics.values()},
-            "warnings": list(self.warnings),
+            'path': str(self.path),
+            'storage': self.storage,
+            'metadata_version': self.version,
+            'ros_distro': self.ros_distro,
+            'typestore': self.store_name.name,
+            'files': [p.name for p in self.files],
+            'message_count': self.message_count,
+            'start_ns': self.start_ns,
+            'end_ns': self.end_ns,
+            'duration_s': self.duration_ns * 1e-9,
+            'topics': {
+                t.name: {'type': t.msgtype, 'count': t.count, 'type_hash': t.type_hash}
+                for t in self.topics.values()
+            },
+            'warnings': list(self.warnings),
         }
 
-    # -- messages -----------------------------------------------------------------------------------------------
+    # -- messages
+    # -----------------------------------------------------------------------------------------------
     def _connections(self, topics: Iterable[str] | None):
         if topics is None:
             return [p for pairs in self._conns.values() for p in pairs]
         wanted = [norm_topic(t) for t in ([topics] if isinstance(topics, str) else topics)]
         missing = [t for t in wanted if t not in self._conns]
         if missing:
-            have = ", ".join(f"{n} [{t.msgtype}]" for n, t in self.topics.items()) or "none"
-            raise BagError(f"{self.path}: topic(s) {', '.join(missing)} not in the bag; topics there: {have}")
+            have = ', '.join(f'{n} [{t.msgtype}]' for n, t in self.topics.items()) or 'none'
+            raise BagError(
+                f'{self.path}: topic(s) {", ".join(missing)} not in the bag; topics there: {have}'
+            )
         return [p for t in dict.fromkeys(wanted) for p in self._conns[t]]
 
     def resolve_topics(self, topics: Iterable[str] | None = None) -> list[str]:
-        """Bag topic names for ``topics`` (names with or without the leading '/'; all when None). Raises
-        BagError naming the topics the bag has when one is missing."""
+        """
+        Bag topic names for ``topics`` (names with or without the leading '/'; all when None).
+
+        Raises BagError naming the topics the bag has when one is missing.
+        """
         if topics is None:
             return sorted(self._conns)
         self._connections(topics)
@@ -230,19 +280,30 @@ class BagReader:
             by_storage.setdefault(id(st), (st, []))[1].append(conn)
         streams = []
         for st, conns in by_storage.values():
-            streams.append(((t, i, c, d) for i, (c, t, d) in enumerate(st.messages(conns, start_ns, stop_ns))))
-        # Split bags hold one time range per file; merging keeps the order right even when they overlap.
+            streams.append(
+                ((t, i, c, d) for i, (c, t, d) in enumerate(st.messages(conns, start_ns, stop_ns)))
+            )
+        # Split bags hold one time range per file; merging keeps the order right even when they
+        # overlap.
         for t, _, conn, data in heapq.merge(*streams, key=lambda e: (e[0], e[1])):
             if self._message_compressed:
                 data = _zstd().decompress(data)
             yield conn, t, data
 
-    def messages(self, topics: Iterable[str] | None = None, *, start_ns: int | None = None,
-                 stop_ns: int | None = None, decode: bool = False) -> Iterator[BagMessage]:
-        """Messages of ``topics`` (all when None) in log-time order, ``start_ns <= t < stop_ns``.
+    def messages(
+        self,
+        topics: Iterable[str] | None = None,
+        *,
+        start_ns: int | None = None,
+        stop_ns: int | None = None,
+        decode: bool = False,
+    ) -> Iterator[BagMessage]:
+        """
+        Messages of ``topics`` (all when None) in log-time order, ``start_ns <= t < stop_ns``.
 
-        With ``decode=True`` each carries its deserialised message; a message that does not deserialise raises
-        BagError naming the topic and time (use ``images()`` for per-message error reporting).
+        With ``decode=True`` each carries its deserialised message; a message that does not
+        deserialise raises BagError naming the topic and time (use ``images()`` for per-message
+        error reporting).
         """
         pairs = self._connections(topics)
         if not pairs:
@@ -255,32 +316,49 @@ class BagReader:
                 return
             except BagError:
                 raise
-            except Exception as err:  # noqa: BLE001 - rosbags, apsw and decompressors raise many kinds
-                raise BagError(f"{self._files_text()}: reading messages failed ({type(err).__name__}: {err}); "
-                               "the file is truncated or corrupt") from err
+            # rosbags, apsw and decompressors raise many kinds
+            except Exception as err:  # noqa: BLE001
+                raise BagError(
+                    f'{self._files_text()}: reading messages failed ({type(err).__name__}: '
+                    f'{err}); '
+                    'the file is truncated or corrupt'
+                ) from err
             msg = None
             if decode:
-                msg = self.deserialize(data, conn.msgtype, where=f"{conn.topic} at t={t}")
+                msg = self.deserialize(data, conn.msgtype, where=f'{conn.topic} at t={t}')
             yield BagMessage(conn.topic, conn.msgtype, t, bytes(data), msg)
 
-    def deserialize(self, data: bytes, msgtype: str, where: str = ""):
+    def deserialize(self, data: bytes, msgtype: str, where: str = ''):
         try:
             return self.typestore.deserialize_cdr(data, msgtype)
         except KeyError:
-            raise BagError(f"{self.path}: no definition for message type {msgtype} ({where}) in the bag or in "
-                           f"the {self.store_name.name} typestore") from None
+            raise BagError(
+                f'{self.path}: no definition for message type {msgtype} ({where}) in the bag or '
+                'in '
+                f'the {self.store_name.name} typestore'
+            ) from None
         except Exception as err:  # noqa: BLE001
-            raise BagError(f"{self.path}: cannot deserialise {msgtype} ({where}): {err}") from err
+            raise BagError(f'{self.path}: cannot deserialise {msgtype} ({where}): {err}') from err
 
-    def images(self, topics: Iterable[str] | None = None, *, start_ns: int | None = None,
-               stop_ns: int | None = None) -> Iterator[ImageFrame]:
-        """Decoded frames of Image / CompressedImage topics (all image topics when None), in time order.
+    def images(
+        self,
+        topics: Iterable[str] | None = None,
+        *,
+        start_ns: int | None = None,
+        stop_ns: int | None = None,
+    ) -> Iterator[ImageFrame]:
+        """
+        Yield the decoded frames of Image / CompressedImage topics.
 
-        An undecodable message yields a frame with ``image=None`` and ``error`` set, and is counted in
-        ``self.undecodable``; reading goes on.
+        (all image topics when None), in time order.
+
+        An undecodable message yields a frame with ``image=None`` and ``error`` set, and is counted
+        in ``self.undecodable``; reading goes on.
         """
         if topics is None:
-            topics = [n for n, t in self.topics.items() if t.msgtype in (IMAGE_TYPE, COMPRESSED_TYPE)]
+            topics = [
+                n for n, t in self.topics.items() if t.msgtype in (IMAGE_TYPE, COMPRESSED_TYPE)
+            ]
             if not topics:
                 return
         self.undecodable = 0
@@ -289,30 +367,36 @@ class BagReader:
                 msg = self.typestore.deserialize_cdr(m.data, m.msgtype)
             except Exception as err:  # noqa: BLE001
                 self.undecodable += 1
-                yield ImageFrame(m.topic, m.log_time_ns, None, "", None, "", f"cannot deserialise: {err}")
+                yield ImageFrame(
+                    m.topic, m.log_time_ns, None, '', None, '', f'cannot deserialise: {err}'
+                )
                 continue
             stamp = stamp_to_ns(msg.header.stamp)
-            enc = msg.encoding if m.msgtype == IMAGE_TYPE else getattr(msg, "format", "")
+            enc = msg.encoding if m.msgtype == IMAGE_TYPE else getattr(msg, 'format', '')
             try:
                 if m.msgtype == IMAGE_TYPE:
                     img = image_to_array(msg)
                 elif m.msgtype == COMPRESSED_TYPE:
                     img = compressed_to_array(msg)
                 else:
-                    raise ImageDecodeError(f"{m.msgtype} is not an image type")
+                    raise ImageDecodeError(f'{m.msgtype} is not an image type')
             except ImageDecodeError as err:
                 self.undecodable += 1
-                yield ImageFrame(m.topic, m.log_time_ns, stamp, msg.header.frame_id, None, enc, str(err))
+                yield ImageFrame(
+                    m.topic, m.log_time_ns, stamp, msg.header.frame_id, None, enc, str(err)
+                )
                 continue
             yield ImageFrame(m.topic, m.log_time_ns, stamp, msg.header.frame_id, img, enc, None)
 
-    # -- internals ----------------------------------------------------------------------------------------------
+    # -- internals
+    # ----------------------------------------------------------------------------------------------
     def _files_text(self) -> str:
-        return ", ".join(str(p) for p in self.files) or str(self.path)
+        return ', '.join(str(p) for p in self.files) or str(self.path)
 
     def _register_embedded_types(self):
-        # Only types the distro store lacks come from the bag: some writers (old rosbag2 sqlite3 conversions,
-        # e.g. the shared talker.db3) embed truncated definitions, and the store's are known to be right.
+        # Only types the distro store lacks come from the bag: some writers (old rosbag2 sqlite3
+        # conversions, e.g. the shared talker.db3) embed truncated definitions, and the store's are
+        # known to be right.
         for pairs in self._conns.values():
             if not pairs:
                 continue
@@ -325,22 +409,30 @@ class BagReader:
                 if new:
                     self.typestore.register(new)
             except Exception as err:  # noqa: BLE001
-                self.warnings.append(f"{conn.topic}: embedded definition of {conn.msgtype} unusable: {err}")
+                self.warnings.append(
+                    f'{conn.topic}: embedded definition of {conn.msgtype} unusable: {err}'
+                )
             if conn.msgtype not in self.typestore.types:
-                self.warnings.append(f"{conn.topic}: no definition for {conn.msgtype}; its messages stay raw")
+                self.warnings.append(
+                    f'{conn.topic}: no definition for {conn.msgtype}; its messages stay raw'
+                )
 
     def _check_consistency(self):
         for f in self.files:
-            for suffix in ("-journal", "-wal"):
+            for suffix in ('-journal', '-wal'):
                 side = f.with_name(f.name + suffix)
                 if side.exists() and side.stat().st_size > 0:
-                    self.warnings.append(f"{side.name} exists: the writer of {f.name} did not finish; "
-                                         "run silpose_ros.bag.repair() on a copy you may modify")
+                    self.warnings.append(
+                        f'{side.name} exists: the writer of {f.name} did not finish; '
+                        'run silpose_ros.bag.repair() on a copy you may modify'
+                    )
         if self.metadata is not None:
-            listed = int(self.metadata["rosbag2_bagfile_information"].get("message_count", 0) or 0)
+            listed = int(self.metadata['rosbag2_bagfile_information'].get('message_count', 0) or 0)
             if listed != self.message_count:
-                self.warnings.append(f"metadata.yaml counts {listed} messages, the storage holds "
-                                     f"{self.message_count}: the writer was interrupted; repair() rebuilds it")
+                self.warnings.append(
+                    f'metadata.yaml counts {listed} messages, the storage holds '
+                    f'{self.message_count}: the writer was interrupted; repair() rebuilds it'
+                )
 
     def close(self):
         if self._reader is not None:
@@ -357,11 +449,11 @@ class BagReader:
 
 def _storage_distro(files: Sequence[Path]) -> str | None:
     for f in files:
-        if f.suffix == ".db3":
+        if f.suffix == '.db3':
             try:
-                con = sqlite3.connect(f"file:{f}?immutable=1", uri=True)
+                con = sqlite3.connect(f'file:{f}?immutable=1', uri=True)
                 try:
-                    row = con.execute("SELECT ros_distro FROM schema").fetchone()
+                    row = con.execute('SELECT ros_distro FROM schema').fetchone()
                 finally:
                     con.close()
                 if row and row[0]:
@@ -372,43 +464,54 @@ def _storage_distro(files: Sequence[Path]) -> str | None:
 
 
 def open_reader(path: str | os.PathLike) -> BagReader:
-    """Open a rosbag2 directory or a bare ``.db3`` / ``.mcap`` file for reading.
+    """
+    Open a rosbag2 directory or a bare ``.db3`` / ``.mcap`` file for reading.
 
-    A directory without ``metadata.yaml`` (a writer killed before it wrote one) is read through its single
-    storage file. Raises BagError (FileNotFoundError for a missing path) with the file and the reason.
+    A directory without ``metadata.yaml`` (a writer killed before it wrote one) is read through its
+    single storage file. Raises BagError (FileNotFoundError for a missing path) with the file and
+    the reason.
     """
     path = Path(path)
     if not path.exists():
-        raise FileNotFoundError(f"bag {path} does not exist")
+        raise FileNotFoundError(f'bag {path} does not exist')
     metadata = None
     if path.is_dir():
-        if (path / "metadata.yaml").exists():
+        if (path / 'metadata.yaml').exists():
             metadata = load_metadata(path)
-            info = metadata["rosbag2_bagfile_information"]
-            storage = str(info.get("storage_identifier", ""))
+            info = metadata['rosbag2_bagfile_information']
+            storage = str(info.get('storage_identifier', ''))
             if storage not in STORAGES:
-                raise BagError(f"{path / 'metadata.yaml'}: unknown storage format {storage!r} "
-                               f"(supported: {', '.join(STORAGES)})")
-            files = [path / Path(p).name for p in info.get("relative_file_paths", [])]
+                raise BagError(
+                    f'{path / "metadata.yaml"}: unknown storage format {storage!r} '
+                    f'(supported: {", ".join(STORAGES)})'
+                )
+            files = [path / Path(p).name for p in info.get('relative_file_paths', [])]
             if missing := [p for p in files if not p.exists()]:
-                raise BagError(f"{path}: storage file(s) listed in metadata.yaml are missing: "
-                               f"{', '.join(p.name for p in missing)}")
+                raise BagError(
+                    f'{path}: storage file(s) listed in metadata.yaml are missing: '
+                    f'{", ".join(p.name for p in missing)}'
+                )
             target = path
         else:
             files = bag_files(path)
             if len(files) != 1:
-                raise BagError(f"{path}: no metadata.yaml and {len(files)} storage files (.db3/.mcap) — not a "
-                               "rosbag2 directory" + ("; repair() rebuilds the metadata" if files else ""))
+                raise BagError(
+                    f'{path}: no metadata.yaml and {len(files)} storage files (.db3/.mcap) — not '
+                    'a '
+                    'rosbag2 directory' + ('; repair() rebuilds the metadata' if files else '')
+                )
             target = files[0]
             storage = STORAGE_SUFFIX[target.suffix]
     else:
         storage = STORAGE_SUFFIX.get(path.suffix)
         if storage is None:
-            raise BagError(f"{path}: unknown storage format {path.suffix!r} (expected a rosbag2 directory, "
-                           ".db3 or .mcap)")
+            raise BagError(
+                f'{path}: unknown storage format {path.suffix!r} (expected a rosbag2 directory, '
+                '.db3 or .mcap)'
+            )
         files = [path]
         target = path
-    if storage == "mcap":
+    if storage == 'mcap':
         for f in files:
             check_mcap_complete(f)
     try:
@@ -417,30 +520,40 @@ def open_reader(path: str | os.PathLike) -> BagReader:
     except FileNotFoundError:
         raise
     except Exception as err:  # noqa: BLE001
-        raise BagError(f"{', '.join(map(str, files))}: cannot open {storage} storage "
-                       f"({type(err).__name__}: {err}); the file is truncated, corrupt or not a rosbag2") from err
+        raise BagError(
+            f'{", ".join(map(str, files))}: cannot open {storage} storage '
+            f'({type(err).__name__}: {err}); the file is truncated, corrupt or not a rosbag2'
+        ) from err
     try:
         bag = BagReader(path, reader, storage, metadata, files)
     except BaseException:
         reader.close()
         raise
     if metadata is None and path.is_dir():
-        bag.warnings.append(f"{path} has no metadata.yaml; read {target.name} directly (repair() rebuilds it)")
+        bag.warnings.append(
+            f'{path} has no metadata.yaml; read {target.name} directly (repair() rebuilds it)'
+        )
     return bag
 
 
 def check_mcap_complete(f: Path):
-    """BagError unless ``f`` is a whole MCAP file (magic at both ends): a killed writer leaves no footer."""
+    """
+    Raise BagError unless ``f`` is a whole MCAP file (magic at both ends).
+
+    a killed writer leaves no footer.
+    """
     try:
         size = f.stat().st_size
-        with f.open("rb") as fh:
+        with f.open('rb') as fh:
             head = fh.read(8)
             fh.seek(max(0, size - 8))
             tail = fh.read(8)
     except OSError as err:
-        raise BagError(f"{f}: cannot read ({err})") from err
+        raise BagError(f'{f}: cannot read ({err})') from err
     if head != _MCAP_MAGIC:
-        raise BagError(f"{f}: not an MCAP file (bad magic)")
+        raise BagError(f'{f}: not an MCAP file (bad magic)')
     if tail != _MCAP_MAGIC or size < 8 + 37:
-        raise BagError(f"{f}: MCAP footer missing — the file is truncated (its writer was interrupted); "
-                       "silpose_ros.bag.repair(bag_dir) rewrites it with every complete message")
+        raise BagError(
+            f'{f}: MCAP footer missing — the file is truncated (its writer was interrupted); '
+            'silpose_ros.bag.repair(bag_dir) rewrites it with every complete message'
+        )

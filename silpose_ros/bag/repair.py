@@ -1,36 +1,64 @@
-"""Repairing a rosbag2 directory whose writer was killed: sqlite3 rolls back or folds in its journal, an MCAP
-file without footer is rewritten with every complete message, and metadata.yaml is rebuilt from the storage."""
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Repairing a rosbag2 directory whose writer was killed.
+
+sqlite3 rolls back or folds in its journal, an MCAP file without footer is rewritten with every
+complete message, and metadata.yaml is rebuilt from the storage.
+"""
+
 from __future__ import annotations
 
 import os
-import sqlite3
 from pathlib import Path
+import sqlite3
 
 from rosbags.rosbag2 import Reader as _Reader
 from rosbags.rosbag2.metadata import parse_qos
-
 from silpose_ros.bag.errors import BagError
 from silpose_ros.bag.messages import type_hash
-from silpose_ros.bag.metadata import STORAGE_SUFFIX, bag_files, build_metadata, load_metadata, write_metadata
+from silpose_ros.bag.metadata import (
+    bag_files,
+    build_metadata,
+    load_metadata,
+    STORAGE_SUFFIX,
+    write_metadata,
+)
 from silpose_ros.bag.reader import check_mcap_complete
 
 
 def _salvage_mcap(src: Path) -> dict:
-    """Rewrite ``src`` in place with every complete record before the first damaged one (plus a proper index,
-    summary and footer). Returns what was kept."""
+    """
+    Rewrite ``src`` in place with every complete record before the first damaged one.
+
+    (plus a proper index, summary and footer). Returns what was kept.
+    """
     from mcap.exceptions import McapError
     from mcap.records import Channel, Message, Schema
     from mcap.stream_reader import StreamReader
-    from mcap.writer import CompressionType, Writer as McapFileWriter
+    from mcap.writer import CompressionType
+    from mcap.writer import Writer as McapFileWriter
 
-    tmp = src.with_name(src.name + ".repair.tmp")
+    tmp = src.with_name(src.name + '.repair.tmp')
     kept = 0
     error = None
     schema_map: dict[int, int] = {}
     channel_map: dict[int, int] = {}
-    with src.open("rb") as fin, tmp.open("wb") as fout:
+    with src.open('rb') as fin, tmp.open('wb') as fout:
         w = McapFileWriter(fout, compression=CompressionType.NONE)
-        w.start(profile="ros2", library="silpose_ros bag.repair")
+        w.start(profile='ros2', library='silpose_ros bag.repair')
         try:
             for rec in StreamReader(fin, skip_magic=False, emit_chunks=False).records:
                 if isinstance(rec, Schema):
@@ -39,82 +67,100 @@ def _salvage_mcap(src: Path) -> dict:
                 elif isinstance(rec, Channel):
                     if rec.id not in channel_map:
                         channel_map[rec.id] = w.register_channel(
-                            rec.topic, rec.message_encoding, schema_map.get(rec.schema_id, 0), dict(rec.metadata))
+                            rec.topic,
+                            rec.message_encoding,
+                            schema_map.get(rec.schema_id, 0),
+                            dict(rec.metadata),
+                        )
                 elif isinstance(rec, Message):
                     if rec.channel_id in channel_map:
-                        w.add_message(channel_map[rec.channel_id], rec.log_time, rec.data, rec.publish_time,
-                                      rec.sequence)
+                        w.add_message(
+                            channel_map[rec.channel_id],
+                            rec.log_time,
+                            rec.data,
+                            rec.publish_time,
+                            rec.sequence,
+                        )
                         kept += 1
         except (McapError, EOFError, ValueError, OSError, RuntimeError, IndexError) as err:
-            error = f"{type(err).__name__}: {err}"
-        except Exception as err:  # noqa: BLE001 - a half-written chunk can fail in any decompressor
-            error = f"{type(err).__name__}: {err}"
+            error = f'{type(err).__name__}: {err}'
+        # a half-written chunk can fail in any decompressor
+        except Exception as err:  # noqa: BLE001
+            error = f'{type(err).__name__}: {err}'
         w.finish()
     os.replace(tmp, src)
-    return {"file": src.name, "messages_kept": kept, "stopped_at": error}
+    return {'file': src.name, 'messages_kept': kept, 'stopped_at': error}
 
 
 def _settle_sqlite(db: Path) -> dict:
-    """Let sqlite roll back an unfinished transaction / fold a WAL in, then switch to the DELETE journal."""
+    """
+    Let sqlite roll back an unfinished transaction / fold a WAL in.
+
+    Then switch to the DELETE journal.
+    """
     try:
         con = sqlite3.connect(str(db))
         try:
-            con.execute("PRAGMA wal_checkpoint(TRUNCATE)")
-            con.execute("PRAGMA journal_mode=DELETE")
-            check = con.execute("PRAGMA quick_check").fetchone()[0]
-            has_tables = con.execute("SELECT count(*) FROM sqlite_master WHERE type='table' AND "
-                                     "name IN ('messages','topics')").fetchone()[0]
+            con.execute('PRAGMA wal_checkpoint(TRUNCATE)')
+            con.execute('PRAGMA journal_mode=DELETE')
+            check = con.execute('PRAGMA quick_check').fetchone()[0]
+            has_tables = con.execute(
+                "SELECT count(*) FROM sqlite_master WHERE type='table' AND "
+                "name IN ('messages','topics')"
+            ).fetchone()[0]
         finally:
             con.close()
     except sqlite3.Error as err:
-        raise BagError(f"{db}: sqlite cannot open or recover the database ({err})") from err
-    if check != "ok":
-        raise BagError(f"{db}: database is damaged beyond rollback ({check})")
+        raise BagError(f'{db}: sqlite cannot open or recover the database ({err})') from err
+    if check != 'ok':
+        raise BagError(f'{db}: database is damaged beyond rollback ({check})')
     if has_tables != 2:
-        raise BagError(f"{db}: not a rosbag2 database (no topics/messages tables)")
-    return {"file": db.name, "integrity": check}
+        raise BagError(f'{db}: not a rosbag2 database (no topics/messages tables)')
+    return {'file': db.name, 'integrity': check}
 
 
 def repair(path: str | os.PathLike) -> dict:
-    """Make an interrupted rosbag2 directory readable again, in place.
+    """
+    Make an interrupted rosbag2 directory readable again, in place.
 
-    sqlite3: sqlite rolls back the unfinished transaction (or folds in the WAL); everything committed stays.
-    MCAP: the file is rewritten with every complete message before the damage, then indexed and closed.
-    Then metadata.yaml is rebuilt from what the storage files really hold (keeping type hashes from the old
-    metadata.yaml where the storage has none). Returns a report dict.
+    sqlite3: sqlite rolls back the unfinished transaction (or folds in the WAL); everything
+    committed stays. MCAP: the file is rewritten with every complete message before the damage,
+    then indexed and closed. Then metadata.yaml is rebuilt from what the storage files really hold
+    (keeping type hashes from the old metadata.yaml where the storage has none). Returns a report
+    dict.
     """
     bag = Path(path)
     if not bag.is_dir():
-        raise BagError(f"repair needs a rosbag2 directory, got {bag}")
+        raise BagError(f'repair needs a rosbag2 directory, got {bag}')
     files = bag_files(bag)
     if not files:
-        raise BagError(f"{bag}: no .db3 or .mcap storage files to repair")
+        raise BagError(f'{bag}: no .db3 or .mcap storage files to repair')
     kinds = {STORAGE_SUFFIX[f.suffix] for f in files}
     if len(kinds) != 1:
-        raise BagError(f"{bag}: mixed storage files ({', '.join(f.name for f in files)})")
+        raise BagError(f'{bag}: mixed storage files ({", ".join(f.name for f in files)})')
     storage = kinds.pop()
     old_hashes, old_qos = {}, {}
-    if (bag / "metadata.yaml").exists():
+    if (bag / 'metadata.yaml').exists():
         try:
-            info = load_metadata(bag)["rosbag2_bagfile_information"]
-            for t in info.get("topics_with_message_count", []):
-                md = t["topic_metadata"]
-                old_hashes[md["name"]] = md.get("type_description_hash", "")
-                old_qos[md["name"]] = md.get("offered_qos_profiles", "")
+            info = load_metadata(bag)['rosbag2_bagfile_information']
+            for t in info.get('topics_with_message_count', []):
+                md = t['topic_metadata']
+                old_hashes[md['name']] = md.get('type_description_hash', '')
+                old_qos[md['name']] = md.get('offered_qos_profiles', '')
         except (BagError, KeyError, TypeError):
             pass
-    report = {"path": str(bag), "storage": storage, "files": []}
+    report = {'path': str(bag), 'storage': storage, 'files': []}
     for f in files:
-        if storage == "sqlite3":
-            report["files"].append(_settle_sqlite(f))
+        if storage == 'sqlite3':
+            report['files'].append(_settle_sqlite(f))
         else:
             try:
                 check_mcap_complete(f)
                 with _Reader(f):
                     pass
-                report["files"].append({"file": f.name, "messages_kept": None, "stopped_at": None})
+                report['files'].append({'file': f.name, 'messages_kept': None, 'stopped_at': None})
             except Exception:  # noqa: BLE001
-                report["files"].append(_salvage_mcap(f))
+                report['files'].append(_salvage_mcap(f))
     topics: dict[str, list] = {}
     file_infos = []
     for f in files:
@@ -125,21 +171,34 @@ def repair(path: str | os.PathLike) -> dict:
                 dur = (r.end_time - 1 - r.start_time) if n else 0
                 file_infos.append((f.name, start, dur, n))
                 for c in r.connections:
-                    t = topics.setdefault(c.topic, [c.topic, c.msgtype, 0, c.digest or old_hashes.get(c.topic, ""),
-                                                    c.ext.offered_qos_profiles
-                                                    or parse_qos(old_qos.get(c.topic, ""))])
+                    t = topics.setdefault(
+                        c.topic,
+                        [
+                            c.topic,
+                            c.msgtype,
+                            0,
+                            c.digest or old_hashes.get(c.topic, ''),
+                            c.ext.offered_qos_profiles or parse_qos(old_qos.get(c.topic, '')),
+                        ],
+                    )
                     t[2] += c.msgcount
         except Exception as err:  # noqa: BLE001
-            raise BagError(f"{f}: still unreadable after repair ({err})") from err
+            raise BagError(f'{f}: still unreadable after repair ({err})') from err
     counted = [fi for fi in file_infos if fi[3]]
     start = min((fi[1] for fi in counted), default=0)
     end = max((fi[1] + fi[2] for fi in counted), default=0)
     for t in topics.values():
         if not t[3]:
             t[3] = type_hash(t[1])
-    meta = build_metadata(storage, [f.name for f in files], [tuple(t) for t in topics.values()], start,
-                          end - start, file_infos)
+    meta = build_metadata(
+        storage,
+        [f.name for f in files],
+        [tuple(t) for t in topics.values()],
+        start,
+        end - start,
+        file_infos,
+    )
     write_metadata(bag, meta)
-    report["message_count"] = sum(fi[3] for fi in file_infos)
-    report["topics"] = {t[0]: t[2] for t in topics.values()}
+    report['message_count'] = sum(fi[3] for fi in file_infos)
+    report['topics'] = {t[0]: t[2] for t in topics.values()}
     return report

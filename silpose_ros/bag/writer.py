@@ -1,27 +1,51 @@
-"""Writing new rosbag2 recordings (sqlite3 or MCAP) with the pure-Python ``rosbags`` library.
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
 
-Bags get the Jazzy message definitions and RIHS01 type-description hashes, metadata version 8 (the version
-Jazzy's rosbag2 writes and reads). Interruption safety is described at ``BagWriter``; ``repair(path)`` makes a
-bag whose writer was killed readable again. ``prepare_output`` holds the rules for where a bag may be written.
 """
+Writing new rosbag2 recordings (sqlite3 or MCAP) with the pure-Python ``rosbags`` library.
+
+Bags get the Jazzy message definitions and RIHS01 type-description hashes, metadata version 8 (the
+version Jazzy's rosbag2 writes and reads). Interruption safety is described at ``BagWriter``;
+``repair(path)`` makes a bag whose writer was killed readable again. ``prepare_output`` holds the
+rules for where a bag may be written.
+"""
+
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 import os
+from pathlib import Path
 import shutil
 import threading
 import time
-from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Sequence
 
 from rosbags.interfaces import Qos
 from rosbags.rosbag2 import Writer as _Writer
 from rosbags.rosbag2.enums import StoragePlugin
-
 from silpose_ros.bag.errors import BagError
 from silpose_ros.bag.messages import jazzy_typestore
-from silpose_ros.bag.metadata import (METADATA_VERSION, STORAGE_SUFFIX, STORAGES, build_metadata, load_metadata,
-                                      make_qos, norm_topic, write_metadata)
+from silpose_ros.bag.metadata import (
+    build_metadata,
+    load_metadata,
+    make_qos,
+    METADATA_VERSION,
+    norm_topic,
+    STORAGE_SUFFIX,
+    STORAGES,
+    write_metadata,
+)
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -40,24 +64,32 @@ def _looks_like_bag(path: Path) -> bool:
     if not path.is_dir():
         return False
     names = {p.name for p in path.iterdir()}
-    return "metadata.yaml" in names or any(Path(n).suffix in STORAGE_SUFFIX for n in names)
+    return 'metadata.yaml' in names or any(Path(n).suffix in STORAGE_SUFFIX for n in names)
 
 
 def _metadata_lists(bag_dir: Path, name: str) -> bool:
-    """Whether ``bag_dir/metadata.yaml`` lists the storage file ``name`` (unreadable metadata: assume it does)."""
-    if not (bag_dir / "metadata.yaml").is_file():
+    """
+    Whether ``bag_dir/metadata.yaml`` lists the storage file ``name``.
+
+    (unreadable metadata: assume it does).
+    """
+    if not (bag_dir / 'metadata.yaml').is_file():
         return False
     try:
-        info = load_metadata(bag_dir)["rosbag2_bagfile_information"]
-        return any(Path(str(p)).name == name for p in info.get("relative_file_paths") or [])
+        info = load_metadata(bag_dir)['rosbag2_bagfile_information']
+        return any(Path(str(p)).name == name for p in info.get('relative_file_paths') or [])
     except Exception:  # noqa: BLE001 - cannot tell, so protect the folder too
         return True
 
 
 def input_paths(inp: str | os.PathLike) -> list[Path]:
-    """What writing a bag must not touch for the input ``inp`` (absolute paths): a bag directory (or a path
-    without a suffix); a bare ``.db3``/``.mcap`` file, and its folder only where that folder is a bag whose
-    metadata.yaml lists the file. Files beside a bare input are fair game."""
+    """
+    Return what writing a bag must not touch for the input ``inp`` (absolute paths).
+
+    a bag directory (or a path without a suffix); a bare ``.db3``/``.mcap`` file, and its folder
+    only where that folder is a bag whose metadata.yaml lists the file. Files beside a bare input
+    are fair game.
+    """
     ip = Path(inp).absolute()
     if ip.is_dir() or not ip.suffix:
         return [ip]
@@ -65,37 +97,51 @@ def input_paths(inp: str | os.PathLike) -> list[Path]:
 
 
 def overlaps_input(out: str | os.PathLike, inp: str | os.PathLike) -> bool:
-    """Whether a bag written at ``out`` would overwrite or write into the input ``inp``: ``out`` is, lies inside
-    or holds one of :func:`input_paths`."""
+    """
+    Whether a bag written at ``out`` would overwrite or write into the input ``inp``.
+
+    ``out`` is, lies inside or holds one of :func:`input_paths`.
+    """
     op = Path(out).absolute()
     return any(_is_within(op, p) or _is_within(p, op) for p in input_paths(inp))
 
 
-def prepare_output(path: str | os.PathLike, *, overwrite: bool = False, inputs: Sequence = ()) -> Path:
-    """Check that ``path`` may be written as a new bag; with ``overwrite`` remove an existing *bag* there.
+def prepare_output(
+    path: str | os.PathLike, *, overwrite: bool = False, inputs: Sequence = ()
+) -> Path:
+    """
+    Check that ``path`` may be written as a new bag.
 
-    Refuses: an existing output without ``overwrite``; an output that is, contains or lies inside an input
-    (see :func:`input_paths`: beside a bare .db3/.mcap is allowed) or lies inside another bag; overwriting
-    something that is not a bag (never deletes arbitrary folders).
+    With ``overwrite`` remove an existing *bag* there.
+
+    Refuses: an existing output without ``overwrite``; an output that is, contains or lies inside
+    an input (see :func:`input_paths`: beside a bare .db3/.mcap is allowed) or lies inside another
+    bag; overwriting something that is not a bag (never deletes arbitrary folders).
     """
     out = Path(path).absolute()
     for inp in inputs:
         if overlaps_input(out, inp):
-            raise BagError(f"refusing to write {out}: it would overwrite or write into the input "
-                           f"{Path(inp).absolute()}")
+            raise BagError(
+                f'refusing to write {out}: it would overwrite or write into the input '
+                f'{Path(inp).absolute()}'
+            )
     for parent in out.parents:
-        if (parent / "metadata.yaml").exists():
-            raise BagError(f"refusing to write {out}: it is inside the bag {parent}")
+        if (parent / 'metadata.yaml').exists():
+            raise BagError(f'refusing to write {out}: it is inside the bag {parent}')
     if out.exists() or out.is_symlink():
         if not overwrite:
-            raise BagError(f"{out} exists already; choose another output or pass overwrite=True "
-                           "(--overwrite) to replace it")
+            raise BagError(
+                f'{out} exists already; choose another output or pass overwrite=True '
+                '(--overwrite) to replace it'
+            )
         if out.is_dir() and not any(out.iterdir()):
             out.rmdir()
         elif _looks_like_bag(out):
             shutil.rmtree(out)
         else:
-            raise BagError(f"{out} exists and is not a rosbag2 directory; not removing it even with overwrite")
+            raise BagError(
+                f'{out} exists and is not a rosbag2 directory; not removing it even with overwrite'
+            )
     if not out.parent.exists():
         out.parent.mkdir(parents=True, exist_ok=True)
     return out
@@ -110,27 +156,44 @@ class _Topic:
 
 
 class BagWriter:
-    """Write a new rosbag2 (sqlite3 or MCAP) that ``ros2 bag info/play``, PlotJuggler and Foxglove read.
+    """
+    Write a new rosbag2.
 
-    Interruption safety: rosbags keeps everything in one sqlite transaction / in-memory MCAP chunk and writes
-    metadata.yaml only on close, so a killed writer leaves nothing readable. This writer therefore flushes every
-    ``flush_interval_s`` seconds (and on ``flush()``):
+    (sqlite3 or MCAP) that ``ros2 bag info/play``, PlotJuggler and Foxglove read.
 
-    * sqlite3 runs in WAL mode; a flush commits and checkpoints into the .db3, so the .db3 always holds a
-      consistent database up to the last flush (uncommitted pages live only in the -wal file, which readers of
-      a killed bag ignore). On close the journal mode goes back to DELETE, the format every reader expects.
-    * MCAP: a flush closes the pending chunk and hands it to the OS, so the file holds complete chunks up to the
-      last flush but no summary/footer. ``open_reader`` reports such a file; ``repair()`` rewrites it.
-    * metadata.yaml is rewritten atomically (write + rename) after every flush with the counts flushed so far.
+    Interruption safety: rosbags keeps everything in one sqlite transaction / in-memory MCAP chunk
+    and writes metadata.yaml only on close, so a killed writer leaves nothing readable. This writer
+    therefore flushes every ``flush_interval_s`` seconds (and on ``flush()``):
 
-    A SIGKILL therefore loses at most the last ``flush_interval_s`` of data. A Python exception (Ctrl-C
-    included) inside a ``with BagWriter(...)`` block still closes the bag properly.
+    * sqlite3 runs in WAL mode; a flush commits and checkpoints into the .db3, so the .db3 always
+      holds a consistent database up to the last flush (uncommitted pages live only in the -wal
+      file, which readers of a killed bag ignore). On close the journal mode goes back to DELETE,
+      the format every reader expects.
+    * MCAP: a flush closes the pending chunk and hands it to the OS, so the file holds complete
+      chunks up to the last flush but no summary/footer. ``open_reader`` reports such a file;
+      ``repair()`` rewrites it.
+    * metadata.yaml is rewritten atomically (write + rename) after every flush with the counts
+      flushed so far.
+
+    A SIGKILL therefore loses at most the last ``flush_interval_s`` of data. A Python exception
+    (Ctrl-C included) inside a ``with BagWriter(...)`` block still closes the bag properly.
     """
 
-    def __init__(self, path: str | os.PathLike, storage: str = "sqlite3", *, overwrite: bool = False,
-                 inputs: Sequence = (), flush_interval_s: float = 1.0, typestore=None, fsync: bool = False):
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        storage: str = 'sqlite3',
+        *,
+        overwrite: bool = False,
+        inputs: Sequence = (),
+        flush_interval_s: float = 1.0,
+        typestore=None,
+        fsync: bool = False,
+    ):
         if storage not in STORAGES:
-            raise BagError(f"unknown storage format {storage!r} (supported: {', '.join(STORAGES)})")
+            raise BagError(
+                f'unknown storage format {storage!r} (supported: {", ".join(STORAGES)})'
+            )
         self.path = prepare_output(path, overwrite=overwrite, inputs=inputs)
         self.storage = storage
         self.flush_interval_s = float(flush_interval_s)
@@ -141,35 +204,56 @@ class BagWriter:
         self._max_t = 0
         self._last_flush = time.monotonic()
         self._closed = False
-        self._w = _Writer(self.path, version=METADATA_VERSION,
-                          storage_plugin=StoragePlugin.SQLITE3 if storage == "sqlite3" else StoragePlugin.MCAP)
+        self._w = _Writer(
+            self.path,
+            version=METADATA_VERSION,
+            storage_plugin=StoragePlugin.SQLITE3 if storage == 'sqlite3' else StoragePlugin.MCAP,
+        )
         try:
             self._w.open()
         except Exception as err:  # noqa: BLE001
-            raise BagError(f"{self.path}: cannot create bag ({err})") from err
+            raise BagError(f'{self.path}: cannot create bag ({err})') from err
         self.file = self._w.storage.path
-        if storage == "sqlite3":
-            self._w.storage.conn.execute("PRAGMA journal_mode=WAL")
+        if storage == 'sqlite3':
+            self._w.storage.conn.execute('PRAGMA journal_mode=WAL')
         self._write_metadata()
 
-    # -- topics and messages ------------------------------------------------------------------------------------
-    def add_topic(self, topic: str, msgtype: str, *, qos: Sequence[Qos] | None = None, msgdef: str | None = None,
-                  type_hash: str | None = None) -> str:
-        """Register ``topic`` (made absolute, as rosbag2 stores it). Definition and RIHS01 hash come from the
-        typestore unless given (``msgdef``/``type_hash`` for types the store lacks, e.g. when recording)."""
+    # -- topics and messages
+    # ------------------------------------------------------------------------------------
+    def add_topic(
+        self,
+        topic: str,
+        msgtype: str,
+        *,
+        qos: Sequence[Qos] | None = None,
+        msgdef: str | None = None,
+        type_hash: str | None = None,
+    ) -> str:
+        """
+        Register ``topic`` (made absolute, as rosbag2 stores it).
+
+        Definition and RIHS01 hash come from the typestore unless given (``msgdef``/``type_hash``
+        for types the store lacks, e.g. when recording).
+        """
         name = norm_topic(topic)
         if name in self._topics:
             if self._topics[name].msgtype != msgtype:
-                raise BagError(f"{self.path}: topic {name} already added with type {self._topics[name].msgtype}")
+                raise BagError(
+                    f'{self.path}: topic {name} already added with type '
+                    f'{self._topics[name].msgtype}'
+                )
             return name
         qos = [make_qos()] if qos is None else list(qos)
         kwargs = {}
         if msgtype in self.typestore.types and (msgdef is None or type_hash is None):
-            kwargs["typestore"] = self.typestore
+            kwargs['typestore'] = self.typestore
         else:
             if msgdef is None or not type_hash:
-                raise BagError(f"{self.path}: no definition for {msgtype} (topic {name}): not in the typestore "
-                               "and no msgdef/type_hash given")
+                raise BagError(
+                    f'{self.path}: no definition for {msgtype} (topic {name}): not in the '
+                    'typestore '
+                    'and no msgdef/type_hash given'
+                )
             kwargs.update(msgdef=msgdef, rihs01=type_hash)
         conn = self._w.add_connection(name, msgtype, offered_qos_profiles=qos, **kwargs)
         self._topics[name] = _Topic(conn, msgtype, 0, qos)
@@ -177,9 +261,11 @@ class BagWriter:
 
     def write(self, topic: str, log_time_ns: int, msg, msgtype: str | None = None):
         """Serialise a rosbags message object and write it; the topic is added on first use."""
-        msgtype = msgtype or getattr(msg, "__msgtype__", None)
+        msgtype = msgtype or getattr(msg, '__msgtype__', None)
         if msgtype is None:
-            raise BagError(f"{self.path}: cannot tell the message type of {type(msg).__name__}; pass msgtype=")
+            raise BagError(
+                f'{self.path}: cannot tell the message type of {type(msg).__name__}; pass msgtype='
+            )
         name = self.add_topic(topic, msgtype)
         self.write_raw(name, log_time_ns, self.typestore.serialize_cdr(msg, msgtype))
 
@@ -188,9 +274,9 @@ class BagWriter:
         name = norm_topic(topic)
         t = self._topics.get(name)
         if t is None:
-            raise BagError(f"{self.path}: topic {name} was not added (add_topic first)")
+            raise BagError(f'{self.path}: topic {name} was not added (add_topic first)')
         if self._closed:
-            raise BagError(f"{self.path}: writer is closed")
+            raise BagError(f'{self.path}: writer is closed')
         ts = int(log_time_ns)
         self._w.write(t.conn, ts, data)
         t.count += 1
@@ -199,25 +285,39 @@ class BagWriter:
         self.maybe_flush()
 
     def maybe_flush(self):
-        """Flush when ``flush_interval_s`` has passed since the last flush (a negative interval: never)."""
-        if self.flush_interval_s >= 0 and time.monotonic() - self._last_flush >= self.flush_interval_s:
+        """
+        Flush when ``flush_interval_s`` has passed since the last flush.
+
+        (a negative interval: never).
+        """
+        if (
+            self.flush_interval_s >= 0
+            and time.monotonic() - self._last_flush >= self.flush_interval_s
+        ):
             self.flush()
 
     @property
     def message_count(self) -> int:
         return sum(t.count for t in self._topics.values())
 
-    # -- durability ---------------------------------------------------------------------------------------------
+    # -- durability
+    # ---------------------------------------------------------------------------------------------
     def flush(self):
-        """Make everything written so far survive a kill of this process (see the class docstring)."""
+        """
+        Make everything written so far survive a kill of this process.
+
+        (see the class docstring).
+        """
         if self._closed:
             return
         st = self._w.storage
-        if self.storage == "sqlite3":
+        if self.storage == 'sqlite3':
             st.conn.commit()
-            st.conn.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+            st.conn.execute('PRAGMA wal_checkpoint(TRUNCATE)')
         else:
-            if st.chunk.msgs:  # a chunk with only schemas/channels would carry a nonsense time range
+            if (
+                st.chunk.msgs
+            ):  # a chunk with only schemas/channels would carry a nonsense time range
                 st.close_chunk()
             st.bio.flush()
             if self.fsync:
@@ -229,9 +329,14 @@ class BagWriter:
         count = self.message_count
         start = self._min_t if count else 0
         duration = max(0, self._max_t - self._min_t) if count else 0
-        return build_metadata(self.storage, [self.file.name], [
-            (name, t.msgtype, t.count, t.conn.digest, t.qos) for name, t in self._topics.items()
-        ], start, duration, [(self.file.name, start, duration, count)])
+        return build_metadata(
+            self.storage,
+            [self.file.name],
+            [(name, t.msgtype, t.count, t.conn.digest, t.qos) for name, t in self._topics.items()],
+            start,
+            duration,
+            [(self.file.name, start, duration, count)],
+        )
 
     def _write_metadata(self):
         write_metadata(self.path, self._metadata_dict(), fsync=self.fsync)
@@ -240,14 +345,15 @@ class BagWriter:
         if self._closed:
             return
         self._closed = True
-        if self.storage == "sqlite3":
+        if self.storage == 'sqlite3':
             self._w.storage.conn.commit()
-            self._w.storage.conn.execute("PRAGMA journal_mode=DELETE")
+            self._w.storage.conn.execute('PRAGMA journal_mode=DELETE')
         try:
             self._w.close()
         except Exception as err:  # noqa: BLE001
-            raise BagError(f"{self.path}: closing the bag failed ({err})") from err
-        # rosbags wrote its own metadata.yaml; replace it with ours so that eager and final files agree.
+            raise BagError(f'{self.path}: closing the bag failed ({err})') from err
+        # rosbags wrote its own metadata.yaml; replace it with ours so that eager and final files
+        # agree.
         self._write_metadata()
 
     def __enter__(self):
@@ -260,22 +366,30 @@ class BagWriter:
 
 
 class ThreadedBagWriter:
-    """A :class:`BagWriter` owned by a thread of its own, for callers that write from several threads (the
-    callbacks of a multi-threaded executor): sqlite3 objects may only be used in the thread that made them.
-    ``add_topic`` and ``close`` wait for the writer thread and raise what it raised; ``write_raw`` only queues.
-    A write error stays: every later call, and ``close``, raises it (the bag keeps what was written before).
-    A writer never closed is closed at interpreter exit. Same arguments as :class:`BagWriter`."""
+    """
+    A :class:`BagWriter` owned by a thread of its own, for callers that write from several threads.
 
-    def __init__(self, path, storage: str = "sqlite3", **kwargs):
+    (the callbacks of a multi-threaded executor): sqlite3 objects may only be used in the thread
+    that made them. ``add_topic`` and ``close`` wait for the writer thread and raise what it
+    raised; ``write_raw`` only queues. A write error stays: every later call, and ``close``, raises
+    it (the bag keeps what was written before). A writer never closed is closed at interpreter
+    exit. Same arguments as :class:`BagWriter`.
+    """
+
+    def __init__(self, path, storage: str = 'sqlite3', **kwargs):
         import atexit
         import queue
-        self._q: "queue.Queue" = queue.Queue()
+
+        self._q: 'queue.Queue' = queue.Queue()
         self._error: BaseException | None = None
         self._closed = False
-        self._thread = threading.Thread(target=self._serve, args=(path, storage, kwargs), name="bag_writer",
-                                        daemon=True)
+        self._thread = threading.Thread(
+            target=self._serve, args=(path, storage, kwargs), name='bag_writer', daemon=True
+        )
         self._thread.start()
-        self._call("open")  # raises BagError (exists, unknown storage, ...) here, in the caller's thread
+        self._call(
+            'open'
+        )  # raises BagError (exists, unknown storage, ...) here, in the caller's thread
         self.path = self._path
         atexit.register(self.close)
 
@@ -284,22 +398,22 @@ class ThreadedBagWriter:
         while True:
             op, args, done = self._q.get()
             try:
-                if op == "open":
+                if op == 'open':
                     writer = BagWriter(path, storage, **kwargs)
                     self._path = writer.path
-                elif op == "add_topic" and self._error is None:
+                elif op == 'add_topic' and self._error is None:
                     writer.add_topic(*args[0], **args[1])
-                elif op == "write" and self._error is None:
+                elif op == 'write' and self._error is None:
                     writer.write_raw(*args)
                     writer.maybe_flush()
-                elif op == "close":
+                elif op == 'close':
                     if writer is not None:
                         writer.close()
                     return
             except BaseException as err:  # noqa: BLE001 - handed to the caller
                 if self._error is None:
                     self._error = err
-                if op == "open":
+                if op == 'open':
                     return
             finally:
                 if done is not None:
@@ -309,7 +423,7 @@ class ThreadedBagWriter:
         if self._error is not None:
             raise self._error
         if self._closed or not self._thread.is_alive():
-            raise BagError(f"{getattr(self, 'path', '?')}: the bag writer is closed")
+            raise BagError(f'{getattr(self, "path", "?")}: the bag writer is closed')
 
     def _call(self, op, *args):
         self._check()
@@ -322,23 +436,24 @@ class ThreadedBagWriter:
             raise self._error
 
     def add_topic(self, *args, **kwargs):
-        self._call("add_topic", args, kwargs)
+        self._call('add_topic', args, kwargs)
 
     def write_raw(self, topic: str, log_time_ns: int, data):
         self._check()
-        self._q.put(("write", (topic, log_time_ns, bytes(data)), None))
+        self._q.put(('write', (topic, log_time_ns, bytes(data)), None))
 
     def maybe_flush(self):
         """Flushing happens in the writer thread, after every write that is due for one."""
 
     def close(self):
         import atexit
+
         if self._closed:
             return
         atexit.unregister(self.close)
         if self._thread.is_alive():
             done = threading.Event()
-            self._q.put(("close", (), done))
+            self._q.put(('close', (), done))
             done.wait()
         self._closed = True
         self._thread.join()

@@ -1,29 +1,53 @@
-"""What ``silpose process-bag`` writes: the output bag's topics and frames, the CSV rows, and the resume of an
-interrupted output."""
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+What ``silpose process-bag`` writes.
+
+The output bag's topics and frames, the CSV rows, and the resume of an interrupted output.
+"""
+
 from __future__ import annotations
 
 import collections
 import csv
 import os
+from pathlib import Path
 import shutil
 import sys
-from pathlib import Path
 
 import numpy as np
-
 from silpose_ros.offline.processor import FrameResult
-from silpose_ros.offline.settings import PROG, ProcessBagError, Settings
-
-JOINT_STATES = "/joint_states"
-RESIDUAL = "/estimator/residual"
-KEYPOINTS = "/estimator/keypoints"
-RESIDUAL_IMAGE = "/estimator/residual_image"
+from silpose_ros.offline.settings import ProcessBagError, PROG, Settings
 
 
-def output_topics(rig, settings: Settings, silhouettes: bool, residual_images: bool) -> dict[str, str]:
+JOINT_STATES = '/joint_states'
+RESIDUAL = '/estimator/residual'
+KEYPOINTS = '/estimator/keypoints'
+RESIDUAL_IMAGE = '/estimator/residual_image'
+
+
+def output_topics(
+    rig, settings: Settings, silhouettes: bool, residual_images: bool
+) -> dict[str, str]:
     from silpose_ros.bag import IMAGE_TYPE
-    t = {JOINT_STATES: "sensor_msgs/msg/JointState", RESIDUAL: "std_msgs/msg/Float64",
-         KEYPOINTS: "visualization_msgs/msg/MarkerArray"}
+
+    t = {
+        JOINT_STATES: 'sensor_msgs/msg/JointState',
+        RESIDUAL: 'std_msgs/msg/Float64',
+        KEYPOINTS: 'visualization_msgs/msg/MarkerArray',
+    }
     if residual_images:
         t[RESIDUAL_IMAGE] = IMAGE_TYPE
     if silhouettes:
@@ -33,15 +57,16 @@ def output_topics(rig, settings: Settings, silhouettes: bool, residual_images: b
 
 
 def silhouette_topic(settings: Settings, camera: str) -> str:
-    return "/" + settings.silhouette_topic.format(camera=camera).lstrip("/")
+    return '/' + settings.silhouette_topic.format(camera=camera).lstrip('/')
 
 
 def write_frame(writer, r: FrameResult, model, rig, settings: Settings) -> None:
     """Estimated frames: joint_states first, silhouettes last (``Resume`` relies on the order)."""
     from silpose_ros.bag import float64_msg, image_msg, joint_state_msg, keypoint_markers
+
     t = r.stamp_ns
     frame = settings.world_frame
-    if r.status == "ok":
+    if r.status == 'ok':
         writer.write(JOINT_STATES, t, joint_state_msg(model.joint_names, r.pose, t, frame))
         writer.write(RESIDUAL, t, float64_msg(r.residual))
         writer.write(KEYPOINTS, t, keypoint_markers(model.keypoint_names, r.keypoints, t, frame))
@@ -53,39 +78,42 @@ def write_frame(writer, r: FrameResult, model, rig, settings: Settings) -> None:
 
 
 def csv_columns(model) -> list[str]:
-    cols = ["stamp", "stamp_ns"] + list(model.joint_names)
+    cols = ['stamp', 'stamp_ns'] + list(model.joint_names)
     for k in model.keypoint_names:
-        cols += [f"{k}_x", f"{k}_y", f"{k}_z"]
-    return cols + ["residual", "evaluations", "seconds"]
+        cols += [f'{k}_x', f'{k}_y', f'{k}_z']
+    return cols + ['residual', 'evaluations', 'seconds']
 
 
 def csv_row(r: FrameResult) -> list[str]:
-    row = [f"{r.stamp_ns * 1e-9:.9f}", str(r.stamp_ns)]
+    row = [f'{r.stamp_ns * 1e-9:.9f}', str(r.stamp_ns)]
     row += [repr(float(v)) for v in r.pose]
-    row += [f"{float(v):.6f}" for v in np.asarray(r.keypoints).reshape(-1)]
-    return row + [repr(float(r.residual)), str(r.evaluations), f"{r.seconds:.6f}"]
+    row += [f'{float(v):.6f}' for v in np.asarray(r.keypoints).reshape(-1)]
+    return row + [repr(float(r.residual)), str(r.evaluations), f'{r.seconds:.6f}']
 
 
 class Resume:
-    """What an interrupted OUTPUT already holds.
+    """
+    What an interrupted OUTPUT already holds.
 
-    A frame is complete when every topic this run writes for it is there: estimated frames have joint_states,
-    residual, keypoints (and the residual image and silhouettes when those were asked for); a frame without a
-    person has only its silhouettes. Because joint_states is written first and silhouettes last, a frame cut
-    off half-way can never pass for either kind. Complete frames are copied into a new bag next to OUTPUT,
-    the rest is computed again, and the new bag replaces OUTPUT at the end (or on Ctrl-C): the old OUTPUT stays
-    intact until then, so a kill during a resumed run loses only that run's progress.
+    A frame is complete when every topic this run writes for it is there: estimated frames have
+    joint_states, residual, keypoints (and the residual image and silhouettes when those were asked
+    for); a frame without a person has only its silhouettes. Because joint_states is written first
+    and silhouettes last, a frame cut off half-way can never pass for either kind. Complete frames
+    are copied into a new bag next to OUTPUT, the rest is computed again, and the new bag replaces
+    OUTPUT at the end (or on Ctrl-C): the old OUTPUT stays intact until then, so a kill during a
+    resumed run loses only that run's progress.
     """
 
     def __init__(self, out: Path, expected_topics: dict[str, str], storage_opt: str | None):
         from silpose_ros.bag import BagError, open_reader, repair
+
         self.out = out
-        self.tmp = out.with_name(out.name + ".resume-tmp")
-        self.old = out.with_name(out.name + ".resume-old")
+        self.tmp = out.with_name(out.name + '.resume-tmp')
+        self.old = out.with_name(out.name + '.resume-old')
         self.notes: list[str] = []
         if not out.exists() and self.old.exists():
             os.replace(self.old, out)  # killed between the two renames of the swap
-            self.notes.append(f"restored {out} from {self.old.name}")
+            self.notes.append(f'restored {out} from {self.old.name}')
         if self.tmp.exists():
             shutil.rmtree(self.tmp)
         self.repaired = False
@@ -93,35 +121,47 @@ class Resume:
             bag = open_reader(out)
             if bag.warnings:
                 bag.close()
-                raise BagError("; ".join(bag.warnings))
+                raise BagError('; '.join(bag.warnings))
         except BagError as exc:
             try:
                 repair(out)
             except BagError as exc2:
-                raise ProcessBagError(f"--resume: {out} cannot be read ({exc}) nor repaired ({exc2})") from None
+                raise ProcessBagError(
+                    f'--resume: {out} cannot be read ({exc}) nor repaired ({exc2})'
+                ) from None
             self.repaired = True
-            self.notes.append(f"repaired {out} (its writer was killed)")
+            self.notes.append(f'repaired {out} (its writer was killed)')
             bag = open_reader(out)
         self.bag = bag
         self.storage = bag.storage
         if storage_opt and storage_opt != self.storage:
             bag.close()
-            raise ProcessBagError(f"--resume: {out} is a {self.storage} bag, --storage asks for {storage_opt}")
+            raise ProcessBagError(
+                f'--resume: {out} is a {self.storage} bag, --storage asks for {storage_opt}'
+            )
         have = {n: t.msgtype for n, t in bag.topics.items()}
         if have != expected_topics:
             bag.close()
             extra = sorted(set(have) - set(expected_topics))
             lack = sorted(set(expected_topics) - set(have))
             raise ProcessBagError(
-                f"--resume: {out} was written with other options (topics there and not asked for now: "
-                f"{', '.join(extra) or 'none'}; asked for and not there: {', '.join(lack) or 'none'}); resume with "
-                "the same --silhouettes / --residual-images / --cameras, or start again with --overwrite")
+                f'--resume: {out} was written with other options (topics there and not asked for '
+                'now: '
+                f'{", ".join(extra) or "none"}; asked for and not there: '
+                f'{", ".join(lack) or "none"}); resume with '
+                'the same --silhouettes / --residual-images / --cameras, or start again with '
+                '--overwrite'
+            )
         self.qos = {n: list(t.qos) for n, t in bag.topics.items()}
         present: dict[int, set] = collections.defaultdict(set)
         last_pose = None
         for m in bag.messages():
             present[m.log_time_ns].add(m.topic)
-        sil_topics = {t for t in expected_topics if t not in (JOINT_STATES, RESIDUAL, KEYPOINTS, RESIDUAL_IMAGE)}
+        sil_topics = {
+            t
+            for t in expected_topics
+            if t not in (JOINT_STATES, RESIDUAL, KEYPOINTS, RESIDUAL_IMAGE)
+        }
         est_topics = set(expected_topics)
         self.done: set[int] = set()
         self.estimated: set[int] = set()
@@ -160,16 +200,27 @@ def open_csv(path: Path, model, resume):
     cols = csv_columns(model)
     kept = []
     if resume is not None and path.exists():
-        with path.open(newline="") as fh:
+        with path.open(newline='') as fh:
             rows = list(csv.reader(fh))
         if rows and rows[0] == cols:
-            kept = [r for r in rows[1:] if len(r) == len(cols) and r[1].isdigit() and int(r[1]) in resume.estimated]
+            kept = [
+                r
+                for r in rows[1:]
+                if len(r) == len(cols) and r[1].isdigit() and int(r[1]) in resume.estimated
+            ]
         else:
-            print(f"{PROG}: warning: {path} has other columns; its old rows are dropped", file=sys.stderr)
+            print(
+                f'{PROG}: warning: {path} has other columns; its old rows are dropped',
+                file=sys.stderr,
+            )
         if len(kept) < len(resume.estimated):
-            print(f"{PROG}: warning: {path} lacks {len(resume.estimated) - len(kept)} of the frames already in "
-                  "the bag (they are not estimated again)", file=sys.stderr)
-    fh = path.open("w", newline="")
+            print(
+                f'{PROG}: warning: {path} lacks {len(resume.estimated) - len(kept)} of the frames '
+                'already in '
+                'the bag (they are not estimated again)',
+                file=sys.stderr,
+            )
+    fh = path.open('w', newline='')
     w = csv.writer(fh)
     w.writerow(cols)
     w.writerows(kept)

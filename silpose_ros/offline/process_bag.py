@@ -1,123 +1,218 @@
-"""``silpose process-bag``: estimate poses for a whole rosbag2 recording offline, without a ROS graph.
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+``silpose process-bag``: estimate poses for a whole rosbag2 recording offline, without a ROS graph.
 
 Pipeline per synchronised image set, the same stages the live nodes run (``offline.processor``):
   decode (``bag.image_to_array`` / ``compressed_to_array``, i.e. ``images.decode_image``) ->
-  ``pipeline.silhouettes.SilhouetteStage`` (background subtraction, rectification, downscaling: camera_sync's
-  per-set step) -> ``pipeline.estimation.EstimationStage`` (the estimator node's).
-Sets are formed by ``pipeline.sets.ApproximateTimeSynchronizer`` with camera_sync's ``slop`` and ``queue_size``,
-fed in the
-bag's log-time order (the order a live subscription sees). Raw images with an unsupported encoding or a size that
-differs from the calibration are dropped before synchronisation, as camera_sync drops them.
+  ``pipeline.silhouettes.SilhouetteStage`` (background subtraction, rectification, downscaling:
+  camera_sync's per-set step) -> ``pipeline.estimation.EstimationStage`` (the estimator node's).
+Sets are formed by
+``pipeline.sets.ApproximateTimeSynchronizer`` with camera_sync's ``slop`` and ``queue_size``, fed
+in the bag's log-time order (the order a live subscription sees). Raw images with an unsupported
+encoding or a size that differs from the calibration are dropped before synchronisation, as
+camera_sync drops them.
 
-Background: the first ``--background-sets`` synchronised sets (default: camera_sync's ``background_frames`` when a
-parameter file sets it, else 10) are taken as the empty scene and not estimated; or the sets stamped within
-``--background-range START:END`` (seconds after the bag's first message); or ``--background-dir`` (camera_sync's
-``background_dir`` layouts). Estimation is deterministic: every set uses the configured seed, so results do not
-depend on ``--jobs`` (single mode) and a resumed run writes what an uninterrupted one would (tracking continues
-from the last pose in OUTPUT).
+Background: the first ``--background-sets`` synchronised sets (default: camera_sync's
+``background_frames`` when a parameter file sets it, else 10) are taken as the empty scene and not
+estimated; or the sets stamped within ``--background-range START:END`` (seconds after the bag's
+first message); or ``--background-dir`` (camera_sync's ``background_dir`` layouts). Estimation is
+deterministic: every set uses the configured seed, so results do not depend on ``--jobs`` (single
+mode) and a resumed run writes what an uninterrupted one would (tracking continues from the last
+pose in OUTPUT).
 
-Parameters: ``--params`` takes the nodes' own files (``config/camera_sync.yaml``, ``config/estimator.yaml``, the
-``config/preset_*.yaml`` presets); their ``camera_sync`` and ``estimator`` sections are read and live-only keys
-(queues, timers, QoS) ignored. They are read, checked and turned into the core's configurations by the one
-schema the nodes declare their parameters from (:mod:`silpose_ros.pipeline.params`), so a file gives the same
-estimates here as in the nodes, and a key that is no parameter of its node is reported by name. Without a file
-the nodes' defaults apply, including ``mode: tracking`` and ``restarts: 12``; options such as ``--mode`` and
-``--nover`` override the files.
+Parameters: ``--params`` takes the nodes' own files (``config/camera_sync.yaml``,
+``config/estimator.yaml``, the ``config/preset_*.yaml`` presets); their ``camera_sync`` and
+``estimator`` sections are read and live-only keys (queues, timers, QoS) ignored. They are read,
+checked and turned into the core's configurations by the one schema the nodes declare their
+parameters from (:mod:`silpose_ros.pipeline.params`), so a file gives the same estimates here as in
+the nodes, and a key that is no parameter of its node is reported by name. Without a file the
+nodes' defaults apply, including ``mode: tracking`` and ``restarts: 12``; options such as
+``--mode`` and ``--nover`` override the files.
 
-Output (a new rosbag2, Jazzy definitions and type hashes), every message with log time = the set's stamp and,
-where the type has a header, header.stamp = the set's stamp:
-  /joint_states                sensor_msgs/JointState (the avatar's joint names, rad / m; frame_id world_frame)
-  /estimator/residual          std_msgs/Float64 (silhouette residual, 1 - IoU)
-  /estimator/keypoints         visualization_msgs/MarkerArray, the estimator node's layout (a sphere per
+Output (a new rosbag2, Jazzy definitions and type hashes), every message with log time = the set's
+stamp and, where the type has a header, header.stamp = the set's stamp:
+  /joint_states                sensor_msgs/JointState (the avatar's joint names, rad / m; frame_id
+  world_frame) /estimator/residual          std_msgs/Float64 (silhouette residual, 1 - IoU)
+  /estimator/keypoints         visualization_msgs/MarkerArray, the estimator node's layout (a
+  sphere per
                                keypoint, ns = its name; a LINE_LIST ns 'skeleton'), in world_frame
   /estimator/residual_image    sensor_msgs/Image rgb8, cameras side by side (--residual-images)
-  /silhouettes/<camera>        sensor_msgs/Image mono8 0/255 at the working resolution, frame_id the camera's
+  /silhouettes/<camera>        sensor_msgs/Image mono8 0/255 at the working resolution, frame_id
+  the camera's
                                optical frame (--silhouettes; also for sets without a person)
-A set without a person (fewer than two cameras with a silhouette) is skipped; in tracking mode the next set then
-starts from the silhouettes alone, as in the node.
+A set without a person (fewer than two cameras with a silhouette) is skipped; in tracking mode the
+next set then starts from the silhouettes alone, as in the node.
 
-Interruption: SIGINT/SIGTERM finish the frames already being computed, write them and close the bag (exit 130).
-The writer flushes only between frames (every second), so a SIGKILL loses at most the last second; an MCAP
-output then needs ``bag.repair`` (``--resume`` does it). ``--resume`` keeps every complete frame of OUTPUT,
-recomputes the rest and swaps the finished bag in (see ``Resume``).
+Interruption: SIGINT/SIGTERM finish the frames already being computed, write them and close the bag
+(exit 130). The writer flushes only between frames (every second), so a SIGKILL loses at most the
+last second; an MCAP output then needs ``bag.repair`` (``--resume`` does it). ``--resume`` keeps
+every complete frame of OUTPUT, recomputes the rest and swaps the finished bag in (see ``Resume``).
 """
+
 from __future__ import annotations
 
 import argparse
 import collections
 import contextlib
+from dataclasses import asdict
 import json
 import os
+from pathlib import Path
 import signal
 import sys
 import time
-from dataclasses import asdict
-from pathlib import Path
 
 import numpy as np
-
-from silpose_ros.offline.output import Resume, output_topics, open_csv, csv_row, write_frame
-from silpose_ros.offline.processor import (SET_SKIP_REASONS, FrameResult, ProcessorSpec, SetProcessor, SetTask,
-                                           decode_item, worker_init, worker_run)
+from silpose_ros.offline.output import csv_row, open_csv, output_topics, Resume, write_frame
+from silpose_ros.offline.processor import (
+    decode_item,
+    FrameResult,
+    ProcessorSpec,
+    SET_SKIP_REASONS,
+    SetProcessor,
+    SetTask,
+    worker_init,
+    worker_run,
+)
 from silpose_ros.offline.progress import Progress
-from silpose_ros.offline.reader import SetReader, find_camera_topics, learn_background
-from silpose_ros.offline.settings import (DEFAULT_BACKGROUND_SETS, PROG, ProcessBagError, load_cameras,
-                                          resolve_settings)
+from silpose_ros.offline.reader import find_camera_topics, learn_background, SetReader
+from silpose_ros.offline.settings import (
+    DEFAULT_BACKGROUND_SETS,
+    load_cameras,
+    ProcessBagError,
+    PROG,
+    resolve_settings,
+)
+
 
 FLUSH_INTERVAL_S = 1.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("input", metavar="INPUT", help="rosbag2 directory, or a bare .db3 / .mcap file")
-    parser.add_argument("output", metavar="OUTPUT", help="rosbag2 directory to write (must not exist; see "
-                                                         "--overwrite, --resume)")
-    parser.add_argument("--params", metavar="FILE", action="append", default=[],
-                        help="ROS 2 parameter file with camera_sync: and/or estimator: sections (the nodes' "
-                             "files, e.g. config/camera_sync.yaml); repeatable, later files win")
-    parser.add_argument("--cameras", nargs="+", metavar="CAM", help="cameras to use, in order (default: the "
-                        "parameter files' cameras, else all cameras of the rig)")
-    parser.add_argument("--storage", choices=("sqlite3", "mcap"), help="output format (default: the input's)")
-    bg = parser.add_argument_group("background (one of)")
-    bg.add_argument("--background-sets", type=int, metavar="N",
-                    help=f"learn from the first N synchronised sets, which must show the empty scene (default: "
-                         f"camera_sync's background_frames from --params, else {DEFAULT_BACKGROUND_SETS}); these "
-                         "sets are not estimated")
-    bg.add_argument("--background-range", metavar="START:END",
-                    help="learn from the sets stamped START..END seconds after the bag's first message")
-    bg.add_argument("--background-dir", metavar="DIR", help="load backgrounds (camera_sync's background_dir "
-                    "layouts: DIR/<camera>/*.png, DIR/<camera>.npz, or one .npz)")
-    est = parser.add_argument_group("estimation (override the parameter files)")
-    est.add_argument("--mode", choices=("single", "tracking"),
-                     help="single: every set from the silhouettes alone (the paper; parallel with --jobs); "
-                          "tracking: start from the previous estimate, in order (the estimator node's default)")
-    est.add_argument("--resolution", help="working resolution, e.g. 160x120")
-    est.add_argument("--nover", type=int, help="evaluations per temperature step / DOF (an integer, as in the "
-                     "parameter files)")
-    est.add_argument("--nlimit", type=int, help="accepted moves that end a step / DOF (an integer)")
-    est.add_argument("--restarts", type=int, help="annealing chains per set (single mode)")
-    est.add_argument("--seed", type=int, help="annealing seed (every set uses it: results are reproducible)")
-    parser.add_argument("--jobs", type=int, default=1, metavar="N",
-                        help="worker processes in single mode (0: one per CPU); tracking runs in order. One "
-                             "process already runs its annealing chains on every core (numba threads), so more "
-                             "processes pay off only with more cores than chains")
-    out = parser.add_argument_group("output")
-    out.add_argument("--silhouettes", action="store_true", help="also write /silhouettes/<camera>")
-    out.add_argument("--residual-images", action="store_true", help="also write /estimator/residual_image")
-    out.add_argument("--csv", metavar="FILE", help="one row per estimated set: stamp, joints, keypoints, "
-                                                   "residual, evaluations, seconds")
-    out.add_argument("--json", metavar="FILE", help="write the summary as JSON")
-    out.add_argument("--overwrite", action="store_true", help="replace an existing OUTPUT bag")
-    out.add_argument("--resume", action="store_true",
-                     help="continue an interrupted OUTPUT: keep its complete frames, compute the rest")
-    parser.add_argument("--log-every", type=int, default=50, metavar="N",
-                        help="without a terminal, log progress every N sets (default 50)")
-    parser.add_argument("--quiet", action="store_true", help="no progress output")
+    parser.add_argument(
+        'input', metavar='INPUT', help='rosbag2 directory, or a bare .db3 / .mcap file'
+    )
+    parser.add_argument(
+        'output',
+        metavar='OUTPUT',
+        help='rosbag2 directory to write (must not exist; see --overwrite, --resume)',
+    )
+    parser.add_argument(
+        '--params',
+        metavar='FILE',
+        action='append',
+        default=[],
+        help="ROS 2 parameter file with camera_sync: and/or estimator: sections (the nodes' "
+        'files, e.g. config/camera_sync.yaml); repeatable, later files win',
+    )
+    parser.add_argument(
+        '--cameras',
+        nargs='+',
+        metavar='CAM',
+        help='cameras to use, in order (default: the '
+        "parameter files' cameras, else all cameras of the rig)",
+    )
+    parser.add_argument(
+        '--storage', choices=('sqlite3', 'mcap'), help="output format (default: the input's)"
+    )
+    bg = parser.add_argument_group('background (one of)')
+    bg.add_argument(
+        '--background-sets',
+        type=int,
+        metavar='N',
+        help='learn from the first N synchronised sets, which must show the empty scene '
+        '(default: '
+        f"camera_sync's background_frames from --params, else {DEFAULT_BACKGROUND_SETS}); these "
+        'sets are not estimated',
+    )
+    bg.add_argument(
+        '--background-range',
+        metavar='START:END',
+        help="learn from the sets stamped START..END seconds after the bag's first message",
+    )
+    bg.add_argument(
+        '--background-dir',
+        metavar='DIR',
+        help="load backgrounds (camera_sync's background_dir "
+        'layouts: DIR/<camera>/*.png, DIR/<camera>.npz, or one .npz)',
+    )
+    est = parser.add_argument_group('estimation (override the parameter files)')
+    est.add_argument(
+        '--mode',
+        choices=('single', 'tracking'),
+        help='single: every set from the silhouettes alone (the paper; parallel with --jobs); '
+        "tracking: start from the previous estimate, in order (the estimator node's default)",
+    )
+    est.add_argument('--resolution', help='working resolution, e.g. 160x120')
+    est.add_argument(
+        '--nover',
+        type=int,
+        help='evaluations per temperature step / DOF (an integer, as in the parameter files)',
+    )
+    est.add_argument(
+        '--nlimit', type=int, help='accepted moves that end a step / DOF (an integer)'
+    )
+    est.add_argument('--restarts', type=int, help='annealing chains per set (single mode)')
+    est.add_argument(
+        '--seed', type=int, help='annealing seed (every set uses it: results are reproducible)'
+    )
+    parser.add_argument(
+        '--jobs',
+        type=int,
+        default=1,
+        metavar='N',
+        help='worker processes in single mode (0: one per CPU); tracking runs in order. One '
+        'process already runs its annealing chains on every core (numba threads), so more '
+        'processes pay off only with more cores than chains',
+    )
+    out = parser.add_argument_group('output')
+    out.add_argument('--silhouettes', action='store_true', help='also write /silhouettes/<camera>')
+    out.add_argument(
+        '--residual-images', action='store_true', help='also write /estimator/residual_image'
+    )
+    out.add_argument(
+        '--csv',
+        metavar='FILE',
+        help='one row per estimated set: stamp, joints, keypoints, residual, evaluations, seconds',
+    )
+    out.add_argument('--json', metavar='FILE', help='write the summary as JSON')
+    out.add_argument('--overwrite', action='store_true', help='replace an existing OUTPUT bag')
+    out.add_argument(
+        '--resume',
+        action='store_true',
+        help='continue an interrupted OUTPUT: keep its complete frames, compute the rest',
+    )
+    parser.add_argument(
+        '--log-every',
+        type=int,
+        default=50,
+        metavar='N',
+        help='without a terminal, log progress every N sets (default 50)',
+    )
+    parser.add_argument('--quiet', action='store_true', help='no progress output')
 
 
 class _SignalGuard:
-    """SIGINT and SIGTERM raise KeyboardInterrupt, except while a frame is being written (the signal then waits
-    until the frame is complete, so a bag never ends in half a frame) or while the output is being closed (then
-    it is ignored: a second Ctrl-C must not break the closing)."""
+    """
+    SIGINT and SIGTERM raise KeyboardInterrupt, except while a frame is being written.
+
+    (the signal then waits until the frame is complete, so a bag never ends in half a frame) or
+    while the output is being closed (then it is ignored: a second Ctrl-C must not break the
+    closing).
+    """
 
     def __init__(self):
         self.pending: str | None = None
@@ -160,15 +255,22 @@ class _SignalGuard:
 
 
 def check_output_location(inp: Path, out: Path) -> None:
-    """Refuse, before any work, an OUTPUT that is, holds or lies inside INPUT (whatever --overwrite says); the
-    rule is silpose_ros.bag's (beside a bare .db3/.mcap is fine), on the paths with links resolved."""
+    """
+    Refuse, before any work, an OUTPUT that is, holds or lies inside INPUT.
+
+    (whatever --overwrite says); the rule is silpose_ros.bag's (beside a bare .db3/.mcap is fine),
+    on the paths with links resolved.
+    """
     from silpose_ros.bag import overlaps_input
+
     if overlaps_input(out.resolve(), inp.resolve()):
-        raise ProcessBagError(f"refusing to write {out}: it would overwrite or write into the input {inp}")
+        raise ProcessBagError(
+            f'refusing to write {out}: it would overwrite or write into the input {inp}'
+        )
 
 
 def _err(text: str) -> None:
-    print(f"{PROG}: error: {text}", file=sys.stderr)
+    print(f'{PROG}: error: {text}', file=sys.stderr)
 
 
 def run(args) -> int:
@@ -179,7 +281,10 @@ def run(args) -> int:
             _err(str(exc))
             return 1
         except KeyboardInterrupt as exc:
-            print(f"{PROG}: interrupted ({exc or 'SIGINT'}) before any frame was written", file=sys.stderr)
+            print(
+                f'{PROG}: interrupted ({exc or "SIGINT"}) before any frame was written',
+                file=sys.stderr,
+            )
             return 130
 
 
@@ -190,52 +295,74 @@ def _run(args, guard) -> int:
     t_start = time.monotonic()
     settings, notes = resolve_settings(args)
     for n in notes:
-        print(f"{PROG}: note: {n}", file=sys.stderr)
+        print(f'{PROG}: note: {n}', file=sys.stderr)
     inp, out = Path(args.input), Path(args.output)
     if args.overwrite and args.resume:
-        raise ProcessBagError("--overwrite and --resume exclude each other")
+        raise ProcessBagError('--overwrite and --resume exclude each other')
     check_output_location(inp, out)
     if out.exists() and not (args.overwrite or args.resume):
-        raise ProcessBagError(f"{out} exists already; pass --overwrite to replace it or --resume to continue it")
+        raise ProcessBagError(
+            f'{out} exists already; pass --overwrite to replace it or --resume to continue it'
+        )
     jobs = args.jobs if args.jobs > 0 else (os.cpu_count() or 1)
-    if settings.mode == "tracking" and jobs > 1:
-        print(f"{PROG}: note: tracking mode runs the sets in order; --jobs {jobs} ignored", file=sys.stderr)
+    if settings.mode == 'tracking' and jobs > 1:
+        print(
+            f'{PROG}: note: tracking mode runs the sets in order; --jobs {jobs} ignored',
+            file=sys.stderr,
+        )
         jobs = 1
     rig = load_cameras(settings.rig_file, settings.cameras)
     try:
         model = AvatarModel.load(settings.avatar_file, height=settings.body_height)
     except AvatarError as exc:
-        raise ProcessBagError(f"avatar: {exc}") from None
+        raise ProcessBagError(f'avatar: {exc}') from None
     try:
         bag = open_reader(inp)
     except FileNotFoundError as exc:
         raise ProcessBagError(str(exc)) from None
     except BagError as exc:
-        hint = " (process-bag never modifies its input: repair a copy)" if "repair" in str(exc) else ""
-        raise ProcessBagError(f"cannot read the input: {exc}{hint}") from None
+        hint = (
+            ' (process-bag never modifies its input: repair a copy)'
+            if 'repair' in str(exc)
+            else ''
+        )
+        raise ProcessBagError(f'cannot read the input: {exc}{hint}') from None
     with bag:
         return _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start)
 
 
 def _open_output(args, topics, inp: Path, out: Path, bag):
-    """(Resume or None, storage, writer): a new output, or a resumed one (its complete frames are kept)."""
+    """
+    (Resume or None, storage, writer).
+
+    a new output, or a resumed one (its complete frames are kept).
+    """
     from silpose_ros.bag import BagError, BagWriter
+
     resume = None
-    if args.resume and (out.exists() or out.with_name(out.name + ".resume-old").exists()):
+    if args.resume and (out.exists() or out.with_name(out.name + '.resume-old').exists()):
         resume = Resume(out, topics, args.storage)
         for n in resume.notes:
-            print(f"{PROG}: note: {n}", file=sys.stderr)
+            print(f'{PROG}: note: {n}', file=sys.stderr)
         storage = resume.storage
-        print(f"{PROG}: resuming: {len(resume.done)} complete frames in {out}"
-              + (f", {resume.dropped_partial} incomplete ones dropped" if resume.dropped_partial else ""),
-              file=sys.stderr)
+        print(
+            f'{PROG}: resuming: {len(resume.done)} complete frames in {out}'
+            + (
+                f', {resume.dropped_partial} incomplete ones dropped'
+                if resume.dropped_partial
+                else ''
+            ),
+            file=sys.stderr,
+        )
     else:
         if args.resume:
-            print(f"{PROG}: note: {out} does not exist; starting afresh", file=sys.stderr)
+            print(f'{PROG}: note: {out} does not exist; starting afresh', file=sys.stderr)
         storage = args.storage or bag.storage
     target = resume.tmp if resume else out
     try:
-        writer = BagWriter(target, storage, overwrite=args.overwrite, inputs=[inp], flush_interval_s=-1)
+        writer = BagWriter(
+            target, storage, overwrite=args.overwrite, inputs=[inp], flush_interval_s=-1
+        )
     except BagError as exc:
         if resume:
             resume.bag.close()
@@ -245,11 +372,16 @@ def _open_output(args, topics, inp: Path, out: Path, bag):
 
 def _run_pool(jobs: int, spec, tasks, emit, guard) -> None:
     """Single mode over worker processes, the results written in recording order."""
-    import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
+    import multiprocessing
+
     # spawn: forking a parent that has started numba/OpenMP thread pools or GL contexts can hang.
-    pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=worker_init, initargs=(spec,))
+    pool = ProcessPoolExecutor(
+        jobs,
+        mp_context=multiprocessing.get_context('spawn'),
+        initializer=worker_init,
+        initargs=(spec,),
+    )
     inflight: collections.deque = collections.deque()
     try:
         # A future leaves the queue only once its result is in hand, so an interrupt while waiting
@@ -284,70 +416,92 @@ def _run_pool(jobs: int, spec, tasks, emit, guard) -> None:
 
 def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) -> int:
     for w in bag.warnings:
-        print(f"{PROG}: warning: input: {w}", file=sys.stderr)
+        print(f'{PROG}: warning: input: {w}', file=sys.stderr)
     ctopics = find_camera_topics(bag, rig.names, settings.image_topic)
     config = settings.estimator_config()
-    spec = ProcessorSpec(settings.rig_file, rig.names, settings.resolution, settings.background_scale,
-                         settings.avatar_file,
-                         settings.body_height, config, [], bag.store_name.name,
-                         None if jobs == 1 else max(1, (os.cpu_count() or 1) // jobs),
-                         settings.workers if jobs == 1 else 1, args.silhouettes, args.residual_images)
+    spec = ProcessorSpec(
+        settings.rig_file,
+        rig.names,
+        settings.resolution,
+        settings.background_scale,
+        settings.avatar_file,
+        settings.body_height,
+        config,
+        [],
+        bag.store_name.name,
+        None if jobs == 1 else max(1, (os.cpu_count() or 1) // jobs),
+        settings.workers if jobs == 1 else 1,
+        args.silhouettes,
+        args.residual_images,
+    )
     t_bg = time.monotonic()
     models, bg_stamps, bg_note = learn_background(
-        settings, bag, ctopics, rig, lambda mt, item: decode_item(bag.typestore, mt, item))
+        settings, bag, ctopics, rig, lambda mt, item: decode_item(bag.typestore, mt, item)
+    )
     bg_seconds = time.monotonic() - t_bg
-    print(f"{PROG}: background {bg_note} ({bg_seconds:.1f} s)", file=sys.stderr)
+    print(f'{PROG}: background {bg_note} ({bg_seconds:.1f} s)', file=sys.stderr)
     spec.backgrounds = models
 
     topics = output_topics(rig, settings, args.silhouettes, args.residual_images)
     resume, storage, writer = _open_output(args, topics, inp, out, bag)
-    if settings.mode == "tracking" and resume is not None and resume.last_pose is not None:
+    if settings.mode == 'tracking' and resume is not None and resume.last_pose is not None:
         spec.previous = resume.last_pose
 
     counts = collections.Counter()
     residuals: list[float] = []
     examples: dict[str, str] = {}
-    state = {"interrupted": None, "error": None}
+    state = {'interrupted': None, 'error': None}
     csv_file = None
     done_stamps = resume.done if resume else set()
-    upper = min((ct.count for ct in ctopics), default=0)  # sets cannot outnumber the sparsest camera's images
-    progress = Progress(max(0, upper - len(bg_stamps) - len(done_stamps)), args.log_every, enabled=not args.quiet)
-    reader = SetReader(bag, ctopics, rig, settings.slop, settings.queue_size, keep="bytes" if jobs > 1 else "msg")
+    upper = min(
+        (ct.count for ct in ctopics), default=0
+    )  # sets cannot outnumber the sparsest camera's images
+    progress = Progress(
+        max(0, upper - len(bg_stamps) - len(done_stamps)), args.log_every, enabled=not args.quiet
+    )
+    reader = SetReader(
+        bag, ctopics, rig, settings.slop, settings.queue_size, keep='bytes' if jobs > 1 else 'msg'
+    )
     t_main = time.monotonic()
     last_flush = time.monotonic()
 
-    emitted: list[float] = []  # monotonic time of every frame written, for the start-up cost and steady rate
+    emitted: list[
+        float
+    ] = []  # monotonic time of every frame written, for the start-up cost and steady rate
 
     def emit(r: FrameResult):
         nonlocal last_flush
         emitted.append(time.monotonic())
         with guard.critical():
             write_frame(writer, r, model, rig, settings)
-            if r.status == "ok":
-                counts["estimated"] += 1
+            if r.status == 'ok':
+                counts['estimated'] += 1
                 residuals.append(r.residual)
                 if csv_file is not None:
                     csv_file[1].writerow(csv_row(r))
                     csv_file[0].flush()
             else:
                 counts[r.status] += 1
-                examples.setdefault(r.status, f"set stamped {r.stamp_ns}: {r.detail}")
+                examples.setdefault(r.status, f'set stamped {r.stamp_ns}: {r.detail}')
             # Flushing only here keeps whole frames on disk whatever kills the process.
             if time.monotonic() - last_flush >= FLUSH_INTERVAL_S:
                 writer.flush()
                 last_flush = time.monotonic()
-        progress.update(counts["estimated"] + sum(counts[k] for k in SET_SKIP_REASONS), counts["estimated"],
-                        sum(counts[k] for k in SET_SKIP_REASONS))
+        progress.update(
+            counts['estimated'] + sum(counts[k] for k in SET_SKIP_REASONS),
+            counts['estimated'],
+            sum(counts[k] for k in SET_SKIP_REASONS),
+        )
 
     def tasks():
         for s in reader.sets():
-            counts["sets"] += 1
+            counts['sets'] += 1
             if s.stamp in bg_stamps:
-                counts["background"] += 1
+                counts['background'] += 1
             elif s.stamp in done_stamps:
-                counts["already_done"] += 1
+                counts['already_done'] += 1
             else:
-                yield SetTask(counts["sets"] - 1, s.stamp, s.items)
+                yield SetTask(counts['sets'] - 1, s.stamp, s.items)
 
     try:
         with guard.critical():
@@ -365,9 +519,9 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
         else:
             _run_pool(jobs, spec, tasks, emit, guard)
     except KeyboardInterrupt as exc:
-        state["interrupted"] = str(exc) or "SIGINT"
+        state['interrupted'] = str(exc) or 'SIGINT'
     except Exception as exc:  # noqa: BLE001 - keep what was written; report below
-        state["error"] = f"{type(exc).__name__}: {exc}"
+        state['error'] = f'{type(exc).__name__}: {exc}'
     finally:
         guard.closing = True
         writer.close()
@@ -376,89 +530,177 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
         if resume:
             resume.swap()
         guard.closing = False
-    progress.update(counts["estimated"] + sum(counts[k] for k in SET_SKIP_REASONS), counts["estimated"],
-                    sum(counts[k] for k in SET_SKIP_REASONS), final=True)
+    progress.update(
+        counts['estimated'] + sum(counts[k] for k in SET_SKIP_REASONS),
+        counts['estimated'],
+        sum(counts[k] for k in SET_SKIP_REASONS),
+        final=True,
+    )
     if reader.read_error:
-        state["error"] = state["error"] or f"input: {reader.read_error}"
-    summary = _summary(args, settings, bag, out, storage, jobs, counts, residuals, reader, examples, bg_note,
-                       bg_seconds, len(bg_stamps), time.monotonic() - t_main, time.monotonic() - t_start, state,
-                       resume, topics, [t - t_main for t in emitted])
+        state['error'] = state['error'] or f'input: {reader.read_error}'
+    summary = _summary(
+        args,
+        settings,
+        bag,
+        out,
+        storage,
+        jobs,
+        counts,
+        residuals,
+        reader,
+        examples,
+        bg_note,
+        bg_seconds,
+        len(bg_stamps),
+        time.monotonic() - t_main,
+        time.monotonic() - t_start,
+        state,
+        resume,
+        topics,
+        [t - t_main for t in emitted],
+    )
     _print_summary(summary)
     if args.json:
-        Path(args.json).write_text(json.dumps(summary, indent=2, default=str) + "\n")
-    if state["interrupted"]:
+        Path(args.json).write_text(json.dumps(summary, indent=2, default=str) + '\n')
+    if state['interrupted']:
         return 130
-    return 1 if state["error"] else 0
+    return 1 if state['error'] else 0
 
-def _summary(args, settings, bag, out, storage, jobs, counts, residuals, reader, examples, bg_note, bg_seconds,
-             n_bg, main_seconds, total_seconds, state, resume, topics, emitted) -> dict:
+
+def _summary(
+    args,
+    settings,
+    bag,
+    out,
+    storage,
+    jobs,
+    counts,
+    residuals,
+    reader,
+    examples,
+    bg_note,
+    bg_seconds,
+    n_bg,
+    main_seconds,
+    total_seconds,
+    state,
+    resume,
+    topics,
+    emitted,
+) -> dict:
     c = reader.counters()
-    est = counts["estimated"]
-    # After the first frame, workers are started and kernels loaded: the rate a long recording sees.
-    steady = (len(emitted) - 1) / (emitted[-1] - emitted[0]) if len(emitted) > 2 and emitted[-1] > emitted[0] \
+    est = counts['estimated']
+    # After the first frame, workers are started and kernels loaded: the rate a long recording
+    # sees.
+    steady = (
+        (len(emitted) - 1) / (emitted[-1] - emitted[0])
+        if len(emitted) > 2 and emitted[-1] > emitted[0]
         else None
+    )
     return {
-        "input": str(bag.path), "output": str(out), "storage": storage,
-        "status": "interrupted" if state["interrupted"] else ("error" if state["error"] else "ok"),
-        "error": state["error"], "interrupted_by": state["interrupted"],
-        "mode": settings.mode, "jobs": jobs, "resolution": list(settings.resolution),
-        "anneal": asdict(settings.estimator_config().anneal),
-        "restarts": settings.estimator_config().restarts,
-        "background": bg_note, "background_sets": n_bg, "background_seconds": bg_seconds,
-        "sets_synchronised": counts["sets"],
-        "sets_estimated": est,
-        "sets_already_done": counts["already_done"],
+        'input': str(bag.path),
+        'output': str(out),
+        'storage': storage,
+        'status': 'interrupted' if state['interrupted'] else ('error' if state['error'] else 'ok'),
+        'error': state['error'],
+        'interrupted_by': state['interrupted'],
+        'mode': settings.mode,
+        'jobs': jobs,
+        'resolution': list(settings.resolution),
+        'anneal': asdict(settings.estimator_config().anneal),
+        'restarts': settings.estimator_config().restarts,
+        'background': bg_note,
+        'background_sets': n_bg,
+        'background_seconds': bg_seconds,
+        'sets_synchronised': counts['sets'],
+        'sets_estimated': est,
+        'sets_already_done': counts['already_done'],
         # read and synchronised, but an interruption or error came first
-        "sets_unprocessed": counts["sets"] - counts["background"] - counts["already_done"] - est
+        'sets_unprocessed': counts['sets']
+        - counts['background']
+        - counts['already_done']
+        - est
         - sum(counts[k] for k in SET_SKIP_REASONS),
-        "sets_skipped": {k: counts[k] for k in SET_SKIP_REASONS if counts[k]},
-        "skip_examples": {**reader.examples, **examples},
+        'sets_skipped': {k: counts[k] for k in SET_SKIP_REASONS if counts[k]},
+        'skip_examples': {**reader.examples, **examples},
         **c,
-        "mean_residual": float(np.mean(residuals)) if residuals else None,
-        "seconds": main_seconds, "total_seconds": total_seconds,
-        "sets_per_second": est / main_seconds if main_seconds > 0 else None,
-        "first_frame_seconds": emitted[0] if emitted else None,
-        "steady_sets_per_second": steady,
-        "resume": ({"kept_frames": len(resume.done), "dropped_partial": resume.dropped_partial,
-                    "repaired": resume.repaired} if resume else None),
-        "topics": topics,
+        'mean_residual': float(np.mean(residuals)) if residuals else None,
+        'seconds': main_seconds,
+        'total_seconds': total_seconds,
+        'sets_per_second': est / main_seconds if main_seconds > 0 else None,
+        'first_frame_seconds': emitted[0] if emitted else None,
+        'steady_sets_per_second': steady,
+        'resume': (
+            {
+                'kept_frames': len(resume.done),
+                'dropped_partial': resume.dropped_partial,
+                'repaired': resume.repaired,
+            }
+            if resume
+            else None
+        ),
+        'topics': topics,
     }
 
 
 def _print_summary(s: dict) -> None:
-    lines = [f"{PROG}: {s['status']}" + (f" ({s['error']})" if s["error"] else "")
-             + (f" by {s['interrupted_by']}; the output holds every frame finished so far" if s["interrupted_by"]
-                else ""),
-             f"  input     {s['input']}",
-             f"  output    {s['output']} ({s['storage']})",
-             f"  images    read {sum(s['images_read'].values())}, undecodable "
-             f"{sum(s['images_undecodable'].values())}, wrong size {sum(s['images_wrong_size'].values())}, "
-             f"unsynchronised {sum(s['images_unsynchronised'].values())}"
-             + (" (" + ", ".join(f"{k} {v}" for k, v in s["images_unsynchronised"].items()) + ")"
-                if s["images_unsynchronised"] else ""),
-             f"  sets      {s['sets_synchronised']} synchronised: {s['background_sets']} background, "
-             + (f"{s['sets_already_done']} already in the output, " if s["resume"] else "")
-             + f"{s['sets_estimated']} estimated, {sum(s['sets_skipped'].values())} skipped"
-             + (" (" + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in s["sets_skipped"].items()) + ")"
-                if s["sets_skipped"] else "")
-             + (f", {s['sets_unprocessed']} not processed" if s["sets_unprocessed"] else "")]
-    for k, v in s["skip_examples"].items():
-        lines.append(f"            e.g. {k.replace('_', ' ')}: {v}")
-    mr = s["mean_residual"]
-    rate = s["sets_per_second"]
-    lines.append(f"  residual  mean {mr:.4f}" if mr is not None else "  residual  n/a (nothing estimated)")
-    lines.append(f"  time      {s['total_seconds']:.1f} s (background {s['background_seconds']:.1f} s, estimation "
-                 f"{s['seconds']:.1f} s" + (f", {rate:.2f} sets/s with {s['jobs']} job(s))" if rate else ")"))
-    if s["steady_sets_per_second"]:
-        lines.append(f"            first set after {s['first_frame_seconds']:.1f} s, then "
-                     f"{s['steady_sets_per_second']:.2f} sets/s")
-    print("\n".join(lines))
+    lines = [
+        f'{PROG}: {s["status"]}'
+        + (f' ({s["error"]})' if s['error'] else '')
+        + (
+            f' by {s["interrupted_by"]}; the output holds every frame finished so far'
+            if s['interrupted_by']
+            else ''
+        ),
+        f'  input     {s["input"]}',
+        f'  output    {s["output"]} ({s["storage"]})',
+        f'  images    read {sum(s["images_read"].values())}, undecodable '
+        f'{sum(s["images_undecodable"].values())}, wrong size '
+        f'{sum(s["images_wrong_size"].values())}, '
+        f'unsynchronised {sum(s["images_unsynchronised"].values())}'
+        + (
+            ' (' + ', '.join(f'{k} {v}' for k, v in s['images_unsynchronised'].items()) + ')'
+            if s['images_unsynchronised']
+            else ''
+        ),
+        f'  sets      {s["sets_synchronised"]} synchronised: {s["background_sets"]} background, '
+        + (f'{s["sets_already_done"]} already in the output, ' if s['resume'] else '')
+        + f'{s["sets_estimated"]} estimated, {sum(s["sets_skipped"].values())} skipped'
+        + (
+            ' ('
+            + ', '.join(f'{k.replace("_", " ")} {v}' for k, v in s['sets_skipped'].items())
+            + ')'
+            if s['sets_skipped']
+            else ''
+        )
+        + (f', {s["sets_unprocessed"]} not processed' if s['sets_unprocessed'] else ''),
+    ]
+    for k, v in s['skip_examples'].items():
+        lines.append(f'            e.g. {k.replace("_", " ")}: {v}')
+    mr = s['mean_residual']
+    rate = s['sets_per_second']
+    lines.append(
+        f'  residual  mean {mr:.4f}' if mr is not None else '  residual  n/a (nothing estimated)'
+    )
+    lines.append(
+        f'  time      {s["total_seconds"]:.1f} s (background {s["background_seconds"]:.1f} s, '
+        'estimation '
+        f'{s["seconds"]:.1f} s'
+        + (f', {rate:.2f} sets/s with {s["jobs"]} job(s))' if rate else ')')
+    )
+    if s['steady_sets_per_second']:
+        lines.append(
+            f'            first set after {s["first_frame_seconds"]:.1f} s, then '
+            f'{s["steady_sets_per_second"]:.2f} sets/s'
+        )
+    print('\n'.join(lines))
 
 
 def main(argv=None) -> int:
     from silpose_ros.cli import standalone
-    return standalone("process_bag", __doc__, add_arguments, run, argv)
+
+    return standalone('process_bag', __doc__, add_arguments, run, argv)
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     sys.exit(main())

@@ -1,24 +1,45 @@
-"""The per-set work of ``silpose process-bag``: decode a synchronised set, cut its silhouettes
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The per-set work of ``silpose process-bag``.
+
+Decode a synchronised set, cut its silhouettes
 (:class:`~silpose_ros.pipeline.silhouettes.SilhouetteStage`) and estimate the pose
-(:class:`~silpose_ros.pipeline.estimation.EstimationStage`), the very stages the live nodes run. One processor per
-process; ``--jobs`` starts worker processes that build their own from a picklable :class:`ProcessorSpec`."""
+(:class:`~silpose_ros.pipeline.estimation.EstimationStage`), the very stages the live nodes run.
+One processor per process; ``--jobs`` starts worker processes that build their own from a picklable
+:class:`ProcessorSpec`.
+"""
+
 from __future__ import annotations
 
+from dataclasses import dataclass
 import signal
 import sys
 import time
-from dataclasses import dataclass
 
 import numpy as np
-
-from silpose_ros.offline.settings import PROG, load_cameras
-from silpose_ros.pipeline.estimation import FAILED, NO_PERSON, EstimationStage
+from silpose_ros.offline.settings import load_cameras, PROG
+from silpose_ros.pipeline.estimation import EstimationStage, FAILED, NO_PERSON
 from silpose_ros.pipeline.silhouettes import SilhouetteStage
 
-SET_SKIP_REASONS = (NO_PERSON, "undecodable", "wrong_size", FAILED)
+
+SET_SKIP_REASONS = (NO_PERSON, 'undecodable', 'wrong_size', FAILED)
 
 
-# ================================================================================================ per set
+# ================================================================================================
+# per set
 @dataclass
 class SetTask:
     index: int
@@ -32,9 +53,9 @@ class FrameResult:
     index: int
     stamp_ns: int
     status: str  # 'ok' or one of SET_SKIP_REASONS
-    detail: str = ""
+    detail: str = ''
     pose: np.ndarray | None = None
-    residual: float = float("nan")
+    residual: float = float('nan')
     keypoints: np.ndarray | None = None
     evaluations: int = 0
     seconds: float = 0.0  # the estimator's own time
@@ -46,6 +67,7 @@ class FrameResult:
 @dataclass
 class ProcessorSpec:
     """What a worker process needs to build its own processor (picklable)."""
+
     rig_file: str | None
     cameras: list[str]
     resolution: tuple[int, int]
@@ -66,8 +88,7 @@ class SetProcessor:
     """Decode -> silhouettes -> estimate for one synchronised set; one per process."""
 
     def __init__(self, spec: ProcessorSpec):
-        from rosbags.typesys import Stores, get_typestore
-
+        from rosbags.typesys import get_typestore, Stores
         from silpose_ros.core.avatar import AvatarModel
         from silpose_ros.core.estimator import PoseEstimator
         from silpose_ros.core.evaluator import SilhouetteEvaluator
@@ -75,14 +96,23 @@ class SetProcessor:
         self.spec = spec
         rig = load_cameras(spec.rig_file, spec.cameras)
         self.model = AvatarModel.load(spec.avatar_file, height=spec.body_height)
-        self.silhouettes = SilhouetteStage(rig, spec.resolution, spec.backgrounds[0].params if spec.backgrounds
-                                           else None, spec.background_scale, threads=spec.camera_threads)
-        self.silhouettes.use_models(spec.backgrounds, "learnt by process-bag")
-        evaluator = SilhouetteEvaluator(rig.at_resolution(spec.resolution), self.model, threads=spec.threads)
-        self.estimation = EstimationStage(PoseEstimator(rig, self.model, spec.config, evaluator=evaluator))
+        self.silhouettes = SilhouetteStage(
+            rig,
+            spec.resolution,
+            spec.backgrounds[0].params if spec.backgrounds else None,
+            spec.background_scale,
+            threads=spec.camera_threads,
+        )
+        self.silhouettes.use_models(spec.backgrounds, 'learnt by process-bag')
+        evaluator = SilhouetteEvaluator(
+            rig.at_resolution(spec.resolution), self.model, threads=spec.threads
+        )
+        self.estimation = EstimationStage(
+            PoseEstimator(rig, self.model, spec.config, evaluator=evaluator)
+        )
         problem = self.estimation.estimator.turned_round_problem
         if problem:
-            print(f"{PROG}: warning: {problem}", file=sys.stderr)
+            print(f'{PROG}: warning: {problem}', file=sys.stderr)
         if spec.previous is not None:
             self.estimation.estimator.previous = np.array(spec.previous, dtype=np.float64)
         self.typestore = get_typestore(Stores[spec.store])
@@ -95,45 +125,58 @@ class SetProcessor:
         from silpose_ros.core.background import BackgroundSizeError
 
         t0 = time.perf_counter()
-        r = FrameResult(task.index, task.stamp_ns, "ok")
+        r = FrameResult(task.index, task.stamp_ns, 'ok')
         try:
             frames = []
             for cam, (msgtype, item) in zip(self.silhouettes.cameras, task.items):
                 try:
                     frames.append(self.decode(msgtype, item))
                 except ImageDecodeError as exc:
-                    r.status, r.detail = "undecodable", f"{cam.name}: {exc}"
+                    r.status, r.detail = 'undecodable', f'{cam.name}: {exc}'
                     return r
             try:
                 sils = self.silhouettes.silhouettes(frames)
             except BackgroundSizeError as exc:
-                r.status, r.detail = "wrong_size", str(exc)
+                r.status, r.detail = 'wrong_size', str(exc)
                 return r
             if self.spec.silhouettes:
                 r.silhouettes = sils
             e = self.estimation.estimate(sils, residual_image=self.spec.residual_image)
             if not e.ok:
-                r.status, r.detail = e.status, e.detail  # NO_PERSON is 'no_silhouette', FAILED is 'error'
+                r.status, r.detail = (
+                    e.status,
+                    e.detail,
+                )  # NO_PERSON is 'no_silhouette', FAILED is 'error'
                 return r
             r.pose, r.residual, r.keypoints = e.pose, e.residual, e.keypoints
             r.evaluations, r.seconds, r.residual_image = e.evaluations, e.seconds, e.residual_image
             return r
         except Exception as exc:  # noqa: BLE001 - one bad set must not end a long batch
-            r.status, r.detail = "error", f"{type(exc).__name__}: {exc}"
+            r.status, r.detail = 'error', f'{type(exc).__name__}: {exc}'
             return r
         finally:
             r.set_seconds = time.perf_counter() - t0
 
 
 def decode_item(typestore, msgtype: str, item) -> np.ndarray:
-    """An Image / CompressedImage (serialised or deserialised) -> array; raises bag.ImageDecodeError."""
-    from silpose_ros.bag import COMPRESSED_TYPE, ImageDecodeError, compressed_to_array, image_to_array
+    """
+    Return an Image / CompressedImage (serialised or deserialised) -> array.
+
+    Raises bag.ImageDecodeError.
+    """
+    from silpose_ros.bag import (
+        compressed_to_array,
+        COMPRESSED_TYPE,
+        image_to_array,
+        ImageDecodeError,
+    )
+
     msg = item
     if isinstance(item, (bytes, bytearray, memoryview)):
         try:
             msg = typestore.deserialize_cdr(item, msgtype)
         except Exception as exc:  # noqa: BLE001 - any malformed CDR
-            raise ImageDecodeError(f"cannot deserialise: {exc}") from exc
+            raise ImageDecodeError(f'cannot deserialise: {exc}') from exc
     if msgtype == COMPRESSED_TYPE:
         return compressed_to_array(msg)
     return image_to_array(msg)
@@ -144,17 +187,20 @@ _WORKER: SetProcessor | None = None
 
 def worker_init(spec: ProcessorSpec) -> None:
     global _WORKER
-    # Ctrl-C reaches the whole process group; the parent decides what happens, workers just finish their frame.
+    # Ctrl-C reaches the whole process group; the parent decides what happens, workers just finish
+    # their frame.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    # The processes share the cores: more threads each (numba's evaluator and chain kernels, OpenCV) would only
-    # oversubscribe them.
+    # The processes share the cores: more threads each (numba's evaluator and chain kernels,
+    # OpenCV) would only oversubscribe them.
     try:
         import cv2
+
         cv2.setNumThreads(1)
     except ImportError:  # pragma: no cover
         pass
     if spec.threads:
         import numba
+
         numba.set_num_threads(max(1, min(spec.threads, numba.config.NUMBA_NUM_THREADS)))
     _WORKER = SetProcessor(spec)
 

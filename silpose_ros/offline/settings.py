@@ -1,30 +1,61 @@
-"""What one ``silpose process-bag`` run is to do: the nodes' parameter files read through the one schema, the
-command-line options on top, and the rig's cameras."""
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+What one ``silpose process-bag`` run is to do.
+
+The nodes' parameter files read through the one schema, the command-line options on top, and the
+rig's cameras.
+"""
+
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-PROG = "silpose process-bag"
+
+PROG = 'silpose process-bag'
 DEFAULT_BACKGROUND_SETS = 10
 
 
 class ProcessBagError(RuntimeError):
-    """A problem with the options, the parameter files, the input or the output; the message says which."""
+    """
+    A problem with the options, the parameter files, the input or the output.
+
+    The message says which.
+    """
 
 
-# ================================================================================================ parameters
+# ================================================================================================
+# parameters
 def read_param_files(paths):
-    """The nodes' parameter files through the schema (silpose_ros.pipeline.params): later files win."""
+    """
+    Read the nodes' parameter files through the schema (silpose_ros.pipeline.params).
+
+    Later files win.
+    """
     from silpose_ros.pipeline import params
+
     try:
         return params.read_param_files(paths)
     except params.ParamFileError as exc:
-        raise ProcessBagError(f"--params {exc}") from None
+        raise ProcessBagError(f'--params {exc}') from None
 
 
 @dataclass
 class Settings:
     """Everything one run needs, after defaults < parameter files < command-line options."""
+
     sync: dict  # every camera_sync parameter (schema defaults filled in)
     est: dict  # every estimator parameter
     rig_file: str | None = None
@@ -35,38 +66,46 @@ class Settings:
     background_dir: str | None = None
 
     # the nodes' parameters that the run reads, in the schema's types
-    image_topic = property(lambda self: self.sync["image_topic"])
-    silhouette_topic = property(lambda self: self.sync["silhouette_topic"])
-    slop = property(lambda self: self.sync["slop"])
-    queue_size = property(lambda self: self.sync["queue_size"])
-    workers = property(lambda self: self.sync["workers"])
-    background_scale = property(lambda self: self.sync["background_scale"])
-    avatar_file = property(lambda self: self.est["avatar_file"] or None)
-    body_height = property(lambda self: self.est["body_height"])
-    world_frame = property(lambda self: self.est["world_frame"])
-    mode = property(lambda self: self.est["mode"])
+    image_topic = property(lambda self: self.sync['image_topic'])
+    silhouette_topic = property(lambda self: self.sync['silhouette_topic'])
+    slop = property(lambda self: self.sync['slop'])
+    queue_size = property(lambda self: self.sync['queue_size'])
+    workers = property(lambda self: self.sync['workers'])
+    background_scale = property(lambda self: self.sync['background_scale'])
+    avatar_file = property(lambda self: self.est['avatar_file'] or None)
+    body_height = property(lambda self: self.est['body_height'])
+    world_frame = property(lambda self: self.est['world_frame'])
+    mode = property(lambda self: self.est['mode'])
 
     def estimator_config(self):
         from silpose_ros.pipeline import params
+
         return params.estimator_config(self.est)
 
     def background_params(self):
         from silpose_ros.pipeline import params
+
         return params.background_params(self.sync)
 
 
 def _parse_range(text: str) -> tuple[float, float]:
     try:
-        a, b = (float(v) for v in text.split(":"))
+        a, b = (float(v) for v in text.split(':'))
     except ValueError:
-        raise ProcessBagError(f"--background-range must look like START:END in seconds, got {text!r}") from None
+        raise ProcessBagError(
+            f'--background-range must look like START:END in seconds, got {text!r}'
+        ) from None
     if not (0 <= a < b):
-        raise ProcessBagError(f"--background-range needs 0 <= START < END, got {text!r}")
+        raise ProcessBagError(f'--background-range needs 0 <= START < END, got {text!r}')
     return a, b
 
 
-def _agree(name: str, sync: dict, est: dict, cli, empty=("", None)):
-    """One value for a parameter both nodes declare: the command line wins, else they must not contradict."""
+def _agree(name: str, sync: dict, est: dict, cli, empty=('', None)):
+    """
+    One value for a parameter both nodes declare.
+
+    The command line wins, else they must not contradict.
+    """
     if cli is not None:
         return cli
     a, b = sync.get(name), est.get(name)
@@ -74,8 +113,10 @@ def _agree(name: str, sync: dict, est: dict, cli, empty=("", None)):
         return b
     if b in empty or b == a:
         return a
-    raise ProcessBagError(f"camera_sync.{name} ({a!r}) and estimator.{name} ({b!r}) differ in the parameter "
-                          f"files; make them agree or pass --{name.replace('_', '-')}")
+    raise ProcessBagError(
+        f'camera_sync.{name} ({a!r}) and estimator.{name} ({b!r}) differ in the parameter '
+        f'files; make them agree or pass --{name.replace("_", "-")}'
+    )
 
 
 def resolve_settings(args) -> tuple[Settings, list[str]]:
@@ -85,53 +126,81 @@ def resolve_settings(args) -> tuple[Settings, list[str]]:
     files = read_param_files(args.params)
     notes = list(files.notes)
     if files.unknown:
-        notes.append(f"unknown parameters (no parameter of the node), ignored: {', '.join(files.unknown)}")
+        notes.append(
+            f'unknown parameters (no parameter of the node), ignored: {", ".join(files.unknown)}'
+        )
     given_sync, given_est = files.given[params.CAMERA_SYNC], files.given[params.ESTIMATOR]
     shared = {}  # what both nodes declare must agree: one value for the whole run
-    for name, cli in (("rig_file", None), ("cameras", args.cameras), ("resolution", args.resolution)):
-        value = _agree(name, given_sync, given_est, cli, empty=("", None, []))
-        if value not in ("", None, []):
-            shared[name] = list(value) if name == "cameras" else value
-    cli = {k: getattr(args, k) for k in ("mode", "nover", "nlimit", "seed", "restarts")
-           if getattr(args, k) is not None}
+    for name, cli in (
+        ('rig_file', None),
+        ('cameras', args.cameras),
+        ('resolution', args.resolution),
+    ):
+        value = _agree(name, given_sync, given_est, cli, empty=('', None, []))
+        if value not in ('', None, []):
+            shared[name] = list(value) if name == 'cameras' else value
+    cli = {
+        k: getattr(args, k)
+        for k in ('mode', 'nover', 'nlimit', 'seed', 'restarts')
+        if getattr(args, k) is not None
+    }
     try:
         sync = params.resolve(params.CAMERA_SYNC, {**given_sync, **shared})
         est = params.resolve(params.ESTIMATOR, {**given_est, **shared, **cli})
-        s = Settings(sync, est, rig_file=sync["rig_file"] or None, cameras=shared.get("cameras"),
-                     resolution=parse_resolution(sync["resolution"]))
+        s = Settings(
+            sync,
+            est,
+            rig_file=sync['rig_file'] or None,
+            cameras=shared.get('cameras'),
+            resolution=parse_resolution(sync['resolution']),
+        )
         s.background_params()
         s.estimator_config()
     except params.ParameterError as exc:
         raise ProcessBagError(str(exc)) from None
-    chosen = [o for o in ("background_sets", "background_range", "background_dir") if getattr(args, o) is not None]
+    chosen = [
+        o
+        for o in ('background_sets', 'background_range', 'background_dir')
+        if getattr(args, o) is not None
+    ]
     if len(chosen) > 1:
-        raise ProcessBagError("give only one of --background-sets, --background-range, --background-dir")
-    # camera_sync's default (20) is for a live capture; offline the empty stretch at a bag's start is shorter
-    s.background_sets = sync["background_frames"] if "background_frames" in given_sync else DEFAULT_BACKGROUND_SETS
+        raise ProcessBagError(
+            'give only one of --background-sets, --background-range, --background-dir'
+        )
+    # camera_sync's default (20) is for a live capture; offline the empty stretch at a bag's start
+    # is shorter
+    s.background_sets = (
+        sync['background_frames'] if 'background_frames' in given_sync else DEFAULT_BACKGROUND_SETS
+    )
     if args.background_sets is not None:
         s.background_sets = args.background_sets
     if args.background_range is not None:
         s.background_range = _parse_range(args.background_range)
     elif args.background_dir is not None:
         s.background_dir = args.background_dir
-    elif args.background_sets is None and sync["background_dir"]:
-        s.background_dir = sync["background_dir"]
+    elif args.background_sets is None and sync['background_dir']:
+        s.background_dir = sync['background_dir']
     if s.background_sets < 2 and not (s.background_range or s.background_dir):
-        raise ProcessBagError(f"--background-sets must be >= 2 (bandwidths come from consecutive frames), "
-                              f"got {s.background_sets}")
+        raise ProcessBagError(
+            f'--background-sets must be >= 2 (bandwidths come from consecutive frames), '
+            f'got {s.background_sets}'
+        )
     return s, notes
 
 
 def load_cameras(rig_file: str | None, names: list[str] | None):
     from silpose_ros.core.cameras import CalibrationError, load_rig
+
     try:
         rig = load_rig(rig_file)
     except CalibrationError as exc:
-        raise ProcessBagError(f"rig_file: {exc}") from None
+        raise ProcessBagError(f'rig_file: {exc}') from None
     if not names:
         return rig
     by_name = {c.name: c for c in rig}
     unknown = [n for n in names if n not in by_name]
     if unknown or len(set(names)) != len(names):
-        raise ProcessBagError(f"cameras must be distinct names from the rig ({', '.join(rig.names)}), got {names}")
+        raise ProcessBagError(
+            f'cameras must be distinct names from the rig ({", ".join(rig.names)}), got {names}'
+        )
     return replace(rig, cameras=tuple(by_name[n] for n in names))

@@ -1,5 +1,24 @@
-"""What the camera_sync and estimator nodes share: the process entry point, parameter descriptors, QoS
-profiles, per-key throttled warnings and the diagnostics status they publish."""
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+What the camera_sync and estimator nodes share.
+
+The process entry point, parameter descriptors, QoS profiles, per-key throttled warnings and the
+diagnostics status they publish.
+"""
+
 from __future__ import annotations
 
 import faulthandler
@@ -7,26 +26,40 @@ import signal
 import sys
 import time
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+import rclpy
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    qos_profile_sensor_data,
+    QoSProfile,
+    ReliabilityPolicy,
+)
 
-HARDWARE_ID = "silpose_ros"
+
+HARDWARE_ID = 'silpose_ros'
 
 
 def enable_stack_dumps() -> None:
-    """``kill -USR1 <pid>`` prints every thread's Python stack to stderr: the way to see where a node that
-    stopped publishing is waiting, without stopping it."""
-    if hasattr(signal, "SIGUSR1"):
+    """
+    ``kill -USR1 <pid>`` prints every thread's Python stack to stderr.
+
+    The way to see where a node that stopped publishing is waiting, without stopping it.
+    """
+    if hasattr(signal, 'SIGUSR1'):
         faulthandler.register(signal.SIGUSR1, all_threads=True)
 
 
 def run_node(node_class, node_name: str, args=None) -> int:
-    """A node's ``main``: spin ``node_class()`` until Ctrl-C or shutdown; a bad configuration (ValueError,
-    ParameterException: the message names the parameter) is logged as fatal and gives exit status 1."""
+    """
+    Return a node's ``main``: spin ``node_class()`` until Ctrl-C or shutdown.
+
+    a bad configuration (ValueError, ParameterException: the message names the parameter) is logged
+    as fatal and gives exit status 1.
+    """
     enable_stack_dumps()
     rclpy.init(args=args)
     node = None
@@ -47,42 +80,58 @@ def run_node(node_class, node_name: str, args=None) -> int:
 
 
 def descriptor(description, rng=None, read_only=False, type_=None) -> ParameterDescriptor:
-    """A ParameterDescriptor; ``rng`` = (lo, hi) gives a floating-point range if either end is a float, else an
-    integer range."""
+    """
+    Return a ParameterDescriptor.
+
+    ``rng`` = (lo, hi) gives a floating-point range if either end is a float, else an integer
+    range.
+    """
     d = ParameterDescriptor(description=description, read_only=read_only)
     if type_ is not None:
         d.type = type_
     if rng is not None:
         lo, hi = rng
         if isinstance(lo, float) or isinstance(hi, float):
-            d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+            d.floating_point_range = [
+                FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)
+            ]
         else:
             d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
     return d
 
 
-# rclpy applies qos_overrides.* parameters by mutating the profile object it is given, so these return a fresh
-# profile for every entity: passing the shared qos_profile_sensor_data would change it for the whole process.
+# rclpy applies qos_overrides.* parameters by mutating the profile object it is given, so these
+# return a fresh profile for every entity: passing the shared qos_profile_sensor_data would change
+# it for the whole process.
 def sensor_qos() -> QoSProfile:
     q = qos_profile_sensor_data
-    return QoSProfile(history=q.history, depth=q.depth, reliability=q.reliability, durability=q.durability)
+    return QoSProfile(
+        history=q.history, depth=q.depth, reliability=q.reliability, durability=q.durability
+    )
 
 
 def reliable_qos(depth: int = 10) -> QoSProfile:
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=ReliabilityPolicy.RELIABLE,
-                      durability=DurabilityPolicy.VOLATILE)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
 
 
 def policy_name(v) -> str:
-    return getattr(v, "name", str(v))
+    return getattr(v, 'name', str(v))
 
 
 class ThrottledWarnings:
-    """Mixin for a Node (which sets ``self._warned = {}``): :meth:`_warn_every` logs at most once per
-    ``period`` seconds per key (topic, encoding, camera, kind of problem), not per call site as
-    ``throttle_duration_sec`` does."""
+    """
+    Mixin for a Node (which sets ``self._warned = {}``).
 
-    def _warn_every(self, key, period: float, text: str, level: str = "warning") -> None:
+    :meth:`_warn_every` logs at most once per ``period`` seconds per key (topic, encoding, camera,
+    kind of problem), not per call site as ``throttle_duration_sec`` does.
+    """
+
+    def _warn_every(self, key, period: float, text: str, level: str = 'warning') -> None:
         now = time.monotonic()
         last = self._warned.get(key)
         if last is not None and now - last < period:
@@ -92,73 +141,114 @@ class ThrottledWarnings:
 
 
 def log_safely(logger, level: str, text: str) -> None:
-    """Log ``text`` at ``level`` ('info', 'warning' or 'error') and never raise.
+    """
+    Log ``text`` at ``level`` ('info', 'warning' or 'error') and never raise.
 
-    rclpy remembers the severity of each call site and raises ValueError when one site logs at another level,
-    so each level has a call site of its own here. A worker that reports its own failure must not die of the
-    report: a logging error goes to stderr instead.
+    rclpy remembers the severity of each call site and raises ValueError when one site logs at
+    another level, so each level has a call site of its own here. A worker that reports its own
+    failure must not die of the report: a logging error goes to stderr instead.
     """
     try:
-        if level == "error":
+        if level == 'error':
             logger.error(text)
-        elif level == "info":
+        elif level == 'info':
             logger.info(text)
         else:
             logger.warning(text)
     except Exception as exc:  # noqa: BLE001 - the report must never end the worker that makes it
-        print(f"[{level}] {text} (rclpy logging failed: {exc})", file=sys.stderr, flush=True)
+        print(f'[{level}] {text} (rclpy logging failed: {exc})', file=sys.stderr, flush=True)
 
 
 def diagnostic_status(level, name: str, message: str, values) -> DiagnosticStatus:
-    """The nodes' /diagnostics entry; ``level`` an int (pipeline.health) or the message's byte constant;
-    ``values``: (key, text) pairs."""
+    """
+    Return the nodes' /diagnostics entry.
+
+    ``level`` an int (pipeline.health) or the message's byte constant; ``values``: (key, text)
+    pairs.
+    """
     # The level field is a byte: an int is accepted by the setter but serialised as garbage.
     if isinstance(level, int):
         level = bytes([level])
-    return DiagnosticStatus(level=level, name=name, message=message, hardware_id=HARDWARE_ID,
-                            values=[KeyValue(key=k, value=v) for k, v in values])
+    return DiagnosticStatus(
+        level=level,
+        name=name,
+        message=message,
+        hardware_id=HARDWARE_ID,
+        values=[KeyValue(key=k, value=v) for k, v in values],
+    )
 
 
 def diagnostic_array(statuses, stamp) -> DiagnosticArray:
-    """``statuses``: pipeline.health.Status records (or DiagnosticStatus messages) -> one DiagnosticArray."""
-    arr = DiagnosticArray(status=[s if isinstance(s, DiagnosticStatus)
-                                  else diagnostic_status(s.level, s.name, s.message, s.values) for s in statuses])
+    """
+    ``statuses``: pipeline.health.Status records.
+
+    (or DiagnosticStatus messages) -> one DiagnosticArray.
+    """
+    arr = DiagnosticArray(
+        status=[
+            s
+            if isinstance(s, DiagnosticStatus)
+            else diagnostic_status(s.level, s.name, s.message, s.values)
+            for s in statuses
+        ]
+    )
     arr.header.stamp = stamp
     return arr
 
 
 def qos_text(qos, with_history: bool = True) -> str:
-    # Discovery does not carry a remote endpoint's history and depth, so they are left out for publishers.
-    text = f"reliability={policy_name(qos.reliability)}, durability={policy_name(qos.durability)}"
-    return text + (f", history={policy_name(qos.history)}, depth={qos.depth}" if with_history else "")
+    # Discovery does not carry a remote endpoint's history and depth, so they are left out for
+    # publishers.
+    text = f'reliability={policy_name(qos.reliability)}, durability={policy_name(qos.durability)}'
+    return text + (
+        f', history={policy_name(qos.history)}, depth={qos.depth}' if with_history else ''
+    )
 
 
 def qos_mismatch(offered, requested) -> str:
-    """Why a publisher's offered QoS cannot reach a subscription ('' if the usual policies are compatible)."""
+    """
+    Why a publisher's offered QoS cannot reach a subscription.
+
+    ('' if the usual policies are compatible).
+    """
     why = []
-    if (requested.reliability == ReliabilityPolicy.RELIABLE
-            and offered.reliability == ReliabilityPolicy.BEST_EFFORT):
-        why.append("the subscription asks RELIABLE but the publisher offers BEST_EFFORT (set "
-                   "qos_overrides.<topic>.subscription.reliability: best_effort)")
-    if (requested.durability == DurabilityPolicy.TRANSIENT_LOCAL
-            and offered.durability == DurabilityPolicy.VOLATILE):
-        why.append("the subscription asks TRANSIENT_LOCAL but the publisher offers VOLATILE")
-    return "; ".join(why)
+    if (
+        requested.reliability == ReliabilityPolicy.RELIABLE
+        and offered.reliability == ReliabilityPolicy.BEST_EFFORT
+    ):
+        why.append(
+            'the subscription asks RELIABLE but the publisher offers BEST_EFFORT (set '
+            'qos_overrides.<topic>.subscription.reliability: best_effort)'
+        )
+    if (
+        requested.durability == DurabilityPolicy.TRANSIENT_LOCAL
+        and offered.durability == DurabilityPolicy.VOLATILE
+    ):
+        why.append('the subscription asks TRANSIENT_LOCAL but the publisher offers VOLATILE')
+    return '; '.join(why)
 
 
 def silent_topic_details(node, sub, msg_type: str) -> str:
-    """Why a subscription hears nothing, from the graph: no publishers, or each publisher's QoS and type against
-    the subscription's (a QoS mismatch silently delivers nothing)."""
+    """
+    Why a subscription hears nothing, from the graph.
+
+    No publishers, or each publisher's QoS and type against the subscription's (a QoS mismatch
+    silently delivers nothing).
+    """
     infos = node.get_publishers_info_by_topic(sub.topic_name)
     if not infos:
-        return f"{sub.topic_name}: no publishers"
+        return f'{sub.topic_name}: no publishers'
     offers = []
     for info in infos:
-        who = (info.node_namespace.rstrip("/") + "/" + info.node_name) if info.node_name else "?"
+        who = (info.node_namespace.rstrip('/') + '/' + info.node_name) if info.node_name else '?'
         why = qos_mismatch(info.qos_profile, sub.qos_profile)
         if info.topic_type != msg_type:
-            why = (why + "; " if why else "") + f"its type is {info.topic_type}"
-        offers.append(f"{who} offers {qos_text(info.qos_profile, False)}"
-                      + (f" -> incompatible: {why}" if why else " (compatible, not publishing yet?)"))
-    return (f"{sub.topic_name}: {len(infos)} publisher(s), nothing arrived: {'; '.join(offers)}; "
-            f"this subscription asks {qos_text(sub.qos_profile)}")
+            why = (why + '; ' if why else '') + f'its type is {info.topic_type}'
+        offers.append(
+            f'{who} offers {qos_text(info.qos_profile, False)}'
+            + (f' -> incompatible: {why}' if why else ' (compatible, not publishing yet?)')
+        )
+    return (
+        f'{sub.topic_name}: {len(infos)} publisher(s), nothing arrived: {"; ".join(offers)}; '
+        f'this subscription asks {qos_text(sub.qos_profile)}'
+    )

@@ -1,108 +1,155 @@
-"""``silpose run``: camera_sync and estimator in one process from one parameter file, where ``ros2 launch`` is
-not available (pip installs of the ROS 2 PyPI wheels).
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+``silpose run``.
+
+camera_sync and estimator in one process from one parameter file, where ``ros2 launch`` is not
+available (pip installs of the ROS 2 PyPI wheels).
 
     silpose run [--params FILE|fast|balanced|accurate] [--cameras CAM ...] [--ros-args ...]
 
-``--params`` takes a parameter file with ``camera_sync:`` and ``estimator:`` sections, or the name of a preset
-shipped in ``share/silpose_ros/config/preset_<name>.yaml`` (default: balanced). The file goes to rclpy as
-``--params-file``, so everything after ``--ros-args`` (``-p estimator:nover:=20``, remappings,
-``use_sim_time``, ``--log-level``) works as for ``ros2 run``. ``--cameras`` overrides both nodes' cameras.
-Both nodes spin on one MultiThreadedExecutor until Ctrl-C. robot_state_publisher is not part of the ROS PyPI
-wheels; ``silpose urdf`` writes the avatar's URDF for tools that want it.
+``--params`` takes a parameter file with ``camera_sync:`` and ``estimator:`` sections, or the name
+of a preset shipped in ``share/silpose_ros/config/preset_<name>.yaml`` (default: balanced). The
+file goes to rclpy as ``--params-file``, so everything after ``--ros-args``
+(``-p estimator:nover:=20``, remappings, ``use_sim_time``, ``--log-level``) works as for
+``ros2 run``. ``--cameras`` overrides both nodes' cameras. Both nodes spin on one
+MultiThreadedExecutor until Ctrl-C. robot_state_publisher is not part of the ROS PyPI wheels;
+``silpose urdf`` writes the avatar's URDF for tools that want it.
 """
+
 from __future__ import annotations
 
-import sys
 from pathlib import Path
+import sys
 
-PACKAGE = "silpose_ros"
-PRESETS = ("fast", "balanced", "accurate")
+
+PACKAGE = 'silpose_ros'
+PRESETS = ('fast', 'balanced', 'accurate')
 
 
 def share_dirs() -> list[Path]:
-    """Where this package's share/ files may be: the ament index, the Python prefix, the source tree."""
+    """
+    Where this package's share/ files may be.
+
+    The ament index, the Python prefix, the source tree.
+    """
     dirs = []
     try:
         from ament_index_python.packages import get_package_share_directory
+
         dirs.append(Path(get_package_share_directory(PACKAGE)))
     except Exception:  # noqa: BLE001 - not a ROS install, or the package is not in its index
         pass
-    dirs.append(Path(sys.prefix) / "share" / PACKAGE)
+    dirs.append(Path(sys.prefix) / 'share' / PACKAGE)
     dirs.append(Path(__file__).resolve().parents[2])  # source checkout / editable install
     return dirs
 
 
 def find_params(value: str) -> Path:
-    """A parameter file path, or a preset name -> the preset's file; FileNotFoundError says where it looked."""
+    """
+    Return a parameter file path, or a preset name -> the preset's file.
+
+    FileNotFoundError says where it looked.
+    """
     p = Path(value).expanduser()
     if p.is_file():
         return p
-    names = [f"preset_{value}.yaml"] if value in PRESETS else [value]
+    names = [f'preset_{value}.yaml'] if value in PRESETS else [value]
     tried = []
     for d in share_dirs():
         for name in names:
-            cand = d / "config" / name
+            cand = d / 'config' / name
             tried.append(str(cand))
             if cand.is_file():
                 return cand
-    raise FileNotFoundError(f"no parameter file {value!r} (a path, or one of the presets {', '.join(PRESETS)}); "
-                            f"looked for {', '.join([str(p)] + tried)}")
+    raise FileNotFoundError(
+        f'no parameter file {value!r} (a path, or one of the presets {", ".join(PRESETS)}); '
+        f'looked for {", ".join([str(p)] + tried)}'
+    )
 
 
 def check_params(path: Path, cameras=None) -> str:
-    """Read the file through the parameter schema before any node starts: a bad value gives one line that names
-    the file and the parameter ('' if the file is usable). Unknown keys the nodes themselves report by name."""
+    """
+    Read the file through the parameter schema before any node starts.
+
+    a bad value gives one line that names the file and the parameter ('' if the file is usable).
+    Unknown keys the nodes themselves report by name.
+    """
     from silpose_ros.pipeline import params
+
     try:
         files = params.read_param_files([path])
-        over = {"cameras": list(cameras)} if cameras else {}
+        over = {'cameras': list(cameras)} if cameras else {}
         for node in params.NODES:
             files.values(node, over)
     except (params.ParamFileError, params.ParameterError) as exc:
-        return f"{path}: {exc}" if isinstance(exc, params.ParameterError) else str(exc)
-    return ""
+        return f'{path}: {exc}' if isinstance(exc, params.ParameterError) else str(exc)
+    return ''
 
 
 def add_arguments(parser):
-    parser.add_argument("--params", default="balanced",
-                        help=f"parameter file, or a preset: {', '.join(PRESETS)} (default balanced)")
-    parser.add_argument("--cameras", nargs="+", default=None, metavar="CAM",
-                        help="cameras to use, in order (default: the parameter file's, else the rig's)")
-    parser.add_argument("--threads", type=int, default=4, help="executor threads (default 4)")
+    parser.add_argument(
+        '--params',
+        default='balanced',
+        help=f'parameter file, or a preset: {", ".join(PRESETS)} (default balanced)',
+    )
+    parser.add_argument(
+        '--cameras',
+        nargs='+',
+        default=None,
+        metavar='CAM',
+        help="cameras to use, in order (default: the parameter file's, else the rig's)",
+    )
+    parser.add_argument('--threads', type=int, default=4, help='executor threads (default 4)')
 
 
 def run(args) -> int:
     try:
         params = find_params(args.params)
     except FileNotFoundError as exc:
-        sys.stderr.write(f"silpose run: {exc}\n")
+        sys.stderr.write(f'silpose run: {exc}\n')
         return 2
     problem = check_params(params, args.cameras)
     if problem:
-        sys.stderr.write(f"silpose run: {problem}\n")
+        sys.stderr.write(f'silpose run: {problem}\n')
         return 2
     import rclpy
-    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
     from rclpy.exceptions import ParameterException
+    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
     from rclpy.parameter import Parameter
-
     from silpose_ros.ros.camera_sync_node import CameraSyncNode
-    from silpose_ros.ros.estimator_node import EstimatorNode
     from silpose_ros.ros.common import enable_stack_dumps
+    from silpose_ros.ros.estimator_node import EstimatorNode
 
     enable_stack_dumps()
 
-    ros_args = list(getattr(args, "ros_args", []) or [])
-    # rcl skips argv[0]; a later --params-file or -p in the user's --ros-args overrides the file's values
-    rclpy.init(args=["silpose", "--ros-args", "--params-file", str(params), *ros_args[1:]])
-    overrides = ([Parameter("cameras", Parameter.Type.STRING_ARRAY, list(args.cameras))]
-                 if args.cameras else [])
+    ros_args = list(getattr(args, 'ros_args', []) or [])
+    # rcl skips argv[0]; a later --params-file or -p in the user's --ros-args overrides the file's
+    # values
+    rclpy.init(args=['silpose', '--ros-args', '--params-file', str(params), *ros_args[1:]])
+    overrides = (
+        [Parameter('cameras', Parameter.Type.STRING_ARRAY, list(args.cameras))]
+        if args.cameras
+        else []
+    )
     nodes = []
     executor = None
     try:
         nodes.append(CameraSyncNode(parameter_overrides=overrides))
         nodes.append(EstimatorNode(parameter_overrides=overrides))
-        nodes[-1].get_logger().info(f"parameters from {params}")
+        nodes[-1].get_logger().info(f'parameters from {params}')
         executor = MultiThreadedExecutor(num_threads=max(2, args.threads))
         for n in nodes:
             executor.add_node(n)
@@ -110,7 +157,7 @@ def run(args) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, ParameterException) as exc:
-        rclpy.logging.get_logger("silpose_run").fatal(f"{params}: {exc}")
+        rclpy.logging.get_logger('silpose_run').fatal(f'{params}: {exc}')
         return 1
     finally:
         if executor is not None:

@@ -1,54 +1,83 @@
-"""Benchmark of camera_sync's per-set work, without a ROS graph: for four 640x480 colour images, decode the
-rgb8 message data, subtract the background, rectify and downscale to the working resolution.
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Benchmark of camera_sync's per-set work, without a ROS graph.
+
+For four 640x480 colour images, decode the rgb8 message data, subtract the background, rectify and
+downscale to the working resolution.
 
     silpose bench-sync [--sets 40] [--resolution 160x120] [--workers 2] [--backend auto]
                        [--rig RIG.yaml] [--json FILE]
 
-The scene is synthetic: a textured background with sensor noise and a person-sized bright ellipse with a cast
-shadow (about 12 % of each image foreground). Unless ``--rig`` is given, the built-in rig gets mild barrel
-distortion so rectification really remaps (the built-in calibration is distortion-free, and rectifying it would
-be free). "Per set" is what the node's worker does for one synchronised set; "parallel" runs the cameras of a
-set on ``--workers`` threads as the node does.
+The scene is synthetic: a textured background with sensor noise and a person-sized bright ellipse
+with a cast shadow (about 12 % of each image foreground). Unless ``--rig`` is given, the built-in
+rig gets mild barrel distortion so rectification really remaps (the built-in calibration is
+distortion-free, and rectifying it would be free). "Per set" is what the node's worker does for one
+synchronised set; "parallel" runs the cameras of a set on ``--workers`` threads as the node does.
 """
+
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 import json
 import os
 import platform
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-
 from silpose_ros.core import images
 from silpose_ros.core.background import BackgroundModel
-from silpose_ros.core.extractor import SilhouetteExtractor
 from silpose_ros.core.cameras import load_rig, parse_resolution, rig_from_dict
+from silpose_ros.core.extractor import SilhouetteExtractor
+
 
 RATE_HZ = 30.0
 
 
 def _distorted_default_rig():
-    import yaml
     from importlib import resources
-    spec = yaml.safe_load((resources.files("silpose_ros") / "data" / "default_rig.yaml").read_text())
-    for cam in spec["cameras"]:
-        info = dict(cam["camera_info"])
-        info["distortion_coefficients"] = {"rows": 1, "cols": 5, "data": [-0.12, 0.03, 0.0, 0.0, 0.0]}
-        cam["camera_info"] = info
-    return rig_from_dict(spec, "default rig with barrel distortion")
+
+    import yaml
+
+    spec = yaml.safe_load(
+        (resources.files('silpose_ros') / 'data' / 'default_rig.yaml').read_text()
+    )
+    for cam in spec['cameras']:
+        info = dict(cam['camera_info'])
+        info['distortion_coefficients'] = {
+            'rows': 1,
+            'cols': 5,
+            'data': [-0.12, 0.03, 0.0, 0.0, 0.0],
+        }
+        cam['camera_info'] = info
+    return rig_from_dict(spec, 'default rig with barrel distortion')
 
 
 def _scene(cam, n_frames, rng):
     import cv2
+
     h, w = cam.height, cam.width
     yy, xx = np.mgrid[0:h, 0:w]
     base = np.stack([60 + 120 * xx / w, 80 + 80 * yy / h, 120 + 0 * xx], -1).astype(np.float32)
     base += cv2.GaussianBlur(rng.normal(0, 12, (h, w, 3)).astype(np.float32), (0, 0), 1.5)
 
     def noisy(img):
-        return np.clip(img + rng.normal(0, 3, img.shape).astype(np.float32), 0, 255).astype(np.uint8)
+        return np.clip(img + rng.normal(0, 3, img.shape).astype(np.float32), 0, 255).astype(
+            np.uint8
+        )
 
     frames = np.stack([noisy(base) for _ in range(n_frames)])
     person = np.zeros((h, w), np.uint8)
@@ -59,8 +88,16 @@ def _scene(cam, n_frames, rng):
     return frames, noisy(scene)
 
 
-def run_bench(n_sets: int = 40, resolution: str = "160x120", workers: int = 2, backend: str = "auto",
-              rig_file: str | None = None, n_frames: int = 20, seed: int = 0, scale: float = 1.0) -> dict:
+def run_bench(
+    n_sets: int = 40,
+    resolution: str = '160x120',
+    workers: int = 2,
+    backend: str = 'auto',
+    rig_file: str | None = None,
+    n_frames: int = 20,
+    seed: int = 0,
+    scale: float = 1.0,
+) -> dict:
     rig = load_rig(rig_file) if rig_file else _distorted_default_rig()
     width, height = parse_resolution(resolution)
     rng = np.random.default_rng(seed)
@@ -68,12 +105,14 @@ def run_bench(n_sets: int = 40, resolution: str = "160x120", workers: int = 2, b
     learn_s = 0.0
     for cam in rig:
         frames, person = _scene(cam, n_frames, rng)
-        ex = SilhouetteExtractor(cam, width, height, BackgroundModel(cam.name, backend=backend), scale)
+        ex = SilhouetteExtractor(
+            cam, width, height, BackgroundModel(cam.name, backend=backend), scale
+        )
         t0 = time.perf_counter()
         ex.learn(frames)
         learn_s += (time.perf_counter() - t0) / len(rig)
         extractors.append(ex)
-        msgs.append(images.encode_image(person, "rgb8"))
+        msgs.append(images.encode_image(person, 'rgb8'))
 
     def one(ex, f):
         img = images.decode_image(f.height, f.width, f.encoding, f.step, f.data, f.is_bigendian)
@@ -82,11 +121,17 @@ def run_bench(n_sets: int = 40, resolution: str = "160x120", workers: int = 2, b
     # warm-up: JIT compilation (numba caches it on disk), rectification maps, thread start
     for ex, f in zip(extractors, msgs):
         one(ex, f)
-    decoded = [ex._to_model_size(images.decode_image(f.height, f.width, f.encoding, f.step, f.data))
-               for ex, f in zip(extractors, msgs)]
+    decoded = [
+        ex._to_model_size(images.decode_image(f.height, f.width, f.encoding, f.step, f.data))
+        for ex, f in zip(extractors, msgs)
+    ]
 
     def timed(fn, repeats):
-        """(median, min) in ms: the median is what to expect, the minimum what an idle machine gives."""
+        """
+        (median, min) in ms.
+
+        The median is what to expect, the minimum what an idle machine gives.
+        """
         out = []
         for _ in range(repeats):
             t = time.perf_counter()
@@ -95,13 +140,17 @@ def run_bench(n_sets: int = 40, resolution: str = "160x120", workers: int = 2, b
         return 1e3 * float(np.median(out)), 1e3 * float(np.min(out))
 
     reps = max(5, n_sets)
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    load = os.getloadavg()[0] if hasattr(os, 'getloadavg') else float('nan')
     fg_ms, fg_min = timed(lambda: extractors[0].model.foreground(decoded[0]), reps)
     seg_ms, seg_min = timed(lambda: extractors[0].model.segment(decoded[0]), reps)
     empty = extractors[0].model.frames[-1]
     empty_ms, empty_min = timed(lambda: extractors[0].model.segment(empty), reps)
-    decode_ms, _ = timed(lambda: images.decode_image(msgs[0].height, msgs[0].width, "rgb8", msgs[0].step,
-                                                     msgs[0].data), reps)
+    decode_ms, _ = timed(
+        lambda: images.decode_image(
+            msgs[0].height, msgs[0].width, 'rgb8', msgs[0].step, msgs[0].data
+        ),
+        reps,
+    )
     mask = extractors[0].model.segment(decoded[0])
     post_ms, _ = timed(lambda: extractors[0].downscale(mask), reps)
     seq_ms, seq_min = timed(lambda: [one(ex, f) for ex, f in zip(extractors, msgs)], n_sets)
@@ -110,78 +159,118 @@ def run_bench(n_sets: int = 40, resolution: str = "160x120", workers: int = 2, b
         par_ms, par_min = timed(lambda: list(pool.map(one, extractors, msgs)), n_sets)
     budget = 1e3 / RATE_HZ
     return {
-        "load_average_1min": load,
-        "kde_ms_per_image_min": fg_min, "background_subtraction_ms_per_image_min": seg_min,
-        "background_subtraction_ms_per_empty_image": empty_ms,
-        "background_subtraction_ms_per_empty_image_min": empty_min,
-        "ms_per_set_sequential_min": seq_min, "ms_per_set_parallel_min": par_min,
-        "cameras": len(rig), "camera_size": f"{rig[0].width}x{rig[0].height}", "channels": 3,
-        "resolution": f"{width}x{height}", "backend": extractors[0].model.backend, "background_frames": n_frames,
-        "background_scale": scale, "model_size": "%dx%d" % extractors[0].model_size,
-        "foreground_fraction": float(mask.mean()), "workers": workers, "sets": n_sets,
-        "cpu_count": os.cpu_count(), "machine": platform.processor() or platform.machine(),
-        "learn_ms_per_camera": 1e3 * learn_s,
-        "decode_ms_per_image": decode_ms,
-        "kde_ms_per_image": fg_ms,
-        "background_subtraction_ms_per_image": seg_ms,
-        "rectify_downscale_ms_per_image": post_ms,
-        "ms_per_set_sequential": seq_ms, "ms_per_set_parallel": par_ms,
-        "budget_ms_per_set_at_30hz": budget,
-        "keeps_up_with_30hz": bool(par_ms < budget),
+        'load_average_1min': load,
+        'kde_ms_per_image_min': fg_min,
+        'background_subtraction_ms_per_image_min': seg_min,
+        'background_subtraction_ms_per_empty_image': empty_ms,
+        'background_subtraction_ms_per_empty_image_min': empty_min,
+        'ms_per_set_sequential_min': seq_min,
+        'ms_per_set_parallel_min': par_min,
+        'cameras': len(rig),
+        'camera_size': f'{rig[0].width}x{rig[0].height}',
+        'channels': 3,
+        'resolution': f'{width}x{height}',
+        'backend': extractors[0].model.backend,
+        'background_frames': n_frames,
+        'background_scale': scale,
+        'model_size': '%dx%d' % extractors[0].model_size,
+        'foreground_fraction': float(mask.mean()),
+        'workers': workers,
+        'sets': n_sets,
+        'cpu_count': os.cpu_count(),
+        'machine': platform.processor() or platform.machine(),
+        'learn_ms_per_camera': 1e3 * learn_s,
+        'decode_ms_per_image': decode_ms,
+        'kde_ms_per_image': fg_ms,
+        'background_subtraction_ms_per_image': seg_ms,
+        'rectify_downscale_ms_per_image': post_ms,
+        'ms_per_set_sequential': seq_ms,
+        'ms_per_set_parallel': par_ms,
+        'budget_ms_per_set_at_30hz': budget,
+        'keeps_up_with_30hz': bool(par_ms < budget),
     }
 
 
 def format_table(r: dict) -> str:
     rows = [
-        ("decode rgb8 (ms/image)", r["decode_ms_per_image"], None),
-        ("KDE + shadow test (ms/image)", r["kde_ms_per_image"], r["kde_ms_per_image_min"]),
-        ("background subtraction incl. clean-up (ms/image)", r["background_subtraction_ms_per_image"],
-         r["background_subtraction_ms_per_image_min"]),
-        ("  same, empty scene (ms/image)", r["background_subtraction_ms_per_empty_image"],
-         r["background_subtraction_ms_per_empty_image_min"]),
-        ("rectify + downscale (ms/image)", r["rectify_downscale_ms_per_image"], None),
-        (f"per set of {r['cameras']}, sequential (ms)", r["ms_per_set_sequential"], r["ms_per_set_sequential_min"]),
-        (f"per set of {r['cameras']}, {r['workers']} threads (ms)", r["ms_per_set_parallel"],
-         r["ms_per_set_parallel_min"]),
+        ('decode rgb8 (ms/image)', r['decode_ms_per_image'], None),
+        ('KDE + shadow test (ms/image)', r['kde_ms_per_image'], r['kde_ms_per_image_min']),
+        (
+            'background subtraction incl. clean-up (ms/image)',
+            r['background_subtraction_ms_per_image'],
+            r['background_subtraction_ms_per_image_min'],
+        ),
+        (
+            '  same, empty scene (ms/image)',
+            r['background_subtraction_ms_per_empty_image'],
+            r['background_subtraction_ms_per_empty_image_min'],
+        ),
+        ('rectify + downscale (ms/image)', r['rectify_downscale_ms_per_image'], None),
+        (
+            f'per set of {r["cameras"]}, sequential (ms)',
+            r['ms_per_set_sequential'],
+            r['ms_per_set_sequential_min'],
+        ),
+        (
+            f'per set of {r["cameras"]}, {r["workers"]} threads (ms)',
+            r['ms_per_set_parallel'],
+            r['ms_per_set_parallel_min'],
+        ),
     ]
     w = max(len(k) for k, *_ in rows)
-    lines = [f"camera_sync per-set benchmark: {r['cameras']} x {r['camera_size']} colour -> {r['resolution']}, "
-             f"{r['backend']} backend, model at {r['model_size']}, {r['background_frames']} background frames, "
-             f"{100 * r['foreground_fraction']:.0f} % foreground, {r['cpu_count']} CPUs"]
-    lines.append(f"  {'':<{w}}  {'median':>8}  {'min':>8}")
-    lines += [f"  {k:<{w}}  {v:8.2f}  {'' if m is None else f'{m:8.2f}'}" for k, v, m in rows]
-    lines.append(f"  load average during the run: {r['load_average_1min']:.2f}")
-    verdict = "keeps up with" if r["keeps_up_with_30hz"] else "does NOT keep up with"
+    lines = [
+        f'camera_sync per-set benchmark: {r["cameras"]} x {r["camera_size"]} colour -> '
+        f'{r["resolution"]}, '
+        f'{r["backend"]} backend, model at {r["model_size"]}, {r["background_frames"]} background '
+        'frames, '
+        f'{100 * r["foreground_fraction"]:.0f} % foreground, {r["cpu_count"]} CPUs'
+    ]
+    lines.append(f'  {"":<{w}}  {"median":>8}  {"min":>8}')
+    lines += [f'  {k:<{w}}  {v:8.2f}  {"" if m is None else f"{m:8.2f}"}' for k, v, m in rows]
+    lines.append(f'  load average during the run: {r["load_average_1min"]:.2f}')
+    verdict = 'keeps up with' if r['keeps_up_with_30hz'] else 'does NOT keep up with'
     # the verdict uses the median with the node's thread count
-    lines.append(f"  {verdict} 30 Hz (budget {r['budget_ms_per_set_at_30hz']:.1f} ms per set)")
-    return "\n".join(lines)
+    lines.append(f'  {verdict} 30 Hz (budget {r["budget_ms_per_set_at_30hz"]:.1f} ms per set)')
+    return '\n'.join(lines)
 
 
 def add_arguments(ap) -> None:
-    ap.add_argument("--sets", type=int, default=40, help="timed sets (default 40)")
-    ap.add_argument("--resolution", default="160x120", help="working resolution (default 160x120)")
-    ap.add_argument("--workers", type=int, default=2, help="threads per set, as the node's 'workers' (default 2)")
-    ap.add_argument("--backend", default="auto", choices=["auto", "numba", "numpy"])
-    ap.add_argument("--frames", type=int, default=20, help="background frames (default 20)")
-    ap.add_argument("--scale", type=float, default=1.0, help="background model scale, as the node's "
-                    "'background_scale' (default 1)")
-    ap.add_argument("--rig", default=None, help="rig YAML (default: built-in rig with mild distortion)")
-    ap.add_argument("--json", default=None, metavar="FILE", help="also write the numbers as JSON")
+    ap.add_argument('--sets', type=int, default=40, help='timed sets (default 40)')
+    ap.add_argument('--resolution', default='160x120', help='working resolution (default 160x120)')
+    ap.add_argument(
+        '--workers',
+        type=int,
+        default=2,
+        help="threads per set, as the node's 'workers' (default 2)",
+    )
+    ap.add_argument('--backend', default='auto', choices=['auto', 'numba', 'numpy'])
+    ap.add_argument('--frames', type=int, default=20, help='background frames (default 20)')
+    ap.add_argument(
+        '--scale',
+        type=float,
+        default=1.0,
+        help="background model scale, as the node's 'background_scale' (default 1)",
+    )
+    ap.add_argument(
+        '--rig', default=None, help='rig YAML (default: built-in rig with mild distortion)'
+    )
+    ap.add_argument('--json', default=None, metavar='FILE', help='also write the numbers as JSON')
 
 
 def run(a) -> int:
     r = run_bench(a.sets, a.resolution, a.workers, a.backend, a.rig, a.frames, scale=a.scale)
-    sys.stdout.write(format_table(r) + "\n")
+    sys.stdout.write(format_table(r) + '\n')
     if a.json:
-        with open(a.json, "w") as fh:
+        with open(a.json, 'w') as fh:
             json.dump(r, fh, indent=2)
     return 0
 
 
 def main(argv=None) -> int:
     from silpose_ros.cli import standalone
-    return standalone("silpose bench-sync", __doc__, add_arguments, run, argv)
+
+    return standalone('silpose bench-sync', __doc__, add_arguments, run, argv)
 
 
-if __name__ == "__main__":
+if __name__ == '__main__':
     raise SystemExit(main())

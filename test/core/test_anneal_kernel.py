@@ -1,7 +1,25 @@
-"""The compiled chain is the reference annealer with the silhouette energy: same chain, same numbers."""
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The compiled chain is the reference annealer with the silhouette energy.
+
+Same chain, same numbers.
+"""
+
 import numpy as np
 import pytest
-
 from silpose_ros.core.anneal import AnnealConfig, Annealer
 from silpose_ros.core.anneal_kernel import Chains, run_chains, step_cap
 from silpose_ros.core.cameras import default_rig
@@ -9,7 +27,7 @@ from silpose_ros.core.evaluator import SilhouetteEvaluator
 from silpose_ros.core.poses import sample_poses
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def scene(model):
     """Not conftest's scene: the evaluator's own spans as the observation, at 80x60."""
     rig = default_rig((80, 60))
@@ -19,9 +37,15 @@ def scene(model):
     return model, ev, truth
 
 
-@pytest.mark.parametrize("cfg", [AnnealConfig(nover=2, nlimit=1, seed=3),
-                                 AnnealConfig(nover=5, nlimit=2, seed=9, start_temperature=0.01,
-                                              random_move_probability=0.3)])
+@pytest.mark.parametrize(
+    'cfg',
+    [
+        AnnealConfig(nover=2, nlimit=1, seed=3),
+        AnnealConfig(
+            nover=5, nlimit=2, seed=9, start_temperature=0.01, random_move_probability=0.3
+        ),
+    ],
+)
 def test_compiled_chain_equals_reference(scene, cfg):
     model, ev, truth = scene
     start = model.default_pose.copy()
@@ -35,8 +59,9 @@ def test_compiled_chain_equals_reference(scene, cfg):
     np.testing.assert_array_equal(fast.pose, ref.pose)
     assert fast.residual == ref.residual
     assert [t[0] for t in fast.trace] == [t[0] for t in ref.trace]
-    assert [(s.tested if hasattr(s, "tested") else s.evaluations, s.accepted) for s in fast.steps] == \
-        [(s.evaluations, s.accepted) for s in ref.steps]
+    assert [
+        (s.tested if hasattr(s, 'tested') else s.evaluations, s.accepted) for s in fast.steps
+    ] == [(s.evaluations, s.accepted) for s in ref.steps]
 
 
 def test_parallel_chains_equal_single_chains(scene):
@@ -57,7 +82,7 @@ def test_step_cap_follows_the_temperature_floor():
     assert step_cap(AnnealConfig(max_temperature_steps=10)) == 10
 
 
-@pytest.mark.parametrize("pauses", [(1,), (3, 7), (1, 2, 3, 40)])
+@pytest.mark.parametrize('pauses', [(1,), (3, 7), (1, 2, 3, 40)])
 def test_chains_run_in_stages_equal_one_uninterrupted_run(scene, pauses):
     model, ev, truth = scene
     cfg = AnnealConfig(nover=2, nlimit=1, seed=5)
@@ -72,10 +97,15 @@ def test_chains_run_in_stages_equal_one_uninterrupted_run(scene, pauses):
     staged.advance(chains=[2]).advance(chains=[0, 1])  # the rest, one alone and two together
     for a, b in zip(whole, staged.results()):
         np.testing.assert_array_equal(a.pose, b.pose)
-        assert (a.residual, a.evaluations, a.temperature_steps, a.converged) == \
-            (b.residual, b.evaluations, b.temperature_steps, b.converged)
-        assert [(s.temperature, s.evaluations, s.accepted) for s in a.steps] == \
-            [(s.temperature, s.evaluations, s.accepted) for s in b.steps]
+        assert (a.residual, a.evaluations, a.temperature_steps, a.converged) == (
+            b.residual,
+            b.evaluations,
+            b.temperature_steps,
+            b.converged,
+        )
+        assert [(s.temperature, s.evaluations, s.accepted) for s in a.steps] == [
+            (s.temperature, s.evaluations, s.accepted) for s in b.steps
+        ]
         assert [t[0] for t in a.trace] == [t[0] for t in b.trace]
 
 
@@ -84,9 +114,9 @@ def test_chains_refuse_bad_use(scene):
     cfg = AnnealConfig(nover=2, nlimit=1)
     chains = Chains(ev, model.lower, model.upper, model.steps, cfg, [model.default_pose] * 2)
     assert np.isnan(chains.best_residuals()).all()
-    with pytest.raises(RuntimeError, match="chain 0 has not run"):
+    with pytest.raises(RuntimeError, match='chain 0 has not run'):
         chains.results()
-    with pytest.raises(IndexError, match="0..1"):
+    with pytest.raises(IndexError, match='0..1'):
         chains.advance(chains=[2])
-    with pytest.raises(ValueError, match="2 starts but 1 seeds"):
+    with pytest.raises(ValueError, match='2 starts but 1 seeds'):
         Chains(ev, model.lower, model.upper, model.steps, cfg, [model.default_pose] * 2, seeds=[1])

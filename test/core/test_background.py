@@ -1,19 +1,43 @@
-"""The kernel-density background model, without ROS: synthetic scenes with noise, a person-like blob and a
-cast shadow; files; clean-up; the optional real studio footage."""
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The kernel-density background model, without ROS.
+
+Synthetic scenes with noise, a person-like blob and a cast shadow; files; clean-up; the optional
+real studio footage.
+"""
+
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
-
 from silpose_ros.core import background as bgmod
-from silpose_ros.core.background import (BackgroundError, BackgroundModel, BackgroundParams, BackgroundSizeError,
-                                         clean_mask)
+from silpose_ros.core.background import (
+    BackgroundError,
+    BackgroundModel,
+    BackgroundParams,
+    BackgroundSizeError,
+    clean_mask,
+)
 from silpose_ros.core.background_files import load_camera_backgrounds, load_frames, save_frames
 from silpose_ros.core.extractor import SilhouetteExtractor
 
+
 H, W = 240, 320
-BACKENDS = ["numpy"] + (["numba"] if bgmod._numba is not None else [])
+BACKENDS = ['numpy'] + (['numba'] if bgmod._numba is not None else [])
 
 
 def _scene(seed=0, n_frames=12, mono=False):
@@ -52,10 +76,10 @@ def _recall_precision(mask, truth):
     return tp / truth.sum(), tp / max(mask.sum(), 1)
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize('backend', BACKENDS)
 def test_colour_person_found_shadow_suppressed(backend):
     frames, img, held_out, person, shadow = _scene()
-    m = BackgroundModel("cam_a", backend=backend).learn(frames)
+    m = BackgroundModel('cam_a', backend=backend).learn(frames)
     seg = m.segment(img)
     recall, precision = _recall_precision(seg, person)
     assert recall > 0.97 and precision > 0.97, (recall, precision)
@@ -70,8 +94,8 @@ def test_shadow_is_foreground_without_suppression():
 
 
 def test_bright_object_with_background_chromaticity_is_not_a_shadow():
-    # a white-ish object in front of the bluish-grey background: same chromaticity direction is impossible to
-    # tell from a shadow only by hue, the brightness ratio bound keeps it
+    # a white-ish object in front of the bluish-grey background: same chromaticity direction is
+    # impossible to tell from a shadow only by hue, the brightness ratio bound keeps it
     frames, img, *_ = _scene()
     obj = np.zeros((H, W), bool)
     obj[20:60, 20:70] = True
@@ -81,10 +105,10 @@ def test_bright_object_with_background_chromaticity_is_not_a_shadow():
     assert seg[obj].mean() > 0.95
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize('backend', BACKENDS)
 def test_mono(backend):
     frames, img, held_out, person, shadow = _scene(mono=True)
-    m = BackgroundModel("mono_cam", backend=backend).learn(frames)
+    m = BackgroundModel('mono_cam', backend=backend).learn(frames)
     assert m.shape == (H, W)
     recall, precision = _recall_precision(m.segment(img) & ~shadow, person)
     assert recall > 0.95 and precision > 0.95
@@ -93,15 +117,17 @@ def test_mono(backend):
 
 def test_backends_agree_with_the_density_definition():
     frames, img, *_ = _scene(seed=4)
-    ref = BackgroundModel(shadow_suppression=False, backend="numpy").learn(frames)
-    thr = ref.params.threshold ** 3
+    ref = BackgroundModel(shadow_suppression=False, backend='numpy').learn(frames)
+    thr = ref.params.threshold**3
     dens = ref.density(img)
     raw = ref.foreground(img)
-    clear = np.abs(np.log(dens + 1e-300) - np.log(thr)) > 1e-3  # away from float32 rounding at the boundary
+    clear = (
+        np.abs(np.log(dens + 1e-300) - np.log(thr)) > 1e-3
+    )  # away from float32 rounding at the boundary
     assert np.array_equal(raw[clear], (dens < thr)[clear])
     for backend in BACKENDS:
         m = BackgroundModel(backend=backend).learn(frames)
-        n = BackgroundModel(backend="numpy").learn(frames)
+        n = BackgroundModel(backend='numpy').learn(frames)
         assert (m.foreground(img) != n.foreground(img)).mean() < 1e-4
 
 
@@ -123,19 +149,19 @@ def test_max_samples_subset_still_segments():
 
 def test_size_mismatch_names_camera_expected_and_got():
     frames, img, *_ = _scene()
-    m = BackgroundModel("cam_b").learn(frames)
+    m = BackgroundModel('cam_b').learn(frames)
     with pytest.raises(BackgroundSizeError) as exc:
         m.segment(img[:100])
     msg = str(exc.value)
-    assert "cam_b" in msg and "320x100" in msg and "320x240" in msg
-    with pytest.raises(BackgroundSizeError, match="mono"):
+    assert 'cam_b' in msg and '320x100' in msg and '320x240' in msg
+    with pytest.raises(BackgroundSizeError, match='mono'):
         m.segment(img[..., 0])
-    with pytest.raises(BackgroundSizeError, match="frame 1"):
-        BackgroundModel("cam_b").learn([frames[0], frames[1][:10]])
-    with pytest.raises(BackgroundError, match="at least 2"):
+    with pytest.raises(BackgroundSizeError, match='frame 1'):
+        BackgroundModel('cam_b').learn([frames[0], frames[1][:10]])
+    with pytest.raises(BackgroundError, match='at least 2'):
         BackgroundModel().learn(frames[:1])
-    with pytest.raises(BackgroundError, match="no background learnt"):
-        BackgroundModel("cam_c").segment(img)
+    with pytest.raises(BackgroundError, match='no background learnt'):
+        BackgroundModel('cam_c').segment(img)
 
 
 def test_bad_parameters_name_the_parameter():
@@ -158,50 +184,54 @@ def test_set_params_relearns():
 
 def test_save_load_npz_and_png_dir(tmp_path):
     frames, img, *_ = _scene(n_frames=5)
-    m = BackgroundModel("cam_a").learn(frames)
-    m.save(tmp_path / "bg.npz")
-    m.save(tmp_path / "pngs")
-    assert len(list((tmp_path / "pngs").glob("*.png"))) == 5
-    for p in (tmp_path / "bg.npz", tmp_path / "pngs"):
+    m = BackgroundModel('cam_a').learn(frames)
+    m.save(tmp_path / 'bg.npz')
+    m.save(tmp_path / 'pngs')
+    assert len(list((tmp_path / 'pngs').glob('*.png'))) == 5
+    for p in (tmp_path / 'bg.npz', tmp_path / 'pngs'):
         loaded = load_frames(p)
         np.testing.assert_array_equal(loaded, frames)  # PNG is lossless, RGB order kept
         assert np.array_equal(BackgroundModel.from_file(p).segment(img), m.segment(img))
     # jpg directories and mono images load too
-    (tmp_path / "jpg").mkdir()
+    (tmp_path / 'jpg').mkdir()
     for i, f in enumerate(frames):
-        cv2.imwrite(str(tmp_path / "jpg" / f"{i}.jpg"), cv2.cvtColor(f, cv2.COLOR_RGB2GRAY))
-    assert load_frames(tmp_path / "jpg").shape == (5, H, W)
+        cv2.imwrite(str(tmp_path / 'jpg' / f'{i}.jpg'), cv2.cvtColor(f, cv2.COLOR_RGB2GRAY))
+    assert load_frames(tmp_path / 'jpg').shape == (5, H, W)
 
 
 def test_load_errors_name_file_expected_and_got(tmp_path):
     frames, *_ = _scene(n_frames=3)
-    save_frames(tmp_path / "d", frames)
-    cv2.imwrite(str(tmp_path / "d" / "frame_9999.png"), frames[0][:50])
+    save_frames(tmp_path / 'd', frames)
+    cv2.imwrite(str(tmp_path / 'd' / 'frame_9999.png'), frames[0][:50])
     with pytest.raises(BackgroundSizeError) as exc:
-        load_frames(tmp_path / "d")
-    assert "frame_9999.png" in str(exc.value) and "320x50" in str(exc.value) and "320x240" in str(exc.value)
-    with pytest.raises(BackgroundSizeError, match="expected 640x480"):
-        load_frames(tmp_path / "d", expected_shape=(480, 640), name="cam_a")
-    with pytest.raises(BackgroundError, match="no such"):
-        load_frames(tmp_path / "missing")
-    (tmp_path / "empty").mkdir()
-    with pytest.raises(BackgroundError, match="no background images"):
-        load_frames(tmp_path / "empty")
+        load_frames(tmp_path / 'd')
+    assert (
+        'frame_9999.png' in str(exc.value)
+        and '320x50' in str(exc.value)
+        and '320x240' in str(exc.value)
+    )
+    with pytest.raises(BackgroundSizeError, match='expected 640x480'):
+        load_frames(tmp_path / 'd', expected_shape=(480, 640), name='cam_a')
+    with pytest.raises(BackgroundError, match='no such'):
+        load_frames(tmp_path / 'missing')
+    (tmp_path / 'empty').mkdir()
+    with pytest.raises(BackgroundError, match='no background images'):
+        load_frames(tmp_path / 'empty')
 
 
 def test_camera_background_layouts(tmp_path):
     frames, *_ = _scene(n_frames=3)
-    save_frames(tmp_path / "root" / "cam_a", frames)
-    save_frames(tmp_path / "root" / "cam_b.npz", frames[..., 0])
-    got = load_camera_backgrounds(tmp_path / "root", ["cam_a", "cam_b"])
-    assert got["cam_a"].shape == (3, H, W, 3) and got["cam_b"].shape == (3, H, W)
-    with pytest.raises(BackgroundError, match="cam_c"):
-        load_camera_backgrounds(tmp_path / "root", ["cam_a", "cam_c"])
-    np.savez(tmp_path / "all.npz", cam_a=frames, cam_b=frames)
-    got = load_camera_backgrounds(tmp_path / "all.npz", ["cam_b"], shapes={"cam_b": (H, W, 3)})
-    assert got["cam_b"].shape == frames.shape
-    with pytest.raises(BackgroundSizeError, match="cam_b"):
-        load_camera_backgrounds(tmp_path / "all.npz", ["cam_b"], shapes={"cam_b": (480, 640, 3)})
+    save_frames(tmp_path / 'root' / 'cam_a', frames)
+    save_frames(tmp_path / 'root' / 'cam_b.npz', frames[..., 0])
+    got = load_camera_backgrounds(tmp_path / 'root', ['cam_a', 'cam_b'])
+    assert got['cam_a'].shape == (3, H, W, 3) and got['cam_b'].shape == (3, H, W)
+    with pytest.raises(BackgroundError, match='cam_c'):
+        load_camera_backgrounds(tmp_path / 'root', ['cam_a', 'cam_c'])
+    np.savez(tmp_path / 'all.npz', cam_a=frames, cam_b=frames)
+    got = load_camera_backgrounds(tmp_path / 'all.npz', ['cam_b'], shapes={'cam_b': (H, W, 3)})
+    assert got['cam_b'].shape == frames.shape
+    with pytest.raises(BackgroundSizeError, match='cam_b'):
+        load_camera_backgrounds(tmp_path / 'all.npz', ['cam_b'], shapes={'cam_b': (480, 640, 3)})
 
 
 def test_clean_mask():
@@ -212,7 +242,9 @@ def test_clean_mask():
     m[60:75, 35:65] = False  # a big hole (between arm and body) must stay
     m[5, 5] = True  # speckle
     m[90:93, 90:93] = True  # small blob
-    p = BackgroundParams(open_size=0, close_size=0, min_blob_fraction=0.002, max_hole_fraction=0.01)
+    p = BackgroundParams(
+        open_size=0, close_size=0, min_blob_fraction=0.002, max_hole_fraction=0.01
+    )
     out = clean_mask(m, p)
     assert out[50, 50] and out[41, 41]
     assert not out[65, 50]
@@ -231,12 +263,17 @@ def test_clean_mask():
     two = np.zeros((100, 100), bool)
     two[10:40, 10:40] = True
     two[60:70, 60:70] = True
-    assert clean_mask(two, BackgroundParams(max_components=1, open_size=0, close_size=0))[65, 65] == 0
-    assert clean_mask(two, BackgroundParams(max_components=0, open_size=0, close_size=0))[65, 65] == 1
+    assert (
+        clean_mask(two, BackgroundParams(max_components=1, open_size=0, close_size=0))[65, 65] == 0
+    )
+    assert (
+        clean_mask(two, BackgroundParams(max_components=0, open_size=0, close_size=0))[65, 65] == 1
+    )
 
 
 def test_silhouette_extractor_downscales_to_working_resolution():
     from silpose_ros.core.cameras import load_rig
+
     cam = load_rig(None)[0]
     rng = np.random.default_rng(0)
     frames = rng.integers(90, 110, (4, cam.height, cam.width, 3), dtype=np.uint8)
@@ -255,7 +292,9 @@ def test_silhouette_extractor_downscales_to_working_resolution():
     assert (half.process(img) != sil).mean() < 0.005
 
 
-STUDIO = Path(__file__).resolve().parents[3] / "shared" / "data" / "footage" / "studio_4cam_background"
+STUDIO = (
+    Path(__file__).resolve().parents[3] / 'shared' / 'data' / 'footage' / 'studio_4cam_background'
+)
 
 
 def _read_video(path, n, start=0):
@@ -272,15 +311,17 @@ def _read_video(path, n, start=0):
     return out
 
 
-@pytest.mark.skipif(not STUDIO.is_dir(), reason="real studio footage (../shared/data) not available here")
+@pytest.mark.skipif(
+    not STUDIO.is_dir(), reason='real studio footage (../shared/data) not available here'
+)
 def test_real_studio_footage():
-    cam = STUDIO / "cam2"
-    bg = _read_video(cam / "background.avi", 20)
-    person = _read_video(cam / "video.avi", 1, start=100)
-    held_out = _read_video(cam / "background.avi", 1, start=100)
+    cam = STUDIO / 'cam2'
+    bg = _read_video(cam / 'background.avi', 20)
+    person = _read_video(cam / 'video.avi', 1, start=100)
+    held_out = _read_video(cam / 'background.avi', 1, start=100)
     if len(bg) < 20 or not person or not held_out:
-        pytest.skip("this OpenCV build cannot decode the XVID footage")
-    m = BackgroundModel("cam2").learn(bg)
+        pytest.skip('this OpenCV build cannot decode the XVID footage')
+    m = BackgroundModel('cam2').learn(bg)
     assert m.segment(held_out[0]).mean() < 0.005
     seg = m.segment(person[0])
     n, labels, stats, _ = cv2.connectedComponentsWithStats(seg.astype(np.uint8))

@@ -1,31 +1,58 @@
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """Rig files, camera_calibration_parsers intrinsics, projection and rectification."""
+
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
+from silpose_ros.core.cameras import (
+    CalibrationError,
+    default_rig,
+    downscale_mask,
+    load_camera_info,
+    load_rig,
+    look_at_rotation,
+    matrix_to_quaternion,
+    quaternion_to_matrix,
+)
 import yaml
 
-from silpose_ros.core.cameras import (CalibrationError, default_rig, downscale_mask, load_camera_info, load_rig,
-                                 look_at_rotation, matrix_to_quaternion, quaternion_to_matrix)
 
-DATA = Path(__file__).resolve().parents[2] / ".." / "shared" / "data" / "camera_info"
-needs_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"real camera_info files not found at {DATA}")
+DATA = Path(__file__).resolve().parents[2] / '..' / 'shared' / 'data' / 'camera_info'
+needs_data = pytest.mark.skipif(
+    not DATA.is_dir(), reason=f'real camera_info files not found at {DATA}'
+)
 
 
 def test_default_rig_is_the_papers_room():
     rig = default_rig()
     assert len(rig) == 4 and (rig.width, rig.height) == (640, 480)
     pos = np.array([c.position for c in rig])
-    np.testing.assert_allclose(np.abs(pos[:, :2]), [[3.9, 1.9]] * 4)  # the corners of an 8 m x 4 m room
+    np.testing.assert_allclose(
+        np.abs(pos[:, :2]), [[3.9, 1.9]] * 4
+    )  # the corners of an 8 m x 4 m room
     for cam in rig:
         assert cam.sees(np.array([[0.0, 0.0, 0.9]]))[0]
         uv, _ = cam.project(np.array([0.0, 0.0, 0.9]))
         np.testing.assert_allclose(uv, [319.5, 239.5], atol=1e-6)  # looks at the centre
-        assert cam.frame_id == f"{cam.name}_optical_frame"
+        assert cam.frame_id == f'{cam.name}_optical_frame'
 
 
-@pytest.mark.parametrize("res", [(640, 480), (320, 240), (160, 120), (80, 60)])
+@pytest.mark.parametrize('res', [(640, 480), (320, 240), (160, 120), (80, 60)])
 def test_projection_agrees_with_cv2_projectPoints(res):
     rng = np.random.default_rng(0)
     pts = rng.uniform([-2, -1, 0], [2, 1, 2], (50, 3))
@@ -57,31 +84,59 @@ def test_quaternion_round_trip_and_look_at_frame():
     assert R[:, 2] @ (np.array([0, 0, 0.9]) - [3.9, 1.9, 2.6]) > 0 and R[2, 1] < 0
 
 
-def _rig_with(tmp_path, info=None, pose=None, name="cam_a"):
+def _rig_with(tmp_path, info=None, pose=None, name='cam_a'):
     info = info if info is not None else _simple_info()
-    spec = {"cameras": [{"name": name, "camera_info": info,
-                         "pose": pose or {"position": [3.9, 1.9, 2.6], "look_at": [0, 0, 0.9]}}]}
-    p = tmp_path / "rig.yaml"
+    spec = {
+        'cameras': [
+            {
+                'name': name,
+                'camera_info': info,
+                'pose': pose or {'position': [3.9, 1.9, 2.6], 'look_at': [0, 0, 0.9]},
+            }
+        ]
+    }
+    p = tmp_path / 'rig.yaml'
     p.write_text(yaml.safe_dump(spec))
     return p
 
 
 def _simple_info():
-    return {"image_width": 640, "image_height": 480, "camera_name": "cam_a",
-            "camera_matrix": {"rows": 3, "cols": 3, "data": [400, 0, 319.5, 0, 400, 239.5, 0, 0, 1]},
-            "distortion_model": "plumb_bob",
-            "distortion_coefficients": {"rows": 1, "cols": 5, "data": [0, 0, 0, 0, 0]}}
+    return {
+        'image_width': 640,
+        'image_height': 480,
+        'camera_name': 'cam_a',
+        'camera_matrix': {'rows': 3, 'cols': 3, 'data': [400, 0, 319.5, 0, 400, 239.5, 0, 0, 1]},
+        'distortion_model': 'plumb_bob',
+        'distortion_coefficients': {'rows': 1, 'cols': 5, 'data': [0, 0, 0, 0, 0]},
+    }
 
 
-@pytest.mark.parametrize("mutate,field", [
-    (lambda i: i.pop("camera_matrix"), "camera_matrix"),
-    (lambda i: i.update(camera_matrix={"rows": 2, "cols": 3, "data": [1, 0, 0, 0, 1, 0]}), "camera_matrix"),
-    (lambda i: i.update(camera_matrix={"rows": 3, "cols": 3, "data": [400, 0, 319.5, 0, float("nan"), 239.5, 0, 0, 1]}),
-     "camera_matrix"),
-    (lambda i: i.update(distortion_model="kannala_brandt_wide"), "distortion_model"),
-    (lambda i: i.update(distortion_coefficients={"rows": 1, "cols": 3, "data": [0, 0, 0]}), "distortion_coefficients"),
-    (lambda i: i.pop("image_width"), "image_width"),
-])
+@pytest.mark.parametrize(
+    'mutate,field',
+    [
+        (lambda i: i.pop('camera_matrix'), 'camera_matrix'),
+        (
+            lambda i: i.update(camera_matrix={'rows': 2, 'cols': 3, 'data': [1, 0, 0, 0, 1, 0]}),
+            'camera_matrix',
+        ),
+        (
+            lambda i: i.update(
+                camera_matrix={
+                    'rows': 3,
+                    'cols': 3,
+                    'data': [400, 0, 319.5, 0, float('nan'), 239.5, 0, 0, 1],
+                }
+            ),
+            'camera_matrix',
+        ),
+        (lambda i: i.update(distortion_model='kannala_brandt_wide'), 'distortion_model'),
+        (
+            lambda i: i.update(distortion_coefficients={'rows': 1, 'cols': 3, 'data': [0, 0, 0]}),
+            'distortion_coefficients',
+        ),
+        (lambda i: i.pop('image_width'), 'image_width'),
+    ],
+)
 def test_bad_calibration_names_file_camera_and_field(tmp_path, mutate, field):
     info = _simple_info()
     mutate(info)
@@ -89,64 +144,95 @@ def test_bad_calibration_names_file_camera_and_field(tmp_path, mutate, field):
     with pytest.raises(CalibrationError) as exc:
         load_rig(path)
     msg = str(exc.value)
-    assert str(path) in msg and "cam_a" in msg and field in msg
+    assert str(path) in msg and 'cam_a' in msg and field in msg
 
 
 def test_camera_that_cannot_see_the_capture_volume_is_refused(tmp_path):
-    path = _rig_with(tmp_path, _simple_info(), pose={"position": [3.9, 1.9, 2.6], "look_at": [8, 4, 3]})
-    with pytest.raises(CalibrationError, match=r"cam_a.*cannot see"):
+    path = _rig_with(
+        tmp_path, _simple_info(), pose={'position': [3.9, 1.9, 2.6], 'look_at': [8, 4, 3]}
+    )
+    with pytest.raises(CalibrationError, match=r'cam_a.*cannot see'):
         load_rig(path)
 
 
 def test_bad_pose_fields(tmp_path):
-    with pytest.raises(CalibrationError, match="pose.orientation"):
-        load_rig(_rig_with(tmp_path, _simple_info(), pose={"position": [3.9, 1.9, 2.6], "orientation": [0, 0, 1]}))
-    with pytest.raises(CalibrationError, match="pose.position"):
-        load_rig(_rig_with(tmp_path, _simple_info(), pose={"look_at": [0, 0, 1]}))
+    with pytest.raises(CalibrationError, match='pose.orientation'):
+        load_rig(
+            _rig_with(
+                tmp_path,
+                _simple_info(),
+                pose={'position': [3.9, 1.9, 2.6], 'orientation': [0, 0, 1]},
+            )
+        )
+    with pytest.raises(CalibrationError, match='pose.position'):
+        load_rig(_rig_with(tmp_path, _simple_info(), pose={'look_at': [0, 0, 1]}))
 
 
 def test_rig_pose_as_quaternion_and_as_rvec_tvec_agree(tmp_path):
     R = look_at_rotation([3.9, 1.9, 2.6], [0, 0, 0.9])
     q = matrix_to_quaternion(R)
-    a = load_rig(_rig_with(tmp_path, _simple_info(), pose={"position": [3.9, 1.9, 2.6], "orientation": q.tolist()}))[0]
+    a = load_rig(
+        _rig_with(
+            tmp_path, _simple_info(), pose={'position': [3.9, 1.9, 2.6], 'orientation': q.tolist()}
+        )
+    )[0]
     rvec, _ = cv2.Rodrigues(R.T)
     tvec = -R.T @ np.array([3.9, 1.9, 2.6])
-    b = load_rig(_rig_with(tmp_path, _simple_info(), pose={"rvec": rvec.ravel().tolist(), "tvec": tvec.tolist()}))[0]
+    b = load_rig(
+        _rig_with(
+            tmp_path, _simple_info(), pose={'rvec': rvec.ravel().tolist(), 'tvec': tvec.tolist()}
+        )
+    )[0]
     np.testing.assert_allclose(a.R, b.R, atol=1e-9)
     np.testing.assert_allclose(a.t, b.t, atol=1e-9)
 
 
 def test_calibration_file_path_is_relative_to_the_rig(tmp_path):
-    (tmp_path / "cams").mkdir()
-    (tmp_path / "cams" / "a.yaml").write_text(yaml.safe_dump(_simple_info()))
-    spec = {"cameras": [{"name": "a", "calibration": "cams/a.yaml",
-                         "pose": {"position": [3.9, 1.9, 2.6], "look_at": [0, 0, 0.9]}}]}
-    (tmp_path / "rig.yaml").write_text(yaml.safe_dump(spec))
-    rig = load_rig(tmp_path / "rig.yaml")
-    assert rig.names == ["a"]
-    (tmp_path / "cams" / "a.yaml").unlink()
+    (tmp_path / 'cams').mkdir()
+    (tmp_path / 'cams' / 'a.yaml').write_text(yaml.safe_dump(_simple_info()))
+    spec = {
+        'cameras': [
+            {
+                'name': 'a',
+                'calibration': 'cams/a.yaml',
+                'pose': {'position': [3.9, 1.9, 2.6], 'look_at': [0, 0, 0.9]},
+            }
+        ]
+    }
+    (tmp_path / 'rig.yaml').write_text(yaml.safe_dump(spec))
+    rig = load_rig(tmp_path / 'rig.yaml')
+    assert rig.names == ['a']
+    (tmp_path / 'cams' / 'a.yaml').unlink()
     with pytest.raises(CalibrationError, match=r"camera 'a'.*a\.yaml"):
-        load_rig(tmp_path / "rig.yaml")
+        load_rig(tmp_path / 'rig.yaml')
 
 
 @needs_data
 def test_real_camera_info_files_load():
-    files = sorted(DATA.rglob("*.yaml"))
+    files = sorted(DATA.rglob('*.yaml'))
     assert len(files) >= 8
     for f in files:
         name, raw = load_camera_info(f)
         assert raw.K.shape == (3, 3) and raw.width > 0
-        assert raw.model == "plumb_bob"  # including the old 'camera_model:' key
+        assert raw.model == 'plumb_bob'  # including the old 'camera_model:' key
 
 
 @needs_data
 def test_distorted_real_calibration_rectifies_to_the_pinhole_model(tmp_path):
-    # usb_cam: strong barrel distortion and a non-identity rectification. Draw a dot where the *raw* camera sees
-    # a world point, rectify, and the dot must land where Camera.project (rectified pinhole) puts it.
-    spec = {"cameras": [{"name": "usb", "calibration": str(DATA / "usb_cam" / "camera_info.yaml"),
-                         "pose": {"position": [3.9, 1.9, 2.6], "look_at": [0, 0, 0.9]}}]}
-    (tmp_path / "rig.yaml").write_text(yaml.safe_dump(spec))
-    cam = load_rig(tmp_path / "rig.yaml")[0]
+    # usb_cam: strong barrel distortion and a non-identity rectification. Draw a dot where the
+    # *raw* camera sees a world point, rectify, and the dot must land where Camera.project
+    # (rectified pinhole) puts it.
+    spec = {
+        'cameras': [
+            {
+                'name': 'usb',
+                'calibration': str(DATA / 'usb_cam' / 'camera_info.yaml'),
+                'pose': {'position': [3.9, 1.9, 2.6], 'look_at': [0, 0, 0.9]},
+            }
+        ]
+    }
+    (tmp_path / 'rig.yaml').write_text(yaml.safe_dump(spec))
+    cam = load_rig(tmp_path / 'rig.yaml')[0]
     raw = cam.raw
     np.testing.assert_allclose(cam.K, raw.P[:, :3])
     world = np.array([[0.8, -0.6, 0.4], [-1.0, 0.5, 1.5], [0.0, 0.0, 0.9]])

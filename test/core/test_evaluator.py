@@ -1,25 +1,42 @@
-"""The fast evaluator against the numpy reference: FK, coverage, counting, residuals, edge cases.
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
 
-Accuracy of the disc approximation (measured with seeded plausible poses against the pixel-exact raster, 4
-cameras of the default rig at f = 560 px for 640x480, 16-40 poses per resolution and seed): the evaluator's
-coverage is always inside the exact silhouette (a disc of radius f r / z about the projected centre lies inside
-the sphere's true elliptical outline, which is stretched by about 1/cos of the viewing angle), and it misses on
-average 0.6-1.0 % of the silhouette area, at most 2.0 % for one pose. Residual differences against the exact
-reference were 0.002-0.003 on average and at most 0.020 (the worst pose: with the exact masks as observation,
-the residual at the true pose equals the missed fraction). With the earlier f = 400 px rig (wider views, larger
-viewing angles) the worst case was 2.7 %. The tolerances below leave head-room over those numbers.
 """
-import threading
+The fast evaluator against the numpy reference: FK, coverage, counting, residuals, edge cases.
+
+Accuracy of the disc approximation (measured with seeded plausible poses against the pixel-exact
+raster, 4 cameras of the default rig at f = 560 px for 640x480, 16-40 poses per resolution and
+seed): the evaluator's coverage is always inside the exact silhouette (a disc of radius f r / z
+about the projected centre lies inside the sphere's true elliptical outline, which is stretched by
+about 1/cos of the viewing angle), and it misses on average 0.6-1.0 % of the silhouette area, at
+most 2.0 % for one pose. Residual differences against the exact reference were 0.002-0.003 on
+average and at most 0.020 (the worst pose: with the exact masks as observation, the residual at the
+true pose equals the missed fraction). With the earlier f = 400 px rig (wider views, larger viewing
+angles) the worst case was 2.7 %. The tolerances below leave head-room over those numbers.
+"""
+
 from dataclasses import replace
+import threading
 
 import numpy as np
 import pytest
-
 from silpose_ros.core import evaluator, raster, residual
 from silpose_ros.core.avatar import AvatarModel
-from silpose_ros.core.cameras import Rig, default_rig, look_at_rotation
+from silpose_ros.core.cameras import default_rig, look_at_rotation, Rig
 from silpose_ros.core.evaluator import SilhouetteEvaluator
 from silpose_ros.core.poses import sample_poses
+
 
 TOL_RESIDUAL_MAX = 0.04  # |evaluator - exact reference| for any one pose
 TOL_RESIDUAL_MEAN = 0.006
@@ -30,13 +47,17 @@ TOL_EXTRA = 0.001  # evaluator-only pixels / exact area: boundary ties only
 RESOLUTIONS = {(80, 60): 16, (160, 120): 12, (640, 480): 6}
 
 
-@pytest.fixture(scope="module", autouse=True)
+@pytest.fixture(scope='module', autouse=True)
 def compiled():
     evaluator.warmup()
 
 
 def _coverage_errors(ev, rig, model, q):
-    """(missed, extra) pixel fractions of the evaluator's coverage vs the exact raster, pooled over cameras."""
+    """
+    Return (missed, extra) pixel fractions of the evaluator's coverage vs the exact raster.
+
+    Pooled over cameras.
+    """
     exact = raster.render_pose(rig, model, q)
     spans = ev.spans_masks(q)
     area = sum(int(e.sum()) for e in exact)
@@ -46,32 +67,50 @@ def _coverage_errors(ev, rig, model, q):
 
 
 def _check_against_raster(rig, model, poses, seed=0):
-    """Residual and coverage agreement with the exact reference; observation = exact masks of each pose,
-    candidates = that pose, two perturbations of it and another pose (what the annealer compares)."""
+    """
+    Residual and coverage agreement with the exact reference.
+
+    Observation = exact masks of each pose, candidates = that pose, two perturbations of it and
+    another pose (what the annealer compares).
+    """
     ev = SilhouetteEvaluator(rig, model)
     rng = np.random.default_rng(seed)
     dres, missed, extra = [], [], []
     for j, q in enumerate(poses):
         obs = raster.render_pose(rig, model, q)
         ev.set_observation(obs)
-        cands = np.vstack([q, model.clip(q + rng.normal(0.0, 1.0, (2, model.dof)) * model.steps),
-                           poses[(j + 1) % len(poses)]])
+        cands = np.vstack(
+            [
+                q,
+                model.clip(q + rng.normal(0.0, 1.0, (2, model.dof)) * model.steps),
+                poses[(j + 1) % len(poses)],
+            ]
+        )
         got = ev.evaluate(cands)
-        want = np.array([residual.silhouette_residual(obs, raster.render_pose(rig, model, c)) for c in cands])
+        want = np.array(
+            [residual.silhouette_residual(obs, raster.render_pose(rig, model, c)) for c in cands]
+        )
         dres.extend(np.abs(got - want))
         m, e = _coverage_errors(ev, rig, model, q)
         missed.append(m)
         extra.append(e)
     dres, missed, extra = map(np.asarray, (dres, missed, extra))
-    assert dres.max() < TOL_RESIDUAL_MAX, f"max |delta residual| {dres.max():.4f}, expected < {TOL_RESIDUAL_MAX}"
-    assert dres.mean() < TOL_RESIDUAL_MEAN, f"mean |delta residual| {dres.mean():.4f}"
-    assert missed.max() < TOL_MISSED_MAX, f"missed area fraction {missed.max():.4f}, expected < {TOL_MISSED_MAX}"
-    assert missed.mean() < TOL_MISSED_MEAN, f"mean missed area fraction {missed.mean():.4f}"
-    assert extra.max() <= TOL_EXTRA, f"evaluator covers pixels outside the exact silhouette: {extra.max():.4f}"
+    assert dres.max() < TOL_RESIDUAL_MAX, (
+        f'max |delta residual| {dres.max():.4f}, expected < {TOL_RESIDUAL_MAX}'
+    )
+    assert dres.mean() < TOL_RESIDUAL_MEAN, f'mean |delta residual| {dres.mean():.4f}'
+    assert missed.max() < TOL_MISSED_MAX, (
+        f'missed area fraction {missed.max():.4f}, expected < {TOL_MISSED_MAX}'
+    )
+    assert missed.mean() < TOL_MISSED_MEAN, f'mean missed area fraction {missed.mean():.4f}'
+    assert extra.max() <= TOL_EXTRA, (
+        f'evaluator covers pixels outside the exact silhouette: {extra.max():.4f}'
+    )
     return dres, missed
 
 
-# ---------------------------------------------------------------------------------------------- kinematics
+# ----------------------------------------------------------------------------------------------
+# kinematics
 def test_fk_matches_avatar_forward(model):
     rng = np.random.default_rng(1)
     Q = rng.uniform(model.lower, model.upper, (200, model.dof))
@@ -88,17 +127,22 @@ def test_fk_matches_for_another_body_height():
     assert np.abs(evaluator.forward_centers(tall, Q) - tall.forward(Q).centers).max() < 1e-9
 
 
-# ---------------------------------------------------------------------------------------------- accuracy
-@pytest.mark.parametrize("resolution", list(RESOLUTIONS))
+# ----------------------------------------------------------------------------------------------
+# accuracy
+@pytest.mark.parametrize('resolution', list(RESOLUTIONS))
 def test_agrees_with_exact_raster(model, resolution):
     rig = default_rig(resolution)
     poses = sample_poses(model, rig, RESOLUTIONS[resolution], seed=11)
     _check_against_raster(rig, model, poses)
 
 
-@pytest.mark.parametrize("resolution", [(80, 60), (160, 120), (640, 480)])
+@pytest.mark.parametrize('resolution', [(80, 60), (160, 120), (640, 480)])
 def test_counting_is_exact_given_the_coverage(model, resolution):
-    """evaluate() counts exactly the pixels spans_masks() paints: merging and prefix sums lose nothing."""
+    """
+    evaluate() counts exactly the pixels spans_masks() paints.
+
+    Merging and prefix sums lose nothing.
+    """
     rig = default_rig(resolution)
     poses = sample_poses(model, rig, 8, seed=5)
     ev = SilhouetteEvaluator(rig, model)
@@ -152,10 +196,12 @@ def test_batch_equals_one_by_one(model):
     poses = sample_poses(model, rig, 40, seed=8)
     ev.set_observation(raster.render_pose(rig, model, poses[0]))
     rng = np.random.default_rng(1)
-    Q = model.clip(poses[rng.integers(0, 40, 301)] + rng.normal(0, 1, (301, model.dof)) * model.steps)
+    Q = model.clip(
+        poses[rng.integers(0, 40, 301)] + rng.normal(0, 1, (301, model.dof)) * model.steps
+    )
     one = np.array([ev.evaluate_one(q) for q in Q])
     for n in (1, evaluator.PARALLEL_MIN_BATCH - 1, evaluator.PARALLEL_MIN_BATCH, 37, 301):
-        assert np.array_equal(ev.evaluate(Q[:n]), one[:n]), f"batch of {n} differs from one-by-one"
+        assert np.array_equal(ev.evaluate(Q[:n]), one[:n]), f'batch of {n} differs from one-by-one'
     assert ev(Q[:3]).shape == (3,)
 
 
@@ -181,7 +227,8 @@ def test_concurrent_callers_get_the_same_answers(model):
             assert np.array_equal(r, want)
 
 
-# ---------------------------------------------------------------------------------------------- geometry cases
+# ----------------------------------------------------------------------------------------------
+# geometry cases
 def _zoomed(rig, factor):
     cams = []
     for c in rig:
@@ -200,7 +247,7 @@ def test_partly_out_of_view(model):
     for q in poses:
         for m in raster.render_pose(rig, model, q):
             cut += bool(m[0].any() or m[-1].any() or m[:, 0].any() or m[:, -1].any())
-    assert cut >= len(poses), "expected silhouettes cut by the image border"
+    assert cut >= len(poses), 'expected silhouettes cut by the image border'
     _check_against_raster(rig, model, poses)
 
 
@@ -217,7 +264,12 @@ def test_general_intrinsics_and_mixed_sizes(model):
     poses = sample_poses(model, base, 6, seed=4)
     _check_against_raster(rig, model, poses)
     ev = SilhouetteEvaluator(rig, model)
-    assert [m.shape for m in ev.spans_masks(poses[0])] == [(120, 160), (120, 160), (60, 80), (120, 160)]
+    assert [m.shape for m in ev.spans_masks(poses[0])] == [
+        (120, 160),
+        (120, 160),
+        (60, 80),
+        (120, 160),
+    ]
 
 
 def test_parts_near_or_behind_the_camera_are_skipped_safely(model):
@@ -225,7 +277,8 @@ def test_parts_near_or_behind_the_camera_are_skipped_safely(model):
     q = model.pose(root_x=3.3, root_y=1.6, root_yaw=0.6)
     kin = model.forward(q[None])
     cam = rig[0]
-    # Put the camera inside the chest, looking along the body: some parts straddle its camera plane.
+    # Put the camera inside the chest, looking along the body: some parts straddle its camera
+    # plane.
     chest = kin.centers[0, 2].mean(axis=0)
     R = look_at_rotation(chest, chest + np.array([0.0, 0.0, -1.0]), up=(1, 0, 0)).T
     inside = Rig((replace(cam, R=R, t=-R @ chest),) + rig.cameras[1:])
@@ -235,40 +288,44 @@ def test_parts_near_or_behind_the_camera_are_skipped_safely(model):
     r = ev.evaluate(np.stack([q, model.default_pose]))
     assert np.all(np.isfinite(r)) and np.all((0 <= r) & (r <= 1))
     masks = ev.spans_masks(q)
-    assert not masks[0].all()  # the chest, around the camera, is skipped rather than filling the view
+    assert not masks[
+        0
+    ].all()  # the chest, around the camera, is skipped rather than filling the view
     assert masks[0].any()  # the legs below, wholly in front, still show
 
 
-# ---------------------------------------------------------------------------------------------- API
+# ----------------------------------------------------------------------------------------------
+# API
 def test_errors_name_what_is_wrong(model):
     rig = default_rig((80, 60))
     ev = SilhouetteEvaluator(rig, model)
-    with pytest.raises(RuntimeError, match="set_observation"):
+    with pytest.raises(RuntimeError, match='set_observation'):
         ev.evaluate(model.default_pose)
-    with pytest.raises(ValueError, match="expected 4 masks"):
+    with pytest.raises(ValueError, match='expected 4 masks'):
         ev.set_observation([np.zeros((60, 80))] * 3)
-    with pytest.raises(ValueError, match=r"must be 60x80 .* got shape \(80, 60\)"):
+    with pytest.raises(ValueError, match=r'must be 60x80 .* got shape \(80, 60\)'):
         ev.set_observation([np.zeros((80, 60))] * 4)
     ev.set_observation([np.zeros((60, 80))] * 4)
-    with pytest.raises(ValueError, match=rf"shape \(N, {model.dof}\)"):
+    with pytest.raises(ValueError, match=rf'shape \(N, {model.dof}\)'):
         ev.evaluate(np.zeros((3, model.dof + 1)))
-    with pytest.raises(ValueError, match="one pose"):
+    with pytest.raises(ValueError, match='one pose'):
         ev.spans_masks(np.zeros((2, model.dof)))
     bad = replace(rig[0], K=np.array([[400.0, 0, 40], [3.0, 400, 30], [0, 0, 1]]))
-    with pytest.raises(ValueError, match="upper triangular"):
+    with pytest.raises(ValueError, match='upper triangular'):
         SilhouetteEvaluator(Rig((bad,)), model)
 
 
 def test_bench_measure_rows(model):
     from silpose_ros.tools.bench_evaluator import format_rows, measure
-    rows = measure(["80x60"], [1, 16], seconds=0.05)
-    methods = [r["method"] for r in rows]
-    assert methods == ["numpy_raster", "numba_spans", "numba_spans"]
+
+    rows = measure(['80x60'], [1, 16], seconds=0.05)
+    methods = [r['method'] for r in rows]
+    assert methods == ['numpy_raster', 'numba_spans', 'numba_spans']
     for r in rows:
-        assert {"width", "height", "cameras", "batch", "poses_per_s", "us_per_call"} <= set(r)
-        assert r["poses_per_s"] > 0 and (r["width"], r["height"], r["cameras"]) == (80, 60, 4)
-    assert rows[1]["speedup"] > 1
-    assert "numba_spans" in format_rows(rows)
+        assert {'width', 'height', 'cameras', 'batch', 'poses_per_s', 'us_per_call'} <= set(r)
+        assert r['poses_per_s'] > 0 and (r['width'], r['height'], r['cameras']) == (80, 60, 4)
+    assert rows[1]['speedup'] > 1
+    assert 'numba_spans' in format_rows(rows)
 
 
 def test_non_finite_poses_and_threads_argument(model):
@@ -279,12 +336,12 @@ def test_non_finite_poses_and_threads_argument(model):
     ev2 = SilhouetteEvaluator(rig, model, threads=2)
     ev2.set_observation(raster.render_pose(rig, model, model.default_pose))
     assert np.array_equal(ev.evaluate(q), ev2.evaluate(q))
-    with pytest.raises(ValueError, match="pose 0, joint .root_x. is inf"):
+    with pytest.raises(ValueError, match='pose 0, joint .root_x. is inf'):
         ev2.evaluate(np.where(np.arange(model.dof) == 0, np.inf, q))
-    q[3, model.index("left_elbow")] = np.nan
+    q[3, model.index('left_elbow')] = np.nan
     with pytest.raises(ValueError, match="pose 3, joint 'left_elbow' is nan"):
         ev.evaluate(q)
-    with pytest.raises(ValueError, match="threads must be None or >= 1, got 0"):
+    with pytest.raises(ValueError, match='threads must be None or >= 1, got 0'):
         SilhouetteEvaluator(rig, model, threads=0)
 
 
@@ -317,8 +374,11 @@ def test_thread_choice_prefers_the_faster_way_and_probes_with_back_off():
 
 
 def _disc_hull_mask(X, Y, R, W, H):
-    """Pixel centres inside the convex hull of discs (X[i], Y[i], R[i]), i = 0, 1: min over t of
-    |p - c(t)| - r(t) <= 0, the 2-D form of the raster's closed-form test."""
+    """
+    Pixel centres inside the convex hull of discs (X[i], Y[i], R[i]), i = 0, 1.
+
+    Min over t of |p - c(t)| - r(t) <= 0, the 2-D form of the raster's closed-form test.
+    """
     yy, xx = np.mgrid[0:H, 0:W].astype(float)
     wx, wy = xx - X[0], yy - Y[0]
     dx, dy, dr = X[1] - X[0], Y[1] - Y[0], R[1] - R[0]
@@ -338,8 +398,12 @@ def _disc_hull_mask(X, Y, R, W, H):
 
 
 def test_spans_are_the_hull_of_the_two_discs():
-    """The scanline code against an independent per-pixel test of the same disc geometry, with disc edges put
-    on pixel rows and columns (rounding cases), discs inside each other, and discs cut by the image border."""
+    """
+    Check the scanline code against an independent per-pixel test of the same disc geometry.
+
+    With disc edges put on pixel rows and columns (rounding cases), discs inside each other, and
+    discs cut by the image border.
+    """
     W, H, f = 64, 48, 100.0
     cam = np.zeros(18)
     cam[0] = cam[4] = cam[8] = 1.0  # R = I, t = 0
@@ -369,6 +433,8 @@ def test_spans_are_the_hull_of_the_two_discs():
         margin, want = _disc_hull_mask(X, Y, R, W, H)
         bad = got != want
         # Only pixel centres on the outline itself (to rounding) may go either way.
-        assert np.all(np.abs(margin[bad]) < 1e-6), f"trial {trial}: {bad.sum()} pixels differ off the outline"
+        assert np.all(np.abs(margin[bad]) < 1e-6), (
+            f'trial {trial}: {bad.sum()} pixels differ off the outline'
+        )
         mismatched += int(bad.sum())
     assert mismatched <= 10

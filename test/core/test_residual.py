@@ -1,9 +1,23 @@
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """The residual (our reading of Eq. 1), its picture, and the exact reference rasteriser."""
+
 from dataclasses import replace
 
 import numpy as np
 import pytest
-
 from silpose_ros.core import raster, residual
 from silpose_ros.core.avatar import AvatarModel
 from silpose_ros.core.cameras import default_rig, look_at_rotation
@@ -13,7 +27,8 @@ def _m(rows):
     return np.array(rows, dtype=bool)
 
 
-# ---------------------------------------------------------------------------------------------- residual
+# ----------------------------------------------------------------------------------------------
+# residual
 def test_identical_masks_give_zero_and_disjoint_give_one():
     a = _m([[1, 1, 0], [0, 1, 0]])
     b = _m([[0, 0, 1], [1, 0, 1]])
@@ -59,11 +74,13 @@ def test_residual_from_counts_vectorised():
 
 def test_mismatched_inputs_name_the_problem():
     a = np.zeros((2, 3), bool)
-    with pytest.raises(ValueError, match="2 camera masks .* 1"):
+    with pytest.raises(ValueError, match='2 camera masks .* 1'):
         residual.silhouette_residual([a, a], [a])
-    with pytest.raises(ValueError, match=r"camera 0: observed mask is \(2, 3\) but rendered mask is \(3, 2\)"):
+    with pytest.raises(
+        ValueError, match=r'camera 0: observed mask is \(2, 3\) but rendered mask is \(3, 2\)'
+    ):
         residual.silhouette_residual([a], [a.T])
-    with pytest.raises(ValueError, match="2-D"):
+    with pytest.raises(ValueError, match='2-D'):
         residual.silhouette_residual([np.zeros((2, 3, 1))], [np.zeros((2, 3, 1))])
 
 
@@ -76,8 +93,12 @@ def test_residual_image_colours():
     assert tuple(img[0, 1]) == residual.COLOR_OBSERVED_ONLY
     assert tuple(img[0, 2]) == residual.COLOR_RENDERED_ONLY
     assert tuple(img[0, 3]) == residual.COLOR_BACKGROUND
-    colours = {residual.COLOR_OVERLAP, residual.COLOR_OBSERVED_ONLY, residual.COLOR_RENDERED_ONLY,
-               residual.COLOR_BACKGROUND}
+    colours = {
+        residual.COLOR_OVERLAP,
+        residual.COLOR_OBSERVED_ONLY,
+        residual.COLOR_RENDERED_ONLY,
+        residual.COLOR_BACKGROUND,
+    }
     assert len(colours) == 4
 
 
@@ -90,16 +111,22 @@ def test_tile_side_by_side():
     assert (t[:, 3] == 255).all()
     assert (t[:, 4:] == 255).all()
     assert residual.tile([np.zeros((2, 2), np.uint8)] * 3, gap=0).shape == (2, 6)
-    with pytest.raises(ValueError, match="at least one"):
+    with pytest.raises(ValueError, match='at least one'):
         residual.tile([])
 
 
-# ---------------------------------------------------------------------------------------------- raster
+# ----------------------------------------------------------------------------------------------
+# raster
 def _brute_force_margin(cam, centers, radii, samples=501):
-    """min over parts and sampled t of dist(pixel ray, c(t)) - r(t), per pixel (solids in front of the camera).
+    """
+    Return min over parts and sampled t of dist(pixel ray, c(t)) - r(t), per pixel.
 
-    Sampling can only overestimate the true minimum, by at most L h / 2 with h the spacing and L <= |c2 - c1| +
-    |r2 - r1| the Lipschitz constant of the convex function (well under 1 m for any avatar part)."""
+    (solids in front of the camera).
+
+    Sampling can only overestimate the true minimum, by at most L h / 2 with h the spacing and L <=
+    |c2 - c1| + |r2 - r1| the Lipschitz constant of the convex function (well under 1 m for any
+    avatar part).
+    """
     Kinv = np.linalg.inv(cam.K)
     vv, uu = np.mgrid[0:cam.height, 0:cam.width]
     u, v = uu.ravel().astype(float), vv.ravel().astype(float)
@@ -108,11 +135,11 @@ def _brute_force_margin(cam, centers, radii, samples=501):
     ts = np.linspace(0.0, 1.0, samples)
     margin = np.full(uu.size, np.inf)
     for k in range(centers.shape[0]):
-        C = np.einsum("ij,kj->ki", cam.R, centers[k]) + cam.t
+        C = np.einsum('ij,kj->ki', cam.R, centers[k]) + cam.t
         c = C[0][None] + ts[:, None] * (C[1] - C[0])[None]
         r = radii[k, 0] + ts * (radii[k, 1] - radii[k, 0])
         s = d[:, :1] * c[None, :, 0] + d[:, 1:2] * c[None, :, 1] + d[:, 2:] * c[None, :, 2]
-        dist = np.sqrt(np.maximum((c ** 2).sum(1)[None] - s ** 2, 0.0))
+        dist = np.sqrt(np.maximum((c**2).sum(1)[None] - s**2, 0.0))
         margin = np.minimum(margin, (dist - r[None]).min(1))
     return margin.reshape(cam.height, cam.width)
 
@@ -158,10 +185,11 @@ def test_raster_camera_inside_a_part_and_part_behind():
     assert full.all()
     behind = np.array([[pos - 1.0 * fwd, pos - 0.8 * fwd]])
     assert not raster.render_masks([cam], behind, np.array([[0.2, 0.2]]))[0].any()
-    # Straddling the camera plane off to the side: only the part in front may show, nothing behind leaks in.
+    # Straddling the camera plane off to the side: only the part in front may show, nothing behind
+    # leaks in.
     side = np.array([[pos - 0.5 * fwd + 0.3 * cam.R[0], pos + 0.5 * fwd + 0.3 * cam.R[0]]])
     m = raster.render_masks([cam], side, np.array([[0.05, 0.05]]))[0]
-    assert m[:, cam.width // 2:].any() and not m[:, :cam.width // 4].any()
+    assert m[:, cam.width // 2:].any() and not m[:, : cam.width // 4].any()
 
 
 def test_raster_cameras_of_their_own_size_and_bad_input():
@@ -171,16 +199,17 @@ def test_raster_cameras_of_their_own_size_and_bad_input():
     kin = model.forward(model.default_pose[None])
     masks = raster.render_masks([rig[0], small], kin.centers[0], kin.radii)
     assert masks[0].shape == (60, 80) and masks[1].shape == (30, 40)
-    with pytest.raises(ValueError, match=r"centers must have shape \(P, 2, 3\)"):
+    with pytest.raises(ValueError, match=r'centers must have shape \(P, 2, 3\)'):
         raster.render_masks(rig, kin.centers, kin.radii)
-    with pytest.raises(ValueError, match="radii must have shape"):
+    with pytest.raises(ValueError, match='radii must have shape'):
         raster.render_masks(rig, kin.centers[0], kin.radii[:, :1])
-    with pytest.raises(ValueError, match="one pose"):
+    with pytest.raises(ValueError, match='one pose'):
         raster.render_pose(rig, model, np.stack([model.default_pose] * 2))
 
 
 def test_look_at_rotation_is_used_by_rig_consistently():
-    # A camera on the optical axis above the avatar sees it centred: guards the R/t convention raster relies on.
+    # A camera on the optical axis above the avatar sees it centred: guards the R/t convention
+    # raster relies on.
     rig = default_rig((80, 60))
     cam = rig[0]
     pos = np.array([0.0, 0.0, 5.0])

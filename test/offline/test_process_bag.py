@@ -1,24 +1,43 @@
-"""silpose process-bag without a ROS graph: synthetic room recordings (empty frames, then a person in known poses)
-in both storage formats, raw and compressed; outputs read back with our reader and, for MCAP, with the mcap library;
-determinism across --jobs; refusals and bad input; interruption (SIGINT, SIGKILL) and --resume."""
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+silpose process-bag without a ROS graph.
+
+Synthetic room recordings (empty frames, then a person in known poses) in both storage formats, raw
+and compressed; outputs read back with our reader and, for MCAP, with the mcap library; determinism
+across --jobs; refusals and bad input; interruption (SIGINT, SIGKILL) and --resume.
+"""
+
 import csv
 import json
 import os
+from pathlib import Path
 import shutil
 import signal
 import subprocess
 import sys
-from pathlib import Path
-
-import numpy as np
-import pytest
 
 import bag_fixtures
+import numpy as np
+import pytest
+from ros_helpers import wait_for
 from silpose_ros import bag as b
+from silpose_ros.core.poses import sample_poses
 from silpose_ros.core.stamps import stamp_to_ns
 from silpose_ros.offline import process_bag as pb
-from silpose_ros.core.poses import sample_poses
-from ros_helpers import wait_for
+
 
 REPO = Path(__file__).resolve().parents[2]
 T0 = 1_700_000_000_000_000_000
@@ -26,18 +45,26 @@ PERIOD = 40_000_000  # 25 Hz
 N_EMPTY = 5
 # Small per-camera stamp offsets (well inside the 20 ms slop), as free-running cameras have.
 OFFSETS = (0, 1_000_000, 3_000_000, 2_000_000)
-CHEAP = {"resolution": "160x120", "mode": "single", "nover": 2, "nlimit": 1, "restarts": 1, "seed": 7}
+CHEAP = {
+    'resolution': '160x120',
+    'mode': 'single',
+    'nover': 2,
+    'nlimit': 1,
+    'restarts': 1,
+    'seed': 7,
+}
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def world(model, rig):
-    """conftest's avatar and default rig."""
+    """Return conftest's avatar and default rig."""
     return model, rig
 
 
 def _render(world, poses, seed=0):
     """Per camera [(stamp, image)]: N_EMPTY frames of the empty room, then one frame per pose."""
     from silpose_ros.sim.scene import room_images
+
     model, rig = world
     rng = np.random.default_rng(seed)
     frames = {c.name: [] for c in rig}
@@ -48,7 +75,7 @@ def _render(world, poses, seed=0):
     return frames
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def scene(world):
     model, rig = world
     # stand, walk, reach: poses the cheap schedule finds reliably from silhouettes alone
@@ -56,24 +83,28 @@ def scene(world):
     return poses, _render(world, poses)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def bags(scene, tmp_path_factory):
     _, frames = scene
-    root = tmp_path_factory.mktemp("inputs")
+    root = tmp_path_factory.mktemp('inputs')
     return {
-        "sqlite3-raw": bag_fixtures.write_camera_bag(root / "raw_db3", frames, storage="sqlite3"),
-        "mcap-jpeg": bag_fixtures.write_camera_bag(root / "jpeg_mcap", frames, storage="mcap", compressed="jpeg"),
+        'sqlite3-raw': bag_fixtures.write_camera_bag(root / 'raw_db3', frames, storage='sqlite3'),
+        'mcap-jpeg': bag_fixtures.write_camera_bag(
+            root / 'jpeg_mcap', frames, storage='mcap', compressed='jpeg'
+        ),
     }
 
 
 def _params(tmp_path, **over) -> Path:
-    """A parameter file in the nodes' format: camera_sync and estimator sections."""
+    """Return a parameter file in the nodes' format: camera_sync and estimator sections."""
     est = {**CHEAP, **over}
-    text = ("camera_sync:\n  ros__parameters:\n    resolution: \"160x120\"\n    slop: 0.02\n"
-            f"    background_frames: {N_EMPTY}\n    workers: 2\n    diagnostics_period: 1.0\n"
-            "estimator:\n  ros__parameters:\n"
-            + "".join(f"    {k}: {json.dumps(v)}\n" for k, v in est.items()))
-    p = tmp_path / "params.yaml"
+    text = (
+        'camera_sync:\n  ros__parameters:\n    resolution: "160x120"\n    slop: 0.02\n'
+        f'    background_frames: {N_EMPTY}\n    workers: 2\n    diagnostics_period: 1.0\n'
+        'estimator:\n  ros__parameters:\n'
+        + ''.join(f'    {k}: {json.dumps(v)}\n' for k, v in est.items())
+    )
+    p = tmp_path / 'params.yaml'
     p.write_text(text)
     return p
 
@@ -84,36 +115,53 @@ def _person_stamps(frames):
 
 
 def _read_csv(path):
-    with open(path, newline="") as fh:
+    with open(path, newline='') as fh:
         return list(csv.DictReader(fh))
 
 
-# ------------------------------------------------------------------------------------------- end to end
-@pytest.mark.parametrize("kind", ["sqlite3-raw", "mcap-jpeg"])
+# ------------------------------------------------------------------------------------------- end
+# to end
+@pytest.mark.parametrize('kind', ['sqlite3-raw', 'mcap-jpeg'])
 def test_end_to_end(kind, bags, scene, world, tmp_path, capsys):
     poses, frames = scene
     model, rig = world
-    out = tmp_path / "out"
-    extra = ["--background-range", "0:0.17"] if kind == "sqlite3-raw" else []  # 5 empty sets at 0..0.16 s
-    argv = [str(bags[kind]), str(out), "--params", str(_params(tmp_path)), "--csv", str(tmp_path / "f.csv"),
-            "--json", str(tmp_path / "s.json"), "--silhouettes", "--residual-images", *extra]
+    out = tmp_path / 'out'
+    extra = (
+        ['--background-range', '0:0.17'] if kind == 'sqlite3-raw' else []
+    )  # 5 empty sets at 0..0.16 s
+    argv = [
+        str(bags[kind]),
+        str(out),
+        '--params',
+        str(_params(tmp_path)),
+        '--csv',
+        str(tmp_path / 'f.csv'),
+        '--json',
+        str(tmp_path / 's.json'),
+        '--silhouettes',
+        '--residual-images',
+        *extra,
+    ]
     assert pb.main(argv) == 0
     printed = capsys.readouterr().out
-    assert "3 estimated" in printed and "5 background" in printed
+    assert '3 estimated' in printed and '5 background' in printed
 
     stamps = _person_stamps(frames)
-    storage = kind.split("-")[0]
+    storage = kind.split('-')[0]
     ts = b.jazzy_typestore()
-    expect = {"/joint_states": "sensor_msgs/msg/JointState", "/estimator/residual": "std_msgs/msg/Float64",
-              "/estimator/keypoints": "visualization_msgs/msg/MarkerArray",
-              "/estimator/residual_image": "sensor_msgs/msg/Image",
-              **{f"/silhouettes/{c.name}": "sensor_msgs/msg/Image" for c in rig}}
+    expect = {
+        '/joint_states': 'sensor_msgs/msg/JointState',
+        '/estimator/residual': 'std_msgs/msg/Float64',
+        '/estimator/keypoints': 'visualization_msgs/msg/MarkerArray',
+        '/estimator/residual_image': 'sensor_msgs/msg/Image',
+        **{f'/silhouettes/{c.name}': 'sensor_msgs/msg/Image' for c in rig},
+    }
     with b.open_reader(out) as r:
         assert r.storage == storage and r.warnings == []
         assert {n: t.msgtype for n, t in r.topics.items()} == expect
         for t in r.topics.values():
             assert t.count == 3 and t.type_hash == ts.hash_rihs01(t.msgtype)
-        js = list(r.messages(["/joint_states"], decode=True))
+        js = list(r.messages(['/joint_states'], decode=True))
         assert [m.log_time_ns for m in js] == stamps
         assert [stamp_to_ns(m.msg.header.stamp) for m in js] == stamps
         for m, truth in zip(js, poses):
@@ -122,36 +170,44 @@ def test_end_to_end(kind, bags, scene, world, tmp_path, capsys):
             assert np.linalg.norm(q[:2] - truth[:2]) < 0.15, (q[:3], truth[:3])
         for m in r.messages(decode=True):
             assert m.log_time_ns in stamps
-            if hasattr(m.msg, "header"):
+            if hasattr(m.msg, 'header'):
                 assert stamp_to_ns(m.msg.header.stamp) == m.log_time_ns
-        kp = next(r.messages(["/estimator/keypoints"], decode=True)).msg
-        assert [m.ns for m in kp.markers] == model.keypoint_names + ["skeleton"]  # the node's layout
-        assert all(m.header.frame_id == "world" for m in kp.markers) and len(kp.markers[-1].points) == 26
-        assert js[0].msg.header.frame_id == "world"
-        sil = next(r.messages([f"/silhouettes/{rig[1].name}"], decode=True)).msg
-        assert (sil.width, sil.height, sil.encoding, sil.step) == (160, 120, "mono8", 160)
+        kp = next(r.messages(['/estimator/keypoints'], decode=True)).msg
+        assert [m.ns for m in kp.markers] == model.keypoint_names + [
+            'skeleton'
+        ]  # the node's layout
+        assert (
+            all(m.header.frame_id == 'world' for m in kp.markers)
+            and len(kp.markers[-1].points) == 26
+        )
+        assert js[0].msg.header.frame_id == 'world'
+        sil = next(r.messages([f'/silhouettes/{rig[1].name}'], decode=True)).msg
+        assert (sil.width, sil.height, sil.encoding, sil.step) == (160, 120, 'mono8', 160)
         assert sil.header.frame_id == rig[1].frame_id and set(np.unique(sil.data)) <= {0, 255}
-        res = [m.msg.data for m in r.messages(["/estimator/residual"], decode=True)]
+        res = [m.msg.data for m in r.messages(['/estimator/residual'], decode=True)]
         assert all(0.0 < v < 0.6 for v in res)
 
-    rows = _read_csv(tmp_path / "f.csv")
+    rows = _read_csv(tmp_path / 'f.csv')
     cols = list(rows[0])
-    assert cols[:2] == ["stamp", "stamp_ns"] and cols[2:2 + model.dof] == model.joint_names
-    assert cols[2 + model.dof:2 + model.dof + 3] == ["head_x", "head_y", "head_z"]
-    assert cols[-3:] == ["residual", "evaluations", "seconds"] and len(cols) == 2 + model.dof + 36 + 3
-    assert [int(r["stamp_ns"]) for r in rows] == stamps
-    assert [float(r["residual"]) for r in rows] == pytest.approx(res, abs=0)
-    summary = json.loads((tmp_path / "s.json").read_text())
-    assert summary["sets_synchronised"] == 8 and summary["sets_estimated"] == 3
-    assert summary["background_sets"] == 5 and summary["sets_skipped"] == {}
+    assert cols[:2] == ['stamp', 'stamp_ns'] and cols[2:2 + model.dof] == model.joint_names
+    assert cols[2 + model.dof:2 + model.dof + 3] == ['head_x', 'head_y', 'head_z']
+    assert (
+        cols[-3:] == ['residual', 'evaluations', 'seconds'] and len(cols) == 2 + model.dof + 36 + 3
+    )
+    assert [int(r['stamp_ns']) for r in rows] == stamps
+    assert [float(r['residual']) for r in rows] == pytest.approx(res, abs=0)
+    summary = json.loads((tmp_path / 's.json').read_text())
+    assert summary['sets_synchronised'] == 8 and summary['sets_estimated'] == 3
+    assert summary['background_sets'] == 5 and summary['sets_skipped'] == {}
 
-    if storage == "mcap":  # an independent reader: the mcap library itself
+    if storage == 'mcap':  # an independent reader: the mcap library itself
         from mcap.reader import make_reader
-        with open(out / f"{out.name}.mcap", "rb") as fh:
+
+        with open(out / f'{out.name}.mcap', 'rb') as fh:
             reader = make_reader(fh)
             seen = {}
             for schema, channel, message in reader.iter_messages():
-                assert channel.message_encoding == "cdr" and schema.encoding == "ros2msg"
+                assert channel.message_encoding == 'cdr' and schema.encoding == 'ros2msg'
                 assert schema.name == expect[channel.topic]
                 seen.setdefault(channel.topic, []).append(message.log_time)
         assert set(seen) == set(expect) and all(v == stamps for v in seen.values())
@@ -160,143 +216,226 @@ def test_end_to_end(kind, bags, scene, world, tmp_path, capsys):
 def test_jobs_two_gives_the_same_results(bags, tmp_path):
     rows = {}
     for jobs in (1, 2):
-        out = tmp_path / f"out{jobs}"
-        argv = [str(bags["sqlite3-raw"]), str(out), "--params", str(_params(tmp_path)), "--jobs", str(jobs),
-                "--csv", str(tmp_path / f"{jobs}.csv"), "--quiet"]
+        out = tmp_path / f'out{jobs}'
+        argv = [
+            str(bags['sqlite3-raw']),
+            str(out),
+            '--params',
+            str(_params(tmp_path)),
+            '--jobs',
+            str(jobs),
+            '--csv',
+            str(tmp_path / f'{jobs}.csv'),
+            '--quiet',
+        ]
         assert pb.main(argv) == 0
         with b.open_reader(out) as r:
-            pos = [np.asarray(m.msg.position) for m in r.messages(["/joint_states"], decode=True)]
-        rows[jobs] = ([{k: v for k, v in r.items() if k != "seconds"} for r in _read_csv(tmp_path / f"{jobs}.csv")],
-                      pos)
+            pos = [np.asarray(m.msg.position) for m in r.messages(['/joint_states'], decode=True)]
+        rows[jobs] = (
+            [
+                {k: v for k, v in r.items() if k != 'seconds'}
+                for r in _read_csv(tmp_path / f'{jobs}.csv')
+            ],
+            pos,
+        )
     assert len(rows[1][0]) == 3 and rows[1][0] == rows[2][0]
     for a, c in zip(rows[1][1], rows[2][1]):
         np.testing.assert_array_equal(a, c)
 
 
-# ------------------------------------------------------------------------------------------- refusals, bad input
+# -------------------------------------------------------------------------------------------
+# refusals, bad input
 def test_refuses_to_overwrite(bags, tmp_path, capsys):
-    out = tmp_path / "out"
+    out = tmp_path / 'out'
     out.mkdir()
-    (out / "keep.txt").write_text("mine")
-    assert pb.main([str(bags["mcap-jpeg"]), str(out)]) == 1
-    assert "--overwrite" in capsys.readouterr().err
-    assert (out / "keep.txt").read_text() == "mine"
+    (out / 'keep.txt').write_text('mine')
+    assert pb.main([str(bags['mcap-jpeg']), str(out)]) == 1
+    assert '--overwrite' in capsys.readouterr().err
+    assert (out / 'keep.txt').read_text() == 'mine'
     # the input itself is never a valid output, --overwrite or not
-    assert pb.main([str(bags["mcap-jpeg"]), str(bags["mcap-jpeg"]), "--overwrite"]) == 1
+    assert pb.main([str(bags['mcap-jpeg']), str(bags['mcap-jpeg']), '--overwrite']) == 1
 
 
 def test_output_beside_a_bare_storage_file(bags, tmp_path):
     # a bare .mcap protects itself and the folders holding it, not the files beside it
-    bare = tmp_path / "run.mcap"
-    shutil.copy(b.bag_files(bags["mcap-jpeg"])[0], bare)
-    out = tmp_path / "out"
-    assert pb.main([str(bare), str(out), "--params", str(_params(tmp_path)), "--quiet"]) == 0
+    bare = tmp_path / 'run.mcap'
+    shutil.copy(b.bag_files(bags['mcap-jpeg'])[0], bare)
+    out = tmp_path / 'out'
+    assert pb.main([str(bare), str(out), '--params', str(_params(tmp_path)), '--quiet']) == 0
     with b.open_reader(out) as r:
-        assert len(list(r.messages(["/joint_states"]))) == 3
+        assert len(list(r.messages(['/joint_states']))) == 3
     for bad in (bare, tmp_path):
-        assert pb.main([str(bare), str(bad), "--overwrite"]) == 1
+        assert pb.main([str(bare), str(bad), '--overwrite']) == 1
     with b.open_reader(bare) as r:
         assert r.warnings == []
 
 
 def test_missing_topic_names_the_topics_there(tmp_path, capsys):
     frames = bag_fixtures.synthetic_frames(3, 64, 48, cameras=bag_fixtures.CAMERA_NAMES[:3])
-    bag = bag_fixtures.write_camera_bag(tmp_path / "three", frames, storage="mcap")
-    assert pb.main([str(bag), str(tmp_path / "out")]) == 1
+    bag = bag_fixtures.write_camera_bag(tmp_path / 'three', frames, storage='mcap')
+    assert pb.main([str(bag), str(tmp_path / 'out')]) == 1
     err = capsys.readouterr().err
-    assert "cam_back_left" in err and "/cam_front_left/image_raw [sensor_msgs/msg/Image, 3 msgs]" in err
-    assert not (tmp_path / "out").exists()
+    assert (
+        'cam_back_left' in err
+        and '/cam_front_left/image_raw [sensor_msgs/msg/Image, 3 msgs]' in err
+    )
+    assert not (tmp_path / 'out').exists()
 
 
 def test_corrupt_and_unknown_inputs(bags, tmp_path, capsys):
-    garbage = tmp_path / "garbage.db3"
-    garbage.write_bytes(b"this is not a database" * 100)
-    assert pb.main([str(garbage), str(tmp_path / "o1")]) == 1
-    assert "garbage.db3" in capsys.readouterr().err
-    src = bags["mcap-jpeg"] / f"{bags['mcap-jpeg'].name}.mcap"
-    cut = tmp_path / "cut.mcap"
+    garbage = tmp_path / 'garbage.db3'
+    garbage.write_bytes(b'this is not a database' * 100)
+    assert pb.main([str(garbage), str(tmp_path / 'o1')]) == 1
+    assert 'garbage.db3' in capsys.readouterr().err
+    src = bags['mcap-jpeg'] / f'{bags["mcap-jpeg"].name}.mcap'
+    cut = tmp_path / 'cut.mcap'
     cut.write_bytes(src.read_bytes()[: src.stat().st_size // 2])
-    assert pb.main([str(cut), str(tmp_path / "o2")]) == 1
-    assert "truncated" in capsys.readouterr().err
-    other = tmp_path / "bag.bag"
-    other.write_bytes(b"#ROSBAG V2.0\n")
-    assert pb.main([str(other), str(tmp_path / "o3")]) == 1
-    assert "unknown storage format" in capsys.readouterr().err
-    assert not any((tmp_path / n).exists() for n in ("o1", "o2", "o3"))
+    assert pb.main([str(cut), str(tmp_path / 'o2')]) == 1
+    assert 'truncated' in capsys.readouterr().err
+    other = tmp_path / 'bag.bag'
+    other.write_bytes(b'#ROSBAG V2.0\n')
+    assert pb.main([str(other), str(tmp_path / 'o3')]) == 1
+    assert 'unknown storage format' in capsys.readouterr().err
+    assert not any((tmp_path / n).exists() for n in ('o1', 'o2', 'o3'))
 
 
 def test_damage_inside_the_input_keeps_what_was_good(bags, tmp_path, capsys):
-    """Garbage over the last part of a .db3: the sets before it are estimated and written, the command fails
-    naming the damage, and the output is a valid bag."""
-    src = next(bags["sqlite3-raw"].glob("*.db3")).read_bytes()
+    """
+    Garbage over the last part of a .db3.
+
+    The sets before it are estimated and written, the command fails naming the damage, and the
+    output is a valid bag.
+    """
+    src = next(bags['sqlite3-raw'].glob('*.db3')).read_bytes()
     bad = bytearray(src)
     at = int(len(bad) * 0.8)
-    bad[at:at + 65536] = np.random.default_rng(0).integers(0, 256, min(65536, len(bad) - at), dtype=np.uint8).tobytes()
-    (tmp_path / "in").mkdir()
-    (tmp_path / "in" / "in.db3").write_bytes(bytes(bad))
-    out = tmp_path / "out"
-    rc = pb.main([str(tmp_path / "in" / "in.db3"), str(out), "--params", str(_params(tmp_path)), "--quiet"])
+    bad[at:at + 65536] = (
+        np.random.default_rng(0)
+        .integers(0, 256, min(65536, len(bad) - at), dtype=np.uint8)
+        .tobytes()
+    )
+    (tmp_path / 'in').mkdir()
+    (tmp_path / 'in' / 'in.db3').write_bytes(bytes(bad))
+    out = tmp_path / 'out'
+    rc = pb.main(
+        [str(tmp_path / 'in' / 'in.db3'), str(out), '--params', str(_params(tmp_path)), '--quiet']
+    )
     text = capsys.readouterr()
-    assert rc == 1 and "corrupt" in text.out + text.err
+    assert rc == 1 and 'corrupt' in text.out + text.err
     with b.open_reader(out) as r:
         assert r.warnings == []
-        assert 1 <= r.topics["/joint_states"].count < 3
+        assert 1 <= r.topics['/joint_states'].count < 3
 
 
 def test_bad_messages_are_skipped_and_counted(scene, tmp_path, capsys):
-    """One set with an undecodable JPEG, one with an image of the wrong size, one raw image of the wrong size:
-    the other sets are estimated; each problem is counted and reported."""
+    """
+    Check that the other sets are estimated around bad images; each problem is counted, reported.
+
+    One set has an undecodable JPEG, one an image of the wrong size, one a raw image of the wrong
+    size.
+    """
     import cv2
+
     _, frames = scene
-    bag = tmp_path / "bad"
+    bag = tmp_path / 'bad'
     person = _person_stamps(frames)
     cams = list(frames)
-    with b.BagWriter(bag, "mcap") as w:
+    with b.BagWriter(bag, 'mcap') as w:
         for cam in cams:
-            w.add_topic(f"/{cam}/image_raw/compressed", b.COMPRESSED_TYPE)
+            w.add_topic(f'/{cam}/image_raw/compressed', b.COMPRESSED_TYPE)
         for i in range(len(frames[cams[0]])):
             for ci, cam in enumerate(cams):
                 stamp, img = frames[cam][i]
-                msg = b.compressed_image_msg(img, stamp, f"{cam}_optical_frame")
+                msg = b.compressed_image_msg(img, stamp, f'{cam}_optical_frame')
                 if stamp == person[0] + OFFSETS[ci] and ci == 1:
-                    msg.data = np.frombuffer(b"\xff\xd8 broken jpeg", np.uint8)
+                    msg.data = np.frombuffer(b'\xff\xd8 broken jpeg', np.uint8)
                 if stamp == person[1] + OFFSETS[ci] and ci == 2:
-                    msg = b.compressed_image_msg(cv2.resize(img, (320, 240)), stamp, f"{cam}_optical_frame")
-                w.write(f"/{cam}/image_raw/compressed", stamp + 1_000_000, msg)
-    out = tmp_path / "out"
-    assert pb.main([str(bag), str(out), "--params", str(_params(tmp_path)), "--json",
-                    str(tmp_path / "s.json"), "--quiet"]) == 0
-    s = json.loads((tmp_path / "s.json").read_text())
-    assert s["sets_estimated"] == 1 and s["sets_skipped"] == {"undecodable": 1, "wrong_size": 1}
-    assert "320x240" in s["skip_examples"]["wrong_size"]
+                    msg = b.compressed_image_msg(
+                        cv2.resize(img, (320, 240)), stamp, f'{cam}_optical_frame'
+                    )
+                w.write(f'/{cam}/image_raw/compressed', stamp + 1_000_000, msg)
+    out = tmp_path / 'out'
+    assert (
+        pb.main(
+            [
+                str(bag),
+                str(out),
+                '--params',
+                str(_params(tmp_path)),
+                '--json',
+                str(tmp_path / 's.json'),
+                '--quiet',
+            ]
+        )
+        == 0
+    )
+    s = json.loads((tmp_path / 's.json').read_text())
+    assert s['sets_estimated'] == 1 and s['sets_skipped'] == {'undecodable': 1, 'wrong_size': 1}
+    assert '320x240' in s['skip_examples']['wrong_size']
     text = capsys.readouterr().out
-    assert "undecodable 1" in text and "wrong size 1" in text
+    assert 'undecodable 1' in text and 'wrong size 1' in text
     with b.open_reader(out) as r:
-        assert [m.log_time_ns for m in r.messages(["/joint_states"])] == [person[2]]
+        assert [m.log_time_ns for m in r.messages(['/joint_states'])] == [person[2]]
 
     # raw images of the wrong size are dropped before synchronisation, as camera_sync drops them
     raw = {c: list(v) for c, v in frames.items()}
     stamp, img = raw[cams[3]][N_EMPTY + 1]
     raw[cams[3]][N_EMPTY + 1] = (stamp, cv2.resize(img, (320, 240)))
-    bag2 = bag_fixtures.write_camera_bag(tmp_path / "raw_bad", raw, storage="sqlite3")
-    assert pb.main([str(bag2), str(tmp_path / "out2"), "--params", str(_params(tmp_path)), "--json",
-                    str(tmp_path / "s2.json"), "--quiet"]) == 0
-    s = json.loads((tmp_path / "s2.json").read_text())
-    assert s["images_wrong_size"][cams[3]] == 1 and s["sets_estimated"] == 2
-    assert sum(s["images_unsynchronised"].values()) == 3  # the other cameras' images of that instant
+    bag2 = bag_fixtures.write_camera_bag(tmp_path / 'raw_bad', raw, storage='sqlite3')
+    assert (
+        pb.main(
+            [
+                str(bag2),
+                str(tmp_path / 'out2'),
+                '--params',
+                str(_params(tmp_path)),
+                '--json',
+                str(tmp_path / 's2.json'),
+                '--quiet',
+            ]
+        )
+        == 0
+    )
+    s = json.loads((tmp_path / 's2.json').read_text())
+    assert s['images_wrong_size'][cams[3]] == 1 and s['sets_estimated'] == 2
+    assert (
+        sum(s['images_unsynchronised'].values()) == 3
+    )  # the other cameras' images of that instant
 
 
 def test_background_from_files(scene, bags, tmp_path):
-    """--background-dir (camera_sync's background_dir layouts): then every set is estimated, the empty ones
-    are skipped as having no person."""
+    """
+    --background-dir (camera_sync's background_dir layouts).
+
+    Then every set is estimated, the empty ones are skipped as having no person.
+    """
     from silpose_ros.core.background_files import save_frames
+
     _, frames = scene
     for cam, seq in frames.items():
-        save_frames(tmp_path / "bg" / f"{cam}.npz", np.stack([img for _, img in seq[:N_EMPTY]]))
-    assert pb.main([str(bags["sqlite3-raw"]), str(tmp_path / "out"), "--params", str(_params(tmp_path)),
-                    "--background-dir", str(tmp_path / "bg"), "--json", str(tmp_path / "s.json"), "--quiet"]) == 0
-    s = json.loads((tmp_path / "s.json").read_text())
-    assert s["background_sets"] == 0 and s["sets_estimated"] == 3 and s["sets_skipped"] == {"no_silhouette": 5}
+        save_frames(tmp_path / 'bg' / f'{cam}.npz', np.stack([img for _, img in seq[:N_EMPTY]]))
+    assert (
+        pb.main(
+            [
+                str(bags['sqlite3-raw']),
+                str(tmp_path / 'out'),
+                '--params',
+                str(_params(tmp_path)),
+                '--background-dir',
+                str(tmp_path / 'bg'),
+                '--json',
+                str(tmp_path / 's.json'),
+                '--quiet',
+            ]
+        )
+        == 0
+    )
+    s = json.loads((tmp_path / 's.json').read_text())
+    assert (
+        s['background_sets'] == 0
+        and s['sets_estimated'] == 3
+        and s['sets_skipped'] == {'no_silhouette': 5}
+    )
 
 
 def test_progress_bar_and_log_lines():
@@ -305,68 +444,90 @@ def test_progress_bar_and_log_lines():
     class Tty(io.StringIO):
         def isatty(self):
             return True
+
     tty, log = Tty(), io.StringIO()
     bar, lines = pb.Progress(10, every=4, stream=tty), pb.Progress(10, every=4, stream=log)
     for i in range(1, 11):
         bar.update(i, i, 0, final=i == 10)
         lines.update(i, i - 1, 1, final=i == 10)
-    assert "\r[" in tty.getvalue() and "sets/s" in tty.getvalue() and "ETA" in tty.getvalue()
-    assert tty.getvalue().endswith("\n")
+    assert '\r[' in tty.getvalue() and 'sets/s' in tty.getvalue() and 'ETA' in tty.getvalue()
+    assert tty.getvalue().endswith('\n')
     out = log.getvalue().splitlines()
-    assert "\r" not in log.getvalue() and len(out) == 3  # sets 4 and 8, and the final line
-    assert out[0].startswith("silpose process-bag: 4/10 sets") and "ETA" in out[0]
+    assert '\r' not in log.getvalue() and len(out) == 3  # sets 4 and 8, and the final line
+    assert out[0].startswith('silpose process-bag: 4/10 sets') and 'ETA' in out[0]
 
 
-# ------------------------------------------------------------------------------------------- parameters
+# -------------------------------------------------------------------------------------------
+# parameters
 def test_parameter_files(tmp_path):
-    p = tmp_path / "p.yaml"
-    p.write_text("/**:\n  ros__parameters:\n    resolution: '80x60'\n"
-                 "/rig/camera_sync:\n  ros__parameters:\n    slop: 0.01\n    threshold: 0.001\n    bogus: 1\n"
-                 "estimator:\n  ros__parameters:\n    nover: 3\n    start_temperature: 0.0\n    mode: tracking\n")
+    p = tmp_path / 'p.yaml'
+    p.write_text(
+        "/**:\n  ros__parameters:\n    resolution: '80x60'\n"
+        '/rig/camera_sync:\n  ros__parameters:\n    slop: 0.01\n    threshold: 0.001\n    bogus: '
+        '1\n'
+        'estimator:\n  ros__parameters:\n    nover: 3\n    start_temperature: 0.0\n    mode: '
+        'tracking\n'
+    )
     parser = pb.argparse.ArgumentParser()
     pb.add_arguments(parser)
-    s, notes = pb.resolve_settings(parser.parse_args(["in", "out", "--params", str(p), "--nlimit", "2"]))
+    s, notes = pb.resolve_settings(
+        parser.parse_args(['in', 'out', '--params', str(p), '--nlimit', '2'])
+    )
     assert s.resolution == (80, 60) and s.slop == 0.01 and s.background_params().threshold == 0.001
     a = s.estimator_config().anneal
-    assert (a.nover, a.nlimit, a.start_temperature, s.mode) == (3.0, 2.0, None, "tracking")
-    assert any("camera_sync.bogus" in n for n in notes), notes
+    assert (a.nover, a.nlimit, a.start_temperature, s.mode) == (3.0, 2.0, None, 'tracking')
+    assert any('camera_sync.bogus' in n for n in notes), notes
     # the nodes' own checks: a float where the node declares an integer, a value out of range
-    for text, words in (("nover: 2.5", ["'nover'", "integer"]), ("cooling: 1.5", ["'cooling'", "0.01 .. 0.999"]),
-                        ("nvoer: 3", None)):
-        p.write_text(f"estimator:\n  ros__parameters:\n    {text}\n")
+    for text, words in (
+        ('nover: 2.5', ["'nover'", 'integer']),
+        ('cooling: 1.5', ["'cooling'", '0.01 .. 0.999']),
+        ('nvoer: 3', None),
+    ):
+        p.write_text(f'estimator:\n  ros__parameters:\n    {text}\n')
         if words is None:  # a typo is named, with the parameter it probably meant
-            _, notes = pb.resolve_settings(parser.parse_args(["in", "out", "--params", str(p)]))
-            assert any("estimator.nvoer" in n and "did you mean nover" in n for n in notes), notes
+            _, notes = pb.resolve_settings(parser.parse_args(['in', 'out', '--params', str(p)]))
+            assert any('estimator.nvoer' in n and 'did you mean nover' in n for n in notes), notes
             continue
         with pytest.raises(pb.ProcessBagError) as info:
-            pb.resolve_settings(parser.parse_args(["in", "out", "--params", str(p)]))
+            pb.resolve_settings(parser.parse_args(['in', 'out', '--params', str(p)]))
         assert all(w in str(info.value) for w in words), str(info.value)
-    p.write_text("camera_sync:\n  ros__parameters:\n    resolution: '80x60'\n"
-                 "estimator:\n  ros__parameters:\n    resolution: '160x120'\n")
-    with pytest.raises(pb.ProcessBagError, match="differ"):
-        pb.resolve_settings(parser.parse_args(["in", "out", "--params", str(p)]))
-    s, _ = pb.resolve_settings(parser.parse_args(["in", "out", "--params", str(p), "--resolution", "320x240"]))
+    p.write_text(
+        "camera_sync:\n  ros__parameters:\n    resolution: '80x60'\n"
+        "estimator:\n  ros__parameters:\n    resolution: '160x120'\n"
+    )
+    with pytest.raises(pb.ProcessBagError, match='differ'):
+        pb.resolve_settings(parser.parse_args(['in', 'out', '--params', str(p)]))
+    s, _ = pb.resolve_settings(
+        parser.parse_args(['in', 'out', '--params', str(p), '--resolution', '320x240'])
+    )
     assert s.resolution == (320, 240)
-    shipped = REPO / "config" / "camera_sync.yaml"
+    shipped = REPO / 'config' / 'camera_sync.yaml'
     if shipped.exists():  # the node's own file is accepted as it is
-        s, notes = pb.resolve_settings(parser.parse_args(["in", "out", "--params", str(shipped)]))
+        s, notes = pb.resolve_settings(parser.parse_args(['in', 'out', '--params', str(shipped)]))
         assert notes == [], notes
 
 
-# ------------------------------------------------------------------------------------------- interruption
-@pytest.fixture(scope="module")
+# -------------------------------------------------------------------------------------------
+# interruption
+@pytest.fixture(scope='module')
 def long_bag(world, tmp_path_factory):
     model, rig = world
     poses = sample_poses(model, rig, 3, seed=3)[np.arange(14) % 3]
     frames = _render(world, poses, seed=1)
-    return bag_fixtures.write_camera_bag(tmp_path_factory.mktemp("long") / "long", frames, storage="mcap",
-                                         compressed="jpeg"), _person_stamps(frames)
+    return bag_fixtures.write_camera_bag(
+        tmp_path_factory.mktemp('long') / 'long', frames, storage='mcap', compressed='jpeg'
+    ), _person_stamps(frames)
 
 
 def _spawn(args):
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    return subprocess.Popen([sys.executable, "-m", "silpose_ros.offline.process_bag", *args], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    env = {**os.environ, 'PYTHONUNBUFFERED': '1'}
+    return subprocess.Popen(
+        [sys.executable, '-m', 'silpose_ros.offline.process_bag', *args],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
 
 
 def _wait_for_frames(out: Path, n: int, proc, timeout=60.0) -> None:
@@ -376,30 +537,47 @@ def _wait_for_frames(out: Path, n: int, proc, timeout=60.0) -> None:
     def written():
         assert proc.poll() is None, proc.communicate()[0]
         try:
-            info = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-            counts = {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]}
-            return counts.get("/joint_states", 0) >= n
+            info = yaml.safe_load((out / 'metadata.yaml').read_text())[
+                'rosbag2_bagfile_information'
+            ]
+            counts = {
+                t['topic_metadata']['name']: t['message_count']
+                for t in info['topics_with_message_count']
+            }
+            return counts.get('/joint_states', 0) >= n
         except (OSError, TypeError, KeyError, yaml.YAMLError):
             return False
-    wait_for(written, timeout, period=0.05, what=f"process-bag to write {n} frames")
+
+    wait_for(written, timeout, period=0.05, what=f'process-bag to write {n} frames')
 
 
-@pytest.mark.parametrize("sig,storage,mode", [(signal.SIGINT, "sqlite3", "tracking"),
-                                              (signal.SIGKILL, "mcap", "single")])
+@pytest.mark.parametrize(
+    'sig,storage,mode',
+    [(signal.SIGINT, 'sqlite3', 'tracking'), (signal.SIGKILL, 'mcap', 'single')],
+)
 def test_interrupted_output_is_readable_and_resumes(sig, storage, mode, long_bag, tmp_path):
     bag, stamps = long_bag
-    out = tmp_path / "out"
-    # A schedule far slower than CHEAP (tenths of a second per frame, even tracking), so that the signal sent
-    # after the second written frame always lands before the last frame is done.
+    out = tmp_path / 'out'
+    # A schedule far slower than CHEAP (tenths of a second per frame, even tracking), so that the
+    # signal sent after the second written frame always lands before the last frame is done.
     params = _params(tmp_path, nover=40, nlimit=20, restarts=2, mode=mode)
-    args = [str(bag), str(out), "--params", str(params), "--storage", storage, "--csv", str(tmp_path / "f.csv")]
+    args = [
+        str(bag),
+        str(out),
+        '--params',
+        str(params),
+        '--storage',
+        storage,
+        '--csv',
+        str(tmp_path / 'f.csv'),
+    ]
     proc = _spawn(args)
     _wait_for_frames(out, 2, proc)
     proc.send_signal(sig)
     log = proc.communicate(timeout=60)[0]
     if sig == signal.SIGINT:
         assert proc.returncode == 130, log
-        assert "interrupted" in log
+        assert 'interrupted' in log
         reader = b.open_reader(out)  # closed cleanly: readable as it is
         assert reader.warnings == []
     else:
@@ -409,26 +587,43 @@ def test_interrupted_output_is_readable_and_resumes(sig, storage, mode, long_bag
         b.repair(out)
         reader = b.open_reader(out)
     with reader:
-        got = [m.log_time_ns for m in reader.messages(["/joint_states"])]
-        n_res = reader.topics["/estimator/residual"].count
-    assert 2 <= len(got) < len(stamps) and got == stamps[:len(got)] and n_res == len(got)
+        got = [m.log_time_ns for m in reader.messages(['/joint_states'])]
+        n_res = reader.topics['/estimator/residual'].count
+    assert 2 <= len(got) < len(stamps) and got == stamps[: len(got)] and n_res == len(got)
 
-    res = subprocess.run([sys.executable, "-m", "silpose_ros.offline.process_bag", *args, "--resume", "--json",
-                          str(tmp_path / "s.json")], capture_output=True, text=True, timeout=120)
+    res = subprocess.run(
+        [
+            sys.executable,
+            '-m',
+            'silpose_ros.offline.process_bag',
+            *args,
+            '--resume',
+            '--json',
+            str(tmp_path / 's.json'),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert res.returncode == 0, res.stdout + res.stderr
-    s = json.loads((tmp_path / "s.json").read_text())
-    assert s["sets_already_done"] == len(got) and s["sets_estimated"] == len(stamps) - len(got)
+    s = json.loads((tmp_path / 's.json').read_text())
+    assert s['sets_already_done'] == len(got) and s['sets_estimated'] == len(stamps) - len(got)
     with b.open_reader(out) as r:
         assert r.warnings == [] and r.storage == storage
-        for topic in ("/joint_states", "/estimator/residual", "/estimator/keypoints"):
-            assert [m.log_time_ns for m in r.messages([topic])] == stamps  # all, in order, no duplicates
-    assert [int(row["stamp_ns"]) for row in _read_csv(tmp_path / "f.csv")] == stamps
-    assert not out.with_name(out.name + ".resume-tmp").exists()
-    if mode == "tracking":
-        # tracking went on from the last pose in the output: exactly what an uninterrupted run gives
-        full = tmp_path / "full"
-        assert pb.main([str(bag), str(full), "--params", str(params), "--quiet"]) == 0
+        for topic in ('/joint_states', '/estimator/residual', '/estimator/keypoints'):
+            assert [
+                m.log_time_ns for m in r.messages([topic])
+            ] == stamps  # all, in order, no duplicates
+    assert [int(row['stamp_ns']) for row in _read_csv(tmp_path / 'f.csv')] == stamps
+    assert not out.with_name(out.name + '.resume-tmp').exists()
+    if mode == 'tracking':
+        # tracking went on from the last pose in the output: exactly what an uninterrupted run
+        # gives
+        full = tmp_path / 'full'
+        assert pb.main([str(bag), str(full), '--params', str(params), '--quiet']) == 0
         with b.open_reader(out) as r1, b.open_reader(full) as r2:
-            for m1, m2 in zip(r1.messages(["/joint_states"], decode=True), r2.messages(["/joint_states"],
-                                                                                       decode=True)):
+            for m1, m2 in zip(
+                r1.messages(['/joint_states'], decode=True),
+                r2.messages(['/joint_states'], decode=True),
+            ):
                 np.testing.assert_array_equal(m1.msg.position, m2.msg.position)

@@ -1,22 +1,46 @@
-"""The parameter schema without ROS: every entry is well formed, its default agrees with the core field it sets,
-its range is one the core accepts, bad values and unknown keys are named, one reader handles ROS 2 parameter
-files, and the committed config/ files are the ones the schema generates."""
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The parameter schema without ROS.
+
+Every entry is well formed, its default agrees with the core field it sets, its range is one the
+core accepts, bad values and unknown keys are named, one reader handles ROS 2 parameter files, and
+the committed config/ files are the ones the schema generates.
+"""
+
 import dataclasses
 from pathlib import Path
 
 import pytest
-import yaml
-
 from silpose_ros.core.anneal import AnnealConfig
 from silpose_ros.core.background import BackgroundParams
 from silpose_ros.core.estimator import EstimatorConfig
 from silpose_ros.pipeline import params as P
+import yaml
+
 
 ROOT = Path(__file__).resolve().parents[2]
-CORE = {"AnnealConfig": AnnealConfig, "EstimatorConfig": EstimatorConfig, "BackgroundParams": BackgroundParams}
-# Where the user-facing default differs from the core dataclass's on purpose. The core keeps the paper's
-# protocol, which Table 1 (silpose bench) measures; the nodes and process-bag start in tracking mode.
-DELIBERATE = {"mode": ("tracking", "single")}
+CORE = {
+    'AnnealConfig': AnnealConfig,
+    'EstimatorConfig': EstimatorConfig,
+    'BackgroundParams': BackgroundParams,
+}
+# Where the user-facing default differs from the core dataclass's on purpose. The core keeps the
+# paper's protocol, which Table 1 (silpose bench) measures; the nodes and process-bag start in
+# tracking mode.
+DELIBERATE = {'mode': ('tracking', 'single')}
 
 
 def test_entries_are_well_formed_and_unique_per_node():
@@ -24,35 +48,45 @@ def test_entries_are_well_formed_and_unique_per_node():
     for p in P.PARAMETERS:
         assert p.nodes and set(p.nodes) <= set(P.NODES), p.name
         for node in p.nodes:
-            assert (node, p.name) not in seen, f"{node}.{p.name} twice"
+            assert (node, p.name) not in seen, f'{node}.{p.name} twice'
             seen.add((node, p.name))
         assert p.type in (bool, int, float, str, list) and p.text and p.group, p.name
-        assert p.default is None or P.check(p, p.default) == "", (p.name, P.check(p, p.default))
+        assert p.default is None or P.check(p, p.default) == '', (p.name, P.check(p, p.default))
         if p.range is not None:
             assert p.type in (int, float) and all(type(v) is p.type for v in p.range), p.name
         assert p.choices is None or p.type is str, p.name
         if p.field:
-            cls, name = p.field.split(".")
+            cls, name = p.field.split('.')
             assert name in {f.name for f in dataclasses.fields(CORE[cls])}, p.field
 
 
 def test_every_core_field_is_a_parameter():
-    """Nothing the core can be told is left out of the nodes (process-bag once honoured ten keys they lacked)."""
+    """
+    Nothing the core can be told is left out of the nodes.
+
+    (process-bag once honoured ten keys they lacked).
+    """
     fields = {p.field for p in P.PARAMETERS if p.field}
     for cls_name, cls in CORE.items():
         for f in dataclasses.fields(cls):
-            if (cls_name, f.name) in {("EstimatorConfig", "anneal"), ("BackgroundParams", "backend")}:
-                continue  # a nested config; the evaluation backend is chosen by the machine, not by a user
-            assert f"{cls_name}.{f.name}" in fields, f"{cls_name}.{f.name}"
+            if (cls_name, f.name) in {
+                ('EstimatorConfig', 'anneal'),
+                ('BackgroundParams', 'backend'),
+            }:
+                # a nested config; the evaluation backend is chosen by the machine, not by a user
+                continue
+            assert f'{cls_name}.{f.name}' in fields, f'{cls_name}.{f.name}'
 
 
 def test_defaults_agree_with_the_core():
     for p in P.PARAMETERS:
         if not p.field:
             continue
-        cls, name = p.field.split(".")
+        cls, name = p.field.split('.')
         core = next(f for f in dataclasses.fields(CORE[cls]) if f.name == name)
-        core_default = core.default if core.default is not dataclasses.MISSING else core.default_factory()
+        core_default = (
+            core.default if core.default is not dataclasses.MISSING else core.default_factory()
+        )
         if p.name in DELIBERATE:
             assert (p.default, core_default) == DELIBERATE[p.name]
             continue
@@ -60,8 +94,11 @@ def test_defaults_agree_with_the_core():
 
 
 def test_the_core_accepts_both_ends_of_every_range():
-    """A value the schema allows must never be refused later by the core (max_samples once allowed 0..1000 in
-    the node and 0..100000 in the core)."""
+    """
+    A value the schema allows must never be refused later by the core.
+
+    (max_samples once allowed 0..1000 in the node and 0..100000 in the core).
+    """
     for node, build in ((P.ESTIMATOR, P.estimator_config), (P.CAMERA_SYNC, P.background_params)):
         for p in P.for_node(node).values():
             if p.range is None or not p.field:
@@ -70,100 +107,123 @@ def test_the_core_accepts_both_ends_of_every_range():
                 values = P.defaults(node)
                 values[p.name] = end
                 # the checks across fields: restarts <= heading_candidates, min_sigma <= max_sigma
-                if p.name == "restarts":
-                    values["heading_candidates"] = max(end, values["heading_candidates"])
-                if p.name == "heading_candidates":
-                    values["restarts"] = min(end, values["restarts"])
-                if p.name == "min_sigma":
-                    values["max_sigma"] = max(end, values["max_sigma"])
-                if p.name == "max_sigma":
-                    values["min_sigma"] = min(end, values["min_sigma"])
+                if p.name == 'restarts':
+                    values['heading_candidates'] = max(end, values['heading_candidates'])
+                if p.name == 'heading_candidates':
+                    values['restarts'] = min(end, values['restarts'])
+                if p.name == 'min_sigma':
+                    values['max_sigma'] = max(end, values['max_sigma'])
+                if p.name == 'max_sigma':
+                    values['min_sigma'] = min(end, values['min_sigma'])
                 build(values)
 
 
 def test_bad_values_name_the_parameter_and_what_is_allowed():
     est = P.for_node(P.ESTIMATOR)
-    assert "'nover'" in P.check(est["nover"], 0) and "1 .. 10000" in P.check(est["nover"], 0)
-    assert "integer" in P.check(est["nover"], 2.5)  # nover is an integer everywhere now
-    assert "floating-point" in P.check(est["cooling"], 1)
-    assert "integer" in P.check(est["seed"], True)  # YAML true is no integer
-    assert "single, tracking" in P.check(est["mode"], "fast")
-    assert "160x120" in P.check(est["resolution"], "big")
-    assert "{camera}" in P.check(est["silhouette_topic"], "silhouettes")
-    assert "empty" in P.check(est["world_frame"], "")
-    assert P.check(est["cameras"], ["a", "b"]) == "" and "distinct" in P.check(est["cameras"], ["a", "a"])
+    assert "'nover'" in P.check(est['nover'], 0) and '1 .. 10000' in P.check(est['nover'], 0)
+    assert 'integer' in P.check(est['nover'], 2.5)  # nover is an integer everywhere now
+    assert 'floating-point' in P.check(est['cooling'], 1)
+    assert 'integer' in P.check(est['seed'], True)  # YAML true is no integer
+    assert 'single, tracking' in P.check(est['mode'], 'fast')
+    assert '160x120' in P.check(est['resolution'], 'big')
+    assert '{camera}' in P.check(est['silhouette_topic'], 'silhouettes')
+    assert 'empty' in P.check(est['world_frame'], '')
+    assert P.check(est['cameras'], ['a', 'b']) == '' and 'distinct' in P.check(
+        est['cameras'], ['a', 'a']
+    )
     with pytest.raises(P.ParameterError, match="estimator: parameter 'cooling'"):
-        P.resolve(P.ESTIMATOR, {"cooling": 2.0})
-    with pytest.raises(P.ParameterError, match="heading_candidates"):
-        P.estimator_config({**P.defaults(P.ESTIMATOR), "restarts": 20})
+        P.resolve(P.ESTIMATOR, {'cooling': 2.0})
+    with pytest.raises(P.ParameterError, match='heading_candidates'):
+        P.estimator_config({**P.defaults(P.ESTIMATOR), 'restarts': 20})
 
 
 def test_zero_means_automatic_in_one_place():
     cfg = P.estimator_config(P.defaults(P.ESTIMATOR))
     assert cfg.anneal.start_temperature is None and cfg.tracking_start_temperature is None
-    cfg = P.estimator_config({**P.defaults(P.ESTIMATOR), "start_temperature": 0.5, "nover": 3})
-    assert cfg.anneal.start_temperature == 0.5 and cfg.anneal.nover == 3.0 and isinstance(cfg.anneal.nover, float)
+    cfg = P.estimator_config({**P.defaults(P.ESTIMATOR), 'start_temperature': 0.5, 'nover': 3})
+    assert (
+        cfg.anneal.start_temperature == 0.5
+        and cfg.anneal.nover == 3.0
+        and isinstance(cfg.anneal.nover, float)
+    )
 
 
 def test_unknown_keys_are_named_with_the_closest_parameter():
-    assert P.unknown_keys(P.ESTIMATOR, ["nvoer", "nover", "use_sim_time", "qos_overrides./x.subscription.depth",
-                                        "zzz"]) == ["nvoer (did you mean nover?)", "zzz"]
-    assert P.unknown_keys(P.ESTIMATOR, ["slop"]) == ["slop"]  # camera_sync's, not the estimator's
+    assert P.unknown_keys(
+        P.ESTIMATOR,
+        ['nvoer', 'nover', 'use_sim_time', 'qos_overrides./x.subscription.depth', 'zzz'],
+    ) == ['nvoer (did you mean nover?)', 'zzz']
+    assert P.unknown_keys(P.ESTIMATOR, ['slop']) == ['slop']  # camera_sync's, not the estimator's
 
 
 def test_one_reader_for_parameter_files(tmp_path):
-    a = tmp_path / "a.yaml"
-    a.write_text("/**:\n  ros__parameters:\n    resolution: '320x240'\n"
-                 "/rig/camera_sync:\n  ros__parameters:\n    slop: 0.01\n    bogus: 1\n"
-                 "estimator:\n  ros__parameters:\n    nover: 3\n    nvoer: 4\n")
-    b = tmp_path / "b.yaml"
-    b.write_text("estimator:\n  ros__parameters:\n    nover: 7\n")
-    c = tmp_path / "c.yaml"
-    c.write_text("other_node:\n  ros__parameters:\n    x: 1\n")
+    a = tmp_path / 'a.yaml'
+    a.write_text(
+        "/**:\n  ros__parameters:\n    resolution: '320x240'\n"
+        '/rig/camera_sync:\n  ros__parameters:\n    slop: 0.01\n    bogus: 1\n'
+        'estimator:\n  ros__parameters:\n    nover: 3\n    nvoer: 4\n'
+    )
+    b = tmp_path / 'b.yaml'
+    b.write_text('estimator:\n  ros__parameters:\n    nover: 7\n')
+    c = tmp_path / 'c.yaml'
+    c.write_text('other_node:\n  ros__parameters:\n    x: 1\n')
     files = P.read_param_files([a, b, c])
-    assert files.given["camera_sync"] == {"resolution": "320x240", "slop": 0.01, "bogus": 1}
-    assert files.given["estimator"] == {"resolution": "320x240", "nover": 7, "nvoer": 4}  # later files win
-    assert files.unknown == [f"camera_sync.bogus ({a})", f"estimator.nvoer (did you mean nover?) ({a})"]
+    assert files.given['camera_sync'] == {'resolution': '320x240', 'slop': 0.01, 'bogus': 1}
+    assert files.given['estimator'] == {
+        'resolution': '320x240',
+        'nover': 7,
+        'nvoer': 4,
+    }  # later files win
+    assert files.unknown == [
+        f'camera_sync.bogus ({a})',
+        f'estimator.nvoer (did you mean nover?) ({a})',
+    ]
     assert len(files.notes) == 1 and str(c) in files.notes[0]
-    values = files.values("estimator", {"mode": "single"})
-    assert (values["nover"], values["mode"], values["nlimit"]) == (7, "single", 5)
-    bad = tmp_path / "bad.yaml"
-    bad.write_text("estimator: [1, 2]\n")
-    with pytest.raises(P.ParamFileError, match="ros__parameters"):
+    values = files.values('estimator', {'mode': 'single'})
+    assert (values['nover'], values['mode'], values['nlimit']) == (7, 'single', 5)
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('estimator: [1, 2]\n')
+    with pytest.raises(P.ParamFileError, match='ros__parameters'):
         P.read_param_files([bad])
-    with pytest.raises(P.ParamFileError, match="cannot read"):
-        P.read_param_files([tmp_path / "missing.yaml"])
+    with pytest.raises(P.ParamFileError, match='cannot read'):
+        P.read_param_files([tmp_path / 'missing.yaml'])
 
 
 def test_committed_config_files_are_the_generated_ones():
     """Run `silpose params --write-config config` after changing the schema."""
     files = P.config_files()
-    assert set(files) == {p.name for p in (ROOT / "config").glob("*.yaml")}
+    assert set(files) == {p.name for p in (ROOT / 'config').glob('*.yaml')}
     for name, text in files.items():
-        assert (ROOT / "config" / name).read_text() == text, f"config/{name} is stale"
+        assert (ROOT / 'config' / name).read_text() == text, f'config/{name} is stale'
 
 
 def test_generated_files_hold_every_parameter_and_the_presets_differ_only_in_the_schedule():
     files = {name: yaml.safe_load(text) for name, text in P.config_files().items()}
     for node in P.NODES:
-        assert files[f"{node}.yaml"][node]["ros__parameters"] == P.defaults(node)
-        for values in files[f"{node}.yaml"][node]["ros__parameters"].values():
+        assert files[f'{node}.yaml'][node]['ros__parameters'] == P.defaults(node)
+        for values in files[f'{node}.yaml'][node]['ros__parameters'].values():
             assert values is not None
-    rows = {"fast": ("160x120", 2, 1), "balanced": ("160x120", 10, 5), "accurate": ("320x240", 50, 5)}
+    rows = {
+        'fast': ('160x120', 2, 1),
+        'balanced': ('160x120', 10, 5),
+        'accurate': ('320x240', 50, 5),
+    }
     for preset, (res, nover, nlimit) in rows.items():
-        doc = files[f"preset_{preset}.yaml"]
+        doc = files[f'preset_{preset}.yaml']
         assert set(doc) == set(P.NODES)
-        est = doc["estimator"]["ros__parameters"]
-        assert (est["resolution"], est["nover"], est["nlimit"]) == (res, nover, nlimit)
-        assert doc["camera_sync"]["ros__parameters"]["resolution"] == res
+        est = doc['estimator']['ros__parameters']
+        assert (est['resolution'], est['nover'], est['nlimit']) == (res, nover, nlimit)
+        assert doc['camera_sync']['ros__parameters']['resolution'] == res
         for node in P.NODES:
-            differ = {k for k, v in doc[node]["ros__parameters"].items() if v != P.default(node, k)}
-            assert differ <= {"resolution", "nover", "nlimit"}, (preset, node, differ)
+            differ = {
+                k for k, v in doc[node]['ros__parameters'].items() if v != P.default(node, k)
+            }
+            assert differ <= {'resolution', 'nover', 'nlimit'}, (preset, node, differ)
 
 
 def test_every_value_round_trips_through_yaml_with_its_type():
     # PyYAML reads 1e-05 as a string and 1 as an integer: the writer must keep floats floats
-    p = P.for_node(P.CAMERA_SYNC)["threshold"]
+    p = P.for_node(P.CAMERA_SYNC)['threshold']
     for value in (1e-05, 1e-30, 0.002, 2.0, 1e6):
-        assert yaml.safe_load(f"v: {P._yaml_value(value)}")["v"] == value
-        assert P.check(p, yaml.safe_load(f"v: {P._yaml_value(value)}")["v"]).find("wrong type") < 0
+        assert yaml.safe_load(f'v: {P._yaml_value(value)}')['v'] == value
+        assert P.check(p, yaml.safe_load(f'v: {P._yaml_value(value)}')['v']).find('wrong type') < 0

@@ -1,9 +1,29 @@
-"""The estimator node in a real graph (rclpy, DDS on loopback): synthetic silhouettes of a known pose in,
-joint_states / residual / keypoints / residual image / diagnostics out; a subscriber in another process; parameter
-files, start-up validation, live parameter changes over the parameter services, sim time, and bad input that must
-not stop the node. Plus the launch file's structure, without ros2 launch."""
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The estimator node in a real graph (rclpy, DDS on loopback).
+
+Synthetic silhouettes of a known pose in, joint_states / residual / keypoints / residual image /
+diagnostics out; a subscriber in another process; parameter files, start-up validation, live
+parameter changes over the parameter services, sim time, and bad input that must not stop the node.
+Plus the launch file's structure, without ros2 launch.
+"""
+
 import ast
 import os
+from pathlib import Path
 import re
 import subprocess
 import sys
@@ -11,69 +31,92 @@ import textwrap
 import threading
 import time
 import types
-from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
-rclpy = pytest.importorskip("rclpy")
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
+rclpy = pytest.importorskip('rclpy')
+
+# imported after importorskip, so the module skips without ROS: hence E402 (and I100 here)
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402, I100
 from rcl_interfaces.msg import Log  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from ros_helpers import domain, environment, graph_env, wait_for  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Image, JointState  # noqa: E402
+from silpose_ros.core import images  # noqa: E402
+from silpose_ros.core.avatar import AvatarModel  # noqa: E402
+from silpose_ros.core.cameras import default_rig  # noqa: E402
+from silpose_ros.ros import messages  # noqa: E402
+from silpose_ros.tools.demo import demo_motion  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
-from ros_helpers import domain, environment, graph_env, wait_for  # noqa: E402
-from silpose_ros.core import images
-from silpose_ros.ros import messages  # noqa: E402
-from silpose_ros.core.avatar import AvatarModel  # noqa: E402
-from silpose_ros.core.cameras import default_rig  # noqa: E402
-from silpose_ros.tools.demo import demo_motion  # noqa: E402
 
-DOMAIN_ID = "75"
-CONFIG_DOMAIN_ID = "77"  # parameter-file nodes live apart, so their 'estimator' does not join the main graph
+DOMAIN_ID = '75'
+CONFIG_DOMAIN_ID = (
+    '77'  # parameter-file nodes live apart, so their 'estimator' does not join the main graph
+)
 ROOT = Path(__file__).resolve().parents[2]
 RES = (160, 120)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def scene(make_scene, model, rig):
-    """conftest's make_scene with two walking poses of the demo at RES. The graph is conftest's 'ros'."""
+    """
+    Return conftest's make_scene with two walking poses of the demo at RES.
+
+    The graph is conftest's 'ros'.
+    """
     return make_scene(demo_motion(model, rig, 13, seed=3)[[0, 12]], RES)
 
 
 class Harness:
     """The test's side of the graph, in namespace ``ns`` ('' = root)."""
 
-    def __init__(self, ctx, exe, names, ns="", name="estimator_test_harness"):
+    def __init__(self, ctx, exe, names, ns='', name='estimator_test_harness'):
         self.node = Node(name, context=ctx, namespace=ns or None)
         self.names = names
-        self.prefix = f"{ns}/" if ns else ""
+        self.prefix = f'{ns}/' if ns else ''
         self.lock = threading.Lock()
-        self.joints, self.residuals, self.markers, self.images, self.diags, self.logs = {}, [], [], [], [], []
+        self.joints, self.residuals, self.markers, self.images, self.diags, self.logs = (
+            {},
+            [],
+            [],
+            [],
+            [],
+            [],
+        )
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        self.pubs = [self.node.create_publisher(Image, f"silhouettes/{n}", reliable) for n in names]
-        self.node.create_subscription(JointState, "joint_states", self._on_joints, reliable)
-        self.node.create_subscription(Float64, f"{self._est()}/residual", lambda m: self._add(self.residuals, m),
-                                      reliable)
-        self.node.create_subscription(MarkerArray, f"{self._est()}/keypoints", lambda m: self._add(self.markers, m),
-                                      reliable)
-        self.node.create_subscription(Image, f"{self._est()}/residual_image", lambda m: self._add(self.images, m),
-                                      reliable)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: self._add(self.diags, m), 50)
-        self.node.create_subscription(Log, "/rosout", lambda m: self._add(self.logs, m), QoSProfile(depth=1000))
+        self.pubs = [
+            self.node.create_publisher(Image, f'silhouettes/{n}', reliable) for n in names
+        ]
+        self.node.create_subscription(JointState, 'joint_states', self._on_joints, reliable)
+        self.node.create_subscription(
+            Float64, f'{self._est()}/residual', lambda m: self._add(self.residuals, m), reliable
+        )
+        self.node.create_subscription(
+            MarkerArray, f'{self._est()}/keypoints', lambda m: self._add(self.markers, m), reliable
+        )
+        self.node.create_subscription(
+            Image, f'{self._est()}/residual_image', lambda m: self._add(self.images, m), reliable
+        )
+        self.node.create_subscription(
+            DiagnosticArray, '/diagnostics', lambda m: self._add(self.diags, m), 50
+        )
+        self.node.create_subscription(
+            Log, '/rosout', lambda m: self._add(self.logs, m), QoSProfile(depth=1000)
+        )
         exe.add_node(self.node)
 
     def _est(self):
-        return f"/{self.prefix}estimator".replace("//", "/")
+        return f'/{self.prefix}estimator'.replace('//', '/')
 
     def _add(self, lst, m):
         with self.lock:
@@ -92,7 +135,7 @@ class Harness:
             if override and i in override:
                 msg = override[i]
             msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nsec
-            msg.header.frame_id = f"{self.names[i]}_optical_frame"
+            msg.header.frame_id = f'{self.names[i]}_optical_frame'
             pub.publish(msg)
 
     def joint_state(self, stamp):
@@ -105,7 +148,11 @@ class Harness:
 
     def log_matching(self, *words, level=None):
         with self.lock:
-            return [m for m in self.logs if all(w in m.msg for w in words) and (level is None or m.level == level)]
+            return [
+                m
+                for m in self.logs
+                if all(w in m.msg for w in words) and (level is None or m.level == level)
+            ]
 
 
 _stamp_counter = [1000]
@@ -116,21 +163,36 @@ def next_stamp():
     return (_stamp_counter[0], 250_000_000)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def graph(ros):
     from silpose_ros.ros.estimator_node import EstimatorNode
+
     ctx, exe = ros
     names = default_rig().names
-    node = EstimatorNode(context=ctx, parameter_overrides=[
-        Parameter("nover", value=2), Parameter("nlimit", value=1), Parameter("mode", value="single"),
-        Parameter("restarts", value=2), Parameter("frame_policy", value="all"),
-        Parameter("diagnostics_period", value=0.3), Parameter("silent_timeout", value=1.0),
-        Parameter("queue_size", value=4)])
+    node = EstimatorNode(
+        context=ctx,
+        parameter_overrides=[
+            Parameter('nover', value=2),
+            Parameter('nlimit', value=1),
+            Parameter('mode', value='single'),
+            Parameter('restarts', value=2),
+            Parameter('frame_policy', value='all'),
+            Parameter('diagnostics_period', value=0.3),
+            Parameter('silent_timeout', value=1.0),
+            Parameter('queue_size', value=4),
+        ],
+    )
     exe.add_node(node)
     h = Harness(ctx, exe, names)
-    assert wait_for(lambda: all(p.get_subscription_count() >= 1 for p in h.pubs)), "discovery: silhouettes"
-    assert wait_for(lambda: node._joint_pub.get_subscription_count() >= 1), "discovery: joint_states"
-    assert wait_for(lambda: node._image_pub.get_subscription_count() >= 1), "discovery: residual image"
+    assert wait_for(lambda: all(p.get_subscription_count() >= 1 for p in h.pubs)), (
+        'discovery: silhouettes'
+    )
+    assert wait_for(lambda: node._joint_pub.get_subscription_count() >= 1), (
+        'discovery: joint_states'
+    )
+    assert wait_for(lambda: node._image_pub.get_subscription_count() >= 1), (
+        'discovery: residual image'
+    )
     yield node, h
     exe.remove_node(h.node)
     exe.remove_node(node)
@@ -141,27 +203,45 @@ def graph(ros):
 def estimate(h, masks, timeout=30.0):
     stamp = next_stamp()
     h.publish(masks, stamp)
-    assert wait_for(lambda: h.joint_state(stamp) is not None, timeout=timeout), f"no joint_states for {stamp}"
+    assert wait_for(lambda: h.joint_state(stamp) is not None, timeout=timeout), (
+        f'no joint_states for {stamp}'
+    )
     return stamp, h.joint_state(stamp)
 
 
-# ------------------------------------------------------------------------------------------------ outputs
+# ------------------------------------------------------------------------------------------------
+# outputs
 def test_joint_states_near_the_truth_with_the_input_stamp(graph, scene):
     node, h = graph
     model, rig, poses, sils = scene
-    # The cheap schedule of the other tests (nover 2, nlimit 1) sometimes settles on a mirrored pose from a single
-    # view set; the balanced row of Table 1 makes the accuracy check robust (about 0.4 s here).
-    assert all(r.successful for r in node.set_parameters([Parameter("nover", value=10),
-                                                          Parameter("nlimit", value=5),
-                                                          Parameter("restarts", value=4)]))
+    # The cheap schedule of the other tests (nover 2, nlimit 1) sometimes settles on a mirrored
+    # pose from a single view set; the balanced row of Table 1 makes the accuracy check robust
+    # (about 0.4 s here).
+    assert all(
+        r.successful
+        for r in node.set_parameters(
+            [
+                Parameter('nover', value=10),
+                Parameter('nlimit', value=5),
+                Parameter('restarts', value=4),
+            ]
+        )
+    )
     try:
         stamp, js = estimate(h, sils[0])
     finally:
-        node.set_parameters([Parameter("nover", value=2), Parameter("nlimit", value=1),
-                             Parameter("restarts", value=2)])
-    urdf_joints = re.findall(r'<joint name="([^"]+)" type="(?:prismatic|revolute)"', model.to_urdf())
+        node.set_parameters(
+            [
+                Parameter('nover', value=2),
+                Parameter('nlimit', value=1),
+                Parameter('restarts', value=2),
+            ]
+        )
+    urdf_joints = re.findall(
+        r'<joint name="([^"]+)" type="(?:prismatic|revolute)"', model.to_urdf()
+    )
     assert list(js.name) == model.joint_names == urdf_joints
-    assert js.header.frame_id == "world"
+    assert js.header.frame_id == 'world'
     assert (js.header.stamp.sec, js.header.stamp.nanosec) == stamp
     assert len(js.velocity) == 0 and len(js.effort) == 0
     pose = np.array(js.position)
@@ -174,19 +254,25 @@ def test_joint_states_near_the_truth_with_the_input_stamp(graph, scene):
     markers = h.markers[-1].markers
     spheres = [m for m in markers if m.type == Marker.SPHERE]
     assert sorted(m.ns for m in spheres) == sorted(model.keypoint_names)
-    assert all(m.header.frame_id == "world" and (m.header.stamp.sec, m.header.stamp.nanosec) == stamp
-               for m in markers)
+    assert all(
+        m.header.frame_id == 'world' and (m.header.stamp.sec, m.header.stamp.nanosec) == stamp
+        for m in markers
+    )
     lines = [m for m in markers if m.type == Marker.LINE_LIST]
     assert len(lines) == 1 and len(lines[0].points) % 2 == 0 and len(lines[0].points) >= 20
     kp = model.keypoints_of(pose)[0]
-    head = next(m for m in spheres if m.ns == "head")
-    assert np.allclose([head.pose.position.x, head.pose.position.y, head.pose.position.z],
-                       kp[model.keypoint_names.index("head")])
+    head = next(m for m in spheres if m.ns == 'head')
+    assert np.allclose(
+        [head.pose.position.x, head.pose.position.y, head.pose.position.z],
+        kp[model.keypoint_names.index('head')],
+    )
     img = h.images[-1]
-    assert img.encoding == "rgb8" and img.height == RES[1] and img.width == 4 * RES[0] + 3 * 2
+    assert img.encoding == 'rgb8' and img.height == RES[1] and img.width == 4 * RES[0] + 3 * 2
     assert (img.header.stamp.sec, img.header.stamp.nanosec) == stamp
     arr = images.image_msg_to_array(img)
-    assert (arr[:, :RES[0]] == (200, 200, 200)).all(axis=2).sum() > 100  # overlap pixels in the first camera
+    assert (arr[:, : RES[0]] == (200, 200, 200)).all(
+        axis=2
+    ).sum() > 100  # overlap pixels in the first camera
 
 
 def test_diagnostics_report_rates_times_and_residual(graph, scene):
@@ -194,23 +280,35 @@ def test_diagnostics_report_rates_times_and_residual(graph, scene):
     sils = scene[3]
 
     def ok():
-        return [s for s in h.statuses("estimator") if s.level == DiagnosticStatus.OK and "estimating" in s.message]
+        return [
+            s
+            for s in h.statuses('estimator')
+            if s.level == DiagnosticStatus.OK and 'estimating' in s.message
+        ]
+
     # OK needs silhouettes from every camera within silent_timeout (1 s here), so keep them coming
     assert wait_for(lambda: (estimate(h, sils[1]), ok())[1], timeout=20.0, period=0.05)
     st = ok()[-1]
     keys = {kv.key for kv in st.values}
-    for k in ("set rate (Hz)", "sets skipped", "time per frame mean (ms)", "evaluations per second",
-              "last residual", "input rate cam_front_left (Hz)"):
+    for k in (
+        'set rate (Hz)',
+        'sets skipped',
+        'time per frame mean (ms)',
+        'evaluations per second',
+        'last residual',
+        'input rate cam_front_left (Hz)',
+    ):
         assert k in keys, k
     values = {kv.key: kv.value for kv in st.values}
-    assert float(values["evaluations per second"]) > 0
+    assert float(values['evaluations per second']) > 0
 
 
 def test_subscriber_in_another_process(graph, scene, tmp_path):
     node, h = graph
     model, rig, poses, sils = scene
-    script = tmp_path / "listen.py"
-    script.write_text(textwrap.dedent("""
+    script = tmp_path / 'listen.py'
+    script.write_text(
+        textwrap.dedent("""
         import sys, rclpy
         from rclpy.node import Node
         from sensor_msgs.msg import JointState
@@ -218,9 +316,11 @@ def test_subscriber_in_another_process(graph, scene, tmp_path):
         rclpy.init()
         n = Node("external_listener")
         got = {}
-        n.create_subscription(JointState, "joint_states",
-                              lambda m: got.setdefault("js", f"{m.header.stamp.sec} {len(m.name)}"), 10)
-        n.create_subscription(Float64, "/estimator/residual", lambda m: got.setdefault("res", m.data), 10)
+        n.create_subscription(
+            JointState, "joint_states",
+            lambda m: got.setdefault("js", f"{m.header.stamp.sec} {len(m.name)}"), 10)
+        n.create_subscription(
+            Float64, "/estimator/residual", lambda m: got.setdefault("res", m.data), 10)
         print("READY", flush=True)
         while rclpy.ok() and len(got) < 2:
             rclpy.spin_once(n, timeout_sec=0.1)
@@ -228,13 +328,24 @@ def test_subscriber_in_another_process(graph, scene, tmp_path):
         print("RES", got["res"], flush=True)
         n.destroy_node()
         rclpy.try_shutdown()
-    """))
+    """)
+    )
     env = dict(os.environ, **graph_env(DOMAIN_ID))
-    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=env)
+    proc = subprocess.Popen(
+        [sys.executable, str(script)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     try:
-        assert wait_for(lambda: node._joint_pub.get_subscription_count() >= 2
-                        and node._residual_pub.get_subscription_count() >= 2, timeout=30.0), "external discovery"
+        assert wait_for(
+            lambda: (
+                node._joint_pub.get_subscription_count() >= 2
+                and node._residual_pub.get_subscription_count() >= 2
+            ),
+            timeout=30.0,
+        ), 'external discovery'
         sent = []
         end = time.monotonic() + 45.0
         while proc.poll() is None and time.monotonic() < end:
@@ -246,17 +357,18 @@ def test_subscriber_in_another_process(graph, scene, tmp_path):
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 0, err
-    js = next(line for line in out.splitlines() if line.startswith("JS")).split()
+    js = next(line for line in out.splitlines() if line.startswith('JS')).split()
     assert int(js[1]) in sent and int(js[2]) == len(model.joint_names)
-    res = float(next(line for line in out.splitlines() if line.startswith("RES")).split()[1])
+    res = float(next(line for line in out.splitlines() if line.startswith('RES')).split()[1])
     assert 0.0 <= res < 1.0
 
 
-# ------------------------------------------------------------------------------------------------ parameters
+# ------------------------------------------------------------------------------------------------
+# parameters
 def test_live_parameter_change_and_refusals(graph, scene):
     node, h = graph
     model, rig, poses, sils = scene
-    client = AsyncParameterClient(h.node, "estimator")
+    client = AsyncParameterClient(h.node, 'estimator')
     assert client.wait_for_services(timeout_sec=10.0)
 
     def set_params(params):
@@ -264,84 +376,97 @@ def test_live_parameter_change_and_refusals(graph, scene):
         assert wait_for(fut.done, timeout=10.0)
         return fut.result().results
 
-    (ok,) = set_params([Parameter("nover", value=3)])
+    (ok,) = set_params([Parameter('nover', value=3)])
     assert ok.successful, ok.reason
-    assert node.get_parameter("nover").value == 3
+    assert node.get_parameter('nover').value == 3
     estimate(h, sils[0])
     assert node.estimator.config.anneal.nover == 3.0  # applied by the worker before that frame
 
-    (bad,) = set_params([Parameter("nover", value=0)])
-    assert not bad.successful and "nover" in bad.reason and "range" in bad.reason
-    (bad,) = set_params([Parameter("mode", value="fastest")])
-    assert not bad.successful and "mode" in bad.reason and "tracking" in bad.reason
-    (bad,) = set_params([Parameter("cooling", value=1.5)])
-    assert not bad.successful and "cooling" in bad.reason
-    (bad,) = set_params([Parameter("resolution", value="320x240")])
-    assert not bad.successful and "read-only" in bad.reason.lower().replace("read only", "read-only")
-    assert node.get_parameter("nover").value == 3 and node.get_parameter("mode").value == "single"
-    (ok,) = set_params([Parameter("nover", value=2)])
+    (bad,) = set_params([Parameter('nover', value=0)])
+    assert not bad.successful and 'nover' in bad.reason and 'range' in bad.reason
+    (bad,) = set_params([Parameter('mode', value='fastest')])
+    assert not bad.successful and 'mode' in bad.reason and 'tracking' in bad.reason
+    (bad,) = set_params([Parameter('cooling', value=1.5)])
+    assert not bad.successful and 'cooling' in bad.reason
+    (bad,) = set_params([Parameter('resolution', value='320x240')])
+    assert not bad.successful and 'read-only' in bad.reason.lower().replace(
+        'read only', 'read-only'
+    )
+    assert node.get_parameter('nover').value == 3 and node.get_parameter('mode').value == 'single'
+    (ok,) = set_params([Parameter('nover', value=2)])
     assert ok.successful
 
 
 def test_reset_service(graph):
     node, h = graph
-    cli = h.node.create_client(Trigger, "/estimator/reset")
+    cli = h.node.create_client(Trigger, '/estimator/reset')
     assert cli.wait_for_service(timeout_sec=10.0)
     fut = cli.call_async(Trigger.Request())
     assert wait_for(fut.done, timeout=10.0)
-    assert fut.result().success and "tracking" in fut.result().message
+    assert fut.result().success and 'tracking' in fut.result().message
     h.node.destroy_client(cli)
 
 
-@pytest.mark.parametrize("override, words", [
-    (Parameter("nover", value=0), ["'nover'", "1 .. 10000"]),
-    (Parameter("cooling", value=1.2), ["'cooling'", "0.01 .. 0.999"]),
-    (Parameter("nlimit", value=2.5), ["'nlimit'", "integer"]),
-    (Parameter("mode", value="fast"), ["'mode'", "single, tracking"]),
-    (Parameter("frame_policy", value="some"), ["'frame_policy'", "latest, all"]),
-    (Parameter("resolution", value="big"), ["'resolution'", "160x120"]),
-    (Parameter("cameras", value=["nope"]), ["'cameras'", "cam_front_left"]),
-    (Parameter("body_height", value=4.0), ["'body_height'", "1.0 .. 2.5"]),
-])
+@pytest.mark.parametrize(
+    'override, words',
+    [
+        (Parameter('nover', value=0), ["'nover'", '1 .. 10000']),
+        (Parameter('cooling', value=1.2), ["'cooling'", '0.01 .. 0.999']),
+        (Parameter('nlimit', value=2.5), ["'nlimit'", 'integer']),
+        (Parameter('mode', value='fast'), ["'mode'", 'single, tracking']),
+        (Parameter('frame_policy', value='some'), ["'frame_policy'", 'latest, all']),
+        (Parameter('resolution', value='big'), ["'resolution'", '160x120']),
+        (Parameter('cameras', value=['nope']), ["'cameras'", 'cam_front_left']),
+        (Parameter('body_height', value=4.0), ["'body_height'", '1.0 .. 2.5']),
+    ],
+)
 def test_bad_start_up_values_fail_clearly(ros, override, words):
     from silpose_ros.ros.estimator_node import EstimatorNode
+
     ctx, _ = ros
     with pytest.raises(ValueError) as info:
-        EstimatorNode(context=ctx, namespace="/bad", parameter_overrides=[override])
+        EstimatorNode(context=ctx, namespace='/bad', parameter_overrides=[override])
     for w in words:
         assert w in str(info.value), (w, str(info.value))
 
 
-CONFIGS = ["estimator.yaml", "preset_fast.yaml", "preset_balanced.yaml", "preset_accurate.yaml"]
+CONFIGS = ['estimator.yaml', 'preset_fast.yaml', 'preset_balanced.yaml', 'preset_accurate.yaml']
 
 
-@pytest.mark.parametrize("name", CONFIGS)
+@pytest.mark.parametrize('name', CONFIGS)
 def test_parameter_files_load_into_the_nodes(name):
     from silpose_ros.ros.camera_sync_node import CameraSyncNode
     from silpose_ros.ros.estimator_node import EstimatorNode
-    path = ROOT / "config" / name
+
+    path = ROOT / 'config' / name
     doc = yaml.safe_load(path.read_text())
     ctx = rclpy.context.Context()
-    with environment({"ROS_DOMAIN_ID": domain(CONFIG_DOMAIN_ID)}):
-        rclpy.init(context=ctx, args=["test", "--ros-args", "--params-file", str(path)])
+    with environment({'ROS_DOMAIN_ID': domain(CONFIG_DOMAIN_ID)}):
+        rclpy.init(context=ctx, args=['test', '--ros-args', '--params-file', str(path)])
     nodes = []
     try:
-        sections = {"estimator": EstimatorNode}
-        if "camera_sync" in doc:
-            sections["camera_sync"] = CameraSyncNode
-        if name.startswith("preset_"):
-            assert set(doc) == {"camera_sync", "estimator"}  # one file configures a whole run
-            assert doc["camera_sync"]["ros__parameters"]["resolution"] == doc["estimator"]["ros__parameters"][
-                "resolution"]
+        sections = {'estimator': EstimatorNode}
+        if 'camera_sync' in doc:
+            sections['camera_sync'] = CameraSyncNode
+        if name.startswith('preset_'):
+            assert set(doc) == {'camera_sync', 'estimator'}  # one file configures a whole run
+            assert (
+                doc['camera_sync']['ros__parameters']['resolution']
+                == doc['estimator']['ros__parameters']['resolution']
+            )
         for section, cls in sections.items():
-            # no /rosout: rcl keys rosout publishers by logger name, and destroying this 'estimator' would cut
-            # the main graph's 'estimator' off /rosout
+            # no /rosout: rcl keys rosout publishers by logger name, and destroying this
+            # 'estimator' would cut the main graph's 'estimator' off /rosout
             node = cls(context=ctx, start_parameter_services=False, enable_rosout=False)
             nodes.append(node)
-            for key, value in doc[section]["ros__parameters"].items():
-                assert node.has_parameter(key), f"{name}: {section}.{key} is not a parameter of the node"
+            for key, value in doc[section]['ros__parameters'].items():
+                assert node.has_parameter(key), (
+                    f'{name}: {section}.{key} is not a parameter of the node'
+                )
                 got = node.get_parameter(key).value
-                got = list(got) if isinstance(got, (list, tuple)) or hasattr(got, "tolist") else got
+                got = (
+                    list(got) if isinstance(got, (list, tuple)) or hasattr(got, 'tolist') else got
+                )
                 assert got == value, (section, key, got, value)
     finally:
         for n in nodes:
@@ -350,38 +475,64 @@ def test_parameter_files_load_into_the_nodes(name):
 
 
 def test_presets_follow_table_1():
-    rows = {"fast": ("160x120", 2, 1), "balanced": ("160x120", 10, 5), "accurate": ("320x240", 50, 5)}
+    rows = {
+        'fast': ('160x120', 2, 1),
+        'balanced': ('160x120', 10, 5),
+        'accurate': ('320x240', 50, 5),
+    }
     for preset, (res, nover, nlimit) in rows.items():
-        est = yaml.safe_load((ROOT / "config" / f"preset_{preset}.yaml").read_text())["estimator"]["ros__parameters"]
-        assert (est["resolution"], est["nover"], est["nlimit"]) == (res, nover, nlimit)
+        est = yaml.safe_load((ROOT / 'config' / f'preset_{preset}.yaml').read_text())['estimator'][
+            'ros__parameters'
+        ]
+        assert (est['resolution'], est['nover'], est['nlimit']) == (res, nover, nlimit)
 
 
-# ------------------------------------------------------------------------------------------------ sim time
+# ------------------------------------------------------------------------------------------------
+# sim time
 def test_use_sim_time_outputs_carry_the_simulated_stamps(ros, scene):
     from silpose_ros.ros.estimator_node import EstimatorNode
+
     ctx, exe = ros
     model, rig, poses, sils = scene
-    node = EstimatorNode(context=ctx, namespace="/sim", parameter_overrides=[
-        Parameter("use_sim_time", value=True), Parameter("nover", value=2), Parameter("nlimit", value=1),
-        Parameter("mode", value="single"), Parameter("restarts", value=1), Parameter("diagnostics_period", value=0.2)])
+    node = EstimatorNode(
+        context=ctx,
+        namespace='/sim',
+        parameter_overrides=[
+            Parameter('use_sim_time', value=True),
+            Parameter('nover', value=2),
+            Parameter('nlimit', value=1),
+            Parameter('mode', value='single'),
+            Parameter('restarts', value=1),
+            Parameter('diagnostics_period', value=0.2),
+        ],
+    )
     exe.add_node(node)
-    h = Harness(ctx, exe, default_rig().names, ns="/sim", name="sim_harness")
-    clock_pub = h.node.create_publisher(Clock, "/clock", 10)
+    h = Harness(ctx, exe, default_rig().names, ns='/sim', name='sim_harness')
+    clock_pub = h.node.create_publisher(Clock, '/clock', 10)
     try:
         assert wait_for(lambda: all(p.get_subscription_count() >= 1 for p in h.pubs))
         assert wait_for(lambda: node._joint_pub.get_subscription_count() >= 1)
         sim = (5000, 500_000_000)
         clock = Clock()
         clock.clock.sec, clock.clock.nanosec = sim[0], sim[1] + 100_000_000
-        assert wait_for(lambda: (clock_pub.publish(clock), node.get_clock().now().nanoseconds > 0)[1], timeout=10.0)
+        assert wait_for(
+            lambda: (clock_pub.publish(clock), node.get_clock().now().nanoseconds > 0)[1],
+            timeout=10.0,
+        )
         assert abs(node.get_clock().now().nanoseconds * 1e-9 - 5000.6) < 1.0
         h.publish(sils[0], sim)
         assert wait_for(lambda: h.joint_state(sim) is not None, timeout=30.0)
         js = h.joint_state(sim)
         assert (js.header.stamp.sec, js.header.stamp.nanosec) == sim
         # diagnostics run on a steady timer but are stamped with the node's (simulated) clock
-        assert wait_for(lambda: any(abs(d.header.stamp.sec - 5000) <= 1 for d in h.diags
-                                    if any("/sim" in s.name or "estimator" in s.name for s in d.status)), timeout=5.0)
+        assert wait_for(
+            lambda: any(
+                abs(d.header.stamp.sec - 5000) <= 1
+                for d in h.diags
+                if any('/sim' in s.name or 'estimator' in s.name for s in d.status)
+            ),
+            timeout=5.0,
+        )
     finally:
         exe.remove_node(h.node)
         exe.remove_node(node)
@@ -389,77 +540,104 @@ def test_use_sim_time_outputs_carry_the_simulated_stamps(ros, scene):
         node.destroy_node()
 
 
-# ------------------------------------------------------------------------------------------------ bad input
+# ------------------------------------------------------------------------------------------------
+# bad input
 def test_bad_input_is_reported_and_the_node_keeps_running(graph, scene):
     node, h = graph
     model, rig, poses, sils = scene
     base = node.counters()
 
     # wrong encoding on one camera: that set never completes, the others' images wait in the buffer
-    rgb = messages.array_to_image_msg(np.zeros((RES[1], RES[0], 3), np.uint8), "rgb8")
+    rgb = messages.array_to_image_msg(np.zeros((RES[1], RES[0], 3), np.uint8), 'rgb8')
     h.publish(sils[0], next_stamp(), override={1: rgb})
     # wrong size on another
     small = messages.mask_to_image_msg(np.zeros((60, 80), bool))
     h.publish(sils[0], next_stamp(), override={2: small})
-    assert wait_for(lambda: node.counters()["unsupported_encoding"]["cam_front_right"]
-                    > base["unsupported_encoding"]["cam_front_right"]
-                    and node.counters()["wrong_size"]["cam_back_right"] > base["wrong_size"]["cam_back_right"],
-                    timeout=10.0)
-    assert wait_for(lambda: h.log_matching("mono8", "rgb8", level=Log.WARN), timeout=5.0)
-    assert wait_for(lambda: h.log_matching("80x60", "160x120", level=Log.WARN), timeout=5.0)
+    assert wait_for(
+        lambda: (
+            node.counters()['unsupported_encoding']['cam_front_right']
+            > base['unsupported_encoding']['cam_front_right']
+            and node.counters()['wrong_size']['cam_back_right']
+            > base['wrong_size']['cam_back_right']
+        ),
+        timeout=10.0,
+    )
+    assert wait_for(lambda: h.log_matching('mono8', 'rgb8', level=Log.WARN), timeout=5.0)
+    assert wait_for(lambda: h.log_matching('80x60', '160x120', level=Log.WARN), timeout=5.0)
 
     # a camera that stops publishing: its sets never complete; diagnostics name it
-    n_diags = len(h.statuses("estimator"))
+    n_diags = len(h.statuses('estimator'))
 
     def partial_sets_named():
         h.publish(sils[0], next_stamp(), cameras={0, 1, 2})
-        return any(s.level == DiagnosticStatus.WARN and "cam_back_left" in s.message
-                   for s in h.statuses("estimator")[n_diags:])
+        return any(
+            s.level == DiagnosticStatus.WARN and 'cam_back_left' in s.message
+            for s in h.statuses('estimator')[n_diags:]
+        )
+
     assert wait_for(partial_sets_named, timeout=10.0, period=0.1)
 
     # stamps out of order: an older set than the last one is refused, not estimated
     stamp_new, _ = estimate(h, sils[0])
     old = (stamp_new[0], stamp_new[1] - 200_000_000)
     h.publish(sils[0], old)
-    assert wait_for(lambda: sum(node.counters()["out_of_order"].values()) >= sum(base["out_of_order"].values()) + 4,
-                    timeout=10.0)
-    assert wait_for(lambda: h.log_matching("not newer", level=Log.WARN), timeout=5.0)
+    assert wait_for(
+        lambda: (
+            sum(node.counters()['out_of_order'].values()) >= sum(base['out_of_order'].values()) + 4
+        ),
+        timeout=10.0,
+    )
+    assert wait_for(lambda: h.log_matching('not newer', level=Log.WARN), timeout=5.0)
     c = node.counters()
-    assert c["sets_incomplete"] >= base.get("sets_incomplete", 0) + 5  # the 2 bad + at least 3 partial sets
-    assert c["missing_from_incomplete_sets"]["cam_back_left"] >= base["missing_from_incomplete_sets"][
-        "cam_back_left"] + 3
+    assert (
+        c['sets_incomplete'] >= base.get('sets_incomplete', 0) + 5
+    )  # the 2 bad + at least 3 partial sets
+    assert (
+        c['missing_from_incomplete_sets']['cam_back_left']
+        >= base['missing_from_incomplete_sets']['cam_back_left'] + 3
+    )
 
     # nobody in view: SilhouetteMissing is counted and warned about
     empty = [np.zeros((RES[1], RES[0]), bool)] * 4
     h.publish(empty, next_stamp())
-    assert wait_for(lambda: node.counters().get("silhouette_missing", 0) > base.get("silhouette_missing", 0),
-                    timeout=15.0)
-    assert wait_for(lambda: h.log_matching("silhouette", "no pose published", level=Log.WARN), timeout=5.0)
+    assert wait_for(
+        lambda: node.counters().get('silhouette_missing', 0) > base.get('silhouette_missing', 0),
+        timeout=15.0,
+    )
+    assert wait_for(
+        lambda: h.log_matching('silhouette', 'no pose published', level=Log.WARN), timeout=5.0
+    )
 
     # and the node still estimates
     estimate(h, sils[1])
     assert h.joint_state(old) is None
-    assert node.counters().get("processing_errors", 0) == base.get("processing_errors", 0)
+    assert node.counters().get('processing_errors', 0) == base.get('processing_errors', 0)
 
 
 def test_a_warning_then_malformed_silhouettes_never_stop_the_worker(graph, scene):
-    """A warning (wrong encoding), then silhouettes labelled 8UC1 (the same bytes as mono8: estimated), then
-    silhouettes whose fields contradict each other (errors, raised in the worker): each error is counted and
-    logged, and the node goes on estimating."""
+    """
+    A warning (wrong encoding), then silhouettes labelled 8UC1.
+
+    (the same bytes as mono8: estimated), then silhouettes whose fields contradict each other
+    (errors, raised in the worker): each error is counted and logged, and the node goes on
+    estimating.
+    """
     node, h = graph
     model, rig, poses, sils = scene
-    rgb = messages.array_to_image_msg(np.zeros((RES[1], RES[0], 3), np.uint8), "rgb8")
+    rgb = messages.array_to_image_msg(np.zeros((RES[1], RES[0], 3), np.uint8), 'rgb8')
     h.publish(sils[0], next_stamp(), override={0: rgb})
-    assert wait_for(lambda: h.log_matching("mono8", "rgb8", level=Log.WARN), timeout=5.0)
+    assert wait_for(lambda: h.log_matching('mono8', 'rgb8', level=Log.WARN), timeout=5.0)
 
     as_8uc1 = []
     for m in sils[0]:
         msg = messages.mask_to_image_msg(m)
-        msg.encoding = "8UC1"
+        msg.encoding = '8UC1'
         as_8uc1.append(msg)
     stamp = next_stamp()
     h.publish(sils[0], stamp, override=dict(enumerate(as_8uc1)))
-    assert wait_for(lambda: h.joint_state(stamp) is not None, timeout=30.0), "8UC1 silhouettes not estimated"
+    assert wait_for(lambda: h.joint_state(stamp) is not None, timeout=30.0), (
+        '8UC1 silhouettes not estimated'
+    )
 
     good = messages.mask_to_image_msg(sils[0][3])
     short = messages.mask_to_image_msg(sils[0][3])
@@ -467,97 +645,165 @@ def test_a_warning_then_malformed_silhouettes_never_stop_the_worker(graph, scene
     narrow = messages.mask_to_image_msg(sils[0][3])
     narrow.step = RES[0] // 2
     for bad in (short, narrow):
-        before = node.counters().get("processing_errors", 0)
+        before = node.counters().get('processing_errors', 0)
         h.publish(sils[0], next_stamp(), override={3: bad})
-        assert wait_for(lambda: node.counters().get("processing_errors", 0) > before, timeout=15.0)
+        assert wait_for(lambda: node.counters().get('processing_errors', 0) > before, timeout=15.0)
         estimate(h, sils[1])
     assert node._worker.is_alive()
-    assert h.log_matching("failed", "bytes", level=Log.ERROR)
-    assert h.log_matching("failed", "step", level=Log.ERROR)
+    assert h.log_matching('failed', 'bytes', level=Log.ERROR)
+    assert h.log_matching('failed', 'step', level=Log.ERROR)
     # one /diagnostics entry for this cause of failure, with its last example
-    assert wait_for(lambda: any(s.level == DiagnosticStatus.ERROR for s in h.statuses("estimator: MalformedImage")),
-                    timeout=10.0)
-    values = {kv.key: kv.value for kv in h.statuses("estimator: MalformedImage")[-1].values}
-    assert int(values["count"]) >= 2 and "step" in values["last example"]
+    assert wait_for(
+        lambda: any(
+            s.level == DiagnosticStatus.ERROR for s in h.statuses('estimator: MalformedImage')
+        ),
+        timeout=10.0,
+    )
+    values = {kv.key: kv.value for kv in h.statuses('estimator: MalformedImage')[-1].values}
+    assert int(values['count']) >= 2 and 'step' in values['last example']
 
 
-# ------------------------------------------------------------------------------------------------ launch file
+# ------------------------------------------------------------------------------------------------
+# launch file
 class _Recorder:
     def __init__(self, *args, **kwargs):
         self.args, self.kwargs = args, kwargs
 
 
 def test_launch_file_structure(monkeypatch):
-    path = ROOT / "launch" / "silpose.launch.py"
-    compile(path.read_text(), str(path), "exec")
+    path = ROOT / 'launch' / 'silpose.launch.py'
+    compile(path.read_text(), str(path), 'exec')
     tree = ast.parse(path.read_text())
-    assert any(isinstance(n, ast.FunctionDef) and n.name == "generate_launch_description" for n in tree.body)
-    # Stand-ins for what a pip install lacks (launch, launch_ros, the ament index); the real `launch` if installed.
+    assert any(
+        isinstance(n, ast.FunctionDef) and n.name == 'generate_launch_description'
+        for n in tree.body
+    )
+    # Stand-ins for what a pip install lacks (launch, launch_ros, the ament index); the real
+    # `launch` if installed.
     fakes = {}
     try:
         from launch import LaunchContext, LaunchDescription  # noqa: F401
     except ImportError:
-        launch = types.ModuleType("launch")
-        launch.LaunchDescription = type("LaunchDescription", (), {
-            "__init__": lambda self, entities: setattr(self, "entities", list(entities))})
-        launch.actions = types.ModuleType("launch.actions")
-        launch.actions.DeclareLaunchArgument = type("DeclareLaunchArgument", (), {
-            "__init__": lambda self, name, default_value="", description="": self.__dict__.update(
-                name=name, default_value=default_value, description=description)})
-        launch.actions.OpaqueFunction = type("OpaqueFunction", (), {
-            "__init__": lambda self, function: setattr(self, "function", function)})
-        launch.substitutions = types.ModuleType("launch.substitutions")
-        launch.substitutions.LaunchConfiguration = type("LaunchConfiguration", (), {
-            "__init__": lambda self, name: setattr(self, "name", name),
-            "perform": lambda self, context: context.launch_configurations[self.name]})
-        LaunchContext = type("LaunchContext", (), {"__init__": lambda self: setattr(self, "launch_configurations", {})})
-        fakes.update({"launch": launch, "launch.actions": launch.actions, "launch.substitutions": launch.substitutions})
-    fake_ros = types.ModuleType("launch_ros")
-    fake_ros.actions = types.ModuleType("launch_ros.actions")
-    fake_ros.actions.Node = type("Node", (_Recorder,), {})
-    fake_index = types.ModuleType("ament_index_python")
-    fake_index.packages = types.ModuleType("ament_index_python.packages")
+        launch = types.ModuleType('launch')
+        launch.LaunchDescription = type(
+            'LaunchDescription',
+            (),
+            {'__init__': lambda self, entities: setattr(self, 'entities', list(entities))},
+        )
+        launch.actions = types.ModuleType('launch.actions')
+        launch.actions.DeclareLaunchArgument = type(
+            'DeclareLaunchArgument',
+            (),
+            {
+                '__init__': lambda self, name, default_value='', description='': (
+                    self.__dict__.update(
+                        name=name, default_value=default_value, description=description
+                    )
+                )
+            },
+        )
+        launch.actions.OpaqueFunction = type(
+            'OpaqueFunction',
+            (),
+            {'__init__': lambda self, function: setattr(self, 'function', function)},
+        )
+        launch.substitutions = types.ModuleType('launch.substitutions')
+        launch.substitutions.LaunchConfiguration = type(
+            'LaunchConfiguration',
+            (),
+            {
+                '__init__': lambda self, name: setattr(self, 'name', name),
+                'perform': lambda self, context: context.launch_configurations[self.name],
+            },
+        )
+        LaunchContext = type(
+            'LaunchContext',
+            (),
+            {'__init__': lambda self: setattr(self, 'launch_configurations', {})},
+        )
+        fakes.update(
+            {
+                'launch': launch,
+                'launch.actions': launch.actions,
+                'launch.substitutions': launch.substitutions,
+            }
+        )
+    fake_ros = types.ModuleType('launch_ros')
+    fake_ros.actions = types.ModuleType('launch_ros.actions')
+    fake_ros.actions.Node = type('Node', (_Recorder,), {})
+    fake_index = types.ModuleType('ament_index_python')
+    fake_index.packages = types.ModuleType('ament_index_python.packages')
     fake_index.packages.get_package_share_directory = lambda pkg: str(ROOT)
-    fakes.update({"launch_ros": fake_ros, "launch_ros.actions": fake_ros.actions,
-                  "ament_index_python": fake_index, "ament_index_python.packages": fake_index.packages})
+    fakes.update(
+        {
+            'launch_ros': fake_ros,
+            'launch_ros.actions': fake_ros.actions,
+            'ament_index_python': fake_index,
+            'ament_index_python.packages': fake_index.packages,
+        }
+    )
     for name, mod in fakes.items():
         monkeypatch.setitem(sys.modules, name, mod)
-    ns = {"__file__": str(path), "__name__": "silpose_launch"}
-    exec(compile(path.read_text(), str(path), "exec"), ns)
-    ld = ns["generate_launch_description"]()
-    args = {e.name: e for e in ld.entities if hasattr(e, "name") and hasattr(e, "default_value")}
-    assert {"params_file", "cameras"} <= set(args)
+    ns = {'__file__': str(path), '__name__': 'silpose_launch'}
+    exec(compile(path.read_text(), str(path), 'exec'), ns)
+    ld = ns['generate_launch_description']()
+    args = {e.name: e for e in ld.entities if hasattr(e, 'name') and hasattr(e, 'default_value')}
+    assert {'params_file', 'cameras'} <= set(args)
     ctx = LaunchContext()
-    ctx.launch_configurations.update({"params_file": str(ROOT / "config" / "preset_fast.yaml"),
-                                      "cameras": "cam_front_left, cam_back_right", "use_sim_time": "false"})
-    nodes = ns["_nodes"](ctx)
-    by_exe = {n.kwargs["executable"]: n.kwargs for n in nodes}
-    assert set(by_exe) == {"camera_sync", "estimator", "robot_state_publisher"}
-    for exe in ("camera_sync", "estimator"):
-        params = by_exe[exe]["parameters"]
-        assert str(ROOT / "config" / "preset_fast.yaml") in params
-        assert {"cameras": ["cam_front_left", "cam_back_right"]} in params
-    urdf = by_exe["robot_state_publisher"]["parameters"][0]["robot_description"]
+    ctx.launch_configurations.update(
+        {
+            'params_file': str(ROOT / 'config' / 'preset_fast.yaml'),
+            'cameras': 'cam_front_left, cam_back_right',
+            'use_sim_time': 'false',
+        }
+    )
+    nodes = ns['_nodes'](ctx)
+    by_exe = {n.kwargs['executable']: n.kwargs for n in nodes}
+    assert set(by_exe) == {'camera_sync', 'estimator', 'robot_state_publisher'}
+    for exe in ('camera_sync', 'estimator'):
+        params = by_exe[exe]['parameters']
+        assert str(ROOT / 'config' / 'preset_fast.yaml') in params
+        assert {'cameras': ['cam_front_left', 'cam_back_right']} in params
+    urdf = by_exe['robot_state_publisher']['parameters'][0]['robot_description']
     model = AvatarModel.load()
     assert all(f'<joint name="{j}"' in urdf for j in model.joint_names)
-    assert ns["parse_cameras"]("[a, b]") == ["a", "b"] and ns["parse_cameras"]("") == []
+    assert ns['parse_cameras']('[a, b]') == ['a', 'b'] and ns['parse_cameras']('') == []
 
 
 def test_best_effort_input_through_qos_overrides(ros, scene):
-    """Reliable by default; a best-effort source (sensor-data publishers) is reached with the standard
-    qos_overrides parameters, no code change."""
+    """
+    Reliable by default.
+
+    a best-effort source (sensor-data publishers) is reached with the standard qos_overrides
+    parameters, no code change.
+    """
     from rclpy.qos import qos_profile_sensor_data
     from silpose_ros.ros.estimator_node import EstimatorNode
+
     ctx, exe = ros
     names = default_rig().names
-    overrides = [Parameter(f"qos_overrides./qos/silhouettes/{n}.subscription.reliability", value="best_effort")
-                 for n in names]
-    node = EstimatorNode(context=ctx, namespace="/qos", parameter_overrides=overrides + [
-        Parameter("nover", value=2), Parameter("nlimit", value=1), Parameter("mode", value="single"),
-        Parameter("restarts", value=1)])
+    overrides = [
+        Parameter(
+            f'qos_overrides./qos/silhouettes/{n}.subscription.reliability', value='best_effort'
+        )
+        for n in names
+    ]
+    node = EstimatorNode(
+        context=ctx,
+        namespace='/qos',
+        parameter_overrides=overrides
+        + [
+            Parameter('nover', value=2),
+            Parameter('nlimit', value=1),
+            Parameter('mode', value='single'),
+            Parameter('restarts', value=1),
+        ],
+    )
     exe.add_node(node)
-    h = Harness(ctx, exe, names, ns="/qos", name="qos_harness")
-    h.pubs = [h.node.create_publisher(Image, f"silhouettes/{n}", qos_profile_sensor_data) for n in names]
+    h = Harness(ctx, exe, names, ns='/qos', name='qos_harness')
+    h.pubs = [
+        h.node.create_publisher(Image, f'silhouettes/{n}', qos_profile_sensor_data) for n in names
+    ]
     try:
         assert all(s.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for s in node._subs)
         assert wait_for(lambda: all(p.get_subscription_count() >= 1 for p in h.pubs))
@@ -565,9 +811,12 @@ def test_best_effort_input_through_qos_overrides(ros, scene):
         stamps = []
 
         def delivered():
-            stamps.append(next_stamp())  # best effort may lose an image: send sets until one is estimated
+            stamps.append(
+                next_stamp()
+            )  # best effort may lose an image: send sets until one is estimated
             h.publish(scene[3][0], stamps[-1])
             return wait_for(lambda: any(h.joint_state(s) for s in stamps), timeout=3.0)
+
         assert wait_for(delivered, timeout=30.0, period=0.0)
     finally:
         exe.remove_node(h.node)

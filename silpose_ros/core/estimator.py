@@ -503,9 +503,9 @@ class PoseEstimator:
 
         Front and back are what silhouettes tell apart worst, and a chain seldom turns a person
         round by itself. So the winner turned round is scored (after the posture search); if it
-        comes within ``turned_round_ratio`` of the winner, one chain refines it from there, at the tracking
-        mode's lower start temperature and finer steps (it starts near a fit). Returns (that
-        chain's result or None, the evaluations spent outside it).
+        comes within ``turned_round_ratio`` of the winner, one chain refines it from there, at the
+        tracking mode's lower start temperature and finer steps (it starts near a fit). Returns
+        (that chain's result or None, the evaluations spent outside it).
         """
         cfg = self.config
         # Elbows and knees cannot bend the other way, so the turned pose's limbs get the posture

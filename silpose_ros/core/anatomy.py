@@ -1,3 +1,17 @@
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """
 Anatomical keypoints and bodies of other proportions, posed by real motion capture.
 
@@ -194,13 +208,13 @@ def avatar_body(model, name: str = 'avatar') -> 'BodyShape':
     head = _part(model, 'head')
     big = head.a if head.a[3] >= head.b[3] else head.b
     shoulders = 0.5 * (pos['left_upper_arm'][0] + pos['right_upper_arm'][0])
+    pelvis = 0.5 * (pos['left_thigh'][0] + pos['right_thigh'][0])
     seg = avatar_segments(model)
     lengths = {
         'thigh': seg['thigh'], 'shin': seg['shin'], 'upper_arm': seg['upper_arm'],
         'forearm': seg['forearm'],
         'shoulder_width': seg['shoulder_width'], 'hip_width': seg['hip_width'],
-        'trunk_lower': float(np.linalg.norm(pos['torso'][0] - 0.5 * (pos['left_thigh'][0]
-                                                                       + pos['right_thigh'][0]))),
+        'trunk_lower': float(np.linalg.norm(pos['torso'][0] - pelvis)),
         'trunk_upper': float(np.linalg.norm(shoulders - pos['torso'][0])),
         'neck': float(np.linalg.norm(pos['head'][0] - shoulders)),
         'head_up': float(np.linalg.norm(big[:3])), 'head_forward': 0.0,
@@ -297,7 +311,7 @@ class PosedBody:
         return len(self.points['pelvis'])
 
     def keypoints(self) -> np.ndarray:
-        """Return the 12 anatomical keypoints (F, 12, 3)."""
+        """Return the 12 anatomical keypoints of every frame, (F, 12, 3)."""
         return np.stack([self.points[k] for k in KEYPOINTS], axis=1)
 
 
@@ -322,8 +336,7 @@ def _end_direction(source: dict, end: str, base: str, before: str) -> np.ndarray
 
 def _flexion_side(upper: np.ndarray, lower: np.ndarray, reference: np.ndarray) -> np.ndarray:
     """
-    Return a limb's side axis: its flexion axis where the joint is bent, the body's ``reference``
-    where not.
+    Return a limb's side axis: its flexion axis where bent, the body's ``reference`` where not.
 
     Where the joint is straight its flexion axis is undefined; the weight of the flexion axis grows
     with the sine of the bend and is full from 30 degrees on, so the axis turns smoothly.

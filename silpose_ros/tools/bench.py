@@ -106,9 +106,12 @@ def add_arguments(parser):
     parser.add_argument(
         '--evaluator', action='store_true', help='also time the pose evaluator at every size'
     )
-    parser.add_argument('--motion', action='store_true',
-                        help='instead of Table 1: accuracy on real mocap clips and bodies that are not the '
-                             'avatar (silpose_ros/tools/bench_motion.py; its options below)')
+    parser.add_argument(
+        '--motion',
+        action='store_true',
+        help='instead of Table 1: accuracy on real mocap clips and bodies that are not the avatar '
+        '(silpose_ros/tools/bench_motion.py; its options below)',
+    )
     from silpose_ros.tools import bench_motion
     bench_motion.add_arguments(parser)
 

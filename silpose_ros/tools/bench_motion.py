@@ -1,3 +1,17 @@
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
 """
 ``silpose bench --motion``: accuracy on real motion and on bodies that are not the avatar.
 
@@ -120,8 +134,7 @@ def add_arguments(parser):
                    help='avatar file for the estimator (default: the built-in)')
     g.add_argument('--avatar-height', default=None,
                    help="body height of the avatar, m, or 'truth' for each body's stature "
-                        "(default: the "
-                        "avatar file's nominal height)")
+                        "(default: the avatar file's nominal height)")
     g.add_argument('--silhouettes', choices=('background', 'exact'), default='background',
                    help='cut by the background model from colour images (default), or the exact '
                         'rendered masks (no segmentation error)')

@@ -88,6 +88,7 @@ NODE_NAME = 'camera_sync'
 
 
 class CameraSyncNode(ThrottledWarnings, Node):
+
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         try:

@@ -111,6 +111,7 @@ SILHOUETTE_ENCODINGS = ('mono8', '8UC1')
 
 
 class EstimatorNode(ThrottledWarnings, Node):
+
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
         try:

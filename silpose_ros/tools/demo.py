@@ -313,6 +313,7 @@ def run(args) -> int:
 
 
 class _Demo:
+
     def __init__(self, args):
         self.args = args
 

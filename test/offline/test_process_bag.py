@@ -442,6 +442,7 @@ def test_progress_bar_and_log_lines():
     import io
 
     class Tty(io.StringIO):
+
         def isatty(self):
             return True
 

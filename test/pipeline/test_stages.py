@@ -32,6 +32,7 @@ from silpose_ros.pipeline import estimation, health, silhouettes
 
 
 class FakeClock:
+
     def __init__(self):
         self.t = 100.0
 

@@ -666,6 +666,7 @@ def test_a_warning_then_malformed_silhouettes_never_stop_the_worker(graph, scene
 # ------------------------------------------------------------------------------------------------
 # launch file
 class _Recorder:
+
     def __init__(self, *args, **kwargs):
         self.args, self.kwargs = args, kwargs
 

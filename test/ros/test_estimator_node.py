@@ -650,17 +650,20 @@ def test_a_warning_then_malformed_silhouettes_never_stop_the_worker(graph, scene
         assert wait_for(lambda: node.counters().get('processing_errors', 0) > before, timeout=15.0)
         estimate(h, sils[1])
     assert node._worker.is_alive()
+    # Both are MalformedImage: the log says the first; one per cause per 5 s is what the throttle allows.
     assert h.log_matching('failed', 'bytes', level=Log.ERROR)
-    assert h.log_matching('failed', 'step', level=Log.ERROR)
+
+    def cause_entry():
+        """The newest /diagnostics entry of this cause of failure, once it counts both errors."""
+        entries = [
+            {kv.key: kv.value for kv in s.values} for s in h.statuses('estimator: MalformedImage')
+        ]
+        return next((v for v in reversed(entries) if int(v['count']) >= 2), None)
+
     # one /diagnostics entry for this cause of failure, with its last example
-    assert wait_for(
-        lambda: any(
-            s.level == DiagnosticStatus.ERROR for s in h.statuses('estimator: MalformedImage')
-        ),
-        timeout=10.0,
-    )
-    values = {kv.key: kv.value for kv in h.statuses('estimator: MalformedImage')[-1].values}
-    assert int(values['count']) >= 2 and 'step' in values['last example']
+    assert wait_for(lambda: cause_entry() is not None, timeout=10.0)
+    assert 'step' in cause_entry()['last example']
+    assert any(s.level == DiagnosticStatus.ERROR for s in h.statuses('estimator: MalformedImage'))
 
 
 # ------------------------------------------------------------------------------------------------

@@ -650,11 +650,11 @@ def test_a_warning_then_malformed_silhouettes_never_stop_the_worker(graph, scene
         assert wait_for(lambda: node.counters().get('processing_errors', 0) > before, timeout=15.0)
         estimate(h, sils[1])
     assert node._worker.is_alive()
-    # Both are MalformedImage: the log says the first; one per cause per 5 s is what the throttle allows.
+    # Both are MalformedImage: the log says the first, as the throttle allows one per cause per 5 s.
     assert h.log_matching('failed', 'bytes', level=Log.ERROR)
 
     def cause_entry():
-        """The newest /diagnostics entry of this cause of failure, once it counts both errors."""
+        """Return the newest /diagnostics entry of this cause, once it counts both errors."""
         entries = [
             {kv.key: kv.value for kv in s.values} for s in h.statuses('estimator: MalformedImage')
         ]

@@ -650,7 +650,7 @@ def test_a_warning_then_malformed_silhouettes_never_stop_the_worker(graph, scene
         assert wait_for(lambda: node.counters().get('processing_errors', 0) > before, timeout=15.0)
         estimate(h, sils[1])
     assert node._worker.is_alive()
-    # Both are MalformedImage: the log says the first, as the throttle allows one per cause per 5 s.
+    # Both are MalformedImage: the log says the first, as the throttle logs one per cause per 5 s.
     assert h.log_matching('failed', 'bytes', level=Log.ERROR)
 
     def cause_entry():

@@ -87,6 +87,39 @@ class Keypoint:
     point: np.ndarray
 
 
+@dataclass(frozen=True)
+class Stretch:
+    """A piecewise-linear stretch of one link frame along one axis (a segment's length)."""
+
+    link: str
+    axis: int  # 0, 1, 2: x, y, z
+    start: float  # nominal coordinates along the axis (before the height scaling)
+    end: float
+    mirror: bool  # also the mirrored span (-start, -end): a width about the midline
+
+
+@dataclass(frozen=True)
+class ShapeParameter:
+    """
+    One fittable dimension of the body.
+
+    ``height`` is the body's height in metres; every other parameter is a factor on the nominal
+    geometry of the file (1 = as given): a segment length (its ``stretches``) or the radii of a
+    group of parts (``radii``, part names).
+    """
+
+    name: str
+    default: float
+    lower: float
+    upper: float
+    stretches: tuple = ()
+    radii: tuple = ()
+
+
+SHAPE_AXES = {'x': 0, 'y': 1, 'z': 2}
+DEFAULT_SHAPE_BOUNDS = (0.75, 1.25)  # factors: +-25 % of the file's geometry
+
+
 @dataclass
 class Kinematics:
     """World-frame geometry of N poses."""
@@ -134,8 +167,21 @@ class AvatarModel:
     Every joint listed in the model file is one estimated degree of freedom.
     """
 
-    def __init__(self, spec: dict, height: float | None = None, source: str = '<dict>'):
+    def __init__(
+        self,
+        spec: dict,
+        height: float | None = None,
+        source: str = '<dict>',
+        shape: dict | None = None,
+    ):
+        """
+        Build the model of ``spec`` (a parsed avatar file).
+
+        ``height`` (m) scales the whole model (default: the file's ``height`` shape value, else
+        ``nominal_height``); ``shape`` overrides shape values of the file by name.
+        """
         self.source = source
+        self._spec = spec
         where = source
         try:
             self.name = str(spec.get('name', 'silpose_avatar'))
@@ -146,6 +192,27 @@ class AvatarModel:
             keypoint_specs = spec['keypoints']
         except KeyError as exc:
             raise AvatarError(f'{where}: missing field {exc.args[0]!r}') from None
+        self.shape_parameters, values = _parse_shape(spec, self.nominal_height, where)
+        known = {p.name for p in self.shape_parameters}
+        for name, value in (shape or {}).items():
+            if name not in known:
+                raise AvatarError(
+                    f'{where}: unknown shape parameter {name!r}; the file declares '
+                    f'{", ".join(sorted(known)) or "none"}'
+                )
+            values[name] = float(value)
+        if height is not None:
+            values['height'] = float(height)
+        for p in self.shape_parameters:
+            v = values[p.name]
+            if p.name != 'height' and not (p.lower <= v <= p.upper):
+                raise AvatarError(
+                    f'{where}: shape parameter {p.name!r} = {v:g} is outside its bounds '
+                    f'[{p.lower:g}, {p.upper:g}]'
+                )
+        self.shape_values = values
+        height = values.get('height', height)
+        stretch, radius = _shape_maps(self.shape_parameters, values)
         self.height = float(height) if height is not None else self.nominal_height
         if not (0.8 <= self.height <= 2.4):
             raise AvatarError(
@@ -192,7 +259,7 @@ class AvatarModel:
                     jtype,
                     parent,
                     child,
-                    _vec(js.get('origin', [0, 0, 0]), 3, f'{jw}: origin') * k,
+                    stretch(parent, _vec(js.get('origin', [0, 0, 0]), 3, f'{jw}: origin')) * k,
                     axis,
                     lo * f,
                     hi * f,
@@ -212,10 +279,12 @@ class AvatarModel:
             pw = f'{where}: parts[{i}]'
             if ps.get('link') not in links:
                 raise AvatarError(f'{pw}: link {ps.get("link")!r} is not a link of the model')
-            a, b = _vec(ps.get('a'), 4, f'{pw}: a') * k, _vec(ps.get('b'), 4, f'{pw}: b') * k
+            a, b = _vec(ps.get('a'), 4, f'{pw}: a'), _vec(ps.get('b'), 4, f'{pw}: b')
             if a[3] <= 0 or b[3] <= 0:
                 raise AvatarError(f'{pw}: radii must be positive')
-            parts.append(Part(str(ps.get('name', f'part{i}')), ps['link'], a, b))
+            pname = str(ps.get('name', f'part{i}'))
+            a, b = (_shaped_end(e, ps['link'], stretch, radius.get(pname)) * k for e in (a, b))
+            parts.append(Part(pname, ps['link'], a, b))
         self.parts: tuple[Part, ...] = tuple(parts)
 
         kps = {}
@@ -224,7 +293,8 @@ class AvatarModel:
             if ks.get('link') not in links:
                 raise AvatarError(f'{kw}: link {ks.get("link")!r} is not a link of the model')
             kps[ks.get('name')] = Keypoint(
-                ks['name'], ks['link'], _vec(ks.get('point'), 3, f'{kw}: point') * k
+                ks['name'], ks['link'],
+                stretch(ks['link'], _vec(ks.get('point'), 3, f'{kw}: point')) * k,
             )
         missing = [n for n in KEYPOINT_NAMES if n not in kps]
         if missing:
@@ -237,6 +307,20 @@ class AvatarModel:
         self.steps = np.array([j.step for j in self.joints])
         self.radii = np.array([[p.a[3], p.b[3]] for p in self.parts])
         self._index = {n: i for i, n in enumerate(names)}
+        parts_known = {p.name for p in self.parts}
+        for p in self.shape_parameters:
+            for st in p.stretches:
+                if st.link not in links:
+                    raise AvatarError(
+                        f'{where}: shape parameter {p.name!r}: link {st.link!r} is not a link '
+                        'of the model'
+                    )
+            for name in p.radii:
+                if name not in parts_known:
+                    raise AvatarError(
+                        f'{where}: shape parameter {p.name!r}: part {name!r} is not a part of '
+                        'the model'
+                    )
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -259,6 +343,64 @@ class AvatarModel:
         if not isinstance(spec, dict):
             raise AvatarError(f'{source}: expected a mapping at the top level')
         return cls(spec, height=height, source=source)
+
+    # ------------------------------------------------------------------ shape
+    @property
+    def shape(self) -> dict:
+        """Return the shape values of this model by name (``height`` in m, the rest factors)."""
+        return {p.name: float(self.shape_values[p.name]) for p in self.shape_parameters}
+
+    def shape_bounds(self) -> dict:
+        """Return (lower, upper) per shape parameter; the height's are in m."""
+        return {p.name: (p.lower, p.upper) for p in self.shape_parameters}
+
+    def with_shape(self, values: dict | None = None, **more: float) -> 'AvatarModel':
+        """
+        Return the same model with other shape values.
+
+        Values not given keep this model's; keypoints, parts and child joints move with the
+        segments they belong to. ``height`` scales the whole body, as ``body_height`` does.
+        """
+        shape = {**self.shape, **(values or {}), **more}
+        return AvatarModel(self._spec, source=self.source, shape=shape)
+
+    def to_spec(self) -> dict:
+        """Return the model file's content with this model's shape values written in."""
+        spec = dict(self._spec)
+        entries = []
+        for entry in _shape_entries(self._spec):
+            entry = dict(entry)
+            names = _expanded_names(entry)
+            if len(names) == 1:
+                entry['value'] = _rounded(self.shape_values[names[0]])
+                entries.append(entry)
+                continue
+            for side, name in zip(('left', 'right'), names):  # an asymmetric pair, written out
+                one = _substitute(entry, side)
+                one.update(name=name, symmetric=True, value=_rounded(self.shape_values[name]))
+                entries.append(one)
+        if not any(e['name'] == 'height' for e in entries):
+            entries.insert(0, {'name': 'height'})
+        for e in entries:
+            if e['name'] == 'height':
+                e['value'] = _rounded(self.height)
+        spec['shape'] = entries
+        return spec
+
+    def to_yaml(self, comment: str = '') -> str:
+        """Return this model as an avatar file of the same format (loads to this very model)."""
+        head = [f'# {line}'.rstrip() for line in comment.splitlines()] if comment else []
+        head.append(f'# Written by silpose_ros from {self.source}; shape values under `shape`.')
+        return '\n'.join(head) + '\n' + yaml.dump(
+            self.to_spec(), Dumper=_FlowDumper, sort_keys=False, default_flow_style=None,
+            width=110,
+        )
+
+    def save(self, path: str | Path, comment: str = '') -> Path:
+        """Write :meth:`to_yaml` to ``path``; return the path."""
+        path = Path(path)
+        path.write_text(self.to_yaml(comment))
+        return path
 
     # ------------------------------------------------------------------ properties
     @property
@@ -471,3 +613,148 @@ def _capsule_visuals(part: Part) -> list[str]:
 
 def as_batch(poses: Sequence[float] | np.ndarray) -> np.ndarray:
     return np.atleast_2d(np.asarray(poses, dtype=float))
+
+
+# ---------------------------------------------------------------------- shape parameters
+class _FlowDumper(yaml.SafeDumper):
+    """Write numbers and short lists like the hand-written avatar file does."""
+
+
+def _float_representer(dumper, value):
+    return dumper.represent_scalar('tag:yaml.org,2002:float', repr(float(value)))
+
+
+_FlowDumper.add_representer(float, _float_representer)
+_FlowDumper.add_representer(np.float64, _float_representer)
+
+
+def _rounded(value: float) -> float:
+    return float(f'{float(value):.6g}')
+
+
+def _shape_entries(spec: dict) -> list:
+    entries = spec.get('shape') or []
+    if not isinstance(entries, list):
+        raise AvatarError('shape: expected a list of shape parameters')
+    return entries
+
+
+def _expanded_names(entry: dict) -> list[str]:
+    """Return the parameter names of one ``shape`` entry (two for an asymmetric left/right)."""
+    name = str(entry['name'])
+    if entry.get('symmetric', True) or '{side}' not in repr(entry):
+        return [name]
+    return [f'left_{name}', f'right_{name}']
+
+
+def _substitute(entry: dict, side: str) -> dict:
+    def sub(v):
+        if isinstance(v, str):
+            return v.replace('{side}', side)
+        if isinstance(v, list):
+            return [sub(x) for x in v]
+        if isinstance(v, dict):
+            return {k: sub(x) for k, x in v.items()}
+        return v
+    return sub(dict(entry))
+
+
+def _parse_shape(spec: dict, nominal_height: float, where: str):
+    """Return (ShapeParameter tuple, {name: file value}) of a model file's ``shape`` list."""
+    params, values = [], {}
+    try:
+        entries = _shape_entries(spec)
+    except AvatarError as exc:
+        raise AvatarError(f'{where}: {exc}') from None
+    for i, entry in enumerate(entries):
+        sw = f'{where}: shape[{i}]'
+        if not isinstance(entry, dict) or 'name' not in entry:
+            raise AvatarError(f'{sw}: expected a mapping with a name')
+        names = _expanded_names(entry)
+        for side, name in zip(('left', 'right') if len(names) == 2 else (None,), names):
+            e = _substitute(entry, side) if side else entry
+            sw = f'{where}: shape parameter {name!r}'
+            is_height = name == 'height'
+            default = float(e.get('value', nominal_height if is_height else 1.0))
+            if is_height:
+                lo, hi = (float(v) for v in e.get('bounds', (0.8, 2.4)))
+            else:
+                lo, hi = (float(v) for v in e.get('bounds', DEFAULT_SHAPE_BOUNDS))
+            if not (0 < lo <= hi):
+                raise AvatarError(
+                    f'{sw}: bounds must satisfy 0 < lower <= upper, got [{lo}, {hi}]'
+                )
+            stretches = []
+            for st in e.get('stretch', []) if not is_height else []:
+                try:
+                    span = [float(v) for v in st['span']]
+                    axis = SHAPE_AXES[st.get('axis', 'z')]
+                    links = st['link'] if isinstance(st['link'], list) else [st['link']]
+                except (KeyError, TypeError, ValueError) as exc:
+                    raise AvatarError(
+                        f'{sw}: a stretch needs link, axis (x, y or z) and span [start, end] '
+                        f'({exc})'
+                    ) from None
+                if len(span) != 2 or span[0] == span[1]:
+                    raise AvatarError(f'{sw}: span must be [start, end] with start != end')
+                mirror = bool(st.get('mirror', False))
+                for link in links:
+                    for sl in (['left', 'right'] if '{side}' in link else [None]):
+                        stretches.append(Stretch(link.replace('{side}', sl) if sl else link, axis,
+                                                 span[0], span[1], mirror))
+            radii = []
+            for part in e.get('radius', []) if not is_height else []:
+                for sl in (['left', 'right'] if '{side}' in part else [None]):
+                    radii.append(part.replace('{side}', sl) if sl else part)
+            if name in values:
+                raise AvatarError(f'{sw}: declared twice')
+            params.append(ShapeParameter(name, default, lo, hi, tuple(stretches), tuple(radii)))
+            values[name] = default
+    if 'height' not in values:  # every model has a height: nominal_height unless told
+        params.insert(0, ShapeParameter('height', nominal_height, 0.8, 2.4))
+        values['height'] = nominal_height
+    return tuple(params), values
+
+
+def _shape_maps(params, values):
+    """
+    Return (stretch(link, point) -> point, {part: radius factor}) for these shape values.
+
+    Stretches add up: each moves a nominal point by its own displacement. A factor of exactly 1
+    changes nothing, so the file's geometry is reproduced bit for bit.
+    """
+    active = [(st, values[p.name]) for p in params for st in p.stretches
+              if values[p.name] != 1.0 and p.name != 'height']
+    by_link: dict = {}
+    for st, f in active:
+        by_link.setdefault(st.link, []).append((st, f))
+    radius = {}
+    for p in params:
+        if p.name != 'height' and values[p.name] != 1.0:
+            for part in p.radii:
+                radius[part] = radius.get(part, 1.0) * values[p.name]
+
+    def stretch(link: str, point: np.ndarray) -> np.ndarray:
+        todo = by_link.get(link)
+        if not todo:
+            return point
+        out = np.array(point, dtype=float)
+        for st, f in todo:
+            t = point[st.axis]
+            spans = [(st.start, st.end)] + ([(-st.start, -st.end)] if st.mirror else [])
+            for s0, s1 in spans:
+                u = (t - s0) / (s1 - s0)
+                if u > 1.0:
+                    out[st.axis] += (s1 - s0) * (f - 1.0)
+                elif u > 0.0:
+                    out[st.axis] += (t - s0) * (f - 1.0)
+        return out
+
+    return stretch, radius
+
+
+def _shaped_end(end: np.ndarray, link: str, stretch, radius_factor) -> np.ndarray:
+    out = np.empty(4)
+    out[:3] = stretch(link, end[:3])
+    out[3] = end[3] * radius_factor if radius_factor is not None else end[3]
+    return out

@@ -753,6 +753,17 @@ class SilhouetteEvaluator:
     def evaluate_one(self, pose: np.ndarray) -> float:
         return float(self.evaluate(np.asarray(pose, dtype=np.float64).reshape(1, -1))[0])
 
+    def use_model(self, model: AvatarModel) -> None:
+        """
+        Evaluate poses of another body from now on (the same joints, another shape).
+
+        Only the model's small arrays are rebuilt; the observation stays.
+        """
+        if model.dof != self.dof:
+            raise ValueError(f'use_model: expected a model of {self.dof} joints, got {model.dof}')
+        self._m = model_arrays(model)
+        self.model = model
+
     __call__ = evaluate
 
     # -------------------------------------------------------------- inspection

@@ -17,6 +17,15 @@
 # parts: tapered capsules = convex hull of two spheres, given in the frame of `link`:
 #   [x, y, z, radius] for each end.
 # keypoints: the 12 points of the paper's positional residual, each a point in a link frame.
+# shape: the body's dimensions that `silpose fit-body` may change (silpose_ros/core/body_fit.py):
+#   height    the body height, m (`body_height` sets it at run time; default nominal_height)
+#   the rest  factors on the geometry above (value 1 = as given), within `bounds` (default
+#             [0.75, 1.25]): a segment length stretches its link frame along `axis` over `span`
+#             (nominal coordinates [start, end]): points inside the span scale from `start`,
+#             points beyond `end` (a hand, a foot, a child joint) move with the end, points before
+#             `start` stay; `mirror` stretches the mirrored span too (a width about the midline).
+#             `radius` scales the radii of the parts named. `{side}` stands for left and right,
+#             which share one value unless the entry says `symmetric: false`.
 name: silpose_avatar
 nominal_height: 1.75
 world_frame: world
@@ -82,6 +91,22 @@ parts:
   - {name: right_thigh, link: right_thigh, a: [0, 0, 0, 0.085], b: [0, 0, -0.43, 0.055]}
   - {name: right_shin, link: right_shin, a: [0, 0, 0, 0.052], b: [0, 0, -0.43, 0.04]}
   - {name: right_foot, link: right_shin, a: [-0.03, 0, -0.465, 0.035], b: [0.16, 0, -0.475, 0.025]}
+shape:
+  - {name: height, value: 1.75, bounds: [0.8, 2.4]}
+  - {name: trunk, stretch: [{link: pelvis, axis: z, span: [0, 0.05]},
+                            {link: torso, axis: z, span: [0, 0.455]}]}
+  - {name: neck_head, stretch: [{link: head, axis: z, span: [0, 0.16]}]}
+  - {name: upper_arm, stretch: [{link: '{side}_upper_arm', axis: z, span: [0, -0.325]}]}
+  - {name: forearm, stretch: [{link: '{side}_forearm', axis: z, span: [0, -0.255]}]}
+  - {name: thigh, stretch: [{link: '{side}_thigh', axis: z, span: [0, -0.43]}]}
+  - {name: shin, stretch: [{link: '{side}_shin', axis: z, span: [0, -0.43]}]}
+  - {name: foot, stretch: [{link: '{side}_shin', axis: x, span: [0, 0.16]}]}
+  - {name: shoulder_width, stretch: [{link: torso, axis: y, span: [0, 0.175], mirror: true}]}
+  - {name: hip_width, stretch: [{link: pelvis, axis: y, span: [0, 0.09], mirror: true}]}
+  - {name: trunk_radius, radius: [pelvis, abdomen, chest]}
+  - {name: head_radius, radius: [head]}
+  - {name: arm_radius, radius: ['{side}_upper_arm', '{side}_forearm', '{side}_hand']}
+  - {name: leg_radius, radius: ['{side}_thigh', '{side}_shin', '{side}_foot']}
 keypoints:
   - {name: head, link: head, point: [0.01, 0, 0.14]}
   - {name: left_shoulder, link: left_upper_arm, point: [0, 0, 0]}

@@ -46,6 +46,10 @@ SUBCOMMANDS = {
         'silpose_ros.offline.process_bag',
         'estimate poses for a whole rosbag2 recording offline',
     ),
+    'fit-body': (
+        'silpose_ros.offline.fit_body',
+        "fit the avatar's shape to the person in a rosbag2 recording",
+    ),
     'record': ('silpose_ros.bag.record', 'record topics of the live graph into a rosbag2'),
     'play': ('silpose_ros.bag.play', 'play a rosbag2 with its original timing and /clock'),
     'urdf': ('silpose_ros.tools.urdf', "write the avatar's URDF (joint names = JointState names)"),

@@ -1,0 +1,216 @@
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+``silpose fit-body``: fit the avatar's shape to the person in a rosbag2 recording.
+
+The background is learnt as ``process-bag`` learns it; then ``--sets N`` sets spread evenly over
+the rest of the recording (or over ``--range START:END`` seconds) are cut into silhouettes and
+handed to :func:`silpose_ros.core.body_fit.fit_body`. The fitted avatar is written as an avatar
+file (``-o person.yaml``) and its URDF beside it (``person.urdf``).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+import sys
+import time
+
+import numpy as np
+from silpose_ros.offline.settings import ProcessBagError
+
+PROG = 'silpose fit-body'
+DEFAULT_SETS = 16
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the command's options."""
+    parser.add_argument('input', metavar='INPUT', help='rosbag2 directory, or a .db3 / .mcap file')
+    parser.add_argument('-o', '--output', metavar='FILE', required=True,
+                        help='avatar file to write (person.yaml); the URDF goes beside it')
+    parser.add_argument('--params', metavar='FILE', action='append', default=[],
+                        help='ROS 2 parameter file(s) with camera_sync: and/or estimator: '
+                             'sections, as for process-bag')
+    parser.add_argument('--cameras', nargs='+', metavar='CAM', help='cameras to use, in order')
+    parser.add_argument('--resolution', help='working resolution of the fit, e.g. 320x240')
+    add_fit_arguments(parser)
+    bg = parser.add_argument_group('background (one of; as for process-bag)')
+    bg.add_argument('--background-sets', type=int, metavar='N')
+    bg.add_argument('--background-range', metavar='START:END')
+    bg.add_argument('--background-dir', metavar='DIR')
+    parser.add_argument('--overwrite', action='store_true', help='replace an existing -o file')
+    for name in ('mode', 'nover', 'nlimit', 'seed', 'restarts'):
+        parser.set_defaults(**{name: None})
+
+
+def add_fit_arguments(parser) -> None:
+    """Add --sets, --range and --fit-rounds (shared with ``process-bag --fit-body``)."""
+    g = parser.add_mutually_exclusive_group()
+    g.add_argument('--sets', type=int, metavar='N', default=None,
+                   help=f'fit on N sets spread over the recording (default {DEFAULT_SETS})')
+    g.add_argument('--range', dest='fit_range', metavar='START:END',
+                   help="fit on the sets stamped START..END s after the bag's start")
+    parser.add_argument('--fit-rounds', type=int, default=3, metavar='N',
+                        help='shape update + pose refinement rounds (default 3)')
+
+
+def fit_from_bag(settings, bag, rig, model, backgrounds, skip_stamps, sets=None,
+                 fit_range=None, rounds=3, say=print):
+    """
+    Fit ``model`` to the recording; return the :class:`BodyFitResult`.
+
+    Raises ProcessBagError for a recording too short, too few sets with a person or a person only
+    partly in view.
+    """
+    from silpose_ros.core.body_fit import BodyFitConfig, BodyFitError, fit_body
+    from silpose_ros.offline.processor import decode_item
+    from silpose_ros.offline.reader import find_camera_topics, SetReader
+    from silpose_ros.offline.settings import _parse_range
+    from silpose_ros.pipeline.silhouettes import SilhouetteStage
+
+    fit = BodyFitConfig(rounds=rounds)
+    want = DEFAULT_SETS if sets is None else int(sets)
+    if want < fit.min_sets:
+        raise ProcessBagError(f'--sets must be >= {fit.min_sets}, got {want}')
+    ctopics = find_camera_topics(bag, rig.names, settings.image_topic)
+    lo = hi = None
+    if fit_range:
+        a, b = _parse_range(fit_range)
+        lo, hi = int(a * 1e9), int(b * 1e9)
+
+    def candidates():
+        reader = SetReader(bag, ctopics, rig, settings.slop, settings.queue_size, keep='msg')
+        for s in reader.sets():
+            rel = s.stamp - bag.start_ns
+            if s.stamp in skip_stamps or (lo is not None and not lo <= rel <= hi):
+                continue
+            yield s
+
+    stamps = [s.stamp for s in candidates()]
+    where = 'in the range ' + fit_range if fit_range else 'after the background sets'
+    if len(stamps) < fit.min_sets:
+        raise ProcessBagError(
+            f'recording too short for a body fit: {len(stamps)} synchronised sets {where}, need '
+            f'at least {fit.min_sets}'
+        )
+    pick = {stamps[int(i)] for i in np.linspace(0, len(stamps) - 1, min(want, len(stamps)))}
+    stage = SilhouetteStage(rig, settings.resolution, settings.background_params(),
+                            settings.background_scale, threads=settings.workers)
+    stage.use_models(backgrounds, 'learnt for the body fit')
+    sils, partly, empty = [], [], 0
+    try:
+        for s in candidates():
+            if s.stamp not in pick:
+                continue
+            frames = [decode_item(bag.typestore, mt, item) for mt, item in s.items]
+            sil = [np.asarray(m) > 0 for m in stage.silhouettes(frames)]
+            if sum(int(np.count_nonzero(m)) >= 20 for m in sil) < 2:
+                empty += 1
+                continue
+            cut = [c.name for c, m in zip(rig, sil) if _touches_border(m)]
+            if cut:
+                partly.append(cut)
+                continue
+            sils.append(sil)
+    finally:
+        stage.close()
+    if len(sils) < fit.min_sets:
+        if partly and len(partly) >= empty:
+            cams = sorted({c for cut in partly for c in cut})
+            raise ProcessBagError(
+                f'the person is only partly in view in {len(partly)} of {len(pick)} sets (cut by '
+                f'the image border of camera(s) {", ".join(cams)}); {len(sils)} usable sets, '
+                f'need at least {fit.min_sets}: choose a --range where the whole body is seen'
+            )
+        raise ProcessBagError(
+            f'too few sets with a person for a body fit: {len(sils)} of {len(pick)} sets usable '
+            f'({empty} without a person in two cameras), need at least {fit.min_sets}'
+        )
+    say(f'{PROG}: fitting the body on {len(sils)} sets at {settings.resolution[0]}x'
+        f'{settings.resolution[1]}')
+    try:
+        return fit_body(rig, model, sils, settings.estimator_config(), fit,
+                        progress=lambda text: say(f'{PROG}: {text}'))
+    except BodyFitError as exc:
+        raise ProcessBagError(f'body fit refused: {exc}') from None
+
+
+def _touches_border(mask: np.ndarray) -> bool:
+    return bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
+
+
+def write_body(result, path: Path, inp) -> tuple[Path, Path]:
+    """Write the fitted avatar file and its URDF beside it; return both paths."""
+    shape = ', '.join(f'{k} {v:.3f}' for k, v in result.shape.items())
+    comment = (f'Fitted by silpose fit-body on {inp} ({len(result.used)} sets): summed residual '
+               f'{result.start_residual:.4f} -> {result.residual:.4f}.\nShape: {shape}.\n'
+               f'Use with avatar_file: {path} and body_height: {result.model.height:.3f}.')
+    result.model.save(path, comment=comment)
+    urdf = path.with_suffix('.urdf')
+    urdf.write_text(result.model.to_urdf())
+    return path, urdf
+
+
+def run(args) -> int:
+    try:
+        return _run(args)
+    except ProcessBagError as exc:
+        print(f'{PROG}: error: {exc}', file=sys.stderr)
+        return 1
+
+
+def _run(args) -> int:
+    from silpose_ros.bag import BagError, open_reader
+    from silpose_ros.core.avatar import AvatarError, AvatarModel
+    from silpose_ros.offline.processor import decode_item
+    from silpose_ros.offline.reader import find_camera_topics, learn_background
+    from silpose_ros.offline.settings import load_cameras, resolve_settings
+
+    t0 = time.monotonic()
+    out = Path(args.output)
+    if out.suffix not in ('.yaml', '.yml'):
+        raise ProcessBagError(f'-o {out}: the avatar file must end in .yaml')
+    if out.exists() and not args.overwrite:
+        raise ProcessBagError(f'{out} exists already; pass --overwrite to replace it')
+    settings, notes = resolve_settings(args)
+    for n in notes:
+        print(f'{PROG}: note: {n}', file=sys.stderr)
+    rig = load_cameras(settings.rig_file, settings.cameras)
+    try:
+        model = AvatarModel.load(settings.avatar_file, height=settings.body_height)
+    except AvatarError as exc:
+        raise ProcessBagError(f'avatar: {exc}') from None
+    try:
+        bag = open_reader(Path(args.input))
+    except FileNotFoundError as exc:
+        raise ProcessBagError(str(exc)) from None
+    except BagError as exc:
+        raise ProcessBagError(f'cannot read the input: {exc}') from None
+    with bag:
+        ctopics = find_camera_topics(bag, rig.names, settings.image_topic)
+        models, bg_stamps, note = learn_background(
+            settings, bag, ctopics, rig, lambda mt, item: decode_item(bag.typestore, mt, item))
+        print(f'{PROG}: background {note}', file=sys.stderr)
+        result = fit_from_bag(settings, bag, rig, model, models, bg_stamps, args.sets,
+                              args.fit_range, args.fit_rounds,
+                              say=lambda t: print(t, file=sys.stderr))
+    yaml_path, urdf = write_body(result, out, args.input)
+    print(f'{PROG}: summed residual {result.start_residual:.4f} -> {result.residual:.4f} '
+          f'({result.seconds:.1f} s fit, {time.monotonic() - t0:.1f} s in all)')
+    if result.at_bounds:
+        print(f'{PROG}: warning: at their bounds: {", ".join(result.at_bounds)}', file=sys.stderr)
+    print(f'wrote {yaml_path} and {urdf} (height {result.model.height:.3f} m; set body_height '
+          'to it when you use the file)')
+    return 0

@@ -1,0 +1,91 @@
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""``silpose fit-body`` on small camera bags: the fitted avatar file and URDF, and bad input."""
+
+import json
+
+import bag_fixtures
+import numpy as np
+import pytest
+from silpose_ros.cli import main
+from silpose_ros.core.avatar import AvatarModel
+from silpose_ros.core.poses import sample_poses
+
+T0 = 1_700_000_000_000_000_000
+PERIOD = 40_000_000
+N_EMPTY = 5
+EST = {'resolution': '160x120', 'mode': 'single', 'nover': 4, 'nlimit': 2, 'restarts': 2,
+       'seed': 7}
+
+
+def _bag(path, rig, model, poses):
+    from silpose_ros.sim.scene import room_images
+
+    rng = np.random.default_rng(0)
+    frames = {c.name: [] for c in rig}
+    for i in range(N_EMPTY + len(poses)):
+        imgs = room_images(rig, None if i < N_EMPTY else poses[i - N_EMPTY], rng, model=model)
+        for c, img in zip(rig, imgs):
+            frames[c.name].append((T0 + i * PERIOD, img))
+    return bag_fixtures.write_camera_bag(path, frames, storage='sqlite3')
+
+
+def _params(tmp_path):
+    p = tmp_path / 'params.yaml'
+    p.write_text('camera_sync:\n  ros__parameters:\n    resolution: "160x120"\n    slop: 0.02\n'
+                 f'    background_frames: {N_EMPTY}\n    workers: 2\n'
+                 'estimator:\n  ros__parameters:\n'
+                 + ''.join(f'    {k}: {json.dumps(v)}\n' for k, v in EST.items()))
+    return p
+
+
+@pytest.fixture(scope='module')
+def person(rig):
+    truth = AvatarModel.load().with_shape(thigh=1.1, shin=1.1)
+    return truth, sample_poses(truth, rig, 6, seed=3)
+
+
+def test_fit_body_writes_an_avatar_file_and_its_urdf(person, rig, tmp_path, capsys):
+    truth, poses = person
+    bag = _bag(tmp_path / 'in', rig, truth, poses)
+    out = tmp_path / 'person.yaml'
+    rc = main(['fit-body', str(bag), '-o', str(out), '--params', str(_params(tmp_path)),
+               '--sets', '6', '--fit-rounds', '1'])
+    text = capsys.readouterr()
+    assert rc == 0, text.err
+    assert 'summed residual' in text.out and 'round 1' in text.err
+    fitted = AvatarModel.load(out)
+    assert fitted.joint_names == truth.joint_names
+    urdf = (tmp_path / 'person.urdf').read_text()
+    assert urdf.split('\n', 2)[2] == fitted.to_urdf().split('\n', 2)[2]  # past the source line
+    assert set(fitted.shape) == set(truth.shape)
+    rc = main(['fit-body', str(bag), '-o', str(out), '--params', str(_params(tmp_path))])
+    assert rc == 1 and 'exists already' in capsys.readouterr().err
+
+
+def test_a_recording_too_short_is_refused(person, rig, tmp_path, capsys):
+    truth, poses = person
+    bag = _bag(tmp_path / 'short', rig, truth, poses[:2])
+    rc = main(['fit-body', str(bag), '-o', str(tmp_path / 'p.yaml'), '--params',
+               str(_params(tmp_path))])
+    assert rc == 1 and 'recording too short' in capsys.readouterr().err
+
+
+def test_too_few_sets_with_a_person_are_refused(person, rig, tmp_path, capsys):
+    truth, poses = person
+    bag = _bag(tmp_path / 'empty', rig, truth, [None] * 6)
+    rc = main(['fit-body', str(bag), '-o', str(tmp_path / 'p.yaml'), '--params',
+               str(_params(tmp_path))])
+    assert rc == 1 and 'too few sets with a person' in capsys.readouterr().err

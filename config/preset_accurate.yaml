@@ -144,6 +144,27 @@ estimator:
     heading_candidates: 16
     # tracking mode: factor on the automatic start temperature; 1e-06 .. 100.0
     tracking_temperature_factor: 0.1
+    # tracking mode: every frame, also start from the previous pose with its arms and its legs swapped left and
+    #   right and turned round (each after the posture search)
+    tracking_swap_check: true
+    # tracking mode: also start from the previous pose plus this factor times the motion of the last frame (0 =
+    #   off); 0.0 .. 2.0
+    tracking_velocity_prior: 0.0
+    # tracking mode: search afresh from the silhouettes when the residual exceeds this factor times the median of
+    #   the last recovery_window frames (0 = off); 0.0 .. 100.0
+    recovery_residual_ratio: 1.25
+    # tracking mode: frames whose median residual the residual jump is measured against; 1 .. 1000
+    recovery_window: 5
+    # tracking mode: search afresh when the root moves more than this in one frame, m (0 = off); 0.0 .. 10.0
+    recovery_max_root_step: 0.3
+    # tracking mode: search afresh when a joint (or the heading) turns more than this in one frame, rad (0 = off);
+    #   0.0 .. 10.0
+    recovery_max_joint_step: 1.0
+    # tracking mode: search afresh when a limb has less than this share of its points on a silhouette (0 = off);
+    #   0.0 .. 1.0
+    recovery_min_limb_support: 0.5
+    # tracking mode: search afresh at least every this many frames (0 = never); 0 .. 100000
+    recovery_interval: 0
     # fewest silhouette pixels per camera for a camera to count; with fewer than two such cameras the set has no
     #   person; 0 .. 1000000
     min_silhouette_pixels: 20

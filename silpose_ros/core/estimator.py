@@ -142,6 +142,24 @@ class EstimatorConfig:
     tracking_temperature_factor: float = 0.1
     tracking_step_scale: float = 0.4
     min_silhouette_pixels: int = 20
+    # tracking: every frame, chain 2 starts from the best of the previous pose, its arms and its
+    # legs swapped left <-> right and it turned round (each after the posture search)
+    tracking_swap_check: bool = True
+    # tracking: the previous pose plus this factor x the last frame's motion is one more candidate
+    # for chain 2's start (0 = off)
+    tracking_velocity_prior: float = 0.0
+    # tracking: a fresh search from the silhouettes alone (single mode's path) runs when the result
+    # looks lost, and the lower residual wins. Lost: residual above recovery_residual_ratio x the
+    # median of the last recovery_window frames; the root moving more than recovery_max_root_step
+    # m or a joint more than recovery_max_joint_step rad in one frame; a limb with less than
+    # recovery_min_limb_support of its points on a silhouette; recovery_interval frames since the
+    # last search. 0 turns each check off.
+    recovery_residual_ratio: float = 1.25
+    recovery_window: int = 5
+    recovery_max_root_step: float = 0.3
+    recovery_max_joint_step: float = 1.0
+    recovery_min_limb_support: float = 0.5
+    recovery_interval: int = 0
 
     def validate(self) -> 'EstimatorConfig':
         self.resolution = parse_resolution(self.resolution)
@@ -171,6 +189,20 @@ class EstimatorConfig:
             raise ValueError('tracking_start_temperature must be > 0 or automatic')
         if not 0 < self.tracking_step_scale:
             raise ValueError('tracking_step_scale must be > 0')
+        for name in ('recovery_residual_ratio', 'recovery_max_root_step',
+                     'recovery_max_joint_step', 'recovery_min_limb_support'):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f'{name} must be >= 0 (0: off), got {getattr(self, name)}')
+        if not self.recovery_min_limb_support <= 1:
+            raise ValueError(
+                'recovery_min_limb_support must be in [0, 1], got '
+                f'{self.recovery_min_limb_support}'
+            )
+        if self.recovery_window < 1 or self.recovery_interval < 0:
+            raise ValueError(
+                f'recovery_window must be >= 1 and recovery_interval >= 0, got '
+                f'{self.recovery_window} and {self.recovery_interval}'
+            )
         self.anneal.validate()
         return self
 
@@ -226,6 +258,13 @@ class PoseEstimator:
         )
         self._coarse = None
         self._groups = None
+        self._pairs = self._limbs = self._arrays = None
+        # tracking: the recent (pose, residual)s, frames since the last search from the
+        # silhouettes alone, fresh searches run and won, and why the last one ran
+        self._history: list = []
+        self._since_search = 0
+        self.recoveries = self.recovered = 0
+        self.last_recovery = ''
         # A model without an exact mirror image cannot be turned round: the check is then skipped,
         # and the reason kept for the caller to report (the estimator node logs it).
         try:
@@ -248,6 +287,8 @@ class PoseEstimator:
 
     def reset(self) -> None:
         self.previous = None
+        self._history = []
+        self._since_search = 0
 
     # ------------------------------------------------------------------ start pose
     def _start_evaluator(self, silhouettes):
@@ -401,78 +442,16 @@ class PoseEstimator:
                 f'person, got {seen}'
             )
         self.evaluator.set_observation(silhouettes)
-        anneal_cfg = cfg.anneal
-        T0 = None
+        self.last_recovery = ''
         if mode == 'tracking' and self.previous is not None:
-            start, extra = self.previous.copy(), 0
-            anneal_cfg = replace(
-                anneal_cfg, step_scale=anneal_cfg.step_scale * cfg.tracking_step_scale
-            )
-            T0 = cfg.tracking_start_temperature
-            # A second chain from the previous pose after the posture search, which re-finds a limb
-            # the last frames lost; on two cores it runs beside the first at no cost in wall time.
-            refined, _, extra = self.refine_posture(start[None], self.evaluator)
-            starts = np.concatenate([start[None], refined])
+            result, start, extra, computed_extra = self._track(silhouettes)
         else:
-            starts, extra = self.start_poses(silhouettes)
-            start = starts[0]
-        annealer = Annealer(
-            self.evaluator.evaluate,
-            self.model.lower,
-            self.model.upper,
-            self.model.steps,
-            anneal_cfg,
-        )
-        if mode == 'tracking' and self.previous is not None and T0 is None:
-            T0, n = annealer.auto_start_temperature(start)
-            extra += n
-            T0 *= cfg.tracking_temperature_factor
-        if isinstance(self.evaluator, SilhouetteEvaluator):
-            chains = Chains(
-                self.evaluator,
-                self.model.lower,
-                self.model.upper,
-                self.model.steps,
-                anneal_cfg,
-                starts,
-                seeds=[anneal_cfg.seed + i for i in range(len(starts))],
-                start_temperature=T0,
-            )
-            keep = np.arange(len(chains))
-            at = cfg.prune_after_steps
-            # Successive halving: the chains still running go to `at` steps, the better half (by
-            # the lowest residual found so far) goes on, `at` doubles, until `survivors` are left;
-            # they run to their end. A chain resumes where it paused, so each result is exactly
-            # that chain's uninterrupted run and no step is paid twice.
-            while at and len(keep) > cfg.survivors:
-                chains.advance(steps=at, chains=keep)
-                n = max(cfg.survivors, (len(keep) + 1) // 2)
-                keep = keep[np.argsort(chains.best_residuals()[keep], kind='stable')[:n]]
-                at *= 2
-            runs_trial = chains.results(np.setdiff1d(np.arange(len(chains)), keep))
-            runs = chains.advance(chains=keep).results(keep)
-        else:
-            runs_trial = []
-            runs = annealer.run_many(list(starts), start_temperature=T0)
-        result = min(runs, key=lambda r: r.residual)
-        if (
-            mode == 'single'
-            and cfg.turned_round_ratio > 0
-            and not self.turned_round_problem
-            and isinstance(self.evaluator, SilhouetteEvaluator)
-        ):
-            turned, n = self._turned_round(
-                result, annealer, anneal_cfg, seed=anneal_cfg.seed + len(starts)
-            )
-            extra += n
-            if turned is not None:
-                runs.append(turned)
-                if turned.residual < cfg.turned_round_gain * result.residual:
-                    result, start = turned, turned.trace[0][2]
-        extra += sum(r.evaluations for r in runs + runs_trial) - result.evaluations
-        computed_extra = (
-            sum(r.computed_evaluations for r in runs + runs_trial) - result.computed_evaluations
-        )
+            result, start, extra, computed_extra = self._search(silhouettes)
+            self._history, self._since_search = [], 0
+        if mode == 'tracking':
+            self._history = (self._history + [(result.pose.copy(), result.residual)])[
+                -max(2, cfg.recovery_window):
+            ]
         self.previous = result.pose.copy()
         kp = self.model.keypoints_of(result.pose)[0]
         pos = (
@@ -494,6 +473,228 @@ class PoseEstimator:
             result,
             pos,
         )
+
+    def _annealer(self, anneal_cfg: AnnealConfig) -> Annealer:
+        m = self.model
+        return Annealer(self.evaluator.evaluate, m.lower, m.upper, m.steps, anneal_cfg)
+
+    def _run_chains(self, starts, anneal_cfg: AnnealConfig, T0, annealer: Annealer):
+        """
+        Run one chain per start pose, with successive halving.
+
+        Returns (the runs that went to their end, the runs pruned on the way).
+        """
+        cfg = self.config
+        if not isinstance(self.evaluator, SilhouetteEvaluator):
+            return annealer.run_many(list(starts), start_temperature=T0), []
+        chains = Chains(
+            self.evaluator,
+            self.model.lower,
+            self.model.upper,
+            self.model.steps,
+            anneal_cfg,
+            starts,
+            seeds=[anneal_cfg.seed + i for i in range(len(starts))],
+            start_temperature=T0,
+        )
+        keep = np.arange(len(chains))
+        at = cfg.prune_after_steps
+        # Successive halving: the chains still running go to `at` steps, the better half (by
+        # the lowest residual found so far) goes on, `at` doubles, until `survivors` are left;
+        # they run to their end. A chain resumes where it paused, so each result is exactly
+        # that chain's uninterrupted run and no step is paid twice.
+        while at and len(keep) > cfg.survivors:
+            chains.advance(steps=at, chains=keep)
+            n = max(cfg.survivors, (len(keep) + 1) // 2)
+            keep = keep[np.argsort(chains.best_residuals()[keep], kind='stable')[:n]]
+            at *= 2
+        runs_trial = chains.results(np.setdiff1d(np.arange(len(chains)), keep))
+        runs = chains.advance(chains=keep).results(keep)
+        return runs, runs_trial
+
+    def _search(self, silhouettes, turned_round: bool = True):
+        """
+        Search from the silhouettes alone: single mode's path.
+
+        Start poses, posture search, chains with successive halving, and (``turned_round``) the
+        turned-round check. Returns (result, start pose, evaluations and computed evaluations
+        outside the result's own chain).
+        """
+        cfg = self.config
+        anneal_cfg = cfg.anneal
+        starts, extra = self.start_poses(silhouettes)
+        start = starts[0]
+        annealer = self._annealer(anneal_cfg)
+        runs, runs_trial = self._run_chains(starts, anneal_cfg, None, annealer)
+        result = min(runs, key=lambda r: r.residual)
+        if (
+            turned_round
+            and cfg.turned_round_ratio > 0
+            and not self.turned_round_problem
+            and isinstance(self.evaluator, SilhouetteEvaluator)
+        ):
+            turned, n = self._turned_round(
+                result, annealer, anneal_cfg, seed=anneal_cfg.seed + len(starts)
+            )
+            extra += n
+            if turned is not None:
+                runs.append(turned)
+                if turned.residual < cfg.turned_round_gain * result.residual:
+                    result, start = turned, turned.trace[0][2]
+        extra += sum(r.evaluations for r in runs + runs_trial) - result.evaluations
+        computed_extra = (
+            sum(r.computed_evaluations for r in runs + runs_trial) - result.computed_evaluations
+        )
+        return result, start, extra, computed_extra
+
+    # ------------------------------------------------------------------ tracking
+    def swapped(self, poses: np.ndarray, pair: str) -> np.ndarray:
+        """
+        Return poses with the joint values of one limb pair swapped left <-> right.
+
+        ``pair`` is ``'arms'`` or ``'legs'``: each left joint takes its right twin's value and the
+        other way round, the rest of the body held (the avatar's twins share their limits and sign
+        conventions: a positive roll lifts either arm sideways). What a tracker gets wrong when
+        the legs cross or the arms pass each other in a silhouette.
+        """
+        q = np.array(poses, dtype=float, copy=True)
+        if self._pairs is None:
+            names = self.model.joint_names
+            pairs = {'arms': [], 'legs': []}
+            for j, name in enumerate(names):
+                twin = 'right_' + name[len('left_'):]
+                if name.startswith('left_') and twin in names:
+                    limb = 'legs' if ('hip' in name or 'knee' in name) else 'arms'
+                    pairs[limb].append((j, self.model.index(twin)))
+            self._pairs = {k: np.array(v) for k, v in pairs.items()}
+        left, right = self._pairs[pair].T
+        out = q.copy()
+        out[..., left], out[..., right] = q[..., right], q[..., left]
+        return self.model.clip(out)
+
+    def limb_support(self, pose: np.ndarray, silhouettes) -> dict[str, float]:
+        """
+        Return, per limb, the share of its points that fall on a silhouette.
+
+        Points along each part's axis of the limb (upper arm and forearm, thigh and shin),
+        projected into every camera that sees them; 0 when no point lands on any silhouette (the
+        limb is where the images show nobody).
+        """
+        if self._limbs is None:
+            limbs = {}
+            for i, p in enumerate(self.model.parts):
+                side = p.link.split('_')[0]
+                if side in ('left', 'right'):
+                    kind = 'leg' if p.link.endswith(('thigh', 'shin')) else 'arm'
+                    limbs.setdefault(f'{side}_{kind}', []).append(i)
+            self._limbs = limbs
+        arrays = model_arrays(self.model) if self._arrays is None else self._arrays
+        self._arrays = arrays
+        centres = forward_centers(arrays, pose[None])[0]  # (P, 2, 3)
+        t = np.linspace(0.0, 1.0, 5)[:, None]
+        out = {}
+        for limb, parts in self._limbs.items():
+            pts = np.concatenate([(1 - t) * centres[i, 0] + t * centres[i, 1] for i in parts])
+            hit = seen = 0
+            for cam, mask in zip(self.rig, silhouettes):
+                uv, z = cam.project(pts)
+                u, v = np.round(uv[:, 0]).astype(int), np.round(uv[:, 1]).astype(int)
+                ok = (z > 0) & (u >= 0) & (v >= 0) & (u < mask.shape[1]) & (v < mask.shape[0])
+                seen += int(ok.sum())
+                hit += int(np.count_nonzero(mask[v[ok], u[ok]]))
+            out[limb] = hit / seen if seen else 1.0
+        return out
+
+    def _failure(self, pose: np.ndarray, residual: float, silhouettes) -> str:
+        """
+        Return why a tracking result looks lost ('' when it does not).
+
+        A residual jump against the recent frames, an implausible root or joint velocity, a limb
+        without silhouette support, or the periodic check falling due.
+        """
+        cfg = self.config
+        recent = [r for _, r in self._history]
+        if cfg.recovery_residual_ratio > 0 and recent:
+            ref = float(np.median(recent))
+            if residual > cfg.recovery_residual_ratio * ref:
+                return f'residual {residual:.3f} > {cfg.recovery_residual_ratio:g} x {ref:.3f}'
+        prev = self._history[-1][0] if self._history else self.previous
+        m = self.model
+        if cfg.recovery_max_root_step > 0:
+            ix, iy, iz = m.index('root_x'), m.index('root_y'), m.index('root_z')
+            step = float(np.linalg.norm(pose[[ix, iy, iz]] - prev[[ix, iy, iz]]))
+            if step > cfg.recovery_max_root_step:
+                return f'root moved {step:.2f} m'
+        if cfg.recovery_max_joint_step > 0:
+            joints = np.array([not n.startswith('root_') or n == 'root_yaw'
+                               for n in m.joint_names])
+            d = np.abs(pose - prev)[joints]
+            if float(d.max()) > cfg.recovery_max_joint_step:
+                return f'a joint moved {float(d.max()):.2f} rad'
+        if cfg.recovery_min_limb_support > 0:
+            support = self.limb_support(pose, silhouettes)
+            worst = min(support, key=support.get)
+            if support[worst] < cfg.recovery_min_limb_support:
+                return f'{worst} has {support[worst]:.0%} silhouette support'
+        if cfg.recovery_interval > 0 and self._since_search + 1 >= cfg.recovery_interval:
+            return f'periodic ({cfg.recovery_interval} frames)'
+        return ''
+
+    def _track(self, silhouettes):
+        """
+        Track from the previous estimate; search afresh when the result looks lost.
+
+        Returns what :meth:`_search` returns.
+        """
+        cfg = self.config
+        prev = self.previous.copy()
+        anneal_cfg = replace(
+            cfg.anneal, step_scale=cfg.anneal.step_scale * cfg.tracking_step_scale
+        )
+        # Chain 1 starts from the previous pose; chain 2 from the best of the previous pose and
+        # (tracking_swap_check) its limb pairs swapped and it turned round, each after the posture
+        # search (which also re-finds a limb the last frames lost). On two cores they run side by
+        # side.
+        cands = [prev]
+        if cfg.tracking_velocity_prior > 0 and len(self._history) >= 2:
+            # motion prior: the last frame's motion carried on (damped)
+            velocity = prev - self._history[-2][0]
+            cands.append(self.model.clip(prev + cfg.tracking_velocity_prior * velocity))
+        if cfg.tracking_swap_check and not self.turned_round_problem:
+            cands += [self.swapped(prev, 'arms'), self.swapped(prev, 'legs'),
+                      self.model.turned_round(prev)]
+        refined, res, extra = self.refine_posture(np.stack(cands), self.evaluator)
+        best = int(np.argmin(res))
+        starts = np.stack([prev, refined[best]])
+        annealer = self._annealer(anneal_cfg)
+        T0 = cfg.tracking_start_temperature
+        if T0 is None:
+            T0, n = annealer.auto_start_temperature(prev)
+            extra += n
+            T0 *= cfg.tracking_temperature_factor
+        runs, runs_trial = self._run_chains(starts, anneal_cfg, T0, annealer)
+        result = min(runs, key=lambda r: r.residual)
+        start = prev
+        extra += sum(r.evaluations for r in runs + runs_trial) - result.evaluations
+        computed_extra = (
+            sum(r.computed_evaluations for r in runs + runs_trial) - result.computed_evaluations
+        )
+        why = self._failure(result.pose, result.residual, silhouettes)
+        self._since_search += 1
+        if why:
+            self._since_search = 0
+            fresh, f_start, f_extra, f_computed = self._search(silhouettes)
+            self.recoveries += 1
+            extra += fresh.evaluations + f_extra
+            computed_extra += fresh.computed_evaluations + f_computed
+            won = fresh.residual < result.residual
+            self.last_recovery = f'{why}; fresh search {"won" if won else "lost"}'
+            if won:
+                self.recovered += 1
+                extra += result.evaluations - fresh.evaluations
+                computed_extra += result.computed_evaluations - fresh.computed_evaluations
+                result, start = fresh, f_start
+        return result, start, extra, computed_extra
 
     def _turned_round(
         self, winner: AnnealResult, annealer: Annealer, anneal_cfg: AnnealConfig, seed: int

@@ -196,33 +196,56 @@ class Resume:
         shutil.rmtree(self.old, ignore_errors=True)
 
 
-def open_csv(path: Path, model, resume):
-    cols = csv_columns(model)
-    kept = []
-    if resume is not None and path.exists():
-        with path.open(newline='') as fh:
-            rows = list(csv.reader(fh))
-        if rows and rows[0] == cols:
-            kept = [
-                r
-                for r in rows[1:]
-                if len(r) == len(cols) and r[1].isdigit() and int(r[1]) in resume.estimated
-            ]
-        else:
-            print(
-                f'{PROG}: warning: {path} has other columns; its old rows are dropped',
-                file=sys.stderr,
-            )
-        if len(kept) < len(resume.estimated):
-            print(
-                f'{PROG}: warning: {path} lacks {len(resume.estimated) - len(kept)} of the frames '
-                'already in '
-                'the bag (they are not estimated again)',
-                file=sys.stderr,
-            )
-    fh = path.open('w', newline='')
-    w = csv.writer(fh)
-    w.writerow(cols)
-    w.writerows(kept)
-    fh.flush()
-    return fh, w
+def write_atomically(path: Path, text: str) -> None:
+    """Write ``text`` to a temporary name beside ``path``, then move it into place."""
+    tmp = path.with_name(path.name + '.partial')
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+class CsvOutput:
+    """
+    The ``--csv`` rows, written under a temporary name and moved into place when closed.
+
+    A run that is killed leaves ``<name>.partial``, which ``--resume`` reads its rows back from.
+    """
+
+    def __init__(self, path: Path, model, resume):
+        self.path = path
+        self.tmp = path.with_name(path.name + '.partial')
+        cols = csv_columns(model)
+        kept = []
+        old = self.path if self.path.exists() else self.tmp
+        if resume is not None and old.exists():
+            with old.open(newline='') as fh:
+                rows = list(csv.reader(fh))
+            if rows and rows[0] == cols:
+                kept = [
+                    r
+                    for r in rows[1:]
+                    if len(r) == len(cols) and r[1].isdigit() and int(r[1]) in resume.estimated
+                ]
+            else:
+                print(
+                    f'{PROG}: warning: {old} has other columns; its old rows are dropped',
+                    file=sys.stderr,
+                )
+            if len(kept) < len(resume.estimated):
+                print(
+                    f'{PROG}: warning: {old} lacks {len(resume.estimated) - len(kept)} of the '
+                    'frames already in the bag (they are not estimated again)',
+                    file=sys.stderr,
+                )
+        self._fh = self.tmp.open('w', newline='')
+        self._writer = csv.writer(self._fh)
+        self._writer.writerow(cols)
+        self._writer.writerows(kept)
+        self._fh.flush()
+
+    def write(self, r: FrameResult) -> None:
+        self._writer.writerow(csv_row(r))
+        self._fh.flush()
+
+    def close(self) -> None:
+        self._fh.close()
+        os.replace(self.tmp, self.path)

@@ -76,7 +76,13 @@ import sys
 import time
 
 import numpy as np
-from silpose_ros.offline.output import csv_row, open_csv, output_topics, Resume, write_frame
+from silpose_ros.offline.output import (
+    CsvOutput,
+    output_topics,
+    Resume,
+    write_atomically,
+    write_frame,
+)
 from silpose_ros.offline.processor import (
     decode_item,
     FrameResult,
@@ -99,6 +105,14 @@ from silpose_ros.offline.settings import (
 
 
 FLUSH_INTERVAL_S = 1.0
+# Exit codes: 0 only when at least one set was estimated and nothing failed. 1 is a refusal or an
+# error before any set was processed (a bad option, input or output), 2 argparse's usage error.
+EXIT_CODES = {
+    'ok': 0,
+    'nothing_estimated': 3,
+    'finished_with_errors': 4,
+    'interrupted': 130,
+}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -254,6 +268,34 @@ class _SignalGuard:
             raise KeyboardInterrupt(name)
 
 
+def check_side_outputs(args, inp: Path, out: Path) -> None:
+    """
+    Refuse a --csv or --json file inside INPUT or OUTPUT, or one that would replace a file.
+
+    An existing file is replaced only with --overwrite, or with --resume (which continues it).
+    """
+    from silpose_ros.bag import overlaps_input
+
+    for option, value in (('--csv', args.csv), ('--json', args.json)):
+        if not value:
+            continue
+        path = Path(value).resolve()
+        if overlaps_input(path, inp.resolve()):
+            raise ProcessBagError(
+                f'refusing to write {option} {value}: it lies in the input {inp}'
+            )
+        if path == out.resolve() or out.resolve() in path.parents:
+            raise ProcessBagError(
+                f'refusing to write {option} {value} inside the output bag {out}; put it beside it'
+            )
+        if path.is_dir():
+            raise ProcessBagError(f'{option} {value} is a directory; give a file name')
+        if path.exists() and not (args.overwrite or args.resume):
+            raise ProcessBagError(
+                f'{option} {value} exists already; pass --overwrite to replace it'
+            )
+
+
 def check_output_location(inp: Path, out: Path) -> None:
     """
     Refuse, before any work, an OUTPUT that is, holds or lies inside INPUT.
@@ -300,6 +342,7 @@ def _run(args, guard) -> int:
     if args.overwrite and args.resume:
         raise ProcessBagError('--overwrite and --resume exclude each other')
     check_output_location(inp, out)
+    check_side_outputs(args, inp, out)
     if out.exists() and not (args.overwrite or args.resume):
         raise ProcessBagError(
             f'{out} exists already; pass --overwrite to replace it or --resume to continue it'
@@ -478,8 +521,7 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
                 counts['estimated'] += 1
                 residuals.append(r.residual)
                 if csv_file is not None:
-                    csv_file[1].writerow(csv_row(r))
-                    csv_file[0].flush()
+                    csv_file.write(r)
             else:
                 counts[r.status] += 1
                 examples.setdefault(r.status, f'set stamped {r.stamp_ns}: {r.detail}')
@@ -511,7 +553,7 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
                 resume.copy_into(writer)
             writer.flush()
             if args.csv:
-                csv_file = open_csv(Path(args.csv), model, resume)
+                csv_file = CsvOutput(Path(args.csv), model, resume)
         if jobs == 1:
             proc = SetProcessor(spec)
             for task in tasks():
@@ -526,7 +568,7 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
         guard.closing = True
         writer.close()
         if csv_file is not None:
-            csv_file[0].close()
+            csv_file.close()
         if resume:
             resume.swap()
         guard.closing = False
@@ -561,10 +603,8 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
     )
     _print_summary(summary)
     if args.json:
-        Path(args.json).write_text(json.dumps(summary, indent=2, default=str) + '\n')
-    if state['interrupted']:
-        return 130
-    return 1 if state['error'] else 0
+        write_atomically(Path(args.json), json.dumps(summary, indent=2, default=str) + '\n')
+    return summary['exit_code']
 
 
 def _summary(
@@ -597,11 +637,20 @@ def _summary(
         if len(emitted) > 2 and emitted[-1] > emitted[0]
         else None
     )
+    if state['interrupted']:
+        status = 'interrupted'
+    elif state['error'] or counts['error']:
+        status = 'finished_with_errors'
+    elif not est:
+        status = 'nothing_estimated'
+    else:
+        status = 'ok'
     return {
         'input': str(bag.path),
         'output': str(out),
         'storage': storage,
-        'status': 'interrupted' if state['interrupted'] else ('error' if state['error'] else 'ok'),
+        'status': status,
+        'exit_code': EXIT_CODES[status],
         'error': state['error'],
         'interrupted_by': state['interrupted'],
         'mode': settings.mode,
@@ -645,7 +694,7 @@ def _summary(
 
 def _print_summary(s: dict) -> None:
     lines = [
-        f'{PROG}: {s["status"]}'
+        f'{PROG}: {s["status"].replace("_", " ")} (exit code {s["exit_code"]})'
         + (f' ({s["error"]})' if s['error'] else '')
         + (
             f' by {s["interrupted_by"]}; the output holds every frame finished so far'

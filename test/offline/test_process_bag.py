@@ -256,6 +256,85 @@ def test_refuses_to_overwrite(bags, tmp_path, capsys):
     assert pb.main([str(bags['mcap-jpeg']), str(bags['mcap-jpeg']), '--overwrite']) == 1
 
 
+def test_side_outputs_never_replace_the_input_or_a_file(bags, tmp_path, capsys):
+    """--json and --csv pointed at the input's storage file, into the output bag or over a file."""
+    src = bags['sqlite3-raw']
+    db3 = next(src.glob('*.db3'))
+    before = db3.read_bytes()
+    params = str(_params(tmp_path))
+    for option in ('--json', '--csv'):
+        assert pb.main([str(src), str(tmp_path / 'o1'), option, str(db3), '--params', params]) == 1
+        assert 'lies in the input' in capsys.readouterr().err
+    assert db3.read_bytes() == before
+    assert (
+        pb.main(
+            [
+                str(src),
+                str(tmp_path / 'o2'),
+                '--json',
+                str(tmp_path / 'o2' / 's.json'),
+                '--params',
+                params,
+            ]
+        )
+        == 1
+    )
+    assert 'inside the output bag' in capsys.readouterr().err
+    mine = tmp_path / 'mine.csv'
+    mine.write_text('keep me')
+    assert pb.main([str(src), str(tmp_path / 'o3'), '--csv', str(mine), '--params', params]) == 1
+    assert '--overwrite' in capsys.readouterr().err and mine.read_text() == 'keep me'
+    assert not (tmp_path / 'o1').exists() and not (tmp_path / 'o3').exists()
+    # with --overwrite it is replaced, through a temporary name that is gone afterwards
+    args = [str(src), str(tmp_path / 'o4'), '--csv', str(mine), '--json', str(tmp_path / 's.json')]
+    assert pb.main([*args, '--params', params, '--overwrite', '--quiet']) == 0
+    assert mine.read_text().startswith('stamp,stamp_ns')
+    assert json.loads((tmp_path / 's.json').read_text())['exit_code'] == 0
+    assert not list(tmp_path.glob('*.partial'))
+
+
+def test_nothing_estimated_and_failed_sets_have_exit_codes_of_their_own(
+    bags, world, tmp_path, capsys, monkeypatch
+):
+    """Exit 0 only when a set was estimated and nothing failed; the summary carries the code."""
+    from silpose_ros.core.estimator import PoseEstimator
+
+    src = str(bags['sqlite3-raw'])
+    params = str(_params(tmp_path))
+    # every set fails: nothing estimated and errors -> 'finished with errors'
+    monkeypatch.setattr(PoseEstimator, 'estimate', lambda *a, **k: 1 / 0)
+    js = tmp_path / 'a.json'
+    assert (
+        pb.main([src, str(tmp_path / 'a'), '--params', params, '--json', str(js), '--quiet']) == 4
+    )
+    s = json.loads(js.read_text())
+    assert s['status'] == 'finished_with_errors' and s['exit_code'] == 4
+    assert s['sets_estimated'] == 0 and 'ZeroDivisionError' in s['skip_examples']['error']
+    monkeypatch.undo()
+    # a recording of the empty room only: nothing estimated, nothing failed -> a code of its own
+    empty = bag_fixtures.write_camera_bag(
+        tmp_path / 'empty_in', _render(world, []), storage='sqlite3'
+    )
+    js = tmp_path / 'b.json'
+    rc = pb.main(
+        [
+            str(empty),
+            str(tmp_path / 'b'),
+            '--params',
+            params,
+            '--background-sets',
+            '2',
+            '--json',
+            str(js),
+            '--quiet',
+        ]
+    )
+    s = json.loads(js.read_text())
+    assert rc == 3 and s['status'] == 'nothing_estimated' and s['exit_code'] == 3
+    assert s['sets_skipped'] == {'no_silhouette': N_EMPTY - 2}
+    assert 'nothing estimated (exit code 3)' in capsys.readouterr().out
+
+
 def test_output_beside_a_bare_storage_file(bags, tmp_path):
     # a bare .mcap protects itself and the folders holding it, not the files beside it
     bare = tmp_path / 'run.mcap'
@@ -321,7 +400,8 @@ def test_damage_inside_the_input_keeps_what_was_good(bags, tmp_path, capsys):
         [str(tmp_path / 'in' / 'in.db3'), str(out), '--params', str(_params(tmp_path)), '--quiet']
     )
     text = capsys.readouterr()
-    assert rc == 1 and 'corrupt' in text.out + text.err
+    # finished with errors: a code of its own, and the summary says so
+    assert rc == 4 and 'corrupt' in text.out + text.err and 'finished with errors' in text.out
     with b.open_reader(out) as r:
         assert r.warnings == []
         assert 1 <= r.topics['/joint_states'].count < 3

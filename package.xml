@@ -25,9 +25,17 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- Not in rosdep's keys for every platform; installed with pip: moderngl, numba, rosbags. -->
+  <exec_depend>python3-numba</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-ruamel.yaml</exec_depend>
+  <exec_depend>python3-rosbags-pip</exec_depend>
+  <!-- No rosdep key exists for these; install them with pip (.ci/requirements.txt has the versions tested):
+       moderngl and glcontext (headless OpenGL rendering), mcap (checking MCAP bags). -->
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>ament_flake8</test_depend>
+  <test_depend>ament_pep257</test_depend>
+  <test_depend>ament_copyright</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -18,7 +18,7 @@
 #   [x, y, z, radius] for each end.
 # keypoints: the 12 points of the paper's positional residual, each a point in a link frame.
 # shape: the body's dimensions that `silpose fit-body` may change (silpose_ros/core/body_fit.py):
-#   height    the body height, m (`body_height` sets it at run time; default nominal_height)
+#   height    the body height, m (default nominal_height; `body_height` > 0 overrides it at run time)
 #   the rest  factors on the geometry above (value 1 = as given), within `bounds` (default
 #             [0.75, 1.25]): a segment length stretches its link frame along `axis` over `span`
 #             (nominal coordinates [start, end]): points inside the span scale from `start`,

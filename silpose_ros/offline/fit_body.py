@@ -156,7 +156,8 @@ def write_body(result, path: Path, inp) -> tuple[Path, Path]:
     shape = ', '.join(f'{k} {v:.3f}' for k, v in result.shape.items())
     comment = (f'Fitted by silpose fit-body on {inp} ({len(result.used)} sets): summed residual '
                f'{result.start_residual:.4f} -> {result.residual:.4f}.\nShape: {shape}.\n'
-               f'Use with avatar_file: {path} and body_height: {result.model.height:.3f}.')
+               f'Use with avatar_file: {path} and body_height: 0 (the height '
+               f'{result.model.height:.3f} m above).')
     result.model.save(path, comment=comment)
     urdf = path.with_suffix('.urdf')
     urdf.write_text(result.model.to_urdf())
@@ -211,6 +212,6 @@ def _run(args) -> int:
           f'({result.seconds:.1f} s fit, {time.monotonic() - t0:.1f} s in all)')
     if result.at_bounds:
         print(f'{PROG}: warning: at their bounds: {", ".join(result.at_bounds)}', file=sys.stderr)
-    print(f'wrote {yaml_path} and {urdf} (height {result.model.height:.3f} m; set body_height '
-          'to it when you use the file)')
+    print(f'wrote {yaml_path} and {urdf} (height {result.model.height:.3f} m, used as it is with '
+          'body_height 0, the default)')
     return 0

@@ -73,7 +73,8 @@ class Settings:
     workers = property(lambda self: self.sync['workers'])
     background_scale = property(lambda self: self.sync['background_scale'])
     avatar_file = property(lambda self: self.est['avatar_file'] or None)
-    body_height = property(lambda self: self.est['body_height'])
+    # 0: the avatar file's own height (None for AvatarModel.load)
+    body_height = property(lambda self: self.est['body_height'] or None)
     world_frame = property(lambda self: self.est['world_frame'])
     mode = property(lambda self: self.est['mode'])
 

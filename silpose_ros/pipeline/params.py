@@ -203,9 +203,11 @@ PARAMETERS: tuple[Param, ...] = (
         'body_height',
         _E,
         float,
-        1.75,
-        'body height of the person, m (scales the avatar)',
-        (1.0, 2.5),
+        0.0,
+        "body height of the person, m (scales the avatar); 0 = the avatar file's own height "
+        '(1.75 for the built-in avatar, the fitted height for a file from silpose fit-body); '
+        'else 1.0 .. 2.5',
+        rule='body_height',
         group=_G_IO,
     ),
     _p(
@@ -894,6 +896,13 @@ def _rule_nonempty(value):
         raise ValueError('must not be empty')
 
 
+def _rule_body_height(value):
+    if value != 0 and not 1.0 <= value <= 2.5:
+        raise ValueError(
+            f"{value!r} must be 0 (the avatar file's own height) or within 1.0 .. 2.5 m"
+        )
+
+
 def _rule_cameras(value):
     if not value or len(set(value)) != len(value):
         raise ValueError(f'must be distinct camera names, got {list(value)}')
@@ -904,6 +913,7 @@ _RULES = {
     'pattern': _rule_pattern,
     'nonempty': _rule_nonempty,
     'cameras': _rule_cameras,
+    'body_height': _rule_body_height,
 }
 
 

@@ -214,7 +214,7 @@ class EstimatorNode(ThrottledWarnings, Node):
         values = parameters.declare_all(self, NODE_NAME, {'rig_file': rig_file, 'cameras': names})
         try:
             self._model = AvatarModel.load(
-                values['avatar_file'] or None, height=values['body_height']
+                values['avatar_file'] or None, height=values['body_height'] or None
             )
         except AvatarError as exc:
             raise ParameterError(f"parameter 'avatar_file': {exc}") from None

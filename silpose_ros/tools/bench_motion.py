@@ -134,7 +134,7 @@ def add_arguments(parser):
                    help='avatar file for the estimator (default: the built-in)')
     g.add_argument('--avatar-height', default=None,
                    help="body height of the avatar, m, or 'truth' for each body's stature "
-                        "(default: the avatar file's nominal height)")
+                        "(default: the parameter body_height; 0: the avatar file's own height)")
     g.add_argument('--silhouettes', choices=('background', 'exact'), default='background',
                    help='cut by the background model from colour images (default), or the exact '
                         'rendered masks (no segmentation error)')
@@ -302,7 +302,9 @@ def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None
             from silpose_ros.sim.body_mesh import BodyMesh
             mesh = BodyMesh(body)
             scene.use_body(mesh)
-            height = body.stature if avatar_height == 'truth' else avatar_height
+            # --avatar-height, else the parameter body_height; 0 or None: the file's own height
+            height = est_values['body_height'] if avatar_height is None else avatar_height
+            height = body.stature if height == 'truth' else (height or None)
             model = AvatarModel.load(avatar_file, height=height)
             seg_avatar = anatomy.avatar_segments(model)
             seg_truth = body.segments()

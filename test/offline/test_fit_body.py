@@ -75,6 +75,27 @@ def test_fit_body_writes_an_avatar_file_and_its_urdf(person, rig, tmp_path, caps
     assert rc == 1 and 'exists already' in capsys.readouterr().err
 
 
+def test_body_height_zero_takes_the_fitted_files_height(tmp_path):
+    import argparse
+
+    from silpose_ros.offline.fit_body import add_arguments
+    from silpose_ros.offline.settings import resolve_settings
+
+    assert AvatarModel.load().height == 1.75  # the shipped avatar: the model of before
+    path = AvatarModel.load().with_shape(thigh=1.1, height=1.83).save(tmp_path / 'person.yaml')
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    for extra, height in (('', 1.83), ('    body_height: 1.6\n', 1.6)):
+        p = tmp_path / 'p.yaml'
+        p.write_text('estimator:\n  ros__parameters:\n'
+                     f'    avatar_file: "{path}"\n' + extra)
+        settings, _ = resolve_settings(parser.parse_args(['in', '-o', 'x.yaml', '--params',
+                                                          str(p)]))
+        model = AvatarModel.load(settings.avatar_file, height=settings.body_height)
+        assert model.height == pytest.approx(height)
+        assert model.shape['thigh'] == pytest.approx(1.1)
+
+
 def test_a_recording_too_short_is_refused(person, rig, tmp_path, capsys):
     truth, poses = person
     bag = _bag(tmp_path / 'short', rig, truth, poses[:2])

@@ -148,6 +148,15 @@ def test_zero_means_automatic_in_one_place():
     )
 
 
+def test_body_height_zero_is_the_avatar_files_own_height():
+    est = P.for_node(P.ESTIMATOR)
+    assert est['body_height'].default == 0.0
+    assert P.check(est['body_height'], 0.0) == '' and P.check(est['body_height'], 1.83) == ''
+    for bad in (0.5, 4.0, -1.0):
+        assert "'body_height'" in P.check(est['body_height'], bad)
+        assert '1.0 .. 2.5' in P.check(est['body_height'], bad)
+
+
 def test_unknown_keys_are_named_with_the_closest_parameter():
     assert P.unknown_keys(
         P.ESTIMATOR,

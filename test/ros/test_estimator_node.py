@@ -433,6 +433,22 @@ def test_bad_start_up_values_fail_clearly(ros, override, words):
 CONFIGS = ['estimator.yaml', 'preset_fast.yaml', 'preset_balanced.yaml', 'preset_accurate.yaml']
 
 
+def test_body_height_zero_takes_the_avatar_files_height(ros, tmp_path):
+    from silpose_ros.core.avatar import AvatarModel
+    from silpose_ros.ros.estimator_node import EstimatorNode
+
+    ctx, _ = ros
+    path = AvatarModel.load().with_shape(shin=1.1, height=1.83).save(tmp_path / 'person.yaml')
+    for extra, height in (([], 1.83), ([Parameter('body_height', value=1.6)], 1.6)):
+        node = EstimatorNode(context=ctx, namespace='/fitted', parameter_overrides=[
+            Parameter('avatar_file', value=str(path)), *extra])
+        try:
+            assert node._model.height == pytest.approx(height)
+            assert node._model.shape['shin'] == pytest.approx(1.1)
+        finally:
+            node.destroy_node()
+
+
 @pytest.mark.parametrize('name', CONFIGS)
 def test_parameter_files_load_into_the_nodes(name):
     from silpose_ros.ros.camera_sync_node import CameraSyncNode

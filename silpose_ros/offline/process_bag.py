@@ -76,6 +76,7 @@ import sys
 import time
 
 import numpy as np
+from silpose_ros.offline.fit_body import DEFAULT_SETS as DEFAULT_FIT_SETS
 from silpose_ros.offline.output import (
     CsvOutput,
     output_topics,
@@ -209,6 +210,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action='store_true',
         help='continue an interrupted OUTPUT: keep its complete frames, compute the rest',
     )
+    fit = parser.add_argument_group('body fit (silpose fit-body, first)')
+    fit.add_argument(
+        '--fit-body',
+        action='store_true',
+        help="fit the avatar's shape on the recording first (as silpose fit-body does), estimate "
+        'every set with the fitted body and write it beside OUTPUT as OUTPUT.avatar.yaml and '
+        'OUTPUT.avatar.urdf',
+    )
+    fit.add_argument(
+        '--fit-sets',
+        type=int,
+        default=None,
+        metavar='N',
+        help=f'fit on N sets spread over the recording (default {DEFAULT_FIT_SETS})',
+    )
+    fit.add_argument(
+        '--fit-rounds',
+        type=int,
+        default=3,
+        metavar='N',
+        help='shape update + pose refinement rounds of the fit (default 3)',
+    )
     parser.add_argument(
         '--log-every',
         type=int,
@@ -296,6 +319,38 @@ def check_side_outputs(args, inp: Path, out: Path) -> None:
             )
 
 
+def fitted_body_path(out: Path) -> Path:
+    """Return where ``--fit-body`` writes the fitted avatar: OUTPUT.avatar.yaml beside OUTPUT."""
+    return out.with_name(out.name + '.avatar.yaml')
+
+
+def check_fit_outputs(args, inp: Path, out: Path) -> None:
+    """
+    Refuse, before any work, a fitted avatar file that would land in INPUT or replace a file.
+
+    --overwrite replaces it; with --resume an existing one is reused (the resumed frames were
+    estimated with it).
+    """
+    from silpose_ros.bag import overlaps_input
+
+    if not args.fit_body:
+        if args.fit_sets is not None:
+            raise ProcessBagError('--fit-sets needs --fit-body')
+        return
+    if args.fit_sets is not None and args.fit_sets < 5:
+        raise ProcessBagError(f'--fit-sets must be >= 5, got {args.fit_sets}')
+    yaml_path = fitted_body_path(out)
+    for path in (yaml_path, yaml_path.with_suffix('.urdf')):
+        if overlaps_input(path.resolve(), inp.resolve()):
+            raise ProcessBagError(f'refusing to write {path}: it lies in the input {inp}')
+        if path.is_dir():
+            raise ProcessBagError(f'{path} is a directory; the fitted avatar goes there')
+        if path.exists() and not (args.overwrite or args.resume):
+            raise ProcessBagError(
+                f'{path} exists already (a fitted avatar); pass --overwrite to replace it'
+            )
+
+
 def check_output_location(inp: Path, out: Path) -> None:
     """
     Refuse, before any work, an OUTPUT that is, holds or lies inside INPUT.
@@ -343,6 +398,7 @@ def _run(args, guard) -> int:
         raise ProcessBagError('--overwrite and --resume exclude each other')
     check_output_location(inp, out)
     check_side_outputs(args, inp, out)
+    check_fit_outputs(args, inp, out)
     if out.exists() and not (args.overwrite or args.resume):
         raise ProcessBagError(
             f'{out} exists already; pass --overwrite to replace it or --resume to continue it'
@@ -484,6 +540,10 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
     bg_seconds = time.monotonic() - t_bg
     print(f'{PROG}: background {bg_note} ({bg_seconds:.1f} s)', file=sys.stderr)
     spec.backgrounds = models
+    body_fit = None
+    if args.fit_body:
+        model, body_fit = _fit_body(args, settings, bag, rig, model, models, bg_stamps, inp, out)
+        spec.avatar_file, spec.body_height = body_fit['avatar_file'], None
 
     topics = output_topics(rig, settings, args.silhouettes, args.residual_images)
     resume, storage, writer = _open_output(args, topics, inp, out, bag)
@@ -601,10 +661,52 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
         topics,
         [t - t_main for t in emitted],
     )
+    if body_fit is not None:
+        summary['body_fit'] = body_fit
     _print_summary(summary)
     if args.json:
         write_atomically(Path(args.json), json.dumps(summary, indent=2, default=str) + '\n')
     return summary['exit_code']
+
+
+def _fit_body(args, settings, bag, rig, model, backgrounds, bg_stamps, inp: Path, out: Path):
+    """
+    Fit the body on the recording (``silpose fit-body``'s fit), write it beside OUTPUT.
+
+    Return (the fitted model, what the summary says of the fit). With --resume an avatar file
+    written by the interrupted run is reused, so every frame of OUTPUT has the same body.
+    """
+    from silpose_ros.core.avatar import AvatarError, AvatarModel
+    from silpose_ros.offline.fit_body import fit_from_bag, write_body
+
+    path = fitted_body_path(out)
+    if args.resume and path.exists():
+        try:
+            fitted = AvatarModel.load(path)
+        except AvatarError as exc:
+            raise ProcessBagError(f'--resume: the fitted avatar {path}: {exc}') from None
+        print(f'{PROG}: resuming with the body fitted before, {path} (height '
+              f'{fitted.height:.3f} m)', file=sys.stderr)
+        return fitted, {'avatar_file': str(path), 'reused': True, 'height_m': fitted.height,
+                        'shape': fitted.shape}
+    t0 = time.monotonic()
+    result = fit_from_bag(
+        settings, bag, rig, model, backgrounds, bg_stamps, args.fit_sets, None, args.fit_rounds,
+        say=lambda t: print(t, file=sys.stderr) if not args.quiet else None,
+    )
+    yaml_path, urdf = write_body(result, path, inp)
+    shape = ', '.join(f'{k} {v:.3f}' for k, v in result.shape.items())
+    print(f'{PROG}: fitted body on {len(result.used)} sets ({time.monotonic() - t0:.1f} s): '
+          f'summed residual {result.start_residual:.4f} -> {result.residual:.4f}; {shape}; wrote '
+          f'{yaml_path} and {urdf}', file=sys.stderr)
+    if result.at_bounds:
+        print(f'{PROG}: warning: at their bounds: {", ".join(result.at_bounds)}', file=sys.stderr)
+    return result.model, {
+        'avatar_file': str(yaml_path), 'urdf': str(urdf), 'reused': False,
+        'sets': len(result.used), 'height_m': result.model.height, 'shape': result.shape,
+        'start_residual': result.start_residual, 'residual': result.residual,
+        'at_bounds': list(result.at_bounds), 'seconds': result.seconds,
+    }
 
 
 def _summary(
@@ -703,6 +805,9 @@ def _print_summary(s: dict) -> None:
         ),
         f'  input     {s["input"]}',
         f'  output    {s["output"]} ({s["storage"]})',
+        *([f'  body      {s["body_fit"]["avatar_file"]} (height {s["body_fit"]["height_m"]:.3f} m'
+           + (', fitted before)' if s['body_fit']['reused'] else ', fitted on the recording)')]
+          if s.get('body_fit') else []),
         f'  images    read {sum(s["images_read"].values())}, undecodable '
         f'{sum(s["images_undecodable"].values())}, wrong size '
         f'{sum(s["images_wrong_size"].values())}, '

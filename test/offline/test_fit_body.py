@@ -15,6 +15,7 @@
 """``silpose fit-body`` on small camera bags: the fitted avatar file and URDF, and bad input."""
 
 import json
+import shutil
 
 import bag_fixtures
 import numpy as np
@@ -94,6 +95,48 @@ def test_body_height_zero_takes_the_fitted_files_height(tmp_path):
         model = AvatarModel.load(settings.avatar_file, height=settings.body_height)
         assert model.height == pytest.approx(height)
         assert model.shape['thigh'] == pytest.approx(1.1)
+
+
+def test_process_bag_fit_body_estimates_with_the_fitted_body(person, rig, tmp_path, capsys):
+    truth, poses = person
+    bag = _bag(tmp_path / 'in', rig, truth, poses)
+    out, js = tmp_path / 'out', tmp_path / 's.json'
+    args = ['process-bag', str(bag), str(out), '--params', str(_params(tmp_path)), '--fit-body',
+            '--fit-sets', '6', '--fit-rounds', '1', '--json', str(js), '--csv',
+            str(tmp_path / 'o.csv')]
+    rc = main(args)
+    text = capsys.readouterr()
+    assert rc == 0, text.err
+    assert 'fitted body on 6 sets' in text.err and 'round 1' in text.err
+    summary = json.loads(js.read_text())
+    fit = summary['body_fit']
+    assert summary['sets_estimated'] == 6 and fit['sets'] == 6 and not fit['reused']
+    assert fit['residual'] < fit['start_residual']
+    yaml_path = tmp_path / 'out.avatar.yaml'
+    assert fit['avatar_file'] == str(yaml_path)
+    assert fit['urdf'] == str(tmp_path / 'out.avatar.urdf')
+    fitted = AvatarModel.load(yaml_path)
+    assert fitted.shape == pytest.approx(fit['shape'])
+    assert fitted.shape != pytest.approx(AvatarModel.load().shape)  # not the default body
+    assert (tmp_path / 'out.avatar.urdf').read_text().split('\n', 2)[2] == \
+        fitted.to_urdf().split('\n', 2)[2]
+    # The keypoints written are the fitted body's: its forward kinematics of the written joints.
+    header, row = (tmp_path / 'o.csv').read_text().splitlines()[:2]
+    cols, vals = header.split(','), row.split(',')
+    q = np.array([float(vals[cols.index(n)]) for n in fitted.joint_names])
+    kp = fitted.forward(q).keypoints[0]
+    name = fitted.keypoint_names[0]
+    got = [float(vals[cols.index(f'{name}_{a}')]) for a in 'xyz']
+    assert np.allclose(got, kp[0], atol=1e-4)
+    # The fitted avatar is not replaced without --overwrite.
+    yaml_path.rename(tmp_path / 'kept.yaml')
+    shutil.rmtree(out)
+    rc = main(['process-bag', str(bag), str(out), '--params', str(_params(tmp_path)),
+               '--fit-body'])
+    assert rc == 1 and 'out.avatar.urdf exists already' in capsys.readouterr().err
+    assert not out.exists()
+    rc = main(['process-bag', str(bag), str(tmp_path / 'o2'), '--fit-sets', '6'])
+    assert rc == 1 and '--fit-sets needs --fit-body' in capsys.readouterr().err
 
 
 def test_a_recording_too_short_is_refused(person, rig, tmp_path, capsys):

@@ -33,6 +33,9 @@ camera_sync:
     # --- kernel density background model (Elgammal et al. 2000), see silpose_ros/core/background.py
     # synchronised sets to learn the background from (~/capture_background, learn_background_on_start); 2 .. 1000
     background_frames: 20
+    # learn a captured background even when the scene does not look empty (motion between the frames, or a
+    #   difference from the background in use); for the rare studio that needs it
+    background_force: false
     # capture the background from the first sets after start (the scene must be empty)
     learn_background_on_start: false
     # load backgrounds at start: <dir>/<camera>/*.png|jpg, <dir>/<camera>.npz, or one .npz with an array per camera

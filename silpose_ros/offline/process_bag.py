@@ -164,6 +164,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="load backgrounds (camera_sync's background_dir "
         'layouts: DIR/<camera>/*.png, DIR/<camera>.npz, or one .npz)',
     )
+    parser.add_argument(
+        '--force-background',
+        action='store_true',
+        help='learn the background sets even when they do not look like an empty scene (motion '
+        'between the frames); without it such sets are refused with the reason',
+    )
     est = parser.add_argument_group('estimation (override the parameter files)')
     est.add_argument(
         '--mode',

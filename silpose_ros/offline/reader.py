@@ -229,4 +229,11 @@ def _learn(settings, bag, ctopics, rig, processor_for_decode, stage):
     note = f'learnt from {len(used)} sets ({what})' + (
         f'; {skipped} unusable sets skipped' if skipped else ''
     )
+    reason = '' if settings.force_background else stage.not_empty_reason(frames)
+    if reason:
+        raise ProcessBagError(
+            f'the background sets ({what}) do not show an empty scene: {reason}. Choose sets '
+            'of the empty room (--background-sets N, --background-range START:END or '
+            '--background-dir), or pass --force-background to learn them anyway'
+        )
     return stage.learn(frames, note), used, note

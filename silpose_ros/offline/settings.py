@@ -64,6 +64,7 @@ class Settings:
     background_sets: int = DEFAULT_BACKGROUND_SETS
     background_range: tuple[float, float] | None = None
     background_dir: str | None = None
+    force_background: bool = False
 
     # the nodes' parameters that the run reads, in the schema's types
     image_topic = property(lambda self: self.sync['image_topic'])
@@ -181,6 +182,7 @@ def resolve_settings(args) -> tuple[Settings, list[str]]:
         s.background_dir = args.background_dir
     elif args.background_sets is None and sync['background_dir']:
         s.background_dir = sync['background_dir']
+    s.force_background = bool(getattr(args, 'force_background', False))
     if s.background_sets < 2 and not (s.background_range or s.background_dir):
         raise ProcessBagError(
             f'--background-sets must be >= 2 (bandwidths come from consecutive frames), '

@@ -314,6 +314,17 @@ PARAMETERS: tuple[Param, ...] = (
         group=_G_BG,
     ),
     _p(
+        'background_force',
+        _S,
+        bool,
+        False,
+        'learn a captured background even when the scene does not look empty (motion between the'
+        ' frames, or a difference from the background in use); for the rare studio that needs it',
+        live=True,
+        offline=False,
+        group=_G_BG,
+    ),
+    _p(
         'learn_background_on_start',
         _S,
         bool,

@@ -34,6 +34,7 @@ import numpy as np
 from silpose_ros.core import images
 from silpose_ros.core.background import BackgroundModel, BackgroundParams
 from silpose_ros.core.background_files import load_camera_backgrounds
+from silpose_ros.core.empty_scene import not_empty_reason
 from silpose_ros.core.extractor import SilhouetteExtractor, silhouettes_from_images
 
 
@@ -49,6 +50,7 @@ class SetOutcome:
     silhouettes: list | None
     reason: str = ''  # 'no_background' when there are no silhouettes
     captured: int = 0  # > 0: this set completed a background capture of that many sets
+    refused: str = ''  # why the capture this set completed was refused (the scene was not empty)
 
 
 def header_problem(cam, width: int, height: int, encoding: str) -> tuple[str, str] | None:
@@ -99,6 +101,9 @@ class SilhouetteStage:
         self._lock = threading.Lock()
         self.state = MISSING
         self.source = ''
+        # Learning a background with a person in it spoils the run: a capture is checked first.
+        self.force_background = False
+        self.last_refusal = ''
         self._have_background = False
         self._capture: list[list[np.ndarray]] | None = None
         self._capture_target = 0
@@ -173,6 +178,13 @@ class SilhouetteStage:
             self.source = source
         return models
 
+    def not_empty_reason(self, frames_per_camera) -> str:
+        """Say why these frames would not make a background ('' when the scene looks empty)."""
+        previous = None
+        if self._have_background:
+            previous = [lambda img, ex=ex: ex.process(img) > 0 for ex in self.extractors]
+        return not_empty_reason(frames_per_camera, [c.name for c in self.cameras], previous)
+
     def load(self, path: str) -> None:
         """
         Learn from background files under ``path`` (see :func:`load_camera_backgrounds`).
@@ -225,9 +237,18 @@ class SilhouetteStage:
                 lst.append(np.array(f, copy=True))  # a decoded array may view the message buffer
             if len(capture[0]) >= self._capture_target:
                 first = not self._have_background
-                self.learn(capture, f'captured {len(capture[0])} sets')
                 with self._lock:
                     self._capture = None
+                reason = '' if self.force_background else self.not_empty_reason(capture)
+                if reason:
+                    with self._lock:
+                        self.state = READY if self._have_background else MISSING
+                        self.last_refusal = reason
+                    if not self._have_background:
+                        return SetOutcome(None, 'no_background', refused=reason)
+                    return SetOutcome(self.silhouettes(frames), refused=reason)
+                self.learn(capture, f'captured {len(capture[0])} sets')
+                self.last_refusal = ''
                 captured = len(capture[0])
                 if first:
                     return SetOutcome(None, 'no_background', captured)

@@ -161,6 +161,7 @@ class CameraSyncNode(ThrottledWarnings, Node):
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
 
+        self._stage.force_background = bool(self._values['background_force'])
         if self._learn_on_start:
             self._start_capture()
         self._worker = threading.Thread(
@@ -242,6 +243,7 @@ class CameraSyncNode(ThrottledWarnings, Node):
                 # the stage applies them between sets, so a set never sees half-updated models
                 self._stage.set_params(self._bg_params)
             self._bg_frames = self._values['background_frames']
+            self._stage.force_background = bool(self._values['background_force'])
 
     # ----------------------------------------------------------------------------------- input
     def _on_image(self, i: int, msg: Image) -> None:
@@ -315,6 +317,16 @@ class CameraSyncNode(ThrottledWarnings, Node):
         if out.captured:
             self.get_logger().info(
                 f'background ready: learnt from {out.captured} synchronised sets'
+            )
+        if out.refused:
+            self._health.count('background_refused')
+            kept = 'the old background stays in use' if self._stage.has_background else 'none yet'
+            log_safely(
+                self.get_logger(),
+                'warning',
+                f'background capture refused, the scene is not empty: {out.refused} ({kept}); '
+                'clear the scene and call ~/capture_background again, or set background_force: '
+                'true to learn it anyway',
             )
         if out.silhouettes is None:
             self._health.count(out.reason)
@@ -430,6 +442,8 @@ class CameraSyncNode(ThrottledWarnings, Node):
         c = self.counters()
         stage = self._stage
         values = [('background', c['background'] + (f' ({stage.source})' if stage.source else ''))]
+        if stage.last_refusal:
+            values.append(('last background capture refused', stage.last_refusal))
         progress = stage.capture_progress()
         if progress is not None:
             values.append(('background capture', f'{progress[0]}/{progress[1]} sets'))

@@ -245,6 +245,8 @@ def test_jobs_two_gives_the_same_results(bags, tmp_path):
 
 # -------------------------------------------------------------------------------------------
 # refusals, bad input
+
+
 def test_refuses_to_overwrite(bags, tmp_path, capsys):
     out = tmp_path / 'out'
     out.mkdir()
@@ -483,6 +485,29 @@ def test_bad_messages_are_skipped_and_counted(scene, tmp_path, capsys):
     )  # the other cameras' images of that instant
 
 
+def test_background_sets_with_the_person_in_them_are_refused_unless_forced(bags, tmp_path, capsys):
+    """Two of seven background sets show the person walking in: refused, the output not started."""
+    src, params = str(bags['sqlite3-raw']), str(_params(tmp_path))
+    out = tmp_path / 'out'
+    assert pb.main([src, str(out), '--params', params, '--background-sets', '7', '--quiet']) == 1
+    err = capsys.readouterr().err
+    assert 'do not show an empty scene' in err and 'moves between frames' in err
+    assert '--force-background' in err and not out.exists()
+    rc = pb.main(
+        [
+            src,
+            str(out),
+            '--params',
+            params,
+            '--background-sets',
+            '7',
+            '--force-background',
+            '--quiet',
+        ]
+    )
+    assert rc in (0, 3)  # learnt as asked; the person is then part of the background
+
+
 def test_background_from_files(scene, bags, tmp_path):
     """
     --background-dir (camera_sync's background_dir layouts).
@@ -540,6 +565,8 @@ def test_progress_bar_and_log_lines():
 
 # -------------------------------------------------------------------------------------------
 # parameters
+
+
 def test_parameter_files(tmp_path):
     p = tmp_path / 'p.yaml'
     p.write_text(

@@ -133,6 +133,41 @@ def test_silhouette_stage_captures_then_cuts_the_person():
         stage.close()
 
 
+def test_a_capture_that_is_not_an_empty_scene_is_refused_unless_forced():
+    rig = list(default_rig())[:2]
+    stage = silhouettes.SilhouetteStage(rig, (160, 120), BackgroundParams())
+
+    def walking(k):
+        frames = _frames(rig, False, k)
+        for f in frames:
+            f[160:320, 100 + 60 * k:180 + 60 * k] = (245, 240, 235)
+        return frames
+
+    try:
+        # a person walks through the first capture: refused, still no background
+        stage.start_capture(3)
+        outcomes = [stage.process(walking(k)) for k in range(3)]
+        assert 'moves between frames' in outcomes[-1].refused and not outcomes[-1].captured
+        assert stage.state == silhouettes.MISSING and 'moves' in stage.last_refusal
+        # the empty room is learnt
+        stage.start_capture(3)
+        assert [stage.process(_frames(rig, False, k)).captured for k in range(3)] == [0, 0, 3]
+        # a person standing still in a re-capture differs from the background in use: refused,
+        # and the old background stays in use
+        stage.start_capture(3)
+        outcomes = [stage.process(_frames(rig, True, 10 + k)) for k in range(3)]
+        assert 'differs from the background in use' in outcomes[-1].refused
+        assert stage.state == silhouettes.READY and outcomes[-1].silhouettes is not None
+        assert (outcomes[-1].silhouettes[0] > 0).mean() > 0.01  # the person is still cut out
+        # forced, the same capture is learnt
+        stage.force_background = True
+        stage.start_capture(3)
+        assert [stage.process(_frames(rig, True, 20 + k)).captured for k in range(3)] == [0, 0, 3]
+        assert stage.last_refusal == ''
+    finally:
+        stage.close()
+
+
 # ------------------------------------------------------------------------------------------------
 # estimation
 @pytest.fixture(scope='module')

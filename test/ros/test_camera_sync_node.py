@@ -238,6 +238,25 @@ def test_no_silhouettes_before_a_background(fresh_graph):
     assert all(not v for v in h.sils.values())
 
 
+def test_a_capture_with_a_person_in_view_is_refused_and_the_old_background_kept(fresh_graph):
+    """~/capture_background with someone standing in view differs from the background in use."""
+    node, h = fresh_graph
+    capture_background(node, h)
+    future = h.client.call_async(Trigger.Request())
+    assert wait_for(future.done, timeout=10.0) and future.result().success
+    assert wait_for(
+        lambda: (h.publish_set(person=True), h.log_matching('capture refused', level=Log.WARN))[1],
+        timeout=20.0,
+        period=0.06,
+    )
+    text = h.log_matching('capture refused', level=Log.WARN)[0].msg
+    # the person stepping in moves, and standing there differs from the background in use
+    assert 'differs from the background in use' in text or 'moves between frames' in text
+    assert 'background_force' in text and node._stage.last_refusal in text
+    assert node.background_state == 'ready'
+    h.person_set_until_received()  # the old background still cuts the person out
+
+
 def test_capture_background_then_silhouettes(fresh_graph):
     node, h = fresh_graph
     assert h.client.wait_for_service(timeout_sec=10.0)

@@ -104,6 +104,7 @@ MODES = ('single', 'tracking')
 QUICK = {'clips': ['walk'], 'bodies': ['broad'], 'rigs': ['default'], 'frames': 6}
 DEFAULT_FRAMES = 30
 DEFAULT_RATE = 15.0  # Hz: a clip's frames are taken at about this rate (stride = fps / rate)
+FIT_CLIP, FIT_SETS, FIT_ROUNDS = 'walk', 10, 2  # --fit-body: the first sets of a dev clip
 
 
 def add_arguments(parser):
@@ -141,6 +142,16 @@ def add_arguments(parser):
     g.add_argument('--all-pairs', action='store_true',
                    help='run every chosen clip with every chosen body (default: each body with '
                         'the clips of its own split)')
+    g.add_argument('--fit-body', action='store_true',
+                   help='also fit the body first (silpose_ros.core.body_fit) per body and rig, on '
+                        'the first --fit-sets frames of --fit-clip with the silhouettes of the '
+                        'benchmark, and run every clip with the fitted body too')
+    g.add_argument('--fit-clip', default=FIT_CLIP,
+                   help=f'the clip the fit sees (default {FIT_CLIP}, a development clip)')
+    g.add_argument('--fit-sets', type=int, default=FIT_SETS,
+                   help=f'sets the fit sees, from the start of the clip (default {FIT_SETS})')
+    g.add_argument('--fit-rounds', type=int, default=FIT_ROUNDS,
+                   help=f'shape update + pose refinement rounds (default {FIT_ROUNDS})')
     g.add_argument('--data', metavar='DIR', default=str(DATA_DIR),
                    help='the mocap folder (default ../shared/data/mocap)')
 
@@ -254,11 +265,13 @@ def _stats(errors: np.ndarray) -> dict:
 def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None, resolution=None,
                   param_files=None, overrides=None, avatar_file=None, avatar_height=None,
                   silhouettes='background', data_dir=DATA_DIR, seed=0, all_pairs=False,
-                  progress=None) -> dict:
+                  progress=None, fit=None) -> dict:
     """
     Run the benchmark; return every number (the ``--json`` document less the command line).
 
     A body runs the clips of its own split (and the extra clips), or every clip with ``all_pairs``.
+    ``fit`` (``{'clip', 'sets', 'rounds'}``): also fit each body per rig on the first ``sets``
+    frames of ``clip`` and run every clip with the fitted body as well (rows ``avatar: fitted``).
     """
     files = params.read_param_files(param_files or [])
     preset = {} if param_files else dict(params.PRESETS['balanced'][1])
@@ -272,6 +285,13 @@ def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None
            'avatar_file': avatar_file or 'silpose_ros/data/avatar.yaml', 'estimator': est_values,
            'clips': {}, 'bodies': {}, 'rigs': {}, 'skipped': [], 'results': []}
     windows = {}
+    fit_window = None
+    if fit:
+        out['fits'] = []
+        got, reason = load_clip(CLIPS[fit['clip']], data_dir, max(frames, fit['sets']), stride)
+        if got is None:
+            raise SystemExit(f'silpose bench --motion: the fit clip {fit["clip"]}: {reason}')
+        fit_window = got
     for name in clips:
         clip = CLIPS[name]
         got, reason = load_clip(clip, data_dir, frames, stride)
@@ -306,9 +326,18 @@ def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None
             height = est_values['body_height'] if avatar_height is None else avatar_height
             height = body.stature if height == 'truth' else (height or None)
             model = AvatarModel.load(avatar_file, height=height)
-            seg_avatar = anatomy.avatar_segments(model)
             seg_truth = body.segments()
-            seg_err = {k: 100.0 * (seg_avatar[k] - seg_truth[k]) for k in anatomy.SEGMENTS}
+
+            def seg_error(m):
+                seg = anatomy.avatar_segments(m)
+                return {k: 100.0 * (seg[k] - seg_truth[k]) for k in anatomy.SEGMENTS}
+
+            avatars = [('default', model, seg_error(model))]
+            if fit:
+                fitted = _fit(fit, fit_window, body, body_name, split, rig, rig_name, model,
+                              config, scene, mesh, silhouettes, seg_error, out, progress)
+                if fitted is not None:
+                    avatars.append(('fitted', fitted, seg_error(fitted)))
             for clip_name in todo:
                 info = out['clips'][clip_name]
                 posed = anatomy.retarget(body, windows[clip_name], heading=info['heading'])
@@ -323,7 +352,7 @@ def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None
                     union = sum(int(np.count_nonzero(a | b)) for a, b in zip(sil, exact))
                     ious.append(inter / max(union, 1))
                 t_images = time.perf_counter() - t0
-                for mode in modes:
+                for (avatar, model, seg_err), mode in ((a, m) for a in avatars for m in modes):
                     est = PoseEstimator(rig, model, config)
                     errors, residuals, secs, missed = [], [], [], 0
                     for f, sil in enumerate(sets):
@@ -337,6 +366,7 @@ def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None
                         residuals.append(e.residual)
                         secs.append(e.seconds)
                     row = {'clip': clip_name, 'body': body_name, 'rig': rig_name, 'mode': mode,
+                           'avatar': avatar,
                            'split': split if CLIPS[clip_name].split == split else 'mixed',
                            'frames': len(sets), 'missed': missed,
                            'silhouette_residual': float(np.mean(residuals)) if residuals else None,
@@ -350,6 +380,7 @@ def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None
                     out['results'].append(row)
                     if progress and errors:
                         progress(f'{clip_name:6s} {body_name:12s} {rig_name:7s} {mode:8s} '
+                                 f'{avatar:7s} '
                                  f'{row["mean_cm"]:6.1f} cm mean, {row["median_cm"]:6.1f} median, '
                                  f'{row["max_cm"]:6.1f} max; {row["seconds_per_frame"]:.2f} '
                                  's/frame', False)
@@ -359,14 +390,52 @@ def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None
     return out
 
 
+def _fit(fit, window, body, body_name, split, rig, rig_name, model, config, scene, mesh,
+         silhouettes, seg_error, out, progress):
+    """Fit ``model`` to the body on the fit clip's first sets; return it (None if refused)."""
+    from silpose_ros.core.body_fit import BodyFitConfig, BodyFitError, fit_body
+
+    frames, info = window
+    posed = anatomy.retarget(body, frames, heading=info['heading'])
+    verts = mesh.vertices(posed)[:fit['sets']]
+    sets = [scene.silhouettes(mesh, v, f, silhouettes)[0] for f, v in enumerate(verts)]
+    before = seg_error(model)
+    entry = {'body': body_name, 'split': split, 'rig': rig_name, 'clip': fit['clip'],
+             'sets': len(sets), 'rounds': fit['rounds'],
+             'segment_error_before_cm': before,
+             'segment_error_before_mean_abs_cm': float(np.mean(np.abs(list(before.values()))))}
+    try:
+        result = fit_body(rig, model, sets, config, BodyFitConfig(rounds=fit['rounds']))
+    except BodyFitError as exc:
+        entry['error'] = str(exc)
+        out['fits'].append(entry)
+        if progress:
+            progress(f'fit {body_name} {rig_name}: refused: {exc}', True)
+        return None
+    after = seg_error(result.model)
+    entry.update(seconds=result.seconds, shape=result.shape, height_m=result.model.height,
+                 start_residual=result.start_residual, residual=result.residual,
+                 at_bounds=list(result.at_bounds), segment_error_after_cm=after,
+                 segment_error_after_mean_abs_cm=float(np.mean(np.abs(list(after.values())))))
+    out['fits'].append(entry)
+    if progress:
+        progress(f'fit {body_name:12s} {rig_name:7s}: segments off by '
+                 f'{entry["segment_error_before_mean_abs_cm"]:.1f} -> '
+                 f'{entry["segment_error_after_mean_abs_cm"]:.1f} cm; {result.seconds:.1f} s',
+                 False)
+    return result.model
+
+
 def summarise(results) -> list[dict]:
-    """Return the mean of the per-row means per split and mode (and per split, mode and rig)."""
+    """Return the mean of the per-row means per split, mode and avatar (default or fitted)."""
     out = []
-    keys = sorted({(r['split'], r['mode']) for r in results if r.get('mean_cm') is not None})
-    for split, mode in keys:
+    keys = sorted({(r['split'], r['mode'], r.get('avatar', 'default')) for r in results
+                   if r.get('mean_cm') is not None})
+    for split, mode, avatar in keys:
         rows = [r for r in results
-                if (r['split'], r['mode']) == (split, mode) and r.get('mean_cm') is not None]
-        out.append({'split': split, 'mode': mode, 'rows': len(rows),
+                if (r['split'], r['mode'], r.get('avatar', 'default')) == (split, mode, avatar)
+                and r.get('mean_cm') is not None]
+        out.append({'split': split, 'mode': mode, 'avatar': avatar, 'rows': len(rows),
                     'mean_cm': float(np.mean([r['mean_cm'] for r in rows])),
                     'median_cm': float(np.median([r['median_cm'] for r in rows])),
                     'max_cm': float(np.max([r['max_cm'] for r in rows])),
@@ -376,18 +445,20 @@ def summarise(results) -> list[dict]:
 
 
 def format_table(doc) -> str:
-    """Return the markdown table: clip x body x rig, then mean/median/max cm per mode."""
+    """Return the markdown table: clip x body x rig (x avatar), then mean / median / max cm."""
     modes = doc['modes']
-    head = ['split', 'clip', 'body', 'rig'] + [f'{m} mean / median / max cm' for m in modes] + \
-        ['segments cm', 'sil. IoU']
+    fitted = any(r.get('avatar') == 'fitted' for r in doc['results'])
+    head = ['split', 'clip', 'body', 'rig'] + (['avatar'] if fitted else []) + \
+        [f'{m} mean / median / max cm' for m in modes] + ['segments cm', 'sil. IoU']
     lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
     rows = {}
     for r in doc['results']:
-        rows.setdefault((r['split'], r['clip'], r['body'], r['rig']), {})[r['mode']] = r
+        key = (r['split'], r['clip'], r['body'], r['rig'], r.get('avatar', 'default'))
+        rows.setdefault(key, {})[r['mode']] = r
     order = {DEV: 0, HELD_OUT: 1, EXTRA: 2, 'mixed': 3}
-    for key in sorted(rows, key=lambda k: (order[k[0]], k[1], k[2], k[3])):
+    for key in sorted(rows, key=lambda k: (order[k[0]], k[1], k[2], k[3], k[4] != 'default')):
         by_mode = rows[key]
-        cells = list(key)
+        cells = list(key if fitted else key[:4])
         for m in modes:
             r = by_mode.get(m)
             if r is None or r.get('mean_cm') is None:
@@ -403,10 +474,42 @@ def format_table(doc) -> str:
     return '\n'.join(lines)
 
 
+def format_fit_table(doc) -> str:
+    """
+    Return the markdown table of the body fits: per body and rig, before -> after the fit.
+
+    Segment-length error of the avatar against the body (cm, mean absolute) and the mean keypoint
+    error over the body's clips per mode (cm), the default body against the fitted one.
+    """
+    modes = doc['modes']
+    head = ['split', 'body', 'rig', 'segments cm'] + [f'{m} cm' for m in modes] + ['fit s']
+    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    order = {DEV: 0, HELD_OUT: 1, EXTRA: 2}
+    for f in sorted(doc.get('fits', []), key=lambda f: (order[f['split']], f['body'], f['rig'])):
+        cells = [f['split'], f['body'], f['rig']]
+        if 'error' in f:
+            lines.append('| ' + ' | '.join(cells + [f'fit refused: {f["error"]}']) + ' |')
+            continue
+        cells.append(f'{f["segment_error_before_mean_abs_cm"]:.1f} → '
+                     f'{f["segment_error_after_mean_abs_cm"]:.1f}')
+        for m in modes:
+            means = []
+            for avatar in ('default', 'fitted'):
+                got = [r['mean_cm'] for r in doc['results']
+                       if (r['body'], r['rig'], r['mode'], r.get('avatar')) ==
+                       (f['body'], f['rig'], m, avatar) and r.get('mean_cm') is not None]
+                means.append(f'{np.mean(got):.1f}' if got else '—')
+            cells.append(' → '.join(means))
+        cells.append(f'{f["seconds"]:.0f}')
+        lines.append('| ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines)
+
+
 def format_summary(doc) -> str:
     lines = []
     for s in doc['summary']:
-        lines.append(f'{s["split"]:8s} {s["mode"]:8s}: mean {s["mean_cm"]:.1f} cm over '
+        lines.append(f'{s["split"]:8s} {s["mode"]:8s} {s.get("avatar", "default"):7s}: mean '
+                     f'{s["mean_cm"]:.1f} cm over '
                      f'{s["rows"]} '
                      f'clip/body/rig runs (median of medians {s["median_cm"]:.1f}, worst frame '
                      f'{s["max_cm"]:.1f}); avatar segment lengths off by '
@@ -444,6 +547,15 @@ def run(args) -> int:
                              f'got {height!r}')
     if args.resolution:
         parse_resolution(args.resolution)
+    fit = None
+    if args.fit_body:
+        if args.fit_clip not in CLIPS:
+            raise SystemExit(f'silpose bench --motion: unknown --fit-clip {args.fit_clip!r}; '
+                             f'known: {", ".join(CLIPS)}')
+        if args.fit_sets < 5 or args.fit_rounds < 1:
+            raise SystemExit('silpose bench --motion: --fit-sets must be >= 5 and --fit-rounds '
+                             '>= 1')
+        fit = {'clip': args.fit_clip, 'sets': args.fit_sets, 'rounds': args.fit_rounds}
 
     def progress(text, warn):
         print(('note: ' if warn else '') + text, file=sys.stderr if warn else sys.stdout,
@@ -453,7 +565,7 @@ def run(args) -> int:
     doc = run_benchmark(clips, bodies, rigs, modes, frames, args.stride, args.resolution,
                         args.params, avatar_file=args.avatar, avatar_height=height,
                         silhouettes=args.silhouettes, data_dir=args.data, seed=args.seed,
-                        all_pairs=args.all_pairs, progress=progress)
+                        all_pairs=args.all_pairs, progress=progress, fit=fit)
     total = time.perf_counter() - t0
     if not doc['results']:
         print('silpose bench --motion: nothing was measured (every clip was skipped)',
@@ -465,6 +577,10 @@ def run(args) -> int:
               f'({platform.processor() or platform.machine()}, {os.cpu_count()} cores)')
         print(format_table(doc))
         print(format_summary(doc))
+        if doc.get('fits'):
+            print(f'\nBody fits on the first {fit["sets"]} frames of {fit["clip"]} '
+                  f'({fit["rounds"]} rounds): before -> after')
+            print(format_fit_table(doc))
     print(f'\ntotal {total:.1f} s')
     if args.json:
         doc.update(command='silpose bench --motion', argv=sys.argv[1:], total_seconds=total,

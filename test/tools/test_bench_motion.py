@@ -121,3 +121,37 @@ def test_tiny_run_writes_every_field(tmp_path):
         100 * (avatar['shoulder_width'] - broad['shoulder_width']))
     assert {s['mode'] for s in doc['summary']} == {'single', 'tracking'}
     assert '| dev | walk | broad | mixed |' in proc.stdout and doc['total_seconds'] > 0
+
+
+def test_fit_body_fits_each_body_first_and_reports_before_and_after(tmp_path):
+    _need_data('walk')
+    params = tmp_path / 'cheap.yaml'
+    params.write_text(CHEAP)
+    out = tmp_path / 'm.json'
+    proc = subprocess.run([sys.executable, '-m', 'silpose_ros.cli', 'bench', '--motion',
+                           '--clips', 'walk', '--bodies', 'broad', '--rigs', 'default',
+                           '--clip-frames', '2', '--modes', 'single', '--fit-body',
+                           '--fit-sets', '5', '--fit-rounds', '1', '--params', str(params),
+                           '--json', str(out)],
+                          capture_output=True, text=True, timeout=300,
+                          cwd=Path(__file__).resolve().parents[2])
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads(out.read_text())
+    [fit] = doc['fits']
+    assert (fit['body'], fit['rig'], fit['clip'], fit['sets']) == ('broad', 'default', 'walk', 5)
+    assert fit['residual'] < fit['start_residual'] and fit['seconds'] > 0
+    rows = {r['avatar']: r for r in doc['results']}
+    assert set(rows) == {'default', 'fitted'}
+    # before: the avatar's own segment error; after: the fitted model's, the same as the fit says
+    assert rows['default']['segment_error_mean_abs_cm'] == pytest.approx(
+        fit['segment_error_before_mean_abs_cm'])
+    assert rows['fitted']['segment_error_mean_abs_cm'] == pytest.approx(
+        fit['segment_error_after_mean_abs_cm'])
+    fitted = AvatarModel.load().with_shape(fit['shape'])
+    seg = anatomy.avatar_segments(fitted)
+    truth = BODIES['broad'][1].segments()
+    assert rows['fitted']['segment_error_cm']['thigh'] == pytest.approx(
+        100 * (seg['thigh'] - truth['thigh']))
+    assert {s['avatar'] for s in doc['summary']} == {'default', 'fitted'}
+    assert '| dev | walk | broad | default | fitted |' in proc.stdout
+    assert '| dev | broad | default |' in proc.stdout and '→' in proc.stdout

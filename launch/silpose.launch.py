@@ -25,6 +25,7 @@ whose joints are the names on joint_states) and publishes TF for RViz.
 """
 
 import os
+import sys
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
@@ -58,6 +59,11 @@ def robot_description(share):
 
 
 def _nodes(context):
+    from silpose_ros.ros.security import discovery_warning
+
+    exposed = discovery_warning()
+    if exposed:
+        print(f'[silpose_ros] warning: {exposed}', file=sys.stderr)
     share = get_package_share_directory(PACKAGE)
     params_file = LaunchConfiguration('params_file').perform(context)
     cameras = parse_cameras(LaunchConfiguration('cameras').perform(context))

@@ -38,6 +38,7 @@ from rclpy.qos import (
     QoSProfile,
     ReliabilityPolicy,
 )
+from silpose_ros.ros.security import discovery_warning
 
 
 HARDWARE_ID = 'silpose_ros'
@@ -65,6 +66,9 @@ def run_node(node_class, node_name: str, args=None) -> int:
     node = None
     try:
         node = node_class()
+        exposed = discovery_warning()
+        if exposed:
+            node.get_logger().warning(exposed)
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

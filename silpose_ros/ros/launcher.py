@@ -121,6 +121,11 @@ def run(args) -> int:
     except FileNotFoundError as exc:
         sys.stderr.write(f'silpose run: {exc}\n')
         return 2
+    from silpose_ros.ros.security import discovery_warning
+
+    exposed = discovery_warning()
+    if exposed:
+        sys.stderr.write(f'silpose run: warning: {exposed}\n')
     problem = check_params(params, args.cameras)
     if problem:
         sys.stderr.write(f'silpose run: {problem}\n')

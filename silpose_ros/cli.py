@@ -52,6 +52,10 @@ SUBCOMMANDS = {
     ),
     'record': ('silpose_ros.bag.record', 'record topics of the live graph into a rosbag2'),
     'play': ('silpose_ros.bag.play', 'play a rosbag2 with its original timing and /clock'),
+    'repair': (
+        'silpose_ros.bag.repair_command',
+        'make a rosbag2 whose writer was killed readable',
+    ),
     'urdf': ('silpose_ros.tools.urdf', "write the avatar's URDF (joint names = JointState names)"),
     'params': (
         'silpose_ros.tools.params',

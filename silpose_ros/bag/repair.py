@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+import shutil
 import sqlite3
 
 from rosbags.rosbag2 import Reader as _Reader
@@ -110,13 +111,104 @@ def _settle_sqlite(db: Path) -> dict:
             ).fetchone()[0]
         finally:
             con.close()
+    except sqlite3.DatabaseError as err:
+        # past what a rollback mends (a cut-off or overwritten file): keep what can be read
+        return _salvage_sqlite(db, str(err))
     except sqlite3.Error as err:
         raise BagError(f'{db}: sqlite cannot open or recover the database ({err})') from err
-    if check != 'ok':
-        raise BagError(f'{db}: database is damaged beyond rollback ({check})')
     if has_tables != 2:
         raise BagError(f'{db}: not a rosbag2 database (no topics/messages tables)')
+    if check != 'ok':
+        return _salvage_sqlite(db, check)
     return {'file': db.name, 'integrity': check}
+
+
+def _readable_rows(con, table: str, lo: int, hi: int, out: list) -> int:
+    """Append the rows of ``table`` with rowid in [lo, hi] that sqlite can read; count the rest."""
+    query = f'SELECT * FROM {table} WHERE rowid BETWEEN ? AND ?'
+    try:
+        # all or nothing: a range that fails half-way is read again in halves
+        rows = con.execute(query, (lo, hi)).fetchall()
+    except sqlite3.DatabaseError:
+        if lo == hi:
+            return 1
+        mid = (lo + hi) // 2
+        return _readable_rows(con, table, lo, mid, out) + _readable_rows(
+            con, table, mid + 1, hi, out
+        )
+    out.extend(rows)
+    return 0
+
+
+def _salvage_sqlite(db: Path, check: str) -> dict:
+    """
+    Copy every row sqlite can still read into a new database, which replaces ``db``.
+
+    Python's sqlite3 has no ``.recover``; this reads each table by rowid ranges and halves a range
+    that fails until single rows, so one damaged page costs only the rows on it. What cannot be
+    read is counted, not guessed.
+    """
+    tmp = db.with_name(db.name + '.salvage.tmp')
+    tmp.unlink(missing_ok=True)
+    # A cut-off file is shorter than its header says, and sqlite then refuses every query: a copy
+    # padded with empty pages to the stated size reads, the missing pages failing alone.
+    padded = db.with_name(db.name + '.padded.tmp')
+    shutil.copyfile(db, padded)
+    header = padded.read_bytes()[:100]
+    if len(header) == 100 and header.startswith(b'SQLite format 3\0'):
+        page = int.from_bytes(header[16:18], 'big')
+        page = 65536 if page == 1 else page
+        want = page * int.from_bytes(header[28:32], 'big')
+        have = padded.stat().st_size
+        if want > have:
+            with padded.open('ab') as fh:
+                fh.write(b'\0' * (want - have))
+    src = sqlite3.connect(f'file:{padded}?mode=ro', uri=True)
+    dst = sqlite3.connect(str(tmp))
+    kept, lost = {}, {}
+    try:
+        tables = src.execute(
+            "SELECT name, sql FROM sqlite_master WHERE type='table' AND sql IS NOT NULL"
+        ).fetchall()
+        if not {'messages', 'topics'} <= {name for name, _ in tables}:
+            raise BagError(f'{db}: not a rosbag2 database (no topics/messages tables)')
+        for name, sql in tables:
+            dst.execute(sql)
+            try:
+                lo, hi = src.execute(f'SELECT min(rowid), max(rowid) FROM {name}').fetchone()
+            except sqlite3.DatabaseError:
+                lo = hi = None
+            rows: list = []
+            lost[name] = 0 if lo is None else _readable_rows(src, name, lo, hi, rows)
+            if rows:
+                marks = ','.join('?' * len(rows[0]))
+                dst.executemany(f'INSERT INTO {name} VALUES ({marks})', rows)
+            kept[name] = len(rows)
+        for (sql,) in src.execute(
+            "SELECT sql FROM sqlite_master WHERE type='index' AND sql IS NOT NULL"
+        ).fetchall():
+            dst.execute(sql)
+        dst.commit()
+    except (sqlite3.DatabaseError, BagError) as err:
+        dst.close()
+        tmp.unlink(missing_ok=True)
+        if isinstance(err, BagError):
+            raise
+        raise BagError(f'{db}: damaged beyond what can be read ({check}; {err})') from err
+    finally:
+        src.close()
+        padded.unlink(missing_ok=True)
+    dst.close()
+    if not kept.get('messages'):
+        tmp.unlink(missing_ok=True)
+        raise BagError(f'{db}: no message could be read back ({check})')
+    os.replace(tmp, db)
+    return {
+        'file': db.name,
+        'integrity': check,
+        'rows_kept': kept,
+        'rows_lost': {k: v for k, v in lost.items() if v},
+    }
 
 
 def repair(path: str | os.PathLike) -> dict:

@@ -19,6 +19,7 @@ Round trips in both storage formats, image decoding, the real rosbag2-written ba
 ../shared/data/rosbag2, error reporting, overwrite protection and surviving a killed writer.
 """
 
+import json
 import os
 from pathlib import Path
 import shutil
@@ -635,3 +636,28 @@ def test_threaded_writer_takes_writes_from_any_thread(tmp_path, storage):
         w.add_topic('/y', 'std_msgs/msg/Float64')
     with pytest.raises(b.BagError, match='closed'):
         w.write_raw('/y', 1, b'\x00')
+
+
+@pytest.mark.parametrize('storage', STORAGES)
+def test_silpose_repair_truncated_storage_on_a_copy(tmp_path, storage, capsys):
+    """`silpose repair` keeps what can be read of a cut-off bag, in a copy; the original stays."""
+    from silpose_ros.bag import repair_command
+
+    # frames big enough for several MCAP chunks: a cut costs the chunk it falls in, not the file
+    bag = write_camera_bag(tmp_path / 'bag', _frames(n=12, w=320, h=240), storage=storage)
+    f = b.bag_files(bag)[0]
+    data = f.read_bytes()
+    f.write_bytes(data[: int(len(data) * 0.6)])
+    cut = f.read_bytes()
+    rc = repair_command.main([str(bag), '--json', str(tmp_path / 'r.json')])
+    out = capsys.readouterr()
+    assert f.read_bytes() == cut  # the damaged original is left as it was
+    fixed = tmp_path / 'bag.repaired'
+    assert rc == 0, out.err
+    report = json.loads((tmp_path / 'r.json').read_text())
+    with b.open_reader(fixed) as r:
+        assert r.warnings == [] and 0 < r.message_count == report['message_count'] < 48
+        assert all(fr.error is None for fr in r.images())
+    assert f'holds {report["message_count"]} messages' in out.out
+    assert repair_command.main([str(bag)]) == 1  # the copy exists: not overwritten
+    assert 'exists already' in capsys.readouterr().err

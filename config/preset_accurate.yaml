@@ -111,7 +111,8 @@ estimator:
     # single: every frame from the silhouettes alone (the paper's protocol); tracking: start from the previous
     #   frame's estimate; one of single, tracking
     mode: "tracking"
-    # max tests per temperature step = nover * DOF (paper: 2..50); 1 .. 10000
+    # max tests per temperature step = nover * DOF (paper: 2..50); a schedule whose chains would need more than 1
+    #   GiB is refused; 1 .. 1000
     nover: 50
     # a temperature step ends after nlimit * DOF accepted moves; the run stops after a step below 0.2 * nlimit *
     #   DOF; 1 .. 10000

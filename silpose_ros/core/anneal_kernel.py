@@ -322,6 +322,17 @@ def step_cap(config: AnnealConfig) -> int:
     return int(min(config.max_temperature_steps, by_temperature))
 
 
+# Memory the random streams of one frame's chains may take (each chain pre-draws every proposal it
+# can make: 5 float64 per test, nover * DOF tests per step, up to step_cap steps).
+STREAM_BUDGET_BYTES = 1 << 30
+
+
+def stream_bytes(config: AnnealConfig, dof: int, chains: int) -> int:
+    """Return the bytes the random streams of ``chains`` chains take for this schedule."""
+    tests = max(1, int(round(config.nover * dof)))
+    return int(chains) * (2 * dof + tests * step_cap(config)) * 5 * 8
+
+
 class Chains:
     """
     Annealing chains of one silhouette energy, advanced together over numba's threads.

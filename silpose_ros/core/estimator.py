@@ -161,6 +161,26 @@ class EstimatorConfig:
     recovery_min_limb_support: float = 0.5
     recovery_interval: int = 0
 
+    def check_budget(self, dof: int) -> None:
+        """
+        Refuse a schedule whose chains cannot run: their random streams would pass the budget.
+
+        ``nover`` 10000 needed 7 GB and never finished its first frame; 1e9 asked for 643 TiB.
+        """
+        from silpose_ros.core.anneal_kernel import STREAM_BUDGET_BYTES, stream_bytes
+
+        chains = self.restarts + 2  # a frame's search, plus tracking's two chains
+        need = stream_bytes(self.anneal, dof, chains)
+        if need > STREAM_BUDGET_BYTES:
+            per = stream_bytes(self.anneal, dof, 1) / max(1.0, self.anneal.nover)
+            most = int(STREAM_BUDGET_BYTES / (chains * per))
+            raise ValueError(
+                f'nover {self.anneal.nover:g} with {self.restarts} restarts needs '
+                f'{need / 2**30:.1f} GiB for the annealing chains, beyond the budget of '
+                f'{STREAM_BUDGET_BYTES / 2**30:.0f} GiB: use nover <= {most} (or fewer restarts, '
+                'or a larger min_temperature_ratio / smaller max_temperature_steps)'
+            )
+
     def validate(self) -> 'EstimatorConfig':
         self.resolution = parse_resolution(self.resolution)
         if self.mode not in MODES:
@@ -249,6 +269,7 @@ class PoseEstimator:
         self, rig: Rig, model: AvatarModel, config: EstimatorConfig | None = None, evaluator=None
     ):
         self.config = (config or EstimatorConfig()).validate()
+        self.config.check_budget(model.dof)
         self.model = model
         self.rig = rig.at_resolution(self.config.resolution)
         self.evaluator = evaluator or SilhouetteEvaluator(self.rig, model)
@@ -283,7 +304,9 @@ class PoseEstimator:
             raise ValueError(
                 'the resolution cannot change on a running estimator; create a new one'
             )
-        self.config = new.validate()
+        new = new.validate()
+        new.check_budget(self.model.dof)
+        self.config = new
 
     def reset(self) -> None:
         self.previous = None

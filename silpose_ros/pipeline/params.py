@@ -141,6 +141,9 @@ def _p(name, nodes, type_, default, text, rng=None, **kw) -> Param:
 
 
 _S, _E = CAMERA_SYNC, ESTIMATOR
+# The shipped avatar's degrees of freedom (silpose_ros/data/avatar.yaml), for the schedule budget.
+AVATAR_DOF = 22
+
 PARAMETERS: tuple[Param, ...] = (
     # --- both nodes: the rig and the working resolution must agree
     _p(
@@ -528,8 +531,9 @@ PARAMETERS: tuple[Param, ...] = (
         _E,
         int,
         10,
-        'max tests per temperature step = nover * DOF (paper: 2..50)',
-        (1, 10000),
+        'max tests per temperature step = nover * DOF (paper: 2..50); a schedule whose chains'
+        ' would need more than 1 GiB is refused',
+        (1, 1000),
         live=True,
         field='AnnealConfig.nover',
         group=_G_ANNEAL,
@@ -1044,7 +1048,11 @@ def estimator_config(values: dict) -> EstimatorConfig:
     """
     fields = core_fields(ESTIMATOR, values, 'EstimatorConfig')
     try:
-        return EstimatorConfig(anneal=anneal_config(values), **fields).validate()
+        config = EstimatorConfig(anneal=anneal_config(values), **fields).validate()
+        # the shipped avatar's degrees of freedom; an avatar file of its own is checked again by
+        # the estimator that loads it
+        config.check_budget(AVATAR_DOF)
+        return config
     except (ValueError, TypeError) as exc:
         raise ParameterError(f'estimator parameters: {exc}') from None
 

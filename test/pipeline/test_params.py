@@ -120,7 +120,7 @@ def test_the_core_accepts_both_ends_of_every_range():
 
 def test_bad_values_name_the_parameter_and_what_is_allowed():
     est = P.for_node(P.ESTIMATOR)
-    assert "'nover'" in P.check(est['nover'], 0) and '1 .. 10000' in P.check(est['nover'], 0)
+    assert "'nover'" in P.check(est['nover'], 0) and '1 .. 1000' in P.check(est['nover'], 0)
     assert 'integer' in P.check(est['nover'], 2.5)  # nover is an integer everywhere now
     assert 'floating-point' in P.check(est['cooling'], 1)
     assert 'integer' in P.check(est['seed'], True)  # YAML true is no integer

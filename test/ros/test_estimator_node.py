@@ -384,6 +384,11 @@ def test_live_parameter_change_and_refusals(graph, scene):
 
     (bad,) = set_params([Parameter('nover', value=0)])
     assert not bad.successful and 'nover' in bad.reason and 'range' in bad.reason
+    # each within its range, but together a schedule that cannot run (nover 10000 once took
+    # 1.5 GB and more and never finished a frame)
+    both = [Parameter('nover', value=1000), Parameter('cooling', value=0.99)]
+    bad = node._validate_parameters(both)
+    assert not bad.successful and 'nover 1000' in bad.reason and 'GiB' in bad.reason
     (bad,) = set_params([Parameter('mode', value='fastest')])
     assert not bad.successful and 'mode' in bad.reason and 'tracking' in bad.reason
     (bad,) = set_params([Parameter('cooling', value=1.5)])
@@ -410,7 +415,7 @@ def test_reset_service(graph):
 @pytest.mark.parametrize(
     'override, words',
     [
-        (Parameter('nover', value=0), ["'nover'", '1 .. 10000']),
+        (Parameter('nover', value=0), ["'nover'", '1 .. 1000']),
         (Parameter('cooling', value=1.2), ["'cooling'", '0.01 .. 0.999']),
         (Parameter('nlimit', value=2.5), ["'nlimit'", 'integer']),
         (Parameter('mode', value='fast'), ["'mode'", 'single, tracking']),

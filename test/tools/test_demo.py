@@ -185,7 +185,7 @@ def test_silpose_run_refuses_bad_values():
         timeout=60,
     )
     assert out.returncode == 1
-    assert "'nover'" in out.stderr and '1 .. 10000' in out.stderr, out.stderr
+    assert "'nover'" in out.stderr and '1 .. 1000' in out.stderr, out.stderr
     out = subprocess.run(
         cli('run', '--params', 'no_such_preset'),
         cwd=ROOT,

@@ -91,7 +91,7 @@ estimator:
     # avatar model YAML ('' = the built-in avatar, 22 DOF)
     avatar_file: ""
     # body height of the person, m (scales the avatar); 0 = the avatar file's own height (1.75 for the built-in
-    #   avatar, the fitted height for a file from silpose fit-body); else 1.0 .. 2.5
+    #   avatar, the fitted height for a file from silpose fit-body); else 0.8 .. 2.4 (what the avatar allows)
     body_height: 0.0
     # frame_id of joint_states and ~/keypoints
     world_frame: "world"

@@ -335,6 +335,10 @@ class AvatarModel:
                 text = p.read_text()
             except OSError as exc:
                 raise AvatarError(f'{p}: cannot read avatar file ({exc.strerror})') from None
+            except UnicodeDecodeError as exc:
+                raise AvatarError(
+                    f'{p}: not a text avatar file ({exc.reason} at byte {exc.start})'
+                ) from None
             source = str(p)
         try:
             spec = yaml.safe_load(text)

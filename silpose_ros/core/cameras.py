@@ -301,6 +301,10 @@ def load_camera_info(path: str | Path) -> tuple[str | None, RawCalibration]:
         info = yaml.safe_load(path.read_text())
     except OSError as exc:
         raise CalibrationError(f'{path}: cannot read calibration file ({exc.strerror})') from None
+    except UnicodeDecodeError as exc:
+        raise CalibrationError(
+            f'{path}: not a text calibration file ({exc.reason} at byte {exc.start})'
+        ) from None
     except yaml.YAMLError as exc:
         raise CalibrationError(f'{path}: not valid YAML ({exc})') from None
     return parse_camera_info(info, str(path))
@@ -508,6 +512,10 @@ def load_rig(path: str | Path | None = None) -> Rig:
             text = p.read_text()
         except OSError as exc:
             raise CalibrationError(f'{p}: cannot read rig file ({exc.strerror})') from None
+        except UnicodeDecodeError as exc:
+            raise CalibrationError(
+                f'{p}: not a text rig file ({exc.reason} at byte {exc.start})'
+            ) from None
         source, base = str(p), p.parent
     try:
         spec = yaml.safe_load(text)

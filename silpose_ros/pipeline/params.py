@@ -209,7 +209,7 @@ PARAMETERS: tuple[Param, ...] = (
         0.0,
         "body height of the person, m (scales the avatar); 0 = the avatar file's own height "
         '(1.75 for the built-in avatar, the fitted height for a file from silpose fit-body); '
-        'else 1.0 .. 2.5',
+        'else 0.8 .. 2.4 (what the avatar allows)',
         rule='body_height',
         group=_G_IO,
     ),
@@ -912,9 +912,9 @@ def _rule_nonempty(value):
 
 
 def _rule_body_height(value):
-    if value != 0 and not 1.0 <= value <= 2.5:
+    if value != 0 and not 0.8 <= value <= 2.4:
         raise ValueError(
-            f"{value!r} must be 0 (the avatar file's own height) or within 1.0 .. 2.5 m"
+            f"{value!r} must be 0 (the avatar file's own height) or within 0.8 .. 2.4 m"
         )
 
 
@@ -1126,6 +1126,10 @@ def read_param_files(paths, nodes=NODES) -> ParamFiles:
             data = yaml.safe_load(path.read_text())
         except OSError as exc:
             raise ParamFileError(f'{path}: cannot read ({exc.strerror or exc})') from None
+        except UnicodeDecodeError as exc:
+            raise ParamFileError(
+                f'{path}: not a text file ({exc.reason} at byte {exc.start})'
+            ) from None
         except yaml.YAMLError as exc:
             raise ParamFileError(f'{path}: not valid YAML ({exc})') from None
         sections = {n: node_section(data, n, str(path)) for n in nodes}

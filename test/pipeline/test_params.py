@@ -154,7 +154,7 @@ def test_body_height_zero_is_the_avatar_files_own_height():
     assert P.check(est['body_height'], 0.0) == '' and P.check(est['body_height'], 1.83) == ''
     for bad in (0.5, 4.0, -1.0):
         assert "'body_height'" in P.check(est['body_height'], bad)
-        assert '1.0 .. 2.5' in P.check(est['body_height'], bad)
+        assert '0.8 .. 2.4' in P.check(est['body_height'], bad)
 
 
 def test_unknown_keys_are_named_with_the_closest_parameter():

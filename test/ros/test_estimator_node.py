@@ -422,7 +422,7 @@ def test_reset_service(graph):
         (Parameter('frame_policy', value='some'), ["'frame_policy'", 'latest, all']),
         (Parameter('resolution', value='big'), ["'resolution'", '160x120']),
         (Parameter('cameras', value=['nope']), ["'cameras'", 'cam_front_left']),
-        (Parameter('body_height', value=4.0), ["'body_height'", '1.0 .. 2.5']),
+        (Parameter('body_height', value=4.0), ["'body_height'", '0.8 .. 2.4']),
     ],
 )
 def test_bad_start_up_values_fail_clearly(ros, override, words):

@@ -470,6 +470,20 @@ class Rig:
     def scaled(self, width: int, height: int) -> 'Rig':
         return replace(self, cameras=tuple(c.scaled(width, height) for c in self.cameras))
 
+    def select(self, names) -> 'Rig':
+        """
+        Return the rig with only these cameras, in this order (the first gives the set stamp).
+
+        ValueError names the rig's cameras when a name is unknown, repeated or none is given.
+        """
+        names = list(names)
+        by_name = {c.name: c for c in self.cameras}
+        if not names or any(n not in by_name for n in names) or len(set(names)) != len(names):
+            raise ValueError(
+                f'must be distinct names from the rig ({", ".join(by_name)}), got {names}'
+            )
+        return replace(self, cameras=tuple(by_name[n] for n in names))
+
     def at_resolution(self, resolution) -> 'Rig':
         w, h = parse_resolution(resolution)
         return self.scaled(w, h)

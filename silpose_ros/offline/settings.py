@@ -21,7 +21,7 @@ rig's cameras.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 
 PROG = 'silpose process-bag'
@@ -200,10 +200,7 @@ def load_cameras(rig_file: str | None, names: list[str] | None):
         raise ProcessBagError(f'rig_file: {exc}') from None
     if not names:
         return rig
-    by_name = {c.name: c for c in rig}
-    unknown = [n for n in names if n not in by_name]
-    if unknown or len(set(names)) != len(names):
-        raise ProcessBagError(
-            f'cameras must be distinct names from the rig ({", ".join(rig.names)}), got {names}'
-        )
-    return replace(rig, cameras=tuple(by_name[n] for n in names))
+    try:
+        return rig.select(names)
+    except ValueError as exc:
+        raise ProcessBagError(f'cameras {exc}') from None

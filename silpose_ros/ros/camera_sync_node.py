@@ -65,7 +65,7 @@ from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Image
 from silpose_ros.core import images
 from silpose_ros.core.background import BackgroundError, warm_up
-from silpose_ros.core.cameras import CalibrationError, load_rig, parse_resolution
+from silpose_ros.core.cameras import parse_resolution
 from silpose_ros.core.stamps import stamp_to_ns
 from silpose_ros.pipeline import health, params
 from silpose_ros.pipeline.params import ParameterError
@@ -187,26 +187,8 @@ class CameraSyncNode(ThrottledWarnings, Node):
 
         a bad value names the parameter.
         """
-        rig_file = parameters.declare(self, NODE_NAME, 'rig_file')
-        try:
-            self._rig = load_rig(rig_file or None)
-        except CalibrationError as exc:
-            raise ParameterError(f"parameter 'rig_file': {exc}") from None
-        rig_names = list(self._rig.names)
-        names = parameters.declare(
-            self,
-            NODE_NAME,
-            'cameras',
-            default=rig_names,
-            extra=f'; rig cameras: {", ".join(rig_names)}',
-        )
-        if not names or any(n not in rig_names for n in names) or len(set(names)) != len(names):
-            raise ParameterError(
-                f"parameter 'cameras' must be distinct names from the rig ({', '.join(rig_names)})"
-                f', got {names}'
-            )
-        by_name = {c.name: c for c in self._rig}
-        self._cameras = [by_name[n] for n in names]
+        rig_file, names, self._rig = parameters.declare_rig(self, NODE_NAME)
+        self._cameras = list(self._rig.cameras)
         values = parameters.declare_all(self, NODE_NAME, {'rig_file': rig_file, 'cameras': names})
         self._values = values
         self._width, self._height = parse_resolution(values['resolution'])

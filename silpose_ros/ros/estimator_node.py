@@ -66,7 +66,6 @@ estimation and publishes.
 from __future__ import annotations
 
 import collections
-from dataclasses import replace
 import math
 import threading
 import time
@@ -79,7 +78,6 @@ from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Image, JointState
 from silpose_ros.core import images
 from silpose_ros.core.avatar import AvatarError, AvatarModel
-from silpose_ros.core.cameras import CalibrationError, load_rig
 from silpose_ros.core.estimator import PoseEstimator
 from silpose_ros.core.stamps import stamp_to_ns
 from silpose_ros.pipeline import estimation, health, params
@@ -191,25 +189,7 @@ class EstimatorNode(ThrottledWarnings, Node):
 
         a bad value names the parameter.
         """
-        rig_file = parameters.declare(self, NODE_NAME, 'rig_file')
-        try:
-            rig = load_rig(rig_file or None)
-        except CalibrationError as exc:
-            raise ParameterError(f"parameter 'rig_file': {exc}") from None
-        names = parameters.declare(
-            self,
-            NODE_NAME,
-            'cameras',
-            default=list(rig.names),
-            extra=f'; rig cameras: {", ".join(rig.names)}',
-        )
-        if not names or any(c not in rig.names for c in names) or len(set(names)) != len(names):
-            raise ParameterError(
-                f"parameter 'cameras' must be distinct names from the rig ({', '.join(rig.names)})"
-                f', got {names}'
-            )
-        by_name = {c.name: c for c in rig}
-        self._rig = replace(rig, cameras=tuple(by_name[c] for c in names))
+        rig_file, names, self._rig = parameters.declare_rig(self, NODE_NAME)
         self._cameras = list(self._rig.cameras)
         values = parameters.declare_all(self, NODE_NAME, {'rig_file': rig_file, 'cameras': names})
         try:

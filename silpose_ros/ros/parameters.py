@@ -147,3 +147,26 @@ def warn_unknown_overrides(node, node_name: str) -> list[str]:
             f'ignoring parameters that {node_name} does not have: {", ".join(unknown)}'
         )
     return unknown
+
+
+def declare_rig(node, node_name: str):
+    """
+    Declare ``rig_file`` and ``cameras``; return (rig_file, cameras, the rig of those cameras).
+
+    A rig file that cannot be loaded, or cameras that are not the rig's, name their parameter.
+    """
+    from silpose_ros.core.cameras import CalibrationError, load_rig
+
+    rig_file = declare(node, node_name, 'rig_file')
+    try:
+        rig = load_rig(rig_file or None)
+    except CalibrationError as exc:
+        raise schema.ParameterError(f"parameter 'rig_file': {exc}") from None
+    names = declare(
+        node, node_name, 'cameras', default=list(rig.names),
+        extra=f'; rig cameras: {", ".join(rig.names)}',
+    )
+    try:
+        return rig_file, list(names), rig.select(names)
+    except ValueError as exc:
+        raise schema.ParameterError(f"parameter 'cameras' {exc}") from None

@@ -35,6 +35,7 @@ from typing import Sequence
 from xml.sax.saxutils import escape
 
 import numpy as np
+from silpose_ros.core.files import parse_yaml, read_yaml
 import yaml
 
 
@@ -328,22 +329,11 @@ class AvatarModel:
         """Load a model file; ``None`` loads the built-in avatar."""
         if path is None:
             ref = resources.files('silpose_ros') / 'data' / 'avatar.yaml'
-            text, source = ref.read_text(), 'silpose_ros/data/avatar.yaml'
+            source = 'silpose_ros/data/avatar.yaml'
+            spec = parse_yaml(ref.read_text(), source, AvatarError)
         else:
-            p = Path(path)
-            try:
-                text = p.read_text()
-            except OSError as exc:
-                raise AvatarError(f'{p}: cannot read avatar file ({exc.strerror})') from None
-            except UnicodeDecodeError as exc:
-                raise AvatarError(
-                    f'{p}: not a text avatar file ({exc.reason} at byte {exc.start})'
-                ) from None
-            source = str(p)
-        try:
-            spec = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            raise AvatarError(f'{source}: not valid YAML ({exc})') from None
+            source = str(path)
+            spec = read_yaml(path, 'avatar file', AvatarError)
         if not isinstance(spec, dict):
             raise AvatarError(f'{source}: expected a mapping at the top level')
         return cls(spec, height=height, source=source)

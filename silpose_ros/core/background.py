@@ -25,19 +25,20 @@ means consecutive in that order):
 
       Pr(x_t) = 1/N * sum_i prod_j 1/sqrt(2 pi sigma_j^2) * exp(-(x_tj - x_ij)^2 / (2 sigma_j^2))
 
-- Bandwidth per pixel and channel from the median absolute deviation m of consecutive samples (|x_i
-  - x_i+1| is distributed N(0, 2 sigma^2)): ``sigma = m / (0.68 * sqrt(2))``, clamped to
+- Bandwidth per pixel and channel from the median absolute deviation m of consecutive samples
+  (``|x_i - x_i+1|`` is distributed N(0, 2 sigma^2)): ``sigma = m / (0.68 * sqrt(2))``, clamped to
   ``[min_sigma, max_sigma]`` (8-bit intensity units) so a perfectly still pixel does not get a zero
   bandwidth.
 - Foreground when ``Pr(x_t) < threshold ** C``. ``threshold`` is given per channel (the C-th root
   of the paper's global threshold) so the same value suits mono and colour images.
-- Shadow suppression (colour images only), Elgammal et al.'s chromaticity model: with s = R + G +
-  B, r = R / s, g = G / s (scaled by 255 to share units with intensities), a foreground pixel is
-  relabelled background (shadow or mild highlight) when::
+- Shadow suppression (colour images only), Elgammal et al.'s chromaticity model: with
+  s = R + G + B, r = R / s, g = G / s (scaled by 255 to share units with intensities), a
+  foreground pixel is relabelled background (shadow or mild highlight) when::
 
-      1/N * sum_i K_r(r_t - r_i) K_g(g_t - g_i) * [shadow_min_ratio <= s_t / s_i <=
-      shadow_max_ratio]
+      1/N * sum_i K_r(r_t - r_i) K_g(g_t - g_i) * [min_ratio <= s_t / s_i <= max_ratio]
           >= shadow_threshold ** 2
+
+  (``min_ratio`` / ``max_ratio`` are ``shadow_min_ratio`` / ``shadow_max_ratio``)
 
   i.e. its chromaticity matches a background sample whose brightness differs only by a plausible
   factor. Mono images have no chromaticity, so this step is skipped for them (a ratio-only test

@@ -42,7 +42,7 @@ import math
 from pathlib import Path
 
 import numpy as np
-import yaml
+from silpose_ros.core.files import parse_yaml, read_yaml
 
 
 DISTORTION_MODELS = {
@@ -297,16 +297,7 @@ def parse_camera_info(info: dict, where: str) -> tuple[str | None, RawCalibratio
 
 def load_camera_info(path: str | Path) -> tuple[str | None, RawCalibration]:
     path = Path(path)
-    try:
-        info = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise CalibrationError(f'{path}: cannot read calibration file ({exc.strerror})') from None
-    except UnicodeDecodeError as exc:
-        raise CalibrationError(
-            f'{path}: not a text calibration file ({exc.reason} at byte {exc.start})'
-        ) from None
-    except yaml.YAMLError as exc:
-        raise CalibrationError(f'{path}: not valid YAML ({exc})') from None
+    info = read_yaml(path, 'calibration file', CalibrationError)
     return parse_camera_info(info, str(path))
 
 
@@ -511,30 +502,21 @@ def load_rig(path: str | Path | None = None) -> Rig:
 
         capture_volume: {lower: [-4, -2, 0], upper: [4, 2, 2]}   # optional, world frame, metres
         cameras:
-          - name: cam_a calibration: cam_a.yaml          # a camera_calibration_parsers file,
-            relative to the rig file # or camera_info: {image_width: ..., camera_matrix: {...},
-            ...} inline pose:                            # the optical frame in the world
-              position: [x, y, z] orientation: [qx, qy, qz, qw]  # world_R_optical; or look_at: [x,
-              y, z] (+ optional up) # or rvec: [...] / tvec: [...]  (OpenCV, world -> camera)
+          - name: cam_a
+            calibration: cam_a.yaml   # camera_calibration_parsers file, relative to the rig file
+            # or camera_info: {image_width: ..., camera_matrix: {...}, ...} inline
+            pose:                     # the optical frame in the world
+              position: [x, y, z]
+              orientation: [qx, qy, qz, qw]   # world_R_optical
+              # or look_at: [x, y, z] (+ optional up), or rvec / tvec (OpenCV, world -> camera)
     """
     if path is None:
         text = (resources.files('silpose_ros') / 'data' / 'default_rig.yaml').read_text()
         source, base = 'silpose_ros/data/default_rig.yaml', None
+        spec = parse_yaml(text, source, CalibrationError)
     else:
-        p = Path(path)
-        try:
-            text = p.read_text()
-        except OSError as exc:
-            raise CalibrationError(f'{p}: cannot read rig file ({exc.strerror})') from None
-        except UnicodeDecodeError as exc:
-            raise CalibrationError(
-                f'{p}: not a text rig file ({exc.reason} at byte {exc.start})'
-            ) from None
-        source, base = str(p), p.parent
-    try:
-        spec = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise CalibrationError(f'{source}: not valid YAML ({exc})') from None
+        source, base = str(path), Path(path).parent
+        spec = read_yaml(path, 'rig file', CalibrationError)
     return rig_from_dict(spec, source, base)
 
 

@@ -44,6 +44,7 @@ from silpose_ros.core.anneal import AnnealConfig
 from silpose_ros.core.background import BackgroundError, BackgroundParams
 from silpose_ros.core.cameras import default_rig, parse_resolution
 from silpose_ros.core.estimator import EstimatorConfig, MODES
+from silpose_ros.core.files import read_yaml
 
 
 CAMERA_SYNC = 'camera_sync'
@@ -1117,21 +1118,10 @@ class ParamFiles:
 
 
 def read_param_files(paths, nodes=NODES) -> ParamFiles:
-    import yaml
-
     given = {n: {} for n in nodes}
     unknown, notes = [], []
     for path in map(Path, paths or ()):
-        try:
-            data = yaml.safe_load(path.read_text())
-        except OSError as exc:
-            raise ParamFileError(f'{path}: cannot read ({exc.strerror or exc})') from None
-        except UnicodeDecodeError as exc:
-            raise ParamFileError(
-                f'{path}: not a text file ({exc.reason} at byte {exc.start})'
-            ) from None
-        except yaml.YAMLError as exc:
-            raise ParamFileError(f'{path}: not valid YAML ({exc})') from None
+        data = read_yaml(path, 'parameter file', ParamFileError)
         sections = {n: node_section(data, n, str(path)) for n in nodes}
         if not any(sections.values()):
             notes.append(f'{path}: no {" or ".join(nodes)} section; nothing used from it')

@@ -42,5 +42,5 @@ def test_binary_file_is_named(binary, load, error, what):
 
 
 def test_binary_parameter_file_is_named(binary):
-    with pytest.raises(params.ParamFileError, match=f'{binary.name}: not a text file'):
+    with pytest.raises(params.ParamFileError, match=f'{binary.name}: not a text parameter file'):
         params.read_param_files([binary])

@@ -155,10 +155,15 @@ estimator:
     # tracking mode: also start from the previous pose plus this factor times the motion of the last frame (0 =
     #   off); 0.0 .. 2.0
     tracking_velocity_prior: 0.0
-    # tracking mode: search afresh from the silhouettes when the residual exceeds this factor times the median of
-    #   the last recovery_window frames (0 = off); 0.0 .. 100.0
+    # tracking mode: search afresh from the silhouettes when the residual exceeds this factor times the reference
+    #   (recovery_reference; 0 = off); 0.0 .. 100.0
     recovery_residual_ratio: 1.25
-    # tracking mode: frames whose median residual the residual jump is measured against; 1 .. 1000
+    # tracking mode: what the residual jump is measured against: search = the lowest residual since the last fresh
+    #   search, that search included (does not creep up with a slow drift); median = the median of the last
+    #   recovery_window frames; one of search, median
+    recovery_reference: "search"
+    # tracking mode: frames whose median residual the residual jump is measured against (recovery_reference
+    #   median); 1 .. 1000
     recovery_window: 5
     # tracking mode: search afresh when the root moves more than this in one frame, m (0 = off); 0.0 .. 10.0
     recovery_max_root_step: 0.3
@@ -170,6 +175,13 @@ estimator:
     recovery_min_limb_support: 0.5
     # tracking mode: search afresh at least every this many frames (0 = never); 0 .. 100000
     recovery_interval: 0
+    # tracking mode: chains of a fresh search from the silhouettes, fewer for a cheaper search than single mode's
+    #   (0 = restarts); 0 .. 64
+    recovery_restarts: 0
+    # tracking mode: a fresh search replaces the tracking result only when its residual is below (1 - this) times
+    #   the tracking result's, (1 - twice this) when the fresh pose jumps from the last pose beyond the root or
+    #   joint step limits and further than the tracking result; 0.0 .. 0.49
+    recovery_margin: 0.05
     # fewest silhouette pixels per camera for a camera to count; with fewer than two such cameras the set has no
     #   person; 0 .. 1000000
     min_silhouette_pixels: 20

@@ -118,6 +118,7 @@ POSTURE_GROUPS = {
 }
 
 MODES = ('single', 'tracking')
+RECOVERY_REFERENCES = ('search', 'median')
 START_RESOLUTION = (80, 60)
 
 
@@ -149,17 +150,26 @@ class EstimatorConfig:
     # for chain 2's start (0 = off)
     tracking_velocity_prior: float = 0.0
     # tracking: a fresh search from the silhouettes alone (single mode's path) runs when the result
-    # looks lost, and the lower residual wins. Lost: residual above recovery_residual_ratio x the
-    # median of the last recovery_window frames; the root moving more than recovery_max_root_step
-    # m or a joint more than recovery_max_joint_step rad in one frame; a limb with less than
-    # recovery_min_limb_support of its points on a silhouette; recovery_interval frames since the
-    # last search. 0 turns each check off.
+    # looks lost. Lost: residual above recovery_residual_ratio x the reference (recovery_reference
+    # 'search': the lowest residual since the last fresh search, that search's included, which
+    # does not creep up with a slow drift; 'median': the median of the last recovery_window
+    # frames); the root moving more than recovery_max_root_step m or a joint more than
+    # recovery_max_joint_step rad in one frame; a limb with less than recovery_min_limb_support of
+    # its points on a silhouette; recovery_interval frames since the last search. 0 turns each
+    # check off. The fresh search runs recovery_restarts chains (0 = restarts). The fresh
+    # result replaces the tracking result only when its residual is below (1 -
+    # recovery_margin) x the tracking result's, and (1 - 2 x recovery_margin) x when the fresh
+    # pose jumps from the last pose beyond the root or joint step limits and further than the
+    # tracking result: single mode's own rare failures are not imported.
     recovery_residual_ratio: float = 1.25
+    recovery_reference: str = 'search'
     recovery_window: int = 5
     recovery_max_root_step: float = 0.3
     recovery_max_joint_step: float = 1.0
     recovery_min_limb_support: float = 0.5
     recovery_interval: int = 0
+    recovery_restarts: int = 0
+    recovery_margin: float = 0.05
 
     def check_budget(self, dof: int) -> None:
         """
@@ -218,6 +228,15 @@ class EstimatorConfig:
                 'recovery_min_limb_support must be in [0, 1], got '
                 f'{self.recovery_min_limb_support}'
             )
+        if self.recovery_reference not in RECOVERY_REFERENCES:
+            raise ValueError(
+                f'recovery_reference must be one of {", ".join(RECOVERY_REFERENCES)}, got '
+                f'{self.recovery_reference!r}'
+            )
+        if not 0 <= self.recovery_margin < 0.5:
+            raise ValueError(f'recovery_margin must be in [0, 0.5), got {self.recovery_margin}')
+        if self.recovery_restarts < 0:
+            raise ValueError(f'recovery_restarts must be >= 0, got {self.recovery_restarts}')
         if self.recovery_window < 1 or self.recovery_interval < 0:
             raise ValueError(
                 f'recovery_window must be >= 1 and recovery_interval >= 0, got '
@@ -284,6 +303,8 @@ class PoseEstimator:
         # silhouettes alone, fresh searches run and won, and why the last one ran
         self._history: list = []
         self._since_search = 0
+        # tracking: the lowest residual since the last fresh search (that search's included)
+        self._floor: float | None = None
         self.recoveries = self.recovered = 0
         self.last_recovery = ''
         # A model without an exact mirror image cannot be turned round: the check is then skipped,
@@ -312,6 +333,7 @@ class PoseEstimator:
         self.previous = None
         self._history = []
         self._since_search = 0
+        self._floor = None
 
     # ------------------------------------------------------------------ start pose
     def _start_evaluator(self, silhouettes):
@@ -472,6 +494,11 @@ class PoseEstimator:
             result, start, extra, computed_extra = self._search(silhouettes)
             self._history, self._since_search = [], 0
         if mode == 'tracking':
+            self._floor = (
+                result.residual
+                if self._since_search == 0 or self._floor is None
+                else min(self._floor, result.residual)
+            )
             self._history = (self._history + [(result.pose.copy(), result.residual)])[
                 -max(2, cfg.recovery_window):
             ]
@@ -535,17 +562,17 @@ class PoseEstimator:
         runs = chains.advance(chains=keep).results(keep)
         return runs, runs_trial
 
-    def _search(self, silhouettes, turned_round: bool = True):
+    def _search(self, silhouettes, turned_round: bool = True, restarts: int | None = None):
         """
         Search from the silhouettes alone: single mode's path.
 
         Start poses, posture search, chains with successive halving, and (``turned_round``) the
-        turned-round check. Returns (result, start pose, evaluations and computed evaluations
-        outside the result's own chain).
+        turned-round check; ``restarts`` chains (None: the configured number). Returns (result,
+        start pose, evaluations and computed evaluations outside the result's own chain).
         """
         cfg = self.config
         anneal_cfg = cfg.anneal
-        starts, extra = self.start_poses(silhouettes)
+        starts, extra = self.start_poses(silhouettes, restarts)
         start = starts[0]
         annealer = self._annealer(anneal_cfg)
         runs, runs_trial = self._run_chains(starts, anneal_cfg, None, annealer)
@@ -637,11 +664,46 @@ class PoseEstimator:
         """
         cfg = self.config
         recent = [r for _, r in self._history]
-        if cfg.recovery_residual_ratio > 0 and recent:
+        ref = None
+        if cfg.recovery_reference == 'median' and recent:
             ref = float(np.median(recent))
+        elif cfg.recovery_reference == 'search':
+            ref = self._floor
+        if cfg.recovery_residual_ratio > 0 and ref is not None:
             if residual > cfg.recovery_residual_ratio * ref:
                 return f'residual {residual:.3f} > {cfg.recovery_residual_ratio:g} x {ref:.3f}'
         prev = self._history[-1][0] if self._history else self.previous
+        why = self._jump(pose, prev)
+        if why:
+            return why
+        if cfg.recovery_min_limb_support > 0:
+            support = self.limb_support(pose, silhouettes)
+            worst = min(support, key=support.get)
+            if support[worst] < cfg.recovery_min_limb_support:
+                return f'{worst} has {support[worst]:.0%} silhouette support'
+        if cfg.recovery_interval > 0 and self._since_search + 1 >= cfg.recovery_interval:
+            return f'periodic ({cfg.recovery_interval} frames)'
+        return ''
+
+    def _jump_size(self, pose: np.ndarray, prev: np.ndarray) -> float:
+        """Return the largest root and joint step from the last pose, in units of its limit."""
+        cfg = self.config
+        m = self.model
+        size = 0.0
+        if cfg.recovery_max_root_step > 0:
+            ix, iy, iz = m.index('root_x'), m.index('root_y'), m.index('root_z')
+            step = float(np.linalg.norm(pose[[ix, iy, iz]] - prev[[ix, iy, iz]]))
+            size = step / cfg.recovery_max_root_step
+        if cfg.recovery_max_joint_step > 0:
+            joints = np.array([not n.startswith('root_') or n == 'root_yaw'
+                               for n in m.joint_names])
+            step = float(np.abs(pose - prev)[joints].max())
+            size = max(size, step / cfg.recovery_max_joint_step)
+        return size
+
+    def _jump(self, pose: np.ndarray, prev: np.ndarray) -> str:
+        """Return how a pose jumps from the last one beyond the step limits ('' if it does not)."""
+        cfg = self.config
         m = self.model
         if cfg.recovery_max_root_step > 0:
             ix, iy, iz = m.index('root_x'), m.index('root_y'), m.index('root_z')
@@ -654,13 +716,6 @@ class PoseEstimator:
             d = np.abs(pose - prev)[joints]
             if float(d.max()) > cfg.recovery_max_joint_step:
                 return f'a joint moved {float(d.max()):.2f} rad'
-        if cfg.recovery_min_limb_support > 0:
-            support = self.limb_support(pose, silhouettes)
-            worst = min(support, key=support.get)
-            if support[worst] < cfg.recovery_min_limb_support:
-                return f'{worst} has {support[worst]:.0%} silhouette support'
-        if cfg.recovery_interval > 0 and self._since_search + 1 >= cfg.recovery_interval:
-            return f'periodic ({cfg.recovery_interval} frames)'
         return ''
 
     def _track(self, silhouettes):
@@ -706,11 +761,21 @@ class PoseEstimator:
         self._since_search += 1
         if why:
             self._since_search = 0
-            fresh, f_start, f_extra, f_computed = self._search(silhouettes)
+            fresh, f_start, f_extra, f_computed = self._search(
+                silhouettes,
+                restarts=min(cfg.recovery_restarts, cfg.heading_candidates) or None,
+            )
             self.recoveries += 1
             extra += fresh.evaluations + f_extra
             computed_extra += fresh.computed_evaluations + f_computed
-            won = fresh.residual < result.residual
+            # A margin before the fresh result replaces the tracking one, twice that when the
+            # fresh pose jumps from the last pose beyond the step limits and further than the
+            # tracking result: a fresh search is single mode, with single mode's own rare
+            # failures (a body turned round, legs crossed).
+            margin = cfg.recovery_margin
+            if self._jump_size(fresh.pose, prev) > max(1.0, self._jump_size(result.pose, prev)):
+                margin *= 2
+            won = fresh.residual < (1 - margin) * result.residual
             self.last_recovery = f'{why}; fresh search {"won" if won else "lost"}'
             if won:
                 self.recovered += 1

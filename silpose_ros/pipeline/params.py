@@ -722,10 +722,23 @@ PARAMETERS: tuple[Param, ...] = (
         float,
         1.25,
         'tracking mode: search afresh from the silhouettes when the residual exceeds this '
-        'factor times the median of the last recovery_window frames (0 = off)',
+        'factor times the reference (recovery_reference; 0 = off)',
         (0.0, 100.0),
         live=True,
         field='EstimatorConfig.recovery_residual_ratio',
+        group=_G_ADV,
+    ),
+    _p(
+        'recovery_reference',
+        _E,
+        str,
+        'search',
+        'tracking mode: what the residual jump is measured against: search = the lowest '
+        'residual since the last fresh search, that search included (does not creep up with a '
+        'slow drift); median = the median of the last recovery_window frames',
+        live=True,
+        choices=('search', 'median'),  # estimator.RECOVERY_REFERENCES
+        field='EstimatorConfig.recovery_reference',
         group=_G_ADV,
     ),
     _p(
@@ -733,7 +746,8 @@ PARAMETERS: tuple[Param, ...] = (
         _E,
         int,
         5,
-        'tracking mode: frames whose median residual the residual jump is measured against',
+        'tracking mode: frames whose median residual the residual jump is measured against '
+        '(recovery_reference median)',
         (1, 1000),
         live=True,
         field='EstimatorConfig.recovery_window',
@@ -784,6 +798,32 @@ PARAMETERS: tuple[Param, ...] = (
         (0, 100000),
         live=True,
         field='EstimatorConfig.recovery_interval',
+        group=_G_ADV,
+    ),
+    _p(
+        'recovery_restarts',
+        _E,
+        int,
+        0,
+        'tracking mode: chains of a fresh search from the silhouettes, fewer for a cheaper '
+        "search than single mode's (0 = restarts)",
+        (0, 64),
+        live=True,
+        field='EstimatorConfig.recovery_restarts',
+        group=_G_ADV,
+    ),
+    _p(
+        'recovery_margin',
+        _E,
+        float,
+        0.05,
+        'tracking mode: a fresh search replaces the tracking result only when its residual is '
+        "below (1 - this) times the tracking result's, (1 - twice this) when the fresh pose "
+        'jumps from the last pose beyond the root or joint step limits and further than the '
+        'tracking result',
+        (0.0, 0.49),
+        live=True,
+        field='EstimatorConfig.recovery_margin',
         group=_G_ADV,
     ),
     _p(

@@ -22,7 +22,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from silpose_ros.core.estimator import EstimatorConfig, PoseEstimator
+from silpose_ros.core.estimator import EstimatorConfig, PoseEstimator, RECOVERY_REFERENCES
 from silpose_ros.pipeline import params
 
 
@@ -91,6 +91,45 @@ def test_a_steady_sequence_triggers_no_fresh_search(scene, cheap_estimator):
     assert min(support.values()) > 0.6
 
 
+def test_the_residual_reference_does_not_creep(scene, cheap_estimator):
+    model, rig, truth, sils = scene
+    q = truth[1]
+    for reference, expect in (('median', ''), ('search', 'residual')):
+        est = _tracker(scene, cheap_estimator, recovery_reference=reference)
+        # a drift of 10 % a frame since the last fresh search (residual 1.0): the median of the
+        # recent frames follows it, the lowest residual since that search does not
+        est.previous, est._floor = q.copy(), 1.0
+        est._history = [(q.copy(), r) for r in (1.1, 1.2, 1.3, 1.4, 1.5)]
+        assert est._failure(q, 1.6, sils[1]).startswith(expect), reference
+
+
+def test_one_hard_frame_triggers_once_not_for_the_following_frames(scene, cheap_estimator):
+    model, rig, truth, sils = scene
+    # the cheap schedule's chains wander by about a radian on a wrist or an ankle: the joint
+    # step check is off here, the residual's reference is what is tested
+    est = _tracker(scene, cheap_estimator, recovery_max_joint_step=0.0)
+    est.estimate(sils[1])
+    est.estimate(sils[1])
+    # the person is elsewhere in another pose: one fresh search, and it wins
+    est.estimate(sils[0], truth=truth[0])
+    assert est.recoveries == 1 and 'won' in est.last_recovery, est.last_recovery
+    for _ in range(3):
+        e = est.estimate(sils[0], truth=truth[0])
+        assert est.last_recovery == ''
+    assert est.recoveries == 1
+    assert e.positional_residual_cm < 10.0
+
+
+def test_the_margin_keeps_a_nearby_tracking_result(scene, cheap_estimator):
+    model, rig, truth, sils = scene
+    # a fresh search every frame: with the widest margin it never replaces the tracking result
+    est = _tracker(scene, cheap_estimator, recovery_interval=1, recovery_margin=0.49)
+    for _ in range(4):
+        est.estimate(sils[1])
+        assert est.last_recovery in ('', 'periodic (1 frames); fresh search lost')
+    assert est.recoveries == 3 and est.recovered == 0
+
+
 def test_the_periodic_check_and_the_limb_support_check(scene, cheap_estimator):
     model, rig, truth, sils = scene
     est = _tracker(scene, cheap_estimator, recovery_interval=2)
@@ -113,6 +152,9 @@ def test_recovery_parameters_in_the_schema():
         'recovery_max_joint_step': (float, (0.0, 10.0)),
         'recovery_min_limb_support': (float, (0.0, 1.0)),
         'recovery_interval': (int, (0, 100000)),
+        'recovery_restarts': (int, (0, 64)),
+        'recovery_margin': (float, (0.0, 0.49)),
+        'recovery_reference': (str, None),
     }
     defaults = EstimatorConfig()
     for name, (type_, rng) in expect.items():
@@ -123,9 +165,11 @@ def test_recovery_parameters_in_the_schema():
         if rng is not None:
             assert params.check(p, rng[1] + 1) != ''
             assert params.check(p, type_(rng[0])) == ''
+    assert by_name['recovery_reference'].choices == RECOVERY_REFERENCES
     cfg = params.estimator_config({'recovery_interval': 7, 'recovery_residual_ratio': 1.5})
     assert (cfg.recovery_interval, cfg.recovery_residual_ratio) == (7, 1.5)
     for bad in ({'recovery_min_limb_support': 1.5}, {'recovery_window': 0},
-                {'recovery_max_root_step': -1.0}):
+                {'recovery_max_root_step': -1.0}, {'recovery_reference': 'mean'},
+                {'recovery_margin': 0.5}):
         with pytest.raises(ValueError):
             EstimatorConfig(**bad).validate()

@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-The ``silpose`` command: one entry point, one subcommand per job.
+The silpose command: one entry point, one subcommand per job.
 
 Each subcommand lives in its own module with ``add_arguments(parser)`` and ``run(args) -> int``;
 modules are imported only when their subcommand runs, so ``silpose bench`` never loads rclpy. The
@@ -96,7 +96,28 @@ def standalone(prog: str, doc: str, add_arguments, run, argv=None) -> int:
     argv, ros_args = split_ros_args(sys.argv[1:] if argv is None else argv)
     args = parser.parse_args(argv)
     args.ros_args = ros_args
-    return int(run(args) or 0)
+    return _run(prog, run, args)
+
+
+def _run(prog: str, run, args) -> int:
+    """Run a command; a bad file or value the user gave ends in one line that names it."""
+    try:
+        return int(run(args) or 0)
+    except Exception as exc:  # noqa: BLE001 - user-error kinds are caught, the rest re-raised
+        if not isinstance(exc, _user_errors()):
+            raise
+        print(f'{prog}: error: {exc}', file=sys.stderr)
+        return 1
+
+
+def _user_errors() -> tuple:
+    """Return the exception classes that mean a bad input, not a bug (imported when needed)."""
+    from silpose_ros.core.avatar import AvatarError
+    from silpose_ros.core.background import BackgroundError
+    from silpose_ros.core.cameras import CalibrationError
+    from silpose_ros.pipeline.params import ParameterError, ParamFileError
+
+    return (AvatarError, BackgroundError, CalibrationError, ParameterError, ParamFileError)
 
 
 def main(argv=None) -> int:
@@ -115,7 +136,7 @@ def main(argv=None) -> int:
         parser.print_help()
         return 2
     args.ros_args = ros_args
-    return int(importlib.import_module(args._module).run(args) or 0)
+    return _run(f'silpose {args.command}', importlib.import_module(args._module).run, args)
 
 
 if __name__ == '__main__':

@@ -30,12 +30,19 @@ def add_arguments(parser):
     parser.add_argument('-o', '--output', help='file to write (default: standard output)')
     parser.add_argument('--avatar', help='avatar model file (default: the built-in avatar)')
     parser.add_argument(
-        '--height', type=float, help="body height in metres (default: the model's nominal height)"
+        '--height',
+        type=float,
+        default=0.0,
+        help="body height in metres, 0.8 .. 2.4 (default 0: the model file's own height)",
     )
 
 
 def run(args) -> int:
-    text = AvatarModel.load(args.avatar, height=args.height).to_urdf()
+    if args.height and not 0.8 <= args.height <= 2.4:
+        print(f'silpose urdf: --height must be 0 or 0.8 .. 2.4 m, got {args.height:g}',
+              file=sys.stderr)
+        return 2
+    text = AvatarModel.load(args.avatar, height=args.height or None).to_urdf()
     if args.output:
         Path(args.output).write_text(text)
         print(f'wrote {args.output}', file=sys.stderr)

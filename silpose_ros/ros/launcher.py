@@ -74,9 +74,10 @@ def find_params(value: str) -> Path:
             tried.append(str(cand))
             if cand.is_file():
                 return cand
+    looked = list(dict.fromkeys([str(p)] + tried))  # an absolute path is the same in every dir
     raise FileNotFoundError(
         f'no parameter file {value!r} (a path, or one of the presets {", ".join(PRESETS)}); '
-        f'looked for {", ".join([str(p)] + tried)}'
+        f'looked for {", ".join(looked)}'
     )
 
 

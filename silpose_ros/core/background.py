@@ -70,19 +70,11 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 import numpy as np
+from silpose_ros.core.background_kernels import chroma, HAVE_NUMBA, segment_numba, segment_numpy
 
 
 IMAGE_SUFFIXES = ('.png', '.jpg', '.jpeg', '.bmp', '.pgm', '.ppm', '.tif', '.tiff')
 _SQRT_2PI = math.sqrt(2.0 * math.pi)
-# exp(-88) is below float32's smallest normal number: terms past it add nothing, so they are
-# skipped.
-_EXP_CUTOFF = 88.0
-
-# numba is a package dependency; the numpy path keeps the module usable (and testable) without it.
-try:
-    import numba as _numba
-except ImportError:  # pragma: no cover - exercised only where numba is missing
-    _numba = None
 
 
 class BackgroundError(ValueError):
@@ -136,7 +128,7 @@ class BackgroundParams:
             raise BackgroundError(
                 f"parameter 'backend' must be 'auto', 'numba' or 'numpy', got {self.backend!r}"
             )
-        if self.backend == 'numba' and _numba is None:
+        if self.backend == 'numba' and not HAVE_NUMBA:
             raise BackgroundError("parameter 'backend' is 'numba' but numba is not installed")
         return self
 
@@ -180,219 +172,6 @@ def _to_cp(img: np.ndarray) -> np.ndarray:
     if img.ndim == 2:
         return img.reshape(1, -1)
     return np.ascontiguousarray(np.moveaxis(img, 2, 0)).reshape(img.shape[2], -1)
-
-
-# ------------------------------------------------------------------------------------------
-# kernels
-def _outside(x, lo, hi):
-    """Distance of x from the interval [lo, hi] (0 inside)."""
-    return np.maximum(np.maximum(lo - x, x - hi), np.float32(0.0))
-
-
-def _segment_numpy(
-    x, samples, k, target, log_target, box, shadow, kc, target_s, log_target_s, cbox, lo, hi, log_n
-):
-    """
-    Plane layout: x (C, P), samples (N, C, P), k (C, P) = 1/(2 sigma^2), target.
-
-    (P,) = N thr^C / norm, box (2, C, P) per-pixel sample min/max, cbox (6, P) chromaticity r, g
-    and brightness s min/max -> fg (P,).
-    """
-    n, c, p = samples.shape
-    xf = x.astype(np.float32)
-    e = np.zeros(p, np.float32)
-    for j in range(c):
-        d = xf[j] - samples[0, j]
-        e += d * d * k[j]
-    # exp(-e) >= target <=> e <= -log(target): decides most background pixels without an exp pass
-    idx = np.flatnonzero(e > log_target)
-    xs, ks = xf[:, idx], k[:, idx]
-    # Every sample lies inside the per-pixel box, so the distance to the box bounds every e_i from
-    # below: far outside it the whole sum is below the threshold and the samples need not be read
-    # (most of a person).
-    eb = np.zeros(idx.size, np.float32)
-    for j in range(c):
-        d = _outside(xs[j], box[0, j, idx].astype(np.float32), box[1, j, idx].astype(np.float32))
-        eb += d * d * ks[j]
-    sure = eb > log_n + log_target[idx]
-    fg_idx = [idx[sure]]
-    keep = ~sure
-    idx, xs, ks, ts, accs = (
-        idx[keep],
-        xs[:, keep],
-        ks[:, keep],
-        target[idx[keep]],
-        np.exp(-e[idx[keep]]),
-    )
-    for i in range(1, n):
-        if idx.size == 0:
-            break
-        s = samples[i][:, idx]
-        e = np.zeros(idx.size, np.float32)
-        for j in range(c):
-            d = xs[j] - s[j]
-            e += d * d * ks[j]
-        accs += np.exp(-e)
-        # Compacting costs a gather; doing it every few samples keeps most of the gain.
-        if i % 3 == 0 or i == n - 1:
-            keep = accs < ts
-            idx, xs, ks, ts, accs = idx[keep], xs[:, keep], ks[:, keep], ts[keep], accs[keep]
-    idx = np.concatenate(fg_idx + [idx])
-    fg = np.zeros(p, bool)
-    fg[idx] = True
-    if shadow and idx.size:
-        fg[idx] = ~_shadow_numpy(
-            xf[:, idx],
-            samples,
-            idx,
-            kc[:, idx],
-            log_target_s[idx],
-            target_s[idx],
-            cbox[:, idx],
-            lo,
-            hi,
-            log_n,
-        )
-    return fg
-
-
-def _chroma(v):
-    """(..., 3, M) -> r*255, g*255, s for the first two channels' chromaticity."""
-    v = v.astype(np.float32)
-    s = v[..., 0, :] + v[..., 1, :] + v[..., 2, :]
-    inv = np.float32(255.0) / np.maximum(s, np.float32(1e-3))
-    return v[..., 0, :] * inv, v[..., 1, :] * inv, s
-
-
-def _shadow_numpy(xs, samples, idx, kc, log_ts, target_s, cbox, lo, hi, log_n):
-    """
-    Which of the pixels idx (values xs (3, M)) are shadows or highlights.
-
-    (see the module doc).
-    """
-    rt, gt, st = _chroma(xs)
-    out = np.zeros(idx.size, bool)
-    # no sample in the brightness-ratio window, or chromaticity far outside the samples' range: not
-    # a shadow
-    dr = _outside(rt, cbox[0], cbox[1])
-    dg = _outside(gt, cbox[2], cbox[3])
-    possible = (
-        (st >= lo * cbox[4])
-        & (st <= hi * cbox[5])
-        & (dr * dr * kc[0] + dg * dg * kc[1] <= log_n + log_ts)
-    )
-    sel = np.flatnonzero(possible)
-    if sel.size == 0:
-        return out
-    ri, gi, si = _chroma(samples[:, :, idx[sel]])  # (N, M')
-    ratio = st[sel][None, :] / np.maximum(si, np.float32(1e-3))
-    inside = (ratio >= lo) & (ratio <= hi)
-    e = (rt[sel] - ri) ** 2 * kc[0, sel] + (gt[sel] - gi) ** 2 * kc[1, sel]
-    dens = np.where(inside, np.exp(-e), np.float32(0)).sum(axis=0)
-    out[sel] = dens >= target_s[sel]
-    return out
-
-
-def _segment_numba_py(
-    x,
-    first,
-    samples,
-    sidx,
-    klut,
-    llut,
-    log_t0,
-    box,
-    shadow,
-    kc,
-    target_s,
-    log_target_s,
-    cbox,
-    lo,
-    hi,
-    log_n,
-    out,
-):
-    """
-    Pixel layout: x (P, C), first (P, C) = sample 0, samples (P, N, C), sidx.
-
-    (P, C) bandwidth level, box (P, 2, C), kc (P, 2), cbox (P, 6). klut/llut: 1/(2 sigma^2) and
-    log(sqrt(2 pi) sigma) per level; log_t0 = log N + C log thr. A pixel's samples are contiguous,
-    so an undecided pixel reads straight on; a background pixel reads 3 bytes each of x, sample 0
-    and bandwidth levels, which keeps the memory traffic of four cameras' models out of the way of
-    each other.
-    """
-    p, n, c = samples.shape
-    kq = np.empty(c, np.float32)
-    for q in range(p):
-        log_t = log_t0
-        e = 0.0
-        for j in range(c):
-            lv = sidx[q, j]
-            kq[j] = klut[lv]
-            log_t += llut[lv]
-            d = np.float32(x[q, j]) - np.float32(first[q, j])
-            e += d * d * kq[j]
-        if e <= -log_t:  # exp(-e) >= target = exp(log_t), without computing exp
-            out[q] = False
-            continue
-        # lower bound of every sample's e from the per-pixel sample box (see _segment_numpy)
-        eb = 0.0
-        for j in range(c):
-            xv = np.float32(x[q, j])
-            d = max(np.float32(box[q, 0, j]) - xv, xv - np.float32(box[q, 1, j]), 0.0)
-            eb += d * d * kq[j]
-        fg = True
-        if eb <= log_n - log_t:
-            acc = math.exp(-e) if e < _EXP_CUTOFF else 0.0
-            tq = math.exp(log_t)
-            for i in range(1, n):
-                e = 0.0
-                for j in range(c):
-                    d = np.float32(x[q, j]) - np.float32(samples[q, i, j])
-                    e += d * d * kq[j]
-                if e < _EXP_CUTOFF:
-                    acc += math.exp(-e)
-                    if acc >= tq:
-                        fg = False
-                        break
-        if fg and shadow:
-            st = np.float32(x[q, 0]) + np.float32(x[q, 1]) + np.float32(x[q, 2])
-            inv = 255.0 / max(st, 1e-3)
-            rt = np.float32(x[q, 0]) * inv
-            gt = np.float32(x[q, 1]) * inv
-            dr = max(cbox[q, 0] - rt, rt - cbox[q, 1], 0.0)
-            dg = max(cbox[q, 2] - gt, gt - cbox[q, 3], 0.0)
-            if (
-                st >= lo * cbox[q, 4]
-                and st <= hi * cbox[q, 5]
-                and dr * dr * kc[q, 0] + dg * dg * kc[q, 1] <= log_n + log_target_s[q]
-            ):
-                acc = 0.0
-                tq = target_s[q]
-                for i in range(n):
-                    si = (
-                        np.float32(samples[q, i, 0])
-                        + np.float32(samples[q, i, 1])
-                        + np.float32(samples[q, i, 2])
-                    )
-                    if st < lo * si or st > hi * si:
-                        continue
-                    inv = 255.0 / max(si, 1e-3)
-                    dr = rt - np.float32(samples[q, i, 0]) * inv
-                    dg = gt - np.float32(samples[q, i, 1]) * inv
-                    e = dr * dr * kc[q, 0] + dg * dg * kc[q, 1]
-                    if e < _EXP_CUTOFF:
-                        acc += math.exp(-e)
-                        if acc >= tq:
-                            fg = False
-                            break
-        out[q] = fg
-
-
-if _numba is not None:
-    _segment_numba = _numba.njit(cache=True, nogil=True, fastmath=False)(_segment_numba_py)
-else:  # pragma: no cover
-    _segment_numba = None
 
 
 # ------------------------------------------------------------------------------------------
@@ -518,7 +297,7 @@ class BackgroundModel:
     @property
     def backend(self) -> str:
         b = self.params.backend
-        return ('numba' if _numba is not None else 'numpy') if b == 'auto' else b
+        return ('numba' if HAVE_NUMBA else 'numpy') if b == 'auto' else b
 
     def set_params(self, params: BackgroundParams | None = None, **overrides) -> None:
         """Change parameters; thresholds and bandwidth clamps re-derive from the learnt frames."""
@@ -623,7 +402,7 @@ class BackgroundModel:
         self._log_n = np.float32(math.log(n))
         box = np.stack([samples.min(axis=0), samples.max(axis=0)])  # (2, C, P)
         if c == 3:
-            r, g, bright = _chroma(samples)
+            r, g, bright = chroma(samples)
             cbox = np.stack([r.min(0), r.max(0), g.min(0), g.max(0), bright.min(0), bright.max(0)])
             cd = np.stack([np.abs(np.diff(r, axis=0)), np.abs(np.diff(g, axis=0))], axis=1)
             mc = np.median(cd, axis=0) if cd.shape[0] else np.zeros((2, npx), np.float32)
@@ -685,7 +464,7 @@ class BackgroundModel:
         if self._pixel_major:
             x = units.reshape(-1, c)
             out = np.empty(x.shape[0], bool)
-            _segment_numba(
+            segment_numba(
                 x,
                 first,
                 samples,
@@ -705,7 +484,7 @@ class BackgroundModel:
                 out,
             )
         else:
-            out = _segment_numpy(
+            out = segment_numpy(
                 _to_cp(units),
                 samples,
                 self._k,

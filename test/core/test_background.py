@@ -24,7 +24,6 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from silpose_ros.core import background as bgmod
 from silpose_ros.core.background import (
     BackgroundError,
     BackgroundModel,
@@ -33,11 +32,12 @@ from silpose_ros.core.background import (
     clean_mask,
 )
 from silpose_ros.core.background_files import load_camera_backgrounds, load_frames, save_frames
+from silpose_ros.core.background_kernels import HAVE_NUMBA
 from silpose_ros.core.extractor import SilhouetteExtractor
 
 
 H, W = 240, 320
-BACKENDS = ['numpy'] + (['numba'] if bgmod._numba is not None else [])
+BACKENDS = ['numpy'] + (['numba'] if HAVE_NUMBA else [])
 
 
 def _scene(seed=0, n_frames=12, mono=False):

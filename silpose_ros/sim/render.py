@@ -49,13 +49,14 @@ are rasterised without antialiasing, so a pixel is set exactly when its centre l
 
 from __future__ import annotations
 
-import math
 import threading
 from typing import Sequence
 
 import numpy as np
 from silpose_ros.core.avatar import AvatarModel
 from silpose_ros.core.cameras import Camera, Rig
+from silpose_ros.sim.meshes import avatar_mesh
+from silpose_ros.sim.shaders import MASK_FS, MASK_VS, SHADED_CAPSULE_VS, SHADED_FS
 
 
 class RendererUnavailable(RuntimeError):
@@ -145,221 +146,6 @@ def clip_from_world(cam: Camera, near: float, far: float) -> np.ndarray:
 def _gl_mat(M: np.ndarray) -> bytes:
     # GLSL mat4 uniforms are column-major.
     return np.ascontiguousarray(M.T, dtype='f4').tobytes()
-
-
-# ----------------------------------------------------------------------------------------------
-# meshes
-def capsule_template(
-    segments: int, rings_a: int, rings_b: int, inflate: float = 1.0
-) -> tuple[np.ndarray, np.ndarray]:
-    """
-    Template of one tapered capsule.
-
-    Vertices (V, 4) = (end 0|1, latitude fraction, longitude, inflate) and triangles (T, 3),
-    counter-clockwise seen from outside.
-
-    Latitude fraction s runs over cap a's span [-pi/2, alpha] (end 0) and cap b's [alpha, pi/2]
-    (end 1); the last ring of cap a and the first ring of cap b both sit on the tangent circle, so
-    the strip joining them is the tangent cone. The poles are single vertices (triangle fans).
-    """
-    S = int(segments)
-    theta = 2.0 * np.pi * np.arange(S) / S
-    rows = [np.array([[0.0, 0.0, 0.0, inflate]])]
-    for j in range(1, rings_a + 1):
-        rows.append(
-            np.column_stack([np.zeros(S), np.full(S, j / rings_a), theta, np.full(S, inflate)])
-        )
-    for j in range(rings_b):
-        rows.append(
-            np.column_stack([np.ones(S), np.full(S, j / rings_b), theta, np.full(S, inflate)])
-        )
-    rows.append(np.array([[1.0, 1.0, 0.0, inflate]]))
-    verts = np.concatenate(rows)
-    nrings = rings_a + rings_b
-    i = np.arange(S)
-    i1 = (i + 1) % S
-    ring = lambda k: 1 + k * S  # noqa: E731
-    tris = [np.column_stack([np.zeros(S, int), ring(0) + i1, ring(0) + i])]
-    for k in range(nrings - 1):
-        lo, hi = ring(k), ring(k + 1)
-        tris.append(np.column_stack([lo + i, lo + i1, hi + i1]))
-        tris.append(np.column_stack([lo + i, hi + i1, hi + i]))
-    top = len(verts) - 1
-    last = ring(nrings - 1)
-    tris.append(np.column_stack([last + i, last + i1, np.full(S, top)]))
-    return verts.astype('f4'), np.concatenate(tris).astype('u4')
-
-
-def _nearest_distance(rig: Rig) -> float:
-    """
-    Closest approach of any camera centre to the capture volume (m).
-
-    Where parts look largest.
-    """
-    lo, hi = rig.volume.lower, rig.volume.upper
-    d = min(float(np.linalg.norm(c.position - np.clip(c.position, lo, hi))) for c in rig.cameras)
-    # A camera inside the volume could see a part arbitrarily close; 0.5 m bounds the mesh size
-    # sensibly.
-    return max(d, 0.5)
-
-
-def tessellation(
-    radius_a: float, radius_b: float, length: float, pixel_scale: float, max_error_px: float
-) -> tuple[int, int, int, float]:
-    """
-    Return (segments, rings_a, rings_b, inflate) for one part.
-
-    For a part whose 1 m looks like at most ``pixel_scale`` px.
-
-    The longest chord of a quad of the latitude/longitude grid is its diagonal, about sqrt(2) *
-    delta for an angular step delta; its sagitta rho * (1 - cos(delta / sqrt(2))) must stay below
-    max_error_px at the largest projected radius rho.
-    """
-    rho = max(radius_a, radius_b) * pixel_scale
-    ratio = min(max_error_px / max(rho, 1e-9), 1.0)
-    delta = math.sqrt(2.0) * math.acos(1.0 - ratio)
-    segments = int(min(max(math.ceil(2.0 * math.pi / delta / 4.0) * 4, 12), 192))
-    delta = 2.0 * math.pi / segments
-    sin_alpha = (
-        (radius_a - radius_b) / length
-        if length > 1e-12
-        else math.copysign(1.0, radius_a - radius_b)
-    )
-    alpha = math.asin(min(max(sin_alpha, -1.0), 1.0))
-    rings_a = max(2, math.ceil((alpha + math.pi / 2) / delta))
-    rings_b = max(2, math.ceil((math.pi / 2 - alpha) / delta))
-    # Vertices on the sphere put every chord inside it; moving them out by half the worst sagitta
-    # centres the error.
-    inflate = 2.0 / (1.0 + math.cos(delta / math.sqrt(2.0)))
-    return segments, rings_a, rings_b, inflate
-
-
-def avatar_mesh(model: AvatarModel, rig: Rig, max_error_px: float = 0.1):
-    """
-    All parts' templates in one vertex/index array.
-
-    Returns (vertices (V, 4) f4, part index (V,) i4, triangles (T, 3) u4, per-part (first index,
-    index count)).
-    """
-    pixel_scale = max(max(c.K[0, 0], c.K[1, 1]) for c in rig.cameras) / _nearest_distance(rig)
-    # A sphere off the optical axis projects to an ellipse stretched by up to 1/cos(field angle);
-    # 1.5 covers field angles up to 48 degrees.
-    pixel_scale *= 1.5
-    verts, parts, tris, ranges = [], [], [], []
-    nv = nt = 0
-    for p, part in enumerate(model.parts):
-        length = float(np.linalg.norm(part.b[:3] - part.a[:3]))
-        seg, ra, rb, inflate = tessellation(
-            part.a[3], part.b[3], length, pixel_scale, max_error_px
-        )
-        v, t = capsule_template(seg, ra, rb, inflate)
-        verts.append(v)
-        parts.append(np.full(len(v), p, 'i4'))
-        tris.append(t + nv)
-        ranges.append((3 * nt, 3 * len(t)))
-        nv += len(v)
-        nt += len(t)
-    return np.concatenate(verts), np.concatenate(parts), np.concatenate(tris), ranges
-
-
-# The vertex code every avatar program shares: template vertex + the pose's spheres -> world
-# position, normal.
-CAPSULE_GLSL = """
-uniform vec4 part_a[NPARTS];  // centre a (world), radius a
-uniform vec4 part_b[NPARTS];  // centre b (world), radius b
-const float HALF_PI = 1.5707963267948966;
-
-void capsule_vertex(int p, vec4 tmpl, out vec3 pos, out vec3 nrm) {
-    vec4 A = part_a[p];
-    vec4 B = part_b[p];
-    vec3 d = B.xyz - A.xyz;
-    float L = length(d);
-    float sin_alpha;
-    if (L > 1e-9) {
-        d /= L;
-        sin_alpha = clamp((A.w - B.w) / L, -1.0, 1.0);
-    } else {
-        d = vec3(0.0, 0.0, 1.0);
-        sin_alpha = A.w >= B.w ? 1.0 : -1.0;
-    }
-    float alpha = asin(sin_alpha);
-    vec3 e1 = normalize(cross(d, abs(d.x) < 0.9 ? vec3(1.0, 0.0, 0.0) : vec3(0.0, 1.0, 0.0)));
-    vec3 e2 = cross(d, e1);
-    bool end_b = tmpl.x > 0.5;
-    float lat = end_b ? mix(alpha, HALF_PI, tmpl.y) : mix(-HALF_PI, alpha, tmpl.y);
-    nrm = cos(lat) * (cos(tmpl.z) * e1 + sin(tmpl.z) * e2) + sin(lat) * d;
-    vec4 S = end_b ? B : A;
-    pos = S.xyz + (S.w * tmpl.w) * nrm;
-}
-"""
-
-_MASK_VS = (
-    """
-#version 330
-uniform mat4 clip_from_world;
-in vec4 tmpl;
-in int part;
-"""
-    + CAPSULE_GLSL
-    + """
-void main() {
-    vec3 pos, nrm;
-    capsule_vertex(part, tmpl, pos, nrm);
-    gl_Position = clip_from_world * vec4(pos, 1.0);
-}
-"""
-)
-
-_MASK_FS = """
-#version 330
-out float mask;
-void main() { mask = 1.0 / 255.0; }  // stores byte 1, which numpy can view as bool without a copy
-"""
-
-# Lit capsules: world position, normal and part index for the fragment shader (also
-# scene.SceneRenderer's avatar).
-SHADED_CAPSULE_VS = (
-    """
-#version 330
-uniform mat4 clip_from_world;
-in vec4 tmpl;
-in int part;
-out vec3 v_world;
-out vec3 v_normal;
-flat out int v_part;
-"""
-    + CAPSULE_GLSL
-    + """
-void main() {
-    vec3 pos, nrm;
-    capsule_vertex(part, tmpl, pos, nrm);
-    v_world = pos;
-    v_normal = nrm;
-    v_part = part;
-    gl_Position = clip_from_world * vec4(pos, 1.0);
-}
-"""
-)
-
-_SHADED_FS = """
-#version 330
-uniform vec3 part_color[NPARTS];
-uniform vec3 eye;
-in vec3 v_world;
-in vec3 v_normal;
-flat in int v_part;
-out vec4 color;
-void main() {
-    vec3 n = normalize(v_normal);
-    vec3 view = normalize(eye - v_world);
-    vec3 key = normalize(vec3(0.4, 0.3, 1.0));
-    float diffuse = 0.55 * max(dot(n, key), 0.0) + 0.35 * max(dot(n, view), 0.0);
-    float rim = pow(1.0 - max(dot(n, view), 0.0), 3.0);
-    float spec = pow(max(dot(reflect(-key, n), view), 0.0), 24.0);
-    vec3 c = part_color[v_part] * (0.28 + diffuse) + 0.12 * spec + 0.08 * rim;
-    color = vec4(clamp(c, 0.0, 1.0), 1.0);
-}
-"""
 
 
 def _part_palette(model: AvatarModel) -> np.ndarray:
@@ -514,11 +300,11 @@ class Renderer(GLRenderer):
             ctx = self.ctx
             nparts = str(len(model.parts))
             self._mask_prog = ctx.program(
-                vertex_shader=_MASK_VS.replace('NPARTS', nparts), fragment_shader=_MASK_FS
+                vertex_shader=MASK_VS.replace('NPARTS', nparts), fragment_shader=MASK_FS
             )
             self._shaded_prog = ctx.program(
                 vertex_shader=SHADED_CAPSULE_VS.replace('NPARTS', nparts),
-                fragment_shader=_SHADED_FS.replace('NPARTS', nparts),
+                fragment_shader=SHADED_FS.replace('NPARTS', nparts),
             )
             self._vbo = ctx.buffer(np.ascontiguousarray(verts).tobytes())
             self._pbo = ctx.buffer(np.ascontiguousarray(part_index).tobytes())

@@ -39,7 +39,9 @@ import threading
 import numpy as np
 from silpose_ros.core.avatar import AvatarModel
 from silpose_ros.core.cameras import Rig
-from silpose_ros.sim.render import _Tiles, avatar_mesh, GLRenderer, SHADED_CAPSULE_VS
+from silpose_ros.sim.meshes import avatar_mesh
+from silpose_ros.sim.render import _Tiles, GLRenderer
+from silpose_ros.sim.shaders import SHADED_CAPSULE_VS
 
 
 ROOM_LOWER = (-4.0, -2.0, 0.0)

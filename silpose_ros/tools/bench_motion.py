@@ -386,6 +386,8 @@ def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None
                                  's/frame', False)
         scene.release()
     out['seconds'] = time.perf_counter() - t_all
+    from silpose_ros.tools.bench_motion_report import summarise  # it imports this module
+
     out['summary'] = summarise(out['results'])
     return out
 
@@ -424,98 +426,6 @@ def _fit(fit, window, body, body_name, split, rig, rig_name, model, config, scen
                  f'{entry["segment_error_after_mean_abs_cm"]:.1f} cm; {result.seconds:.1f} s',
                  False)
     return result.model
-
-
-def summarise(results) -> list[dict]:
-    """Return the mean of the per-row means per split, mode and avatar (default or fitted)."""
-    out = []
-    keys = sorted({(r['split'], r['mode'], r.get('avatar', 'default')) for r in results
-                   if r.get('mean_cm') is not None})
-    for split, mode, avatar in keys:
-        rows = [r for r in results
-                if (r['split'], r['mode'], r.get('avatar', 'default')) == (split, mode, avatar)
-                and r.get('mean_cm') is not None]
-        out.append({'split': split, 'mode': mode, 'avatar': avatar, 'rows': len(rows),
-                    'mean_cm': float(np.mean([r['mean_cm'] for r in rows])),
-                    'median_cm': float(np.median([r['median_cm'] for r in rows])),
-                    'max_cm': float(np.max([r['max_cm'] for r in rows])),
-                    'segment_error_mean_abs_cm': float(np.mean(
-                        [r['segment_error_mean_abs_cm'] for r in rows]))})
-    return out
-
-
-def format_table(doc) -> str:
-    """Return the markdown table: clip x body x rig (x avatar), then mean / median / max cm."""
-    modes = doc['modes']
-    fitted = any(r.get('avatar') == 'fitted' for r in doc['results'])
-    head = ['split', 'clip', 'body', 'rig'] + (['avatar'] if fitted else []) + \
-        [f'{m} mean / median / max cm' for m in modes] + ['segments cm', 'sil. IoU']
-    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
-    rows = {}
-    for r in doc['results']:
-        key = (r['split'], r['clip'], r['body'], r['rig'], r.get('avatar', 'default'))
-        rows.setdefault(key, {})[r['mode']] = r
-    order = {DEV: 0, HELD_OUT: 1, EXTRA: 2, 'mixed': 3}
-    for key in sorted(rows, key=lambda k: (order[k[0]], k[1], k[2], k[3], k[4] != 'default')):
-        by_mode = rows[key]
-        cells = list(key if fitted else key[:4])
-        for m in modes:
-            r = by_mode.get(m)
-            if r is None or r.get('mean_cm') is None:
-                cells.append('—')
-            else:
-                miss = f' ({r["missed"]} missed)' if r['missed'] else ''
-                cells.append(f'{r["mean_cm"]:.1f} / {r["median_cm"]:.1f} / '
-                             f'{r["max_cm"]:.1f}{miss}')
-        any_row = next(iter(by_mode.values()))
-        cells += [f'{any_row["segment_error_mean_abs_cm"]:.1f}',
-                  f'{any_row["silhouette_iou"]:.3f}']
-        lines.append('| ' + ' | '.join(cells) + ' |')
-    return '\n'.join(lines)
-
-
-def format_fit_table(doc) -> str:
-    """
-    Return the markdown table of the body fits: per body and rig, before -> after the fit.
-
-    Segment-length error of the avatar against the body (cm, mean absolute) and the mean keypoint
-    error over the body's clips per mode (cm), the default body against the fitted one.
-    """
-    modes = doc['modes']
-    head = ['split', 'body', 'rig', 'segments cm'] + [f'{m} cm' for m in modes] + ['fit s']
-    lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
-    order = {DEV: 0, HELD_OUT: 1, EXTRA: 2}
-    for f in sorted(doc.get('fits', []), key=lambda f: (order[f['split']], f['body'], f['rig'])):
-        cells = [f['split'], f['body'], f['rig']]
-        if 'error' in f:
-            lines.append('| ' + ' | '.join(cells + [f'fit refused: {f["error"]}']) + ' |')
-            continue
-        cells.append(f'{f["segment_error_before_mean_abs_cm"]:.1f} → '
-                     f'{f["segment_error_after_mean_abs_cm"]:.1f}')
-        for m in modes:
-            means = []
-            for avatar in ('default', 'fitted'):
-                got = [r['mean_cm'] for r in doc['results']
-                       if (r['body'], r['rig'], r['mode'], r.get('avatar')) ==
-                       (f['body'], f['rig'], m, avatar) and r.get('mean_cm') is not None]
-                means.append(f'{np.mean(got):.1f}' if got else '—')
-            cells.append(' → '.join(means))
-        cells.append(f'{f["seconds"]:.0f}')
-        lines.append('| ' + ' | '.join(cells) + ' |')
-    return '\n'.join(lines)
-
-
-def format_summary(doc) -> str:
-    lines = []
-    for s in doc['summary']:
-        lines.append(f'{s["split"]:8s} {s["mode"]:8s} {s.get("avatar", "default"):7s}: mean '
-                     f'{s["mean_cm"]:.1f} cm over '
-                     f'{s["rows"]} '
-                     f'clip/body/rig runs (median of medians {s["median_cm"]:.1f}, worst frame '
-                     f'{s["max_cm"]:.1f}); avatar segment lengths off by '
-                     f'{s["segment_error_mean_abs_cm"]:.1f} '
-                     'cm on average')
-    return '\n'.join(lines)
 
 
 def run(args) -> int:
@@ -560,6 +470,9 @@ def run(args) -> int:
     def progress(text, warn):
         print(('note: ' if warn else '') + text, file=sys.stderr if warn else sys.stdout,
               flush=True)
+
+    from silpose_ros.tools.bench_motion_report import (  # it imports this module
+        format_fit_table, format_summary, format_table)
 
     t0 = time.perf_counter()
     doc = run_benchmark(clips, bodies, rigs, modes, frames, args.stride, args.resolution,

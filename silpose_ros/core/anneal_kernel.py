@@ -35,7 +35,8 @@ import time
 from numba import njit, prange
 import numpy as np
 from silpose_ros.core.anneal import _RandomStream, AnnealConfig, AnnealResult, StepStats
-from silpose_ros.core.evaluator import kernel_scratch, residual_kernel, SilhouetteEvaluator
+from silpose_ros.core.evaluator import SilhouetteEvaluator
+from silpose_ros.core.evaluator_kernels import kernel_scratch, residual_kernel
 
 
 MAX_TRACE = 8192

@@ -40,7 +40,8 @@ import numpy as np
 from silpose_ros.core.avatar import AvatarModel
 from silpose_ros.core.cameras import Rig
 from silpose_ros.core.estimator import EstimatorConfig, PoseEstimator, SilhouetteMissing
-from silpose_ros.core.evaluator import forward_centers, model_arrays, SilhouetteEvaluator
+from silpose_ros.core.evaluator import SilhouetteEvaluator
+from silpose_ros.core.evaluator_kernels import forward_centers, model_arrays
 
 # The single-joint moves that let a held pose follow a shape change, as a fraction of each joint's
 # annealing step (avatar.yaml `step`).

@@ -57,7 +57,8 @@ from silpose_ros.core.anneal import AnnealConfig, Annealer, AnnealResult
 from silpose_ros.core.anneal_kernel import Chains
 from silpose_ros.core.avatar import AvatarError, AvatarModel
 from silpose_ros.core.cameras import downscale_mask, parse_resolution, Rig
-from silpose_ros.core.evaluator import forward_centers, model_arrays, SilhouetteEvaluator
+from silpose_ros.core.evaluator import SilhouetteEvaluator
+from silpose_ros.core.evaluator_kernels import forward_centers, model_arrays
 from silpose_ros.core.poses import on_floor
 
 

@@ -37,7 +37,7 @@ def on_floor(model: AvatarModel, poses: np.ndarray, centers=None) -> np.ndarray:
 
     ``centers(poses) -> (N, P, 2, 3)`` sphere centres, default ``model.forward``; the estimator's
     posture search passes the compiled kinematics
-    (:func:`silpose_ros.core.evaluator.forward_centers`), which is much cheaper.
+    (:func:`silpose_ros.core.evaluator_kernels.forward_centers`), which is much cheaper.
     """
     q = np.atleast_2d(np.array(poses, float))
     iz = model.index('root_z')

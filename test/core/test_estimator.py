@@ -247,7 +247,7 @@ def test_a_model_without_a_mirror_image_estimates_without_the_turned_round_check
 
 
 def test_the_posture_search_floor_rule_is_on_floor(scene):
-    from silpose_ros.core.evaluator import forward_centers
+    from silpose_ros.core.evaluator_kernels import forward_centers
     from silpose_ros.core.poses import on_floor
 
     model, rig, truth, sils = scene

@@ -31,7 +31,7 @@ import threading
 
 import numpy as np
 import pytest
-from silpose_ros.core import evaluator, raster, residual
+from silpose_ros.core import evaluator, evaluator_kernels, raster, residual
 from silpose_ros.core.avatar import AvatarModel
 from silpose_ros.core.cameras import default_rig, look_at_rotation, Rig
 from silpose_ros.core.evaluator import SilhouetteEvaluator
@@ -115,7 +115,7 @@ def test_fk_matches_avatar_forward(model):
     rng = np.random.default_rng(1)
     Q = rng.uniform(model.lower, model.upper, (200, model.dof))
     Q[0] = model.default_pose
-    got = evaluator.forward_centers(model, Q)
+    got = evaluator_kernels.forward_centers(model, Q)
     want = model.forward(Q).centers
     assert got.shape == want.shape
     assert np.abs(got - want).max() < 1e-9
@@ -124,7 +124,8 @@ def test_fk_matches_avatar_forward(model):
 def test_fk_matches_for_another_body_height():
     tall = AvatarModel.load(height=2.0)
     Q = np.random.default_rng(2).uniform(tall.lower, tall.upper, (20, tall.dof))
-    assert np.abs(evaluator.forward_centers(tall, Q) - tall.forward(Q).centers).max() < 1e-9
+    got = evaluator_kernels.forward_centers(tall, Q)
+    assert np.abs(got - tall.forward(Q).centers).max() < 1e-9
 
 
 # ----------------------------------------------------------------------------------------------
@@ -424,7 +425,7 @@ def test_spans_are_the_hull_of_the_two_discs():
             X[1], Y[1], R[1] = X[0] + 0.3 * R[0], Y[0], 0.5 * R[0]  # disc 1 inside disc 0
         cen = np.array([[[(X[i] - 31.5) * z / f, (Y[i] - 23.5) * z / f, z] for i in range(2)]])
         rad = (R * z / f)[None]
-        y0, y1 = evaluator._camera_rows(cen, rad, cam, W, H, buf, fl, fr)
+        y0, y1 = evaluator_kernels._camera_rows(cen, rad, cam, W, H, buf, fl, fr)
         got = np.zeros((H, W), bool)
         for iy in range(max(y0, 0), min(y1, H - 1) + 1):
             for j in range(1, buf[iy, 0] + 1):

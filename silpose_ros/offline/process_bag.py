@@ -66,16 +66,12 @@ from __future__ import annotations
 
 import argparse
 import collections
-import contextlib
-from dataclasses import asdict
 import json
 import os
 from pathlib import Path
-import signal
 import sys
 import time
 
-import numpy as np
 from silpose_ros.offline.fit_body import DEFAULT_SETS as DEFAULT_FIT_SETS
 from silpose_ros.offline.output import (
     CsvOutput,
@@ -83,6 +79,12 @@ from silpose_ros.offline.output import (
     Resume,
     write_atomically,
     write_frame,
+)
+from silpose_ros.offline.output_checks import (
+    check_fit_outputs,
+    check_output_location,
+    check_side_outputs,
+    fitted_body_path,
 )
 from silpose_ros.offline.processor import (
     decode_item,
@@ -103,17 +105,11 @@ from silpose_ros.offline.settings import (
     PROG,
     resolve_settings,
 )
+from silpose_ros.offline.signals import SignalGuard
+from silpose_ros.offline.summary import build_summary, print_summary
 
 
 FLUSH_INTERVAL_S = 1.0
-# Exit codes: 0 only when at least one set was estimated and nothing failed. 1 is a refusal or an
-# error before any set was processed (a bad option, input or output), 2 argparse's usage error.
-EXIT_CODES = {
-    'ok': 0,
-    'nothing_estimated': 3,
-    'finished_with_errors': 4,
-    'interrupted': 130,
-}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -248,136 +244,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--quiet', action='store_true', help='no progress output')
 
 
-class _SignalGuard:
-    """
-    SIGINT and SIGTERM raise KeyboardInterrupt, except while a frame is being written.
-
-    (the signal then waits until the frame is complete, so a bag never ends in half a frame) or
-    while the output is being closed (then it is ignored: a second Ctrl-C must not break the
-    closing).
-    """
-
-    def __init__(self):
-        self.pending: str | None = None
-        self.depth = 0
-        self.closing = False
-        self._old: dict = {}
-
-    def __enter__(self):
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            try:
-                self._old[sig] = signal.signal(sig, self._handle)
-            except ValueError:  # not the main thread: leave signals to whoever owns them
-                pass
-        return self
-
-    def __exit__(self, *exc):
-        for sig, handler in self._old.items():
-            signal.signal(sig, handler)
-        return False
-
-    def _handle(self, signum, frame):
-        name = signal.Signals(signum).name
-        if self.closing:
-            return
-        if self.depth:
-            self.pending = self.pending or name
-            return
-        raise KeyboardInterrupt(name)
-
-    @contextlib.contextmanager
-    def critical(self):
-        self.depth += 1
-        try:
-            yield
-        finally:
-            self.depth -= 1
-        if not self.depth and self.pending and not self.closing:
-            name, self.pending = self.pending, None
-            raise KeyboardInterrupt(name)
-
-
-def check_side_outputs(args, inp: Path, out: Path) -> None:
-    """
-    Refuse a --csv or --json file inside INPUT or OUTPUT, or one that would replace a file.
-
-    An existing file is replaced only with --overwrite, or with --resume (which continues it).
-    """
-    from silpose_ros.bag import overlaps_input
-
-    for option, value in (('--csv', args.csv), ('--json', args.json)):
-        if not value:
-            continue
-        path = Path(value).resolve()
-        if overlaps_input(path, inp.resolve()):
-            raise ProcessBagError(
-                f'refusing to write {option} {value}: it lies in the input {inp}'
-            )
-        if path == out.resolve() or out.resolve() in path.parents:
-            raise ProcessBagError(
-                f'refusing to write {option} {value} inside the output bag {out}; put it beside it'
-            )
-        if path.is_dir():
-            raise ProcessBagError(f'{option} {value} is a directory; give a file name')
-        if path.exists() and not (args.overwrite or args.resume):
-            raise ProcessBagError(
-                f'{option} {value} exists already; pass --overwrite to replace it'
-            )
-
-
-def fitted_body_path(out: Path) -> Path:
-    """Return where ``--fit-body`` writes the fitted avatar: OUTPUT.avatar.yaml beside OUTPUT."""
-    return out.with_name(out.name + '.avatar.yaml')
-
-
-def check_fit_outputs(args, inp: Path, out: Path) -> None:
-    """
-    Refuse, before any work, a fitted avatar file that would land in INPUT or replace a file.
-
-    --overwrite replaces it; with --resume an existing one is reused (the resumed frames were
-    estimated with it).
-    """
-    from silpose_ros.bag import overlaps_input
-
-    if not args.fit_body:
-        if args.fit_sets is not None:
-            raise ProcessBagError('--fit-sets needs --fit-body')
-        return
-    if args.fit_sets is not None and args.fit_sets < 5:
-        raise ProcessBagError(f'--fit-sets must be >= 5, got {args.fit_sets}')
-    yaml_path = fitted_body_path(out)
-    for path in (yaml_path, yaml_path.with_suffix('.urdf')):
-        if overlaps_input(path.resolve(), inp.resolve()):
-            raise ProcessBagError(f'refusing to write {path}: it lies in the input {inp}')
-        if path.is_dir():
-            raise ProcessBagError(f'{path} is a directory; the fitted avatar goes there')
-        if path.exists() and not (args.overwrite or args.resume):
-            raise ProcessBagError(
-                f'{path} exists already (a fitted avatar); pass --overwrite to replace it'
-            )
-
-
-def check_output_location(inp: Path, out: Path) -> None:
-    """
-    Refuse, before any work, an OUTPUT that is, holds or lies inside INPUT.
-
-    (whatever --overwrite says); the rule is silpose_ros.bag's (beside a bare .db3/.mcap is fine),
-    on the paths with links resolved.
-    """
-    from silpose_ros.bag import overlaps_input
-
-    if overlaps_input(out.resolve(), inp.resolve()):
-        raise ProcessBagError(
-            f'refusing to write {out}: it would overwrite or write into the input {inp}'
-        )
-
-
 def _err(text: str) -> None:
     print(f'{PROG}: error: {text}', file=sys.stderr)
 
 
 def run(args) -> int:
-    with _SignalGuard() as guard:
+    with SignalGuard() as guard:
         try:
             return _run(args, guard)
         except ProcessBagError as exc:
@@ -646,7 +518,7 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
     )
     if reader.read_error:
         state['error'] = state['error'] or f'input: {reader.read_error}'
-    summary = _summary(
+    summary = build_summary(
         args,
         settings,
         bag,
@@ -669,7 +541,7 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
     )
     if body_fit is not None:
         summary['body_fit'] = body_fit
-    _print_summary(summary)
+    print_summary(summary)
     if args.json:
         write_atomically(Path(args.json), json.dumps(summary, indent=2, default=str) + '\n')
     return summary['exit_code']
@@ -713,147 +585,6 @@ def _fit_body(args, settings, bag, rig, model, backgrounds, bg_stamps, inp: Path
         'start_residual': result.start_residual, 'residual': result.residual,
         'at_bounds': list(result.at_bounds), 'seconds': result.seconds,
     }
-
-
-def _summary(
-    args,
-    settings,
-    bag,
-    out,
-    storage,
-    jobs,
-    counts,
-    residuals,
-    reader,
-    examples,
-    bg_note,
-    bg_seconds,
-    n_bg,
-    main_seconds,
-    total_seconds,
-    state,
-    resume,
-    topics,
-    emitted,
-) -> dict:
-    c = reader.counters()
-    est = counts['estimated']
-    # After the first frame, workers are started and kernels loaded: the rate a long recording
-    # sees.
-    steady = (
-        (len(emitted) - 1) / (emitted[-1] - emitted[0])
-        if len(emitted) > 2 and emitted[-1] > emitted[0]
-        else None
-    )
-    if state['interrupted']:
-        status = 'interrupted'
-    elif state['error'] or counts['error']:
-        status = 'finished_with_errors'
-    elif not est:
-        status = 'nothing_estimated'
-    else:
-        status = 'ok'
-    return {
-        'input': str(bag.path),
-        'output': str(out),
-        'storage': storage,
-        'status': status,
-        'exit_code': EXIT_CODES[status],
-        'error': state['error'],
-        'interrupted_by': state['interrupted'],
-        'mode': settings.mode,
-        'jobs': jobs,
-        'resolution': list(settings.resolution),
-        'anneal': asdict(settings.estimator_config().anneal),
-        'restarts': settings.estimator_config().restarts,
-        'background': bg_note,
-        'background_sets': n_bg,
-        'background_seconds': bg_seconds,
-        'sets_synchronised': counts['sets'],
-        'sets_estimated': est,
-        'sets_already_done': counts['already_done'],
-        # read and synchronised, but an interruption or error came first
-        'sets_unprocessed': counts['sets']
-        - counts['background']
-        - counts['already_done']
-        - est
-        - sum(counts[k] for k in SET_SKIP_REASONS),
-        'sets_skipped': {k: counts[k] for k in SET_SKIP_REASONS if counts[k]},
-        'skip_examples': {**reader.examples, **examples},
-        **c,
-        'mean_residual': float(np.mean(residuals)) if residuals else None,
-        'seconds': main_seconds,
-        'total_seconds': total_seconds,
-        'sets_per_second': est / main_seconds if main_seconds > 0 else None,
-        'first_frame_seconds': emitted[0] if emitted else None,
-        'steady_sets_per_second': steady,
-        'resume': (
-            {
-                'kept_frames': len(resume.done),
-                'dropped_partial': resume.dropped_partial,
-                'repaired': resume.repaired,
-            }
-            if resume
-            else None
-        ),
-        'topics': topics,
-    }
-
-
-def _print_summary(s: dict) -> None:
-    lines = [
-        f'{PROG}: {s["status"].replace("_", " ")} (exit code {s["exit_code"]})'
-        + (f' ({s["error"]})' if s['error'] else '')
-        + (
-            f' by {s["interrupted_by"]}; the output holds every frame finished so far'
-            if s['interrupted_by']
-            else ''
-        ),
-        f'  input     {s["input"]}',
-        f'  output    {s["output"]} ({s["storage"]})',
-        *([f'  body      {s["body_fit"]["avatar_file"]} (height {s["body_fit"]["height_m"]:.3f} m'
-           + (', fitted before)' if s['body_fit']['reused'] else ', fitted on the recording)')]
-          if s.get('body_fit') else []),
-        f'  images    read {sum(s["images_read"].values())}, undecodable '
-        f'{sum(s["images_undecodable"].values())}, wrong size '
-        f'{sum(s["images_wrong_size"].values())}, '
-        f'unsynchronised {sum(s["images_unsynchronised"].values())}'
-        + (
-            ' (' + ', '.join(f'{k} {v}' for k, v in s['images_unsynchronised'].items()) + ')'
-            if s['images_unsynchronised']
-            else ''
-        ),
-        f'  sets      {s["sets_synchronised"]} synchronised: {s["background_sets"]} background, '
-        + (f'{s["sets_already_done"]} already in the output, ' if s['resume'] else '')
-        + f'{s["sets_estimated"]} estimated, {sum(s["sets_skipped"].values())} skipped'
-        + (
-            ' ('
-            + ', '.join(f'{k.replace("_", " ")} {v}' for k, v in s['sets_skipped'].items())
-            + ')'
-            if s['sets_skipped']
-            else ''
-        )
-        + (f', {s["sets_unprocessed"]} not processed' if s['sets_unprocessed'] else ''),
-    ]
-    for k, v in s['skip_examples'].items():
-        lines.append(f'            e.g. {k.replace("_", " ")}: {v}')
-    mr = s['mean_residual']
-    rate = s['sets_per_second']
-    lines.append(
-        f'  residual  mean {mr:.4f}' if mr is not None else '  residual  n/a (nothing estimated)'
-    )
-    lines.append(
-        f'  time      {s["total_seconds"]:.1f} s (background {s["background_seconds"]:.1f} s, '
-        'estimation '
-        f'{s["seconds"]:.1f} s'
-        + (f', {rate:.2f} sets/s with {s["jobs"]} job(s))' if rate else ')')
-    )
-    if s['steady_sets_per_second']:
-        lines.append(
-            f'            first set after {s["first_frame_seconds"]:.1f} s, then '
-            f'{s["steady_sets_per_second"]:.2f} sets/s'
-        )
-    print('\n'.join(lines))
 
 
 def main(argv=None) -> int:

@@ -1,0 +1,178 @@
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+What ``silpose process-bag`` reports at its end: the summary, its exit code and its text.
+
+The summary is printed by :func:`print_summary` and written as ``--json``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+
+import numpy as np
+from silpose_ros.offline.processor import SET_SKIP_REASONS
+from silpose_ros.offline.settings import PROG
+
+
+# Exit codes: 0 only when at least one set was estimated and nothing failed. 1 is a refusal or an
+# error before any set was processed (a bad option, input or output), 2 argparse's usage error.
+EXIT_CODES = {
+    'ok': 0,
+    'nothing_estimated': 3,
+    'finished_with_errors': 4,
+    'interrupted': 130,
+}
+
+
+def build_summary(
+    args,
+    settings,
+    bag,
+    out,
+    storage,
+    jobs,
+    counts,
+    residuals,
+    reader,
+    examples,
+    bg_note,
+    bg_seconds,
+    n_bg,
+    main_seconds,
+    total_seconds,
+    state,
+    resume,
+    topics,
+    emitted,
+) -> dict:
+    c = reader.counters()
+    est = counts['estimated']
+    # After the first frame, workers are started and kernels loaded: the rate a long recording
+    # sees.
+    steady = (
+        (len(emitted) - 1) / (emitted[-1] - emitted[0])
+        if len(emitted) > 2 and emitted[-1] > emitted[0]
+        else None
+    )
+    if state['interrupted']:
+        status = 'interrupted'
+    elif state['error'] or counts['error']:
+        status = 'finished_with_errors'
+    elif not est:
+        status = 'nothing_estimated'
+    else:
+        status = 'ok'
+    return {
+        'input': str(bag.path),
+        'output': str(out),
+        'storage': storage,
+        'status': status,
+        'exit_code': EXIT_CODES[status],
+        'error': state['error'],
+        'interrupted_by': state['interrupted'],
+        'mode': settings.mode,
+        'jobs': jobs,
+        'resolution': list(settings.resolution),
+        'anneal': asdict(settings.estimator_config().anneal),
+        'restarts': settings.estimator_config().restarts,
+        'background': bg_note,
+        'background_sets': n_bg,
+        'background_seconds': bg_seconds,
+        'sets_synchronised': counts['sets'],
+        'sets_estimated': est,
+        'sets_already_done': counts['already_done'],
+        # read and synchronised, but an interruption or error came first
+        'sets_unprocessed': counts['sets']
+        - counts['background']
+        - counts['already_done']
+        - est
+        - sum(counts[k] for k in SET_SKIP_REASONS),
+        'sets_skipped': {k: counts[k] for k in SET_SKIP_REASONS if counts[k]},
+        'skip_examples': {**reader.examples, **examples},
+        **c,
+        'mean_residual': float(np.mean(residuals)) if residuals else None,
+        'seconds': main_seconds,
+        'total_seconds': total_seconds,
+        'sets_per_second': est / main_seconds if main_seconds > 0 else None,
+        'first_frame_seconds': emitted[0] if emitted else None,
+        'steady_sets_per_second': steady,
+        'resume': (
+            {
+                'kept_frames': len(resume.done),
+                'dropped_partial': resume.dropped_partial,
+                'repaired': resume.repaired,
+            }
+            if resume
+            else None
+        ),
+        'topics': topics,
+    }
+
+
+def print_summary(s: dict) -> None:
+    lines = [
+        f'{PROG}: {s["status"].replace("_", " ")} (exit code {s["exit_code"]})'
+        + (f' ({s["error"]})' if s['error'] else '')
+        + (
+            f' by {s["interrupted_by"]}; the output holds every frame finished so far'
+            if s['interrupted_by']
+            else ''
+        ),
+        f'  input     {s["input"]}',
+        f'  output    {s["output"]} ({s["storage"]})',
+        *([f'  body      {s["body_fit"]["avatar_file"]} (height {s["body_fit"]["height_m"]:.3f} m'
+           + (', fitted before)' if s['body_fit']['reused'] else ', fitted on the recording)')]
+          if s.get('body_fit') else []),
+        f'  images    read {sum(s["images_read"].values())}, undecodable '
+        f'{sum(s["images_undecodable"].values())}, wrong size '
+        f'{sum(s["images_wrong_size"].values())}, '
+        f'unsynchronised {sum(s["images_unsynchronised"].values())}'
+        + (
+            ' (' + ', '.join(f'{k} {v}' for k, v in s['images_unsynchronised'].items()) + ')'
+            if s['images_unsynchronised']
+            else ''
+        ),
+        f'  sets      {s["sets_synchronised"]} synchronised: {s["background_sets"]} background, '
+        + (f'{s["sets_already_done"]} already in the output, ' if s['resume'] else '')
+        + f'{s["sets_estimated"]} estimated, {sum(s["sets_skipped"].values())} skipped'
+        + (
+            ' ('
+            + ', '.join(f'{k.replace("_", " ")} {v}' for k, v in s['sets_skipped'].items())
+            + ')'
+            if s['sets_skipped']
+            else ''
+        )
+        + (f', {s["sets_unprocessed"]} not processed' if s['sets_unprocessed'] else ''),
+    ]
+    for k, v in s['skip_examples'].items():
+        lines.append(f'            e.g. {k.replace("_", " ")}: {v}')
+    mr = s['mean_residual']
+    rate = s['sets_per_second']
+    lines.append(
+        f'  residual  mean {mr:.4f}' if mr is not None else '  residual  n/a (nothing estimated)'
+    )
+    lines.append(
+        f'  time      {s["total_seconds"]:.1f} s (background {s["background_seconds"]:.1f} s, '
+        'estimation '
+        f'{s["seconds"]:.1f} s'
+        + (f', {rate:.2f} sets/s with {s["jobs"]} job(s))' if rate else ')')
+    )
+    if s['steady_sets_per_second']:
+        lines.append(
+            f'            first set after {s["first_frame_seconds"]:.1f} s, then '
+            f'{s["steady_sets_per_second"]:.2f} sets/s'
+        )
+    print('\n'.join(lines))

@@ -114,7 +114,7 @@ def _user_errors() -> tuple:
     """Return the exception classes that mean a bad input, not a bug (imported when needed)."""
     from silpose_ros.core.avatar import AvatarError
     from silpose_ros.core.background import BackgroundError
-    from silpose_ros.core.cameras import CalibrationError
+    from silpose_ros.core.calibration import CalibrationError
     from silpose_ros.pipeline.params import ParameterError, ParamFileError
 
     return (AvatarError, BackgroundError, CalibrationError, ParameterError, ParamFileError)

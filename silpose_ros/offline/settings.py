@@ -192,7 +192,8 @@ def resolve_settings(args) -> tuple[Settings, list[str]]:
 
 
 def load_cameras(rig_file: str | None, names: list[str] | None):
-    from silpose_ros.core.cameras import CalibrationError, load_rig
+    from silpose_ros.core.calibration import CalibrationError
+    from silpose_ros.core.cameras import load_rig
 
     try:
         rig = load_rig(rig_file)

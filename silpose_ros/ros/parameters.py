@@ -155,7 +155,8 @@ def declare_rig(node, node_name: str):
 
     A rig file that cannot be loaded, or cameras that are not the rig's, name their parameter.
     """
-    from silpose_ros.core.cameras import CalibrationError, load_rig
+    from silpose_ros.core.calibration import CalibrationError
+    from silpose_ros.core.cameras import load_rig
 
     rig_file = declare(node, node_name, 'rig_file')
     try:

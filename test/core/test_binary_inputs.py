@@ -17,7 +17,8 @@
 import numpy as np
 import pytest
 from silpose_ros.core.avatar import AvatarError, AvatarModel
-from silpose_ros.core.cameras import CalibrationError, load_camera_info, load_rig
+from silpose_ros.core.calibration import CalibrationError, load_camera_info
+from silpose_ros.core.cameras import load_rig
 from silpose_ros.pipeline import params
 
 

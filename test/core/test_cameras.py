@@ -19,11 +19,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from silpose_ros.core.calibration import CalibrationError, load_camera_info
 from silpose_ros.core.cameras import (
-    CalibrationError,
     default_rig,
     downscale_mask,
-    load_camera_info,
     load_rig,
     look_at_rotation,
     matrix_to_quaternion,

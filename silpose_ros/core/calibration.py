@@ -41,7 +41,6 @@ class CalibrationError(ValueError):
     """Bad calibration; the message names the file, the camera and the field."""
 
 
-
 @dataclass(frozen=True)
 class RawCalibration:
     """

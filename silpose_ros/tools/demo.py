@@ -51,7 +51,6 @@ Discovery stays on this machine: unless set, ``ROS_AUTOMATIC_DISCOVERY_RANGE`` b
 from __future__ import annotations
 
 import json
-import math
 import os
 import platform
 import sys
@@ -59,104 +58,11 @@ import threading
 import time
 
 import numpy as np
+from silpose_ros.tools.demo_motion import demo_motion
+from silpose_ros.tools.demo_report import compose_figure, print_bench, print_summary, summarise
 
 
 DEFAULT_DOMAIN_ID = '61'
-FRAME_INTERVAL_S = (
-    1.0 / 15.0
-)  # simulated time between two sets of the motion (stamps advance by wall time)
-CELL = (320, 240)  # figure cell size
-
-
-# -----------------------------------------------------------------------------------------------
-# motion
-def _smoothstep(x):
-    x = np.clip(x, 0.0, 1.0)
-    return x * x * (3 - 2 * x)
-
-
-def demo_motion(
-    model, rig, n_frames: int, seed: int = 0, dt: float = FRAME_INTERVAL_S
-) -> np.ndarray:
-    """
-    Return a smooth, seeded walk.
-
-    (n_frames, D) poses, each fully visible in every camera, feet on the floor.
-
-    The person walks along an ellipse around the capture volume's centre (heading = direction of
-    travel, so they turn continuously), with a gait whose phase follows the distance walked: hips
-    swing in antiphase, knees flex in the swing, arms swing against the legs, the spine
-    counter-rotates. One arm waves now and then (raised sideways, elbow oscillating), blended in
-    and out smoothly.
-    """
-    from silpose_ros.core.poses import fully_visible, on_floor
-
-    rng = np.random.default_rng(seed)
-    cx, cy = rig.volume.center[:2]
-    ax, ay = rng.uniform(0.9, 1.3), rng.uniform(0.45, 0.65)
-    speed = rng.uniform(0.6, 0.8)  # m/s
-    stride = rng.uniform(1.1, 1.3)  # m per gait cycle
-    s = rng.uniform(0, 2 * np.pi)  # position on the ellipse
-    direction = 1.0 if rng.random() < 0.5 else -1.0
-    hip_amp, knee_amp, arm_amp = (
-        rng.uniform(0.3, 0.45),
-        rng.uniform(0.5, 0.8),
-        rng.uniform(0.25, 0.45),
-    )
-    wave_side = 'left' if rng.random() < 0.5 else 'right'
-    wave_period = rng.uniform(3.0, 4.0)  # s between waves
-    wave_start = rng.uniform(0.0, 0.5)
-    phase = rng.uniform(0, 2 * np.pi)
-    for shrink in (1.0, 0.8, 0.6, 0.4):
-        poses = []
-        s_k, phase_k = s, phase
-        for k in range(n_frames):
-            t = k * dt
-            x, y = cx + shrink * ax * np.cos(s_k), cy + shrink * ay * np.sin(s_k)
-            dx, dy = -shrink * ax * np.sin(s_k) * direction, shrink * ay * np.cos(s_k) * direction
-            heading = math.atan2(dy, dx)
-            sin_g, cos_g = math.sin(phase_k), math.cos(phase_k)
-            q = {
-                'root_x': x,
-                'root_y': y,
-                'root_yaw': heading,
-                'left_hip_pitch': 0.1 + hip_amp * sin_g,
-                'right_hip_pitch': 0.1 - hip_amp * sin_g,
-                'left_knee': 0.15 + knee_amp * max(0.0, -cos_g),
-                'right_knee': 0.15 + knee_amp * max(0.0, cos_g),
-                'left_hip_roll': 0.05,
-                'right_hip_roll': 0.05,
-                'left_shoulder_pitch': -arm_amp * sin_g,
-                'right_shoulder_pitch': arm_amp * sin_g,
-                'left_shoulder_roll': 0.15,
-                'right_shoulder_roll': 0.15,
-                'left_elbow': 0.35 + 0.15 * max(0.0, -sin_g),
-                'right_elbow': 0.35 + 0.15 * max(0.0, sin_g),
-                'spine_yaw': -0.12 * sin_g,
-                'spine_pitch': 0.05,
-                'neck_pitch': 0.05 + 0.05 * math.sin(0.7 * t),
-            }
-            # waving: up within 0.5 s, 1.5 s of waving, down within 0.5 s, once per wave period
-            u = (t - wave_start) % wave_period
-            w = float(_smoothstep(u / 0.5) * (1.0 - _smoothstep((u - 2.0) / 0.5)))
-            if w > 0:
-                q[f'{wave_side}_shoulder_roll'] = (1 - w) * 0.15 + w * 2.3
-                q[f'{wave_side}_shoulder_pitch'] = (1 - w) * q[
-                    f'{wave_side}_shoulder_pitch'
-                ] + w * 0.3
-                q[f'{wave_side}_elbow'] = (1 - w) * q[f'{wave_side}_elbow'] + w * (
-                    0.9 + 0.6 * math.sin(2 * np.pi * 1.5 * t)
-                )
-            poses.append(model.pose(**q))
-            # advance along the path by speed * dt (arc length), and the gait by the distance
-            # walked
-            ds = speed * dt / max(math.hypot(dx, dy), 1e-6)
-            s_k += direction * ds
-            phase_k += 2 * np.pi * speed * dt / stride
-        q = model.clip(on_floor(model, np.array(poses)))
-        if fully_visible(model, rig, q).all():
-            return q
-    raise RuntimeError(f'the demo motion does not fit into the views of {rig.source}')
 
 
 # -----------------------------------------------------------------------------------------------
@@ -488,15 +394,24 @@ class _Demo:
             if not records:
                 _err('silpose demo: no frame was estimated')
                 return 1
-            summary = self._summary(records, motion)
+            summary = summarise(
+                records,
+                len(motion),
+                a.mode,
+                self.resolution,
+                a.nover,
+                a.nlimit,
+                self.motion_seconds,
+                self._sync_ms(),
+            )
             bench = self._bench(kept) if a.bench else None
             figure = self._figure(kept[-1]) if a.figure and kept else None
         finally:
             self._teardown()
         summary['wall_seconds'] = time.perf_counter() - t_start
-        self._print_summary(summary, figure)
+        print_summary(summary, figure)
         if bench is not None:
-            self._print_bench(bench, summary)
+            print_bench(bench, summary)
         if a.json:
             doc = {
                 'command': 'silpose demo',
@@ -589,37 +504,6 @@ class _Demo:
         )
         return rec
 
-    def _summary(self, records, motion) -> dict:
-        err = np.array([r['error_cm'] for r in records])
-        res = np.array([r['residual'] for r in records if r['residual'] is not None])
-        secs = np.array([r['frame_seconds'] for r in records if r['frame_seconds'] is not None])
-        evals = np.array([r['evaluations'] for r in records if r['evaluations'] is not None])
-        # the first frame of tracking mode has no previous pose and searches like single mode
-        track = secs[1:] if (self.args.mode == 'tracking' and len(secs) > 1) else secs
-        return {
-            'frames': len(motion),
-            'frames_estimated': len(records),
-            'mode': self.args.mode,
-            'resolution': f'{self.resolution[0]}x{self.resolution[1]}',
-            'nover': self.args.nover,
-            'nlimit': self.args.nlimit,
-            'error_cm_mean': float(err.mean()),
-            'error_cm_median': float(np.median(err)),
-            'error_cm_max': float(err.max()),
-            'residual_mean': float(res.mean()) if res.size else None,
-            'seconds_per_frame_mean': float(secs.mean()) if secs.size else None,
-            'estimator_fps': float(1.0 / secs.mean()) if secs.size else None,
-            'estimator_fps_after_first': float(1.0 / track.mean()) if track.size else None,
-            'pipeline_fps': len(records) / self.motion_seconds
-            if self.motion_seconds > 0
-            else None,
-            'evaluations_per_frame': float(evals.mean()) if evals.size else None,
-            'evaluations_per_second': float(evals.sum() / secs.sum())
-            if secs.size and secs.sum() > 0
-            else None,
-            'camera_sync_ms_per_set': self._sync_ms(),
-        }
-
     def _sync_ms(self) -> float:
         """
         camera_sync's median time per set.
@@ -628,35 +512,6 @@ class _Demo:
         """
         times = list(getattr(self.cs, '_times', ()))
         return 1e3 * float(np.median(times)) if times else self.cs.counters()['time_per_set_ms']
-
-    def _print_summary(self, s, figure):
-        def f(v, fmt):
-            return 'n/a' if v is None else format(v, fmt)
-
-        print(
-            f'summary: {s["frames_estimated"]}/{s["frames"]} frames estimated ({s["mode"]}, '
-            f'{s["resolution"]}, '
-            f'nover {s["nover"]}, nlimit {s["nlimit"]})'
-        )
-        print(
-            f'  positional error  mean {s["error_cm_mean"]:.2f} cm, median '
-            f'{s["error_cm_median"]:.2f} cm, '
-            f'max {s["error_cm_max"]:.2f} cm'
-        )
-        print(f'  silhouette residual mean {f(s["residual_mean"], ".4f")}')
-        print(
-            f'  estimator {f(s["estimator_fps"], ".2f")} fps '
-            f'({f(s["seconds_per_frame_mean"], ".3f")} s per '
-            f'frame; {f(s["estimator_fps_after_first"], ".2f")} fps after the first), '
-            f'{f(s["evaluations_per_second"], ".0f")} evaluations/s'
-        )
-        print(
-            f'  pipeline {f(s["pipeline_fps"], ".2f")} fps end to end (rendering, camera_sync '
-            f'{f(s["camera_sync_ms_per_set"], ".1f")} ms per set median, estimation); total '
-            f'{s["wall_seconds"]:.1f} s'
-        )
-        if figure:
-            print(f'wrote {figure}')
 
     # ------------------------------------------------------------------------------------- bench
     def _bench(self, kept) -> dict:
@@ -698,35 +553,10 @@ class _Demo:
             }
         }
 
-    def _print_bench(self, b, s):
-        c = b['camera_sync']
-        rows = [
-            (
-                'camera_sync',
-                f'{c["cameras"]} x {c["camera_resolution"]} rgb8 -> {c["output_resolution"]} @ 30 '
-                'Hz',
-                f'{c["ms_per_set_mean"]:.1f} ms/set (p95 {c["ms_per_set_p95"]:.1f}); '
-                f'{c["sets_published"]}/'
-                f'{c["sets_sent"]} sets; keeps up: {"yes" if c["keeps_up"] else "no"}',
-            ),
-            (
-                'estimator',
-                f'{s["mode"]} {s["resolution"]} nover {s["nover"]} nlimit {s["nlimit"]}',
-                f'{s["estimator_fps_after_first"] or float("nan"):.2f} fps, error mean '
-                f'{s["error_cm_mean"]:.2f} cm / '
-                f'median {s["error_cm_median"]:.2f} cm, '
-                f'{s["evaluations_per_second"] or float("nan"):.0f} eval/s',
-            ),
-        ]
-        w0, w1 = max(len(r[0]) for r in rows), max(len(r[1]) for r in rows)
-        print(f'\n{"stage":<{w0}}  {"workload":<{w1}}  result')
-        for r in rows:
-            print(f'{r[0]:<{w0}}  {r[1]:<{w1}}  {r[2]}')
-
     # ------------------------------------------------------------------------------------- figure
+
     def _figure(self, kept_item) -> str | None:
         import cv2
-        from silpose_ros.core.residual import residual_image
         from silpose_ros.sim.render import Renderer
 
         k, stamp_ns, imgs, truth = kept_item
@@ -737,60 +567,23 @@ class _Demo:
         with Renderer(self.rig, self.model) as r:
             over = r.overlay(imgs, pose, alpha=0.55)
         w, h = self.resolution
-        rows = []
-        for c in range(len(self.rig)):
-            sil = sils[c] if sils is not None and sils[c] is not None else np.zeros((h, w), bool)
-            if resid is not None:
-                res_img = resid[:, c * (w + 2):c * (w + 2) + w]
-            else:  # the residual image topic gave nothing: compute the same picture here
-                res_img = residual_image(sil, self.est.estimator.evaluator.spans_masks(pose)[c])
-            cells = [
-                imgs[c],
-                np.repeat((sil.astype(np.uint8) * 255)[:, :, None], 3, axis=2),
-                over[c],
-                res_img,
-            ]
-            interp = [cv2.INTER_AREA, cv2.INTER_NEAREST, cv2.INTER_AREA, cv2.INTER_NEAREST]
-            rows.append(
-                np.concatenate(
-                    [
-                        cv2.resize(np.ascontiguousarray(x), CELL, interpolation=i)
-                        for x, i in zip(cells, interp)
-                    ],
-                    axis=1,
-                )
-            )
-        body = np.concatenate(rows, axis=0)
-        header = np.full((36, body.shape[1], 3), 255, np.uint8)
-        titles = ('(a) camera image', '(b) silhouette', '(c) estimated avatar', '(d) residual')
-        for i, t in enumerate(titles):
-            cv2.putText(
-                header,
-                t,
-                (i * CELL[0] + 10, 25),
-                cv2.FONT_HERSHEY_SIMPLEX,
-                0.65,
-                (0, 0, 0),
-                1,
-                cv2.LINE_AA,
-            )
         err = float(self.model.positional_residual_cm(pose, truth)[0])
-        footer = np.full((30, body.shape[1], 3), 255, np.uint8)
         st = self.stats.get(stamp_ns, {})
-        cv2.putText(
-            footer,
+        caption = (
             f'frame {k + 1}, stamp {stamp_ns * 1e-9:.3f} s: residual '
             f'{st.get("residual", float("nan")):.4f}, '
             f'positional error {err:.2f} cm ({self.args.mode}, {w}x{h}, nover {self.args.nover}, '
-            f'nlimit {self.args.nlimit}); red: person only, blue: avatar only, grey: both',
-            (10, 20),
-            cv2.FONT_HERSHEY_SIMPLEX,
-            0.5,
-            (0, 0, 0),
-            1,
-            cv2.LINE_AA,
+            f'nlimit {self.args.nlimit}); red: person only, blue: avatar only, grey: both'
         )
-        fig = np.concatenate([header, body, footer], axis=0)
+        fig = compose_figure(
+            imgs,
+            sils,
+            over,
+            resid,
+            lambda: self.est.estimator.evaluator.spans_masks(pose),
+            self.resolution,
+            caption,
+        )
         path = self.args.figure
         if not cv2.imwrite(path, cv2.cvtColor(fig, cv2.COLOR_RGB2BGR)):
             _err(f'silpose demo: could not write {path}')

@@ -53,7 +53,7 @@ from silpose_ros.core import images  # noqa: E402
 from silpose_ros.core.avatar import AvatarModel  # noqa: E402
 from silpose_ros.core.cameras import default_rig  # noqa: E402
 from silpose_ros.ros import messages  # noqa: E402
-from silpose_ros.tools.demo import demo_motion  # noqa: E402
+from silpose_ros.tools.demo_motion import demo_motion  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402

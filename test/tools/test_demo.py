@@ -49,7 +49,7 @@ def test_demo_motion_is_smooth_visible_and_on_the_floor():
     from silpose_ros.core.avatar import AvatarModel
     from silpose_ros.core.cameras import default_rig
     from silpose_ros.core.poses import fully_visible
-    from silpose_ros.tools.demo import demo_motion
+    from silpose_ros.tools.demo_motion import demo_motion
 
     model, rig = AvatarModel.load(), default_rig()
     q = demo_motion(model, rig, 60, seed=5)

@@ -49,78 +49,21 @@ frames lost), side by side on two cores.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-import itertools
 import time
 
 import numpy as np
 from silpose_ros.core.anneal import AnnealConfig, Annealer, AnnealResult
 from silpose_ros.core.anneal_kernel import Chains
 from silpose_ros.core.avatar import AvatarError, AvatarModel
-from silpose_ros.core.cameras import downscale_mask, parse_resolution, Rig
+from silpose_ros.core.cameras import parse_resolution, Rig
 from silpose_ros.core.evaluator import SilhouetteEvaluator
-from silpose_ros.core.evaluator_kernels import forward_centers, model_arrays
 from silpose_ros.core.poses import on_floor
+from silpose_ros.core.start_poses import PROTOTYPES, START_RESOLUTION, StartPoses
+from silpose_ros.core.tracking import Tracking
 
-
-# Prototype stances for the start-pose search: every combination of a few arm, leg and trunk
-# postures (joint values on top of the model's default pose). Each costs one evaluation per heading
-# candidate.
-_ARMS = {
-    'down': {},
-    'out': {'left_shoulder_roll': 1.5, 'right_shoulder_roll': 1.5},
-    'forward': {'left_shoulder_pitch': 1.5, 'right_shoulder_pitch': 1.5},
-    'left_reach': {'left_shoulder_pitch': 1.6, 'left_elbow': 0.3},
-    'right_reach': {'right_shoulder_pitch': 1.6, 'right_elbow': 0.3},
-    'up': {'left_shoulder_pitch': 2.6, 'right_shoulder_pitch': 2.6},
-}
-_LEGS = {
-    'stand': {},
-    'left_stride': {'left_hip_pitch': 0.45, 'right_hip_pitch': -0.25, 'right_knee': 0.4},
-    'right_stride': {'right_hip_pitch': 0.45, 'left_hip_pitch': -0.25, 'left_knee': 0.4},
-    'crouch': {'left_hip_pitch': 1.2, 'right_hip_pitch': 1.2, 'left_knee': 1.6, 'right_knee': 1.6},
-    'left_lift': {'left_hip_pitch': 0.9, 'left_knee': 1.2},
-    'right_lift': {'right_hip_pitch': 0.9, 'right_knee': 1.2},
-}
-_TRUNK = {'upright': {}, 'bent': {'spine_pitch': 0.7}}
-PROTOTYPES = {
-    f'{a}/{lg}/{t}': {**av, **lv, **tv}
-    for a, av in _ARMS.items()
-    for lg, lv in _LEGS.items()
-    for t, tv in _TRUNK.items()
-}
-
-# Posture search after the prototypes: each group's joints take every combination of these values
-# in turn, the rest of the body held, and the best is kept (block coordinate descent). Arms and
-# legs move independently here, which the symmetric prototypes cannot, and the root's offsets
-# correct the centroid, which lies off the pelvis whenever the trunk bends or the arms reach out.
-_ROOT_OFFSETS = (-0.16, -0.08, 0.0, 0.08, 0.16)  # metres, in x and in y
-_ARM_VALUES = {
-    'shoulder_pitch': (-0.5, 0.0, 0.8, 1.5, 2.4),
-    'shoulder_roll': (0.15, 0.8, 1.5),
-    'elbow': (0.2, 1.2, 2.0),
-}
-_LEG_VALUES = {'hip_pitch': (-0.3, 0.0, 0.5, 1.1), 'knee': (0.1, 0.8, 1.6)}
-_TRUNK_VALUES = {'spine_pitch': (0.0, 0.3, 0.6, 0.9)}
-POSTURE_SWEEPS = 2
-
-
-def _grid(values: dict, prefix: str = '') -> tuple[list[str], np.ndarray]:
-    names = [prefix + k for k in values]
-    return names, np.array(list(itertools.product(*values.values())), dtype=float)
-
-
-# group -> (joint names, (options, joints) values); legs move the root height (feet on floor)
-POSTURE_GROUPS = {
-    'trunk': _grid(_TRUNK_VALUES),
-    'left_arm': _grid(_ARM_VALUES, 'left_'),
-    'right_arm': _grid(_ARM_VALUES, 'right_'),
-    'left_leg': _grid(_LEG_VALUES, 'left_'),
-    'right_leg': _grid(_LEG_VALUES, 'right_'),
-}
 
 MODES = ('single', 'tracking')
 RECOVERY_REFERENCES = ('search', 'median')
-START_RESOLUTION = (80, 60)
 
 
 @dataclass
@@ -282,8 +225,13 @@ class SilhouetteMissing(ValueError):
     """Raised when a set of silhouettes is too empty to estimate a pose from."""
 
 
-class PoseEstimator:
-    """Estimate avatar poses from sets of silhouettes of a rig at the working resolution."""
+class PoseEstimator(StartPoses, Tracking):
+    """
+    Estimate avatar poses from sets of silhouettes of a rig at the working resolution.
+
+    The start-pose search is :class:`~silpose_ros.core.start_poses.StartPoses`, tracking mode and
+    its recovery checks :class:`~silpose_ros.core.tracking.Tracking`.
+    """
 
     def __init__(
         self, rig: Rig, model: AvatarModel, config: EstimatorConfig | None = None, evaluator=None
@@ -337,21 +285,6 @@ class PoseEstimator:
         self._floor = None
 
     # ------------------------------------------------------------------ start pose
-    def _start_evaluator(self, silhouettes):
-        """
-        Rank start candidates at a coarse resolution.
-
-        a prototype never matches thin limbs, and at fine resolutions the ranking then hangs on a
-        few pixels of the trunk; coarse silhouettes rank by gross shape.
-        """
-        w, h = START_RESOLUTION
-        if self.config.resolution[0] <= w:
-            return self.evaluator
-        if self._coarse is None:
-            self._coarse = SilhouetteEvaluator(self.rig.at_resolution((w, h)), self.model)
-        self._coarse.set_observation([downscale_mask(s, w, h) for s in silhouettes])
-        return self._coarse
-
     def locate(self, silhouettes) -> np.ndarray:
         """
         Triangulate the silhouettes' centroids.
@@ -377,82 +310,6 @@ class PoseEstimator:
                 f'two cameras to locate the person, got {used}'
             )
         return np.linalg.solve(A, b)
-
-    def start_poses(self, silhouettes, count: int | None = None) -> tuple[np.ndarray, int]:
-        """
-        Return start poses derived from the silhouettes alone, best first.
-
-        And the evaluations they cost.
-        """
-        m = self.model
-        count = self.config.restarts if count is None else count
-        centre = self.locate(silhouettes)
-        protos = self._prototypes
-        n = self.config.heading_candidates
-        headings = -np.pi + 2 * np.pi * (np.arange(n) + 0.5) / n
-        cands = np.repeat(protos, n, axis=0)
-        cands[:, m.index('root_x')], cands[:, m.index('root_y')] = centre[0], centre[1]
-        cands[:, m.index('root_yaw')] = np.tile(headings, len(protos))
-        cands = m.clip(cands)
-        res = self._start_evaluator(silhouettes).evaluate(cands).reshape(len(protos), n)
-        # One start per heading (its best prototype), so that chains explore distinct headings: a
-        # silhouette barely tells front from back, and a chain rarely turns a person round by
-        # itself.
-        best_proto = np.argmin(res, axis=0)
-        per_heading = cands.reshape(len(protos), n, -1)[best_proto, np.arange(n)]
-        order = np.argsort(res[best_proto, np.arange(n)], kind='stable')
-        starts, res_starts, spent = self.refine_posture(
-            per_heading[order[:count]], self._start_evaluator(silhouettes)
-        )
-        order = np.argsort(res_starts, kind='stable')
-        return starts[order], len(cands) + spent
-
-    def refine_posture(self, poses: np.ndarray, evaluator) -> tuple[np.ndarray, np.ndarray, int]:
-        """
-        Block coordinate descent over ``POSTURE_GROUPS`` and the root's offsets, all poses at once.
-
-        ``POSTURE_SWEEPS`` times, each group tries all its options with the rest of the body held
-        and keeps the best (the current values are among the candidates, so nothing gets worse).
-
-        Returns (poses, residuals, evaluations).
-        """
-        m = self.model
-        out = m.clip(np.array(poses, dtype=float))
-        S = len(out)
-        if self._groups is None:
-            arrays = model_arrays(m)
-            self._fk = lambda q: forward_centers(arrays, q)
-            ix, iy = m.index('root_x'), m.index('root_y')
-            offsets = np.zeros((len(_ROOT_OFFSETS) ** 2, m.dof))
-            offsets[:, [ix, iy]] = list(itertools.product(_ROOT_OFFSETS, _ROOT_OFFSETS))
-            self._groups = [(None, offsets, False)] + [
-                (np.array([m.index(j) for j in names]), values, 'leg' in g)
-                for g, (names, values) in POSTURE_GROUPS.items()
-            ]
-        spent = 0
-        best = evaluator.evaluate(out)
-        spent += S
-        for _ in range(POSTURE_SWEEPS):
-            for joints, values, feet in self._groups:
-                G = len(values)
-                cands = np.repeat(out[:, None], G + 1, axis=1)  # option G: unchanged
-                if joints is None:
-                    cands[:, :G] += values[None]
-                else:
-                    cands[:, :G, joints] = values[None]
-                # the changed options only: "unchanged" must stay the very pose, off the floor or
-                # not
-                if feet:
-                    cands[:, :G] = on_floor(m, cands[:, :G].reshape(S * G, -1), self._fk).reshape(
-                        S, G, -1
-                    )
-                cands = m.clip(cands.reshape(S * (G + 1), -1))
-                r = evaluator.evaluate(cands).reshape(S, G + 1)
-                spent += S * (G + 1)
-                pick = np.argmin(r, axis=1)
-                out = cands.reshape(S, G + 1, -1)[np.arange(S), pick]
-                best = r[np.arange(S), pick]
-        return out, best, spent
 
     # ------------------------------------------------------------------ estimation
     def estimate(
@@ -596,193 +453,6 @@ class PoseEstimator:
         computed_extra = (
             sum(r.computed_evaluations for r in runs + runs_trial) - result.computed_evaluations
         )
-        return result, start, extra, computed_extra
-
-    # ------------------------------------------------------------------ tracking
-    def swapped(self, poses: np.ndarray, pair: str) -> np.ndarray:
-        """
-        Return poses with the joint values of one limb pair swapped left <-> right.
-
-        ``pair`` is ``'arms'`` or ``'legs'``: each left joint takes its right twin's value and the
-        other way round, the rest of the body held (the avatar's twins share their limits and sign
-        conventions: a positive roll lifts either arm sideways). What a tracker gets wrong when
-        the legs cross or the arms pass each other in a silhouette.
-        """
-        q = np.array(poses, dtype=float, copy=True)
-        if self._pairs is None:
-            names = self.model.joint_names
-            pairs = {'arms': [], 'legs': []}
-            for j, name in enumerate(names):
-                twin = 'right_' + name[len('left_'):]
-                if name.startswith('left_') and twin in names:
-                    limb = 'legs' if ('hip' in name or 'knee' in name) else 'arms'
-                    pairs[limb].append((j, self.model.index(twin)))
-            self._pairs = {k: np.array(v) for k, v in pairs.items()}
-        left, right = self._pairs[pair].T
-        out = q.copy()
-        out[..., left], out[..., right] = q[..., right], q[..., left]
-        return self.model.clip(out)
-
-    def limb_support(self, pose: np.ndarray, silhouettes) -> dict[str, float]:
-        """
-        Return, per limb, the share of its points that fall on a silhouette.
-
-        Points along each part's axis of the limb (upper arm and forearm, thigh and shin),
-        projected into every camera that sees them; 0 when no point lands on any silhouette (the
-        limb is where the images show nobody).
-        """
-        if self._limbs is None:
-            limbs = {}
-            for i, p in enumerate(self.model.parts):
-                side = p.link.split('_')[0]
-                if side in ('left', 'right'):
-                    kind = 'leg' if p.link.endswith(('thigh', 'shin')) else 'arm'
-                    limbs.setdefault(f'{side}_{kind}', []).append(i)
-            self._limbs = limbs
-        arrays = model_arrays(self.model) if self._arrays is None else self._arrays
-        self._arrays = arrays
-        centres = forward_centers(arrays, pose[None])[0]  # (P, 2, 3)
-        t = np.linspace(0.0, 1.0, 5)[:, None]
-        out = {}
-        for limb, parts in self._limbs.items():
-            pts = np.concatenate([(1 - t) * centres[i, 0] + t * centres[i, 1] for i in parts])
-            hit = seen = 0
-            for cam, mask in zip(self.rig, silhouettes):
-                uv, z = cam.project(pts)
-                u, v = np.round(uv[:, 0]).astype(int), np.round(uv[:, 1]).astype(int)
-                ok = (z > 0) & (u >= 0) & (v >= 0) & (u < mask.shape[1]) & (v < mask.shape[0])
-                seen += int(ok.sum())
-                hit += int(np.count_nonzero(mask[v[ok], u[ok]]))
-            out[limb] = hit / seen if seen else 1.0
-        return out
-
-    def _failure(self, pose: np.ndarray, residual: float, silhouettes) -> str:
-        """
-        Return why a tracking result looks lost ('' when it does not).
-
-        A residual jump against the recent frames, an implausible root or joint velocity, a limb
-        without silhouette support, or the periodic check falling due.
-        """
-        cfg = self.config
-        recent = [r for _, r in self._history]
-        ref = None
-        if cfg.recovery_reference == 'median' and recent:
-            ref = float(np.median(recent))
-        elif cfg.recovery_reference == 'search':
-            ref = self._floor
-        if cfg.recovery_residual_ratio > 0 and ref is not None:
-            if residual > cfg.recovery_residual_ratio * ref:
-                return f'residual {residual:.3f} > {cfg.recovery_residual_ratio:g} x {ref:.3f}'
-        prev = self._history[-1][0] if self._history else self.previous
-        why = self._jump(pose, prev)
-        if why:
-            return why
-        if cfg.recovery_min_limb_support > 0:
-            support = self.limb_support(pose, silhouettes)
-            worst = min(support, key=support.get)
-            if support[worst] < cfg.recovery_min_limb_support:
-                return f'{worst} has {support[worst]:.0%} silhouette support'
-        if cfg.recovery_interval > 0 and self._since_search + 1 >= cfg.recovery_interval:
-            return f'periodic ({cfg.recovery_interval} frames)'
-        return ''
-
-    def _jump_size(self, pose: np.ndarray, prev: np.ndarray) -> float:
-        """Return the largest root and joint step from the last pose, in units of its limit."""
-        cfg = self.config
-        m = self.model
-        size = 0.0
-        if cfg.recovery_max_root_step > 0:
-            ix, iy, iz = m.index('root_x'), m.index('root_y'), m.index('root_z')
-            step = float(np.linalg.norm(pose[[ix, iy, iz]] - prev[[ix, iy, iz]]))
-            size = step / cfg.recovery_max_root_step
-        if cfg.recovery_max_joint_step > 0:
-            joints = np.array([not n.startswith('root_') or n == 'root_yaw'
-                               for n in m.joint_names])
-            step = float(np.abs(pose - prev)[joints].max())
-            size = max(size, step / cfg.recovery_max_joint_step)
-        return size
-
-    def _jump(self, pose: np.ndarray, prev: np.ndarray) -> str:
-        """Return how a pose jumps from the last one beyond the step limits ('' if it does not)."""
-        cfg = self.config
-        m = self.model
-        if cfg.recovery_max_root_step > 0:
-            ix, iy, iz = m.index('root_x'), m.index('root_y'), m.index('root_z')
-            step = float(np.linalg.norm(pose[[ix, iy, iz]] - prev[[ix, iy, iz]]))
-            if step > cfg.recovery_max_root_step:
-                return f'root moved {step:.2f} m'
-        if cfg.recovery_max_joint_step > 0:
-            joints = np.array([not n.startswith('root_') or n == 'root_yaw'
-                               for n in m.joint_names])
-            d = np.abs(pose - prev)[joints]
-            if float(d.max()) > cfg.recovery_max_joint_step:
-                return f'a joint moved {float(d.max()):.2f} rad'
-        return ''
-
-    def _track(self, silhouettes):
-        """
-        Track from the previous estimate; search afresh when the result looks lost.
-
-        Returns what :meth:`_search` returns.
-        """
-        cfg = self.config
-        prev = self.previous.copy()
-        anneal_cfg = replace(
-            cfg.anneal, step_scale=cfg.anneal.step_scale * cfg.tracking_step_scale
-        )
-        # Chain 1 starts from the previous pose; chain 2 from the best of the previous pose and
-        # (tracking_swap_check) its limb pairs swapped and it turned round, each after the posture
-        # search (which also re-finds a limb the last frames lost). On two cores they run side by
-        # side.
-        cands = [prev]
-        if cfg.tracking_velocity_prior > 0 and len(self._history) >= 2:
-            # motion prior: the last frame's motion carried on (damped)
-            velocity = prev - self._history[-2][0]
-            cands.append(self.model.clip(prev + cfg.tracking_velocity_prior * velocity))
-        if cfg.tracking_swap_check and not self.turned_round_problem:
-            cands += [self.swapped(prev, 'arms'), self.swapped(prev, 'legs'),
-                      self.model.turned_round(prev)]
-        refined, res, extra = self.refine_posture(np.stack(cands), self.evaluator)
-        best = int(np.argmin(res))
-        starts = np.stack([prev, refined[best]])
-        annealer = self._annealer(anneal_cfg)
-        T0 = cfg.tracking_start_temperature
-        if T0 is None:
-            T0, n = annealer.auto_start_temperature(prev)
-            extra += n
-            T0 *= cfg.tracking_temperature_factor
-        runs, runs_trial = self._run_chains(starts, anneal_cfg, T0, annealer)
-        result = min(runs, key=lambda r: r.residual)
-        start = prev
-        extra += sum(r.evaluations for r in runs + runs_trial) - result.evaluations
-        computed_extra = (
-            sum(r.computed_evaluations for r in runs + runs_trial) - result.computed_evaluations
-        )
-        why = self._failure(result.pose, result.residual, silhouettes)
-        self._since_search += 1
-        if why:
-            self._since_search = 0
-            fresh, f_start, f_extra, f_computed = self._search(
-                silhouettes,
-                restarts=min(cfg.recovery_restarts, cfg.heading_candidates) or None,
-            )
-            self.recoveries += 1
-            extra += fresh.evaluations + f_extra
-            computed_extra += fresh.computed_evaluations + f_computed
-            # A margin before the fresh result replaces the tracking one, twice that when the
-            # fresh pose jumps from the last pose beyond the step limits and further than the
-            # tracking result: a fresh search is single mode, with single mode's own rare
-            # failures (a body turned round, legs crossed).
-            margin = cfg.recovery_margin
-            if self._jump_size(fresh.pose, prev) > max(1.0, self._jump_size(result.pose, prev)):
-                margin *= 2
-            won = fresh.residual < (1 - margin) * result.residual
-            self.last_recovery = f'{why}; fresh search {"won" if won else "lost"}'
-            if won:
-                self.recovered += 1
-                extra += result.evaluations - fresh.evaluations
-                computed_extra += result.computed_evaluations - fresh.computed_evaluations
-                result, start = fresh, f_start
         return result, start, extra, computed_extra
 
     def _turned_round(

@@ -24,15 +24,9 @@ import numpy as np
 import pytest
 from silpose_ros.core.anneal_kernel import run_chains
 from silpose_ros.core.avatar import AvatarModel
-from silpose_ros.core.estimator import (
-    EstimatorConfig,
-    PoseEstimator,
-    POSTURE_GROUPS,
-    POSTURE_SWEEPS,
-    PROTOTYPES,
-    SilhouetteMissing,
-)
+from silpose_ros.core.estimator import EstimatorConfig, PoseEstimator, SilhouetteMissing
 from silpose_ros.core.raster import render_pose
+from silpose_ros.core.start_poses import POSTURE_GROUPS, POSTURE_SWEEPS, PROTOTYPES
 
 
 def test_locate_triangulates_the_person(scene, cheap_estimator):

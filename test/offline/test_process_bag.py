@@ -20,19 +20,14 @@ and compressed; outputs read back with our reader and, for MCAP, with the mcap l
 across --jobs; refusals and bad input; interruption (SIGINT, SIGKILL) and --resume.
 """
 
-import csv
 import json
-import os
 from pathlib import Path
 import shutil
-import signal
-import subprocess
-import sys
 
 import bag_fixtures
 import numpy as np
+from process_bag_scene import N_EMPTY, OFFSETS, params_file, person_stamps, read_csv, render
 import pytest
-from ros_helpers import wait_for
 from silpose_ros import bag as b
 from silpose_ros.core.poses import sample_poses
 from silpose_ros.core.stamps import stamp_to_ns
@@ -40,39 +35,6 @@ from silpose_ros.offline import process_bag as pb
 
 
 REPO = Path(__file__).resolve().parents[2]
-T0 = 1_700_000_000_000_000_000
-PERIOD = 40_000_000  # 25 Hz
-N_EMPTY = 5
-# Small per-camera stamp offsets (well inside the 20 ms slop), as free-running cameras have.
-OFFSETS = (0, 1_000_000, 3_000_000, 2_000_000)
-CHEAP = {
-    'resolution': '160x120',
-    'mode': 'single',
-    'nover': 2,
-    'nlimit': 1,
-    'restarts': 1,
-    'seed': 7,
-}
-
-
-@pytest.fixture(scope='module')
-def world(model, rig):
-    """Return conftest's avatar and default rig."""
-    return model, rig
-
-
-def _render(world, poses, seed=0):
-    """Per camera [(stamp, image)]: N_EMPTY frames of the empty room, then one frame per pose."""
-    from silpose_ros.sim.scene import room_images
-
-    model, rig = world
-    rng = np.random.default_rng(seed)
-    frames = {c.name: [] for c in rig}
-    for i in range(N_EMPTY + len(poses)):
-        imgs = room_images(rig, None if i < N_EMPTY else poses[i - N_EMPTY], rng, model=model)
-        for c, off, img in zip(rig, OFFSETS, imgs):
-            frames[c.name].append((T0 + i * PERIOD + off, img))
-    return frames
 
 
 @pytest.fixture(scope='module')
@@ -80,7 +42,7 @@ def scene(world):
     model, rig = world
     # stand, walk, reach: poses the cheap schedule finds reliably from silhouettes alone
     poses = sample_poses(model, rig, 3, seed=3)
-    return poses, _render(world, poses)
+    return poses, render(world, poses)
 
 
 @pytest.fixture(scope='module')
@@ -93,30 +55,6 @@ def bags(scene, tmp_path_factory):
             root / 'jpeg_mcap', frames, storage='mcap', compressed='jpeg'
         ),
     }
-
-
-def _params(tmp_path, **over) -> Path:
-    """Return a parameter file in the nodes' format: camera_sync and estimator sections."""
-    est = {**CHEAP, **over}
-    text = (
-        'camera_sync:\n  ros__parameters:\n    resolution: "160x120"\n    slop: 0.02\n'
-        f'    background_frames: {N_EMPTY}\n    workers: 2\n    diagnostics_period: 1.0\n'
-        'estimator:\n  ros__parameters:\n'
-        + ''.join(f'    {k}: {json.dumps(v)}\n' for k, v in est.items())
-    )
-    p = tmp_path / 'params.yaml'
-    p.write_text(text)
-    return p
-
-
-def _person_stamps(frames):
-    first = next(iter(frames.values()))  # the first camera's stamps are the set stamps
-    return [s for s, _ in first[N_EMPTY:]]
-
-
-def _read_csv(path):
-    with open(path, newline='') as fh:
-        return list(csv.DictReader(fh))
 
 
 # ------------------------------------------------------------------------------------------- end
@@ -133,7 +71,7 @@ def test_end_to_end(kind, bags, scene, world, tmp_path, capsys):
         str(bags[kind]),
         str(out),
         '--params',
-        str(_params(tmp_path)),
+        str(params_file(tmp_path)),
         '--csv',
         str(tmp_path / 'f.csv'),
         '--json',
@@ -146,7 +84,7 @@ def test_end_to_end(kind, bags, scene, world, tmp_path, capsys):
     printed = capsys.readouterr().out
     assert '3 estimated' in printed and '5 background' in printed
 
-    stamps = _person_stamps(frames)
+    stamps = person_stamps(frames)
     storage = kind.split('-')[0]
     ts = b.jazzy_typestore()
     expect = {
@@ -187,7 +125,7 @@ def test_end_to_end(kind, bags, scene, world, tmp_path, capsys):
         res = [m.msg.data for m in r.messages(['/estimator/residual'], decode=True)]
         assert all(0.0 < v < 0.6 for v in res)
 
-    rows = _read_csv(tmp_path / 'f.csv')
+    rows = read_csv(tmp_path / 'f.csv')
     cols = list(rows[0])
     assert cols[:2] == ['stamp', 'stamp_ns'] and cols[2:2 + model.dof] == model.joint_names
     assert cols[2 + model.dof:2 + model.dof + 3] == ['head_x', 'head_y', 'head_z']
@@ -221,7 +159,7 @@ def test_jobs_two_gives_the_same_results(bags, tmp_path):
             str(bags['sqlite3-raw']),
             str(out),
             '--params',
-            str(_params(tmp_path)),
+            str(params_file(tmp_path)),
             '--jobs',
             str(jobs),
             '--csv',
@@ -234,7 +172,7 @@ def test_jobs_two_gives_the_same_results(bags, tmp_path):
         rows[jobs] = (
             [
                 {k: v for k, v in r.items() if k != 'seconds'}
-                for r in _read_csv(tmp_path / f'{jobs}.csv')
+                for r in read_csv(tmp_path / f'{jobs}.csv')
             ],
             pos,
         )
@@ -263,7 +201,7 @@ def test_side_outputs_never_replace_the_input_or_a_file(bags, tmp_path, capsys):
     src = bags['sqlite3-raw']
     db3 = next(src.glob('*.db3'))
     before = db3.read_bytes()
-    params = str(_params(tmp_path))
+    params = str(params_file(tmp_path))
     for option in ('--json', '--csv'):
         assert pb.main([str(src), str(tmp_path / 'o1'), option, str(db3), '--params', params]) == 1
         assert 'lies in the input' in capsys.readouterr().err
@@ -302,7 +240,7 @@ def test_nothing_estimated_and_failed_sets_have_exit_codes_of_their_own(
     from silpose_ros.core.estimator import PoseEstimator
 
     src = str(bags['sqlite3-raw'])
-    params = str(_params(tmp_path))
+    params = str(params_file(tmp_path))
     # every set fails: nothing estimated and errors -> 'finished with errors'
     monkeypatch.setattr(PoseEstimator, 'estimate', lambda *a, **k: 1 / 0)
     js = tmp_path / 'a.json'
@@ -315,7 +253,7 @@ def test_nothing_estimated_and_failed_sets_have_exit_codes_of_their_own(
     monkeypatch.undo()
     # a recording of the empty room only: nothing estimated, nothing failed -> a code of its own
     empty = bag_fixtures.write_camera_bag(
-        tmp_path / 'empty_in', _render(world, []), storage='sqlite3'
+        tmp_path / 'empty_in', render(world, []), storage='sqlite3'
     )
     js = tmp_path / 'b.json'
     rc = pb.main(
@@ -342,7 +280,7 @@ def test_output_beside_a_bare_storage_file(bags, tmp_path):
     bare = tmp_path / 'run.mcap'
     shutil.copy(b.bag_files(bags['mcap-jpeg'])[0], bare)
     out = tmp_path / 'out'
-    assert pb.main([str(bare), str(out), '--params', str(_params(tmp_path)), '--quiet']) == 0
+    assert pb.main([str(bare), str(out), '--params', str(params_file(tmp_path)), '--quiet']) == 0
     with b.open_reader(out) as r:
         assert len(list(r.messages(['/joint_states']))) == 3
     for bad in (bare, tmp_path):
@@ -398,9 +336,8 @@ def test_damage_inside_the_input_keeps_what_was_good(bags, tmp_path, capsys):
     (tmp_path / 'in').mkdir()
     (tmp_path / 'in' / 'in.db3').write_bytes(bytes(bad))
     out = tmp_path / 'out'
-    rc = pb.main(
-        [str(tmp_path / 'in' / 'in.db3'), str(out), '--params', str(_params(tmp_path)), '--quiet']
-    )
+    params = str(params_file(tmp_path))
+    rc = pb.main([str(tmp_path / 'in' / 'in.db3'), str(out), '--params', params, '--quiet'])
     text = capsys.readouterr()
     # finished with errors: a code of its own, and the summary says so
     assert rc == 4 and 'corrupt' in text.out + text.err and 'finished with errors' in text.out
@@ -420,7 +357,7 @@ def test_bad_messages_are_skipped_and_counted(scene, tmp_path, capsys):
 
     _, frames = scene
     bag = tmp_path / 'bad'
-    person = _person_stamps(frames)
+    person = person_stamps(frames)
     cams = list(frames)
     with b.BagWriter(bag, 'mcap') as w:
         for cam in cams:
@@ -443,7 +380,7 @@ def test_bad_messages_are_skipped_and_counted(scene, tmp_path, capsys):
                 str(bag),
                 str(out),
                 '--params',
-                str(_params(tmp_path)),
+                str(params_file(tmp_path)),
                 '--json',
                 str(tmp_path / 's.json'),
                 '--quiet',
@@ -470,7 +407,7 @@ def test_bad_messages_are_skipped_and_counted(scene, tmp_path, capsys):
                 str(bag2),
                 str(tmp_path / 'out2'),
                 '--params',
-                str(_params(tmp_path)),
+                str(params_file(tmp_path)),
                 '--json',
                 str(tmp_path / 's2.json'),
                 '--quiet',
@@ -487,7 +424,7 @@ def test_bad_messages_are_skipped_and_counted(scene, tmp_path, capsys):
 
 def test_background_sets_with_the_person_in_them_are_refused_unless_forced(bags, tmp_path, capsys):
     """Two of seven background sets show the person walking in: refused, the output not started."""
-    src, params = str(bags['sqlite3-raw']), str(_params(tmp_path))
+    src, params = str(bags['sqlite3-raw']), str(params_file(tmp_path))
     out = tmp_path / 'out'
     assert pb.main([src, str(out), '--params', params, '--background-sets', '7', '--quiet']) == 1
     err = capsys.readouterr().err
@@ -525,7 +462,7 @@ def test_background_from_files(scene, bags, tmp_path):
                 str(bags['sqlite3-raw']),
                 str(tmp_path / 'out'),
                 '--params',
-                str(_params(tmp_path)),
+                str(params_file(tmp_path)),
                 '--background-dir',
                 str(tmp_path / 'bg'),
                 '--json',
@@ -613,125 +550,3 @@ def test_parameter_files(tmp_path):
     if shipped.exists():  # the node's own file is accepted as it is
         s, notes = pb.resolve_settings(parser.parse_args(['in', 'out', '--params', str(shipped)]))
         assert notes == [], notes
-
-
-# -------------------------------------------------------------------------------------------
-# interruption
-@pytest.fixture(scope='module')
-def long_bag(world, tmp_path_factory):
-    model, rig = world
-    poses = sample_poses(model, rig, 3, seed=3)[np.arange(14) % 3]
-    frames = _render(world, poses, seed=1)
-    return bag_fixtures.write_camera_bag(
-        tmp_path_factory.mktemp('long') / 'long', frames, storage='mcap', compressed='jpeg'
-    ), _person_stamps(frames)
-
-
-def _spawn(args):
-    env = {**os.environ, 'PYTHONUNBUFFERED': '1'}
-    return subprocess.Popen(
-        [sys.executable, '-m', 'silpose_ros.offline.process_bag', *args],
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-
-
-def _wait_for_frames(out: Path, n: int, proc, timeout=60.0) -> None:
-    """Until metadata.yaml (rewritten at every flush) counts n joint_states messages."""
-    import yaml
-
-    def written():
-        assert proc.poll() is None, proc.communicate()[0]
-        try:
-            info = yaml.safe_load((out / 'metadata.yaml').read_text())[
-                'rosbag2_bagfile_information'
-            ]
-            counts = {
-                t['topic_metadata']['name']: t['message_count']
-                for t in info['topics_with_message_count']
-            }
-            return counts.get('/joint_states', 0) >= n
-        except (OSError, TypeError, KeyError, yaml.YAMLError):
-            return False
-
-    wait_for(written, timeout, period=0.05, what=f'process-bag to write {n} frames')
-
-
-@pytest.mark.parametrize(
-    'sig,storage,mode',
-    [(signal.SIGINT, 'sqlite3', 'tracking'), (signal.SIGKILL, 'mcap', 'single')],
-)
-def test_interrupted_output_is_readable_and_resumes(sig, storage, mode, long_bag, tmp_path):
-    bag, stamps = long_bag
-    out = tmp_path / 'out'
-    # A schedule far slower than CHEAP (tenths of a second per frame, even tracking), so that the
-    # signal sent after the second written frame always lands before the last frame is done.
-    params = _params(tmp_path, nover=40, nlimit=20, restarts=2, mode=mode)
-    args = [
-        str(bag),
-        str(out),
-        '--params',
-        str(params),
-        '--storage',
-        storage,
-        '--csv',
-        str(tmp_path / 'f.csv'),
-    ]
-    proc = _spawn(args)
-    _wait_for_frames(out, 2, proc)
-    proc.send_signal(sig)
-    log = proc.communicate(timeout=60)[0]
-    if sig == signal.SIGINT:
-        assert proc.returncode == 130, log
-        assert 'interrupted' in log
-        reader = b.open_reader(out)  # closed cleanly: readable as it is
-        assert reader.warnings == []
-    else:
-        assert proc.returncode == -signal.SIGKILL
-        with pytest.raises(b.BagError):
-            b.open_reader(out)  # no MCAP footer: the writer never closed
-        b.repair(out)
-        reader = b.open_reader(out)
-    with reader:
-        got = [m.log_time_ns for m in reader.messages(['/joint_states'])]
-        n_res = reader.topics['/estimator/residual'].count
-    assert 2 <= len(got) < len(stamps) and got == stamps[: len(got)] and n_res == len(got)
-
-    res = subprocess.run(
-        [
-            sys.executable,
-            '-m',
-            'silpose_ros.offline.process_bag',
-            *args,
-            '--resume',
-            '--json',
-            str(tmp_path / 's.json'),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert res.returncode == 0, res.stdout + res.stderr
-    s = json.loads((tmp_path / 's.json').read_text())
-    assert s['sets_already_done'] == len(got) and s['sets_estimated'] == len(stamps) - len(got)
-    with b.open_reader(out) as r:
-        assert r.warnings == [] and r.storage == storage
-        for topic in ('/joint_states', '/estimator/residual', '/estimator/keypoints'):
-            assert [
-                m.log_time_ns for m in r.messages([topic])
-            ] == stamps  # all, in order, no duplicates
-    assert [int(row['stamp_ns']) for row in _read_csv(tmp_path / 'f.csv')] == stamps
-    assert not out.with_name(out.name + '.resume-tmp').exists()
-    if mode == 'tracking':
-        # tracking went on from the last pose in the output: exactly what an uninterrupted run
-        # gives
-        full = tmp_path / 'full'
-        assert pb.main([str(bag), str(full), '--params', str(params), '--quiet']) == 0
-        with b.open_reader(out) as r1, b.open_reader(full) as r2:
-            for m1, m2 in zip(
-                r1.messages(['/joint_states'], decode=True),
-                r2.messages(['/joint_states'], decode=True),
-            ):
-                np.testing.assert_array_equal(m1.msg.position, m2.msg.position)

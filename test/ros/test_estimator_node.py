@@ -21,7 +21,6 @@ parameter changes over the parameter services, sim time, and bad input that must
 Plus the launch file's structure, without ros2 launch.
 """
 
-import ast
 import os
 from pathlib import Path
 import re
@@ -30,11 +29,9 @@ import sys
 import textwrap
 import threading
 import time
-import types
 
 import numpy as np
 import pytest
-import yaml
 
 
 rclpy = pytest.importorskip('rclpy')
@@ -46,11 +43,10 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-from ros_helpers import domain, environment, graph_env, wait_for  # noqa: E402
+from ros_helpers import graph_env, wait_for  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Image, JointState  # noqa: E402
 from silpose_ros.core import images  # noqa: E402
-from silpose_ros.core.avatar import AvatarModel  # noqa: E402
 from silpose_ros.core.cameras import default_rig  # noqa: E402
 from silpose_ros.ros import messages  # noqa: E402
 from silpose_ros.tools.demo_motion import demo_motion  # noqa: E402
@@ -412,102 +408,6 @@ def test_reset_service(graph):
     h.node.destroy_client(cli)
 
 
-@pytest.mark.parametrize(
-    'override, words',
-    [
-        (Parameter('nover', value=0), ["'nover'", '1 .. 1000']),
-        (Parameter('cooling', value=1.2), ["'cooling'", '0.01 .. 0.999']),
-        (Parameter('nlimit', value=2.5), ["'nlimit'", 'integer']),
-        (Parameter('mode', value='fast'), ["'mode'", 'single, tracking']),
-        (Parameter('frame_policy', value='some'), ["'frame_policy'", 'latest, all']),
-        (Parameter('resolution', value='big'), ["'resolution'", '160x120']),
-        (Parameter('cameras', value=['nope']), ["'cameras'", 'cam_front_left']),
-        (Parameter('body_height', value=4.0), ["'body_height'", '0.8 .. 2.4']),
-    ],
-)
-def test_bad_start_up_values_fail_clearly(ros, override, words):
-    from silpose_ros.ros.estimator_node import EstimatorNode
-
-    ctx, _ = ros
-    with pytest.raises(ValueError) as info:
-        EstimatorNode(context=ctx, namespace='/bad', parameter_overrides=[override])
-    for w in words:
-        assert w in str(info.value), (w, str(info.value))
-
-
-CONFIGS = ['estimator.yaml', 'preset_fast.yaml', 'preset_balanced.yaml', 'preset_accurate.yaml']
-
-
-def test_body_height_zero_takes_the_avatar_files_height(ros, tmp_path):
-    from silpose_ros.core.avatar import AvatarModel
-    from silpose_ros.ros.estimator_node import EstimatorNode
-
-    ctx, _ = ros
-    path = AvatarModel.load().with_shape(shin=1.1, height=1.83).save(tmp_path / 'person.yaml')
-    for extra, height in (([], 1.83), ([Parameter('body_height', value=1.6)], 1.6)):
-        node = EstimatorNode(context=ctx, namespace='/fitted', parameter_overrides=[
-            Parameter('avatar_file', value=str(path)), *extra])
-        try:
-            assert node._model.height == pytest.approx(height)
-            assert node._model.shape['shin'] == pytest.approx(1.1)
-        finally:
-            node.destroy_node()
-
-
-@pytest.mark.parametrize('name', CONFIGS)
-def test_parameter_files_load_into_the_nodes(name):
-    from silpose_ros.ros.camera_sync_node import CameraSyncNode
-    from silpose_ros.ros.estimator_node import EstimatorNode
-
-    path = ROOT / 'config' / name
-    doc = yaml.safe_load(path.read_text())
-    ctx = rclpy.context.Context()
-    with environment({'ROS_DOMAIN_ID': domain(CONFIG_DOMAIN_ID)}):
-        rclpy.init(context=ctx, args=['test', '--ros-args', '--params-file', str(path)])
-    nodes = []
-    try:
-        sections = {'estimator': EstimatorNode}
-        if 'camera_sync' in doc:
-            sections['camera_sync'] = CameraSyncNode
-        if name.startswith('preset_'):
-            assert set(doc) == {'camera_sync', 'estimator'}  # one file configures a whole run
-            assert (
-                doc['camera_sync']['ros__parameters']['resolution']
-                == doc['estimator']['ros__parameters']['resolution']
-            )
-        for section, cls in sections.items():
-            # no /rosout: rcl keys rosout publishers by logger name, and destroying this
-            # 'estimator' would cut the main graph's 'estimator' off /rosout
-            node = cls(context=ctx, start_parameter_services=False, enable_rosout=False)
-            nodes.append(node)
-            for key, value in doc[section]['ros__parameters'].items():
-                assert node.has_parameter(key), (
-                    f'{name}: {section}.{key} is not a parameter of the node'
-                )
-                got = node.get_parameter(key).value
-                got = (
-                    list(got) if isinstance(got, (list, tuple)) or hasattr(got, 'tolist') else got
-                )
-                assert got == value, (section, key, got, value)
-    finally:
-        for n in nodes:
-            n.destroy_node()
-        ctx.try_shutdown()
-
-
-def test_presets_follow_table_1():
-    rows = {
-        'fast': ('160x120', 2, 1),
-        'balanced': ('160x120', 10, 5),
-        'accurate': ('320x240', 50, 5),
-    }
-    for preset, (res, nover, nlimit) in rows.items():
-        est = yaml.safe_load((ROOT / 'config' / f'preset_{preset}.yaml').read_text())['estimator'][
-            'ros__parameters'
-        ]
-        assert (est['resolution'], est['nover'], est['nlimit']) == (res, nover, nlimit)
-
-
 # ------------------------------------------------------------------------------------------------
 # sim time
 def test_use_sim_time_outputs_carry_the_simulated_stamps(ros, scene):
@@ -685,114 +585,6 @@ def test_a_warning_then_malformed_silhouettes_never_stop_the_worker(graph, scene
     assert wait_for(lambda: cause_entry() is not None, timeout=10.0)
     assert 'step' in cause_entry()['last example']
     assert any(s.level == DiagnosticStatus.ERROR for s in h.statuses('estimator: MalformedImage'))
-
-
-# ------------------------------------------------------------------------------------------------
-# launch file
-class _Recorder:
-
-    def __init__(self, *args, **kwargs):
-        self.args, self.kwargs = args, kwargs
-
-
-def test_launch_file_structure(monkeypatch):
-    path = ROOT / 'launch' / 'silpose.launch.py'
-    compile(path.read_text(), str(path), 'exec')
-    tree = ast.parse(path.read_text())
-    assert any(
-        isinstance(n, ast.FunctionDef) and n.name == 'generate_launch_description'
-        for n in tree.body
-    )
-    # Stand-ins for what a pip install lacks (launch, launch_ros, the ament index); the real
-    # `launch` if installed.
-    fakes = {}
-    try:
-        from launch import LaunchContext, LaunchDescription  # noqa: F401
-    except ImportError:
-        launch = types.ModuleType('launch')
-        launch.LaunchDescription = type(
-            'LaunchDescription',
-            (),
-            {'__init__': lambda self, entities: setattr(self, 'entities', list(entities))},
-        )
-        launch.actions = types.ModuleType('launch.actions')
-        launch.actions.DeclareLaunchArgument = type(
-            'DeclareLaunchArgument',
-            (),
-            {
-                '__init__': lambda self, name, default_value='', description='': (
-                    self.__dict__.update(
-                        name=name, default_value=default_value, description=description
-                    )
-                )
-            },
-        )
-        launch.actions.OpaqueFunction = type(
-            'OpaqueFunction',
-            (),
-            {'__init__': lambda self, function: setattr(self, 'function', function)},
-        )
-        launch.substitutions = types.ModuleType('launch.substitutions')
-        launch.substitutions.LaunchConfiguration = type(
-            'LaunchConfiguration',
-            (),
-            {
-                '__init__': lambda self, name: setattr(self, 'name', name),
-                'perform': lambda self, context: context.launch_configurations[self.name],
-            },
-        )
-        LaunchContext = type(
-            'LaunchContext',
-            (),
-            {'__init__': lambda self: setattr(self, 'launch_configurations', {})},
-        )
-        fakes.update(
-            {
-                'launch': launch,
-                'launch.actions': launch.actions,
-                'launch.substitutions': launch.substitutions,
-            }
-        )
-    fake_ros = types.ModuleType('launch_ros')
-    fake_ros.actions = types.ModuleType('launch_ros.actions')
-    fake_ros.actions.Node = type('Node', (_Recorder,), {})
-    fake_index = types.ModuleType('ament_index_python')
-    fake_index.packages = types.ModuleType('ament_index_python.packages')
-    fake_index.packages.get_package_share_directory = lambda pkg: str(ROOT)
-    fakes.update(
-        {
-            'launch_ros': fake_ros,
-            'launch_ros.actions': fake_ros.actions,
-            'ament_index_python': fake_index,
-            'ament_index_python.packages': fake_index.packages,
-        }
-    )
-    for name, mod in fakes.items():
-        monkeypatch.setitem(sys.modules, name, mod)
-    ns = {'__file__': str(path), '__name__': 'silpose_launch'}
-    exec(compile(path.read_text(), str(path), 'exec'), ns)
-    ld = ns['generate_launch_description']()
-    args = {e.name: e for e in ld.entities if hasattr(e, 'name') and hasattr(e, 'default_value')}
-    assert {'params_file', 'cameras'} <= set(args)
-    ctx = LaunchContext()
-    ctx.launch_configurations.update(
-        {
-            'params_file': str(ROOT / 'config' / 'preset_fast.yaml'),
-            'cameras': 'cam_front_left, cam_back_right',
-            'use_sim_time': 'false',
-        }
-    )
-    nodes = ns['_nodes'](ctx)
-    by_exe = {n.kwargs['executable']: n.kwargs for n in nodes}
-    assert set(by_exe) == {'camera_sync', 'estimator', 'robot_state_publisher'}
-    for exe in ('camera_sync', 'estimator'):
-        params = by_exe[exe]['parameters']
-        assert str(ROOT / 'config' / 'preset_fast.yaml') in params
-        assert {'cameras': ['cam_front_left', 'cam_back_right']} in params
-    urdf = by_exe['robot_state_publisher']['parameters'][0]['robot_description']
-    model = AvatarModel.load()
-    assert all(f'<joint name="{j}"' in urdf for j in model.joint_names)
-    assert ns['parse_cameras']('[a, b]') == ['a', 'b'] and ns['parse_cameras']('') == []
 
 
 def test_best_effort_input_through_qos_overrides(ros, scene):

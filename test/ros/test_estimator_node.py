@@ -27,7 +27,6 @@ import re
 import subprocess
 import sys
 import textwrap
-import threading
 import time
 
 import numpy as np
@@ -37,22 +36,18 @@ import pytest
 rclpy = pytest.importorskip('rclpy')
 
 # imported after importorskip, so the module skips without ROS: hence E402 (and I100 here)
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402, I100
+from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402, I100
 from rcl_interfaces.msg import Log  # noqa: E402
-from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from ros_helpers import graph_env, wait_for  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from sensor_msgs.msg import Image, JointState  # noqa: E402
 from silpose_ros.core import images  # noqa: E402
 from silpose_ros.core.cameras import default_rig  # noqa: E402
 from silpose_ros.ros import messages  # noqa: E402
 from silpose_ros.tools.demo_motion import demo_motion  # noqa: E402
-from std_msgs.msg import Float64  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
-from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
+from visualization_msgs.msg import Marker  # noqa: E402
+from estimator_harness import estimate, Harness, next_stamp, RES  # noqa: E402, I100
 
 
 DOMAIN_ID = '75'
@@ -60,7 +55,6 @@ CONFIG_DOMAIN_ID = (
     '77'  # parameter-file nodes live apart, so their 'estimator' does not join the main graph
 )
 ROOT = Path(__file__).resolve().parents[2]
-RES = (160, 120)
 
 
 @pytest.fixture(scope='module')
@@ -71,92 +65,6 @@ def scene(make_scene, model, rig):
     The graph is conftest's 'ros'.
     """
     return make_scene(demo_motion(model, rig, 13, seed=3)[[0, 12]], RES)
-
-
-class Harness:
-    """The test's side of the graph, in namespace ``ns`` ('' = root)."""
-
-    def __init__(self, ctx, exe, names, ns='', name='estimator_test_harness'):
-        self.node = Node(name, context=ctx, namespace=ns or None)
-        self.names = names
-        self.prefix = f'{ns}/' if ns else ''
-        self.lock = threading.Lock()
-        self.joints, self.residuals, self.markers, self.images, self.diags, self.logs = (
-            {},
-            [],
-            [],
-            [],
-            [],
-            [],
-        )
-        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        self.pubs = [
-            self.node.create_publisher(Image, f'silhouettes/{n}', reliable) for n in names
-        ]
-        self.node.create_subscription(JointState, 'joint_states', self._on_joints, reliable)
-        self.node.create_subscription(
-            Float64, f'{self._est()}/residual', lambda m: self._add(self.residuals, m), reliable
-        )
-        self.node.create_subscription(
-            MarkerArray, f'{self._est()}/keypoints', lambda m: self._add(self.markers, m), reliable
-        )
-        self.node.create_subscription(
-            Image, f'{self._est()}/residual_image', lambda m: self._add(self.images, m), reliable
-        )
-        self.node.create_subscription(
-            DiagnosticArray, '/diagnostics', lambda m: self._add(self.diags, m), 50
-        )
-        self.node.create_subscription(
-            Log, '/rosout', lambda m: self._add(self.logs, m), QoSProfile(depth=1000)
-        )
-        exe.add_node(self.node)
-
-    def _est(self):
-        return f'/{self.prefix}estimator'.replace('//', '/')
-
-    def _add(self, lst, m):
-        with self.lock:
-            lst.append(m)
-
-    def _on_joints(self, m):
-        with self.lock:
-            self.joints[(m.header.stamp.sec, m.header.stamp.nanosec)] = m
-
-    def publish(self, masks, stamp, cameras=None, override=None):
-        sec, nsec = stamp
-        for i, (pub, mask) in enumerate(zip(self.pubs, masks)):
-            if cameras is not None and i not in cameras:
-                continue
-            msg = messages.mask_to_image_msg(mask)
-            if override and i in override:
-                msg = override[i]
-            msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nsec
-            msg.header.frame_id = f'{self.names[i]}_optical_frame'
-            pub.publish(msg)
-
-    def joint_state(self, stamp):
-        with self.lock:
-            return self.joints.get(stamp)
-
-    def statuses(self, name_part):
-        with self.lock:
-            return [s for d in self.diags for s in d.status if name_part in s.name]
-
-    def log_matching(self, *words, level=None):
-        with self.lock:
-            return [
-                m
-                for m in self.logs
-                if all(w in m.msg for w in words) and (level is None or m.level == level)
-            ]
-
-
-_stamp_counter = [1000]
-
-
-def next_stamp():
-    _stamp_counter[0] += 1
-    return (_stamp_counter[0], 250_000_000)
 
 
 @pytest.fixture(scope='module')
@@ -194,15 +102,6 @@ def graph(ros):
     exe.remove_node(node)
     h.node.destroy_node()
     node.destroy_node()
-
-
-def estimate(h, masks, timeout=30.0):
-    stamp = next_stamp()
-    h.publish(masks, stamp)
-    assert wait_for(lambda: h.joint_state(stamp) is not None, timeout=timeout), (
-        f'no joint_states for {stamp}'
-    )
-    return stamp, h.joint_state(stamp)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -409,59 +308,6 @@ def test_reset_service(graph):
 
 
 # ------------------------------------------------------------------------------------------------
-# sim time
-def test_use_sim_time_outputs_carry_the_simulated_stamps(ros, scene):
-    from silpose_ros.ros.estimator_node import EstimatorNode
-
-    ctx, exe = ros
-    model, rig, poses, sils = scene
-    node = EstimatorNode(
-        context=ctx,
-        namespace='/sim',
-        parameter_overrides=[
-            Parameter('use_sim_time', value=True),
-            Parameter('nover', value=2),
-            Parameter('nlimit', value=1),
-            Parameter('mode', value='single'),
-            Parameter('restarts', value=1),
-            Parameter('diagnostics_period', value=0.2),
-        ],
-    )
-    exe.add_node(node)
-    h = Harness(ctx, exe, default_rig().names, ns='/sim', name='sim_harness')
-    clock_pub = h.node.create_publisher(Clock, '/clock', 10)
-    try:
-        assert wait_for(lambda: all(p.get_subscription_count() >= 1 for p in h.pubs))
-        assert wait_for(lambda: node._joint_pub.get_subscription_count() >= 1)
-        sim = (5000, 500_000_000)
-        clock = Clock()
-        clock.clock.sec, clock.clock.nanosec = sim[0], sim[1] + 100_000_000
-        assert wait_for(
-            lambda: (clock_pub.publish(clock), node.get_clock().now().nanoseconds > 0)[1],
-            timeout=10.0,
-        )
-        assert abs(node.get_clock().now().nanoseconds * 1e-9 - 5000.6) < 1.0
-        h.publish(sils[0], sim)
-        assert wait_for(lambda: h.joint_state(sim) is not None, timeout=30.0)
-        js = h.joint_state(sim)
-        assert (js.header.stamp.sec, js.header.stamp.nanosec) == sim
-        # diagnostics run on a steady timer but are stamped with the node's (simulated) clock
-        assert wait_for(
-            lambda: any(
-                abs(d.header.stamp.sec - 5000) <= 1
-                for d in h.diags
-                if any('/sim' in s.name or 'estimator' in s.name for s in d.status)
-            ),
-            timeout=5.0,
-        )
-    finally:
-        exe.remove_node(h.node)
-        exe.remove_node(node)
-        h.node.destroy_node()
-        node.destroy_node()
-
-
-# ------------------------------------------------------------------------------------------------
 # bad input
 def test_bad_input_is_reported_and_the_node_keeps_running(graph, scene):
     node, h = graph
@@ -585,58 +431,3 @@ def test_a_warning_then_malformed_silhouettes_never_stop_the_worker(graph, scene
     assert wait_for(lambda: cause_entry() is not None, timeout=10.0)
     assert 'step' in cause_entry()['last example']
     assert any(s.level == DiagnosticStatus.ERROR for s in h.statuses('estimator: MalformedImage'))
-
-
-def test_best_effort_input_through_qos_overrides(ros, scene):
-    """
-    Reliable by default.
-
-    a best-effort source (sensor-data publishers) is reached with the standard qos_overrides
-    parameters, no code change.
-    """
-    from rclpy.qos import qos_profile_sensor_data
-    from silpose_ros.ros.estimator_node import EstimatorNode
-
-    ctx, exe = ros
-    names = default_rig().names
-    overrides = [
-        Parameter(
-            f'qos_overrides./qos/silhouettes/{n}.subscription.reliability', value='best_effort'
-        )
-        for n in names
-    ]
-    node = EstimatorNode(
-        context=ctx,
-        namespace='/qos',
-        parameter_overrides=overrides
-        + [
-            Parameter('nover', value=2),
-            Parameter('nlimit', value=1),
-            Parameter('mode', value='single'),
-            Parameter('restarts', value=1),
-        ],
-    )
-    exe.add_node(node)
-    h = Harness(ctx, exe, names, ns='/qos', name='qos_harness')
-    h.pubs = [
-        h.node.create_publisher(Image, f'silhouettes/{n}', qos_profile_sensor_data) for n in names
-    ]
-    try:
-        assert all(s.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for s in node._subs)
-        assert wait_for(lambda: all(p.get_subscription_count() >= 1 for p in h.pubs))
-        assert wait_for(lambda: node._joint_pub.get_subscription_count() >= 1)
-        stamps = []
-
-        def delivered():
-            stamps.append(
-                next_stamp()
-            )  # best effort may lose an image: send sets until one is estimated
-            h.publish(scene[3][0], stamps[-1])
-            return wait_for(lambda: any(h.joint_state(s) for s in stamps), timeout=3.0)
-
-        assert wait_for(delivered, timeout=30.0, period=0.0)
-    finally:
-        exe.remove_node(h.node)
-        exe.remove_node(node)
-        h.node.destroy_node()
-        node.destroy_node()

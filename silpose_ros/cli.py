@@ -69,6 +69,10 @@ SUBCOMMANDS = {
         'silpose_ros.tools.bench_sync',
         "camera_sync's time per set of four 640x480 images",
     ),
+    'rig': (
+        'silpose_ros.tools.rig',
+        'import a rig calibration made by another tool (OpenCV, Pose2Sim/anipose, Qualisys)',
+    ),
 }
 
 

@@ -1,0 +1,60 @@
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""silpose rig import: writes a rig file that loads; bad input is one line naming the file."""
+
+import json
+
+from rig_fixtures import opencv_files, qca_text, RIG
+from silpose_ros import cli
+from silpose_ros.core.cameras import load_rig
+
+
+def test_rig_import_writes_a_rig_that_loads(tmp_path, capsys):
+    files = [str(f) for f in opencv_files(tmp_path)]
+    out = tmp_path / 'rig.yaml'
+    rc = cli.main(['rig', 'import', 'opencv', *files, '-o', str(out), '--names', 'a,b,c,d',
+                   '--json', str(tmp_path / 'rig.json'), '--calibration-dir',
+                   str(tmp_path / 'cams')])
+    assert rc == 0, capsys.readouterr().err
+    rig = load_rig(out)
+    assert rig.names == ['a', 'b', 'c', 'd']
+    assert 'calibration: cams/a.yaml' in out.read_text()
+    summary = json.loads((tmp_path / 'rig.json').read_text())
+    assert [c['name'] for c in summary['cameras']] == ['a', 'b', 'c', 'd']
+    assert 'capture volume' in capsys.readouterr().out
+
+
+def test_rig_import_qualisys(tmp_path, capsys):
+    path = tmp_path / 'Calib.qca.txt'
+    path.write_text(qca_text(RIG))
+    out = tmp_path / 'rig.yaml'
+    assert cli.main(['rig', 'import', 'qualisys', str(path), '-o', str(out)]) == 0
+    assert load_rig(out).names == ['cam_01', 'cam_02', 'cam_03', 'cam_04']
+
+
+def test_bad_input_is_one_line_naming_file_and_field(tmp_path, capsys):
+    files = opencv_files(tmp_path)
+    files[0].write_bytes(bytes(range(256)) * 8)
+    rc = cli.main(['rig', 'import', 'opencv', *map(str, files), '-o', str(tmp_path / 'r.yaml')])
+    err = capsys.readouterr().err
+    assert rc == 1 and 'Traceback' not in err and len(err.strip().splitlines()) == 1
+    assert err.startswith('silpose rig: error: ') and 'cam1/config.xml: not an OpenCV' in err
+    path = tmp_path / 'Calib.toml'
+    path.write_text('[cam_01]\nsize = [640, 480]\nmatrix = [[1, 0]]\n')
+    rc = cli.main(['rig', 'import', 'toml', str(path), '-o', str(tmp_path / 'r.yaml')])
+    err = capsys.readouterr().err
+    assert rc == 1 and len(err.strip().splitlines()) == 1
+    assert "Calib.toml: camera 'cam_01': field 'rotation' is missing" in err
+    assert not (tmp_path / 'r.yaml').exists()

@@ -95,6 +95,9 @@ estimator:
     body_height: 0.0
     # frame_id of joint_states and ~/keypoints
     world_frame: "world"
+    # publish the URDF of the body in use on robot_description (transient local); false where robot_state_publisher
+    #   publishes it, as in the launch file
+    publish_robot_description: true
     # --- queues, threads and timers
     # stamps kept while waiting for a complete set; 1 .. 1000
     queue_size: 10
@@ -107,6 +110,19 @@ estimator:
     frame_policy: "latest"
     # compute ~/residual_image (only while it has subscribers)
     publish_residual_image: true
+    # --- live body fit (~/fit_body): read at each call
+    # where ~/fit_body writes the fitted avatar file, its URDF beside it ('' =
+    #   $ROS_HOME/silpose_ros/fitted_avatar.yaml, ROS_HOME ~/.ros when unset)
+    body_fit_file: ""
+    # sets with the whole person in view that ~/fit_body fits on; 5 .. 1000
+    body_fit_sets: 16
+    # shape update + pose refinement rounds of ~/fit_body; 1 .. 20
+    body_fit_rounds: 3
+    # least time between the stamps of two sets ~/fit_body takes, s (spreads them over the motion); 0.0 .. 60.0
+    body_fit_interval: 0.5
+    # ~/fit_body collects sets for at most this long, s; then it fits on those it has (at least 5) or refuses; 0.1
+    #   .. 3600.0
+    body_fit_timeout: 30.0
     # --- annealing schedule (paper section 3.1); these change at run time, from the next frame
     # single: every frame from the silhouettes alone (the paper's protocol); tracking: start from the previous
     #   frame's estimate; one of single, tracking

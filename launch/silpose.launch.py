@@ -21,7 +21,8 @@ camera_sync + estimator + robot_state_publisher, configured by one parameter fil
 params_file: a file with camera_sync: and estimator: sections (default: the balanced preset).
 cameras: overrides both nodes' cameras (comma or space separated, or a YAML list); empty = the
 file's. robot_state_publisher gets the avatar's URDF (share/silpose_ros/urdf/silpose_avatar.urdf,
-whose joints are the names on joint_states) and publishes TF for RViz.
+whose joints are the names on joint_states) and publishes TF for RViz, and robot_description:
+the estimator's own robot_description is off here (publish_robot_description: false).
 """
 
 import os
@@ -85,7 +86,8 @@ def _nodes(context):
             package=PACKAGE,
             executable='estimator',
             name='estimator',
-            parameters=params,
+            # robot_state_publisher publishes robot_description here; one publisher on the topic
+            parameters=params + [{'publish_robot_description': False}],
             output='screen',
         ),
         Node(

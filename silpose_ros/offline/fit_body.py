@@ -78,6 +78,7 @@ def fit_from_bag(settings, bag, rig, model, backgrounds, skip_stamps, sets=None,
     from silpose_ros.offline.processor import decode_item
     from silpose_ros.offline.reader import find_camera_topics, SetReader
     from silpose_ros.offline.settings import _parse_range
+    from silpose_ros.pipeline.body_fit_job import SetCollection
     from silpose_ros.pipeline.silhouettes import SilhouetteStage
 
     fit = BodyFitConfig(rounds=rounds)
@@ -109,35 +110,18 @@ def fit_from_bag(settings, bag, rig, model, backgrounds, skip_stamps, sets=None,
     stage = SilhouetteStage(rig, settings.resolution, settings.background_params(),
                             settings.background_scale, threads=settings.workers)
     stage.use_models(backgrounds, 'learnt for the body fit')
-    sils, partly, empty = [], [], 0
+    sets = SetCollection(rig.names)
     try:
         for s in candidates():
-            if s.stamp not in pick:
-                continue
-            frames = [decode_item(bag.typestore, mt, item) for mt, item in s.items]
-            sil = [np.asarray(m) > 0 for m in stage.silhouettes(frames)]
-            if sum(int(np.count_nonzero(m)) >= 20 for m in sil) < 2:
-                empty += 1
-                continue
-            cut = [c.name for c, m in zip(rig, sil) if _touches_border(m)]
-            if cut:
-                partly.append(cut)
-                continue
-            sils.append(sil)
+            if s.stamp in pick:
+                frames = [decode_item(bag.typestore, mt, item) for mt, item in s.items]
+                sets.add(stage.silhouettes(frames))
     finally:
         stage.close()
-    if len(sils) < fit.min_sets:
-        if partly and len(partly) >= empty:
-            cams = sorted({c for cut in partly for c in cut})
-            raise ProcessBagError(
-                f'the person is only partly in view in {len(partly)} of {len(pick)} sets (cut by '
-                f'the image border of camera(s) {", ".join(cams)}); {len(sils)} usable sets, '
-                f'need at least {fit.min_sets}: choose a --range where the whole body is seen'
-            )
-        raise ProcessBagError(
-            f'too few sets with a person for a body fit: {len(sils)} of {len(pick)} sets usable '
-            f'({empty} without a person in two cameras), need at least {fit.min_sets}'
-        )
+    why = sets.refusal(fit.min_sets, 'choose a --range where the whole body is seen')
+    if why:
+        raise ProcessBagError(why)
+    sils = sets.sils
     say(f'{PROG}: fitting the body on {len(sils)} sets at {settings.resolution[0]}x'
         f'{settings.resolution[1]}')
     try:
@@ -147,21 +131,11 @@ def fit_from_bag(settings, bag, rig, model, backgrounds, skip_stamps, sets=None,
         raise ProcessBagError(f'body fit refused: {exc}') from None
 
 
-def _touches_border(mask: np.ndarray) -> bool:
-    return bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
-
-
 def write_body(result, path: Path, inp) -> tuple[Path, Path]:
     """Write the fitted avatar file and its URDF beside it; return both paths."""
-    shape = ', '.join(f'{k} {v:.3f}' for k, v in result.shape.items())
-    comment = (f'Fitted by silpose fit-body on {inp} ({len(result.used)} sets): summed residual '
-               f'{result.start_residual:.4f} -> {result.residual:.4f}.\nShape: {shape}.\n'
-               f'Use with avatar_file: {path} and body_height: 0 (the height '
-               f'{result.model.height:.3f} m above).')
-    result.model.save(path, comment=comment)
-    urdf = path.with_suffix('.urdf')
-    urdf.write_text(result.model.to_urdf())
-    return path, urdf
+    from silpose_ros.pipeline import body_fit_job
+
+    return body_fit_job.write_body(result, path, f'fit-body on {inp}')
 
 
 def run(args) -> int:

@@ -99,6 +99,7 @@ _G_CLEAN = 'clean-up of the silhouettes, pixels and fractions at camera resoluti
 _G_ANNEAL = 'annealing schedule (paper section 3.1); these change at run time, from the next frame'
 _G_SEARCH = 'start poses, restarts and tracking; these change at run time, from the next frame'
 _G_ADV = 'generator and safety limits of the annealing; rarely changed'
+_G_FIT = 'live body fit (~/fit_body): read at each call'
 
 
 def _p(name, nodes, type_, default, text, rng=None, **kw) -> Param:
@@ -133,6 +134,9 @@ PARAMETERS: tuple[Param, ...] = (
        group=_G_IO),
     _p('world_frame', _E, str, 'world', 'frame_id of joint_states and ~/keypoints',
        rule='nonempty', group=_G_IO),
+    _p('publish_robot_description', _E, bool, True, 'publish the URDF of the body in use on '
+       'robot_description (transient local); false where robot_state_publisher publishes it, as '
+       'in the launch file', offline=False, group=_G_IO),
     _p('slop', _S, float, 0.02, 'largest stamp difference within a set, s', (0.0, 1.0),
        group=_G_IO),
     # --- live-only plumbing
@@ -152,6 +156,20 @@ PARAMETERS: tuple[Param, ...] = (
        offline=False, group=_G_TIMING),
     _p('publish_residual_image', _E, bool, True, 'compute ~/residual_image (only while it has '
        'subscribers)', live=True, offline=False, group=_G_TIMING),
+    # --- estimator: the live body fit (~/fit_body)
+    _p('body_fit_file', _E, str, '', 'where ~/fit_body writes the fitted avatar file, its URDF '
+       "beside it ('' = $ROS_HOME/silpose_ros/fitted_avatar.yaml, ROS_HOME ~/.ros when unset)",
+       live=True, offline=False, group=_G_FIT),
+    _p('body_fit_sets', _E, int, 16, 'sets with the whole person in view that ~/fit_body fits on',
+       (5, 1000), live=True, offline=False, group=_G_FIT),
+    _p('body_fit_rounds', _E, int, 3, 'shape update + pose refinement rounds of ~/fit_body',
+       (1, 20), live=True, offline=False, group=_G_FIT),
+    _p('body_fit_interval', _E, float, 0.5, 'least time between the stamps of two sets ~/fit_body '
+       'takes, s (spreads them over the motion)', (0.0, 60.0), live=True, offline=False,
+       group=_G_FIT),
+    _p('body_fit_timeout', _E, float, 30.0, '~/fit_body collects sets for at most this long, s; '
+       'then it fits on those it has (at least 5) or refuses', (0.1, 3600.0), live=True,
+       offline=False, group=_G_FIT),
     # --- camera_sync: background
     _p('background_frames', _S, int, 20, 'synchronised sets to learn the background from '
        '(~/capture_background, learn_background_on_start)', (2, 1000), live=True, group=_G_BG),

@@ -15,49 +15,35 @@
 """
 estimator: synchronised silhouettes -> avatar pose by annealing -> sensor_msgs/JointState.
 
-A thin rclpy shell around ROS-free pieces: :class:`silpose_ros.pipeline.sets.SetAssembler`
-(silhouettes of one stamp), :class:`silpose_ros.pipeline.estimation.EstimationStage` (the per-set
-step ``silpose process-bag`` runs too), :class:`silpose_ros.pipeline.health.Health` and
-:class:`silpose_ros.pipeline.estimation_report.EstimationReport` (counters, diagnostics). The node
-translates messages and parameters.
+A thin rclpy shell around ROS-free pieces of ``silpose_ros.pipeline``: ``SetAssembler``,
+``EstimationStage`` (the per-set step ``silpose process-bag`` runs too), ``Health``,
+``EstimationReport`` and ``BodyFitJob`` (the live body fit); it translates messages and parameters.
 
 Topics
-  in   ``silhouettes/<camera>`` (pattern: parameter ``silhouette_topic``), sensor_msgs/Image mono8
-       (non-zero = person) at the working ``resolution``, reliable by default (change it with the
-       parameters ``qos_overrides.<topic>.subscription.reliability``, e.g. best_effort for
-       sensor-data publishers). A set is the cameras' images with *identical* ``header.stamp``, as
-       camera_sync publishes them.
-  out  ``joint_states``, sensor_msgs/JointState: names = the avatar's URDF joints
-       (urdf/silpose_avatar.urdf), positions in m / rad, velocity and effort empty,
-       ``header.stamp`` = the set's stamp, ``frame_id`` = ``world_frame``.
-  out  ``~/residual``, std_msgs/Float64: the silhouette residual (1 - IoU, pooled over the
-       cameras) of the pose.
-  out  ``~/keypoints``, visualization_msgs/MarkerArray in ``world_frame``: one sphere per keypoint
-       (``ns`` = the keypoint's name) and a LINE_LIST skeleton (``ns`` = ``skeleton``).
-  out  ``~/residual_image``, sensor_msgs/Image rgb8: per camera, observed vs rendered silhouette
-       (the paper's Fig. 1(d): grey overlap, red observed only, blue avatar only), cameras tiled
-       left to right; only computed while someone subscribes.
-  out  ``/diagnostics``, diagnostic_msgs/DiagnosticArray: input rates, sets estimated / skipped /
-       incomplete, bad input by kind, time per frame, evaluations per second, last residual; one
-       entry per cause of failure, with its last example.
-Service
-  ``~/reset`` (std_srvs/Trigger): forget the tracking state; the next frame starts from the
-  silhouettes alone.
+  in   ``silhouettes/<camera>`` (parameter ``silhouette_topic``), sensor_msgs/Image mono8 (non-zero
+       = person) at the working ``resolution``, reliable by default (``qos_overrides.<topic>.
+       subscription.reliability``). A set is the cameras' images with *identical* stamps.
+  out  ``joint_states``, sensor_msgs/JointState: names = the avatar's URDF joints, positions in
+       m / rad, velocity and effort empty, the set's stamp, ``frame_id`` = ``world_frame``.
+  out  ``~/residual``, std_msgs/Float64: the silhouette residual (1 - IoU, pooled) of the pose.
+  out  ``~/keypoints``, visualization_msgs/MarkerArray: keypoint spheres and a skeleton line list.
+  out  ``~/residual_image``, rgb8: observed vs rendered silhouettes, tiled; only while subscribed.
+  out  ``robot_description``, std_msgs/String (transient local): the URDF of the body in use, at
+       start and after each accepted fit (parameter ``publish_robot_description``).
+  out  ``/diagnostics``: input rates, sets by outcome, bad input by kind, time per frame, last
+       residual; one entry per cause of failure; the body fit's state and last outcome.
+Services (std_srvs/Trigger)
+  ``~/reset``: forget the tracking state; the next frame starts from the silhouettes alone.
+  ``~/fit_body``: fit the body on the next sets with the person in view, beside the estimation;
+  it answers at once; the fitted body is used from the next set, saved and published.
 
-Parameters: see ``config/estimator.yaml``. ``nover``, ``nlimit``, ``cooling``,
-``start_temperature``, ``seed``, ``mode``, ``restarts``, ``tracking_start_temperature``,
-``tracking_step_scale``, ``frame_policy`` and ``publish_residual_image`` change at run time
-(``ros2 param set``) and apply from the next frame; the others are read-only. Bad values fail at
-start-up with a message that names the parameter and the allowed range.
+Parameters: ``config/estimator.yaml`` says which change at run time (``ros2 param set``, from the
+next frame); bad values fail at start-up with the parameter's name and the allowed range. Every
+output carries its set's stamp (sim time works); diagnostics run on a steady clock.
 
-Time: every output carries the stamp of the set it was computed from, so ``use_sim_time`` with a
-bag played with ``--clock`` works; diagnostics and the silent-camera watchdog run on a steady
-clock, so they keep reporting when the (simulated) clock stands still.
-
-Threads: subscription callbacks only check the header fields and match stamps; a complete set goes
-into a drop-oldest queue (``frame_policy: latest`` keeps one, counting the sets it replaces as
-skipped; ``all`` keeps every set in order, for replay) served by one worker thread, which runs the
-estimation and publishes.
+Threads: callbacks check headers and match stamps; complete sets go into a drop-oldest queue
+(``frame_policy``: ``latest`` keeps one, ``all`` every set) served by one worker thread, which
+estimates and publishes. A body fit runs on a thread of its own.
 """
 
 from __future__ import annotations
@@ -69,6 +55,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Image, JointState
 from silpose_ros.core import images
@@ -76,6 +63,7 @@ from silpose_ros.core.avatar import AvatarError, AvatarModel
 from silpose_ros.core.estimator import PoseEstimator
 from silpose_ros.core.stamps import stamp_to_ns
 from silpose_ros.pipeline import estimation, health, params
+from silpose_ros.pipeline.body_fit_job import BodyFitJob, FitSettings
 from silpose_ros.pipeline.estimation_report import EstimationReport, SetWorker
 from silpose_ros.pipeline.params import ParameterError
 from silpose_ros.pipeline.sets import SetAssembler
@@ -83,7 +71,7 @@ from silpose_ros.ros import messages, parameters
 from silpose_ros.ros.common import (
     diagnostic_array, log_safely, reliable_qos, run_node, silent_topic_details, ThrottledWarnings,
 )
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
@@ -117,9 +105,10 @@ class EstimatorNode(ThrottledWarnings, Node):
             names, health.Health(names, v['silent_timeout'], times_kept=100),
             SetAssembler(len(names), v['queue_size'], TIME_JUMP_BACK_S), self._lock)
         self._health = self._report.health
-        self._worker = SetWorker(
-            self._stage, self._cond, self._health, self._process, self._failed,
-            lambda level, text: log_safely(self.get_logger(), level, text), self._work_loop)
+        log = lambda level, text: log_safely(self.get_logger(), level, text)  # noqa: E731
+        self._worker = SetWorker(self._stage, self._cond, self._health, self._process,
+                                 self._failed, log, self._work_loop)
+        self._fit = BodyFitJob(self._rig, log, self._publish_urdf)
         self._subs = [
             self.create_subscription(
                 Image, v['silhouette_topic'].format(camera=name),
@@ -133,8 +122,12 @@ class EstimatorNode(ThrottledWarnings, Node):
         self._image_pub = self.create_publisher(Image, '~/residual_image', reliable_qos(depth=2))
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._reset_srv = self.create_service(Trigger, '~/reset', self._on_reset)
-        # Steady clock: with use_sim_time and a paused bag the ROS clock stands still, the node's
-        # health does not.
+        self._fit_srv = self.create_service(Trigger, '~/fit_body', self._on_fit_body)
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self._urdf_pub = (self.create_publisher(String, 'robot_description', latched)
+                          if v['publish_robot_description'] else None)
+        self._publish_urdf(self._model)
+        # steady: with use_sim_time and a paused bag the ROS clock stands still, health does not
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_timer = self.create_timer(
             v['diagnostics_period'], self._on_diagnostics, clock=steady)
@@ -184,11 +177,7 @@ class EstimatorNode(ThrottledWarnings, Node):
         self.get_logger().info(f'parameters changed ({changes}); effective from the next frame')
 
     def add_result_listener(self, fn) -> None:
-        """
-        Call ``fn(stamp_ns, estimate, frame_seconds)`` after each set, on the worker thread.
-
-        ``estimate`` is None when the set held no person (``silpose demo`` reports timing so).
-        """
+        """Call ``fn(stamp_ns, estimate or None for no person, frame_seconds)`` after each set."""
         self._listeners.append(fn)
 
     @property
@@ -224,6 +213,15 @@ class EstimatorNode(ThrottledWarnings, Node):
         self.get_logger().info(RESET_TEXT)
         return response
 
+    def _on_fit_body(self, request, response):
+        response.success, response.message = self._fit.start(
+            self._model, self._stage.config, FitSettings.from_values(self._values))
+        return response
+
+    def _publish_urdf(self, model) -> None:
+        if self._urdf_pub is not None:
+            self._urdf_pub.publish(String(data=model.to_urdf()))
+
     # ----------------------------------------------------------------------------------- worker
     def _work_loop(self) -> None:
         self._worker.serve()
@@ -236,6 +234,7 @@ class EstimatorNode(ThrottledWarnings, Node):
     def _process(self, ns: int, msgs) -> None:
         t0 = time.perf_counter()
         masks = [images.image_msg_to_array(m) != 0 for m in msgs]
+        self._model = self._fit.on_set(self._stage, ns, masks) or self._model  # a fitted body
         want_image = (self._values['publish_residual_image']
                       and self._image_pub.get_subscription_count() > 0)
         r = self._stage.estimate(masks, residual_image=want_image)
@@ -279,8 +278,9 @@ class EstimatorNode(ThrottledWarnings, Node):
             f'{", ".join(self._subs[i].topic_name for i in silent)} | ' + ' | '.join(details))
 
     def diagnostic_statuses(self) -> list[health.Status]:
-        return self._report.statuses(
-            self.get_name(), self._stage.config.mode, self._values['frame_policy'])
+        return [*self._report.statuses(self.get_name(), self._stage.config.mode,
+                                       self._values['frame_policy']),
+                self._fit.status(self.get_name())]
 
     def _on_diagnostics(self) -> None:
         self._diag_pub.publish(
@@ -288,6 +288,7 @@ class EstimatorNode(ThrottledWarnings, Node):
 
     def destroy_node(self):
         self._worker.stop(timeout=10.0)
+        self._fit.stop()
         return super().destroy_node()
 
 

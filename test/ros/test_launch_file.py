@@ -132,6 +132,8 @@ def test_launch_file_structure(monkeypatch):
         params = by_exe[exe]['parameters']
         assert str(ROOT / 'config' / 'preset_fast.yaml') in params
         assert {'cameras': ['cam_front_left', 'cam_back_right']} in params
+    # one publisher on robot_description: robot_state_publisher's
+    assert {'publish_robot_description': False} in by_exe['estimator']['parameters']
     urdf = by_exe['robot_state_publisher']['parameters'][0]['robot_description']
     model = AvatarModel.load()
     assert all(f'<joint name="{j}"' in urdf for j in model.joint_names)

@@ -96,7 +96,8 @@ def test_the_job_fits_beside_the_estimation_and_swaps_between_sets(
     assert stage.estimator.model is fitted and stage.estimator.config is config
     assert job.swap(stage) is None  # taken once
     saved = AvatarModel.load(tmp_path / 'fit' / 'person.yaml')
-    assert saved.shape == pytest.approx(fitted.shape) and saved.shape != model.shape
+    assert saved.shape == pytest.approx(fitted.shape, abs=1e-4)  # the file keeps 5 digits
+    assert saved.shape != model.shape
     assert (tmp_path / 'fit' / 'person.urdf').read_text() == fitted.to_urdf()
     assert any('round 1' in t for _, t in logs) and logs[-1][0] == 'info'
 

@@ -127,7 +127,7 @@ def test_fit_body_fits_beside_the_estimation_and_switches_the_body(graph, person
     assert saved.shape != model.shape
     assert saved.joint_names == model.joint_names
     estimate(h, person[0])  # the next set is estimated with the fitted body
-    assert node.estimator.model.shape == pytest.approx(saved.shape)
+    assert node.estimator.model.shape == pytest.approx(saved.shape, abs=1e-4)  # 5 digits in files
     assert wait_for(lambda: h.log_matching('body fitted on', 'saved to'), timeout=5.0)
     assert wait_for(lambda: any(s.level == DiagnosticStatus.OK and 'in use, saved to' in s.message
                                 for s in h.statuses('body fit')), timeout=5.0)

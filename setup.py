@@ -35,6 +35,7 @@ setup(
     # colcon takes them from package.xml, and on a pip-only machine .ci/requirements.txt brings the
     # PyPI wheels of ROS 2 Jazzy.
     install_requires=['numpy', 'opencv-python-headless', 'moderngl', 'numba', 'pyyaml', 'rosbags'],
+    extras_require={'c3d': ['c3d']},  # C3D export only
     zip_safe=True,
     maintainer='silpose_ros developers',
     maintainer_email='silpose@example.com',

@@ -50,6 +50,10 @@ SUBCOMMANDS = {
         'silpose_ros.offline.fit_body',
         "fit the avatar's shape to the person in a rosbag2 recording",
     ),
+    'export': (
+        'silpose_ros.tools.export',
+        'write the motion of a process-bag result as BVH, TRC, C3D or CSV',
+    ),
     'record': ('silpose_ros.bag.record', 'record topics of the live graph into a rosbag2'),
     'play': ('silpose_ros.bag.play', 'play a rosbag2 with its original timing and /clock'),
     'repair': (

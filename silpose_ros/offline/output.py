@@ -28,6 +28,7 @@ import shutil
 import sys
 
 import numpy as np
+from silpose_ros.offline import export
 from silpose_ros.offline.processor import FrameResult
 from silpose_ros.offline.settings import ProcessBagError, PROG, Settings
 
@@ -78,17 +79,13 @@ def write_frame(writer, r: FrameResult, model, rig, settings: Settings) -> None:
 
 
 def csv_columns(model) -> list[str]:
-    cols = ['stamp', 'stamp_ns'] + list(model.joint_names)
-    for k in model.keypoint_names:
-        cols += [f'{k}_x', f'{k}_y', f'{k}_z']
-    return cols + ['residual', 'evaluations', 'seconds']
+    """Return the --csv columns: ``stamp_ns`` (the key), then values with their units."""
+    return export.csv_columns(model)
 
 
 def csv_row(r: FrameResult) -> list[str]:
-    row = [f'{r.stamp_ns * 1e-9:.9f}', str(r.stamp_ns)]
-    row += [repr(float(v)) for v in r.pose]
-    row += [f'{float(v):.6f}' for v in np.asarray(r.keypoints).reshape(-1)]
-    return row + [repr(float(r.residual)), str(r.evaluations), f'{r.seconds:.6f}']
+    return export.csv_values(r.stamp_ns, r.pose, r.keypoints, repr(float(r.residual)),
+                             str(r.evaluations), f'{r.seconds:.6f}')
 
 
 class Resume:
@@ -223,7 +220,7 @@ class CsvOutput:
                 kept = [
                     r
                     for r in rows[1:]
-                    if len(r) == len(cols) and r[1].isdigit() and int(r[1]) in resume.estimated
+                    if len(r) == len(cols) and r[0].isdigit() and int(r[0]) in resume.estimated
                 ]
             else:
                 print(
@@ -249,3 +246,42 @@ class CsvOutput:
     def close(self) -> None:
         self._fh.close()
         os.replace(self.tmp, self.path)
+
+
+def open_output(args, topics, inp: Path, out: Path, bag):
+    """
+    (Resume or None, storage, writer).
+
+    a new output, or a resumed one (its complete frames are kept).
+    """
+    from silpose_ros.bag import BagError, BagWriter
+
+    resume = None
+    if args.resume and (out.exists() or out.with_name(out.name + '.resume-old').exists()):
+        resume = Resume(out, topics, args.storage)
+        for n in resume.notes:
+            print(f'{PROG}: note: {n}', file=sys.stderr)
+        storage = resume.storage
+        print(
+            f'{PROG}: resuming: {len(resume.done)} complete frames in {out}'
+            + (
+                f', {resume.dropped_partial} incomplete ones dropped'
+                if resume.dropped_partial
+                else ''
+            ),
+            file=sys.stderr,
+        )
+    else:
+        if args.resume:
+            print(f'{PROG}: note: {out} does not exist; starting afresh', file=sys.stderr)
+        storage = args.storage or bag.storage
+    target = resume.tmp if resume else out
+    try:
+        writer = BagWriter(
+            target, storage, overwrite=args.overwrite, inputs=[inp], flush_interval_s=-1
+        )
+    except BagError as exc:
+        if resume:
+            resume.bag.close()
+        raise ProcessBagError(str(exc)) from None
+    return resume, storage, writer

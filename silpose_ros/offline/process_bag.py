@@ -72,11 +72,12 @@ from pathlib import Path
 import sys
 import time
 
+from silpose_ros.offline.export import check_exports, export_output
 from silpose_ros.offline.fit_body import DEFAULT_SETS as DEFAULT_FIT_SETS
 from silpose_ros.offline.output import (
     CsvOutput,
+    open_output,
     output_topics,
-    Resume,
     write_atomically,
     write_frame,
 )
@@ -203,9 +204,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     out.add_argument(
         '--csv',
         metavar='FILE',
-        help='one row per estimated set: stamp, joints, keypoints, residual, evaluations, seconds',
+        help='one row per estimated set: stamp_ns, joints, keypoints, residual, ... (units in '
+        'the column names)',
     )
     out.add_argument('--json', metavar='FILE', help='write the summary as JSON')
+    out.add_argument(
+        '--export', metavar='FILE', action='append', default=[],
+        help='also write the motion to FILE.bvh, .trc or .c3d, the format from the extension '
+        '(repeatable; README "Export": axes, units, frames without an estimate)',
+    )
     out.add_argument('--overwrite', action='store_true', help='replace an existing OUTPUT bag')
     out.add_argument(
         '--resume',
@@ -277,6 +284,7 @@ def _run(args, guard) -> int:
     check_output_location(inp, out)
     check_side_outputs(args, inp, out)
     check_fit_outputs(args, inp, out)
+    args.export_targets = check_exports(args.export, inp, out, args.overwrite or args.resume)
     if out.exists() and not (args.overwrite or args.resume):
         raise ProcessBagError(
             f'{out} exists already; pass --overwrite to replace it or --resume to continue it'
@@ -306,45 +314,6 @@ def _run(args, guard) -> int:
         raise ProcessBagError(f'cannot read the input: {exc}{hint}') from None
     with bag:
         return _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start)
-
-
-def _open_output(args, topics, inp: Path, out: Path, bag):
-    """
-    (Resume or None, storage, writer).
-
-    a new output, or a resumed one (its complete frames are kept).
-    """
-    from silpose_ros.bag import BagError, BagWriter
-
-    resume = None
-    if args.resume and (out.exists() or out.with_name(out.name + '.resume-old').exists()):
-        resume = Resume(out, topics, args.storage)
-        for n in resume.notes:
-            print(f'{PROG}: note: {n}', file=sys.stderr)
-        storage = resume.storage
-        print(
-            f'{PROG}: resuming: {len(resume.done)} complete frames in {out}'
-            + (
-                f', {resume.dropped_partial} incomplete ones dropped'
-                if resume.dropped_partial
-                else ''
-            ),
-            file=sys.stderr,
-        )
-    else:
-        if args.resume:
-            print(f'{PROG}: note: {out} does not exist; starting afresh', file=sys.stderr)
-        storage = args.storage or bag.storage
-    target = resume.tmp if resume else out
-    try:
-        writer = BagWriter(
-            target, storage, overwrite=args.overwrite, inputs=[inp], flush_interval_s=-1
-        )
-    except BagError as exc:
-        if resume:
-            resume.bag.close()
-        raise ProcessBagError(str(exc)) from None
-    return resume, storage, writer
 
 
 def _run_pool(jobs: int, spec, tasks, emit, guard) -> None:
@@ -424,7 +393,7 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
         spec.avatar_file, spec.body_height = body_fit['avatar_file'], None
 
     topics = output_topics(rig, settings, args.silhouettes, args.residual_images)
-    resume, storage, writer = _open_output(args, topics, inp, out, bag)
+    resume, storage, writer = open_output(args, topics, inp, out, bag)
     if settings.mode == 'tracking' and resume is not None and resume.last_pose is not None:
         spec.previous = resume.last_pose
 
@@ -433,6 +402,7 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
     examples: dict[str, str] = {}
     state = {'interrupted': None, 'error': None}
     csv_file = None
+    no_estimate: list[int] = []
     done_stamps = resume.done if resume else set()
     upper = min(
         (ct.count for ct in ctopics), default=0
@@ -462,6 +432,7 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
                     csv_file.write(r)
             else:
                 counts[r.status] += 1
+                no_estimate.append(r.stamp_ns)
                 examples.setdefault(r.status, f'set stamped {r.stamp_ns}: {r.detail}')
             # Flushing only here keeps whole frames on disk whatever kills the process.
             if time.monotonic() - last_flush >= FLUSH_INTERVAL_S:
@@ -518,6 +489,8 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
     )
     if reader.read_error:
         state['error'] = state['error'] or f'input: {reader.read_error}'
+    exports = export_output(args.export_targets, out, model, no_estimate, state,
+                            lambda t: print(f'{PROG}: {t}', file=sys.stderr))
     summary = build_summary(
         args,
         settings,
@@ -541,6 +514,8 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
     )
     if body_fit is not None:
         summary['body_fit'] = body_fit
+    if exports:
+        summary['exports'] = exports
     print_summary(summary)
     if args.json:
         write_atomically(Path(args.json), json.dumps(summary, indent=2, default=str) + '\n')

@@ -123,10 +123,12 @@ def test_process_bag_fit_body_estimates_with_the_fitted_body(person, rig, tmp_pa
     # The keypoints written are the fitted body's: its forward kinematics of the written joints.
     header, row = (tmp_path / 'o.csv').read_text().splitlines()[:2]
     cols, vals = header.split(','), row.split(',')
-    q = np.array([float(vals[cols.index(n)]) for n in fitted.joint_names])
+    q = np.array([float(vals[i]) for i in range(2, 2 + fitted.dof)])
+    assert cols[2:2 + fitted.dof] == [
+        f'{j.name}_{"m" if j.type == "prismatic" else "rad"}' for j in fitted.joints]
     kp = fitted.forward(q).keypoints[0]
     name = fitted.keypoint_names[0]
-    got = [float(vals[cols.index(f'{name}_{a}')]) for a in 'xyz']
+    got = [float(vals[cols.index(f'{name}_{a}_m')]) for a in 'xyz']
     assert np.allclose(got, kp[0], atol=1e-4)
     # The fitted avatar is not replaced without --overwrite.
     yaml_path.rename(tmp_path / 'kept.yaml')

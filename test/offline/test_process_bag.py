@@ -127,12 +127,18 @@ def test_end_to_end(kind, bags, scene, world, tmp_path, capsys):
 
     rows = read_csv(tmp_path / 'f.csv')
     cols = list(rows[0])
-    assert cols[:2] == ['stamp', 'stamp_ns'] and cols[2:2 + model.dof] == model.joint_names
-    assert cols[2 + model.dof:2 + model.dof + 3] == ['head_x', 'head_y', 'head_z']
+    units = ['m' if j.type == 'prismatic' else 'rad' for j in model.joints]
+    assert cols[:2] == ['stamp_ns', 'stamp_s']
+    assert cols[2:2 + model.dof] == [f'{n}_{u}' for n, u in zip(model.joint_names, units)]
+    assert cols[2:6] == ['root_x_m', 'root_y_m', 'root_z_m', 'root_yaw_rad']
+    assert cols[2 + model.dof:2 + model.dof + 3] == ['head_x_m', 'head_y_m', 'head_z_m']
     assert (
-        cols[-3:] == ['residual', 'evaluations', 'seconds'] and len(cols) == 2 + model.dof + 36 + 3
+        cols[-3:] == ['residual', 'evaluations', 'compute_s']
+        and len(cols) == 2 + model.dof + 36 + 3
     )
     assert [int(r['stamp_ns']) for r in rows] == stamps
+    # stamp_s is stamp_ns exactly, in decimal (a float product was up to 305 ns off)
+    assert [r['stamp_s'].replace('.', '').lstrip('0') for r in rows] == [str(s) for s in stamps]
     assert [float(r['residual']) for r in rows] == pytest.approx(res, abs=0)
     summary = json.loads((tmp_path / 's.json').read_text())
     assert summary['sets_synchronised'] == 8 and summary['sets_estimated'] == 3
@@ -171,7 +177,7 @@ def test_jobs_two_gives_the_same_results(bags, tmp_path):
             pos = [np.asarray(m.msg.position) for m in r.messages(['/joint_states'], decode=True)]
         rows[jobs] = (
             [
-                {k: v for k, v in r.items() if k != 'seconds'}
+                {k: v for k, v in r.items() if k != 'compute_s'}
                 for r in read_csv(tmp_path / f'{jobs}.csv')
             ],
             pos,
@@ -228,7 +234,7 @@ def test_side_outputs_never_replace_the_input_or_a_file(bags, tmp_path, capsys):
     # with --overwrite it is replaced, through a temporary name that is gone afterwards
     args = [str(src), str(tmp_path / 'o4'), '--csv', str(mine), '--json', str(tmp_path / 's.json')]
     assert pb.main([*args, '--params', params, '--overwrite', '--quiet']) == 0
-    assert mine.read_text().startswith('stamp,stamp_ns')
+    assert mine.read_text().startswith('stamp_ns,stamp_s,')
     assert json.loads((tmp_path / 's.json').read_text())['exit_code'] == 0
     assert not list(tmp_path.glob('*.partial'))
 

@@ -1,0 +1,270 @@
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Export estimated motion to BVH, TRC, C3D and CSV (``process-bag --export``, ``silpose export``).
+
+The format comes from the file's extension. Files are checked before any work (not in the input,
+not inside the output bag, no existing file without --overwrite) and written under
+``<name>.partial``, then moved into place. The motion goes on a uniform frame grid
+(:func:`silpose_ros.core.export_motion.to_grid`); a frame without an estimate holds the last pose
+in BVH (which has no way to say "missing"), has blank cells in TRC and invalid points (residual
+-1) in C3D.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from pathlib import Path
+
+import numpy as np
+from silpose_ros.core.export_bvh import bvh_text
+from silpose_ros.core.export_c3d import c3d_available, NEEDS, write_c3d
+from silpose_ros.core.export_motion import ExportError, held, Motion, to_grid
+from silpose_ros.core.export_trc import trc_text
+from silpose_ros.core.stamps import NS_PER_S
+from silpose_ros.offline.settings import ProcessBagError
+
+FORMATS = {'.bvh': 'bvh', '.trc': 'trc', '.c3d': 'c3d', '.csv': 'csv'}
+EMPTY_FRAMES = {
+    'bvh': 'hold the last estimated pose (the first one before it)',
+    'trc': 'have blank cells (missing markers)',
+    'c3d': 'have invalid points (residual -1)',
+    'csv': 'have no row',
+}
+AXES = {
+    'bvh': 'y up, cm (REP 103 x, y, z -> BVH z, x, y)',
+    'trc': 'OpenSim ground: X forward, Y up, Z right; m',
+    'c3d': 'REP 103 world, z up; mm',
+    'csv': 'REP 103 world, z up; m, rad, ns',
+}
+JOINT_STATES = '/joint_states'
+
+
+def export_format(path: Path, formats=('bvh', 'trc', 'c3d'), option: str = '--export') -> str:
+    fmt = FORMATS.get(path.suffix.lower())
+    if fmt not in formats:
+        raise ProcessBagError(
+            f'{option} {path}: the extension says no format; use '
+            + ', '.join(f'.{f}' for f in formats)
+        )
+    return fmt
+
+
+def check_exports(paths, inp: Path, out: Path | None, overwrite: bool,
+                  formats=('bvh', 'trc', 'c3d'), option: str = '--export',
+                  forced: str | None = None) -> list:
+    """
+    Return [(path, format)] for the export files, or refuse one before any work.
+
+    ``forced``: the format of every file, whatever its extension. Refused: an unknown extension,
+    a file in INPUT or inside the output bag, a directory, the same file twice, an existing file
+    without --overwrite, a .c3d without the c3d package.
+    """
+    from silpose_ros.bag import overlaps_input
+
+    targets, seen = [], set()
+    for value in paths:
+        path = Path(value)
+        fmt = forced or export_format(path, formats, option)
+        real = path.resolve()
+        if overlaps_input(real, inp.resolve()):
+            raise ProcessBagError(
+                f'refusing to write {option} {value}: it lies in the input {inp}'
+            )
+        if out is not None and (real == out.resolve() or out.resolve() in real.parents):
+            raise ProcessBagError(
+                f'refusing to write {option} {value} inside the output bag {out}; put it beside it'
+            )
+        if path.is_dir():
+            raise ProcessBagError(f'{option} {value} is a directory; give a file name')
+        if real in seen:
+            raise ProcessBagError(f'{option} {value} is given twice')
+        if path.exists() and not overwrite:
+            raise ProcessBagError(
+                f'{option} {value} exists already; pass --overwrite to replace it'
+            )
+        if fmt == 'c3d' and not c3d_available():
+            raise ProcessBagError(f'{option} {value}: {NEEDS}')
+        seen.add(real)
+        targets.append((path, fmt))
+    return targets
+
+
+def write_exports(targets, motion: Motion, model, rate_hz: float | None = None,
+                  residuals: dict | None = None) -> list[dict]:
+    """
+    Write every (path, format) of ``targets``; return one report per file.
+
+    ``residuals``: stamp -> residual, for the CSV's residual column.
+    """
+    grid = to_grid(motion, rate_hz)
+    filled, n_held = held(grid.poses)
+    points = model.keypoints_of(filled)
+    points[grid.empty] = np.nan
+    reports = []
+    for path, fmt in targets:
+        tmp = path.with_name(path.name + '.partial')
+        try:
+            if fmt == 'bvh':
+                tmp.write_text(bvh_text(model, filled, grid.frame_time))
+            elif fmt == 'trc':
+                tmp.write_text(trc_text(model.keypoint_names, points, grid.rate_hz,
+                                        file_name=path.name))
+            elif fmt == 'c3d':
+                write_c3d(tmp, model.keypoint_names, points, grid.rate_hz)
+            else:
+                _write_csv(tmp, motion, model, residuals or {})
+            os.replace(tmp, path)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
+        frames = int(motion.valid.sum()) if fmt == 'csv' else grid.frames
+        reports.append({
+            'file': str(path), 'format': fmt, 'frames': frames,
+            'estimated': int((~grid.empty).sum()), 'empty': int(grid.empty.sum()),
+            'rate_hz': grid.rate_hz, 'start_ns': grid.start_ns,
+            'empty_frames': EMPTY_FRAMES[fmt], 'axes_units': AXES[fmt], 'notes': grid.notes,
+        })
+    return reports
+
+
+def report_line(r: dict) -> str:
+    empty = f'; {r["empty"]} empty frames {r["empty_frames"]}' if r['empty'] else ''
+    if r['format'] == 'csv':
+        return f'wrote {r["file"]}: {r["frames"]} rows'
+    return (f'wrote {r["file"]} ({r["format"].upper()}, {r["axes_units"]}): {r["frames"]} frames '
+            f'at {r["rate_hz"]:.6g} Hz{empty}')
+
+
+def csv_columns(model) -> list[str]:
+    """Return the CSV's columns: integer-ns key first, unit suffixes on every value."""
+    cols = ['stamp_ns', 'stamp_s']
+    cols += [f'{j.name}_{"m" if j.type == "prismatic" else "rad"}' for j in model.joints]
+    for k in model.keypoint_names:
+        cols += [f'{k}_x_m', f'{k}_y_m', f'{k}_z_m']
+    return cols + ['residual', 'evaluations', 'compute_s']
+
+
+def stamp_seconds(ns: int) -> str:
+    """Return ``ns`` as exact decimal seconds (no float rounding: 9 digits after the point)."""
+    sign, ns = ('-', -int(ns)) if ns < 0 else ('', int(ns))
+    return f'{sign}{ns // NS_PER_S}.{ns % NS_PER_S:09d}'
+
+
+def csv_values(stamp_ns: int, pose, keypoints, residual='', evaluations='', seconds='') -> list:
+    row = [str(int(stamp_ns)), stamp_seconds(stamp_ns)]
+    row += [repr(float(v)) for v in pose]
+    row += [f'{float(v):.6f}' for v in np.asarray(keypoints).reshape(-1)]
+    return row + [residual, evaluations, seconds]
+
+
+def _write_csv(path: Path, motion: Motion, model, residuals: dict) -> None:
+    ok = motion.valid
+    kps = model.keypoints_of(motion.poses[ok]) if ok.any() else []
+    with path.open('w', newline='') as fh:
+        w = csv.writer(fh)
+        w.writerow(csv_columns(model))
+        for s, q, kp in zip(motion.stamps_ns[ok], motion.poses[ok], kps):
+            res = residuals.get(int(s))
+            w.writerow(csv_values(int(s), q, kp, '' if res is None else repr(float(res))))
+
+
+def motion_from_bag(path: Path, model, extra_stamps=()) -> tuple[Motion, dict]:
+    """
+    Return (the motion of an output bag's /joint_states, residual per stamp).
+
+    ``extra_stamps``: stamps of sets without an estimate (empty frames).
+    """
+    from silpose_ros.bag import BagError, open_reader
+
+    frames = [(s, None) for s in extra_stamps]
+    residuals = {}
+    try:
+        with open_reader(path) as bag:
+            if JOINT_STATES not in bag.topics:
+                raise ExportError(f'{path} has no {JOINT_STATES} (is it an output of '
+                                  'silpose process-bag?)')
+            for m in bag.messages([JOINT_STATES], decode=True):
+                frames.append((m.log_time_ns, _by_name(list(m.msg.name), m.msg.position, model,
+                                                       f'{path} {JOINT_STATES}')))
+            if '/estimator/residual' in bag.topics:
+                for m in bag.messages(['/estimator/residual'], decode=True):
+                    residuals[m.log_time_ns] = float(m.msg.data)
+    except BagError as exc:
+        raise ExportError(f'cannot read {path}: {exc}') from None
+    return Motion.from_frames(model.dof, frames), residuals
+
+
+def motion_from_csv(path: Path, model) -> tuple[Motion, dict]:
+    """Return (the motion of a ``--csv`` file, residual per stamp); old unit-less headers too."""
+    with path.open(newline='') as fh:
+        rows = list(csv.reader(fh))
+    if not rows or 'stamp_ns' not in rows[0]:
+        raise ExportError(f'{path}: no stamp_ns column (is it a silpose process-bag --csv?)')
+    head = rows[0]
+    cols = []
+    for j in model.joints:
+        unit = 'm' if j.type == 'prismatic' else 'rad'
+        name = next((c for c in (f'{j.name}_{unit}', j.name) if c in head), None)
+        if name is None:
+            raise ExportError(f'{path}: no column for joint {j.name!r}; pass the avatar the '
+                              'motion was estimated with (--avatar)')
+        cols.append(head.index(name))
+    key, res = head.index('stamp_ns'), head.index('residual') if 'residual' in head else None
+    frames, residuals = [], {}
+    for n, row in enumerate(rows[1:], start=2):
+        try:
+            stamp = int(row[key])
+            frames.append((stamp, [float(row[c]) for c in cols]))
+            if res is not None and row[res]:
+                residuals[stamp] = float(row[res])
+        except (ValueError, IndexError):
+            raise ExportError(f'{path}:{n}: not a row of numbers') from None
+    return Motion.from_frames(model.dof, frames), residuals
+
+
+def _by_name(names: list, values, model, where: str) -> np.ndarray:
+    missing = [n for n in model.joint_names if n not in names]
+    if missing:
+        raise ExportError(f'{where}: the avatar has joints the messages lack '
+                          f'({", ".join(missing)}); pass the avatar the motion was estimated '
+                          'with (--avatar)')
+    return np.array([values[names.index(n)] for n in model.joint_names], dtype=np.float64)
+
+
+def export_output(targets, out: Path, model, no_estimate, state: dict, say) -> list[dict]:
+    """
+    Write ``process-bag --export`` files from the finished OUTPUT bag; return their reports.
+
+    ``no_estimate``: stamps of the sets this run found without an estimate. A failure is put in
+    ``state['error']`` (the bag stays as written).
+    """
+    if not targets:
+        return []
+    try:
+        motion, _ = motion_from_bag(out, model, no_estimate)
+        reports = write_exports(targets, motion, model)
+    except (ExportError, OSError) as exc:
+        if 'no estimated frame' in str(exc):
+            say(f'note: no --export written: {exc}')
+            return []
+        state['error'] = state['error'] or f'--export: {exc}'
+        return []
+    for r in reports:
+        say(report_line(r))
+        for n in r['notes']:
+            say(f'note: {r["file"]}: {n}')
+    return reports

@@ -77,6 +77,10 @@ SUBCOMMANDS = {
         'silpose_ros.tools.rig',
         'import a rig calibration made by another tool (OpenCV, Pose2Sim/anipose, Qualisys)',
     ),
+    'calibrate': (
+        'silpose_ros.tools.calibrate',
+        'calibrate a rig: intrinsics from checkerboard views, extrinsics from a board on the floor',
+    ),
 }
 
 

@@ -46,7 +46,7 @@ def opencv_files(tmp_path, suffix='.xml', **kw):
     files = []
     for i, cam in enumerate(RIG):
         d = tmp_path / f'cam{i + 1}'
-        d.mkdir(exist_ok=True)
+        d.mkdir(parents=True, exist_ok=True)
         files.append(write_filestorage(d / f'config{suffix}', cam, **kw))
     return files
 

@@ -104,6 +104,16 @@ def axis_focus(cameras) -> np.ndarray:
     return np.linalg.lstsq(A, b, rcond=None)[0]
 
 
+def auto_volume(cameras) -> tuple[np.ndarray, np.ndarray, str]:
+    """Return a 2 x 2 x 2 m capture volume on the floor where the cameras look, and a note."""
+    focus = axis_focus(cameras).round(3)
+    lower = np.array([focus[0] - VOLUME_HALF_WIDTH, focus[1] - VOLUME_HALF_WIDTH, 0.0])
+    upper = np.array([focus[0] + VOLUME_HALF_WIDTH, focus[1] + VOLUME_HALF_WIDTH, VOLUME_HEIGHT])
+    note = (f'capture volume: 2 x 2 x 2 m on the floor around {_flow(focus)}, the point nearest '
+            'all optical axes')
+    return lower, upper, note
+
+
 @dataclass
 class ImportedRig:
     """Cameras in the rig's world (metres, z up), the capture volume and how we got there."""
@@ -116,6 +126,7 @@ class ImportedRig:
     unit: str
     how: list[str] = field(default_factory=list)  # what was applied, for the file's comment
     fmt: str = ''
+    title: str = ''  # the file's first comment line (default: imported by silpose rig import)
 
     @property
     def center(self) -> np.ndarray:
@@ -129,7 +140,7 @@ class ImportedRig:
 
     def to_yaml(self, calibration_dir: Path | None = None, rig_dir: Path | None = None) -> str:
         """Return the rig file; with ``calibration_dir`` each camera's file is written there."""
-        lines = [f'# Rig imported by `silpose rig import {self.fmt}` from:']
+        lines = [self.title or f'# Rig imported by `silpose rig import {self.fmt}` from:']
         lines += [f'#   {s}' for s in dict.fromkeys(c.source for c in self.cameras)]
         lines += [
             '# World transform applied (REP 103: metres, z up):',
@@ -306,12 +317,8 @@ def import_rig(fmt, files, *, names=None, units=None, world_up=None, world_axes=
         if c.size_from:
             how.append(f'{c.name}: image size {c.width}x{c.height} from {c.size_from}')
     if volume is None:
-        focus = axis_focus(cameras).round(3)
-        lower = np.array([focus[0] - VOLUME_HALF_WIDTH, focus[1] - VOLUME_HALF_WIDTH, 0.0])
-        upper = np.array([focus[0] + VOLUME_HALF_WIDTH, focus[1] + VOLUME_HALF_WIDTH,
-                          VOLUME_HEIGHT])
-        how.append(f'capture volume: 2 x 2 x 2 m on the floor around {_flow(focus)}, '
-                   'the point nearest all optical axes')
+        lower, upper, note = auto_volume(cameras)
+        how.append(note)
     else:
         lower, upper = (np.asarray(v, dtype=float).reshape(3) for v in volume)
         if not np.all(lower < upper):

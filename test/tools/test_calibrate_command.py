@@ -1,0 +1,78 @@
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""silpose calibrate: intrinsics and extrinsics files that load; bad input is one line."""
+
+import json
+from pathlib import Path
+
+from board_fixtures import board_views, render_board
+import cv2
+import numpy as np
+import silpose_ros
+from silpose_ros import cli
+from silpose_ros.core.board import Board
+from silpose_ros.core.calibration import load_camera_info
+from silpose_ros.core.cameras import default_rig, load_rig
+
+
+def test_calibrate_intrinsics_writes_camera_calibration_parsers_yaml(tmp_path, capsys):
+    board = Board(8, 6, 0.05)
+    K = np.array([[600.0, 0, 320], [0, 600.0, 240], [0, 0, 1]])
+    src = tmp_path / 'cam_a'
+    src.mkdir()
+    for k, (R, t) in enumerate(board_views(board, K, (640, 480), n=8)):
+        cv2.imwrite(str(src / f'{k:02d}.png'), render_board(board, K, R, t, (640, 480)))
+    out = tmp_path / 'cam_a.yaml'
+    rc = cli.main(['calibrate', 'intrinsics', str(src), '-o', str(out), '--board', '8x6',
+                   '--square', '0.05', '--step', '1'])
+    assert rc == 0, capsys.readouterr().err
+    name, raw = load_camera_info(out)
+    assert name == 'cam_a' and (raw.width, raw.height) == (640, 480)
+    np.testing.assert_allclose(raw.K, K, atol=4.0)
+
+
+def test_calibrate_extrinsics_writes_a_rig_in_the_prior_frame(tmp_path, capsys):
+    rig = default_rig()
+    sources = []
+    for cam in rig:
+        d = tmp_path / cam.name
+        d.mkdir()
+        cv2.imwrite(str(d / 'board.png'),
+                    render_board(Board(8, 6, 0.115), cam.K, cam.R, cam.t, (640, 480)))
+        sources.append(str(d))
+    prior = Path(silpose_ros.__file__).parent / 'data' / 'default_rig.yaml'
+    out = tmp_path / 'rig.yaml'
+    rc = cli.main(['calibrate', 'extrinsics', *sources, '--intrinsics', str(prior), '-o',
+                   str(out), '--board', '8x6', '--square', '0.115', '--compare', str(prior),
+                   '--json', str(tmp_path / 'r.json')])
+    assert rc == 0, capsys.readouterr().err
+    got = load_rig(out)
+    for a, b in zip(got, rig):
+        assert np.linalg.norm(a.position - b.position) < 0.03
+    report = json.loads((tmp_path / 'r.json').read_text())
+    assert max(report['compare'][str(prior)]['centre_distance_m'].values()) < 0.03
+    assert 'joint rms' in capsys.readouterr().out
+
+
+def test_calibrate_bad_input_is_one_line(tmp_path, capsys):
+    (tmp_path / 'board.avi').write_bytes(bytes(range(256)) * 8)
+    rc = cli.main(['calibrate', 'intrinsics', str(tmp_path / 'board.avi'), '-o',
+                   str(tmp_path / 'x.yaml'), '--board', '8x6', '--square', '0.05'])
+    err = capsys.readouterr().err
+    assert rc == 1 and len(err.strip().splitlines()) == 1 and 'Traceback' not in err
+    assert 'board.avi: not a video OpenCV can decode' in err
+    rc = cli.main(['calibrate', 'intrinsics', str(tmp_path / 'board.avi'), '-o',
+                   str(tmp_path / 'x.yaml')])
+    assert rc == 1 and '--board COLSxROWS --square M' in capsys.readouterr().err

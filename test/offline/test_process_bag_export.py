@@ -21,6 +21,7 @@ process-bag or afterwards from the bag or the CSV; the data-protection refusals 
 """
 
 import json
+import shutil
 
 import bag_fixtures
 import numpy as np
@@ -153,3 +154,24 @@ def test_export_refusals(recording, processed, tmp_path, capsys):
     keep.write_text('mine')
     assert silpose(['export', str(d / 'out'), str(keep), '--overwrite']) == 0
     assert keep.read_text() == (d / 'm.bvh').read_text()
+
+
+def test_silpose_export_takes_the_fitted_body_beside_the_bag(processed, world, tmp_path, capsys):
+    d, _ = processed
+    model, _ = world
+    shutil.copytree(d / 'out', tmp_path / 'out')
+    fitted = model.with_shape(thigh=1.2, shin=1.1)
+    fitted.save(tmp_path / 'out.avatar.yaml')
+    assert silpose(['export', str(tmp_path / 'out'), str(tmp_path / 'f.bvh')]) == 0
+    assert 'using the fitted body beside the bag' in capsys.readouterr().err
+    _, q = _joint_states(tmp_path / 'out', model)
+    bvh = load_bvh(tmp_path / 'f.bvh')
+    pos, _ = bvh.forward(scale=0.01)
+    kin = fitted.forward(q)
+    np.testing.assert_allclose(pos[[0, 2, 3], bvh.index('left_shin')],
+                               kin.link_positions['left_shin'], atol=1e-6)
+    assert (tmp_path / 'f.bvh').read_text() != (d / 'm.bvh').read_text()
+    # an --avatar that cannot be read is refused, by name
+    assert silpose(['export', str(tmp_path / 'out'), str(tmp_path / 'g.bvh'), '--avatar',
+                    str(tmp_path / 'builtin.yaml')]) == 1
+    assert 'builtin.yaml' in capsys.readouterr().err

@@ -123,8 +123,8 @@ def _load_intrinsics(paths, names, use_prior):
     from silpose_ros.core.cameras import load_rig
     from silpose_ros.core.files import read_yaml
 
-    if len(paths) == 1 and isinstance(read_yaml(paths[0], 'rig file', CalibrationError), dict) \
-            and 'cameras' in read_yaml(paths[0], 'rig file', CalibrationError):
+    spec = read_yaml(paths[0], 'intrinsics file', CalibrationError) if len(paths) == 1 else None
+    if isinstance(spec, dict) and 'cameras' in spec:
         rig = {c.name: c for c in load_rig(paths[0])}
         out = {}
         for n in names:

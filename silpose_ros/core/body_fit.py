@@ -15,24 +15,33 @@
 """
 Body fitting: the avatar's shape parameters fitted to one person over K sets of silhouettes.
 
-No ROS here. The fit alternates two steps on the Eq. 1 residual summed over the sets:
+No ROS here. The score is the Eq. 1 residual summed over the sets. Round 0 estimates every set in
+single mode (the paper's search from the silhouettes alone) with the start body. The shape is
+then searched with the poses re-estimated for every candidate shape:
 
-1. **poses** with the current shape, per set: single mode (the paper's search from the
-   silhouettes alone) in the first round, then tracking mode from the previous round's pose;
-2. **shape** with the poses held: coordinate descent over the shape vector (each parameter tried
-   one step up and one down, the best kept; the step halves every sweep), within each parameter's
-   bounds. While the shape changes, every pose keeps its lowest point at the same height (a longer
-   leg lifts the pelvis instead of pushing the feet into the floor) and may take a few small
-   single-joint moves to follow the new shape.
+1. **height**, the one parameter that scales every segment: a scan over +-``height_range`` of the
+   start height, then a finer one around the best;
+2. **rounds** of coordinate descent over the other parameters (segment lengths, widths, radii),
+   each tried one step up and one down against the current value, the best of the three kept and
+   a winning step followed on while it wins (``line_steps``); then the height one small step
+   either way. The step halves every round.
 
-The sets' residuals are evaluated by one :class:`SilhouetteEvaluator` per set, which keeps its
-observation; a new shape only swaps the model's small arrays (``use_model``), a few microseconds.
-A fit whose final summed residual is not below the first round's (the default body) is refused.
+A candidate shape is scored with every set's pose *re-estimated*: tracking mode (recovery off)
+from the last pose, its lowest point kept at the same height (a longer leg lifts the pelvis rather
+than pushing the feet into the floor). The poses follow the shape, so the search does not stall
+where poses held from the start body compensate for its wrong lengths (a held pose of a 1.75 m
+body sits best in a 1.75 m body). The current value is re-estimated in the same way as its
+neighbours, so a step wins on the shape alone and not because its poses had one more refinement.
+Every estimate uses the estimator's fixed seeds, so the candidates share their random numbers.
+
+Each set has its own estimator, and a new shape only swaps its model's small arrays
+(``use_model``), a few microseconds. A fit whose final summed residual is not below the first
+round's (the start body) is refused.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import time
 from typing import Callable, Sequence
 
@@ -40,12 +49,11 @@ import numpy as np
 from silpose_ros.core.avatar import AvatarModel
 from silpose_ros.core.cameras import Rig
 from silpose_ros.core.estimator import EstimatorConfig, PoseEstimator, SilhouetteMissing
-from silpose_ros.core.evaluator import SilhouetteEvaluator
 from silpose_ros.core.evaluator_kernels import forward_centers, model_arrays
 
-# The single-joint moves that let a held pose follow a shape change, as a fraction of each joint's
-# annealing step (avatar.yaml `step`).
-_MOVE = 0.3
+
+# Parameters also moved together, as one limb.
+_GROUPS = (('thigh', 'shin'), ('upper_arm', 'forearm'))
 
 
 class BodyFitError(ValueError):
@@ -56,20 +64,22 @@ class BodyFitError(ValueError):
 class BodyFitConfig:
     """The fit's schedule."""
 
-    rounds: int = 3  # shape update + pose refinement, after the first pose round
-    sweeps: int = 2  # coordinate-descent sweeps per shape update
-    step: float = 0.06  # the first step of a factor (height: this times the height)
+    rounds: int = 2  # coordinate-descent rounds over the shape, after the height scan
+    step: float = 0.06  # the first step of a factor (halved every round)
     min_step: float = 0.01
     parameters: Sequence[str] | None = None  # the shape parameters fitted (default: all)
-    height_range: float = 0.2  # the height stays within +-this fraction of the start height
+    height_range: float = 0.16  # the height scan covers +-this fraction of the start height
+    height_step: float = 0.04  # the coarse scan's step, a fraction of the start height
     min_sets: int = 5  # fewer sets with a person are refused
-    adapt: int = 4  # greedy single-joint moves per pose and shape candidate
+    line_steps: int = 3  # further steps of a parameter in the direction that won, while they win
 
     def validate(self) -> 'BodyFitConfig':
-        if self.rounds < 1 or self.sweeps < 1:
-            raise ValueError('rounds and sweeps must be >= 1')
+        if self.rounds < 1:
+            raise ValueError('rounds must be >= 1')
         if not 0 < self.min_step <= self.step:
             raise ValueError('steps must satisfy 0 < min_step <= step')
+        if not 0 < self.height_step <= self.height_range < 1:
+            raise ValueError('the height scan needs 0 < height_step <= height_range < 1')
         if self.min_sets < 1:
             raise ValueError('min_sets must be >= 1')
         return self
@@ -89,6 +99,7 @@ class BodyFitResult:
     at_bounds: list = field(default_factory=list)  # parameters that ended on a bound
     seconds: float = 0.0
     used: list = field(default_factory=list)  # indices of the sets used
+    estimates: int = 0  # pose estimates made (one per set and candidate shape)
 
     @property
     def shape(self) -> dict:
@@ -108,44 +119,46 @@ def _anchored(old: AvatarModel, new: AvatarModel, poses: np.ndarray) -> np.ndarr
     return new.clip(out)
 
 
-class _Sets:
-    """K observations, one evaluator each; the summed residual of poses under a shape."""
+class _Poses:
+    """
+    The K sets' poses re-estimated for a candidate shape; their summed residual scores it.
 
-    def __init__(self, rig: Rig, model: AvatarModel, sets):
-        self.evaluators = []
+    One estimator per set keeps that set's observation, so a candidate only swaps the model's
+    arrays. Recovery is off: a fresh search would make the score of a shape depend on a search's
+    luck rather than on the shape.
+    """
+
+    def __init__(self, rig: Rig, model: AvatarModel, config: EstimatorConfig, sets):
+        local = replace(config, recovery_residual_ratio=0.0, recovery_max_root_step=0.0,
+                        recovery_max_joint_step=0.0, recovery_min_limb_support=0.0,
+                        recovery_interval=0)
+        self.estimators = []
         for sil in sets:
-            ev = SilhouetteEvaluator(rig, model)
-            ev.set_observation(sil)
-            self.evaluators.append(ev)
+            est = PoseEstimator(rig, model, local)
+            est.evaluator.set_observation(sil)
+            self.estimators.append(est)
+        self.sets = list(sets)
+        self.count = 0
 
-    def residuals(self, model: AvatarModel, poses: np.ndarray, adapt: int = 0):
-        """
-        Return (per-set residuals, the poses that gave them).
-
-        ``adapt`` > 0: each pose first takes up to that many greedy single-joint moves (each joint
-        one small step either way, the best move kept): the poses are held, but may follow the
-        shape a little, as a longer thigh wants a slightly other knee.
-        """
-        out = np.empty(len(poses))
-        best = np.array(poses, dtype=np.float64, copy=True)
-        d = self._deltas(model)
-        for k, ev in enumerate(self.evaluators):
-            ev.use_model(model)
-            r0 = ev.evaluate_one(best[k])
-            for _ in range(adapt):
-                cands = model.clip(best[k][None] + d)
-                r = ev.evaluate(cands)
-                i = int(np.argmin(r))
-                if not r[i] < r0:
-                    break
-                r0, best[k] = float(r[i]), cands[i]
-            out[k] = r0
-        return out, best
-
-    def _deltas(self, model: AvatarModel) -> np.ndarray:
-        """Return the single-joint moves of the adaptation (2 D, D): +-a third of each step."""
-        step = _MOVE * model.steps
-        return np.concatenate([np.diag(step), -np.diag(step)])
+    def score(self, old: AvatarModel, model: AvatarModel, poses: np.ndarray):
+        """Return (summed residual, per-set residuals, poses) of ``model`` from ``old``'s poses."""
+        held = _anchored(old, model, poses)
+        out = held.copy()
+        res = np.empty(len(held))
+        for k, (est, sil) in enumerate(zip(self.estimators, self.sets)):
+            est.model = model
+            est.evaluator.use_model(model)
+            est._arrays = None  # the limb-support check's cached arrays belong to the old shape
+            est.reset()
+            est.previous = held[k].copy()
+            e = est.estimate(sil, mode='tracking')
+            r_held = est.evaluator.evaluate_one(held[k])
+            if e.residual < r_held:
+                out[k], res[k] = e.pose, e.residual
+            else:
+                res[k] = r_held
+            self.count += 1
+        return float(res.sum()), res, out
 
 
 def fit_body(
@@ -168,7 +181,6 @@ def fit_body(
     config = (config or EstimatorConfig()).validate()
     fit = (fit or BodyFitConfig()).validate()
     say = progress or (lambda text: None)
-    rig_w = rig.at_resolution(config.resolution)
     bounds = model.shape_bounds()
     names = list(fit.parameters) if fit.parameters is not None else list(bounds)
     unknown = [n for n in names if n not in bounds]
@@ -201,56 +213,65 @@ def fit_body(
             f'{fit.min_sets}' + (f' ({skipped[0]})' if skipped else '')
         )
     poses = np.array(poses)
-    obs = _Sets(rig_w, model, [sets[k] for k in used])
-    res, _ = obs.residuals(model, poses)
-    start = float(res.sum())
+    search = _Poses(rig, model, config, [sets[k] for k in used])
+    start = float(sum(e.evaluator.evaluate_one(q) for e, q in zip(search.estimators, poses)))
     history = [('poses, start body (single mode)', start)]
     say(f'round 0: poses with the start body: summed residual {start:.4f} over {len(used)} sets')
 
+    def best_of(current, moves, poses):
+        """Return the best (total, residuals, poses, model) of ``current`` and its variants."""
+        best = search.score(current, current, poses) + (current,)
+        for move in moves:
+            values = {n: min(hi[n], max(lo[n], v)) for n, v in move.items()}
+            if all(abs(v - current.shape[n]) < 1e-12 for n, v in values.items()):
+                continue
+            cand = current.with_shape({n: float(v) for n, v in values.items()})
+            got = search.score(current, cand, poses)
+            if got[0] < best[0]:
+                best = got + (cand,)
+        return best
+
     current = model
+    if 'height' in names:
+        coarse = fit.height_step * h0
+        n = int(round(fit.height_range / fit.height_step))
+        for label, delta, count in (('height scan', coarse, n), ('height, finer', coarse / 3, 1)):
+            hc = current.height
+            total, res, poses, current = best_of(
+                current, [{'height': hc + i * delta} for i in range(-count, count + 1) if i],
+                poses)
+            history.append((f'{label}: {current.height:.3f} m', total))
+            say(f'{label}: height {current.height:.3f} m, summed residual {total:.4f}')
+    # Whole limbs first, then each parameter: alone, the first of a limb's segments tried would
+    # take up the whole limb's error (silhouettes show a limb's length better than its joint).
+    others = [n for n in names if n != 'height']
+    directions = [[n for n in group if n in others] for group in _GROUPS]
+    directions = [d for d in directions if len(d) > 1] + [[n] for n in others]
     step = fit.step
     for rnd in range(1, fit.rounds + 1):
-        # Shape update, poses held (anchored to the floor, each adapting a few single-joint moves).
-        shape = current.shape
-        r, poses = obs.residuals(current, poses, adapt=fit.adapt)  # the same footing as a move
-        total = float(r.sum())
-        for _ in range(fit.sweeps):
-            for name in names:
-                scale = h0 if name == 'height' else 1.0
-                best = None
-                for sign in (1.0, -1.0):
-                    v = min(hi[name], max(lo[name], shape[name] + sign * step * scale))
-                    if v == shape[name]:
-                        continue
-                    cand = current.with_shape({name: v})
-                    moved = _anchored(current, cand, poses)
-                    r, q = obs.residuals(cand, moved, adapt=fit.adapt)
-                    if r.sum() < total and (best is None or r.sum() < best[0]):
-                        best = (float(r.sum()), cand, q)
-                if best is not None:
-                    total, current, poses = best
-                    shape = current.shape
-            step = max(fit.min_step, 0.5 * step)
-        history.append((f'round {rnd}: shape, poses held', total))
-        say(f'round {rnd}: shape update (poses held): summed residual {total:.4f}')
-        # Pose refinement with the new shape: tracking mode from the held poses.
-        est = PoseEstimator(rig, current, config)
-        held, _ = obs.residuals(current, poses)
-        refined = poses.copy()
-        for i, k in enumerate(used):
-            est.previous = poses[i].copy()
-            try:
-                e = est.estimate(sets[k], mode='tracking')
-            except SilhouetteMissing:
-                continue
-            if e.residual < held[i]:
-                refined[i] = e.pose
-        poses = refined
-        total, poses = _total(obs, current, poses)
-        history.append((f'round {rnd}: poses refined', total))
-        say(f'round {rnd}: poses refined (tracking mode): summed residual {total:.4f}; shape '
-            + ', '.join(f'{n} {v:.3f}' for n, v in current.shape.items() if n in names))
-    res, _ = obs.residuals(current, poses)
+        for group in directions:
+            v0 = {n: current.shape[n] for n in group}
+
+            def moved(sign, base):
+                return {n: base.shape[n] + sign * step for n in group}
+
+            total, res, poses, current = best_of(current, [moved(1, current),
+                                                           moved(-1, current)], poses)
+            # A step that won is followed on in its direction while it keeps winning.
+            sign = float(np.sign(current.shape[group[0]] - v0[group[0]]))
+            for _ in range(fit.line_steps if sign else 0):
+                was = current
+                total, res, poses, current = best_of(current, [moved(sign, current)], poses)
+                if current is was:
+                    break
+        if 'height' in names:
+            hc = current.height
+            total, res, poses, current = best_of(
+                current, [{'height': hc - step / 4 * h0}, {'height': hc + step / 4 * h0}], poses)
+        history.append((f'round {rnd}: shape (step {step:.3f})', total))
+        say(f'round {rnd}: shape with the poses re-estimated (step {step:.3f}): summed residual '
+            f'{total:.4f}; ' + ', '.join(f'{n} {current.shape[n]:.3f}' for n in names))
+        step = max(fit.min_step, 0.5 * step)
     final = float(res.sum())
     if not final < start:
         raise BodyFitError(
@@ -260,9 +281,4 @@ def fit_body(
     shape = current.shape
     edge = [n for n in names if min(shape[n] - lo[n], hi[n] - shape[n]) < 1e-9]
     return BodyFitResult(current, model, poses, res, history, start, final, edge,
-                         time.perf_counter() - t0, used)
-
-
-def _total(obs: _Sets, model: AvatarModel, poses: np.ndarray):
-    r, q = obs.residuals(model, poses)
-    return float(r.sum()), q
+                         time.perf_counter() - t0, used, search.count)

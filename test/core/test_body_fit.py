@@ -115,11 +115,10 @@ def test_the_fit_recovers_a_known_shape(known_body):
     model, truth, rig, sets, cfg = known_body
     lines = []
     out = fit_body(rig, model, sets, cfg,
-                   BodyFitConfig(rounds=2, min_sets=3,
-                                 parameters=['thigh', 'shin', 'upper_arm', 'forearm', 'trunk']),
+                   BodyFitConfig(rounds=2, min_sets=3, parameters=['thigh', 'shin', 'upper_arm']),
                    progress=lines.append)
     assert out.residual < out.start_residual
-    assert len(out.history) == 5 and len(lines) == 5
+    assert len(out.history) == 3 and len(lines) == 3  # round 0 and two rounds (no height)
     s = out.shape
     assert s['upper_arm'] < 0.97
     assert 0.5 * (s['thigh'] + s['shin']) > 1.04

@@ -222,7 +222,8 @@ def fit_body(
         """Return the best (total, residuals, poses, model) of ``current`` and its variants."""
         best = search.score(current, current, poses) + (current,)
         for move in moves:
-            values = {n: min(hi[n], max(lo[n], v)) for n, v in move.items()}
+            # rounded to what an avatar file keeps, so the saved body is the fitted one
+            values = {n: round(min(hi[n], max(lo[n], v)), 4) for n, v in move.items()}
             if all(abs(v - current.shape[n]) < 1e-12 for n, v in values.items()):
                 continue
             cand = current.with_shape({n: float(v) for n, v in values.items()})

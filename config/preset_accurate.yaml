@@ -115,9 +115,9 @@ estimator:
     #   $ROS_HOME/silpose_ros/fitted_avatar.yaml, ROS_HOME ~/.ros when unset)
     body_fit_file: ""
     # sets with the whole person in view that ~/fit_body fits on; 5 .. 1000
-    body_fit_sets: 16
-    # shape update + pose refinement rounds of ~/fit_body; 1 .. 20
-    body_fit_rounds: 3
+    body_fit_sets: 10
+    # shape rounds of ~/fit_body after its height scan; 1 .. 20
+    body_fit_rounds: 2
     # least time between the stamps of two sets ~/fit_body takes, s (spreads them over the motion); 0.0 .. 60.0
     body_fit_interval: 0.5
     # ~/fit_body collects sets for at most this long, s; then it fits on those it has (at least 5) or refuses; 0.1

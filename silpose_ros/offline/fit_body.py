@@ -32,7 +32,7 @@ import numpy as np
 from silpose_ros.offline.settings import ProcessBagError
 
 PROG = 'silpose fit-body'
-DEFAULT_SETS = 16
+DEFAULT_SETS = 10
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -62,12 +62,12 @@ def add_fit_arguments(parser) -> None:
                    help=f'fit on N sets spread over the recording (default {DEFAULT_SETS})')
     g.add_argument('--range', dest='fit_range', metavar='START:END',
                    help="fit on the sets stamped START..END s after the bag's start")
-    parser.add_argument('--fit-rounds', type=int, default=3, metavar='N',
-                        help='shape update + pose refinement rounds (default 3)')
+    parser.add_argument('--fit-rounds', type=int, default=2, metavar='N',
+                        help='shape rounds after the height scan (default 2)')
 
 
 def fit_from_bag(settings, bag, rig, model, backgrounds, skip_stamps, sets=None,
-                 fit_range=None, rounds=3, say=print):
+                 fit_range=None, rounds=2, say=print):
     """
     Fit ``model`` to the recording; return the :class:`BodyFitResult`.
 

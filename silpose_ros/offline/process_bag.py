@@ -237,9 +237,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     fit.add_argument(
         '--fit-rounds',
         type=int,
-        default=3,
+        default=2,
         metavar='N',
-        help='shape update + pose refinement rounds of the fit (default 3)',
+        help='shape rounds of the fit after its height scan (default 2)',
     )
     parser.add_argument(
         '--log-every',

@@ -160,9 +160,9 @@ PARAMETERS: tuple[Param, ...] = (
     _p('body_fit_file', _E, str, '', 'where ~/fit_body writes the fitted avatar file, its URDF '
        "beside it ('' = $ROS_HOME/silpose_ros/fitted_avatar.yaml, ROS_HOME ~/.ros when unset)",
        live=True, offline=False, group=_G_FIT),
-    _p('body_fit_sets', _E, int, 16, 'sets with the whole person in view that ~/fit_body fits on',
+    _p('body_fit_sets', _E, int, 10, 'sets with the whole person in view that ~/fit_body fits on',
        (5, 1000), live=True, offline=False, group=_G_FIT),
-    _p('body_fit_rounds', _E, int, 3, 'shape update + pose refinement rounds of ~/fit_body',
+    _p('body_fit_rounds', _E, int, 2, 'shape rounds of ~/fit_body after its height scan',
        (1, 20), live=True, offline=False, group=_G_FIT),
     _p('body_fit_interval', _E, float, 0.5, 'least time between the stamps of two sets ~/fit_body '
        'takes, s (spreads them over the motion)', (0.0, 60.0), live=True, offline=False,

@@ -104,7 +104,7 @@ MODES = ('single', 'tracking')
 QUICK = {'clips': ['walk'], 'bodies': ['broad'], 'rigs': ['default'], 'frames': 6}
 DEFAULT_FRAMES = 30
 DEFAULT_RATE = 15.0  # Hz: a clip's frames are taken at about this rate (stride = fps / rate)
-FIT_CLIP, FIT_SETS, FIT_ROUNDS = 'walk', 10, 2  # --fit-body: the first sets of a dev clip
+FIT_CLIP, FIT_SETS, FIT_ROUNDS = 'walk', 8, 2  # --fit-body: sets spread over a dev clip
 
 
 def add_arguments(parser):
@@ -144,14 +144,14 @@ def add_arguments(parser):
                         'the clips of its own split)')
     g.add_argument('--fit-body', action='store_true',
                    help='also fit the body first (silpose_ros.core.body_fit) per body and rig, on '
-                        'the first --fit-sets frames of --fit-clip with the silhouettes of the '
+                        '--fit-sets frames spread over --fit-clip with the silhouettes of the '
                         'benchmark, and run every clip with the fitted body too')
     g.add_argument('--fit-clip', default=FIT_CLIP,
                    help=f'the clip the fit sees (default {FIT_CLIP}, a development clip)')
     g.add_argument('--fit-sets', type=int, default=FIT_SETS,
-                   help=f'sets the fit sees, from the start of the clip (default {FIT_SETS})')
+                   help=f'sets the fit sees, spread over the clip (default {FIT_SETS})')
     g.add_argument('--fit-rounds', type=int, default=FIT_ROUNDS,
-                   help=f'shape update + pose refinement rounds (default {FIT_ROUNDS})')
+                   help=f'shape rounds after the height scan (default {FIT_ROUNDS})')
     g.add_argument('--data', metavar='DIR', default=str(DATA_DIR),
                    help='the mocap folder (default ../shared/data/mocap)')
 
@@ -394,13 +394,15 @@ def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None
 
 def _fit(fit, window, body, body_name, split, rig, rig_name, model, config, scene, mesh,
          silhouettes, seg_error, out, progress):
-    """Fit ``model`` to the body on the fit clip's first sets; return it (None if refused)."""
+    """Fit ``model`` to the body on sets spread over the fit clip; return it (None if refused)."""
     from silpose_ros.core.body_fit import BodyFitConfig, BodyFitError, fit_body
 
     frames, info = window
     posed = anatomy.retarget(body, frames, heading=info['heading'])
-    verts = mesh.vertices(posed)[:fit['sets']]
-    sets = [scene.silhouettes(mesh, v, f, silhouettes)[0] for f, v in enumerate(verts)]
+    verts = mesh.vertices(posed)
+    # spread over the clip's window, as process-bag spreads them over a recording
+    picked = np.unique(np.linspace(0, len(verts) - 1, fit['sets']).round().astype(int))
+    sets = [scene.silhouettes(mesh, verts[f], f, silhouettes)[0] for f in picked]
     before = seg_error(model)
     entry = {'body': body_name, 'split': split, 'rig': rig_name, 'clip': fit['clip'],
              'sets': len(sets), 'rounds': fit['rounds'],

@@ -65,39 +65,30 @@ every complete frame of OUTPUT, recomputes the rest and swaps the finished bag i
 from __future__ import annotations
 
 import argparse
-import collections
-import json
 import os
 from pathlib import Path
 import sys
 import time
 
-from silpose_ros.offline.export import check_exports, export_output
+from silpose_ros.offline.batch import finish, process_sets
+from silpose_ros.offline.export import check_exports
 from silpose_ros.offline.fit_body import DEFAULT_SETS as DEFAULT_FIT_SETS
-from silpose_ros.offline.output import (
-    CsvOutput,
-    open_output,
-    output_topics,
-    write_atomically,
-    write_frame,
+from silpose_ros.offline.options import (
+    add_estimation_options,
+    add_force_background,
+    add_output_options,
+    add_progress_options,
+    add_run_options,
 )
+from silpose_ros.offline.output import output_topics
 from silpose_ros.offline.output_checks import (
     check_fit_outputs,
     check_output_location,
     check_side_outputs,
     fitted_body_path,
 )
-from silpose_ros.offline.processor import (
-    decode_item,
-    FrameResult,
-    ProcessorSpec,
-    SET_SKIP_REASONS,
-    SetProcessor,
-    SetTask,
-    worker_init,
-    worker_run,
-)
-from silpose_ros.offline.progress import Progress
+from silpose_ros.offline.processor import decode_item, ProcessorSpec
+from silpose_ros.offline.progress import Progress  # noqa: F401 - pb.Progress, for the tests
 from silpose_ros.offline.reader import find_camera_topics, learn_background, SetReader
 from silpose_ros.offline.settings import (
     DEFAULT_BACKGROUND_SETS,
@@ -107,10 +98,6 @@ from silpose_ros.offline.settings import (
     resolve_settings,
 )
 from silpose_ros.offline.signals import SignalGuard
-from silpose_ros.offline.summary import build_summary, print_summary
-
-
-FLUSH_INTERVAL_S = 1.0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -122,24 +109,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar='OUTPUT',
         help='rosbag2 directory to write (must not exist; see --overwrite, --resume)',
     )
-    parser.add_argument(
-        '--params',
-        metavar='FILE',
-        action='append',
-        default=[],
-        help="ROS 2 parameter file with camera_sync: and/or estimator: sections (the nodes' "
-        'files, e.g. config/camera_sync.yaml); repeatable, later files win',
-    )
-    parser.add_argument(
-        '--cameras',
-        nargs='+',
-        metavar='CAM',
-        help='cameras to use, in order (default: the '
-        "parameter files' cameras, else all cameras of the rig)",
-    )
-    parser.add_argument(
-        '--storage', choices=('sqlite3', 'mcap'), help="output format (default: the input's)"
-    )
+    add_run_options(parser)
     bg = parser.add_argument_group('background (one of)')
     bg.add_argument(
         '--background-sets',
@@ -161,64 +131,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="load backgrounds (camera_sync's background_dir "
         'layouts: DIR/<camera>/*.png, DIR/<camera>.npz, or one .npz)',
     )
-    parser.add_argument(
-        '--force-background',
-        action='store_true',
-        help='learn the background sets even when they do not look like an empty scene (motion '
-        'between the frames); without it such sets are refused with the reason',
-    )
-    est = parser.add_argument_group('estimation (override the parameter files)')
-    est.add_argument(
-        '--mode',
-        choices=('single', 'tracking'),
-        help='single: every set from the silhouettes alone (the paper; parallel with --jobs); '
-        "tracking: start from the previous estimate, in order (the estimator node's default)",
-    )
-    est.add_argument('--resolution', help='working resolution, e.g. 160x120')
-    est.add_argument(
-        '--nover',
-        type=int,
-        help='evaluations per temperature step / DOF (an integer, as in the parameter files)',
-    )
-    est.add_argument(
-        '--nlimit', type=int, help='accepted moves that end a step / DOF (an integer)'
-    )
-    est.add_argument('--restarts', type=int, help='annealing chains per set (single mode)')
-    est.add_argument(
-        '--seed', type=int, help='annealing seed (every set uses it: results are reproducible)'
-    )
-    parser.add_argument(
-        '--jobs',
-        type=int,
-        default=1,
-        metavar='N',
-        help='worker processes in single mode (0: one per CPU); tracking runs in order. One '
-        'process already runs its annealing chains on every core (numba threads), so more '
-        'processes pay off only with more cores than chains',
-    )
-    out = parser.add_argument_group('output')
-    out.add_argument('--silhouettes', action='store_true', help='also write /silhouettes/<camera>')
-    out.add_argument(
-        '--residual-images', action='store_true', help='also write /estimator/residual_image'
-    )
-    out.add_argument(
-        '--csv',
-        metavar='FILE',
-        help='one row per estimated set: stamp_ns, joints, keypoints, residual, ... (units in '
-        'the column names)',
-    )
-    out.add_argument('--json', metavar='FILE', help='write the summary as JSON')
-    out.add_argument(
-        '--export', metavar='FILE', action='append', default=[],
-        help='also write the motion to FILE.bvh, .trc or .c3d, the format from the extension '
-        '(repeatable; README "Export": axes, units, frames without an estimate)',
-    )
-    out.add_argument('--overwrite', action='store_true', help='replace an existing OUTPUT bag')
-    out.add_argument(
-        '--resume',
-        action='store_true',
-        help='continue an interrupted OUTPUT: keep its complete frames, compute the rest',
-    )
+    add_force_background(parser)
+    add_estimation_options(parser)
+    add_output_options(parser)
     fit = parser.add_argument_group('body fit (silpose fit-body, first)')
     fit.add_argument(
         '--fit-body',
@@ -241,14 +156,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar='N',
         help='shape rounds of the fit after its height scan (default 2)',
     )
-    parser.add_argument(
-        '--log-every',
-        type=int,
-        default=50,
-        metavar='N',
-        help='without a terminal, log progress every N sets (default 50)',
-    )
-    parser.add_argument('--quiet', action='store_true', help='no progress output')
+    add_progress_options(parser)
 
 
 def _err(text: str) -> None:
@@ -316,50 +224,6 @@ def _run(args, guard) -> int:
         return _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start)
 
 
-def _run_pool(jobs: int, spec, tasks, emit, guard) -> None:
-    """Single mode over worker processes, the results written in recording order."""
-    from concurrent.futures import ProcessPoolExecutor
-    import multiprocessing
-
-    # spawn: forking a parent that has started numba/OpenMP thread pools or GL contexts can hang.
-    pool = ProcessPoolExecutor(
-        jobs,
-        mp_context=multiprocessing.get_context('spawn'),
-        initializer=worker_init,
-        initargs=(spec,),
-    )
-    inflight: collections.deque = collections.deque()
-    try:
-        # A future leaves the queue only once its result is in hand, so an interrupt while waiting
-        # cannot lose it and the output stays an unbroken prefix of the recording.
-        for task in tasks():
-            inflight.append(pool.submit(worker_run, task))
-            while len(inflight) >= 2 * jobs:
-                r = inflight[0].result()
-                inflight.popleft()
-                emit(r)
-        while inflight:
-            r = inflight[0].result()
-            inflight.popleft()
-            emit(r)
-    except KeyboardInterrupt:
-        # Frames already being computed are finished and kept (in order); nothing new starts.
-        guard.closing = True
-        for f in inflight:
-            f.cancel()
-        for f in inflight:
-            if f.cancelled():
-                break
-            try:
-                emit(f.result())
-            except Exception:  # noqa: BLE001
-                break
-        raise
-    finally:
-        guard.closing = True
-        pool.shutdown(wait=True, cancel_futures=True)
-
-
 def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) -> int:
     for w in bag.warnings:
         print(f'{PROG}: warning: input: {w}', file=sys.stderr)
@@ -393,133 +257,18 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
         spec.avatar_file, spec.body_height = body_fit['avatar_file'], None
 
     topics = output_topics(rig, settings, args.silhouettes, args.residual_images)
-    resume, storage, writer = open_output(args, topics, inp, out, bag)
-    if settings.mode == 'tracking' and resume is not None and resume.last_pose is not None:
-        spec.previous = resume.last_pose
-
-    counts = collections.Counter()
-    residuals: list[float] = []
-    examples: dict[str, str] = {}
-    state = {'interrupted': None, 'error': None}
-    csv_file = None
-    no_estimate: list[int] = []
-    done_stamps = resume.done if resume else set()
     upper = min(
         (ct.count for ct in ctopics), default=0
     )  # sets cannot outnumber the sparsest camera's images
-    progress = Progress(
-        max(0, upper - len(bg_stamps) - len(done_stamps)), args.log_every, enabled=not args.quiet
-    )
-    reader = SetReader(
-        bag, ctopics, rig, settings.slop, settings.queue_size, keep='bytes' if jobs > 1 else 'msg'
-    )
-    t_main = time.monotonic()
-    last_flush = time.monotonic()
-
-    emitted: list[
-        float
-    ] = []  # monotonic time of every frame written, for the start-up cost and steady rate
-
-    def emit(r: FrameResult):
-        nonlocal last_flush
-        emitted.append(time.monotonic())
-        with guard.critical():
-            write_frame(writer, r, model, rig, settings)
-            if r.status == 'ok':
-                counts['estimated'] += 1
-                residuals.append(r.residual)
-                if csv_file is not None:
-                    csv_file.write(r)
-            else:
-                counts[r.status] += 1
-                no_estimate.append(r.stamp_ns)
-                examples.setdefault(r.status, f'set stamped {r.stamp_ns}: {r.detail}')
-            # Flushing only here keeps whole frames on disk whatever kills the process.
-            if time.monotonic() - last_flush >= FLUSH_INTERVAL_S:
-                writer.flush()
-                last_flush = time.monotonic()
-        progress.update(
-            counts['estimated'] + sum(counts[k] for k in SET_SKIP_REASONS),
-            counts['estimated'],
-            sum(counts[k] for k in SET_SKIP_REASONS),
-        )
-
-    def tasks():
-        for s in reader.sets():
-            counts['sets'] += 1
-            if s.stamp in bg_stamps:
-                counts['background'] += 1
-            elif s.stamp in done_stamps:
-                counts['already_done'] += 1
-            else:
-                yield SetTask(counts['sets'] - 1, s.stamp, s.items)
-
-    try:
-        with guard.critical():
-            for name, msgtype in topics.items():
-                writer.add_topic(name, msgtype, qos=resume.qos.get(name) if resume else None)
-            if resume:
-                resume.copy_into(writer)
-            writer.flush()
-            if args.csv:
-                csv_file = CsvOutput(Path(args.csv), model, resume)
-        if jobs == 1:
-            proc = SetProcessor(spec)
-            for task in tasks():
-                emit(proc.process(task))
-        else:
-            _run_pool(jobs, spec, tasks, emit, guard)
-    except KeyboardInterrupt as exc:
-        state['interrupted'] = str(exc) or 'SIGINT'
-    except Exception as exc:  # noqa: BLE001 - keep what was written; report below
-        state['error'] = f'{type(exc).__name__}: {exc}'
-    finally:
-        guard.closing = True
-        writer.close()
-        if csv_file is not None:
-            csv_file.close()
-        if resume:
-            resume.swap()
-        guard.closing = False
-    progress.update(
-        counts['estimated'] + sum(counts[k] for k in SET_SKIP_REASONS),
-        counts['estimated'],
-        sum(counts[k] for k in SET_SKIP_REASONS),
-        final=True,
-    )
-    if reader.read_error:
-        state['error'] = state['error'] or f'input: {reader.read_error}'
-    exports = export_output(args.export_targets, out, model, no_estimate, state,
-                            lambda t: print(f'{PROG}: {t}', file=sys.stderr))
-    summary = build_summary(
-        args,
-        settings,
-        bag,
-        out,
-        storage,
-        jobs,
-        counts,
-        residuals,
-        reader,
-        examples,
-        bg_note,
-        bg_seconds,
-        len(bg_stamps),
-        time.monotonic() - t_main,
-        time.monotonic() - t_start,
-        state,
-        resume,
-        topics,
-        [t - t_main for t in emitted],
+    summary = process_sets(
+        args, guard, settings, rig, model, bag,
+        lambda done: SetReader(bag, ctopics, rig, settings.slop, settings.queue_size,
+                               keep='bytes' if jobs > 1 else 'msg'),
+        spec, topics, (bg_stamps, bg_note, bg_seconds), inp, out, jobs, t_start, upper,
     )
     if body_fit is not None:
         summary['body_fit'] = body_fit
-    if exports:
-        summary['exports'] = exports
-    print_summary(summary)
-    if args.json:
-        write_atomically(Path(args.json), json.dumps(summary, indent=2, default=str) + '\n')
-    return summary['exit_code']
+    return finish(args, summary)
 
 
 def _fit_body(args, settings, bag, rig, model, backgrounds, bg_stamps, inp: Path, out: Path):

@@ -41,8 +41,9 @@ class Progress:
     Otherwise one log line every ``every`` sets.
     """
 
-    def __init__(self, total: int, every: int, stream=None, enabled: bool = True):
+    def __init__(self, total: int, every: int, stream=None, enabled: bool = True, prog=PROG):
         self.stream = stream or sys.stderr
+        self.prog = prog
         self.tty = enabled and hasattr(self.stream, 'isatty') and self.stream.isatty()
         self.enabled = enabled
         self.total = max(0, int(total))
@@ -76,7 +77,7 @@ class Progress:
         elif final or done - self._last_logged >= self.every:
             self._last_logged = done
             self.stream.write(
-                f'{PROG}: {done}/{total} sets, {estimated} estimated, {skipped} skipped, '
+                f'{self.prog}: {done}/{total} sets, {estimated} estimated, {skipped} skipped, '
                 f'{rate:.2f} sets/s, elapsed {_hms(elapsed)}'
                 + ('' if final else f', ETA {_hms(eta)}')
                 + '\n'

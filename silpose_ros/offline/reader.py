@@ -150,6 +150,44 @@ def learn_background(
     settings: Settings, bag, ctopics, rig, processor_for_decode
 ) -> tuple[list, set, str]:
     """(BackgroundModel per camera, stamps of the sets used, description)."""
+    reader = SetReader(bag, ctopics, rig, settings.slop, settings.queue_size, keep='msg')
+    limit = None
+    if settings.background_range:
+        a, b = settings.background_range
+        lo, hi = bag.start_ns + int(a * 1e9), bag.start_ns + int(b * 1e9)
+        what = f"the sets stamped {a:g}..{b:g} s after the bag's start"
+
+        def sets():
+            # Log times trail stamps by the transport delay; read a margin around the window and
+            # select by stamp. A first image may be stamped a little before its log time, i.e.
+            # before the bag "starts".
+            for s in reader.sets(start_ns=max(0, lo - 2_000_000_000), stop_ns=hi + 2_000_000_000):
+                rel = max(0, s.stamp - bag.start_ns)
+                if rel < lo - bag.start_ns:
+                    continue
+                if rel > hi - bag.start_ns:
+                    break
+                yield s
+    else:
+        what = f'the first {settings.background_sets} synchronised sets'
+        limit = settings.background_sets
+        sets = reader.sets
+    return learn_background_from(
+        settings, rig, sets, processor_for_decode, what, limit, reader,
+        f' (slop {settings.slop} s)',
+    )
+
+
+def learn_background_from(
+    settings: Settings, rig, sets, decode, what: str, limit, reader, detail: str = ''
+) -> tuple[list, set, str]:
+    """
+    Learn the background from ``sets()`` (at most ``limit``), or load ``--background-dir``.
+
+    Return (BackgroundModel per camera, stamps of the sets used, description). ``reader`` gives
+    the counters for the message when too few sets are usable; ``detail`` adds to it. Sets of a
+    person are refused by camera_sync's empty-scene check unless ``--force-background``.
+    """
     from silpose_ros.pipeline.silhouettes import SilhouetteStage
 
     # Learnt through the stage camera_sync uses, so background_scale applies to learning too.
@@ -161,50 +199,34 @@ def learn_background(
         threads=settings.workers,
     )
     try:
-        return _learn(settings, bag, ctopics, rig, processor_for_decode, stage)
+        if settings.background_dir:
+            return _load(settings, stage)
+        return _learn(settings, rig, sets, decode, what, limit, reader, detail, stage)
     finally:
         stage.close()
 
 
-def _learn(settings, bag, ctopics, rig, processor_for_decode, stage):
+def _load(settings, stage):
     from silpose_ros.core.background import BackgroundError
 
-    if settings.background_dir:
-        try:
-            stage.load(settings.background_dir)
-        except BackgroundError as exc:
-            raise ProcessBagError(f'--background-dir: {exc}') from None
-        return (
-            [ex.model for ex in stage.extractors],
-            set(),
-            f'loaded from {settings.background_dir}',
-        )
-    reader = SetReader(bag, ctopics, rig, settings.slop, settings.queue_size, keep='msg')
+    try:
+        stage.load(settings.background_dir)
+    except BackgroundError as exc:
+        raise ProcessBagError(f'--background-dir: {exc}') from None
+    return (
+        [ex.model for ex in stage.extractors],
+        set(),
+        f'loaded from {settings.background_dir}',
+    )
+
+
+def _learn(settings, rig, sets, decode, what, limit, reader, detail, stage):
     frames: list[list[np.ndarray]] = [[] for _ in rig]
     used: set[int] = set()
     skipped = 0
-    if settings.background_range:
-        a, b = settings.background_range
-        lo, hi = bag.start_ns + int(a * 1e9), bag.start_ns + int(b * 1e9)
-        # Log times trail stamps by the transport delay; read a margin around the window and select
-        # by stamp.
-        sets = reader.sets(start_ns=max(0, lo - 2_000_000_000), stop_ns=hi + 2_000_000_000)
-        what = f"the sets stamped {a:g}..{b:g} s after the bag's start"
-    else:
-        lo, hi = None, None
-        sets = reader.sets()
-        what = f'the first {settings.background_sets} synchronised sets'
-    for s in sets:
-        if lo is not None:
-            # A first image may be stamped a little before its log time, i.e. before the bag
-            # "starts".
-            rel = max(0, s.stamp - bag.start_ns)
-            if rel < lo - bag.start_ns:
-                continue
-            if rel > hi - bag.start_ns:
-                break
+    for s in sets():
         try:
-            imgs = [processor_for_decode(mt, item) for mt, item in s.items]
+            imgs = [decode(mt, item) for mt, item in s.items]
         except ValueError:
             skipped += 1
             continue
@@ -214,7 +236,7 @@ def _learn(settings, bag, ctopics, rig, processor_for_decode, stage):
         for lst, img in zip(frames, imgs):
             lst.append(np.array(img, copy=True))
         used.add(s.stamp)
-        if lo is None and len(used) >= settings.background_sets:
+        if limit is not None and len(used) >= limit:
             break
     if reader.read_error and len(used) < 2:
         raise ProcessBagError(f'reading the background sets failed: {reader.read_error}')
@@ -223,8 +245,8 @@ def _learn(settings, bag, ctopics, rig, processor_for_decode, stage):
         raise ProcessBagError(
             f'the background needs at least 2 synchronised sets from {what}, found {len(used)} '
             f'usable ({skipped} undecodable or of the wrong size); images read per camera: '
-            f'{c["images_read"]}, dropped by the synchroniser: {c["images_unsynchronised"]} '
-            f'(slop {settings.slop} s)'
+            f'{c["images_read"]}, dropped by the synchroniser: {c["images_unsynchronised"]}'
+            f'{detail}'
         )
     note = f'learnt from {len(used)} sets ({what})' + (
         f'; {skipped} unusable sets skipped' if skipped else ''

@@ -122,9 +122,9 @@ def build_summary(
     }
 
 
-def print_summary(s: dict) -> None:
+def print_summary(s: dict, prog: str = PROG) -> None:
     lines = [
-        f'{PROG}: {s["status"].replace("_", " ")} (exit code {s["exit_code"]})'
+        f'{prog}: {s["status"].replace("_", " ")} (exit code {s["exit_code"]})'
         + (f' ({s["error"]})' if s['error'] else '')
         + (
             f' by {s["interrupted_by"]}; the output holds every frame finished so far'

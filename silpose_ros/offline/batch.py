@@ -1,0 +1,209 @@
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+The run over a recording's synchronised sets, shared by ``process-bag`` and ``process-video``.
+
+A front end reads its input (a bag's topics, or video files), learns the background and builds the
+:class:`~silpose_ros.offline.processor.ProcessorSpec`; :func:`process_sets` then opens (or resumes)
+OUTPUT, runs every set through the one processor (in this process, or over ``--jobs`` worker
+processes), writes the frames, ``--csv``, ``--export`` and ``--json`` and returns the exit code.
+
+The source of sets is duck-typed: ``source`` has ``path``, ``storage`` (the default output format)
+and ``warnings``; ``reader`` has ``sets()`` (objects with ``stamp`` and ``items``), ``counters()``,
+``examples`` and ``read_error``, as :class:`~silpose_ros.offline.reader.SetReader` does.
+"""
+
+from __future__ import annotations
+
+import collections
+import json
+from pathlib import Path
+import sys
+import time
+
+from silpose_ros.offline.export import export_output
+from silpose_ros.offline.output import CsvOutput, open_output, write_atomically, write_frame
+from silpose_ros.offline.processor import (
+    FrameResult,
+    SET_SKIP_REASONS,
+    SetProcessor,
+    SetTask,
+    worker_init,
+    worker_run,
+)
+from silpose_ros.offline.progress import Progress
+from silpose_ros.offline.settings import PROG
+from silpose_ros.offline.summary import build_summary, print_summary
+
+
+FLUSH_INTERVAL_S = 1.0
+
+
+def run_pool(jobs: int, spec, tasks, emit, guard) -> None:
+    """Single mode over worker processes, the results written in recording order."""
+    from concurrent.futures import ProcessPoolExecutor
+    import multiprocessing
+
+    # spawn: forking a parent that has started numba/OpenMP thread pools or GL contexts can hang.
+    pool = ProcessPoolExecutor(
+        jobs,
+        mp_context=multiprocessing.get_context('spawn'),
+        initializer=worker_init,
+        initargs=(spec,),
+    )
+    inflight: collections.deque = collections.deque()
+    try:
+        # A future leaves the queue only once its result is in hand, so an interrupt while waiting
+        # cannot lose it and the output stays an unbroken prefix of the recording.
+        for task in tasks():
+            inflight.append(pool.submit(worker_run, task))
+            while len(inflight) >= 2 * jobs:
+                r = inflight[0].result()
+                inflight.popleft()
+                emit(r)
+        while inflight:
+            r = inflight[0].result()
+            inflight.popleft()
+            emit(r)
+    except KeyboardInterrupt:
+        # Frames already being computed are finished and kept (in order); nothing new starts.
+        guard.closing = True
+        for f in inflight:
+            f.cancel()
+        for f in inflight:
+            if f.cancelled():
+                break
+            try:
+                emit(f.result())
+            except Exception:  # noqa: BLE001
+                break
+        raise
+    finally:
+        guard.closing = True
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def process_sets(args, guard, settings, rig, model, source, make_reader, spec, topics,
+                 background, inp: Path, out: Path, jobs: int, t_start: float, upper: int,
+                 prog: str = PROG) -> dict:
+    """
+    Estimate every set that is neither background nor already in OUTPUT; return the summary.
+
+    ``make_reader(skip)`` gives the reader of sets; ``skip`` (stamps not to decode) lets a video
+    reader pass over the frames of a resumed run cheaply. ``background`` is (stamps of the
+    background sets, description, seconds). ``upper`` bounds the number of sets (progress).
+    """
+    bg_stamps, bg_note, bg_seconds = background
+    resume, storage, writer = open_output(args, topics, inp, out, source)
+    if settings.mode == 'tracking' and resume is not None and resume.last_pose is not None:
+        spec.previous = resume.last_pose
+
+    counts = collections.Counter()
+    residuals: list[float] = []
+    examples: dict[str, str] = {}
+    state = {'interrupted': None, 'error': None}
+    csv_file = None
+    no_estimate: list[int] = []
+    done_stamps = resume.done if resume else set()
+    progress = Progress(
+        max(0, upper - len(bg_stamps) - len(done_stamps)), args.log_every,
+        enabled=not args.quiet, prog=prog,
+    )
+    reader = make_reader(done_stamps)
+    t_main = time.monotonic()
+    last_flush = time.monotonic()
+    emitted: list[float] = []  # monotonic time of every frame written: start-up cost, steady rate
+
+    def skipped():
+        return sum(counts[k] for k in SET_SKIP_REASONS)
+
+    def emit(r: FrameResult):
+        nonlocal last_flush
+        emitted.append(time.monotonic())
+        with guard.critical():
+            write_frame(writer, r, model, rig, settings)
+            if r.status == 'ok':
+                counts['estimated'] += 1
+                residuals.append(r.residual)
+                if csv_file is not None:
+                    csv_file.write(r)
+            else:
+                counts[r.status] += 1
+                no_estimate.append(r.stamp_ns)
+                examples.setdefault(r.status, f'set stamped {r.stamp_ns}: {r.detail}')
+            # Flushing only here keeps whole frames on disk whatever kills the process.
+            if time.monotonic() - last_flush >= FLUSH_INTERVAL_S:
+                writer.flush()
+                last_flush = time.monotonic()
+        progress.update(counts['estimated'] + skipped(), counts['estimated'], skipped())
+
+    def tasks():
+        for s in reader.sets():
+            counts['sets'] += 1
+            if s.stamp in bg_stamps:
+                counts['background'] += 1
+            elif s.stamp in done_stamps:
+                counts['already_done'] += 1
+            else:
+                yield SetTask(counts['sets'] - 1, s.stamp, s.items)
+
+    try:
+        with guard.critical():
+            for name, msgtype in topics.items():
+                writer.add_topic(name, msgtype, qos=resume.qos.get(name) if resume else None)
+            if resume:
+                resume.copy_into(writer)
+            writer.flush()
+            if args.csv:
+                csv_file = CsvOutput(Path(args.csv), model, resume)
+        if jobs == 1:
+            proc = SetProcessor(spec)
+            for task in tasks():
+                emit(proc.process(task))
+        else:
+            run_pool(jobs, spec, tasks, emit, guard)
+    except KeyboardInterrupt as exc:
+        state['interrupted'] = str(exc) or 'SIGINT'
+    except Exception as exc:  # noqa: BLE001 - keep what was written; report below
+        state['error'] = f'{type(exc).__name__}: {exc}'
+    finally:
+        guard.closing = True
+        writer.close()
+        if csv_file is not None:
+            csv_file.close()
+        if resume:
+            resume.swap()
+        guard.closing = False
+    progress.update(counts['estimated'] + skipped(), counts['estimated'], skipped(), final=True)
+    if reader.read_error:
+        state['error'] = state['error'] or f'input: {reader.read_error}'
+    exports = export_output(args.export_targets, out, model, no_estimate, state,
+                            lambda t: print(f'{prog}: {t}', file=sys.stderr))
+    summary = build_summary(
+        args, settings, source, out, storage, jobs, counts, residuals, reader, examples,
+        bg_note, bg_seconds, len(bg_stamps), time.monotonic() - t_main,
+        time.monotonic() - t_start, state, resume, topics, [t - t_main for t in emitted],
+    )
+    if exports:
+        summary['exports'] = exports
+    return summary
+
+
+def finish(args, summary: dict, prog: str = PROG) -> int:
+    """Print the summary, write ``--json``; return the exit code."""
+    print_summary(summary, prog)
+    if args.json:
+        write_atomically(Path(args.json), json.dumps(summary, indent=2, default=str) + '\n')
+    return summary['exit_code']

@@ -17,6 +17,11 @@ rosbag2 metadata.
 
 The storage formats, ``metadata.yaml`` (read, built, written atomically) and the QoS profiles it
 records (what ``ros2 bag play`` configures its publishers with).
+
+What is written follows rosbag2 on Jazzy (``rosbag2_storage/yaml.hpp`` and ``qos.cpp``, 0.26.x):
+metadata version 9, the fields in its order, ``offered_qos_profiles`` as a YAML list whose
+policies are the rmw strings (``keep_last``, ``reliable``, ``transient_local``, ``automatic``),
+``ros_distro: jazzy``. Versions 4-8 (QoS as one YAML string with integer enums) are still read.
 """
 
 from __future__ import annotations
@@ -34,14 +39,13 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
-from rosbags.rosbag2.metadata import dump_qos_v8
+from rosbags.rosbag2.metadata import dump_qos_v9
 from ruamel.yaml import YAML
 from silpose_ros.bag.errors import BagError
 
 
-METADATA_VERSION = (
-    8  # Jazzy writes 8; 9 changes the QoS encoding, which Jazzy's rosbag2 cannot parse.
-)
+METADATA_VERSION = 9  # what rosbag2 on Jazzy writes (BagMetadata::version) and reads
+ROS_DISTRO = 'jazzy'  # metadata.yaml, the sqlite3 schema row, MCAP's serialized metadata
 STORAGES = ('sqlite3', 'mcap')
 STORAGE_SUFFIX = {'.db3': 'sqlite3', '.mcap': 'mcap'}
 
@@ -96,10 +100,10 @@ def build_metadata(
     start_ns: int,
     duration_ns: int,
     file_infos: Sequence[tuple],
-    ros_distro: str = 'jazzy',
+    ros_distro: str = ROS_DISTRO,
 ) -> dict:
     """
-    rosbag2 metadata (version 8).
+    rosbag2 metadata (version 9), the fields in the order rosbag2 writes them.
 
     ``topics``: (name, type, count, type_hash, [Qos]); ``file_infos``: (file name, start_ns,
     duration_ns, count).
@@ -109,7 +113,6 @@ def build_metadata(
         'rosbag2_bagfile_information': {
             'version': METADATA_VERSION,
             'storage_identifier': storage,
-            'relative_file_paths': list(files),
             'duration': {'nanoseconds': int(duration_ns)},
             'starting_time': {'nanoseconds_since_epoch': int(start_ns)},
             'message_count': int(count),
@@ -119,7 +122,7 @@ def build_metadata(
                         'name': name,
                         'type': msgtype,
                         'serialization_format': 'cdr',
-                        'offered_qos_profiles': dump_qos_v8(list(qos)),
+                        'offered_qos_profiles': dump_qos(qos),
                         'type_description_hash': type_hash or '',
                     },
                     'message_count': int(n),
@@ -128,6 +131,7 @@ def build_metadata(
             ],
             'compression_format': '',
             'compression_mode': '',
+            'relative_file_paths': list(files),
             'files': [
                 {
                     'path': f,
@@ -143,19 +147,53 @@ def build_metadata(
     }
 
 
+def dump_qos(qos: Sequence[Qos]) -> list[dict]:
+    """Return QoS profiles as metadata version 9 holds them: a list, policies as rmw strings."""
+    return dump_qos_v9(list(qos))
+
+
+def _yaml(top_level_list: bool = False) -> YAML:
+    # yaml-cpp's layout (what rosbag2 emits): insertion order, block style, sequences indented
+    # inside mappings (not at the top level), ``~`` for null, no line folding.
+    yaml = YAML()
+    yaml.default_flow_style = False
+    yaml.width = 1 << 16
+    if top_level_list:
+        yaml.indent(mapping=2, sequence=2, offset=0)
+    else:
+        yaml.indent(mapping=2, sequence=4, offset=2)
+    yaml.representer.add_representer(
+        type(None), lambda rep, _: rep.represent_scalar('tag:yaml.org,2002:null', '~')
+    )
+    return yaml
+
+
+def dump_yaml(data) -> str:
+    """Return ``data`` as YAML text laid out as rosbag2 writes metadata."""
+    text = StringIO()
+    _yaml(isinstance(data, list)).dump(data, text)
+    return text.getvalue()
+
+
+def dump_qos_text(qos: Sequence[Qos]) -> str:
+    """
+    Return QoS profiles as one YAML text.
+
+    What rosbag2 on Jazzy stores in the sqlite3 ``topics`` table and in an MCAP channel's
+    ``offered_qos_profiles`` (``serialize_rclcpp_qos_vector``, version 9).
+    """
+    return dump_yaml(dump_qos(qos)).strip() if qos else ''
+
+
 def write_metadata(bag_dir: Path, metadata: dict, fsync: bool = False):
     """
     Replace ``bag_dir/metadata.yaml`` atomically (write + rename).
 
     a reader never sees half a file.
     """
-    yaml = YAML(typ='safe')
-    yaml.default_flow_style = False
-    text = StringIO()
-    yaml.dump(metadata, text)
     tmp = bag_dir / 'metadata.yaml.tmp'
     with tmp.open('w', encoding='utf8') as fh:
-        fh.write(text.getvalue())
+        fh.write(dump_yaml(metadata))
         fh.flush()
         if fsync:
             os.fsync(fh.fileno())

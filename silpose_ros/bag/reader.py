@@ -42,6 +42,7 @@ from silpose_ros.bag.messages import (
     IMAGE_TYPE,
 )
 from silpose_ros.bag.metadata import bag_files, load_metadata, norm_topic, STORAGE_SUFFIX, STORAGES
+from silpose_ros.bag.storage_jazzy import read_channel_metadata
 from silpose_ros.core.stamps import stamp_to_ns
 
 
@@ -219,7 +220,7 @@ class BagReader:
                 name=name,
                 msgtype=first.msgtype,
                 count=sum(c.msgcount for c in conns),
-                type_hash=next((c.digest for c in conns if c.digest), '')
+                type_hash=next((h for st, c in pairs if (h := _conn_hash(st, c))), '')
                 or (meta.digest if meta else '')
                 or '',
                 qos=qos,
@@ -445,6 +446,22 @@ class BagReader:
     def __exit__(self, *exc):
         self.close()
         return False
+
+
+def _conn_hash(storage, conn) -> str:
+    """
+    Return the RIHS01 hash a storage records for a connection.
+
+    sqlite3 has it in the topics table (rosbags reads it); Jazzy's MCAP has it in the channel
+    metadata as ``topic_type_hash``, which rosbags does not read.
+    """
+    if conn.digest:
+        return conn.digest
+    channels = getattr(storage, 'channels', None)
+    channel = channels.get(conn.id) if isinstance(channels, dict) else None
+    if channel is None or not isinstance(getattr(channel, 'metadata', None), bytes):
+        return ''
+    return read_channel_metadata(channel.metadata).get('topic_type_hash', '')
 
 
 def _storage_distro(files: Sequence[Path]) -> str | None:

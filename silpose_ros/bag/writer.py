@@ -15,8 +15,9 @@
 """
 Writing new rosbag2 recordings (sqlite3 or MCAP) with the pure-Python ``rosbags`` library.
 
-Bags get the Jazzy message definitions and RIHS01 type-description hashes, metadata version 8 (the
-version Jazzy's rosbag2 writes and reads). Interruption safety is described at ``BagWriter``;
+Bags are what rosbag2 on Jazzy writes: the Jazzy message definitions and RIHS01 type-description
+hashes, metadata version 9, the distro in the sqlite3 schema row and ``topic_type_hash`` on MCAP
+channels (``storage_jazzy``). Interruption safety is described at ``BagWriter``;
 ``repair(path)`` makes a bag whose writer was killed readable again. ``prepare_output`` holds the
 rules for where a bag may be written.
 """
@@ -38,6 +39,7 @@ from silpose_ros.bag.errors import BagError
 from silpose_ros.bag.messages import jazzy_typestore
 from silpose_ros.bag.metadata import (
     build_metadata,
+    dump_yaml,
     load_metadata,
     make_qos,
     METADATA_VERSION,
@@ -46,6 +48,7 @@ from silpose_ros.bag.metadata import (
     STORAGES,
     write_metadata,
 )
+from silpose_ros.bag.storage_jazzy import adapt as _adapt_storage
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -214,6 +217,7 @@ class BagWriter:
         except Exception as err:  # noqa: BLE001
             raise BagError(f'{self.path}: cannot create bag ({err})') from err
         self.file = self._w.storage.path
+        _adapt_storage(self._w.storage, storage, self._storage_metadata_text)
         if storage == 'sqlite3':
             self._w.storage.conn.execute('PRAGMA journal_mode=WAL')
         self._write_metadata()
@@ -337,6 +341,9 @@ class BagWriter:
             duration,
             [(self.file.name, start, duration, count)],
         )
+
+    def _storage_metadata_text(self) -> str:
+        return dump_yaml(self._metadata_dict()['rosbag2_bagfile_information']).strip()
 
     def _write_metadata(self):
         write_metadata(self.path, self._metadata_dict(), fsync=self.fsync)

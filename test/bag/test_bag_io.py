@@ -159,7 +159,7 @@ def test_output_message_types_round_trip(tmp_path, storage):
         )
         w.write('/clock', stamp, b.clock_msg(stamp))
     meta = (tmp_path / 'out' / 'metadata.yaml').read_text()
-    assert 'version: 8' in meta and 'ros_distro: jazzy' in meta
+    assert 'version: 9' in meta and 'ros_distro: jazzy' in meta
     store = b.jazzy_typestore()
     with b.open_reader(tmp_path / 'out') as r:
         for t in r.topics.values():

@@ -13,7 +13,7 @@
 # limitations under the License.
 
 """
-camera_sync with ``use_sim_time`` and no ``/clock``: its health still reports.
+Both nodes with ``use_sim_time`` and no ``/clock``: their health still reports.
 
 The ROS clock stands at 0 until a ``/clock`` arrives; the diagnostics and silence-watchdog timers
 run on a steady clock, so ``/diagnostics`` and the warning about a silent camera come all the same
@@ -83,6 +83,45 @@ def test_diagnostics_and_watchdog_run_without_a_clock(ros):
                 return any('simtime' in m.name and 'no images' in m.msg for m in logs)
 
         assert wait_for(silent_warning, timeout=12.0), [m.msg for m in logs]
+    finally:
+        exe.remove_node(node)
+        exe.remove_node(probe)
+        node.destroy_node()
+        probe.destroy_node()
+
+
+def test_estimator_diagnostics_run_without_a_clock(ros):
+    from silpose_ros.ros.estimator_node import EstimatorNode
+
+    ctx, exe = ros
+    lock = threading.Lock()
+    diags = []
+
+    def add(m):
+        with lock:
+            diags.append(m)
+
+    probe = Node('sim_time_probe_est', context=ctx)
+    probe.create_subscription(DiagnosticArray, '/diagnostics', add, 10)
+    exe.add_node(probe)
+    node = EstimatorNode(
+        context=ctx,
+        namespace='simtime_est',
+        parameter_overrides=[
+            Parameter('use_sim_time', value=True),
+            Parameter('diagnostics_period', value=0.2),
+        ],
+    )
+    exe.add_node(node)
+    try:
+
+        def ours():
+            with lock:
+                return [d for d in diags if any('estimator' in s.name for s in d.status)]
+
+        assert wait_for(lambda: len(ours()) >= 2, timeout=12.0), 'no /diagnostics on sim time'
+        assert node.get_clock().now().nanoseconds == 0
+        assert (ours()[0].header.stamp.sec, ours()[0].header.stamp.nanosec) == (0, 0)
     finally:
         exe.remove_node(node)
         exe.remove_node(probe)

@@ -46,6 +46,10 @@ SUBCOMMANDS = {
         'silpose_ros.offline.process_bag',
         'estimate poses for a whole rosbag2 recording offline',
     ),
+    'process-video': (
+        'silpose_ros.offline.process_video',
+        'estimate poses for one video file per camera offline (as process-bag does for a bag)',
+    ),
     'fit-body': (
         'silpose_ros.offline.fit_body',
         "fit the avatar's shape to the person in a rosbag2 recording",

@@ -36,6 +36,8 @@ from silpose_ros.pipeline.silhouettes import SilhouetteStage
 
 
 SET_SKIP_REASONS = (NO_PERSON, 'undecodable', 'wrong_size', FAILED)
+# An item that is already an image array (RGB or mono), as the video reader hands them out.
+ARRAY_ITEM = 'silpose/array'
 
 
 # ================================================================================================
@@ -171,6 +173,8 @@ def decode_item(typestore, msgtype: str, item) -> np.ndarray:
         ImageDecodeError,
     )
 
+    if msgtype == ARRAY_ITEM:
+        return item
     msg = item
     if isinstance(item, (bytes, bytearray, memoryview)):
         try:

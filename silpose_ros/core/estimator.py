@@ -48,6 +48,7 @@ frames lost), side by side on two cores.
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass, field, replace
 import time
 
@@ -256,6 +257,10 @@ class PoseEstimator(StartPoses, Tracking):
         self._floor: float | None = None
         self.recoveries = self.recovered = 0
         self.last_recovery = ''
+        # estimating from some cameras (a set with cameras missing): see cameras()
+        self._views: dict = {}
+        self._used: tuple | None = None
+        self._in_view = False
         # A model without an exact mirror image cannot be turned round: the check is then skipped,
         # and the reason kept for the caller to report (the estimator node logs it).
         try:
@@ -318,8 +323,17 @@ class PoseEstimator(StartPoses, Tracking):
         """
         Estimate the pose for one set of silhouettes.
 
-        (one boolean mask per camera, working resolution).
+        (one boolean mask per camera, working resolution). None for a camera missing from the set:
+        the pose is then estimated from the cameras present only (see :meth:`cameras`).
         """
+        if not self._in_view:
+            used = tuple(i for i, s in enumerate(silhouettes) if s is not None)
+            if self._used is not None and used != self._used:
+                self._floor = None  # residuals over other cameras do not compare
+            self._used = used
+            if len(used) < len(silhouettes) and len(silhouettes) == len(self.rig):
+                with self.cameras(used):
+                    return self.estimate([silhouettes[i] for i in used], truth, mode)
         t0 = time.perf_counter()
         cfg = self.config
         mode = mode or cfg.mode
@@ -373,7 +387,7 @@ class PoseEstimator(StartPoses, Tracking):
             kp,
             start,
             result.evaluations + extra,
-            result.computed_evaluations + extra + computed_extra,
+            result.computed_evaluations + computed_extra,
             result.temperature_steps,
             result.start_temperature,
             time.perf_counter() - t0,
@@ -381,6 +395,37 @@ class PoseEstimator(StartPoses, Tracking):
             result,
             pos,
         )
+
+    @contextlib.contextmanager
+    def cameras(self, indices):
+        """
+        Estimate from the rig's cameras ``indices`` alone while inside, then from all again.
+
+        Their rig and evaluators are kept per subset (built once, the body in use swapped in);
+        the tracking state goes on across a change of cameras, but :meth:`estimate` restarts
+        the residual floor then, since residuals over other cameras do not compare.
+        """
+        key = tuple(int(i) for i in indices)
+        if not key:
+            raise SilhouetteMissing('no camera in the set')
+        full = (self.rig, self.evaluator, self._coarse)
+        views = self._views
+        if key not in views:
+            if not isinstance(self.evaluator, SilhouetteEvaluator):
+                raise ValueError('estimating from some cameras needs the built-in evaluator')
+            rig = replace(self.rig, cameras=tuple(self.rig[i] for i in key))
+            views[key] = (rig, SilhouetteEvaluator(rig, self.model, self.evaluator.threads), None)
+        self.rig, self.evaluator, self._coarse = views[key]
+        for ev in (self.evaluator, self._coarse):
+            if ev is not None and ev.model is not self.model:
+                ev.use_model(self.model)
+        self._in_view = True
+        try:
+            yield self
+        finally:
+            views[key] = (self.rig, self.evaluator, self._coarse)
+            self.rig, self.evaluator, self._coarse = full
+            self._in_view = False
 
     def _annealer(self, anneal_cfg: AnnealConfig) -> Annealer:
         m = self.model
@@ -426,7 +471,8 @@ class PoseEstimator(StartPoses, Tracking):
 
         Start poses, posture search, chains with successive halving, and (``turned_round``) the
         turned-round check; ``restarts`` chains (None: the configured number). Returns (result,
-        start pose, evaluations and computed evaluations outside the result's own chain).
+        start pose, evaluations and computed evaluations outside the result's own chain, each
+        counted once: an evaluation outside any chain is computed too).
         """
         cfg = self.config
         anneal_cfg = cfg.anneal
@@ -449,10 +495,12 @@ class PoseEstimator(StartPoses, Tracking):
                 runs.append(turned)
                 if turned.residual < cfg.turned_round_gain * result.residual:
                     result, start = turned, turned.trace[0][2]
-        extra += sum(r.evaluations for r in runs + runs_trial) - result.evaluations
-        computed_extra = (
+        # `extra` so far is outside any chain (start poses, the turned-round check): computed as
+        # counted. The other chains add their own counts to each.
+        computed_extra = extra + (
             sum(r.computed_evaluations for r in runs + runs_trial) - result.computed_evaluations
         )
+        extra += sum(r.evaluations for r in runs + runs_trial) - result.evaluations
         return result, start, extra, computed_extra
 
     def _turned_round(

@@ -191,10 +191,10 @@ class Tracking:
         runs, runs_trial = self._run_chains(starts, anneal_cfg, T0, annealer)
         result = min(runs, key=lambda r: r.residual)
         start = prev
-        extra += sum(r.evaluations for r in runs + runs_trial) - result.evaluations
-        computed_extra = (
+        computed_extra = extra + (  # the posture search and the temperature rule: computed
             sum(r.computed_evaluations for r in runs + runs_trial) - result.computed_evaluations
         )
+        extra += sum(r.evaluations for r in runs + runs_trial) - result.evaluations
         why = self._failure(result.pose, result.residual, silhouettes)
         self._since_search += 1
         if why:

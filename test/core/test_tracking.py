@@ -173,3 +173,16 @@ def test_recovery_parameters_in_the_schema():
                 {'recovery_margin': 0.5}):
         with pytest.raises(ValueError):
             EstimatorConfig(**bad).validate()
+
+
+@pytest.mark.parametrize('mode', ['single', 'tracking'])
+def test_each_evaluation_is_counted_once(scene, cheap_estimator, mode):
+    """The chains compute exactly what they count: no losing chain is counted twice (issue 13)."""
+    model, rig, truth, sils = scene
+    # every recovery check on, and one that always fires: the fresh search's counts are added too
+    est = _tracker(scene, cheap_estimator, recovery_interval=1)
+    estimates = [est.estimate(s, mode=mode) for s in sils]
+    assert mode == 'single' or est.recoveries == len(sils) - 1
+    for e in estimates:
+        assert e.evaluations > 0
+        assert e.computed_evaluations == e.evaluations

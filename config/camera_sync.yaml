@@ -17,6 +17,11 @@ camera_sync:
     # silhouette topic pattern (camera_sync's output, the estimator's input); {camera} is replaced by the camera
     #   name
     silhouette_topic: "silhouettes/{camera}"
+    # parent frame of the cameras' static transforms (world_frame -> <camera>_optical_frame)
+    world_frame: "world"
+    # publish the rig as static transforms world_frame -> <camera>_optical_frame on /tf_static (transient local);
+    #   needs tf2_msgs, which a ROS install has and PyPI does not
+    publish_camera_tf: true
     # largest stamp difference within a set, s; 0.0 .. 1.0
     slop: 0.02
     # --- queues, threads and timers

@@ -25,6 +25,10 @@ estimator:
     # publish the URDF of the body in use on robot_description (transient local); false where robot_state_publisher
     #   publishes it, as in the launch file
     publish_robot_description: true
+    # publish the avatar's link transforms on /tf from its own forward kinematics, for installs without
+    #   robot_state_publisher (the launch file runs robot_state_publisher and keeps this false); needs tf2_msgs,
+    #   which a ROS install has and PyPI does not
+    publish_tf: false
     # --- queues, threads and timers
     # stamps kept while waiting for a complete set; 1 .. 1000
     queue_size: 10

@@ -18,6 +18,11 @@ camera_sync:
     # silhouette topic pattern (camera_sync's output, the estimator's input); {camera} is replaced by the camera
     #   name
     silhouette_topic: "silhouettes/{camera}"
+    # parent frame of the cameras' static transforms (world_frame -> <camera>_optical_frame)
+    world_frame: "world"
+    # publish the rig as static transforms world_frame -> <camera>_optical_frame on /tf_static (transient local);
+    #   needs tf2_msgs, which a ROS install has and PyPI does not
+    publish_camera_tf: true
     # largest stamp difference within a set, s; 0.0 .. 1.0
     slop: 0.02
     # --- queues, threads and timers
@@ -98,6 +103,10 @@ estimator:
     # publish the URDF of the body in use on robot_description (transient local); false where robot_state_publisher
     #   publishes it, as in the launch file
     publish_robot_description: true
+    # publish the avatar's link transforms on /tf from its own forward kinematics, for installs without
+    #   robot_state_publisher (the launch file runs robot_state_publisher and keeps this false); needs tf2_msgs,
+    #   which a ROS install has and PyPI does not
+    publish_tf: false
     # --- queues, threads and timers
     # stamps kept while waiting for a complete set; 1 .. 1000
     queue_size: 10

@@ -137,6 +137,15 @@ PARAMETERS: tuple[Param, ...] = (
     _p('publish_robot_description', _E, bool, True, 'publish the URDF of the body in use on '
        'robot_description (transient local); false where robot_state_publisher publishes it, as '
        'in the launch file', offline=False, group=_G_IO),
+    _p('publish_tf', _E, bool, False, "publish the avatar's link transforms on /tf from its own "
+       'forward kinematics, for installs without robot_state_publisher (the launch file runs '
+       'robot_state_publisher and keeps this false); needs tf2_msgs, which a ROS install has and '
+       'PyPI does not', offline=False, group=_G_IO),
+    _p('world_frame', _S, str, 'world', "parent frame of the cameras' static transforms "
+       '(world_frame -> <camera>_optical_frame)', rule='nonempty', offline=False, group=_G_IO),
+    _p('publish_camera_tf', _S, bool, True, 'publish the rig as static transforms world_frame -> '
+       '<camera>_optical_frame on /tf_static (transient local); needs tf2_msgs, which a ROS '
+       'install has and PyPI does not', offline=False, group=_G_IO),
     _p('slop', _S, float, 0.02, 'largest stamp difference within a set, s', (0.0, 1.0),
        group=_G_IO),
     # --- live-only plumbing

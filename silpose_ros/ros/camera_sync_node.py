@@ -29,6 +29,8 @@ Topics
        cameras of a set carry the same ``header.stamp``: the stamp of the set's image from the
        first camera in ``cameras`` (see :mod:`silpose_ros.pipeline.sets`); ``frame_id`` is the
        camera's optical frame ``<camera>_optical_frame``.
+  out  ``/tf_static``, tf2_msgs/TFMessage, transient local: the rig's ``world_frame ->
+       <camera>_optical_frame`` (``publish_camera_tf``); without tf2_msgs a log line says so once.
   out  ``/diagnostics``, diagnostic_msgs/DiagnosticArray: input rates, sets published and dropped
        (by reason), time per set, background state; WARN when a camera is silent or the output
        falls under half the input, ERROR when images arrive and nothing is published; one entry
@@ -55,7 +57,6 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import Image
@@ -69,9 +70,10 @@ from silpose_ros.pipeline.sets import ApproximateTimeSynchronizer
 from silpose_ros.pipeline.silhouettes import SilhouetteStage
 from silpose_ros.ros import messages, parameters
 from silpose_ros.ros.common import (
-    diagnostic_array, log_safely, reliable_qos, run_node, sensor_qos, silent_topic_details,
-    ThrottledWarnings,
+    diagnostic_array, health_timers, log_safely, reliable_qos, run_node, sensor_qos,
+    silent_topic_details, ThrottledWarnings,
 )
+from silpose_ros.ros.tf_publish import publish_camera_frames
 from std_srvs.srv import Trigger
 
 
@@ -121,13 +123,9 @@ class CameraSyncNode(ThrottledWarnings, Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._srv = self.create_service(Trigger, '~/capture_background',
                                         self._on_capture_background)
-        # Steady clock: with use_sim_time and no /clock yet the ROS clock stands still, the node's
-        # health does not.
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._diag_timer = self.create_timer(v['diagnostics_period'], self._on_diagnostics,
-                                             clock=steady)
-        self._watch_timer = self.create_timer(min(1.0, v['silent_timeout'] / 2), self._on_watchdog,
-                                              clock=steady)
+        self._health_timers = health_timers(self, v, self._on_diagnostics, self._on_watchdog)
+        self._tf = (publish_camera_frames(self, self._cameras, v['world_frame'])
+                    if v['publish_camera_tf'] else None)
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._stage.force_background = bool(v['background_force'])

@@ -29,6 +29,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import (
@@ -179,6 +180,20 @@ def diagnostic_status(level, name: str, message: str, values) -> DiagnosticStatu
         message=message,
         hardware_id=HARDWARE_ID,
         values=[KeyValue(key=k, value=v) for k, v in values],
+    )
+
+
+def health_timers(node, values: dict, on_diagnostics, on_watchdog) -> tuple:
+    """
+    Return a node's diagnostics and silence-watchdog timers, both on one steady clock.
+
+    With ``use_sim_time`` and no ``/clock`` (or a paused bag) the ROS clock stands still; health
+    must not. Periods: ``values['diagnostics_period']`` and ``min(1, silent_timeout / 2)`` s.
+    """
+    steady = Clock(clock_type=ClockType.STEADY_TIME)
+    return (
+        node.create_timer(values['diagnostics_period'], on_diagnostics, clock=steady),
+        node.create_timer(min(1.0, values['silent_timeout'] / 2), on_watchdog, clock=steady),
     )
 
 

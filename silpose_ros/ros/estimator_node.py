@@ -30,6 +30,7 @@ Topics
   out  ``~/residual_image``, rgb8: observed vs rendered silhouettes, tiled; only while subscribed.
   out  ``robot_description``, std_msgs/String (transient local): the URDF of the body in use, at
        start and after each accepted fit (parameter ``publish_robot_description``).
+  out  ``/tf`` (``publish_tf``, default false): the avatar's links from its forward kinematics.
   out  ``/diagnostics``: input rates, sets by outcome, bad input by kind, time per frame, last
        residual; one entry per cause of failure; the body fit's state and last outcome.
 Services (std_srvs/Trigger)
@@ -53,7 +54,6 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.qos_overriding_options import QoSOverridingOptions
@@ -69,8 +69,10 @@ from silpose_ros.pipeline.params import ParameterError
 from silpose_ros.pipeline.sets import SetAssembler
 from silpose_ros.ros import messages, parameters
 from silpose_ros.ros.common import (
-    diagnostic_array, log_safely, reliable_qos, run_node, silent_topic_details, ThrottledWarnings,
+    diagnostic_array, health_timers, log_safely, reliable_qos, run_node, silent_topic_details,
+    ThrottledWarnings,
 )
+from silpose_ros.ros.tf_publish import link_tf_listener
 from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
@@ -127,12 +129,9 @@ class EstimatorNode(ThrottledWarnings, Node):
         self._urdf_pub = (self.create_publisher(String, 'robot_description', latched)
                           if v['publish_robot_description'] else None)
         self._publish_urdf(self._model)
-        # steady: with use_sim_time and a paused bag the ROS clock stands still, health does not
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._diag_timer = self.create_timer(
-            v['diagnostics_period'], self._on_diagnostics, clock=steady)
-        self._watch_timer = self.create_timer(
-            min(1.0, v['silent_timeout'] / 2), self._on_watchdog, clock=steady)
+        self._health_timers = health_timers(self, v, self._on_diagnostics, self._on_watchdog)
+        if v['publish_tf']:  # installs without robot_state_publisher
+            self._listeners.append(link_tf_listener(self, lambda: self._model, v['world_frame']))
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._worker.start()

@@ -19,7 +19,10 @@ rosbag2 recordings without rclpy or a ROS install, on the pure-Python ``rosbags`
   later.
 - ``writer``: ``BagWriter`` (interruption-safe), ``ThreadedBagWriter``, and where a bag may be
   written.
-- ``metadata``: storage formats, ``metadata.yaml``, QoS profiles.
+- ``metadata``: storage formats, ``metadata.yaml`` (version 9, as rosbag2 on Jazzy writes it), QoS
+  profiles.
+- ``storage_jazzy``: the sqlite3 / MCAP details where Jazzy's rosbag2 and ``rosbags`` differ (the
+  distro in the schema row, ``topic_type_hash`` on MCAP channels).
 - ``repair``: making a bag whose writer was killed readable again.
 - ``messages``: building the messages the package writes, decoding the images it reads.
 - ``errors``: ``BagError``, ``ImageDecodeError``.
@@ -64,6 +67,7 @@ from silpose_ros.bag.metadata import (
     load_metadata,
     make_qos,
     METADATA_VERSION,
+    ROS_DISTRO,
     STORAGES,
     write_metadata,
 )
@@ -96,6 +100,7 @@ __all__ = [
     'prepare_output',
     # metadata
     'METADATA_VERSION',
+    'ROS_DISTRO',
     'STORAGES',
     'bag_files',
     'build_metadata',

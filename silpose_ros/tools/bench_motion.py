@@ -146,6 +146,9 @@ def add_arguments(parser):
                    help='also fit the body first (silpose_ros.core.body_fit) per body and rig, on '
                         '--fit-sets frames spread over --fit-clip with the silhouettes of the '
                         'benchmark, and run every clip with the fitted body too')
+    g.add_argument('--fitted-only', action='store_true',
+                   help='with --fit-body: run the clips with the fitted bodies only, not also with '
+                        'the default body')
     g.add_argument('--fit-clip', default=FIT_CLIP,
                    help=f'the clip the fit sees (default {FIT_CLIP}, a development clip)')
     g.add_argument('--fit-sets', type=int, default=FIT_SETS,
@@ -270,8 +273,9 @@ def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None
     Run the benchmark; return every number (the ``--json`` document less the command line).
 
     A body runs the clips of its own split (and the extra clips), or every clip with ``all_pairs``.
-    ``fit`` (``{'clip', 'sets', 'rounds'}``): also fit each body per rig on the first ``sets``
-    frames of ``clip`` and run every clip with the fitted body as well (rows ``avatar: fitted``).
+    ``fit`` (``{'clip', 'sets', 'rounds', 'fitted_only'}``): also fit each body per rig on
+    ``sets`` frames spread over ``clip`` and run every clip with the fitted body as well (rows
+    ``avatar: fitted``), or only with it (``fitted_only``).
     """
     files = params.read_param_files(param_files or [])
     preset = {} if param_files else dict(params.PRESETS['balanced'][1])
@@ -338,6 +342,8 @@ def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None
                               config, scene, mesh, silhouettes, seg_error, out, progress)
                 if fitted is not None:
                     avatars.append(('fitted', fitted, seg_error(fitted)))
+                if fit.get('fitted_only'):
+                    avatars = avatars[1:]
             for clip_name in todo:
                 info = out['clips'][clip_name]
                 posed = anatomy.retarget(body, windows[clip_name], heading=info['heading'])
@@ -467,7 +473,10 @@ def run(args) -> int:
         if args.fit_sets < 5 or args.fit_rounds < 1:
             raise SystemExit('silpose bench --motion: --fit-sets must be >= 5 and --fit-rounds '
                              '>= 1')
-        fit = {'clip': args.fit_clip, 'sets': args.fit_sets, 'rounds': args.fit_rounds}
+        fit = {'clip': args.fit_clip, 'sets': args.fit_sets, 'rounds': args.fit_rounds,
+               'fitted_only': args.fitted_only}
+    elif args.fitted_only:
+        raise SystemExit('silpose bench --motion: --fitted-only needs --fit-body')
 
     def progress(text, warn):
         print(('note: ' if warn else '') + text, file=sys.stderr if warn else sys.stdout,
@@ -493,7 +502,7 @@ def run(args) -> int:
         print(format_table(doc))
         print(format_summary(doc))
         if doc.get('fits'):
-            print(f'\nBody fits on the first {fit["sets"]} frames of {fit["clip"]} '
+            print(f'\nBody fits on {fit["sets"]} frames spread over {fit["clip"]} '
                   f'({fit["rounds"]} rounds): before -> after')
             print(format_fit_table(doc))
     print(f'\ntotal {total:.1f} s')

@@ -34,6 +34,12 @@ camera_sync:
     workers: 2
     # warn about cameras without input for this long, s; 0.1 .. 3600.0
     silent_timeout: 3.0
+    # leave a camera out of the sets once its newest usable image is this far (in stamps) behind the others, s; it
+    #   is back with its next image; 0.01 .. 60.0
+    missing_timeout: 0.5
+    # fewest cameras a set may have once cameras are missing (capped at the rig's count, so a rig of that many or
+    #   fewer needs them all); with fewer, camera_sync publishes no set and the estimator estimates none; 2 .. 64
+    min_cameras: 3
     # period of /diagnostics, s; 0.05 .. 60.0
     diagnostics_period: 1.0
     # --- kernel density background model (Elgammal et al. 2000), see silpose_ros/core/background.py
@@ -112,6 +118,9 @@ estimator:
     queue_size: 10
     # warn about cameras without input for this long, s; 0.1 .. 3600.0
     silent_timeout: 3.0
+    # fewest cameras a set may have once cameras are missing (capped at the rig's count, so a rig of that many or
+    #   fewer needs them all); with fewer, camera_sync publishes no set and the estimator estimates none; 2 .. 64
+    min_cameras: 3
     # period of /diagnostics, s; 0.05 .. 60.0
     diagnostics_period: 1.0
     # latest: estimate the newest set, skipping older ones (live); all: every set in order (replay); one of latest,

@@ -187,7 +187,7 @@ class BodyFitJob:
 
     def offer(self, ns: int, masks) -> None:
         """Show the job one set (the worker, every set); kept while a collection is open."""
-        if self.state != COLLECTING:  # unlocked: the usual case costs nothing
+        if self.state != COLLECTING or any(m is None for m in masks):  # full sets only
             return
         with self._cond:
             s = self._sets

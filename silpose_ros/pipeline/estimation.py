@@ -21,6 +21,10 @@ It owns what both front ends must do alike: a set with nobody in view drops the 
 (tracking a person who left would start from a stale place), any other failure of one set is a
 result with its cause rather than an exception that ends a worker or a batch, and the residual
 image is drawn only when asked for.
+
+A camera missing from a set (its silhouette None; camera_sync sends a 0x0 image) is left out of
+the estimate, which then uses the cameras present, as long as there are ``min_cameras`` of them
+(capped at the rig's count); the result names the cameras it lacked (:func:`residual_context`).
 """
 
 from __future__ import annotations
@@ -30,11 +34,13 @@ from dataclasses import dataclass
 import numpy as np
 from silpose_ros.core.estimator import PoseEstimator, SilhouetteMissing
 from silpose_ros.core.residual import residual_image, tile
+from silpose_ros.pipeline import health
 
 
 OK = 'ok'
 NO_PERSON = 'no_silhouette'
 FAILED = 'error'
+TOO_FEW_CAMERAS = 'too_few_cameras'  # the cause of a set with fewer than min_cameras
 
 
 @dataclass
@@ -49,6 +55,7 @@ class EstimationResult:
     temperature_steps: int = 0  # the winning chain's
     seconds: float = 0.0  # the estimator's own time
     residual_image: np.ndarray | None = None  # rgb8, the cameras tiled left to right
+    missing: tuple = ()  # the names of the cameras missing from the set, not evaluated
 
     @property
     def ok(self) -> bool:
@@ -58,8 +65,9 @@ class EstimationResult:
 class EstimationStage:
     """One :class:`PoseEstimator` and what a front end does around it for every set."""
 
-    def __init__(self, estimator: PoseEstimator):
+    def __init__(self, estimator: PoseEstimator, min_cameras: int = 2):
         self.estimator = estimator
+        self.min_cameras = int(min_cameras)
 
     @property
     def config(self):
@@ -75,9 +83,16 @@ class EstimationStage:
         """
         ``masks``: one boolean.
 
-        (or 0/non-zero) silhouette per camera at the working resolution.
+        (or 0/non-zero) silhouette per camera at the working resolution; None: missing.
         """
-        masks = [np.asarray(m) != 0 for m in masks]
+        masks = [None if m is None else np.asarray(m) != 0 for m in masks]
+        names = self.estimator.rig.names
+        missing = tuple(n for n, m in zip(names, masks) if m is None)
+        need = min(self.min_cameras, len(names))
+        if len(names) - len(missing) < need:
+            return EstimationResult(
+                FAILED, f'{len(names) - len(missing)} of {len(names)} cameras in the set (without '
+                f'{", ".join(missing)}); min_cameras is {need}', TOO_FEW_CAMERAS, missing=missing)
         try:
             e = self.estimator.estimate(masks)
         except SilhouetteMissing as exc:
@@ -94,11 +109,33 @@ class EstimationStage:
             evaluations=int(e.evaluations),
             temperature_steps=int(e.temperature_steps),
             seconds=float(e.seconds),
+            missing=missing,
         )
         if residual_image:
             r.residual_image = self.residual_image(masks, e.pose)
         return r
 
     def residual_image(self, masks, pose) -> np.ndarray:
+        """Return the cameras' residual images tiled; a missing camera's tile is plain grey."""
         rendered = self.estimator.evaluator.spans_masks(pose)
-        return tile([residual_image(np.asarray(o) != 0, s) for o, s in zip(masks, rendered)])
+        return tile([
+            np.full(s.shape + (3,), 96, np.uint8) if o is None
+            else residual_image(np.asarray(o) != 0, s) for o, s in zip(masks, rendered)])
+
+
+def residual_context(result: EstimationResult, cameras) -> health.Status:
+    """
+    Return what a published residual was computed over, as one diagnostics entry.
+
+    OK from every camera, WARN when cameras were missing (degraded: the residual pools fewer
+    views, so it does not compare with a full set's).
+    """
+    used = [c for c in cameras if c not in result.missing]
+    values = [('residual', f'{result.residual:.6f}'), ('cameras used', ', '.join(used)),
+              ('cameras missing', ', '.join(result.missing) or 'none')]
+    if result.missing:
+        return health.Status(health.WARN, 'estimator: residual', f'degraded: from {len(used)} of '
+                             f'{len(cameras)} cameras, without {", ".join(result.missing)}',
+                             values)
+    return health.Status(health.OK, 'estimator: residual', f'from all {len(cameras)} cameras',
+                         values)

@@ -64,6 +64,8 @@ class EstimationReport:
         self.last_residual = float('nan')
         self.last_latency = float('nan')
         self.last_error = ''
+        self.last_missing: tuple = ()  # the cameras missing from the last estimated set
+        self.last_done: float | None = None  # health clock at the last estimate
 
     # ------------------------------------------------------------------------------- input
     def check_silhouette(self, i: int, topic: str, encoding: str, width: int, height: int,
@@ -72,14 +74,14 @@ class EstimationReport:
         Count an image of camera ``i`` and judge it.
 
         Returns None for a usable silhouette, else (warning key, warning text); the image is
-        counted as unusable.
+        counted as unusable. A 0x0 image is usable: camera_sync's "camera missing from this set".
         """
         self.health.received(i)
         w, h = resolution
         if encoding not in SILHOUETTE_ENCODINGS:
             kind, key = 'unsupported_encoding', ('encoding', topic, encoding)
             text = f"{topic}: silhouettes must be mono8, got '{encoding}'; skipping these images"
-        elif (width, height) != (w, h):
+        elif (width, height) not in ((w, h), (0, 0)):
             kind, key = 'wrong_size', ('size', topic)
             text = (f"{topic}: silhouette is {width}x{height}, the parameter 'resolution' is "
                     f'{w}x{h} (camera_sync and estimator must agree); skipping these images')
@@ -124,11 +126,19 @@ class EstimationReport:
             self.last_error = f'no person: {detail}'
 
     def estimated(self, seconds: float, residual: float, latency: float, evaluations: float,
-                  search_seconds: float) -> None:
-        """Count a set estimated in ``seconds`` (``search_seconds`` of them annealing)."""
+                  search_seconds: float, missing: Sequence[str] = ()) -> None:
+        """
+        Count a set estimated in ``seconds`` (``search_seconds`` of them annealing).
+
+        ``missing``: the cameras the set lacked (a degraded estimate).
+        """
         self.health.count('sets_estimated')
         self.health.took(seconds)
+        if missing:
+            self.health.count('sets_degraded')
         with self.lock:
+            self.last_missing = tuple(missing)
+            self.last_done = self.health.now()
             if search_seconds > 0:
                 self.evals_per_s.append(evaluations / search_seconds)
             self.last_residual = residual
@@ -192,13 +202,21 @@ class EstimationReport:
             ('latency (s)', f'{latency:.3f}' if not math.isnan(latency) else 'n/a'),
             ('mode', mode),
             ('frame policy', frame_policy),
+            ('sets estimated with cameras missing', str(self.health.totals['sets_degraded'])),
+            ('cameras missing', ', '.join(self.last_missing) or 'none'),
         ]
         silent = [self.cameras[i] for i in self.health.silent()]
         bad_input = sum(c['unsupported_encoding'].values()) + sum(c['wrong_size'].values())
+        flow = health.flow_status(w.rate('sets_complete'), est_rate, 'sets', 'estimates')
+        # a frame may take longer than a window: a stall is no estimate for 3 of the longest
+        stalled = (flow is not None and flow[0] == health.ERROR and self.last_done is not None
+                   and self.health.now() - self.last_done > max(w.seconds, 3 * max(times)))
         if w.counts['processing_errors']:
             level, text = health.ERROR, f'estimation failed: {last_error}'
         elif len(silent) == len(self.cameras) and self.health.heard_from_any():
             level, text = health.ERROR, 'input stopped: no silhouettes from any camera'
+        elif stalled and not w.counts['silhouette_missing']:
+            level, text = flow
         elif silent:
             level, text = health.WARN, f'no silhouettes from {", ".join(silent)}'
         elif w.counts['silhouette_missing'] and not w.counts['sets_estimated']:
@@ -212,6 +230,13 @@ class EstimationReport:
                 + (f' (missing {", ".join(missing)})' if missing else '')
                 + f', {w.counts["bad_stamp"]} images with old stamps'
             )
+        elif self.last_missing and w.counts['sets_estimated']:
+            n = len(self.cameras)
+            level, text = health.WARN, (
+                f'degraded: estimating from {n - len(self.last_missing)} of {n} cameras, without '
+                f'{", ".join(self.last_missing)}, at {est_rate:.1f} Hz')
+        elif flow is not None and flow[0] == health.WARN:
+            level, text = flow
         elif times:
             level = health.OK
             text = f'estimating at {est_rate:.1f} Hz, residual {c["last_residual"]:.3f}'
@@ -219,6 +244,15 @@ class EstimationReport:
             level, text = health.OK, 'waiting for silhouettes'
         status = health.Status(level, f'{name}: pose estimation', text, values)
         return [status, *self.health.error_statuses(name, w)]
+
+
+def startup_text(names: Sequence[str], values: dict, config, dof: int) -> str:
+    """Return the info line the estimator logs once it runs (``values``: its parameters)."""
+    (w, h), a = config.resolution, config.anneal
+    return (f"cameras {', '.join(names)} on '{values['silhouette_topic']}' at {w}x{h}; mode "
+            f'{config.mode}, nover {a.nover:g}, nlimit {a.nlimit:g}, {dof} DOF; frame policy '
+            f"{values['frame_policy']}; min_cameras {values['min_cameras']}; publishing "
+            f"joint_states in '{values['world_frame']}'")
 
 
 class SetWorker(threading.Thread):

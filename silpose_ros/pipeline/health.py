@@ -100,6 +100,10 @@ class Health:
         self._error_window: collections.Counter = collections.Counter()
         self._times: collections.deque = collections.deque(maxlen=times_kept)
 
+    def now(self) -> float:
+        """Return the time on this health's steady clock, seconds."""
+        return self._clock()
+
     # ------------------------------------------------------------------------------- ticks
     def received(self, i: int) -> None:
         """Stream ``i`` delivered a message."""

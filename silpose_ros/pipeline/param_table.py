@@ -158,6 +158,13 @@ PARAMETERS: tuple[Param, ...] = (
     _p('workers', _S, int, 2, 'threads processing the cameras of a set', (1, 64), group=_G_TIMING),
     _p('silent_timeout', BOTH, float, 3.0, 'warn about cameras without input for this long, s',
        (0.1, 3600.0), offline=False, group=_G_TIMING),
+    _p('missing_timeout', _S, float, 0.5, 'leave a camera out of the sets once its newest usable '
+       'image is this far (in stamps) behind the others, s; it is back with its next image',
+       (0.01, 60.0), offline=False, group=_G_TIMING),
+    _p('min_cameras', BOTH, int, 3, 'fewest cameras a set may have once cameras are missing '
+       "(capped at the rig's count, so a rig of that many or fewer needs them all); with fewer, "
+       'camera_sync publishes no set and the estimator estimates none', (2, 64), offline=False,
+       group=_G_TIMING),
     _p('diagnostics_period', BOTH, float, 1.0, 'period of /diagnostics, s', (0.05, 60.0),
        offline=False, group=_G_TIMING),
     _p('frame_policy', _E, str, 'latest', 'latest: estimate the newest set, skipping older ones '

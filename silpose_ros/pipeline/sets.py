@@ -39,6 +39,13 @@ Contract:
   too late and is dropped (``late``); an equal stamp to a queued one is dropped (``duplicate``). A
   jump back by more than ``reset_on_jump_back`` seconds (a bag replayed in a loop, a simulator
   reset) clears every queue (``reset``) and starts afresh.
+- **Missing streams** (``missing_after`` > 0): a stream with nothing queued whose newest stamp lags
+  the newest stamp of the others by more than ``missing_after`` seconds (a silent camera, or one
+  whose images are refused) is left out: sets are then matched among the other streams, with
+  None as its item and stamp, as long as at least ``min_streams`` are present; the set stamp is
+  then the first *present* stream's. It is back in the next set once its images arrive again.
+  The lag is measured in stamps, not wall time, so a bag replayed at any rate behaves alike.
+- ``refuse(stream, reason)`` counts an image the caller would not pair (e.g. ``clock_offset``).
 
 Dropped messages are counted per stream and per reason in
 :attr:`ApproximateTimeSynchronizer.stats`.
@@ -57,19 +64,26 @@ SUPERSEDED = 'superseded'
 LATE = 'late'
 DUPLICATE = 'duplicate'
 RESET = 'reset'
-DROP_REASONS = (QUEUE_FULL, UNMATCHED, SUPERSEDED, LATE, DUPLICATE, RESET)
+CLOCK_OFFSET = 'clock_offset'  # refused by the caller: the camera's clock is off by over the slop
+DROP_REASONS = (QUEUE_FULL, UNMATCHED, SUPERSEDED, LATE, DUPLICATE, RESET, CLOCK_OFFSET)
 
 
 @dataclass(frozen=True)
 class SyncSet:
-    stamp: int  # ns; the stamp of the first stream in the configured order
-    stamps: tuple[int, ...]  # ns, one per stream, in the configured order
-    items: tuple[Any, ...]
+    stamp: int  # ns; the stamp of the first present stream in the configured order
+    stamps: tuple[int | None, ...]  # ns, one per stream, in the configured order; None: missing
+    items: tuple[Any, ...]  # None for a missing stream
 
     @property
     def spread(self) -> float:
         """Return max - min stamp, seconds."""
-        return (max(self.stamps) - min(self.stamps)) * 1e-9
+        present = [t for t in self.stamps if t is not None]
+        return (max(present) - min(present)) * 1e-9
+
+    @property
+    def missing(self) -> tuple[int, ...]:
+        """Return the indices of the streams left out of this set."""
+        return tuple(i for i, t in enumerate(self.stamps) if t is None)
 
 
 @dataclass
@@ -79,6 +93,7 @@ class SyncStats:
     out_of_order: list[int]
     dropped: dict[str, list[int]]  # reason -> per stream
     sets: int = 0
+    degraded_sets: int = 0  # sets with a missing stream
     resets: int = 0
     max_spread: float = 0.0  # seconds, over the emitted sets
 
@@ -93,6 +108,7 @@ class SyncStats:
     def as_dict(self) -> dict:
         return {
             'sets': self.sets,
+            'degraded_sets': self.degraded_sets,
             'resets': self.resets,
             'max_spread_s': self.max_spread,
             'received': dict(zip(self.names, self.received)),
@@ -122,6 +138,8 @@ class ApproximateTimeSynchronizer:
         queue_size: int = 10,
         slop: float = 0.02,
         reset_on_jump_back: float = 1.0,
+        missing_after: float = 0.0,
+        min_streams: int | None = None,
     ):
         if len(names) < 1:
             raise ValueError('at least one stream is needed')
@@ -138,6 +156,10 @@ class ApproximateTimeSynchronizer:
         self.reset_ns = int(round(reset_on_jump_back * 1e9)) if reset_on_jump_back > 0 else None
         self._queues = [_Queue() for _ in self.names]
         n = len(self.names)
+        self.missing_ns = int(round(missing_after * 1e9)) if missing_after > 0 else None
+        self.min_streams = n if min_streams is None else max(1, min(int(min_streams), n))
+        self._newest: list[int | None] = [None] * n  # newest stamp taken per stream
+        self._first: int | None = None  # the first stamp taken from any stream
         self.stats = SyncStats(self.names, [0] * n, [0] * n, {r: [0] * n for r in DROP_REASONS})
 
     @property
@@ -161,6 +183,28 @@ class ApproximateTimeSynchronizer:
             q.stamps.clear()
             q.items.clear()
             q.last_out = None
+        self._newest = [None] * len(self.names)
+        self._first = None
+
+    def refuse(self, stream: Hashable | int, reason: str) -> None:
+        """Count an image of ``stream`` that the caller does not pair, under ``reason``."""
+        i = self.index(stream)
+        self.stats.received[i] += 1
+        self.stats.dropped[reason][i] += 1
+
+    def absent(self) -> list[int]:
+        """
+        Return the streams left out of the next sets.
+
+        Nothing queued and the newest stamp ``missing_after`` behind the others' newest.
+        """
+        if self.missing_ns is None or self._first is None:
+            return []
+        newest = max(t for t in self._newest if t is not None)
+        return [
+            i for i, (q, t) in enumerate(zip(self._queues, self._newest))
+            if not q.stamps and newest - (self._first if t is None else t) > self.missing_ns
+        ]
 
     def add(self, stream: Hashable | int, stamp_ns: int, item: Any) -> list[SyncSet]:
         """Queue one message; returns the sets completed by it (usually zero or one)."""
@@ -184,6 +228,10 @@ class ApproximateTimeSynchronizer:
             st.out_of_order[i] += 1
         q.stamps.insert(pos, stamp_ns)
         q.items.insert(pos, item)
+        if self._newest[i] is None or stamp_ns > self._newest[i]:
+            self._newest[i] = stamp_ns
+        if self._first is None:
+            self._first = stamp_ns
         if len(q.stamps) > self.queue_size:
             q.pop_head()
             st.dropped[QUEUE_FULL][i] += 1
@@ -191,14 +239,19 @@ class ApproximateTimeSynchronizer:
 
     def _match(self) -> list[SyncSet]:
         out = []
-        queues, st = self._queues, self.stats
-        while all(q.stamps for q in queues):
+        st = self.stats
+        while True:
+            absent = self.absent()
+            used = [k for k in range(len(self._queues)) if k not in absent]
+            queues = [self._queues[k] for k in used]
+            if len(used) < self.min_streams or not all(q.stamps for q in queues):
+                return out
             heads = [q.stamps[0] for q in queues]
             lo, hi = min(heads), max(heads)
             oldest = heads.index(lo)
             if hi - lo > self.slop_ns:
                 queues[oldest].pop_head()
-                st.dropped[UNMATCHED][oldest] += 1
+                st.dropped[UNMATCHED][used[oldest]] += 1
                 continue
             q = queues[oldest]
             if len(q.stamps) > 1 and len(heads) > 1:
@@ -206,13 +259,16 @@ class ApproximateTimeSynchronizer:
                 nxt = q.stamps[1]
                 if max(max(others), nxt) - min(min(others), nxt) < hi - lo:
                     q.pop_head()
-                    st.dropped[SUPERSEDED][oldest] += 1
+                    st.dropped[SUPERSEDED][used[oldest]] += 1
                     continue
-            items = tuple(q.pop_head() for q in queues)
+            stamps: list = [None] * len(self._queues)
+            items: list = [None] * len(self._queues)
+            for k, q in zip(used, queues):
+                stamps[k], items[k] = q.stamps[0], q.pop_head()
             st.sets += 1
+            st.degraded_sets += len(used) < len(self._queues)
             st.max_spread = max(st.max_spread, (hi - lo) * 1e-9)
-            out.append(SyncSet(heads[0], tuple(heads), items))
-        return out
+            out.append(SyncSet(heads[0], tuple(stamps), tuple(items)))
 
 
 @dataclass

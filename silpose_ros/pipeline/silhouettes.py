@@ -209,17 +209,24 @@ class SilhouetteStage:
         """
         Turn the decoded images of one set, in camera order, into silhouettes.
 
-        BackgroundSizeError names a wrong size.
+        A camera missing from the set (None) stays None. BackgroundSizeError names a wrong size.
         """
-        for ex, img in zip(self.extractors, frames):
-            ex.check_size(img)
-        return silhouettes_from_images(self.extractors, frames, self.map)
+        present = [k for k, img in enumerate(frames) if img is not None]
+        for k in present:
+            self.extractors[k].check_size(frames[k])
+        sils = silhouettes_from_images(
+            [self.extractors[k] for k in present], [frames[k] for k in present], self.map)
+        out: list = [None] * len(frames)
+        for k, sil in zip(present, sils):
+            out[k] = sil
+        return out
 
     def process(self, frames: Sequence[np.ndarray]) -> SetOutcome:
         """
         One set as camera_sync meets it.
 
-        Collected while capturing, silhouettes once a background exists.
+        Collected while capturing, silhouettes once a background exists; a camera missing from
+        the set (None) gives None, and a set with a missing camera is not captured.
 
         The set that completes a first capture is an empty scene like the sets before it, so it
         gives no silhouettes (it would only hand the estimator an empty set); a re-capture keeps
@@ -232,7 +239,7 @@ class SilhouetteStage:
             for ex in self.extractors:
                 ex.model.set_params(pending)
         captured = 0
-        if capture is not None:
+        if capture is not None and all(f is not None for f in frames):  # full sets only
             for lst, f in zip(capture, frames):
                 lst.append(np.array(f, copy=True))  # a decoded array may view the message buffer
             if len(capture[0]) >= self._capture_target:

@@ -34,11 +34,13 @@ from silpose_ros.pipeline.silhouettes import CAPTURING, MISSING
 SET_DROP_REASONS = ('worker_busy', 'no_background', 'processing_error')
 
 
-def counters(stage, hl: health.Health, stats, bad: dict) -> dict:
+def counters(stage, hl: health.Health, stats, bad: dict, intake=None) -> dict:
     """
     Return the counters of camera_sync as a dict.
 
-    ``bad`` maps a header cause ('unsupported_encoding', 'wrong_size') to counts per camera.
+    ``bad`` maps a header cause ('unsupported_encoding', 'wrong_size') to counts per camera;
+    ``intake`` (a :class:`~silpose_ros.pipeline.sync_input.SetIntake`) gives the clock offsets and
+    the cameras left out of the newest set.
     """
     t = hl.totals
     times = hl.times()
@@ -56,6 +58,15 @@ def counters(stage, hl: health.Health, stats, bad: dict) -> dict:
         'background': stage.state,
         'capture_progress': (stage.capture_progress() or (None,))[0],
         'errors': hl.errors(),
+        'sets_degraded': t['sets_degraded'],
+        'dropped_by_camera': {
+            n: {r: stats.dropped[r][i] for r in DROP_REASONS if stats.dropped[r][i]}
+            for i, n in enumerate(names)},
+        'clock_offset_ms': dict(zip(names, intake.offset_texts())) if intake else {},
+        'offset_warnings': intake.offset_warnings() if intake else [],
+        'missing': [names[k] for k in intake.last_missing] if intake else [],
+        'absent': [names[k] for k in intake.sync.absent()] if intake else [],
+        'min_cameras': intake.sync.min_streams if intake else len(names),
     }
 
 
@@ -76,14 +87,21 @@ def statuses(
     progress = stage.capture_progress()
     if progress is not None:
         values.append(('background capture', f'{progress[0]}/{progress[1]} sets'))
-    for cam, r in zip(hl.streams, w.stream_rates):
+    for i, (cam, r) in enumerate(zip(hl.streams, w.stream_rates)):
         values.append((f'input rate {cam} (Hz)', f'{r:.2f}'))
+        values.append((f'clock offset {cam} (ms)', c.get('clock_offset_ms', {}).get(cam, 'n/a')))
+        drops = {**c.get('dropped_by_camera', {}).get(cam, {}),
+                 **{k: c[k][cam] for k in ('unsupported_encoding', 'wrong_size') if c[k][cam]}}
+        values.append((f'images dropped {cam}',
+                       ', '.join(f'{k} {v}' for k, v in sorted(drops.items())) or 'none'))
     set_rate = w.rate('sets_published')
     values += [
         ('set rate (Hz)', f'{set_rate:.2f}'),
         ('sets synchronised', str(c['sets_synchronised'])),
         ('sets published', str(c['sets_published'])),
         ('sets dropped', str(sum(c['sets_dropped'].values()))),
+        ('sets with cameras missing', str(c.get('sets_degraded', 0))),
+        ('cameras missing', ', '.join(c.get('missing', [])) or 'none'),
     ]
     values += [(f'sets dropped: {k}', str(v)) for k, v in sorted(c['sets_dropped'].items())]
     values += [(f'images dropped: {k}', str(v)) for k, v in c['messages_dropped'].items() if v]
@@ -96,17 +114,21 @@ def statuses(
     silent = [hl.streams[i] for i in hl.silent()]
     input_rate = max(w.stream_rates, default=0.0)
     flow = health.flow_status(input_rate, set_rate, 'images', 'silhouette sets')
+    problems = degraded_texts(c, silent, len(hl.streams))
+    capturing = stage.state == CAPTURING and not stage.has_background
     if stage.state == MISSING:
         level, text = health.WARN, 'no background: call ~/capture_background'
-    elif silent:
-        level, text = health.WARN, f'no images from {", ".join(silent)}'
-    elif stage.state == CAPTURING and not stage.has_background:
-        level, text = health.OK, 'capturing the background'
     elif w.errors:
         level, text = (
             health.ERROR,
             f'{sum(w.errors.values())} sets failed, see the entries by cause',
         )
+    elif flow is not None and flow[0] == health.ERROR and not capturing:
+        level, text = health.ERROR, '; '.join([flow[1], *problems])
+    elif problems:
+        level, text = health.WARN, '; '.join(problems)
+    elif capturing:
+        level, text = health.OK, 'capturing the background'
     elif flow is not None:
         level, text = flow
     else:
@@ -115,6 +137,25 @@ def statuses(
         health.Status(level, f'{node_name}: synchronisation', text, values),
         *hl.error_statuses(node_name, w),
     ]
+
+
+def degraded_texts(c: dict, silent: Sequence[str], n: int) -> list[str]:
+    """
+    Return what keeps camera_sync from a full rig: silent cameras, cameras left out, clocks off.
+
+    ``c`` is what :func:`counters` returned; ``n`` the rig's camera count.
+    """
+    out = [f'no images from {", ".join(silent)}'] if silent else []
+    absent = [cam for cam in c.get('absent', []) if cam not in silent]
+    missing = c.get('missing', [])
+    if n - len(c.get('absent', [])) < c.get('min_cameras', n):
+        out.append(f"fewer than min_cameras ({c['min_cameras']}) cameras deliver, no sets")
+    elif missing:
+        out.append(f'degraded: sets from {n - len(missing)} of {n} cameras, '
+                   f'without {", ".join(missing)}')
+    elif absent:
+        out.append(f'left out of the sets: {", ".join(absent)}')
+    return out + c.get('offset_warnings', [])
 
 
 class Watchdog:
@@ -132,9 +173,19 @@ class Watchdog:
         self._last_unmatched = 0
         self._last_ooo = [0] * len(self.topics)
 
-    def check(self, hl: health.Health, stats) -> list[tuple]:
-        """Return the (key, text) warnings whose count rose since the last call."""
-        out = []
+    def check(self, hl: health.Health, stats, intake=None) -> list[tuple]:
+        """
+        Return the (key, text) warnings whose count rose since the last call.
+
+        With ``intake``, also every camera whose clock is off by over half the slop, and the
+        cameras left out of the newest set.
+        """
+        out = [(('offset', text.split()[0]), text) for text in
+               (intake.offset_warnings() if intake else [])]
+        missing = [stats.names[k] for k in intake.last_missing] if intake else []
+        if missing:
+            out.append(('degraded', f'publishing sets without {", ".join(missing)}: from '
+                        f'{len(stats.names) - len(missing)} of {len(stats.names)} cameras'))
         busy = hl.totals['worker_busy']
         if busy > self._last_busy:
             times = hl.times()[-30:]

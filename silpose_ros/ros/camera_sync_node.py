@@ -51,7 +51,6 @@ background, rectifies and downscales the cameras of a set in parallel on a small
 
 from __future__ import annotations
 
-import collections
 import threading
 import time
 
@@ -66,8 +65,8 @@ from silpose_ros.core.cameras import parse_resolution
 from silpose_ros.core.stamps import stamp_to_ns
 from silpose_ros.pipeline import health, params, sync_report
 from silpose_ros.pipeline.params import ParameterError
-from silpose_ros.pipeline.sets import ApproximateTimeSynchronizer
 from silpose_ros.pipeline.silhouettes import SilhouetteStage
+from silpose_ros.pipeline.sync_input import SetIntake
 from silpose_ros.ros import messages, parameters
 from silpose_ros.ros.common import (
     diagnostic_array, health_timers, log_safely, reliable_qos, run_node, sensor_qos,
@@ -92,12 +91,13 @@ class CameraSyncNode(ThrottledWarnings, Node):
         v, names = self._values, [c.name for c in self._cameras]
         self._lock = threading.Lock()  # synchroniser, work queue, counters
         self._cond = threading.Condition(self._lock)
-        self._sync = ApproximateTimeSynchronizer(names, v['queue_size'], v['slop'])
-        self._work: collections.deque = collections.deque(maxlen=v['worker_queue'])  # drop-oldest
+        self._health = health.Health(names, v['silent_timeout'])
+        self._intake = SetIntake(names, v['queue_size'], v['slop'], v['missing_timeout'],
+                                 v['min_cameras'], v['worker_queue'], self._health)
+        self._sync, self._work = self._intake.sync, self._intake.work  # the work is drop-oldest
         self._stop = False
         self._stage = SilhouetteStage(self._cameras, (self._width, self._height), self._bg_params,
                                       v['background_scale'], threads=v['workers'])
-        self._health = health.Health(names, v['silent_timeout'])
         self._bad = {cause: [0] * len(names) for cause in ('unsupported_encoding', 'wrong_size')}
         self._warned: dict = {}
         if v['background_dir']:
@@ -181,14 +181,9 @@ class CameraSyncNode(ThrottledWarnings, Node):
                 self._bad[cause][i] += 1
             self._warn_every((cause, i, msg.encoding), 30.0, f'{self._subs[i].topic_name}: {text}')
             return
+        arrival_ns = self.get_clock().now().nanoseconds  # against the stamp: the clock offset
         with self._cond:
-            sets = self._sync.add(i, stamp_to_ns(msg.header.stamp), msg)
-            for s in sets:
-                self._health.count('sets_synchronised')
-                if len(self._work) == self._work.maxlen:
-                    self._health.count('worker_busy')
-                self._work.append(s)
-            if sets:
+            if self._intake.add(i, stamp_to_ns(msg.header.stamp), msg, arrival_ns):
                 self._cond.notify()
 
     # ----------------------------------------------------------------------------------- service
@@ -227,7 +222,8 @@ class CameraSyncNode(ThrottledWarnings, Node):
 
     def _process(self, s) -> None:
         t0, log = time.perf_counter(), self.get_logger()
-        out = self._stage.process(self._stage.map(images.image_msg_to_array, s.items))
+        decode = lambda m: None if m is None else images.image_msg_to_array(m)  # noqa: E731
+        out = self._stage.process(self._stage.map(decode, s.items))  # None: a missing camera
         if out.captured:
             log.info(f'background ready: learnt from {out.captured} synchronised sets')
         if out.refused:
@@ -240,9 +236,10 @@ class CameraSyncNode(ThrottledWarnings, Node):
                 text = sync_report.no_background_text(self.get_fully_qualified_name())
                 self._warn_every('no_background', 10.0, text)
             return
+        stamp = next(m for m in s.items if m is not None).header.stamp
         for pub, cam, sil in zip(self._pubs, self._cameras, out.silhouettes):
-            msg = messages.mask_to_image_msg(sil)
-            msg.header.stamp, msg.header.frame_id = s.items[0].header.stamp, cam.frame_id
+            msg = messages.mask_to_image_msg(sil)  # None: 0x0, the camera is missing from the set
+            msg.header.stamp, msg.header.frame_id = stamp, cam.frame_id
             pub.publish(msg)
         self._health.count('sets_published')
         self._health.took(time.perf_counter() - t0)
@@ -250,7 +247,7 @@ class CameraSyncNode(ThrottledWarnings, Node):
     # ----------------------------------------------------------------------------------- watchdog
     def _on_watchdog(self) -> None:
         with self._lock:  # busy worker, images without a set, out-of-order stamps
-            warnings = self._watchdog.check(self._health, self._sync.stats)
+            warnings = self._watchdog.check(self._health, self._sync.stats, self._intake)
         warnings += self._watchdog.silent(self._health, self._graph_details)
         for key, text in warnings:
             self._warn_every(key, 10.0, text)
@@ -267,7 +264,8 @@ class CameraSyncNode(ThrottledWarnings, Node):
     def counters(self) -> dict:
         """Return the counters by name, as :func:`silpose_ros.pipeline.sync_report.counters`."""
         with self._lock:
-            return sync_report.counters(self._stage, self._health, self._sync.stats, self._bad)
+            return sync_report.counters(self._stage, self._health, self._sync.stats, self._bad,
+                                        self._intake)
 
     def diagnostic_statuses(self) -> list[health.Status]:
         """Return the /diagnostics entries of this report and start the next window."""

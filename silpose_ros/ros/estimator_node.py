@@ -25,7 +25,8 @@ Topics
        subscription.reliability``). A set is the cameras' images with *identical* stamps.
   out  ``joint_states``, sensor_msgs/JointState: names = the avatar's URDF joints, positions in
        m / rad, velocity and effort empty, the set's stamp, ``frame_id`` = ``world_frame``.
-  out  ``~/residual``, std_msgs/Float64: the silhouette residual (1 - IoU, pooled) of the pose.
+  out  ``~/residual``, std_msgs/Float64: the silhouette residual (1 - IoU, pooled) of the pose;
+       ``~/residual_context`` (DiagnosticArray, the set's stamp): the cameras it pools (degraded).
   out  ``~/keypoints``, visualization_msgs/MarkerArray: keypoint spheres and a skeleton line list.
   out  ``~/residual_image``, rgb8: observed vs rendered silhouettes, tiled; only while subscribed.
   out  ``robot_description``, std_msgs/String (transient local): the URDF of the body in use, at
@@ -64,7 +65,7 @@ from silpose_ros.core.estimator import PoseEstimator
 from silpose_ros.core.stamps import stamp_to_ns
 from silpose_ros.pipeline import estimation, health, params
 from silpose_ros.pipeline.body_fit_job import BodyFitJob, FitSettings
-from silpose_ros.pipeline.estimation_report import EstimationReport, SetWorker
+from silpose_ros.pipeline.estimation_report import EstimationReport, SetWorker, startup_text
 from silpose_ros.pipeline.params import ParameterError
 from silpose_ros.pipeline.sets import SetAssembler
 from silpose_ros.ros import messages, parameters
@@ -92,7 +93,7 @@ class EstimatorNode(ThrottledWarnings, Node):
         try:
             self._declare_and_read_parameters()
             self._stage = estimation.EstimationStage(
-                PoseEstimator(self._rig, self._model, self._config))
+                PoseEstimator(self._rig, self._model, self._config), self._values['min_cameras'])
         except Exception:
             super().destroy_node()  # do not leave a half-built node in the graph
             raise
@@ -120,6 +121,7 @@ class EstimatorNode(ThrottledWarnings, Node):
         ]
         self._joint_pub = self.create_publisher(JointState, 'joint_states', reliable_qos())
         self._residual_pub = self.create_publisher(Float64, '~/residual', reliable_qos())
+        self._context_pub = self.create_publisher(DiagnosticArray, '~/residual_context', 10)
         self._marker_pub = self.create_publisher(MarkerArray, '~/keypoints', reliable_qos())
         self._image_pub = self.create_publisher(Image, '~/residual_image', reliable_qos(depth=2))
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
@@ -136,11 +138,7 @@ class EstimatorNode(ThrottledWarnings, Node):
         self.add_post_set_parameters_callback(self._apply_parameters)
         self._worker.start()
         parameters.warn_unknown_overrides(self, NODE_NAME)
-        (w, h), a, c = self._stage.config.resolution, self._stage.config.anneal, self._stage.config
-        self.get_logger().info(
-            f"cameras {', '.join(names)} on '{v['silhouette_topic']}' at {w}x{h}; mode "
-            f'{c.mode}, nover {a.nover:g}, nlimit {a.nlimit:g}, {self._model.dof} DOF; '
-            f"frame policy {v['frame_policy']}; publishing joint_states in '{v['world_frame']}'")
+        self.get_logger().info(startup_text(names, v, self._stage.config, self._model.dof))
 
     # ------------------------------------------------------------------------ parameters
     def _declare_and_read_parameters(self):
@@ -232,7 +230,7 @@ class EstimatorNode(ThrottledWarnings, Node):
 
     def _process(self, ns: int, msgs) -> None:
         t0 = time.perf_counter()
-        masks = [images.image_msg_to_array(m) != 0 for m in msgs]
+        masks = [None if m.width == 0 else images.image_msg_to_array(m) != 0 for m in msgs]
         self._model = self._fit.on_set(self._stage, ns, masks) or self._model  # a fitted body
         want_image = (self._values['publish_residual_image']
                       and self._image_pub.get_subscription_count() > 0)
@@ -251,6 +249,8 @@ class EstimatorNode(ThrottledWarnings, Node):
         self._joint_pub.publish(
             messages.joint_state_msg(self._model.joint_names, r.pose, stamp, frame))
         self._residual_pub.publish(Float64(data=r.residual))
+        self._context_pub.publish(  # what the residual pools: all cameras, or degraded
+            diagnostic_array([estimation.residual_context(r, self._report.cameras)], stamp))
         if self._marker_pub.get_subscription_count() > 0:
             self._marker_pub.publish(messages.keypoint_markers_msg(
                 self._model.keypoint_names, r.keypoints, stamp, frame))
@@ -261,7 +261,7 @@ class EstimatorNode(ThrottledWarnings, Node):
         dt = time.perf_counter() - t0
         now_ns = self.get_clock().now().nanoseconds  # sim time before the first /clock: 0
         latency = (now_ns - ns) * 1e-9 if now_ns > 0 else float('nan')
-        self._report.estimated(dt, r.residual, latency, r.evaluations, r.seconds)
+        self._report.estimated(dt, r.residual, latency, r.evaluations, r.seconds, r.missing)
         for fn in list(self._listeners):
             fn(ns, r, dt)
 

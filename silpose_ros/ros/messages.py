@@ -33,11 +33,15 @@ def array_to_image_msg(image: np.ndarray, encoding: str, header=None):
 
 
 def mask_to_image_msg(mask: np.ndarray, header=None):
-    """Return a mask -> sensor_msgs/Image mono8 0/255, step = width, with the given header."""
+    """
+    Return a mask -> sensor_msgs/Image mono8 0/255, step = width, with the given header.
+
+    None (a camera missing from its set) gives a 0x0 image: "no view", unlike an all-zero mask.
+    """
     msg = Image()
     if header is not None:
         msg.header = header
-    return fill_image_msg(msg, encode_mask(mask))
+    return fill_image_msg(msg, encode_mask(np.zeros((0, 0), bool) if mask is None else mask))
 
 
 def joint_state_msg(names, positions, stamp, frame_id: str) -> JointState:

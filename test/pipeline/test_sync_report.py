@@ -124,6 +124,10 @@ def test_silent_camera_warns_and_capturing_is_ok():
     hl = health.Health(NAMES, 3.0, clock=clock)
     clock.t += 5.0
     hl.received(0)
+    status = report(FakeStage(), hl)[0]  # and nothing comes out: an error, with the reason
+    assert status.level == health.ERROR and status.message.endswith('; no images from cam1')
+    hl.received(0)
+    hl.count('sets_published')  # sets still come out (degraded): a warning
     status = report(FakeStage(), hl)[0]
     assert status.level == health.WARN and status.message == 'no images from cam1'
     hl.received(1)

@@ -1,0 +1,142 @@
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+What camera_sync does with each image before its set is processed.
+
+The camera's measured clock offset (:class:`ClockOffsets`), the refusal of an image whose camera is
+off by more than the slop, approximate-time grouping with cameras left out after a timeout
+(:class:`~silpose_ros.pipeline.sets.ApproximateTimeSynchronizer`) and the drop-oldest queue of
+sets for the worker (:class:`SetIntake`). ROS-free; the caller holds its own lock.
+
+**Clock offset.** Images of one instant reach one host together. So for each recent image of a
+camera and the image of another camera that arrived nearest to it, (difference of stamps) -
+(difference of arrival times) is the two clocks' offset, whatever the stamps' own pace (a bag
+replayed at another rate, stamps that stand still) and however the images were paired. A pair's
+offset is the median over the camera's recent images, and a camera's the median of its pairs'
+(with 0 for itself), so one camera off leaves the others at 0: one whose clock runs 200 ms ahead
+shows +0.2 s. The arrival time is the caller's clock (the node's ROS clock); a camera is judged
+once it and another have ``min_samples`` images.
+"""
+
+from __future__ import annotations
+
+import collections
+from typing import Sequence
+
+import numpy as np
+from silpose_ros.pipeline import health
+from silpose_ros.pipeline.sets import ApproximateTimeSynchronizer, CLOCK_OFFSET
+
+
+class ClockOffsets:
+    """Per camera: (arrival, stamp) of the last ``window`` images, ns; offsets every ``every``."""
+
+    def __init__(self, n: int, window: int = 30, min_samples: int = 10, every: int = 8):
+        self._seen = [collections.deque(maxlen=int(window)) for _ in range(int(n))]
+        self.min_samples = int(min_samples)
+        self._every, self._added = int(every), 0
+        self._cached: list | None = None
+
+    def add(self, i: int, stamp_ns: int, arrival_ns: int) -> None:
+        if arrival_ns > 0:  # 0: a ROS clock on sim time before the first /clock
+            self._seen[i].append((int(arrival_ns), int(stamp_ns)))
+            self._added += 1
+            if self._added >= self._every:
+                self._cached, self._added = None, 0
+
+    def offsets(self) -> list[float | None]:
+        """
+        Return each camera's offset from the rig's clock, seconds (None: not measured yet).
+
+        Positive: its stamps run ahead of the other cameras'.
+        """
+        if self._cached is None:
+            self._cached = self._compute()
+        return self._cached
+
+    def _compute(self) -> list[float | None]:
+        seen = []
+        for q in self._seen:
+            a = np.array(q, dtype=np.int64).reshape(-1, 2)
+            seen.append(a[np.argsort(a[:, 0], kind='stable')] if len(a) >= self.min_samples
+                        else None)
+        out: list[float | None] = []
+        for i, mine in enumerate(seen):
+            pairs = []
+            for j, other in enumerate(seen):
+                if mine is None or other is None or j == i:
+                    continue
+                k = np.clip(np.searchsorted(other[:, 0], mine[:, 0]), 1, len(other) - 1)
+                before = np.abs(other[k - 1, 0] - mine[:, 0]) <= np.abs(other[k, 0] - mine[:, 0])
+                near = other[np.where(before, k - 1, k)]
+                pairs.append(float(np.median((mine[:, 1] - near[:, 1])
+                                             - (mine[:, 0] - near[:, 0]))))
+            out.append(float(np.median([0.0, *pairs])) * 1e-9 if pairs else None)
+        return out
+
+
+class SetIntake:
+    """
+    Images in, synchronised sets out into a drop-oldest work queue.
+
+    An image of a camera whose clock offset exceeds ``slop`` is refused (counted as
+    ``clock_offset``), so that camera is left out of the sets like a silent one once
+    ``missing_after`` has passed; a set needs at least ``min_cameras`` cameras. Counts
+    ``sets_synchronised``, ``sets_degraded`` and ``worker_busy`` on ``hl``.
+    """
+
+    def __init__(self, names: Sequence[str], queue_size: int, slop: float, missing_after: float,
+                 min_cameras: int, worker_queue: int, hl: health.Health):
+        self.sync = ApproximateTimeSynchronizer(names, queue_size, slop,
+                                                missing_after=missing_after,
+                                                min_streams=min_cameras)
+        self.offsets = ClockOffsets(len(names))
+        self.work: collections.deque = collections.deque(maxlen=int(worker_queue))
+        self.health = hl
+        self.slop = float(slop)
+        self.last_missing: tuple = ()  # the cameras left out of the newest set
+
+    def add(self, i: int, stamp_ns: int, item, arrival_ns: int) -> bool:
+        """Take camera ``i``'s image; return whether a set went into ``work``."""
+        self.offsets.add(i, stamp_ns, arrival_ns)
+        offset = self.offsets.offsets()[i]
+        if offset is not None and abs(offset) > self.slop:
+            self.sync.refuse(i, CLOCK_OFFSET)
+            sets = []
+        else:
+            sets = self.sync.add(i, stamp_ns, item)
+        for s in sets:
+            self.health.count('sets_synchronised')
+            if s.missing:
+                self.health.count('sets_degraded')
+            self.last_missing = s.missing
+            if len(self.work) == self.work.maxlen:
+                self.health.count('worker_busy')
+            self.work.append(s)
+        return bool(sets)
+
+    def offset_texts(self) -> list[str]:
+        """Return the per-camera offsets as the diagnostics show them, ms."""
+        return ['n/a' if o is None else f'{1e3 * o:+.1f}' for o in self.offsets.offsets()]
+
+    def offset_warnings(self) -> list[str]:
+        """Return a text per camera whose offset exceeds half the slop."""
+        out = []
+        for name, o in zip(self.sync.names, self.offsets.offsets()):
+            if o is not None and abs(o) > 0.5 * self.slop:
+                what = ('its images are refused' if abs(o) > self.slop
+                        else f'refused beyond {1e3 * self.slop:.0f} ms')
+                out.append(f'{name} clock {1e3 * o:+.0f} ms off the rig ({what})')
+        return out

@@ -17,7 +17,8 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <!-- tf2_msgs: camera_sync's /tf_static and the estimator's /tf (publish_tf). A ROS install has it;
-       a pip install has not (not on PyPI), and the nodes then say so once and run without TF. -->
+       on a pip install (not on PyPI) python -m silpose_ros.tools.build_tf2_msgs builds it; without it
+       the nodes say so once and run without TF. -->
   <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>

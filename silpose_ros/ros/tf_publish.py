@@ -16,10 +16,10 @@
 Putting :mod:`silpose_ros.core.tf_frames` transforms on ``/tf`` and ``/tf_static``.
 
 ``tf2_msgs`` is not on PyPI, and rclpy needs a message package's compiled type support to publish
-it, so the pip install (``silpose run``, the demo) has no ``tf2_msgs/TFMessage`` and these topics
-stay unpublished there; a ROS install (``apt install ros-jazzy-tf2-msgs``, part of ros-base) has
-it. ``tf2_msgs`` is imported when a publisher is made; where it is absent the node says so once in
-its log and goes on without TF.
+it. A ROS install has it (``ros-jazzy-tf2-msgs``, part of ros-base); on a pip install
+``python -m silpose_ros.tools.build_tf2_msgs`` builds it from the rosidl generators the ROS wheels
+bring (about 2 s, needs gcc / g++). ``tf2_msgs`` is imported when a publisher is made; where it is
+absent the node says so once in its log and goes on without TF.
 
 QoS as tf2_ros' broadcasters: ``/tf`` reliable, keep last 100; ``/tf_static`` reliable, transient
 local, keep last 1 (one message holding every static transform, as StaticTransformBroadcaster).
@@ -38,8 +38,8 @@ from silpose_ros.core.tf_frames import camera_transforms, FrameTransform, link_t
 TF_QOS = QoSProfile(depth=100)
 TF_STATIC_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 NO_TF2_MSGS = (
-    'tf2_msgs is not installed (it is not on PyPI; a ROS install has it: '
-    'apt install ros-jazzy-tf2-msgs), so {what} is not published on {topic}'
+    'tf2_msgs is not installed (not on PyPI: python -m silpose_ros.tools.build_tf2_msgs builds it '
+    'here; a ROS install has it), so {what} is not published on {topic}'
 )
 
 

@@ -20,6 +20,7 @@ where a ROS install provides it, the live tests below read the transforms back o
 message building runs everywhere against a stand-in TFMessage class.
 """
 
+import os
 import threading
 import types
 
@@ -41,6 +42,12 @@ from silpose_ros.ros import tf_publish  # noqa: E402
 
 DOMAIN_ID = '88'  # the conftest 'ros' fixture's graph
 HAVE_TF2_MSGS = tf_publish.tf_message_class() is not None
+JAZZY_TF_HASH = 'RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087'
+
+
+def test_tf2_msgs_is_there_where_expected():
+    # test_tf2_msgs_build.py runs this module with a tf2_msgs built from the rosidl generators
+    assert HAVE_TF2_MSGS or not os.environ.get('SILPOSE_EXPECT_TF2_MSGS')
 
 
 class FakeNode:
@@ -144,6 +151,8 @@ def test_camera_sync_static_frames_live(ros):
             assert node.count_publishers('/tf_static') == 0 and node.counters() is not None
             return
         assert wait_for(lambda: tfs, timeout=10.0)
+        (info,) = probe.get_publishers_info_by_topic('/tf_static')
+        assert str(info.topic_type_hash) == JAZZY_TF_HASH  # what ROS's own tf2_msgs advertises
         got = {t.child_frame_id: t for t in tfs[0].transforms}
         for t in camera_transforms(node._cameras, 'studio'):
             m = got[t.child]

@@ -28,7 +28,9 @@ Topics
   out  ``silhouettes/<camera>``, sensor_msgs/Image mono8 0/255, step = width, reliable. All
        cameras of a set carry the same ``header.stamp``: the stamp of the set's image from the
        first camera in ``cameras`` (see :mod:`silpose_ros.pipeline.sets`); ``frame_id`` is the
-       camera's optical frame ``<camera>_optical_frame``.
+       camera's optical frame ``<camera>_optical_frame``. A camera left out of a set (no usable
+       image for ``missing_timeout``; sets need ``min_cameras``) gets a 0x0 image, and the set
+       stamp is then the first camera present's.
   out  ``/tf_static``, tf2_msgs/TFMessage, transient local: the rig's ``world_frame ->
        <camera>_optical_frame`` (``publish_camera_tf``); without tf2_msgs a log line says so once.
   out  ``/diagnostics``, diagnostic_msgs/DiagnosticArray: input rates, sets published and dropped

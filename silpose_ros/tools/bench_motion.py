@@ -147,8 +147,8 @@ def add_arguments(parser):
                         '--fit-sets frames spread over --fit-clip with the silhouettes of the '
                         'benchmark, and run every clip with the fitted body too')
     g.add_argument('--fitted-only', action='store_true',
-                   help='with --fit-body: run the clips with the fitted bodies only, not also with '
-                        'the default body')
+                   help='with --fit-body: run the clips with the fitted bodies only, not also '
+                        'with the default body')
     g.add_argument('--fit-clip', default=FIT_CLIP,
                    help=f'the clip the fit sees (default {FIT_CLIP}, a development clip)')
     g.add_argument('--fit-sets', type=int, default=FIT_SETS,

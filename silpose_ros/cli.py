@@ -83,7 +83,7 @@ SUBCOMMANDS = {
     ),
     'calibrate': (
         'silpose_ros.tools.calibrate',
-        'calibrate a rig: intrinsics from checkerboard views, extrinsics from a board on the floor',
+        'calibrate a rig: intrinsics from checkerboard views, extrinsics from a floor board',
     ),
 }
 

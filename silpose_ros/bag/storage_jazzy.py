@@ -73,6 +73,7 @@ def adapt(storage, kind: str, metadata_text: Callable[[], str]):
     """
     if kind == 'sqlite3':
         storage.cursor.execute('UPDATE schema SET ros_distro = ?', (ROS_DISTRO,))
+        storage.conn.commit()  # no open transaction: the writer switches to WAL next
         orig_add = storage.add_connection
 
         def add_connection(connection, _offered: str):

@@ -250,6 +250,14 @@ def test_our_reader_and_rosbags_read_it(bag):
     assert got['/clock'].clock.sec == STAMP // 10**9
 
 
+def test_the_sqlite3_writer_still_runs_in_wal_mode(tmp_path):
+    """Naming the distro in the schema row must not leave a transaction open (WAL needs none)."""
+    with b.BagWriter(tmp_path / 'wal', 'sqlite3') as w:
+        conn = w._w.storage.conn
+        assert conn.execute('PRAGMA journal_mode').fetchone()[0] == 'wal'
+        w.write('/clock', STAMP, b.clock_msg(STAMP))
+
+
 def test_bare_mcap_file_gives_the_channel_type_hash(tmp_path):
     bag = _write_bag(tmp_path / 'bare', 'mcap')
     (bag / 'metadata.yaml').unlink()

@@ -81,6 +81,10 @@ SUBCOMMANDS = {
         'silpose_ros.tools.rig',
         'import a rig calibration made by another tool (OpenCV, Pose2Sim/anipose, Qualisys)',
     ),
+    'compare-trc': (
+        'silpose_ros.tools.compare_trc',
+        'mean distance per keypoint of a --csv result to a reference .trc (matched frames, axes)',
+    ),
     'calibrate': (
         'silpose_ros.tools.calibrate',
         'calibrate a rig: intrinsics from checkerboard views, extrinsics from a floor board',

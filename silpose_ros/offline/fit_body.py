@@ -66,6 +66,20 @@ def add_fit_arguments(parser) -> None:
                         help='shape rounds after the height scan (default 2)')
 
 
+def add_run_fit_arguments(parser) -> None:
+    """Add ``--fit-body``, ``--fit-sets`` and ``--fit-rounds`` (process-bag, process-video)."""
+    fit = parser.add_argument_group('body fit (silpose fit-body, first)')
+    fit.add_argument(
+        '--fit-body', action='store_true',
+        help="fit the avatar's shape on the recording first (as silpose fit-body does), estimate "
+        'every set with the fitted body and write it beside OUTPUT as OUTPUT.avatar.yaml and '
+        'OUTPUT.avatar.urdf')
+    fit.add_argument('--fit-sets', type=int, default=None, metavar='N',
+                     help=f'fit on N sets spread over the recording (default {DEFAULT_SETS})')
+    fit.add_argument('--fit-rounds', type=int, default=2, metavar='N',
+                     help='shape rounds of the fit after its height scan (default 2)')
+
+
 def fit_from_bag(settings, bag, rig, model, backgrounds, skip_stamps, sets=None,
                  fit_range=None, rounds=2, say=print):
     """
@@ -74,24 +88,17 @@ def fit_from_bag(settings, bag, rig, model, backgrounds, skip_stamps, sets=None,
     Raises ProcessBagError for a recording too short, too few sets with a person or a person only
     partly in view.
     """
-    from silpose_ros.core.body_fit import BodyFitConfig, BodyFitError, fit_body
     from silpose_ros.offline.processor import decode_item
     from silpose_ros.offline.reader import find_camera_topics, SetReader
     from silpose_ros.offline.settings import _parse_range
-    from silpose_ros.pipeline.body_fit_job import SetCollection
-    from silpose_ros.pipeline.silhouettes import SilhouetteStage
 
-    fit = BodyFitConfig(rounds=rounds)
-    want = DEFAULT_SETS if sets is None else int(sets)
-    if want < fit.min_sets:
-        raise ProcessBagError(f'--sets must be >= {fit.min_sets}, got {want}')
     ctopics = find_camera_topics(bag, rig.names, settings.image_topic)
     lo = hi = None
     if fit_range:
         a, b = _parse_range(fit_range)
         lo, hi = int(a * 1e9), int(b * 1e9)
 
-    def candidates():
+    def candidates(pick):
         reader = SetReader(bag, ctopics, rig, settings.slop, settings.queue_size, keep='msg')
         for s in reader.sets():
             rel = s.stamp - bag.start_ns
@@ -99,8 +106,30 @@ def fit_from_bag(settings, bag, rig, model, backgrounds, skip_stamps, sets=None,
                 continue
             yield s
 
-    stamps = [s.stamp for s in candidates()]
     where = 'in the range ' + fit_range if fit_range else 'after the background sets'
+    return fit_from_sets(settings, rig, model, backgrounds, candidates,
+                         lambda mt, item: decode_item(bag.typestore, mt, item), sets, rounds,
+                         where, say)
+
+
+def fit_from_sets(settings, rig, model, backgrounds, candidates, decode, sets=None, rounds=2,
+                  where='after the background sets', say=print):
+    """
+    Fit ``model`` on sets spread over ``candidates()`` (a bag's or videos'); the result.
+
+    ``candidates(pick)`` yields the sets that may be taken (objects with ``stamp`` and ``items``),
+    the same every call; ``pick`` is None when only the stamps are wanted (``items`` may then be
+    None), else the stamps whose images are wanted. ``decode(msgtype, item)`` gives an image.
+    """
+    from silpose_ros.core.body_fit import BodyFitConfig, BodyFitError, fit_body
+    from silpose_ros.pipeline.body_fit_job import SetCollection
+    from silpose_ros.pipeline.silhouettes import SilhouetteStage
+
+    fit = BodyFitConfig(rounds=rounds)
+    want = DEFAULT_SETS if sets is None else int(sets)
+    if want < fit.min_sets:
+        raise ProcessBagError(f'--sets must be >= {fit.min_sets}, got {want}')
+    stamps = [s.stamp for s in candidates(None)]
     if len(stamps) < fit.min_sets:
         raise ProcessBagError(
             f'recording too short for a body fit: {len(stamps)} synchronised sets {where}, need '
@@ -112,10 +141,9 @@ def fit_from_bag(settings, bag, rig, model, backgrounds, skip_stamps, sets=None,
     stage.use_models(backgrounds, 'learnt for the body fit')
     sets = SetCollection(rig.names)
     try:
-        for s in candidates():
+        for s in candidates(pick):
             if s.stamp in pick:
-                frames = [decode_item(bag.typestore, mt, item) for mt, item in s.items]
-                sets.add(stage.silhouettes(frames))
+                sets.add(stage.silhouettes([decode(mt, item) for mt, item in s.items]))
     finally:
         stage.close()
     why = sets.refusal(fit.min_sets, 'choose a --range where the whole body is seen')
@@ -129,6 +157,43 @@ def fit_from_bag(settings, bag, rig, model, backgrounds, skip_stamps, sets=None,
                         progress=lambda text: say(f'{PROG}: {text}'))
     except BodyFitError as exc:
         raise ProcessBagError(f'body fit refused: {exc}') from None
+
+
+def fit_for_output(args, out: Path, inp, fit, prog: str):
+    """
+    ``--fit-body`` of process-bag and process-video: fit, write beside OUTPUT; (model, summary).
+
+    ``fit()`` runs the fit and returns its result. With --resume an avatar file written by the
+    interrupted run is reused, so every frame of OUTPUT has the same body.
+    """
+    from silpose_ros.core.avatar import AvatarError, AvatarModel
+    from silpose_ros.offline.output_checks import fitted_body_path
+
+    path = fitted_body_path(out)
+    if args.resume and path.exists():
+        try:
+            fitted = AvatarModel.load(path)
+        except AvatarError as exc:
+            raise ProcessBagError(f'--resume: the fitted avatar {path}: {exc}') from None
+        print(f'{prog}: resuming with the body fitted before, {path} (height '
+              f'{fitted.height:.3f} m)', file=sys.stderr)
+        return fitted, {'avatar_file': str(path), 'reused': True, 'height_m': fitted.height,
+                        'shape': fitted.shape}
+    t0 = time.monotonic()
+    result = fit()
+    yaml_path, urdf = write_body(result, path, inp)
+    shape = ', '.join(f'{k} {v:.3f}' for k, v in result.shape.items())
+    print(f'{prog}: fitted body on {len(result.used)} sets ({time.monotonic() - t0:.1f} s): '
+          f'summed residual {result.start_residual:.4f} -> {result.residual:.4f}; {shape}; wrote '
+          f'{yaml_path} and {urdf}', file=sys.stderr)
+    if result.at_bounds:
+        print(f'{prog}: warning: at their bounds: {", ".join(result.at_bounds)}', file=sys.stderr)
+    return result.model, {
+        'avatar_file': str(yaml_path), 'urdf': str(urdf), 'reused': False,
+        'sets': len(result.used), 'height_m': result.model.height, 'shape': result.shape,
+        'start_residual': result.start_residual, 'residual': result.residual,
+        'at_bounds': list(result.at_bounds), 'seconds': result.seconds,
+    }
 
 
 def write_body(result, path: Path, inp) -> tuple[Path, Path]:

@@ -72,7 +72,7 @@ import time
 
 from silpose_ros.offline.batch import finish, process_sets
 from silpose_ros.offline.export import check_exports
-from silpose_ros.offline.fit_body import DEFAULT_SETS as DEFAULT_FIT_SETS
+from silpose_ros.offline.fit_body import add_run_fit_arguments
 from silpose_ros.offline.options import (
     add_estimation_options,
     add_force_background,
@@ -85,7 +85,6 @@ from silpose_ros.offline.output_checks import (
     check_fit_outputs,
     check_output_location,
     check_side_outputs,
-    fitted_body_path,
 )
 from silpose_ros.offline.processor import decode_item, ProcessorSpec
 from silpose_ros.offline.progress import Progress  # noqa: F401 - pb.Progress, for the tests
@@ -134,28 +133,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_force_background(parser)
     add_estimation_options(parser)
     add_output_options(parser)
-    fit = parser.add_argument_group('body fit (silpose fit-body, first)')
-    fit.add_argument(
-        '--fit-body',
-        action='store_true',
-        help="fit the avatar's shape on the recording first (as silpose fit-body does), estimate "
-        'every set with the fitted body and write it beside OUTPUT as OUTPUT.avatar.yaml and '
-        'OUTPUT.avatar.urdf',
-    )
-    fit.add_argument(
-        '--fit-sets',
-        type=int,
-        default=None,
-        metavar='N',
-        help=f'fit on N sets spread over the recording (default {DEFAULT_FIT_SETS})',
-    )
-    fit.add_argument(
-        '--fit-rounds',
-        type=int,
-        default=2,
-        metavar='N',
-        help='shape rounds of the fit after its height scan (default 2)',
-    )
+    add_run_fit_arguments(parser)
     add_progress_options(parser)
 
 
@@ -272,43 +250,13 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
 
 
 def _fit_body(args, settings, bag, rig, model, backgrounds, bg_stamps, inp: Path, out: Path):
-    """
-    Fit the body on the recording (``silpose fit-body``'s fit), write it beside OUTPUT.
+    """Fit the body on the recording (``silpose fit-body``'s fit), write it beside OUTPUT."""
+    from silpose_ros.offline.fit_body import fit_for_output, fit_from_bag
 
-    Return (the fitted model, what the summary says of the fit). With --resume an avatar file
-    written by the interrupted run is reused, so every frame of OUTPUT has the same body.
-    """
-    from silpose_ros.core.avatar import AvatarError, AvatarModel
-    from silpose_ros.offline.fit_body import fit_from_bag, write_body
-
-    path = fitted_body_path(out)
-    if args.resume and path.exists():
-        try:
-            fitted = AvatarModel.load(path)
-        except AvatarError as exc:
-            raise ProcessBagError(f'--resume: the fitted avatar {path}: {exc}') from None
-        print(f'{PROG}: resuming with the body fitted before, {path} (height '
-              f'{fitted.height:.3f} m)', file=sys.stderr)
-        return fitted, {'avatar_file': str(path), 'reused': True, 'height_m': fitted.height,
-                        'shape': fitted.shape}
-    t0 = time.monotonic()
-    result = fit_from_bag(
+    return fit_for_output(args, out, inp, lambda: fit_from_bag(
         settings, bag, rig, model, backgrounds, bg_stamps, args.fit_sets, None, args.fit_rounds,
         say=lambda t: print(t, file=sys.stderr) if not args.quiet else None,
-    )
-    yaml_path, urdf = write_body(result, path, inp)
-    shape = ', '.join(f'{k} {v:.3f}' for k, v in result.shape.items())
-    print(f'{PROG}: fitted body on {len(result.used)} sets ({time.monotonic() - t0:.1f} s): '
-          f'summed residual {result.start_residual:.4f} -> {result.residual:.4f}; {shape}; wrote '
-          f'{yaml_path} and {urdf}', file=sys.stderr)
-    if result.at_bounds:
-        print(f'{PROG}: warning: at their bounds: {", ".join(result.at_bounds)}', file=sys.stderr)
-    return result.model, {
-        'avatar_file': str(yaml_path), 'urdf': str(urdf), 'reused': False,
-        'sets': len(result.used), 'height_m': result.model.height, 'shape': result.shape,
-        'start_residual': result.start_residual, 'residual': result.residual,
-        'at_bounds': list(result.at_bounds), 'seconds': result.seconds,
-    }
+    ), PROG)
 
 
 def main(argv=None) -> int:

@@ -40,6 +40,7 @@ import time
 
 from silpose_ros.offline.batch import finish, process_sets
 from silpose_ros.offline.export import check_exports
+from silpose_ros.offline.fit_body import add_run_fit_arguments
 from silpose_ros.offline.options import (
     add_estimation_options,
     add_force_background,
@@ -48,7 +49,11 @@ from silpose_ros.offline.options import (
     add_run_options,
 )
 from silpose_ros.offline.output import output_topics
-from silpose_ros.offline.output_checks import check_output_location, check_side_outputs
+from silpose_ros.offline.output_checks import (
+    check_fit_outputs,
+    check_output_location,
+    check_side_outputs,
+)
 from silpose_ros.offline.processor import decode_item, ProcessorSpec
 from silpose_ros.offline.reader import learn_background_from
 from silpose_ros.offline.settings import (
@@ -58,6 +63,13 @@ from silpose_ros.offline.settings import (
     resolve_settings,
 )
 from silpose_ros.offline.signals import SignalGuard
+from silpose_ros.offline.video_background import (
+    learn_median,
+    load_masks,
+    parse_median,
+    plates_of,
+    RoiReader,
+)
 from silpose_ros.offline.video_reader import (
     check_size,
     find_videos,
@@ -119,9 +131,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                     'estimated)')
     bg.add_argument('--background-dir', metavar='DIR',
                     help="load backgrounds (camera_sync's background_dir layouts)")
+    bg.add_argument('--background-median', metavar='START:END[:STEP]',
+                    help='no empty room: a plate from the per-pixel median of every STEP-th set '
+                    'of START..END-1 of the recording, where the person moves; those sets are '
+                    'estimated too, and where the person stays put the plate holds them')
+    bg.add_argument('--roi', metavar='FILE',
+                    help='regions of interest per camera (YAML: camera: {keep: [...], exclude: '
+                    '[...]} of rect: [x0, y0, x1, y1] or polygon: [[x, y], ...]); outside them '
+                    'nothing is foreground')
     add_force_background(parser)
     add_estimation_options(parser)
     add_output_options(parser)
+    add_run_fit_arguments(parser)
     add_progress_options(parser)
 
 
@@ -189,12 +210,12 @@ def _run(args, guard) -> int:
     t_start = time.monotonic()
     frames_range = _frame_range(args.background_range)
     bg_pairs = None
-    chosen = [o for o in ('background_video', 'background_range', 'background_dir')
-              if getattr(args, o)]
+    chosen = [o for o in ('background_video', 'background_range', 'background_dir',
+                          'background_median') if getattr(args, o)]
     if len(chosen) > 1:
-        raise ProcessBagError(
-            'give only one of --background-video, --background-range, --background-dir'
-        )
+        raise ProcessBagError('give only one of --background-video, --background-range, '
+                              '--background-dir, --background-median')
+    median = parse_median(args.background_median) if args.background_median else None
     args.background_range = None  # frames here, not seconds: handled below
     settings, notes = resolve_settings(args)
     for n in notes:
@@ -227,6 +248,8 @@ def _run(args, guard) -> int:
         check_output_location(inp, out)
         check_side_outputs(args, inp, out)
     for where in [inp] * bool(inp) + [v.path for v in videos]:
+        check_fit_outputs(args, where, out)
+    for where in [inp] * bool(inp) + [v.path for v in videos]:
         args.export_targets = check_exports(args.export, where, out,
                                             args.overwrite or args.resume)
     if out.exists() and not (args.overwrite or args.resume):
@@ -243,8 +266,9 @@ def _run(args, guard) -> int:
         raise ProcessBagError(f'--start-time must be >= 0, got {args.start_time}')
     _say(f'{len(videos)} videos, {fps_note}, set k stamped {args.start_time:g} s + k / fps'
          + ''.join(f'; {v.camera} offset {v.offset}' for v in videos if v.offset))
-    if not settings.background_dir and not frames_range:
+    if not settings.background_dir and not frames_range and not median:
         bg_pairs, bg_folder = _background_videos(args, rig, inp)
+    masks = load_masks(args.roi, rig) if args.roi else None
     jobs = args.jobs if args.jobs > 0 else (os.cpu_count() or 1)
     if settings.mode == 'tracking' and jobs > 1:
         _say(f'note: tracking mode runs the sets in order; --jobs {jobs} ignored')
@@ -256,8 +280,15 @@ def _run(args, guard) -> int:
 
     t_bg = time.monotonic()
     decode = lambda mt, item: decode_item(None, mt, item)  # noqa: E731
-    bg_videos = None
-    if bg_pairs is not None:
+    bg_videos = plates = None
+    if median:
+        models, plates, bg_note = learn_median(
+            settings, rig, VideoSetReader(videos, fps, start_ns), median,
+            masks or [None] * len(rig),
+            lambda sets, what: learn_background_from(settings, rig, sets, decode, what, None,
+                                                     VideoSetReader(videos, fps, start_ns)))
+        bg_stamps = set()
+    elif bg_pairs is not None:
         bg_videos, bg_size_notes = _videos(args, rig, bg_folder, bg_pairs, {}, 'background')
         for n in bg_size_notes:
             _say(f'note: background {n}')
@@ -287,6 +318,13 @@ def _run(args, guard) -> int:
             settings, rig, sets, decode, what, limit, bg_reader)
     bg_seconds = time.monotonic() - t_bg
     _say(f'background {bg_note} ({bg_seconds:.1f} s)')
+    if masks is not None:
+        plates = plates or plates_of(models, rig)
+        _say(f'--roi {args.roi}: outside its regions the background plate is put in every frame')
+
+    def read(skip=frozenset(), limit=args.frames):
+        reader = VideoSetReader(videos, fps, start_ns, skip=skip, limit=limit)
+        return reader if masks is None else RoiReader(reader, masks, plates)
 
     spec = ProcessorSpec(
         settings.rig_file, rig.names, settings.resolution, settings.background_scale,
@@ -294,6 +332,11 @@ def _run(args, guard) -> int:
         None if jobs == 1 else max(1, (os.cpu_count() or 1) // jobs),
         settings.workers if jobs == 1 else 1, args.silhouettes, args.residual_images,
     )
+    body_fit = None
+    if args.fit_body:
+        model, body_fit = _fit_body(args, settings, rig, model, models, bg_stamps, read,
+                                    inp or videos[0].path, out)
+        spec.avatar_file, spec.body_height = body_fit['avatar_file'], None
     source = VideoSource(inp or videos[0].path.parent, args.storage or 'sqlite3')
     images = None
     if args.write_images:
@@ -306,7 +349,7 @@ def _run(args, guard) -> int:
 
     def make_reader(done):
         skip = set() if images else set(done) | set(bg_stamps)
-        reader = VideoSetReader(videos, fps, start_ns, skip=skip, limit=args.frames)
+        reader = read(skip)
         return images.tap(reader) if images else reader
 
     topics = output_topics(rig, settings, args.silhouettes, args.residual_images)
@@ -320,6 +363,8 @@ def _run(args, guard) -> int:
     finally:
         if images:
             images.close()
+    if body_fit is not None:
+        summary['body_fit'] = body_fit
     summary['videos'] = {v.camera: {'file': str(v.path), 'size': [v.width, v.height],
                                     'offset': v.offset, 'fit': v.fit} for v in videos}
     summary['fps'] = fps
@@ -329,6 +374,31 @@ def _run(args, guard) -> int:
     if images:
         summary['images_bag'] = images.describe()
     return finish(args, summary, PROG)
+
+
+class _Except:
+    """The stamps to skip: all but ``pick`` (None: all)."""
+
+    def __init__(self, pick, skip):
+        self.pick, self.skip = pick, skip
+
+    def __contains__(self, stamp) -> bool:
+        return stamp in self.skip or self.pick is None or stamp not in self.pick
+
+
+def _fit_body(args, settings, rig, model, backgrounds, bg_stamps, read, inp, out):
+    """``--fit-body``: the fit of process-bag and fit-body, on the sets of the videos."""
+    from silpose_ros.offline.fit_body import fit_for_output, fit_from_sets
+
+    def candidates(pick):
+        for s in read(_Except(pick, bg_stamps)).sets():
+            if s.stamp not in bg_stamps:
+                yield s
+
+    return fit_for_output(args, out, inp, lambda: fit_from_sets(
+        settings, rig, model, backgrounds, candidates,
+        lambda mt, item: decode_item(None, mt, item), args.fit_sets, args.fit_rounds,
+        say=lambda t: None if args.quiet else print(t, file=sys.stderr)), PROG)
 
 
 class VideoSource:

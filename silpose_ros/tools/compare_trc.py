@@ -1,0 +1,188 @@
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+``silpose compare-trc OUTPUT.csv REFERENCE.trc``: keypoints against a reference TRC, per keypoint.
+
+OUTPUT.csv is a ``--csv`` of process-bag / process-video: its joint values give the avatar's
+anatomical keypoints (:func:`silpose_ros.core.anatomy.avatar_keypoints`, in the rig's world) of
+the avatar given with ``--avatar`` (the run's, e.g. the OUTPUT.avatar.yaml of ``--fit-body``;
+default: the built-in avatar). The TRC's header gives its rate and units; its markers are mapped
+to those keypoints (:data:`MARKERS`; ``pelvis`` is the middle of the two hips) and its axes
+turned to the rig's with ``--axes`` (default ``Z,X,Y``: our x, y, z are the TRC's Z, X, Y, as for a Y-up
+Pose2Sim file over a z-up Qualisys world). Frames are matched by index: a row stamped ``t`` s is
+frame ``round(t * rate) + --offset`` of the TRC (its rows counted from 0). The mean and median
+distance per keypoint over the matched frames are printed, and written with ``--json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+import sys
+
+import numpy as np
+
+# our keypoint -> TRC marker(s), averaged (OpenPose BODY_25B names, as Pose2Sim writes them)
+MARKERS = {
+    'head': ('Head',), 'left_shoulder': ('LShoulder',), 'right_shoulder': ('RShoulder',),
+    'left_elbow': ('LElbow',), 'right_elbow': ('RElbow',), 'left_wrist': ('LWrist',),
+    'right_wrist': ('RWrist',), 'pelvis': ('LHip', 'RHip'), 'left_knee': ('LKnee',),
+    'right_knee': ('RKnee',), 'left_ankle': ('LAnkle',), 'right_ankle': ('RAnkle',),
+}
+UNITS = {'m': 1.0, 'mm': 0.001, 'cm': 0.01}
+
+
+class CompareError(ValueError):
+    """A file or option that cannot be used; the message says which."""
+
+
+def read_trc(path) -> tuple[float, list[str], np.ndarray]:
+    """Return (rate, marker names, (F, M, 3) positions in metres; NaN where missing)."""
+    path = Path(path)
+    lines = path.read_text().splitlines()
+    if len(lines) < 6:
+        raise CompareError(f'{path}: not a TRC file (fewer than 6 lines)')
+    keys, vals = lines[1].split('\t'), lines[2].split('\t')
+    head = dict(zip((k.strip() for k in keys), (v.strip() for v in vals)))
+    try:
+        rate = float(head['DataRate'])
+        scale = UNITS[head.get('Units', 'm')]
+    except (KeyError, ValueError):
+        raise CompareError(f'{path}: header lacks DataRate or has Units other than '
+                           f'{", ".join(UNITS)}: {head}') from None
+    names = [n.strip() for n in lines[3].split('\t')[2:] if n.strip()]
+    rows = []
+    for line in lines[5:]:
+        cells = line.split('\t')
+        if len(cells) < 2 or not cells[0].strip():
+            continue
+        vals = [float(c) if c.strip() else np.nan for c in cells[2:2 + 3 * len(names)]]
+        vals += [np.nan] * (3 * len(names) - len(vals))
+        rows.append(vals)
+    data = np.asarray(rows, dtype=np.float64).reshape(len(rows), len(names), 3) * scale
+    return rate, names, data
+
+
+def parse_axes(text: str) -> tuple[list[int], np.ndarray]:
+    """Return (TRC column per rig axis, sign per rig axis) of ``--axes`` such as ``Z,X,Y``."""
+    parts = [p.strip().upper() for p in text.split(',')]
+    idx, sign = [], []
+    for p in parts:
+        s = -1.0 if p.startswith('-') else 1.0
+        p = p.lstrip('+-')
+        if p not in ('X', 'Y', 'Z'):
+            raise CompareError(f'--axes {text}: expected three of X, Y, Z (signed), e.g. Z,X,Y')
+        idx.append('XYZ'.index(p))
+        sign.append(s)
+    if len(idx) != 3 or sorted(idx) != [0, 1, 2]:
+        raise CompareError(f'--axes {text}: name each of X, Y, Z once, e.g. Z,X,Y')
+    return idx, np.asarray(sign)
+
+
+def _our_keypoints(rows, model) -> np.ndarray:
+    from silpose_ros.core.anatomy import avatar_keypoints, KEYPOINTS
+
+    cols = [f'{j.name}_{"m" if j.type == "prismatic" else "rad"}' for j in model.joints]
+    if rows and any(c not in rows[0] for c in cols):
+        raise CompareError("the CSV lacks the avatar's joint columns (root_x_m, ...): not a "
+                           '--csv of process-bag or process-video, or of another avatar')
+    poses = np.array([[float(r[c]) for c in cols] for r in rows], dtype=np.float64)
+    kps = avatar_keypoints(model, poses.reshape(-1, len(cols)))
+    return kps[:, [list(KEYPOINTS).index(k) for k in MARKERS]]
+
+
+def compare(csv_path, trc_path, axes: str = 'Z,X,Y', offset: int = 0, model=None) -> dict:
+    """Return {'frames': n, 'per_keypoint': {name: {mean_m, median_m, n}}, 'mean_m': ...}."""
+    import csv
+
+    rate, names, data = read_trc(trc_path)
+    idx, sign = parse_axes(axes)
+    data = data[..., idx] * sign
+    missing = sorted({m for ms in MARKERS.values() for m in ms} - set(names))
+    if missing:
+        raise CompareError(f'{trc_path}: markers {", ".join(missing)} missing (has '
+                           f'{", ".join(names)})')
+    ref = {k: np.mean([data[:, names.index(m)] for m in ms], axis=0)
+           for k, ms in MARKERS.items()}
+    from silpose_ros.core.avatar import AvatarModel
+
+    with open(csv_path, newline='') as fh:
+        rows = list(csv.DictReader(fh))
+    kps = _our_keypoints(rows, model or AvatarModel.load())
+    dist = {k: [] for k in MARKERS}
+    frames = 0
+    for r, kp in zip(rows, kps):
+        i = int(round(float(r['stamp_s']) * rate)) + offset
+        if not 0 <= i < data.shape[0]:
+            continue
+        frames += 1
+        for j, k in enumerate(MARKERS):
+            d = float(np.linalg.norm(kp[j] - ref[k][i]))
+            if np.isfinite(d):
+                dist[k].append(d)
+    if not frames:
+        raise CompareError(f'no row of {csv_path} matches a frame of {trc_path} ({data.shape[0]} '
+                           f'frames at {rate:g} Hz, --offset {offset})')
+    per = {k: {'mean_m': float(np.mean(v)), 'median_m': float(np.median(v)), 'n': len(v)}
+           for k, v in dist.items() if v}
+    every = [d for v in dist.values() for d in v]
+    return {'frames': frames, 'rate_hz': rate, 'axes': axes, 'offset': offset,
+            'per_keypoint': per, 'mean_m': float(np.mean(every))}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the command's options."""
+    parser.add_argument('output', metavar='OUTPUT.csv', help='a --csv of process-bag/-video')
+    parser.add_argument('reference', metavar='REFERENCE.trc', help='reference keypoints (TRC)')
+    parser.add_argument('--axes', default='Z,X,Y',
+                        help="the TRC's axis for our x,y,z, signed (default Z,X,Y: Y-up TRC)")
+    parser.add_argument('--offset', type=int, default=0, metavar='N',
+                        help='our frame k is TRC frame k + N, rows counted from 0 (default 0)')
+    parser.add_argument('--avatar', metavar='FILE',
+                        help='avatar file of the run (default: the built-in avatar)')
+    parser.add_argument('--json', metavar='FILE', help='also write the numbers as JSON')
+
+
+def run(args) -> int:
+    from silpose_ros.core.avatar import AvatarError, AvatarModel
+
+    try:
+        model = AvatarModel.load(args.avatar) if args.avatar else None
+        res = compare(args.output, args.reference, args.axes, args.offset, model)
+    except (AvatarError, CompareError, OSError, KeyError, ValueError) as exc:
+        print(f'silpose compare-trc: error: {exc}', file=sys.stderr)
+        return 1
+    print(f'{res["frames"]} frames matched ({res["rate_hz"]:g} Hz, axes {args.axes}, offset '
+          f'{args.offset})')
+    print('| keypoint | TRC marker(s) | mean cm | median cm |')
+    print('|---|---|---|---|')
+    for k, v in res['per_keypoint'].items():
+        print(f'| {k} | {" + ".join(MARKERS[k])} | {100 * v["mean_m"]:.1f} | '
+              f'{100 * v["median_m"]:.1f} |')
+    print(f'| all | | {100 * res["mean_m"]:.1f} | |')
+    if args.json:
+        Path(args.json).write_text(json.dumps(res, indent=2) + '\n')
+    return 0
+
+
+def main(argv=None) -> int:
+    from silpose_ros.cli import standalone
+
+    return standalone('compare_trc', __doc__, add_arguments, run, argv)
+
+
+if __name__ == '__main__':
+    sys.exit(main())

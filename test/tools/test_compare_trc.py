@@ -1,0 +1,82 @@
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""``silpose compare-trc`` on a tiny synthetic TRC: units, axes, frame matching, the mapping."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+from silpose_ros.cli import main
+from silpose_ros.core.anatomy import avatar_keypoints, KEYPOINTS
+from silpose_ros.core.avatar import AvatarModel
+from silpose_ros.core.poses import sample_poses
+from silpose_ros.tools import compare_trc as ct
+
+NAMES = ['RHip', 'LHip', 'Head', 'LShoulder', 'RShoulder', 'LElbow', 'RElbow', 'LWrist',
+         'RWrist', 'LKnee', 'RKnee', 'LAnkle', 'RAnkle', 'Nose']
+
+
+def _trc(path, pos_mm, rate=60):
+    """pos_mm: (F, M, 3), Y-up, millimetres."""
+    f = pos_mm.shape[0]
+    head = ['PathFileType\t4\t(X/Y/Z)\tt.trc',
+            'DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate',
+            f'{rate}\t{rate}\t{f}\t{len(NAMES)}\tmm\t{rate}',
+            'Frame#\tTime\t' + '\t\t\t'.join(NAMES) + '\t\t',
+            '\t\t' + '\t'.join(f'{a}{i + 1}' for i in range(len(NAMES)) for a in 'XYZ'), '']
+    rows = [f'{i + 1}\t{(i + 1) / rate}\t' + '\t'.join(f'{v:.3f}' for v in pos_mm[i].ravel())
+            for i in range(f)]
+    path.write_text('\n'.join(head + rows) + '\n')
+
+
+def _csv(path, stamps, poses, model):
+    cols = ['stamp_ns', 'stamp_s'] + [
+        f'{j.name}_{"m" if j.type == "prismatic" else "rad"}' for j in model.joints]
+    with open(path, 'w', newline='') as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        for s, q in zip(stamps, poses):
+            w.writerow([int(s * 1e9), f'{s:.9f}'] + [repr(float(v)) for v in q])
+
+
+def test_matches_frames_axes_units_and_maps_markers(rig, tmp_path, capsys):
+    model = AvatarModel.load()
+    poses = sample_poses(model, rig, 6, seed=2)
+    kps = avatar_keypoints(model, poses)  # (6, 12, 3), rig world
+    zup = np.zeros((6, len(NAMES), 3))
+    for k, ms in ct.MARKERS.items():
+        for m in ms:
+            zup[:, NAMES.index(m)] = kps[:, KEYPOINTS.index(k)]
+    zup[:, NAMES.index('Head'), 2] += np.array([0, 0, 0, 0.3, 0, 0])  # frame 3: head 30 cm up
+    _trc(tmp_path / 'r.trc', 1000 * zup[..., [1, 2, 0]])  # TRC X, Y, Z = our y, z, x; in mm
+    _csv(tmp_path / 'o.csv', [1 / 60, 3 / 60, 5 / 60], poses[[1, 3, 5]], model)
+    assert main(['compare-trc', str(tmp_path / 'o.csv'), str(tmp_path / 'r.trc'), '--json',
+                 str(tmp_path / 'c.json')]) == 0
+    out = capsys.readouterr().out
+    assert '3 frames matched (60 Hz' in out and '| head | Head |' in out
+    res = json.loads((tmp_path / 'c.json').read_text())
+    assert res['per_keypoint']['head']['mean_m'] == pytest.approx(0.1, abs=1e-5)
+    assert res['per_keypoint']['pelvis']['mean_m'] < 1e-5
+    assert res['per_keypoint']['right_ankle']['n'] == 3
+    # one frame off: every keypoint far off
+    bad = ct.compare(tmp_path / 'o.csv', tmp_path / 'r.trc', offset=1)
+    assert bad['per_keypoint']['pelvis']['mean_m'] > 0.1
+    assert main(['compare-trc', str(tmp_path / 'o.csv'), str(tmp_path / 'r.trc'), '--axes',
+                 'X,X,Y']) == 1
+    assert 'name each of X, Y, Z once' in capsys.readouterr().err
+    assert main(['compare-trc', str(tmp_path / 'o.csv'), str(tmp_path / 'r.trc'), '--offset',
+                 '100']) == 1
+    assert 'no row of' in capsys.readouterr().err

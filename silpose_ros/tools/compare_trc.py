@@ -16,14 +16,14 @@
 ``silpose compare-trc OUTPUT.csv REFERENCE.trc``: keypoints against a reference TRC, per keypoint.
 
 OUTPUT.csv is a ``--csv`` of process-bag / process-video: its joint values give the avatar's
-anatomical keypoints (:func:`silpose_ros.core.anatomy.avatar_keypoints`, in the rig's world) of
-the avatar given with ``--avatar`` (the run's, e.g. the OUTPUT.avatar.yaml of ``--fit-body``;
-default: the built-in avatar). The TRC's header gives its rate and units; its markers are mapped
-to those keypoints (:data:`MARKERS`; ``pelvis`` is the middle of the two hips) and its axes
-turned to the rig's with ``--axes`` (default ``Z,X,Y``: our x, y, z are the TRC's Z, X, Y, as for a Y-up
-Pose2Sim file over a z-up Qualisys world). Frames are matched by index: a row stamped ``t`` s is
-frame ``round(t * rate) + --offset`` of the TRC (its rows counted from 0). The mean and median
-distance per keypoint over the matched frames are printed, and written with ``--json``.
+anatomical keypoints (:func:`silpose_ros.core.anatomy.avatar_keypoints`, in the rig's world) of the
+avatar given with ``--avatar`` (the run's, e.g. the OUTPUT.avatar.yaml of ``--fit-body``; default:
+the built-in avatar). The TRC's header gives its rate and units; its markers are mapped to those
+keypoints (:data:`MARKERS`; ``pelvis`` is the middle of the two hips) and its axes turned to the
+rig's with ``--axes`` (default ``Z,X,Y``: our x, y, z are the TRC's Z, X, Y, as for a Y-up Pose2Sim
+file over a z-up Qualisys world). Frames are matched by index: a row stamped ``t`` s is frame
+``round(t * rate) + --offset`` of the TRC (its rows counted from 0). The mean and median distance
+per keypoint over the matched frames are printed, and written with ``--json``.
 """
 
 from __future__ import annotations

@@ -34,9 +34,13 @@ camera_sync:
     workers: 2
     # warn about cameras without input for this long, s; 0.1 .. 3600.0
     silent_timeout: 3.0
-    # leave a camera out of the sets once its newest usable image is this far (in stamps) behind the others, s; it
-    #   is back with its next image; 0.01 .. 60.0
+    # leave a camera out of the sets once its newest usable image is this far (in stamps) behind the others and the
+    #   others have waited this long for it, s; it is back with its next image; 0.01 .. 60.0
     missing_timeout: 0.5
+    # refuse a camera's images while its clock offset (stamps against arrival times) exceeds this, s; arrival times
+    #   also hold the transport delay of each image, a few ms to tens of ms, so this is wider than the slop; 0.001
+    #   .. 60.0
+    max_clock_offset: 0.1
     # fewest cameras a set may have once cameras are missing (capped at the rig's count, so a rig of that many or
     #   fewer needs them all); with fewer, camera_sync publishes no set and the estimator estimates none; 2 .. 64
     min_cameras: 3

@@ -159,8 +159,12 @@ PARAMETERS: tuple[Param, ...] = (
     _p('silent_timeout', BOTH, float, 3.0, 'warn about cameras without input for this long, s',
        (0.1, 3600.0), offline=False, group=_G_TIMING),
     _p('missing_timeout', _S, float, 0.5, 'leave a camera out of the sets once its newest usable '
-       'image is this far (in stamps) behind the others, s; it is back with its next image',
-       (0.01, 60.0), offline=False, group=_G_TIMING),
+       'image is this far (in stamps) behind the others and the others have waited this long '
+       'for it, s; it is back with its next image', (0.01, 60.0), offline=False, group=_G_TIMING),
+    _p('max_clock_offset', _S, float, 0.1, "refuse a camera's images while its clock offset "
+       '(stamps against arrival times) exceeds this, s; arrival times also hold the transport '
+       'delay of each image, a few ms to tens of ms, so this is wider than the slop',
+       (0.001, 60.0), offline=False, group=_G_TIMING),
     _p('min_cameras', BOTH, int, 3, 'fewest cameras a set may have once cameras are missing '
        "(capped at the rig's count, so a rig of that many or fewer needs them all); with fewer, "
        'camera_sync publishes no set and the estimator estimates none', (2, 64), offline=False,

@@ -160,6 +160,9 @@ class ApproximateTimeSynchronizer:
         self.min_streams = n if min_streams is None else max(1, min(int(min_streams), n))
         self._newest: list[int | None] = [None] * n  # newest stamp taken per stream
         self._first: int | None = None  # the first stamp taken from any stream
+        # per stream, on the caller's clock: when another stream first sent a message newer than
+        # this stream's newest (None: nothing is waiting for it, or no arrival times are given)
+        self._pending: list[int | None] = [None] * n
         self.stats = SyncStats(self.names, [0] * n, [0] * n, {r: [0] * n for r in DROP_REASONS})
 
     @property
@@ -184,6 +187,7 @@ class ApproximateTimeSynchronizer:
             q.items.clear()
             q.last_out = None
         self._newest = [None] * len(self.names)
+        self._pending = [None] * len(self.names)
         self._first = None
 
     def refuse(self, stream: Hashable | int, reason: str) -> None:
@@ -192,22 +196,32 @@ class ApproximateTimeSynchronizer:
         self.stats.received[i] += 1
         self.stats.dropped[reason][i] += 1
 
-    def absent(self) -> list[int]:
+    def absent(self, now_ns: int | None = None) -> list[int]:
         """
         Return the streams left out of the next sets.
 
-        Nothing queued and the newest stamp ``missing_after`` behind the others' newest.
+        Nothing queued, the newest stamp ``missing_after`` behind the others' newest, and (when
+        the caller gives arrival times) ``missing_after`` has passed on the caller's clock since
+        another stream first sent a message newer than this stream's newest. At a low frame rate
+        the stamps of consecutive frames lie far apart, and a stream whose image of this frame is
+        merely on its way is not missing.
         """
         if self.missing_ns is None or self._first is None:
             return []
         newest = max(t for t in self._newest if t is not None)
         return [
-            i for i, (q, t) in enumerate(zip(self._queues, self._newest))
+            i for i, (q, t, since) in enumerate(zip(self._queues, self._newest, self._pending))
             if not q.stamps and newest - (self._first if t is None else t) > self.missing_ns
+            and (now_ns is None or since is None or now_ns - since > self.missing_ns)
         ]
 
-    def add(self, stream: Hashable | int, stamp_ns: int, item: Any) -> list[SyncSet]:
-        """Queue one message; returns the sets completed by it (usually zero or one)."""
+    def add(self, stream: Hashable | int, stamp_ns: int, item: Any,
+            now_ns: int | None = None) -> list[SyncSet]:
+        """
+        Queue one message; returns the sets completed by it (usually zero or one).
+
+        ``now_ns``: its arrival on the caller's clock (None or 0: unknown), for :meth:`absent`.
+        """
         i = self.index(stream)
         stamp_ns = int(stamp_ns)
         st = self.stats
@@ -230,18 +244,24 @@ class ApproximateTimeSynchronizer:
         q.items.insert(pos, item)
         if self._newest[i] is None or stamp_ns > self._newest[i]:
             self._newest[i] = stamp_ns
+        self._pending[i] = None
+        if now_ns:
+            for k, t in enumerate(self._newest):
+                if k != i and self._pending[k] is None and (t is None
+                                                            or stamp_ns > t + self.slop_ns):
+                    self._pending[k] = int(now_ns)
         if self._first is None:
             self._first = stamp_ns
         if len(q.stamps) > self.queue_size:
             q.pop_head()
             st.dropped[QUEUE_FULL][i] += 1
-        return self._match()
+        return self._match(int(now_ns) if now_ns else None)
 
-    def _match(self) -> list[SyncSet]:
+    def _match(self, now_ns: int | None = None) -> list[SyncSet]:
         out = []
         st = self.stats
         while True:
-            absent = self.absent()
+            absent = self.absent(now_ns)
             used = [k for k in range(len(self._queues)) if k not in absent]
             queues = [self._queues[k] for k in used]
             if len(used) < self.min_streams or not all(q.stamps for q in queues):

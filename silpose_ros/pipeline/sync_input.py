@@ -91,14 +91,18 @@ class SetIntake:
     """
     Images in, synchronised sets out into a drop-oldest work queue.
 
-    An image of a camera whose clock offset exceeds ``slop`` is refused (counted as
+    An image of a camera whose clock offset exceeds ``max_offset`` is refused (counted as
     ``clock_offset``), so that camera is left out of the sets like a silent one once
-    ``missing_after`` has passed; a set needs at least ``min_cameras`` cameras. Counts
-    ``sets_synchronised``, ``sets_degraded`` and ``worker_busy`` on ``hl``.
+    ``missing_after`` has passed; a set needs at least ``min_cameras`` cameras. The offset is
+    measured against arrival times, which also hold each image's transport delay (a 640x480
+    image over DDS on a busy host: tens of ms), so ``max_offset`` is wider than the slop; a
+    camera off by more than half the slop is warned about. Counts ``sets_synchronised``,
+    ``sets_degraded`` and ``worker_busy`` on ``hl``.
     """
 
     def __init__(self, names: Sequence[str], queue_size: int, slop: float, missing_after: float,
-                 min_cameras: int, worker_queue: int, hl: health.Health):
+                 min_cameras: int, worker_queue: int, hl: health.Health,
+                 max_offset: float = 0.1):
         self.sync = ApproximateTimeSynchronizer(names, queue_size, slop,
                                                 missing_after=missing_after,
                                                 min_streams=min_cameras)
@@ -106,17 +110,18 @@ class SetIntake:
         self.work: collections.deque = collections.deque(maxlen=int(worker_queue))
         self.health = hl
         self.slop = float(slop)
+        self.max_offset = float(max_offset)
         self.last_missing: tuple = ()  # the cameras left out of the newest set
 
     def add(self, i: int, stamp_ns: int, item, arrival_ns: int) -> bool:
         """Take camera ``i``'s image; return whether a set went into ``work``."""
         self.offsets.add(i, stamp_ns, arrival_ns)
         offset = self.offsets.offsets()[i]
-        if offset is not None and abs(offset) > self.slop:
+        if offset is not None and abs(offset) > self.max_offset:
             self.sync.refuse(i, CLOCK_OFFSET)
             sets = []
         else:
-            sets = self.sync.add(i, stamp_ns, item)
+            sets = self.sync.add(i, stamp_ns, item, arrival_ns)
         for s in sets:
             self.health.count('sets_synchronised')
             if s.missing:
@@ -136,7 +141,7 @@ class SetIntake:
         out = []
         for name, o in zip(self.sync.names, self.offsets.offsets()):
             if o is not None and abs(o) > 0.5 * self.slop:
-                what = ('its images are refused' if abs(o) > self.slop
-                        else f'refused beyond {1e3 * self.slop:.0f} ms')
+                what = ('its images are refused' if abs(o) > self.max_offset
+                        else f'refused beyond {1e3 * self.max_offset:.0f} ms')
                 out.append(f'{name} clock {1e3 * o:+.0f} ms off the rig ({what})')
         return out

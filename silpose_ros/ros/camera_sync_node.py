@@ -95,7 +95,8 @@ class CameraSyncNode(ThrottledWarnings, Node):
         self._cond = threading.Condition(self._lock)
         self._health = health.Health(names, v['silent_timeout'])
         self._intake = SetIntake(names, v['queue_size'], v['slop'], v['missing_timeout'],
-                                 v['min_cameras'], v['worker_queue'], self._health)
+                                 v['min_cameras'], v['worker_queue'], self._health,
+                                 v['max_clock_offset'])
         self._sync, self._work = self._intake.sync, self._intake.work  # the work is drop-oldest
         self._stop = False
         self._stage = SilhouetteStage(self._cameras, (self._width, self._height), self._bg_params,

@@ -144,6 +144,8 @@ class CameraStandIn(Node):
             }
 
     def _on_silhouette(self, i, msg):
+        if not msg.width or not msg.height:
+            return  # a camera camera_sync left out of this set (0x0): the figure shows it empty
         ns = stamp_to_ns(msg.header.stamp)
         with self.lock:
             self.sils.setdefault(ns, [None] * len(self.rig))[i] = (

@@ -140,7 +140,7 @@ def test_half_the_slop_warns_without_refusing():
     intake = SetIntake(NAMES, 10, 0.02, 0.5, 3, 1000, hl)
     feed(intake, range(40), ahead=lambda i, k: 14_000_000 if i == 1 else 0)
     assert sum(intake.sync.stats.dropped[CLOCK_OFFSET]) == 0
-    assert intake.offset_warnings() == ['b clock +14 ms off the rig (refused beyond 20 ms)']
+    assert intake.offset_warnings() == ['b clock +14 ms off the rig (refused beyond 100 ms)']
 
 
 def test_nothing_published_while_images_arrive_is_an_error_even_with_a_silent_camera():
@@ -230,3 +230,29 @@ def test_the_estimator_report_flags_a_stall_and_a_slow_output():
     s = report.statuses('estimator', 'single', 'latest')[0]
     assert s.level == health.ERROR and 'no estimates come out' in s.message
     np.testing.assert_equal(report.counters()['sets_complete'], 30)
+
+
+def test_at_a_low_frame_rate_a_camera_whose_image_is_on_its_way_is_not_left_out():
+    """Sets seconds apart (the demo on a slow host): the last camera, 30 ms late, is waited for."""
+    hl = health.Health(NAMES, 3.0)
+    intake = SetIntake(NAMES, 10, 0.02, 0.5, 3, 1000, hl)
+    for k in range(12):
+        t = 1000 * S + k * 3 * S
+        for i in range(4):
+            intake.add(i, t, (i, k), t + 10_000_000 * i)  # each image 10 ms after the last
+    sets = list(intake.work)
+    assert len(sets) == 12 and all(s.missing == () for s in sets)
+    assert intake.sync.stats.dropped_total() == 0
+
+
+def test_transport_delay_within_max_clock_offset_is_not_refused():
+    """A camera whose images always arrive 40 ms late: warned about, still paired (slop 20 ms)."""
+    hl = health.Health(NAMES, 3.0)
+    intake = SetIntake(NAMES, 10, 0.02, 0.5, 3, 1000, hl)
+    feed_late = [(k, i) for k in range(60) for i in range(4)]
+    for k, i in feed_late:
+        t = 1000 * S + k * PERIOD
+        intake.add(i, t, (i, k), t + (40_000_000 if i == 3 else 1000 * i))
+    assert intake.sync.stats.dropped[CLOCK_OFFSET] == [0, 0, 0, 0]
+    assert all(s.missing == () for s in intake.work)
+    assert intake.offset_warnings() == ['d clock -40 ms off the rig (refused beyond 100 ms)']

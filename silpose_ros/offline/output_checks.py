@@ -26,6 +26,24 @@ from pathlib import Path
 from silpose_ros.offline.settings import ProcessBagError
 
 
+def check_new_files(paths, overwrite: bool, error: type[Exception] = ProcessBagError) -> None:
+    """
+    Refuse, before any work, an output file that is a directory or would replace a file.
+
+    ``paths`` are (option, path) pairs (option '' for a positional or -o output named by its
+    path alone); an existing file is replaced only with ``overwrite`` (--overwrite). ``error`` is
+    the caller's exception class.
+    """
+    for option, path in paths:
+        if path is None:
+            continue
+        label = f'{option} {path}' if option else str(path)
+        if Path(path).is_dir():
+            raise error(f'{label} is a directory; give a file name')
+        if Path(path).exists() and not overwrite:
+            raise error(f'{label} exists already; pass --overwrite to replace it')
+
+
 def check_side_outputs(args, inp: Path, out: Path) -> None:
     """
     Refuse a --csv or --json file inside INPUT or OUTPUT, or one that would replace a file.

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 import sys
 
@@ -52,6 +53,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument('--step', type=int, default=5, help='look at every Nth frame (default 5)')
     p.add_argument('--max-views', type=int, default=40, help='views used at most (default 40)')
     _board_arguments(p)
+    _overwrite_argument(p)
     p = sub.add_parser('extrinsics', help='every camera from a board lying on the floor',
                        description='every camera from a board lying on the floor')
     p.add_argument('sources', nargs='+', type=Path, metavar='SOURCES',
@@ -69,6 +71,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help='report how far the camera centres lie from these rigs')
     p.add_argument('--json', type=Path, metavar='FILE', help='also write the report as JSON')
     _board_arguments(p)
+    _overwrite_argument(p)
+
+
+def _overwrite_argument(p):
+    p.add_argument('--overwrite', action='store_true',
+                   help='replace the output files if they exist')
 
 
 def _board(args):
@@ -94,6 +102,10 @@ def _names(sources, names):
 
 
 def run(args) -> int:
+    from silpose_ros.offline.output_checks import check_new_files
+
+    check_new_files([('-o', args.output), ('--json', getattr(args, 'json', None))],
+                    args.overwrite, CalibrationError)
     if args.calibrate_command == 'intrinsics':
         return _intrinsics(args)
     return _extrinsics(args)
@@ -102,6 +114,7 @@ def run(args) -> int:
 def _intrinsics(args) -> int:
     from silpose_ros.core.calibrate import calibrate_intrinsics
     from silpose_ros.core.rig_import import camera_info, camera_info_yaml
+    from silpose_ros.offline.output import write_atomically
 
     board = _board(args)
     name = args.name or _names([args.source], None)[0]
@@ -109,7 +122,7 @@ def _intrinsics(args) -> int:
                                max_views=args.max_views)
     info = camera_info(name, res.width, res.height, res.K, res.D, 'plumb_bob')
     args.output.parent.mkdir(parents=True, exist_ok=True)
-    args.output.write_text(camera_info_yaml(info))
+    write_atomically(args.output, camera_info_yaml(info))
     print(f'{args.output}: {name} {res.width}x{res.height}, board found in {res.views} of '
           f'{res.frames} frames, RMS reprojection {res.rms:.3f} px')
     print(f'  fx {res.K[0, 0]:.2f} fy {res.K[1, 1]:.2f} cx {res.K[0, 2]:.2f} '
@@ -154,6 +167,7 @@ def _extrinsics(args) -> int:
     from silpose_ros.core.cameras import load_rig
     from silpose_ros.core.rig_formats import ForeignCamera
     from silpose_ros.core.rig_import import auto_volume, check_rig, ImportedRig
+    from silpose_ros.offline.output import write_atomically
 
     board = _board(args)
     names = _names(args.sources, args.names)
@@ -187,8 +201,14 @@ def _extrinsics(args) -> int:
                       title='# Rig calibrated by `silpose calibrate extrinsics` from:')
     check_rig(rig)
     args.output.parent.mkdir(parents=True, exist_ok=True)
-    args.output.write_text(rig.to_yaml())
-    load_rig(args.output)
+    tmp = args.output.with_name(args.output.stem + '.partial' + args.output.suffix)
+    tmp.write_text(rig.to_yaml())
+    try:
+        load_rig(tmp)
+    except CalibrationError:
+        tmp.unlink()
+        raise
+    os.replace(tmp, args.output)
     report = {'cameras': [], 'board_shift_mm': round(res.board_shift_mm, 2), 'compare': {}}
     print(f'{args.output}: {len(cams)} cameras; joint refinement moved board corners by at most '
           f'{res.board_shift_mm:.1f} mm')
@@ -214,7 +234,7 @@ def _extrinsics(args) -> int:
         text = ', '.join(f'{k} {v * 100:.1f} cm' for k, v in gaps.items())
         print(f'  camera centres vs {other} (its frame on the board: {label}): {text}')
     if args.json:
-        args.json.write_text(json.dumps(report, indent=2) + '\n')
+        write_atomically(args.json, json.dumps(report, indent=2) + '\n')
     return 0
 
 

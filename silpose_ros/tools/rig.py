@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from pathlib import Path
 import sys
 
@@ -86,12 +87,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="write each camera's camera_calibration_parsers YAML here and refer to "
                         'it from the rig file (default: inline camera_info)')
     p.add_argument('--json', type=Path, metavar='FILE', help='also write the summary as JSON')
+    p.add_argument('--overwrite', action='store_true',
+                   help='replace the rig file (and the --json and --calibration-dir files) if '
+                        'they exist')
 
 
 def run(args) -> int:
     from silpose_ros.core.cameras import load_rig
     from silpose_ros.core.rig_import import import_rig
+    from silpose_ros.offline.output import write_atomically
+    from silpose_ros.offline.output_checks import check_new_files
 
+    out = args.output
+    check_new_files([('-o', out), ('--json', args.json)], args.overwrite, CalibrationError)
     names = None
     if args.names:
         names = [n for item in args.names for n in item.split(',') if n]
@@ -99,13 +107,21 @@ def run(args) -> int:
         args.format, args.files, names=names, units=args.units, world_up=args.world_up,
         world_axes=args.world_axes, volume=args.capture_volume, size=args.size,
     )
-    out = args.output
+    if args.calibration_dir is not None:
+        check_new_files(
+            [('--calibration-dir', args.calibration_dir / f'{c.name}.yaml') for c in rig.cameras],
+            args.overwrite, CalibrationError,
+        )
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(rig.to_yaml(args.calibration_dir, out.parent))
+    tmp = out.with_name(out.stem + '.partial' + out.suffix)
+    tmp.write_text(rig.to_yaml(args.calibration_dir, out.parent))
     try:
-        loaded = load_rig(out)
+        loaded = load_rig(tmp)
     except CalibrationError as exc:
-        raise CalibrationError(f'the rig file written does not load back: {exc}') from None
+        tmp.unlink()
+        text = str(exc).replace(str(tmp), str(out))
+        raise CalibrationError(f'the rig file written does not load back: {text}') from None
+    os.replace(tmp, out)
     summary = _summary(rig, loaded)
     print(f'{out}: {len(loaded)} cameras, world transform A = {rig.A.astype(int).tolist()} '
           f'x {rig.scale:g}')
@@ -120,7 +136,7 @@ def run(args) -> int:
         print(f"  {c['name']:<10} {c['size']:>10} {pos:>26} {c['distance_to_centre']:>8.2f} m "
               f"{c['centre_px'][0]:>7.0f} {c['centre_px'][1]:>6.0f}")
     if args.json:
-        args.json.write_text(json.dumps(summary, indent=2) + '\n')
+        write_atomically(args.json, json.dumps(summary, indent=2) + '\n')
     return 0
 
 

@@ -76,3 +76,19 @@ def test_calibrate_bad_input_is_one_line(tmp_path, capsys):
     rc = cli.main(['calibrate', 'intrinsics', str(tmp_path / 'board.avi'), '-o',
                    str(tmp_path / 'x.yaml')])
     assert rc == 1 and '--board COLSxROWS --square M' in capsys.readouterr().err
+
+
+def test_calibrate_refuses_an_existing_output_unless_overwrite(tmp_path, capsys):
+    out = tmp_path / 'cam.yaml'
+    out.write_text('old\n')
+    for step in ('intrinsics', 'extrinsics'):
+        extra = ['--intrinsics', str(out)] if step == 'extrinsics' else []
+        rc = cli.main(['calibrate', step, str(tmp_path / 'missing.avi'), '-o', str(out),
+                       '--board', '8x6', '--square', '0.05', *extra])
+        err = capsys.readouterr().err
+        assert rc == 1 and len(err.strip().splitlines()) == 1, err
+        assert f'-o {out} exists already; pass --overwrite to replace it' in err
+        assert out.read_text() == 'old\n'
+    rc = cli.main(['calibrate', 'intrinsics', str(tmp_path / 'missing.avi'), '-o', str(out),
+                   '--board', '8x6', '--square', '0.05', '--overwrite'])
+    assert rc == 1 and 'exists already' not in capsys.readouterr().err

@@ -58,3 +58,18 @@ def test_bad_input_is_one_line_naming_file_and_field(tmp_path, capsys):
     assert rc == 1 and len(err.strip().splitlines()) == 1
     assert "Calib.toml: camera 'cam_01': field 'rotation' is missing" in err
     assert not (tmp_path / 'r.yaml').exists()
+
+
+def test_rig_import_refuses_an_existing_file_unless_overwrite(tmp_path, capsys):
+    path = tmp_path / 'Calib.qca.txt'
+    path.write_text(qca_text(RIG))
+    out = tmp_path / 'rig.yaml'
+    out.write_text('old\n')
+    rc = cli.main(['rig', 'import', 'qualisys', str(path), '-o', str(out)])
+    err = capsys.readouterr().err
+    assert rc == 1 and len(err.strip().splitlines()) == 1
+    assert f'-o {out} exists already; pass --overwrite to replace it' in err
+    assert out.read_text() == 'old\n'
+    assert cli.main(['rig', 'import', 'qualisys', str(path), '-o', str(out), '--overwrite']) == 0
+    assert load_rig(out).names == ['cam_01', 'cam_02', 'cam_03', 'cam_04']
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['Calib.qca.txt', 'rig.yaml']

@@ -465,18 +465,22 @@ class PoseEstimator(StartPoses, Tracking):
         runs = chains.advance(chains=keep).results(keep)
         return runs, runs_trial
 
-    def _search(self, silhouettes, turned_round: bool = True, restarts: int | None = None):
+    def _search(self, silhouettes, turned_round: bool = True, restarts: int | None = None,
+                also: np.ndarray | None = None):
         """
         Search from the silhouettes alone: single mode's path.
 
         Start poses, posture search, chains with successive halving, and (``turned_round``) the
         turned-round check; ``restarts`` chains (None: the configured number). Returns (result,
         start pose, evaluations and computed evaluations outside the result's own chain, each
-        counted once: an evaluation outside any chain is computed too).
+        counted once: an evaluation outside any chain is computed too). ``also``: more start
+        poses, each one more chain after the silhouettes' own (whose seeds stay as they were).
         """
         cfg = self.config
         anneal_cfg = cfg.anneal
         starts, extra = self.start_poses(silhouettes, restarts)
+        if also is not None:
+            starts = np.concatenate([starts, np.atleast_2d(also)])
         start = starts[0]
         annealer = self._annealer(anneal_cfg)
         runs, runs_trial = self._run_chains(starts, anneal_cfg, None, annealer)

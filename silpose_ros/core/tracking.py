@@ -199,9 +199,14 @@ class Tracking:
         self._since_search += 1
         if why:
             self._since_search = 0
+            # The last pose is one more chain of the fresh search, at single mode's temperature
+            # and steps: a fast turn or swing the tracking chains could not follow is then
+            # found near the track, rather than only from the silhouettes, whose best fit may
+            # face the other way.
             fresh, f_start, f_extra, f_computed = self._search(
                 silhouettes,
                 restarts=min(cfg.recovery_restarts, cfg.heading_candidates) or None,
+                also=prev,
             )
             self.recoveries += 1
             extra += fresh.evaluations + f_extra

@@ -186,3 +186,15 @@ def test_each_evaluation_is_counted_once(scene, cheap_estimator, mode):
     for e in estimates:
         assert e.evaluations > 0
         assert e.computed_evaluations == e.evaluations
+
+
+def test_a_fresh_search_in_tracking_also_starts_from_the_last_pose(scene, cheap_estimator):
+    """The last pose is one more chain of tracking's fresh search, so it cannot end worse."""
+    model, rig, truth, sils = scene
+    est = _tracker(scene, cheap_estimator)
+    est.evaluator.set_observation(sils[0])
+    at_truth = est.evaluator.evaluate_one(truth[0])
+    plain = est._search(sils[0])[0]
+    with_last = est._search(sils[0], also=truth[0])[0]
+    assert with_last.residual <= at_truth + 1e-12
+    assert with_last.residual <= plain.residual + 1e-12

@@ -80,6 +80,20 @@ def add_run_fit_arguments(parser) -> None:
                      help='shape rounds of the fit after its height scan (default 2)')
 
 
+def check_fit_arguments(args) -> None:
+    """Refuse, before any work, a bad --range, --sets or --fit-rounds (the fit's own names)."""
+    from silpose_ros.core.body_fit import BodyFitConfig
+    from silpose_ros.offline.settings import _parse_range
+
+    if getattr(args, 'fit_range', None):
+        _parse_range(args.fit_range, '--range')
+    min_sets = BodyFitConfig().min_sets
+    if getattr(args, 'sets', None) is not None and args.sets < min_sets:
+        raise ProcessBagError(f'--sets must be >= {min_sets}, got {args.sets}')
+    if args.fit_rounds < 1:
+        raise ProcessBagError(f'--fit-rounds must be >= 1, got {args.fit_rounds}')
+
+
 def fit_from_bag(settings, bag, rig, model, backgrounds, skip_stamps, sets=None,
                  fit_range=None, rounds=2, say=print):
     """
@@ -95,7 +109,7 @@ def fit_from_bag(settings, bag, rig, model, backgrounds, skip_stamps, sets=None,
     ctopics = find_camera_topics(bag, rig.names, settings.image_topic)
     lo = hi = None
     if fit_range:
-        a, b = _parse_range(fit_range)
+        a, b = _parse_range(fit_range, '--range')
         lo, hi = int(a * 1e9), int(b * 1e9)
 
     def candidates(pick):
@@ -224,6 +238,7 @@ def _run(args) -> int:
         raise ProcessBagError(f'-o {out}: the avatar file must end in .yaml')
     if out.exists() and not args.overwrite:
         raise ProcessBagError(f'{out} exists already; pass --overwrite to replace it')
+    check_fit_arguments(args)
     settings, notes = resolve_settings(args)
     for n in notes:
         print(f'{PROG}: note: {n}', file=sys.stderr)

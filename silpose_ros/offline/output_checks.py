@@ -92,6 +92,8 @@ def check_fit_outputs(args, inp: Path, out: Path) -> None:
         return
     if args.fit_sets is not None and args.fit_sets < 5:
         raise ProcessBagError(f'--fit-sets must be >= 5, got {args.fit_sets}')
+    if args.fit_rounds < 1:
+        raise ProcessBagError(f'--fit-rounds must be >= 1, got {args.fit_rounds}')
     yaml_path = fitted_body_path(out)
     for path in (yaml_path, yaml_path.with_suffix('.urdf')):
         if overlaps_input(path.resolve(), inp.resolve()):

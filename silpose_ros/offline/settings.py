@@ -90,15 +90,15 @@ class Settings:
         return params.background_params(self.sync)
 
 
-def _parse_range(text: str) -> tuple[float, float]:
+def _parse_range(text: str, option: str = '--background-range') -> tuple[float, float]:
     try:
         a, b = (float(v) for v in text.split(':'))
     except ValueError:
         raise ProcessBagError(
-            f'--background-range must look like START:END in seconds, got {text!r}'
+            f'{option} must look like START:END in seconds, got {text!r}'
         ) from None
     if not (0 <= a < b):
-        raise ProcessBagError(f'--background-range needs 0 <= START < END, got {text!r}')
+        raise ProcessBagError(f'{option} needs 0 <= START < END, got {text!r}')
     return a, b
 
 

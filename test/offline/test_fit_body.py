@@ -155,3 +155,18 @@ def test_too_few_sets_with_a_person_are_refused(person, rig, tmp_path, capsys):
     rc = main(['fit-body', str(bag), '-o', str(tmp_path / 'p.yaml'), '--params',
                str(_params(tmp_path))])
     assert rc == 1 and 'too few sets with a person' in capsys.readouterr().err
+
+
+@pytest.mark.parametrize('extra, text', [
+    (['--range', '50:10'], "--range needs 0 <= START < END, got '50:10'"),
+    (['--range', 'soon'], "--range must look like START:END in seconds, got 'soon'"),
+    (['--sets', '2'], '--sets must be >= 5, got 2'),
+    (['--fit-rounds', '0'], '--fit-rounds must be >= 1, got 0'),
+])
+def test_bad_fit_options_are_refused_before_any_work(tmp_path, capsys, extra, text):
+    # The input does not exist: the options are checked before it is opened.
+    rc = main(['fit-body', str(tmp_path / 'no_bag'), '-o', str(tmp_path / 'p.yaml'), *extra])
+    err = capsys.readouterr().err
+    assert rc == 1 and len(err.strip().splitlines()) == 1, err
+    assert text in err and '--background-range' not in err
+    assert not (tmp_path / 'p.yaml').exists()

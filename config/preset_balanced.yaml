@@ -9,7 +9,7 @@ camera_sync:
     # rig YAML file ('' = the built-in default rig: 4 cameras, 640x480); the same in both nodes
     rig_file: ""
     # cameras to use, in order; the first gives the set stamp (default: the rig's cameras)
-    cameras: [cam_front_left, cam_front_right, cam_back_right, cam_back_left]
+    # cameras: [cam_front_left, cam_front_right, cam_back_right, cam_back_left]   # unset: all the rig's
     # working resolution of the silhouettes, WIDTHxHEIGHT (4:3, width 80..640); camera_sync publishes and the
     #   estimator expects it
     resolution: "160x120"
@@ -96,7 +96,7 @@ estimator:
     # rig YAML file ('' = the built-in default rig: 4 cameras, 640x480); the same in both nodes
     rig_file: ""
     # cameras to use, in order; the first gives the set stamp (default: the rig's cameras)
-    cameras: [cam_front_left, cam_front_right, cam_back_right, cam_back_left]
+    # cameras: [cam_front_left, cam_front_right, cam_back_right, cam_back_left]   # unset: all the rig's
     # working resolution of the silhouettes, WIDTHxHEIGHT (4:3, width 80..640); camera_sync publishes and the
     #   estimator expects it
     resolution: "160x120"

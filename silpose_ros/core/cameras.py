@@ -319,11 +319,18 @@ class Rig:
         """
         Return the rig with only these cameras, in this order (the first gives the set stamp).
 
-        ValueError names the rig's cameras when a name is unknown, repeated or none is given.
+        ValueError names the rig's cameras when a name is unknown, repeated or none is given (an
+        unknown one first: 'cam_x, cam_y are not in the rig (its cameras: a, b)').
         """
         names = list(names)
         by_name = {c.name: c for c in self.cameras}
-        if not names or any(n not in by_name for n in names) or len(set(names)) != len(names):
+        unknown = [n for n in names if n not in by_name]
+        if unknown:
+            raise ValueError(
+                f'{", ".join(unknown)} {"is" if len(unknown) == 1 else "are"} not in the rig '
+                f'(its cameras: {", ".join(by_name)})'
+            )
+        if not names or len(set(names)) != len(names):
             raise ValueError(
                 f'must be distinct names from the rig ({", ".join(by_name)}), got {names}'
             )

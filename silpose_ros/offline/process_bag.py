@@ -182,7 +182,7 @@ def _run(args, guard) -> int:
             file=sys.stderr,
         )
         jobs = 1
-    rig = load_cameras(settings.rig_file, settings.cameras)
+    rig = load_cameras(settings.rig_file, settings.cameras, settings.cameras_from)
     try:
         model = AvatarModel.load(settings.avatar_file, height=settings.body_height)
     except AvatarError as exc:

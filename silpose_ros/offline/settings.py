@@ -60,6 +60,7 @@ class Settings:
     est: dict  # every estimator parameter
     rig_file: str | None = None
     cameras: list[str] | None = None  # None: every camera of the rig
+    cameras_from: str = ''  # where ``cameras`` came from: a parameter file or '--cameras'
     resolution: tuple[int, int] = (160, 120)
     background_sets: int = DEFAULT_BACKGROUND_SETS
     background_range: tuple[float, float] | None = None
@@ -154,6 +155,7 @@ def resolve_settings(args) -> tuple[Settings, list[str]]:
             est,
             rig_file=sync['rig_file'] or None,
             cameras=shared.get('cameras'),
+            cameras_from=_cameras_from(args, files),
             resolution=parse_resolution(sync['resolution']),
         )
         s.background_params()
@@ -191,7 +193,26 @@ def resolve_settings(args) -> tuple[Settings, list[str]]:
     return s, notes
 
 
-def load_cameras(rig_file: str | None, names: list[str] | None):
+def _cameras_from(args, files) -> str:
+    """Return where the run's ``cameras`` came from: '--cameras', a parameter file or ''."""
+    from silpose_ros.pipeline import params
+
+    if args.cameras:
+        return '--cameras'
+    for node in (params.ESTIMATOR, params.CAMERA_SYNC):
+        where = files.sources.get(node, {}).get('cameras')
+        if where and files.given[node].get('cameras'):
+            return where
+    return ''
+
+
+def load_cameras(rig_file: str | None, names: list[str] | None, cameras_from: str = ''):
+    """
+    Return the rig of ``rig_file`` (None: the default rig), only ``names`` if given.
+
+    Cameras that are not the rig's are refused naming them, where they came from
+    (``cameras_from``: '--cameras' or the parameter file) and what to do.
+    """
     from silpose_ros.core.calibration import CalibrationError
     from silpose_ros.core.cameras import load_rig
 
@@ -204,4 +225,13 @@ def load_cameras(rig_file: str | None, names: list[str] | None):
     try:
         return rig.select(names)
     except ValueError as exc:
-        raise ProcessBagError(f'cameras {exc}') from None
+        if cameras_from == '--cameras':
+            raise ProcessBagError(
+                f'--cameras: {exc}; give names of the rig, or leave --cameras out to use all the '
+                "rig's cameras"
+            ) from None
+        where = f' (set in {cameras_from})' if cameras_from else ''
+        raise ProcessBagError(
+            f'cameras{where}: {exc}; set cameras to names of the rig, or remove the cameras line '
+            "to use all the rig's cameras"
+        ) from None

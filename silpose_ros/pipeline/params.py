@@ -35,7 +35,7 @@ Everything else is derived from it:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import difflib
 import json
 from pathlib import Path
@@ -299,6 +299,7 @@ class ParamFiles:
     given: dict  # node -> {name: value}
     unknown: list  # 'camera_sync.bogus (file)' for every key that is no parameter of its node
     notes: list  # files that held nothing for these nodes
+    sources: dict = field(default_factory=dict)  # node -> {name: the file that set it last}
 
     def values(self, node: str, overrides: dict | None = None) -> dict:
         """
@@ -311,6 +312,7 @@ class ParamFiles:
 
 def read_param_files(paths, nodes=NODES) -> ParamFiles:
     given = {n: {} for n in nodes}
+    sources = {n: {} for n in nodes}
     unknown, notes = [], []
     for path in map(Path, paths or ()):
         data = read_yaml(path, 'parameter file', ParamFileError)
@@ -320,7 +322,8 @@ def read_param_files(paths, nodes=NODES) -> ParamFiles:
         for n, sec in sections.items():
             unknown += [f'{n}.{k} ({path})' for k in unknown_keys(n, sec)]
             given[n].update(sec)
-    return ParamFiles(given, unknown, notes)
+            sources[n].update(dict.fromkeys(sec, str(path)))
+    return ParamFiles(given, unknown, notes, sources)
 
 
 # -------------------------------------------------------------------------------------------
@@ -342,6 +345,9 @@ PRESETS = {
         {'resolution': '320x240', 'nover': 50, 'nlimit': 5},
     ),
 }
+# Left unset in the presets (a comment shows the default rig's value): a preset must work with
+# any rig_file, and an unset cameras means all the rig's cameras.
+PRESET_UNSET = ('cameras',)
 _GENERATED = (
     '# Generated from silpose_ros/pipeline/params.py by '
     '`silpose params --write-config config`; edit that.'
@@ -364,7 +370,8 @@ def _yaml_value(value) -> str:
     return str(value)
 
 
-def _section(node: str, values: dict) -> list[str]:
+def _section(node: str, values: dict, unset=()) -> list[str]:
+    """Return the lines of ``node``'s section; the parameters in ``unset`` only as comments."""
     lines = [f'{node}:', '  ros__parameters:']
     group = None
     for p in for_node(node).values():
@@ -373,7 +380,11 @@ def _section(node: str, values: dict) -> list[str]:
             lines.append(f'    # --- {group}')
         text = p.text + (f'; {p.allowed()}' if p.range or p.choices else '')
         lines += textwrap.wrap(text, 115, initial_indent='    # ', subsequent_indent='    #   ')
-        lines.append(f'    {p.name}: {_yaml_value(values[p.name])}')
+        if p.name in unset:
+            value = _yaml_value(values[p.name])
+            lines.append(f"    # {p.name}: {value}   # unset: all the rig's")
+        else:
+            lines.append(f'    {p.name}: {_yaml_value(values[p.name])}')
     return lines
 
 
@@ -409,6 +420,7 @@ def config_files() -> dict[str, str]:
             body += _section(
                 node,
                 {**defaults(node), **{k: v for k, v in values.items() if k in for_node(node)}},
+                unset=PRESET_UNSET,
             )
         files[f'preset_{name}.yaml'] = '\n'.join(head + body) + '\n'
     return files

@@ -170,4 +170,7 @@ def declare_rig(node, node_name: str):
     try:
         return rig_file, list(names), rig.select(names)
     except ValueError as exc:
-        raise schema.ParameterError(f"parameter 'cameras' {exc}") from None
+        raise schema.ParameterError(
+            f"parameter 'cameras': {exc}; set cameras to names of the rig, or leave it unset to "
+            "use all the rig's cameras"
+        ) from None

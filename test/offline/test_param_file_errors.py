@@ -1,0 +1,72 @@
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""
+Parameter and rig files a new user gets wrong: one line naming the file, the key and the fix.
+
+Every run here stops before the (missing) input is read.
+"""
+
+from pathlib import Path
+
+import pytest
+from rig_fixtures import qca_text, RIG
+from silpose_ros.cli import main
+
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture
+def cam01_rig(tmp_path, capsys):
+    qca = tmp_path / 'Calib.qca.txt'
+    qca.write_text(qca_text(RIG))
+    rig = tmp_path / 'rig.yaml'
+    assert main(['rig', 'import', 'qualisys', str(qca), '-o', str(rig)]) == 0
+    capsys.readouterr()
+    return rig
+
+
+def _fit_body(tmp_path, *extra):
+    return main(['fit-body', str(tmp_path / 'no_bag'), '-o', str(tmp_path / 'p.yaml'), *extra])
+
+
+def _one_line(capsys) -> str:
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and 'Traceback' not in err, err
+    return err.strip()
+
+
+def test_a_preset_with_another_rig_uses_all_its_cameras(cam01_rig, tmp_path, capsys):
+    mine = tmp_path / 'mine.yaml'
+    mine.write_text(f'/**:\n  ros__parameters:\n    rig_file: "{cam01_rig}"\n')
+    preset = REPO / 'config' / 'preset_balanced.yaml'
+    assert _fit_body(tmp_path, '--params', str(preset), '--params', str(mine)) == 1
+    err = _one_line(capsys)
+    assert 'no_bag' in err and 'cameras' not in err  # it got as far as the input
+
+
+def test_cameras_not_in_the_rig_name_them_their_file_and_the_fix(cam01_rig, tmp_path, capsys):
+    mine = tmp_path / 'mine.yaml'
+    mine.write_text(f'/**:\n  ros__parameters:\n    rig_file: "{cam01_rig}"\n'
+                    '    cameras: [cam_01, cam_front_left, cam_02]\n')
+    assert _fit_body(tmp_path, '--params', str(mine)) == 1
+    err = _one_line(capsys)
+    assert (f'cameras (set in {mine}): cam_front_left is not in the rig (its cameras: cam_01, '
+            'cam_02, cam_03, cam_04); ') in err, err
+    assert 'set cameras to names of the rig, or remove the cameras line' in err
+    assert _fit_body(tmp_path, '--params', str(mine), '--cameras', 'cam_09', 'cam_08') == 1
+    err = _one_line(capsys)
+    assert '--cameras: cam_09, cam_08 are not in the rig (its cameras: cam_01' in err, err
+    assert 'leave --cameras out' in err

@@ -112,6 +112,7 @@ def load_roi(path, cameras: Sequence[str]) -> dict:
     Return {camera: (keep shapes or None, exclude shapes)} for the cameras it names; a camera it
     does not name keeps its whole image. Raises RoiError naming file, camera and field.
     """
+    from silpose_ros.core.files import yaml_error_text
     import yaml
 
     path = Path(path)
@@ -120,7 +121,7 @@ def load_roi(path, cameras: Sequence[str]) -> dict:
     except OSError as exc:
         raise RoiError(f'{path}: cannot read: {exc}') from None
     except yaml.YAMLError as exc:
-        raise RoiError(f'{path}: not valid YAML ({exc})') from None
+        raise RoiError(yaml_error_text(exc, str(path))) from None
     if not isinstance(data, dict):
         raise RoiError(f'{path}: expected a mapping of camera names to {{keep, exclude}}')
     unknown = sorted(set(map(str, data)) - set(cameras))

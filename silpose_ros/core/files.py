@@ -39,8 +39,26 @@ def read_yaml(path: str | Path, what: str, error: type[Exception]):
 
 
 def parse_yaml(text: str, source: str, error: type[Exception]):
-    """Return the parsed YAML ``text``; ``error`` names ``source`` when it is not valid YAML."""
+    """
+    Return the parsed YAML ``text``; ``error`` names ``source`` when it is not valid YAML.
+
+    The message is one line, 'FILE:LINE:COL: not valid YAML: <problem> (<context> at LINE:COL)'.
+    """
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as exc:
-        raise error(f'{source}: not valid YAML ({exc})') from None
+        raise error(yaml_error_text(exc, source)) from None
+
+
+def yaml_error_text(exc: Exception, source: str) -> str:
+    """Return PyYAML's error ``exc`` as one line: 'FILE:LINE:COL: not valid YAML: problem'."""
+    mark = getattr(exc, 'problem_mark', None)
+    problem = getattr(exc, 'problem', None)
+    if mark is None or not problem:
+        return f'{source}: not valid YAML: {" ".join(str(exc).split())}'
+    text = f'{source}:{mark.line + 1}:{mark.column + 1}: not valid YAML: {problem}'
+    context, at = getattr(exc, 'context', None), getattr(exc, 'context_mark', None)
+    if context:
+        where = f' at {at.line + 1}:{at.column + 1}' if at is not None else ''
+        text += f' ({context}{where})'
+    return text

@@ -70,3 +70,17 @@ def test_cameras_not_in_the_rig_name_them_their_file_and_the_fix(cam01_rig, tmp_
     err = _one_line(capsys)
     assert '--cameras: cam_09, cam_08 are not in the rig (its cameras: cam_01' in err, err
     assert 'leave --cameras out' in err
+
+
+@pytest.mark.parametrize('which', ['rig', 'params'])
+def test_malformed_yaml_is_one_line_file_line_col(which, tmp_path, capsys):
+    broken = tmp_path / 'broken.yaml'
+    broken.write_text('cameras:\n  - name: a\n    pose: {position: [0, 0, 1]\n')
+    params = broken
+    if which == 'rig':
+        params = tmp_path / 'mine.yaml'
+        params.write_text(f'/**:\n  ros__parameters:\n    rig_file: "{broken}"\n')
+    rc = _fit_body(tmp_path, '--params', str(params))
+    err = _one_line(capsys)
+    assert rc == 1 and f'{broken}:4:1: not valid YAML: ' in err, err
+    assert '<unicode string>' not in err and '(while parsing a flow mapping at 3:11)' in err

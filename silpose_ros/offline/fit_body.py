@@ -43,6 +43,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--params', metavar='FILE', action='append', default=[],
                         help='ROS 2 parameter file(s) with camera_sync: and/or estimator: '
                              'sections, as for process-bag')
+    parser.add_argument('--allow-unknown-params', action='store_true',
+                        help='go on when a node section of --params has a key that is no '
+                             'parameter of its node (default: refuse it)')
     parser.add_argument('--cameras', nargs='+', metavar='CAM', help='cameras to use, in order')
     parser.add_argument('--resolution', help='working resolution of the fit, e.g. 320x240')
     add_fit_arguments(parser)

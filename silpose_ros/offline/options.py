@@ -35,6 +35,12 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
         'files, e.g. config/camera_sync.yaml); repeatable, later files win',
     )
     parser.add_argument(
+        '--allow-unknown-params',
+        action='store_true',
+        help='go on when a camera_sync: or estimator: section of --params has a key that is no '
+        'parameter of its node (default: refuse it, naming the closest parameter)',
+    )
+    parser.add_argument(
         '--cameras',
         nargs='+',
         metavar='CAM',

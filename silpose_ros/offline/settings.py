@@ -38,16 +38,20 @@ class ProcessBagError(RuntimeError):
 
 # ================================================================================================
 # parameters
-def read_param_files(paths):
+def read_param_files(paths, allow_unknown: bool = False):
     """
     Read the nodes' parameter files through the schema (silpose_ros.pipeline.params).
 
-    Later files win.
+    Later files win. A key in a node's section that is no parameter of it is refused unless
+    ``allow_unknown`` (--allow-unknown-params), when it is only a note.
     """
     from silpose_ros.pipeline import params
 
     try:
-        return params.read_param_files(paths)
+        files = params.read_param_files(paths)
+        if not allow_unknown:
+            files.refuse_unknown()
+        return files
     except params.ParamFileError as exc:
         raise ProcessBagError(f'--params {exc}') from None
 
@@ -126,7 +130,7 @@ def resolve_settings(args) -> tuple[Settings, list[str]]:
     from silpose_ros.core.cameras import parse_resolution
     from silpose_ros.pipeline import params
 
-    files = read_param_files(args.params)
+    files = read_param_files(args.params, getattr(args, 'allow_unknown_params', False))
     notes = list(files.notes)
     if files.unknown:
         notes.append(

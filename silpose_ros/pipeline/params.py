@@ -188,13 +188,23 @@ def unknown_keys(node: str, names) -> list[str]:
 
     ('nvoer (did you mean nover?)').
     """
+    out = []
+    for name, close in _unknown(node, names):
+        out.append(f'{name} (did you mean {close}?)' if close else name)
+    return out
+
+
+def _unknown(node: str, names) -> list[tuple[str, str]]:
+    """Return (name, its closest parameter or '') for the names that are no parameter of node."""
     known = for_node(node)
     out = []
     for name in names:
         if name in known or name in ROS_BUILTINS or name.startswith(ROS_BUILTIN_PREFIXES):
             continue
+        if name == ROS_BUILTIN_PREFIXES[0].rstrip('.'):  # qos_overrides: {...} in a file
+            continue
         close = difflib.get_close_matches(name, list(known), n=1)
-        out.append(f'{name} (did you mean {close[0]}?)' if close else name)
+        out.append((name, close[0] if close else ''))
     return out
 
 
@@ -300,6 +310,25 @@ class ParamFiles:
     unknown: list  # 'camera_sync.bogus (file)' for every key that is no parameter of its node
     notes: list  # files that held nothing for these nodes
     sources: dict = field(default_factory=dict)  # node -> {name: the file that set it last}
+    typos: list = field(default_factory=list)  # (file, node, key, closest parameter or '')
+
+    def refuse_unknown(self, flag: str = '--allow-unknown-params') -> None:
+        """
+        Raise ParamFileError naming every unknown key of a node's section, unless there is none.
+
+        Each is named with its file, section and closest parameter; ``flag`` is the option that
+        lets the run go on without them. (Sections of other nodes are no error, a launch file's
+        robot_state_publisher say, nor are keys of ``/**``, which every node reads.)
+        """
+        if not self.typos:
+            return
+        parts = []
+        for path, node, key, close in self.typos:
+            hint = f' (did you mean {close}?)' if close else ''
+            parts.append(f"{path}: section '{node}': unknown parameter '{key}'{hint}")
+        raise ParamFileError(
+            '; '.join(parts) + f'; correct the key, or pass {flag} to ignore it'
+        )
 
     def values(self, node: str, overrides: dict | None = None) -> dict:
         """
@@ -310,10 +339,17 @@ class ParamFiles:
         return resolve(node, {**self.given.get(node, {}), **(overrides or {})})
 
 
+def _own_section(data, node: str, where: str) -> dict:
+    """Return what the sections named after ``node`` (not ``/**``) set."""
+    if not isinstance(data, dict):
+        return {}
+    return node_section({k: v for k, v in data.items() if str(k).strip('/') != '**'}, node, where)
+
+
 def read_param_files(paths, nodes=NODES) -> ParamFiles:
     given = {n: {} for n in nodes}
     sources = {n: {} for n in nodes}
-    unknown, notes = [], []
+    unknown, notes, typos = [], [], []
     for path in map(Path, paths or ()):
         data = read_yaml(path, 'parameter file', ParamFileError)
         sections = {n: node_section(data, n, str(path)) for n in nodes}
@@ -321,9 +357,11 @@ def read_param_files(paths, nodes=NODES) -> ParamFiles:
             notes.append(f'{path}: no {" or ".join(nodes)} section; nothing used from it')
         for n, sec in sections.items():
             unknown += [f'{n}.{k} ({path})' for k in unknown_keys(n, sec)]
+            own = _own_section(data, n, str(path))  # /** may hold other nodes' keys
+            typos += [(str(path), n, k, close) for k, close in _unknown(n, own)]
             given[n].update(sec)
             sources[n].update(dict.fromkeys(sec, str(path)))
-    return ParamFiles(given, unknown, notes, sources)
+    return ParamFiles(given, unknown, notes, sources, typos)
 
 
 # -------------------------------------------------------------------------------------------

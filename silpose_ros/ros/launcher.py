@@ -81,17 +81,20 @@ def find_params(value: str) -> Path:
     )
 
 
-def check_params(path: Path, cameras=None) -> str:
+def check_params(path: Path, cameras=None, allow_unknown: bool = False) -> str:
     """
     Read the file through the parameter schema before any node starts.
 
-    a bad value gives one line that names the file and the parameter ('' if the file is usable).
-    Unknown keys the nodes themselves report by name.
+    a bad value gives one line that names the file and the parameter ('' if the file is usable),
+    and so does an unknown key in a node's section unless ``allow_unknown``
+    (--allow-unknown-params; the nodes then warn about it by name and run).
     """
     from silpose_ros.pipeline import params
 
     try:
         files = params.read_param_files([path])
+        if not allow_unknown:
+            files.refuse_unknown()
         over = {'cameras': list(cameras)} if cameras else {}
         for node in params.NODES:
             files.values(node, over)
@@ -113,6 +116,8 @@ def add_arguments(parser):
         metavar='CAM',
         help="cameras to use, in order (default: the parameter file's, else the rig's)",
     )
+    parser.add_argument('--allow-unknown-params', action='store_true',
+                        help="run although a node's section of --params has an unknown key")
     parser.add_argument('--threads', type=int, default=4, help='executor threads (default 4)')
 
 
@@ -127,7 +132,7 @@ def run(args) -> int:
     exposed = discovery_warning()
     if exposed:
         sys.stderr.write(f'silpose run: warning: {exposed}\n')
-    problem = check_params(params, args.cameras)
+    problem = check_params(params, args.cameras, args.allow_unknown_params)
     if problem:
         sys.stderr.write(f'silpose run: {problem}\n')
         return 2

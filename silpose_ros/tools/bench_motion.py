@@ -131,6 +131,8 @@ def add_arguments(parser):
     g.add_argument('--params', action='append', metavar='FILE',
                    help='parameter files for camera_sync and the estimator (default: the balanced '
                         'preset)')
+    g.add_argument('--allow-unknown-params', action='store_true',
+                   help='go on when a node section of --params has an unknown key')
     g.add_argument('--avatar', metavar='FILE',
                    help='avatar file for the estimator (default: the built-in)')
     g.add_argument('--avatar-height', default=None,
@@ -465,6 +467,11 @@ def run(args) -> int:
                              f'got {height!r}')
     if args.resolution:
         parse_resolution(args.resolution)
+    if not args.allow_unknown_params:
+        try:
+            params.read_param_files(args.params or []).refuse_unknown()
+        except params.ParamFileError as exc:
+            raise SystemExit(f'silpose bench --motion: {exc}') from None
     fit = None
     if args.fit_body:
         if args.fit_clip not in CLIPS:

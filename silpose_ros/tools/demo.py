@@ -81,6 +81,8 @@ def add_arguments(parser):
         help='parameter files for the nodes (camera_sync and estimator sections; later files '
         'win); the options below override them',
     )
+    parser.add_argument('--allow-unknown-params', action='store_true',
+                        help='go on when a node section of --params has an unknown key')
     parser.add_argument(
         '--mode',
         choices=('single', 'tracking'),
@@ -158,6 +160,8 @@ def _node_parameters(a) -> dict:
     from silpose_ros.pipeline import params
 
     files = params.read_param_files(a.params)
+    if not a.allow_unknown_params:
+        files.refuse_unknown()
     for text in files.notes + [f'unknown parameter {k}, ignored' for k in files.unknown]:
         _err(f'silpose demo: {text}')
     chosen = {

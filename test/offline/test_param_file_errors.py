@@ -84,3 +84,48 @@ def test_malformed_yaml_is_one_line_file_line_col(which, tmp_path, capsys):
     err = _one_line(capsys)
     assert rc == 1 and f'{broken}:4:1: not valid YAML: ' in err, err
     assert '<unicode string>' not in err and '(while parsing a flow mapping at 3:11)' in err
+
+
+def test_a_typo_in_a_node_section_stops_the_offline_tools(tmp_path, capsys):
+    typo = tmp_path / 'typo.yaml'
+    typo.write_text('estimator:\n  ros__parameters:\n    restartz: 4\n'
+                    'robot_state_publisher:\n  ros__parameters:\n    publish_frequency: 5.0\n')
+    want = (f"--params {typo}: section 'estimator': unknown parameter 'restartz' (did you mean "
+            'restarts?); correct the key, or pass --allow-unknown-params to ignore it')
+    wildcard = tmp_path / 'all.yaml'  # /** is read by every node: other nodes' keys are no error
+    wildcard.write_text('/**:\n  ros__parameters:\n    robot_description: x\n')
+    assert main(['fit-body', str(tmp_path / 'no_bag'), '-o', str(tmp_path / 'p.yaml'),
+                 '--params', str(wildcard)]) == 1
+    assert 'note: unknown parameters' in capsys.readouterr().err
+    for cmd in (['fit-body', str(tmp_path / 'no_bag'), '-o', str(tmp_path / 'p.yaml')],
+                ['process-bag', str(tmp_path / 'no_bag'), str(tmp_path / 'out')],
+                ['process-video', str(tmp_path / 'no_videos'), str(tmp_path / 'out')]):
+        assert main([*cmd, '--params', str(typo)]) == 1, cmd
+        err = _one_line(capsys)
+        assert want in err and 'robot_state_publisher' not in err, err
+        main([*cmd, '--params', str(typo), '--allow-unknown-params'])
+        err = capsys.readouterr().err
+        assert 'note: unknown parameters' in err and 'estimator.restartz' in err, err
+    from silpose_ros.tools import demo
+
+    args = [None] * 4
+    with pytest.raises(ValueError, match="section 'estimator': unknown parameter 'restartz'"):
+        demo._node_parameters(_demo_args(typo, False, *args))
+    assert demo._node_parameters(_demo_args(typo, True, *args))['estimator'] == {}
+    assert 'unknown parameter estimator.restartz' in capsys.readouterr().err
+
+
+def _demo_args(path, allow, mode, resolution, nover, nlimit):
+    import argparse
+
+    return argparse.Namespace(params=[str(path)], allow_unknown_params=allow, mode=mode,
+                              resolution=resolution, nover=nover, nlimit=nlimit)
+
+
+def test_silpose_run_checks_the_file_the_same_way(tmp_path):
+    from silpose_ros.ros.launcher import check_params
+
+    typo = tmp_path / 'typo.yaml'
+    typo.write_text('estimator:\n  ros__parameters:\n    restartz: 4\n')
+    assert "section 'estimator': unknown parameter 'restartz'" in check_params(typo)
+    assert check_params(typo, allow_unknown=True) == ''  # the nodes then warn and run

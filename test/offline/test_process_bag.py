@@ -521,9 +521,13 @@ def test_parameter_files(tmp_path):
     )
     parser = pb.argparse.ArgumentParser()
     pb.add_arguments(parser)
-    s, notes = pb.resolve_settings(
-        parser.parse_args(['in', 'out', '--params', str(p), '--nlimit', '2'])
-    )
+    with pytest.raises(pb.ProcessBagError) as info:  # a typo in a node's section stops the run
+        pb.resolve_settings(parser.parse_args(['in', 'out', '--params', str(p)]))
+    assert f"{p}: section 'camera_sync': unknown parameter 'bogus'" in str(info.value)
+    assert '--allow-unknown-params' in str(info.value)
+    s, notes = pb.resolve_settings(parser.parse_args(
+        ['in', 'out', '--params', str(p), '--nlimit', '2', '--allow-unknown-params']
+    ))
     assert s.resolution == (80, 60) and s.slop == 0.01 and s.background_params().threshold == 0.001
     a = s.estimator_config().anneal
     assert (a.nover, a.nlimit, a.start_temperature, s.mode) == (3.0, 2.0, None, 'tracking')
@@ -536,7 +540,11 @@ def test_parameter_files(tmp_path):
     ):
         p.write_text(f'estimator:\n  ros__parameters:\n    {text}\n')
         if words is None:  # a typo is named, with the parameter it probably meant
-            _, notes = pb.resolve_settings(parser.parse_args(['in', 'out', '--params', str(p)]))
+            with pytest.raises(pb.ProcessBagError, match=r"'nvoer' \(did you mean nover\?\)"):
+                pb.resolve_settings(parser.parse_args(['in', 'out', '--params', str(p)]))
+            _, notes = pb.resolve_settings(
+                parser.parse_args(['in', 'out', '--params', str(p), '--allow-unknown-params'])
+            )
             assert any('estimator.nvoer' in n and 'did you mean nover' in n for n in notes), notes
             continue
         with pytest.raises(pb.ProcessBagError) as info:

@@ -15,6 +15,17 @@ camera_sync:
     resolution: "160x120"
     # input topic pattern; {camera} is replaced by the camera name
     image_topic: "{camera}/image_raw"
+    # raw: sensor_msgs/Image on image_topic; compressed: sensor_msgs/CompressedImage (jpeg/png) on
+    #   <image_topic>/compressed, decoded in the worker; one of raw, compressed
+    image_transport: "raw"
+    # each camera's intrinsics: file (the rig file), topic (camera_info_topic) or auto (the rig file's where it
+    #   gives them, else the topic); the poses always come from the rig file; one of file, topic, auto
+    intrinsics_source: "auto"
+    # sensor_msgs/CameraInfo topic pattern of the drivers; {camera} is replaced by the camera name
+    camera_info_topic: "{camera}/camera_info"
+    # largest difference of camera_info's K from the rig file's, as a fraction of the file's fx, before it is
+    #   reported as a mismatch; 0.0 .. 1.0
+    intrinsics_tolerance: 0.01
     # silhouette topic pattern (camera_sync's output, the estimator's input); {camera} is replaced by the camera
     #   name
     silhouette_topic: "silhouettes/{camera}"
@@ -100,6 +111,14 @@ estimator:
     # working resolution of the silhouettes, WIDTHxHEIGHT (4:3, width 80..640); camera_sync publishes and the
     #   estimator expects it
     resolution: "160x120"
+    # each camera's intrinsics: file (the rig file), topic (camera_info_topic) or auto (the rig file's where it
+    #   gives them, else the topic); the poses always come from the rig file; one of file, topic, auto
+    intrinsics_source: "auto"
+    # sensor_msgs/CameraInfo topic pattern of the drivers; {camera} is replaced by the camera name
+    camera_info_topic: "{camera}/camera_info"
+    # largest difference of camera_info's K from the rig file's, as a fraction of the file's fx, before it is
+    #   reported as a mismatch; 0.0 .. 1.0
+    intrinsics_tolerance: 0.01
     # silhouette topic pattern (camera_sync's output, the estimator's input); {camera} is replaced by the camera
     #   name
     silhouette_topic: "silhouettes/{camera}"

@@ -357,37 +357,14 @@ def image_to_array(msg) -> np.ndarray:
 
 def compressed_to_array(msg) -> np.ndarray:
     """
-    ``sensor_msgs/CompressedImage``.
+    ``sensor_msgs/CompressedImage`` (jpeg/png, as image_transport writes it) -> array.
 
-    (jpeg/png, as image_transport's compressed plugin writes it) -> array.
-
-    ``format`` is ``"<orig encoding>; <jpeg|png> compressed <codec encoding>"`` (e.g. ``"rgb8; jpeg
-    compressed bgr8"``) or, from older drivers, just ``"jpeg"``/``"png"``. Colour comes back RGB;
-    mono when the original encoding was mono or the payload has one channel. ``compressedDepth``
-    (16-bit PNG after a 12-byte header) gives uint16. Raises ImageDecodeError.
+    :func:`silpose_ros.core.images.decode_compressed`, the one camera_sync uses live: RGB colour,
+    mono for mono originals, uint16 for compressedDepth. Raises ImageDecodeError.
     """
-    import cv2
+    from silpose_ros.core.images import CorruptImage, decode_compressed
 
-    fmt = str(msg.format).strip()
-    low = fmt.lower()
-    buf = _as_bytes(msg.data)
-    if 'compresseddepth' in low:
-        if buf.size <= 12:
-            raise ImageDecodeError(f'compressedDepth payload too short ({buf.size} bytes)')
-        buf = buf[12:]
-    if buf.size == 0:
-        raise ImageDecodeError('empty compressed payload')
-    img = cv2.imdecode(np.ascontiguousarray(buf), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise ImageDecodeError(f'cannot decode {buf.size}-byte payload with format {fmt!r}')
-    orig = low.split(';', 1)[0].strip() if ';' in low else ''
-    if img.ndim == 3 and img.shape[2] == 4:
-        img = cv2.cvtColor(img, cv2.COLOR_BGRA2BGR)
-    if img.ndim == 3:
-        if orig.startswith('mono') or orig in ('8uc1', '16uc1'):
-            return cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
-        # image_transport stores the payload in the codec encoding named after 'compressed' (bgr8
-        # or rgb8).
-        codec_enc = low.rsplit('compressed', 1)[1].strip() if 'compressed' in low else 'bgr8'
-        return np.ascontiguousarray(img if codec_enc.startswith('rgb') else img[:, :, ::-1])
-    return img
+    try:
+        return decode_compressed(msg.format, msg.data)
+    except CorruptImage as err:
+        raise ImageDecodeError(str(err)) from err

@@ -77,7 +77,8 @@ class Camera:
 
     ``K`` (3x3) are the rectified intrinsics at ``width`` x ``height``; ``R``/``t`` map world
     points to the rectified optical frame. ``raw`` keeps the unrectified calibration for
-    :meth:`rectify`.
+    :meth:`rectify`. ``has_intrinsics`` False: a rig camera with a pose only, whose intrinsics are
+    a placeholder until a driver's camera_info gives them (:mod:`silpose_ros.pipeline.intrinsics`).
     """
 
     name: str
@@ -87,6 +88,7 @@ class Camera:
     R: np.ndarray
     t: np.ndarray
     raw: 'RawCalibration | None' = None
+    has_intrinsics: bool = True
 
     @property
     def frame_id(self) -> str:
@@ -355,7 +357,7 @@ def parse_resolution(value) -> tuple[int, int]:
     return w, h
 
 
-def load_rig(path: str | Path | None = None) -> Rig:
+def load_rig(path: str | Path | None = None, intrinsics_optional: bool = False) -> Rig:
     """
     Load a rig YAML file (``None``: the built-in default rig).
 
@@ -370,6 +372,8 @@ def load_rig(path: str | Path | None = None) -> Rig:
               position: [x, y, z]
               orientation: [qx, qy, qz, qw]   # world_R_optical
               # or look_at: [x, y, z] (+ optional up), or rvec / tvec (OpenCV, world -> camera)
+
+    With ``intrinsics_optional`` a camera may give only its pose (intrinsics from camera_info).
     """
     if path is None:
         text = (resources.files('silpose_ros') / 'data' / 'default_rig.yaml').read_text()
@@ -378,10 +382,18 @@ def load_rig(path: str | Path | None = None) -> Rig:
     else:
         source, base = str(path), Path(path).parent
         spec = read_yaml(path, 'rig file', CalibrationError)
-    return rig_from_dict(spec, source, base)
+    return rig_from_dict(spec, source, base, intrinsics_optional)
 
 
-def rig_from_dict(spec, source: str = '<rig>', base: Path | None = None) -> Rig:
+# The stand-in intrinsics of a camera whose rig entry gives only a pose (until camera_info).
+PLACEHOLDER_INFO = {'image_width': 640, 'image_height': 480,
+                    'camera_matrix': {'rows': 3, 'cols': 3,
+                                      'data': [500, 0, 319.5, 0, 500, 239.5, 0, 0, 1]}}
+
+
+def rig_from_dict(
+    spec, source: str = '<rig>', base: Path | None = None, intrinsics_optional: bool = False
+) -> Rig:
     if not isinstance(spec, dict) or 'cameras' not in spec:
         raise CalibrationError(f"{source}: field 'cameras' is missing")
     cams_spec = spec['cameras']
@@ -413,9 +425,12 @@ def rig_from_dict(spec, source: str = '<rig>', base: Path | None = None) -> Rig:
                 raise CalibrationError(f'{where}: {exc}') from None
         elif 'camera_info' in cs:
             _, raw = parse_camera_info(cs['camera_info'], f'{where}: camera_info')
+        elif intrinsics_optional:
+            _, raw = parse_camera_info(PLACEHOLDER_INFO, where)
         else:
             raise CalibrationError(
-                f"{where}: needs 'calibration' (a file) or 'camera_info' (inline)"
+                f"{where}: needs 'calibration' (a file) or 'camera_info' (inline), or "
+                "intrinsics_source 'topic' or 'auto' (intrinsics from its camera_info topic)"
             )
         if 'pose' not in cs:
             raise CalibrationError(f"{where}: field 'pose' is missing")
@@ -428,9 +443,10 @@ def rig_from_dict(spec, source: str = '<rig>', base: Path | None = None) -> Rig:
             raw.R_rect @ R,
             raw.R_rect @ t,
             raw,
+            'calibration' in cs or 'camera_info' in cs,
         )
         seen = cam.sees(vol.sample_points())
-        if not seen.any():
+        if cam.has_intrinsics and not seen.any():
             raise CalibrationError(
                 f'{where}: the camera cannot see any part of the capture volume '
                 f"{vol.lower.tolist()}..{vol.upper.tolist()} (check 'pose')"

@@ -76,6 +76,10 @@ class MalformedImage(ValueError):
     """
 
 
+class CorruptImage(ValueError):
+    """A compressed image (jpeg/png) whose payload does not decode."""
+
+
 @dataclass(frozen=True)
 class ImageFields:
     """The fields of a sensor_msgs/Image except the header."""
@@ -253,3 +257,39 @@ def fill_image_msg(msg, fields: ImageFields):
     msg.height, msg.width, msg.encoding = fields.height, fields.width, fields.encoding
     msg.is_bigendian, msg.step, msg.data = fields.is_bigendian, fields.step, fields.data
     return msg
+
+
+def decode_compressed(fmt: str, data) -> np.ndarray:
+    """
+    Return a sensor_msgs/CompressedImage's pixels (jpeg/png, as image_transport writes them).
+
+    ``fmt`` is ``"<orig encoding>; <jpeg|png> compressed <codec encoding>"`` (e.g. ``"rgb8; jpeg
+    compressed bgr8"``) or, from older drivers, just ``"jpeg"``/``"png"``. Colour comes back RGB;
+    mono when the original encoding was mono or the payload has one channel. ``compressedDepth``
+    (16-bit PNG after a 12-byte header) gives uint16. Raises CorruptImage.
+    """
+    import cv2
+
+    fmt = str(fmt).strip()
+    low = fmt.lower()
+    buf = (data.view(np.uint8).reshape(-1) if isinstance(data, np.ndarray)
+           else np.frombuffer(memoryview(data).cast('B'), dtype=np.uint8))
+    if 'compresseddepth' in low:
+        if buf.size <= 12:
+            raise CorruptImage(f'compressedDepth payload too short ({buf.size} bytes)')
+        buf = buf[12:]
+    if buf.size == 0:
+        raise CorruptImage('empty compressed payload')
+    img = cv2.imdecode(np.ascontiguousarray(buf), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise CorruptImage(f'cannot decode {buf.size}-byte payload with format {fmt!r}')
+    orig = low.split(';', 1)[0].strip() if ';' in low else ''
+    if img.ndim == 3 and img.shape[2] == 4:
+        img = cv2.cvtColor(img, cv2.COLOR_BGRA2BGR)
+    if img.ndim == 3:
+        if orig.startswith('mono') or orig in ('8uc1', '16uc1'):
+            return cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+        # the payload is in the codec encoding named after 'compressed' (bgr8 or rgb8)
+        codec_enc = low.rsplit('compressed', 1)[1].strip() if 'compressed' in low else 'bgr8'
+        return np.ascontiguousarray(img if codec_enc.startswith('rgb') else img[:, :, ::-1])
+    return img

@@ -33,6 +33,7 @@ ESTIMATOR = 'estimator'
 NODES = (CAMERA_SYNC, ESTIMATOR)
 BOTH = NODES
 FRAME_POLICIES = ('latest', 'all')
+INTRINSICS_SOURCES = ('file', 'topic', 'auto')
 
 
 @dataclass(frozen=True)
@@ -123,6 +124,19 @@ PARAMETERS: tuple[Param, ...] = (
        field='EstimatorConfig.resolution', rule='resolution', group=_G_IO),
     _p('image_topic', _S, str, '{camera}/image_raw', 'input topic pattern; {camera} is replaced '
        'by the camera name', rule='pattern', group=_G_IO),
+    _p('image_transport', _S, str, 'raw', 'raw: sensor_msgs/Image on image_topic; compressed: '
+       'sensor_msgs/CompressedImage (jpeg/png) on <image_topic>/compressed, decoded in the worker',
+       choices=('raw', 'compressed'), offline=False, group=_G_IO),
+    _p('intrinsics_source', BOTH, str, 'auto', "each camera's intrinsics: file (the rig file), "
+       "topic (camera_info_topic) or auto (the rig file's where it gives them, else the topic); "
+       'the poses always come from the rig file', choices=INTRINSICS_SOURCES, offline=False,
+       group=_G_IO),
+    _p('camera_info_topic', BOTH, str, '{camera}/camera_info', 'sensor_msgs/CameraInfo topic '
+       'pattern of the drivers; {camera} is replaced by the camera name', rule='pattern',
+       offline=False, group=_G_IO),
+    _p('intrinsics_tolerance', BOTH, float, 0.01, "largest difference of camera_info's K from the "
+       "rig file's, as a fraction of the file's fx, before it is reported as a mismatch",
+       (0.0, 1.0), offline=False, group=_G_IO),
     _p('silhouette_topic', BOTH, str, 'silhouettes/{camera}', 'silhouette topic pattern '
        "(camera_sync's output, the estimator's input); {camera} is replaced by the camera name",
        rule='pattern', group=_G_IO),

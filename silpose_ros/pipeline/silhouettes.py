@@ -73,6 +73,24 @@ def header_problem(cam, width: int, height: int, encoding: str) -> tuple[str, st
     return None
 
 
+def decode_message(cam, msg, compressed: bool) -> np.ndarray | None:
+    """
+    Return the pixels of camera ``cam``'s image message (None: the camera is missing).
+
+    A compressed one (jpeg/png) must decode to the calibrated size, else CorruptImage.
+    """
+    if msg is None:
+        return None
+    if not compressed:
+        return images.image_msg_to_array(msg)
+    img = images.decode_compressed(msg.format, msg.data)
+    if img.shape[:2] != (cam.height, cam.width):
+        raise images.CorruptImage(
+            f'camera {cam.name}: compressed image is {img.shape[1]}x{img.shape[0]}, the '
+            f'calibration expects {cam.width}x{cam.height}')
+    return img
+
+
 class SilhouetteStage:
     """
     Extractors for the cameras of one rig, their background, and a small thread pool.
@@ -108,6 +126,25 @@ class SilhouetteStage:
         self._capture: list[list[np.ndarray]] | None = None
         self._capture_target = 0
         self._pending_params: BackgroundParams | None = None
+
+    def set_cameras(self, cameras: Sequence, background_dir: str = '') -> None:
+        """
+        Use these cameras (the intrinsics from camera_info) from the next set.
+
+        Their extractors start without a background: call it before one is captured, and give
+        ``background_dir`` to load one (a failure shows as ``last_refusal``).
+        """
+        self.cameras = list(cameras)
+        self.extractors = [
+            SilhouetteExtractor(
+                c, self.width, self.height, BackgroundModel(c.name, self.params), e.scale)
+            for c, e in zip(self.cameras, self.extractors)
+        ]
+        if background_dir:
+            try:
+                self.load(background_dir)
+            except ValueError as exc:  # BackgroundError
+                self.last_refusal = f'background_dir: {exc}'
 
     def map(self, fn, items):  # noqa: A003 (a method: the builtin stays usable inside)
         return list(self._pool.map(fn, items) if self._pool else map(fn, items))

@@ -31,7 +31,7 @@ from silpose_ros.pipeline.sets import DROP_REASONS
 from silpose_ros.pipeline.silhouettes import CAPTURING, MISSING
 
 
-SET_DROP_REASONS = ('worker_busy', 'no_background', 'processing_error')
+SET_DROP_REASONS = ('worker_busy', 'no_background', 'processing_error', 'corrupt_image')
 
 
 def counters(stage, hl: health.Health, stats, bad: dict, intake=None) -> dict:

@@ -15,40 +15,26 @@
 """
 camera_sync: N camera image streams -> synchronised silhouettes.
 
-The silhouettes are background-subtracted, rectified and downscaled. A thin rclpy shell around
-ROS-free pieces: :mod:`silpose_ros.pipeline.sets` (approximate-time grouping),
-:class:`silpose_ros.pipeline.silhouettes.SilhouetteStage` (header checks, background, per-set
-silhouettes: the same step ``silpose process-bag`` runs), :mod:`silpose_ros.pipeline.health` and
-:mod:`silpose_ros.pipeline.sync_report` (counters, diagnostics, warnings).
+Background-subtracted, rectified, downscaled. A thin rclpy shell around ROS-free pieces of
+``pipeline``: sets, silhouettes (the step process-bag runs too), intrinsics, health, sync_report.
 
-Topics
-  in   ``<image_topic with {camera}>`` (default ``<camera>/image_raw``), sensor_msgs/Image,
-       sensor-data QoS (best effort: both reliable drivers and best-effort bag replay reach it;
-       change it with the parameters ``qos_overrides.<topic>.subscription.*``).
-  out  ``silhouettes/<camera>``, sensor_msgs/Image mono8 0/255, step = width, reliable. All
-       cameras of a set carry the same ``header.stamp``: the stamp of the set's image from the
-       first camera in ``cameras`` (see :mod:`silpose_ros.pipeline.sets`); ``frame_id`` is the
-       camera's optical frame ``<camera>_optical_frame``. A camera left out of a set (no usable
-       image for ``missing_timeout``; sets need ``min_cameras``) gets a 0x0 image, and the set
-       stamp is then the first camera present's.
-  out  ``/tf_static``, tf2_msgs/TFMessage, transient local: the rig's ``world_frame ->
-       <camera>_optical_frame`` (``publish_camera_tf``); without tf2_msgs a log line says so once.
-  out  ``/diagnostics``, diagnostic_msgs/DiagnosticArray: input rates, sets published and dropped
-       (by reason), time per set, background state; WARN when a camera is silent or the output
-       falls under half the input, ERROR when images arrive and nothing is published; one entry
-       per cause of failure, with its last example (see :mod:`silpose_ros.pipeline.sync_report`).
+Topics (README "ROS interfaces" has them all)
+  in   ``<image_topic with {camera}>`` (default ``<camera>/image_raw``), sensor_msgs/Image, or
+       ``<image_topic>/compressed`` (CompressedImage, ``image_transport: compressed``), sensor-data
+       QoS (best effort; ``qos_overrides.<topic>.subscription.*``).
+  in   ``<camera>/camera_info`` (``intrinsics_source``); silhouettes wait for every camera's.
+  out  ``silhouettes/<camera>``, Image mono8 0/255, reliable; a set's cameras share its stamp,
+       ``frame_id`` ``<camera>_optical_frame``; a camera left out of a set gets a 0x0 image.
+  out  ``silhouettes/<camera>/camera_info``: the rectified, downscaled intrinsics, same stamp.
+  out  ``/tf_static`` (transient local): ``world_frame -> <camera>_optical_frame``; needs tf2_msgs.
+  out  ``/diagnostics``: rates, sets published and dropped by reason, time per set, background
+       and intrinsics state; one entry per cause of failure (:mod:`...pipeline.sync_report`).
 Service
-  ``~/capture_background`` (std_srvs/Trigger): learn the background from the next
-  ``background_frames`` synchronised sets. It answers at once ("capturing ... started") rather than
-  blocking, so a caller on a single threaded executor does not deadlock and the answer never times
-  out on a slow rig; the state shows on /diagnostics and an info log says when the background is
-  ready. Until a background exists no silhouettes are published (a throttled warning says how to
-  get one); while a new one is captured, the old one stays in use.
+  ``~/capture_background`` (Trigger): learn the background from the next ``background_frames``
+  sets; it answers at once. No silhouettes until a background exists; the old one stays in use.
 
-Threads: image callbacks only check the header fields (encoding, size) and feed the synchroniser;
-complete sets go to a drop-oldest queue served by one worker thread, which decodes, subtracts the
-background, rectifies and downscales the cameras of a set in parallel on a small thread pool
-(numba, numpy and OpenCV release the GIL).
+Threads: image callbacks check headers and feed the synchroniser; complete sets go to a
+drop-oldest queue for one worker thread, which decodes, etc. the cameras on a small thread pool.
 """
 
 from __future__ import annotations
@@ -60,16 +46,17 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos_overriding_options import QoSOverridingOptions
-from sensor_msgs.msg import Image
+from sensor_msgs.msg import CompressedImage, Image
 from silpose_ros.core import images
 from silpose_ros.core.background import BackgroundError, warm_up
 from silpose_ros.core.cameras import parse_resolution
 from silpose_ros.core.stamps import stamp_to_ns
 from silpose_ros.pipeline import health, params, sync_report
 from silpose_ros.pipeline.params import ParameterError
-from silpose_ros.pipeline.silhouettes import SilhouetteStage
+from silpose_ros.pipeline.silhouettes import decode_message, SilhouetteStage
 from silpose_ros.pipeline.sync_input import SetIntake
 from silpose_ros.ros import messages, parameters
+from silpose_ros.ros.camera_info import CameraInfoInput, info_msg, info_publishers
 from silpose_ros.ros.common import (
     diagnostic_array, health_timers, log_safely, reliable_qos, run_node, sensor_qos,
     silent_topic_details, ThrottledWarnings,
@@ -103,7 +90,8 @@ class CameraSyncNode(ThrottledWarnings, Node):
                                       v['background_scale'], threads=v['workers'])
         self._bad = {cause: [0] * len(names) for cause in ('unsupported_encoding', 'wrong_size')}
         self._warned: dict = {}
-        if v['background_dir']:
+        self._info = CameraInfoInput(self, self._rig, v)  # intrinsics from camera_info
+        if v['background_dir'] and self._info.gate.ready:
             try:
                 self._stage.load(v['background_dir'])
             except BackgroundError as exc:
@@ -116,8 +104,11 @@ class CameraSyncNode(ThrottledWarnings, Node):
                                   qos_overriding_options=qos())
             for n in names
         ]
+        self._info_pubs = info_publishers(self, v['silhouette_topic'], names)
+        self._compressed = v['image_transport'] == 'compressed'
+        kind, tail = (CompressedImage, '/compressed') if self._compressed else (Image, '')
         self._subs = [
-            self.create_subscription(Image, v['image_topic'].format(camera=n),
+            self.create_subscription(kind, v['image_topic'].format(camera=n) + tail,
                                      lambda msg, i=i: self._on_image(i, msg), sensor_qos(),
                                      qos_overriding_options=qos())
             for i, n in enumerate(names)
@@ -175,9 +166,17 @@ class CameraSyncNode(ThrottledWarnings, Node):
             self._stage.force_background = bool(self._values['background_force'])
 
     # ----------------------------------------------------------------------------------- input
-    def _on_image(self, i: int, msg: Image) -> None:
+    def _on_image(self, i: int, msg) -> None:
         self._health.received(i)
-        problem = self._stage.check_header(i, msg.width, msg.height, msg.encoding)
+        if not self._info.admit(self._health):  # silhouettes wait for every camera's intrinsics
+            return
+        rig = self._info.gate.new_rig()  # once: the intrinsics camera_info gave
+        if rig is not None:
+            with self._lock:
+                self._cameras = list(rig.cameras)
+                self._stage.set_cameras(self._cameras, self._values['background_dir'])
+        problem = None if self._compressed else self._stage.check_header(  # compressed: decoded
+            i, msg.width, msg.height, msg.encoding)
         if problem is not None:
             cause, text = problem
             with self._lock:
@@ -219,14 +218,15 @@ class CameraSyncNode(ThrottledWarnings, Node):
                 self._process(s)
             except Exception as exc:  # noqa: BLE001 - the worker survives anything a set causes
                 cause = type(exc).__name__
-                self._health.count('processing_error')
+                corrupt = isinstance(exc, images.CorruptImage)  # a bad jpeg/png: drop the set
+                self._health.count('corrupt_image' if corrupt else 'processing_error')
                 self._health.error(cause, str(exc))
                 self._warn_every(('worker', cause), 5.0, f'dropped a set: {exc}', level='error')
 
     def _process(self, s) -> None:
         t0, log = time.perf_counter(), self.get_logger()
-        decode = lambda m: None if m is None else images.image_msg_to_array(m)  # noqa: E731
-        out = self._stage.process(self._stage.map(decode, s.items))  # None: a missing camera
+        decode = lambda a: decode_message(*a, self._compressed)  # noqa: E731 - None: missing
+        out = self._stage.process(self._stage.map(decode, zip(self._cameras, s.items)))
         if out.captured:
             log.info(f'background ready: learnt from {out.captured} synchronised sets')
         if out.refused:
@@ -240,10 +240,11 @@ class CameraSyncNode(ThrottledWarnings, Node):
                 self._warn_every('no_background', 10.0, text)
             return
         stamp = next(m for m in s.items if m is not None).header.stamp
-        for pub, cam, sil in zip(self._pubs, self._cameras, out.silhouettes):
+        for pub, ip, cam, sil in zip(self._pubs, self._info_pubs, self._cameras, out.silhouettes):
             msg = messages.mask_to_image_msg(sil)  # None: 0x0, the camera is missing from the set
             msg.header.stamp, msg.header.frame_id = stamp, cam.frame_id
             pub.publish(msg)
+            ip.publish(info_msg(cam, self._width, self._height, stamp, cam.frame_id))
         self._health.count('sets_published')
         self._health.took(time.perf_counter() - t0)
 
@@ -273,7 +274,8 @@ class CameraSyncNode(ThrottledWarnings, Node):
     def diagnostic_statuses(self) -> list[health.Status]:
         """Return the /diagnostics entries of this report and start the next window."""
         w = self._health.take_window()
-        return sync_report.statuses(self.get_name(), self._stage, self._health, w, self.counters())
+        return [*sync_report.statuses(self.get_name(), self._stage, self._health, w,
+                                      self.counters()), self._info.status(self.get_name())]
 
     def _on_diagnostics(self) -> None:
         statuses = self.diagnostic_statuses()

@@ -15,37 +15,31 @@
 """
 estimator: synchronised silhouettes -> avatar pose by annealing -> sensor_msgs/JointState.
 
-A thin rclpy shell around ROS-free pieces of ``silpose_ros.pipeline``: ``SetAssembler``,
-``EstimationStage`` (the per-set step ``silpose process-bag`` runs too), ``Health``,
-``EstimationReport`` and ``BodyFitJob`` (the live body fit); it translates messages and parameters.
+A thin rclpy shell around ROS-free pieces of ``pipeline``: SetAssembler, EstimationStage (the step
+process-bag runs too), Health, EstimationReport, BodyFitJob, IntrinsicsGate.
 
 Topics
   in   ``silhouettes/<camera>`` (parameter ``silhouette_topic``), sensor_msgs/Image mono8 (non-zero
        = person) at the working ``resolution``, reliable by default (``qos_overrides.<topic>.
        subscription.reliability``). A set is the cameras' images with *identical* stamps.
-  out  ``joint_states``, sensor_msgs/JointState: names = the avatar's URDF joints, positions in
-       m / rad, velocity and effort empty, the set's stamp, ``frame_id`` = ``world_frame``.
-  out  ``~/residual``, std_msgs/Float64: the silhouette residual (1 - IoU, pooled) of the pose;
-       ``~/residual_context`` (DiagnosticArray, the set's stamp): the cameras it pools (degraded).
+  in   ``<camera>/camera_info`` (``intrinsics_source``); estimation waits for every camera's.
+  out  ``joint_states`` (JointState): the avatar's URDF joints, m / rad, ``world_frame``.
+  out  ``~/residual`` (Float64): 1 - IoU, pooled; ``~/residual_context``: the cameras it pools.
   out  ``~/keypoints``, visualization_msgs/MarkerArray: keypoint spheres and a skeleton line list.
   out  ``~/residual_image``, rgb8: observed vs rendered silhouettes, tiled; only while subscribed.
-  out  ``robot_description``, std_msgs/String (transient local): the URDF of the body in use, at
-       start and after each accepted fit (parameter ``publish_robot_description``).
+  out  ``robot_description`` (String, transient local): the URDF of the body in use.
   out  ``/tf`` (``publish_tf``, default false): the avatar's links from its forward kinematics.
-  out  ``/diagnostics``: input rates, sets by outcome, bad input by kind, time per frame, last
-       residual; one entry per cause of failure; the body fit's state and last outcome.
+  out  ``/diagnostics``: rates, sets by outcome, bad input, time per frame, residual, causes of
+       failure, the intrinsics and the body fit.
 Services (std_srvs/Trigger)
   ``~/reset``: forget the tracking state; the next frame starts from the silhouettes alone.
-  ``~/fit_body``: fit the body on the next sets with the person in view, beside the estimation;
-  it answers at once; the fitted body is used from the next set, saved and published.
+  ``~/fit_body``: fit the body on the next sets, beside the estimation; it answers at once.
 
-Parameters: ``config/estimator.yaml`` says which change at run time (``ros2 param set``, from the
-next frame); bad values fail at start-up with the parameter's name and the allowed range. Every
-output carries its set's stamp (sim time works); diagnostics run on a steady clock.
+Parameters: ``config/estimator.yaml`` says which change at run time; bad values fail at start-up
+with the parameter's name and the allowed range. Outputs carry their set's stamp.
 
 Threads: callbacks check headers and match stamps; complete sets go into a drop-oldest queue
-(``frame_policy``: ``latest`` keeps one, ``all`` every set) served by one worker thread, which
-estimates and publishes. A body fit runs on a thread of its own.
+(``frame_policy``) served by one worker thread. A body fit runs on a thread of its own.
 """
 
 from __future__ import annotations
@@ -69,6 +63,7 @@ from silpose_ros.pipeline.estimation_report import EstimationReport, SetWorker, 
 from silpose_ros.pipeline.params import ParameterError
 from silpose_ros.pipeline.sets import SetAssembler
 from silpose_ros.ros import messages, parameters
+from silpose_ros.ros.camera_info import CameraInfoInput
 from silpose_ros.ros.common import (
     diagnostic_array, health_timers, log_safely, reliable_qos, run_node, silent_topic_details,
     ThrottledWarnings,
@@ -112,6 +107,7 @@ class EstimatorNode(ThrottledWarnings, Node):
         self._worker = SetWorker(self._stage, self._cond, self._health, self._process,
                                  self._failed, log, self._work_loop)
         self._fit = BodyFitJob(self._rig, log, self._publish_urdf)
+        self._info = CameraInfoInput(self, self._rig, v)  # intrinsics from camera_info
         self._subs = [
             self.create_subscription(
                 Image, v['silhouette_topic'].format(camera=name),
@@ -190,6 +186,8 @@ class EstimatorNode(ThrottledWarnings, Node):
 
     # ----------------------------------------------------------------------------------- input
     def _on_silhouette(self, i: int, msg: Image) -> None:
+        if not self._info.admit(self._health):  # estimation waits for every camera's intrinsics
+            return
         topic = self._subs[i].topic_name
         bad = self._report.check_silhouette(
             i, topic, msg.encoding, msg.width, msg.height, self._stage.config.resolution)
@@ -229,7 +227,10 @@ class EstimatorNode(ThrottledWarnings, Node):
             ('worker', cause), 5.0, f'set at {ns * 1e-9:.3f} s failed: {detail}', level='error')
 
     def _process(self, ns: int, msgs) -> None:
-        t0 = time.perf_counter()
+        t0, rig = time.perf_counter(), self._info.gate.new_rig()  # once: camera_info's intrinsics
+        if rig is not None:
+            self._rig = self._fit.rig = rig
+            self._stage.estimator = PoseEstimator(rig, self._model, self._stage.config)
         masks = [None if m.width == 0 else images.image_msg_to_array(m) != 0 for m in msgs]
         self._model = self._fit.on_set(self._stage, ns, masks) or self._model  # a fitted body
         want_image = (self._values['publish_residual_image']
@@ -279,7 +280,7 @@ class EstimatorNode(ThrottledWarnings, Node):
     def diagnostic_statuses(self) -> list[health.Status]:
         return [*self._report.statuses(self.get_name(), self._stage.config.mode,
                                        self._values['frame_policy']),
-                self._fit.status(self.get_name())]
+                self._fit.status(self.get_name()), self._info.status(self.get_name())]
 
     def _on_diagnostics(self) -> None:
         self._diag_pub.publish(

@@ -101,8 +101,10 @@ def declare_all(node, node_name: str, values: dict | None = None, skip=(), **kw)
     """
     values = dict(values or {})
     for name in schema.for_node(node_name):
-        if name not in values and name not in skip:
-            values[name] = declare(node, node_name, name, **kw.get(name, {}))
+        if name in values or name in skip:
+            continue
+        values[name] = (node.get_parameter(name).value if node.has_parameter(name)  # declare_rig
+                        else declare(node, node_name, name, **kw.get(name, {})))
     return values
 
 
@@ -159,8 +161,9 @@ def declare_rig(node, node_name: str):
     from silpose_ros.core.cameras import load_rig
 
     rig_file = declare(node, node_name, 'rig_file')
+    source = declare(node, node_name, 'intrinsics_source')  # 'file': the rig must give them
     try:
-        rig = load_rig(rig_file or None)
+        rig = load_rig(rig_file or None, intrinsics_optional=source != 'file')
     except CalibrationError as exc:
         raise schema.ParameterError(f"parameter 'rig_file': {exc}") from None
     names = declare(

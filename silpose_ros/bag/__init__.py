@@ -58,6 +58,10 @@ from silpose_ros.bag.messages import (
     marker_array_msg,
     marker_msg,
     MARKER_TYPES,
+    string_msg,
+    STRING_TYPE,
+    tf_msg,
+    TF_TYPE,
     time_msg,
     type_hash,
 )
@@ -114,6 +118,8 @@ __all__ = [
     'DIAG_LEVELS',
     'IMAGE_TYPE',
     'MARKER_TYPES',
+    'STRING_TYPE',
+    'TF_TYPE',
     'clock_msg',
     'compressed_image_msg',
     'compressed_to_array',
@@ -128,6 +134,8 @@ __all__ = [
     'keypoint_markers',
     'marker_array_msg',
     'marker_msg',
+    'string_msg',
+    'tf_msg',
     'time_msg',
     'type_hash',
 ]

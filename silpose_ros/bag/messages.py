@@ -38,6 +38,8 @@ from silpose_ros.core.stamps import from_ns
 
 IMAGE_TYPE = 'sensor_msgs/msg/Image'
 COMPRESSED_TYPE = 'sensor_msgs/msg/CompressedImage'
+TF_TYPE = 'tf2_msgs/msg/TFMessage'
+STRING_TYPE = 'std_msgs/msg/String'
 
 
 def jazzy_typestore():
@@ -88,6 +90,33 @@ def float64_msg(value: float):
 
 def float32_msg(value: float):
     return _cls('std_msgs/msg/Float32')(data=float(value))
+
+
+def string_msg(text: str):
+    return _cls(STRING_TYPE)(data=str(text))
+
+
+def tf_msg(transforms: Sequence, stamp_ns: int):
+    """
+    Return a ``tf2_msgs/TFMessage`` of :class:`~silpose_ros.core.tf_frames.FrameTransform` s.
+
+    Each ``geometry_msgs/TransformStamped`` is stamped ``stamp_ns``: ``parent -> child``, as
+    :mod:`silpose_ros.ros.tf_publish` publishes them live.
+    """
+    T = _T.types
+    out = []
+    for t in transforms:
+        x, y, z = (float(v) for v in t.translation)
+        qx, qy, qz, qw = (float(v) for v in t.rotation)
+        out.append(T['geometry_msgs/msg/TransformStamped'](
+            header=header(stamp_ns, t.parent),
+            child_frame_id=t.child,
+            transform=T['geometry_msgs/msg/Transform'](
+                translation=T['geometry_msgs/msg/Vector3'](x=x, y=y, z=z),
+                rotation=T['geometry_msgs/msg/Quaternion'](x=qx, y=qy, z=qz, w=qw),
+            ),
+        ))
+    return _cls(TF_TYPE)(transforms=out)
 
 
 def joint_state_msg(

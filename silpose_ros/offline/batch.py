@@ -34,7 +34,14 @@ import sys
 import time
 
 from silpose_ros.offline.export import export_output
-from silpose_ros.offline.output import CsvOutput, open_output, write_atomically, write_frame
+from silpose_ros.offline.output import (
+    CsvOutput,
+    open_output,
+    topic_qos,
+    write_atomically,
+    write_frame,
+    write_static,
+)
 from silpose_ros.offline.processor import (
     FrameResult,
     SET_SKIP_REASONS,
@@ -125,6 +132,13 @@ def process_sets(args, guard, settings, rig, model, source, make_reader, spec, t
     t_main = time.monotonic()
     last_flush = time.monotonic()
     emitted: list[float] = []  # monotonic time of every frame written: start-up cost, steady rate
+    # /tf_static and /robot_description: once, at the first frame kept or written
+    static = {'written': False}
+
+    def write_static_once(stamp_ns: int) -> None:
+        if not static['written']:
+            write_static(writer, stamp_ns, model, rig, settings)
+            static['written'] = True
 
     def skipped():
         return sum(counts[k] for k in SET_SKIP_REASONS)
@@ -133,6 +147,7 @@ def process_sets(args, guard, settings, rig, model, source, make_reader, spec, t
         nonlocal last_flush
         emitted.append(time.monotonic())
         with guard.critical():
+            write_static_once(r.stamp_ns)
             write_frame(writer, r, model, rig, settings)
             if r.status == 'ok':
                 counts['estimated'] += 1
@@ -162,9 +177,12 @@ def process_sets(args, guard, settings, rig, model, source, make_reader, spec, t
     try:
         with guard.critical():
             for name, msgtype in topics.items():
-                writer.add_topic(name, msgtype, qos=resume.qos.get(name) if resume else None)
+                writer.add_topic(name, msgtype,
+                                 qos=resume.qos.get(name) if resume else topic_qos(name))
             if resume:
                 resume.copy_into(writer)
+                if resume.first_stamp is not None:
+                    write_static_once(resume.first_stamp)
             writer.flush()
             if args.csv:
                 csv_file = CsvOutput(Path(args.csv), model, resume)

@@ -16,6 +16,12 @@
 What ``silpose process-bag`` writes.
 
 The output bag's topics and frames, the CSV rows, and the resume of an interrupted output.
+
+Besides the estimator's topics the bag holds what TF and a 3D view need, as the live nodes publish
+it: ``/tf_static`` (once, at the first frame written: ``world -> <camera>_optical_frame`` for every
+rig camera), ``/robot_description`` (once: the URDF of the body in use, the fitted one with
+``--fit-body``), both offered transient local so a player latches them, and ``/tf`` per estimated
+set (the avatar's link transforms, as the estimator's ``publish_tf``).
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ import shutil
 import sys
 
 import numpy as np
+from silpose_ros.core.tf_frames import camera_transforms, link_transforms
 from silpose_ros.offline import export
 from silpose_ros.offline.processor import FrameResult
 from silpose_ros.offline.settings import ProcessBagError, PROG, Settings
@@ -37,15 +44,23 @@ JOINT_STATES = '/joint_states'
 RESIDUAL = '/estimator/residual'
 KEYPOINTS = '/estimator/keypoints'
 RESIDUAL_IMAGE = '/estimator/residual_image'
+TF = '/tf'
+TF_STATIC = '/tf_static'
+ROBOT_DESCRIPTION = '/robot_description'
+STATIC_TOPICS = (TF_STATIC, ROBOT_DESCRIPTION)  # once per bag, not per frame
+ESTIMATE_TOPICS = (JOINT_STATES, TF, RESIDUAL, KEYPOINTS, RESIDUAL_IMAGE)
 
 
 def output_topics(
     rig, settings: Settings, silhouettes: bool, residual_images: bool
 ) -> dict[str, str]:
-    from silpose_ros.bag import IMAGE_TYPE
+    from silpose_ros.bag import IMAGE_TYPE, STRING_TYPE, TF_TYPE
 
     t = {
+        TF_STATIC: TF_TYPE,
+        ROBOT_DESCRIPTION: STRING_TYPE,
         JOINT_STATES: 'sensor_msgs/msg/JointState',
+        TF: TF_TYPE,
         RESIDUAL: 'std_msgs/msg/Float64',
         KEYPOINTS: 'visualization_msgs/msg/MarkerArray',
     }
@@ -61,14 +76,31 @@ def silhouette_topic(settings: Settings, camera: str) -> str:
     return '/' + settings.silhouette_topic.format(camera=camera).lstrip('/')
 
 
+def topic_qos(name: str):
+    """Return the QoS a new output offers ``name`` with: transient local for the static ones."""
+    from silpose_ros.bag import make_qos
+
+    return [make_qos(transient_local=True, depth=1)] if name in STATIC_TOPICS else None
+
+
+def write_static(writer, stamp_ns: int, model, rig, settings: Settings) -> None:
+    """Write ``/tf_static`` (the rig's camera frames) and ``/robot_description``, once."""
+    from silpose_ros.bag import string_msg, tf_msg
+
+    cams = camera_transforms(rig, settings.world_frame)
+    writer.write(TF_STATIC, stamp_ns, tf_msg(cams, stamp_ns))
+    writer.write(ROBOT_DESCRIPTION, stamp_ns, string_msg(model.to_urdf()))
+
+
 def write_frame(writer, r: FrameResult, model, rig, settings: Settings) -> None:
     """Estimated frames: joint_states first, silhouettes last (``Resume`` relies on the order)."""
-    from silpose_ros.bag import float64_msg, image_msg, joint_state_msg, keypoint_markers
+    from silpose_ros.bag import float64_msg, image_msg, joint_state_msg, keypoint_markers, tf_msg
 
     t = r.stamp_ns
     frame = settings.world_frame
     if r.status == 'ok':
         writer.write(JOINT_STATES, t, joint_state_msg(model.joint_names, r.pose, t, frame))
+        writer.write(TF, t, tf_msg(link_transforms(model, r.pose, frame), t))
         writer.write(RESIDUAL, t, float64_msg(r.residual))
         writer.write(KEYPOINTS, t, keypoint_markers(model.keypoint_names, r.keypoints, t, frame))
         if r.residual_image is not None:
@@ -93,12 +125,13 @@ class Resume:
     What an interrupted OUTPUT already holds.
 
     A frame is complete when every topic this run writes for it is there: estimated frames have
-    joint_states, residual, keypoints (and the residual image and silhouettes when those were asked
-    for); a frame without a person has only its silhouettes. Because joint_states is written first
-    and silhouettes last, a frame cut off half-way can never pass for either kind. Complete frames
-    are copied into a new bag next to OUTPUT, the rest is computed again, and the new bag replaces
-    OUTPUT at the end (or on Ctrl-C): the old OUTPUT stays intact until then, so a kill during a
-    resumed run loses only that run's progress.
+    joint_states, tf, residual, keypoints (and the residual image and silhouettes when those were
+    asked for); a frame without a person has only its silhouettes. Because joint_states is written
+    first and silhouettes last, a frame cut off half-way can never pass for either kind. Complete
+    frames are copied into a new bag next to OUTPUT, the rest is computed again, and the new bag
+    replaces OUTPUT at the end (or on Ctrl-C): the old OUTPUT stays intact until then, so a kill
+    during a resumed run loses only that run's progress. ``/tf_static`` and ``/robot_description``
+    are not copied: the resumed run writes them once again, with the body it uses.
     """
 
     def __init__(self, out: Path, expected_topics: dict[str, str], storage_opt: str | None):
@@ -153,13 +186,12 @@ class Resume:
         present: dict[int, set] = collections.defaultdict(set)
         last_pose = None
         for m in bag.messages():
-            present[m.log_time_ns].add(m.topic)
+            if m.topic not in STATIC_TOPICS:
+                present[m.log_time_ns].add(m.topic)
         sil_topics = {
-            t
-            for t in expected_topics
-            if t not in (JOINT_STATES, RESIDUAL, KEYPOINTS, RESIDUAL_IMAGE)
+            t for t in expected_topics if t not in ESTIMATE_TOPICS and t not in STATIC_TOPICS
         }
-        est_topics = set(expected_topics)
+        est_topics = set(expected_topics) - set(STATIC_TOPICS)
         self.done: set[int] = set()
         self.estimated: set[int] = set()
         for stamp, topics in present.items():
@@ -172,6 +204,7 @@ class Resume:
             if ok:
                 self.done.add(stamp)
         self.dropped_partial = len(present) - len(self.done)
+        self.first_stamp = min(present) if present else None  # where /tf_static goes again
         if self.estimated:
             last = max(self.estimated)
             for m in bag.messages([JOINT_STATES], start_ns=last, stop_ns=last + 1, decode=True):
@@ -181,7 +214,7 @@ class Resume:
     def copy_into(self, writer) -> int:
         n = 0
         for m in self.bag.messages():
-            if m.log_time_ns in self.done:
+            if m.log_time_ns in self.done and m.topic not in STATIC_TOPICS:
                 writer.write_raw(m.topic, m.log_time_ns, m.data)
                 n += 1
         return n

@@ -23,6 +23,7 @@ import pytest
 from silpose_ros.cli import main
 from silpose_ros.core.avatar import AvatarModel
 from silpose_ros.core.poses import sample_poses
+from tf_checks import check_tf_topics
 
 T0 = 1_700_000_000_000_000_000
 PERIOD = 40_000_000
@@ -130,6 +131,8 @@ def test_process_bag_fit_body_estimates_with_the_fitted_body(person, rig, tmp_pa
     name = fitted.keypoint_names[0]
     got = [float(vals[cols.index(f'{name}_{a}_m')]) for a in 'xyz']
     assert np.allclose(got, kp[0], atol=1e-4)
+    # /robot_description is the fitted URDF, /tf the fitted body's links
+    assert check_tf_topics(out, fitted, rig, any_source=True) == 6
     # The fitted avatar is not replaced without --overwrite.
     yaml_path.rename(tmp_path / 'kept.yaml')
     shutil.rmtree(out)

@@ -32,6 +32,7 @@ from silpose_ros import bag as b
 from silpose_ros.core.poses import sample_poses
 from silpose_ros.core.stamps import stamp_to_ns
 from silpose_ros.offline import process_bag as pb
+from tf_checks import check_tf_topics
 
 
 REPO = Path(__file__).resolve().parents[2]
@@ -87,8 +88,11 @@ def test_end_to_end(kind, bags, scene, world, tmp_path, capsys):
     stamps = person_stamps(frames)
     storage = kind.split('-')[0]
     ts = b.jazzy_typestore()
+    static = {'/tf_static': 'tf2_msgs/msg/TFMessage', '/robot_description': 'std_msgs/msg/String'}
     expect = {
+        **static,
         '/joint_states': 'sensor_msgs/msg/JointState',
+        '/tf': 'tf2_msgs/msg/TFMessage',
         '/estimator/residual': 'std_msgs/msg/Float64',
         '/estimator/keypoints': 'visualization_msgs/msg/MarkerArray',
         '/estimator/residual_image': 'sensor_msgs/msg/Image',
@@ -98,7 +102,8 @@ def test_end_to_end(kind, bags, scene, world, tmp_path, capsys):
         assert r.storage == storage and r.warnings == []
         assert {n: t.msgtype for n, t in r.topics.items()} == expect
         for t in r.topics.values():
-            assert t.count == 3 and t.type_hash == ts.hash_rihs01(t.msgtype)
+            assert t.count == (1 if t.name in static else 3)
+            assert t.type_hash == ts.hash_rihs01(t.msgtype)
         js = list(r.messages(['/joint_states'], decode=True))
         assert [m.log_time_ns for m in js] == stamps
         assert [stamp_to_ns(m.msg.header.stamp) for m in js] == stamps
@@ -154,7 +159,10 @@ def test_end_to_end(kind, bags, scene, world, tmp_path, capsys):
                 assert channel.message_encoding == 'cdr' and schema.encoding == 'ros2msg'
                 assert schema.name == expect[channel.topic]
                 seen.setdefault(channel.topic, []).append(message.log_time)
-        assert set(seen) == set(expect) and all(v == stamps for v in seen.values())
+        assert set(seen) == set(expect)
+        assert all(v == ([stamps[0]] if k in static else stamps) for k, v in seen.items())
+    # TF and the URDF: the rig's cameras, the avatar's links per estimate, the body in use
+    assert check_tf_topics(out, model, rig) == 3
 
 
 def test_jobs_two_gives_the_same_results(bags, tmp_path):

@@ -29,6 +29,7 @@ from ros_helpers import wait_for
 from silpose_ros import bag as b
 from silpose_ros.core.poses import sample_poses
 from silpose_ros.offline import process_bag as pb
+from tf_checks import check_tf_topics
 
 
 REPO = Path(__file__).resolve().parents[2]
@@ -82,7 +83,8 @@ def _wait_for_frames(out: Path, n: int, proc, timeout=60.0) -> None:
     'sig,storage,mode',
     [(signal.SIGINT, 'sqlite3', 'tracking'), (signal.SIGKILL, 'mcap', 'single')],
 )
-def test_interrupted_output_is_readable_and_resumes(sig, storage, mode, long_bag, tmp_path):
+def test_interrupted_output_is_readable_and_resumes(sig, storage, mode, long_bag, world,
+                                                    tmp_path):
     bag, stamps = long_bag
     out = tmp_path / 'out'
     # A schedule far slower than CHEAP (tenths of a second per frame, even tracking), so that the
@@ -141,6 +143,7 @@ def test_interrupted_output_is_readable_and_resumes(sig, storage, mode, long_bag
             assert [
                 m.log_time_ns for m in r.messages([topic])
             ] == stamps  # all, in order, no duplicates
+    assert check_tf_topics(out, *world) == len(stamps)  # the static topics once, /tf per set
     assert [int(row['stamp_ns']) for row in read_csv(tmp_path / 'f.csv')] == stamps
     assert not out.with_name(out.name + '.resume-tmp').exists()
     if mode == 'tracking':

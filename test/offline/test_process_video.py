@@ -34,6 +34,7 @@ from silpose_ros.core.stamps import stamp_to_ns
 from silpose_ros.offline import process_video as pv
 from silpose_ros.offline import video_reader as vr
 from silpose_ros.offline.settings import ProcessBagError
+from tf_checks import check_tf_topics
 
 
 FPS = 25.0
@@ -130,6 +131,8 @@ def test_background_video_offsets_write_images_and_resume(scene, world, tmp_path
     stamps = [100_000_000_000 + k * 100_000_000 for k in range(3)]
     with b.open_reader(out) as r:
         assert [m.log_time_ns for m in r.messages(['/joint_states'])] == stamps
+    # /tf per set as the other topics; /tf_static and /robot_description once, not twice
+    assert check_tf_topics(out, model, rig) == 3
     assert [int(row['stamp_ns']) for row in read_csv(tmp_path / 'f.csv')] == stamps
     with b.open_reader(images) as r:
         topic = f'/{late}/image_raw'

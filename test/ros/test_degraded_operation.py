@@ -167,7 +167,8 @@ def test_one_silent_camera_degrades_and_its_return_restores_all_cameras(graph):
     assert wait_for(lambda: sum(c.message == degraded and c.level == DiagnosticStatus.WARN
                                 for c in cams.contexts_since(start)) >= 3, timeout=30.0), (
         [c.message for c in cams.contexts_since(start)][-5:])
-    assert cams.count(cams.joints) > joints + 3
+    # joint_states and the residual context are two topics: their arrival order is not fixed
+    assert wait_for(lambda: cams.count(cams.joints) >= joints + 3, timeout=10.0)
     assert wait_for(lambda: any(
         s.level == DiagnosticStatus.WARN and f'without {lost}' in s.message
         for s in cams.statuses('estimator: pose estimation')), timeout=10.0)

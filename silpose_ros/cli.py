@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 
@@ -123,6 +124,9 @@ def _run(prog: str, run, args) -> int:
     """Run a command; a bad file or value the user gave ends in one line that names it."""
     try:
         return int(run(args) or 0)
+    except BrokenPipeError:  # the output went into `head` or a closed pager: not an error
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except Exception as exc:  # noqa: BLE001 - user-error kinds are caught, the rest re-raised
         if not isinstance(exc, _user_errors()):
             raise

@@ -61,10 +61,12 @@ def run(args) -> int:
                 f'silpose params --write-config {args.check}\n'
             )
         return 1 if stale else 0
+    print(f'{"node":<22} {"parameter":<28} {"type":<5} {"default":<22} {"allowed":<24} '
+          f'{"changes":<9} what it does')
     for p in params.PARAMETERS:
         shown = params.default(p.nodes[0], p.name)
         print(
             f'{"/".join(p.nodes):<22} {p.name:<28} {p.type.__name__:<5} {str(shown):<22} '
-            f'{p.allowed():<24} {"live" if p.live else "read-only":<9} {p.field or ""}'
+            f'{p.allowed():<24} {"live" if p.live else "read-only":<9} {p.text}'
         )
     return 0

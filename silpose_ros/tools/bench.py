@@ -114,6 +114,14 @@ def add_arguments(parser):
     )
     from silpose_ros.tools import bench_motion
     bench_motion.add_arguments(parser)
+    parser.add_argument(
+        '--soak',
+        action='store_true',
+        help='instead of Table 1: camera_sync and the estimator replay a recording for --minutes; '
+        'RSS, drops by cause and exceptions (silpose_ros/tools/bench_soak.py; its options below)',
+    )
+    from silpose_ros.tools import bench_soak
+    bench_soak.add_arguments(parser)
 
 
 def _truth_silhouettes(rig, model, poses, which):
@@ -296,6 +304,9 @@ def run(args) -> int:
     if getattr(args, 'motion', False):
         from silpose_ros.tools import bench_motion
         return bench_motion.run(args)
+    if getattr(args, 'soak', False):
+        from silpose_ros.tools import bench_soak
+        return bench_soak.run(args)
     rows = _parse_rows(args.rows, args.quick)
     frames = 5 if args.quick and args.frames == 20 else args.frames
     if frames < 1:

@@ -128,6 +128,34 @@ def _rotation(axis: np.ndarray, angles: np.ndarray) -> np.ndarray:
     return R
 
 
+def _number(value, where, field):
+    """Return ``value`` as a finite float; AvatarError names ``field`` otherwise."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise AvatarError(f"{where}: field '{field}' must be a number, got {value!r}") from None
+    if not math.isfinite(number):
+        raise AvatarError(f"{where}: field '{field}' must be finite, got {value!r}")
+    return number
+
+
+def _text(value, where, field):
+    """Return ``value``, a non-empty string; AvatarError names ``field`` otherwise."""
+    if not isinstance(value, str) or not value:
+        raise AvatarError(f"{where}: field '{field}' must be a name (text), got {value!r}")
+    return value
+
+
+def _mappings(value, where, field):
+    """Return ``value``, a list of mappings; AvatarError names ``field`` otherwise."""
+    if not isinstance(value, list):
+        raise AvatarError(f"{where}: field '{field}' must be a list, got {value!r}")
+    for i, item in enumerate(value):
+        if not isinstance(item, dict):
+            raise AvatarError(f'{where}: {field}[{i}] must be a mapping, got {item!r}')
+    return value
+
+
 def _vec(value, length, where):
     try:
         arr = np.asarray(value, dtype=float).reshape(-1)
@@ -163,13 +191,18 @@ class AvatarModel:
         where = source
         try:
             self.name = str(spec.get('name', 'silpose_avatar'))
-            self.nominal_height = float(spec['nominal_height'])
+            self.nominal_height = _number(spec['nominal_height'], where, 'nominal_height')
             self.world_frame = str(spec.get('world_frame', 'world'))
             joint_specs = spec['joints']
             part_specs = spec['parts']
             keypoint_specs = spec['keypoints']
         except KeyError as exc:
             raise AvatarError(f'{where}: missing field {exc.args[0]!r}') from None
+        if self.nominal_height <= 0:
+            raise AvatarError(f"{where}: field 'nominal_height' must be positive")
+        for field_name, value in (('joints', joint_specs), ('parts', part_specs),
+                                  ('keypoints', keypoint_specs)):
+            _mappings(value, where, field_name)
         self.shape_parameters, values = _parse_shape(spec, self.nominal_height, where)
         known = {p.name for p in self.shape_parameters}
         for name, value in (shape or {}).items():
@@ -204,12 +237,13 @@ class AvatarModel:
         for i, js in enumerate(joint_specs):
             jw = f'{where}: joints[{i}]'
             try:
-                name = js['name']
+                name = _text(js['name'], jw, 'name')
                 jtype = js['type']
-                parent, child = js['parent'], js['child']
-                lo, hi = (float(v) for v in js['limits'])
-            except (KeyError, TypeError, ValueError) as exc:
-                raise AvatarError(f'{jw}: missing or malformed field ({exc})') from None
+                parent = _text(js['parent'], jw, 'parent')
+                child = _text(js['child'], jw, 'child')
+                lo, hi = (float(v) for v in _vec(js['limits'], 2, f"{jw}: field 'limits'"))
+            except KeyError as exc:
+                raise AvatarError(f'{jw}: missing field {exc.args[0]!r}') from None
             jw = f'{where}: joint {name!r}'
             if jtype not in ('prismatic', 'revolute'):
                 raise AvatarError(f"{jw}: type must be 'prismatic' or 'revolute', got {jtype!r}")
@@ -227,8 +261,8 @@ class AvatarModel:
             axis = axis / np.linalg.norm(axis)
             scales = jtype == 'prismatic' and js.get('scale', True)
             f = k if scales else 1.0
-            step = float(js.get('step', 0.05 * (hi - lo)))
-            default = float(js.get('default', 0.5 * (lo + hi)))
+            step = _number(js.get('step', 0.05 * (hi - lo)), jw, 'step')
+            default = _number(js.get('default', 0.5 * (lo + hi)), jw, 'default')
             if not lo <= default <= hi:
                 raise AvatarError(f'{jw}: default {default} is outside the limits [{lo}, {hi}]')
             joints.append(
@@ -255,7 +289,7 @@ class AvatarModel:
         parts = []
         for i, ps in enumerate(part_specs):
             pw = f'{where}: parts[{i}]'
-            if ps.get('link') not in links:
+            if _text(ps.get('link'), pw, 'link') not in links:
                 raise AvatarError(f'{pw}: link {ps.get("link")!r} is not a link of the model')
             a, b = _vec(ps.get('a'), 4, f'{pw}: a'), _vec(ps.get('b'), 4, f'{pw}: b')
             if a[3] <= 0 or b[3] <= 0:
@@ -268,7 +302,8 @@ class AvatarModel:
         kps = {}
         for i, ks in enumerate(keypoint_specs):
             kw = f'{where}: keypoints[{i}]'
-            if ks.get('link') not in links:
+            _text(ks.get('name'), kw, 'name')
+            if _text(ks.get('link'), kw, 'link') not in links:
                 raise AvatarError(f'{kw}: link {ks.get("link")!r} is not a link of the model')
             kps[ks.get('name')] = Keypoint(
                 ks['name'], ks['link'],

@@ -117,53 +117,82 @@ def _parse_shape(spec: dict, nominal_height: float, where: str):
     except AvatarError as exc:
         raise AvatarError(f'{where}: {exc}') from None
     for i, entry in enumerate(entries):
-        sw = f'{where}: shape[{i}]'
-        if not isinstance(entry, dict) or 'name' not in entry:
-            raise AvatarError(f'{sw}: expected a mapping with a name')
-        names = _expanded_names(entry)
-        for side, name in zip(('left', 'right') if len(names) == 2 else (None,), names):
-            e = _substitute(entry, side) if side else entry
-            sw = f'{where}: shape parameter {name!r}'
-            is_height = name == 'height'
-            default = float(e.get('value', nominal_height if is_height else 1.0))
-            if is_height:
-                lo, hi = (float(v) for v in e.get('bounds', (0.8, 2.4)))
-            else:
-                lo, hi = (float(v) for v in e.get('bounds', DEFAULT_SHAPE_BOUNDS))
-            if not (0 < lo <= hi):
-                raise AvatarError(
-                    f'{sw}: bounds must satisfy 0 < lower <= upper, got [{lo}, {hi}]'
-                )
-            stretches = []
-            for st in e.get('stretch', []) if not is_height else []:
-                try:
-                    span = [float(v) for v in st['span']]
-                    axis = SHAPE_AXES[st.get('axis', 'z')]
-                    links = st['link'] if isinstance(st['link'], list) else [st['link']]
-                except (KeyError, TypeError, ValueError) as exc:
-                    raise AvatarError(
-                        f'{sw}: a stretch needs link, axis (x, y or z) and span [start, end] '
-                        f'({exc})'
-                    ) from None
-                if len(span) != 2 or span[0] == span[1]:
-                    raise AvatarError(f'{sw}: span must be [start, end] with start != end')
-                mirror = bool(st.get('mirror', False))
-                for link in links:
-                    for sl in (['left', 'right'] if '{side}' in link else [None]):
-                        stretches.append(Stretch(link.replace('{side}', sl) if sl else link, axis,
-                                                 span[0], span[1], mirror))
-            radii = []
-            for part in e.get('radius', []) if not is_height else []:
-                for sl in (['left', 'right'] if '{side}' in part else [None]):
-                    radii.append(part.replace('{side}', sl) if sl else part)
-            if name in values:
-                raise AvatarError(f'{sw}: declared twice')
-            params.append(ShapeParameter(name, default, lo, hi, tuple(stretches), tuple(radii)))
-            values[name] = default
+        try:
+            _parse_entry(entry, i, where, nominal_height, params, values)
+        except AvatarError:
+            raise
+        except (TypeError, ValueError, KeyError, AttributeError) as exc:
+            # what the checks below leave: a stretch or radius entry of the wrong type
+            raise AvatarError(
+                f"{where}: shape[{i}]: field 'stretch' or 'radius' is malformed "
+                f'({type(exc).__name__}: {exc})'
+            ) from None
     if 'height' not in values:  # every model has a height: nominal_height unless told
         params.insert(0, ShapeParameter('height', nominal_height, 0.8, 2.4))
         values['height'] = nominal_height
     return tuple(params), values
+
+
+def _finite(value, where: str, field: str) -> float:
+    """Return ``value`` as a finite float; AvatarError names ``field`` otherwise."""
+    from silpose_ros.core.avatar import AvatarError
+
+    try:
+        number = float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise AvatarError(f"{where}: field '{field}' must be a number, got {value!r}") from None
+    if not np.isfinite(number):
+        raise AvatarError(f"{where}: field '{field}' must be finite, got {value!r}")
+    return number
+
+
+def _parse_entry(entry, i: int, where: str, nominal_height: float, params: list, values: dict):
+    """Add the shape parameter(s) of the ``shape`` list's entry ``i`` to params and values."""
+    from silpose_ros.core.avatar import AvatarError
+
+    sw = f'{where}: shape[{i}]'
+    if not isinstance(entry, dict) or 'name' not in entry:
+        raise AvatarError(f'{sw}: expected a mapping with a name')
+    names = _expanded_names(entry)
+    for side, name in zip(('left', 'right') if len(names) == 2 else (None,), names):
+        e = _substitute(entry, side) if side else entry
+        sw = f'{where}: shape parameter {name!r}'
+        is_height = name == 'height'
+        default = _finite(e.get('value', nominal_height if is_height else 1.0), sw, 'value')
+        bounds = e.get('bounds', (0.8, 2.4) if is_height else DEFAULT_SHAPE_BOUNDS)
+        if not isinstance(bounds, (list, tuple)) or len(bounds) != 2:
+            raise AvatarError(f"{sw}: field 'bounds' must be [lower, upper], got {bounds!r}")
+        lo, hi = (_finite(v, sw, 'bounds') for v in bounds)
+        if not (0 < lo <= hi):
+            raise AvatarError(
+                f'{sw}: bounds must satisfy 0 < lower <= upper, got [{lo}, {hi}]'
+            )
+        stretches = []
+        for st in e.get('stretch', []) if not is_height else []:
+            try:
+                span = [float(v) for v in st['span']]
+                axis = SHAPE_AXES[st.get('axis', 'z')]
+                links = st['link'] if isinstance(st['link'], list) else [st['link']]
+            except (KeyError, TypeError, ValueError) as exc:
+                raise AvatarError(
+                    f'{sw}: a stretch needs link, axis (x, y or z) and span [start, end] '
+                    f'({exc})'
+                ) from None
+            if len(span) != 2 or span[0] == span[1]:
+                raise AvatarError(f'{sw}: span must be [start, end] with start != end')
+            mirror = bool(st.get('mirror', False))
+            for link in links:
+                for sl in (['left', 'right'] if '{side}' in link else [None]):
+                    stretches.append(Stretch(link.replace('{side}', sl) if sl else link, axis,
+                                             span[0], span[1], mirror))
+        radii = []
+        for part in e.get('radius', []) if not is_height else []:
+            for sl in (['left', 'right'] if '{side}' in part else [None]):
+                radii.append(part.replace('{side}', sl) if sl else part)
+        if name in values:
+            raise AvatarError(f'{sw}: declared twice')
+        params.append(ShapeParameter(name, default, lo, hi, tuple(stretches), tuple(radii)))
+        values[name] = default
 
 
 def _shape_maps(params, values):

@@ -97,6 +97,11 @@ def _matrix(node, rows, cols, where, name):
         if key not in node:
             raise CalibrationError(f"{where}: field '{name}.{key}' is missing")
     r, c, data = node['rows'], node['cols'], node['data']
+    for key, n in (('rows', r), ('cols', c)):
+        if isinstance(n, bool) or not isinstance(n, int) or not 0 <= n <= 64:
+            raise CalibrationError(
+                f"{where}: field '{name}.{key}' must be an integer 0..64, got {n!r}"
+            )
     if rows is not None and (r, c) != (rows, cols):
         raise CalibrationError(f"{where}: field '{name}' must be {rows}x{cols}, got {r}x{c}")
     try:
@@ -123,14 +128,12 @@ def parse_camera_info(info: dict, where: str) -> tuple[str | None, RawCalibratio
     for key in ('image_width', 'image_height', 'camera_matrix'):
         if key not in info:
             raise CalibrationError(f"{where}: field '{key}' is missing")
-    try:
-        w, h = int(info['image_width']), int(info['image_height'])
-    except (TypeError, ValueError):
-        raise CalibrationError(
-            f"{where}: fields 'image_width'/'image_height' must be integers"
-        ) from None
-    if w <= 0 or h <= 0:
-        raise CalibrationError(f'{where}: image size must be positive, got {w}x{h}')
+    w, h = info['image_width'], info['image_height']
+    for key, n in (('image_width', w), ('image_height', h)):
+        if isinstance(n, bool) or not isinstance(n, int) or not 0 < n <= 65535:
+            raise CalibrationError(
+                f"{where}: field '{key}' must be a positive integer (pixels), got {n!r}"
+            )
     K = _matrix(info['camera_matrix'], 3, 3, where, 'camera_matrix')
     if K[0, 0] <= 0 or K[1, 1] <= 0 or not np.allclose(K[2], [0, 0, 1]) or K[1, 0] != 0:
         raise CalibrationError(

@@ -402,6 +402,11 @@ def rig_from_dict(
     vol = CaptureVolume()
     if 'capture_volume' in spec:
         vs = spec['capture_volume'] or {}
+        if not isinstance(vs, dict):
+            raise CalibrationError(
+                f"{source}: field 'capture_volume' must be a mapping with lower and upper, "
+                f'got {vs!r}'
+            )
         lo = _floats(vs.get('lower'), 3, source, 'capture_volume.lower')
         hi = _floats(vs.get('upper'), 3, source, 'capture_volume.upper')
         if not np.all(lo < hi):

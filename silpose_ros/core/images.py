@@ -118,13 +118,25 @@ def is_colour(encoding: str) -> bool:
     return _LAYOUT[canonical_encoding(encoding)][0] > 1
 
 
+def _integer(value, field: str) -> int:
+    """Return an image field as an int; MalformedImage names the field when it is none."""
+    try:
+        number = int(value)
+    except (TypeError, ValueError, OverflowError):
+        raise MalformedImage(f'{field} must be an integer, got {value!r}') from None
+    if number != value:
+        raise MalformedImage(f'{field} must be an integer, got {value!r}')
+    return number
+
+
 def decode_image(
     height: int, width: int, encoding: str, step: int, data, is_bigendian: int = 0
 ) -> np.ndarray:
     """Decode raw image fields into a numpy array (see the module docstring for the layout)."""
     enc = canonical_encoding(encoding)
     channels, depth = _LAYOUT[enc]
-    height, width, step = int(height), int(width), int(step)
+    height, width, step = (_integer(v, n) for v, n in
+                           ((height, 'height'), (width, 'width'), (step, 'step')))
     if height <= 0 or width <= 0:
         raise MalformedImage(f'image size must be positive, got {width}x{height}')
     row_bytes = width * channels * depth

@@ -212,21 +212,55 @@ def _open_filestorage(path: Path):
     return fs
 
 
-def _node(fs, what):
-    """(node name, value) of the first node present for ``what``, or (None, None)."""
+def _node(fs, what, where):
+    """
+    Return (node name, value) of the first node present for ``what``, or (None, None).
+
+    A node cv2 cannot read (a mapping without a matrix's fields, say) is a CalibrationError.
+    """
+    import cv2
+
     for name in OPENCV_NODES[what]:
-        node = fs.getNode(name)
-        if node.empty() or node.isNone():
+        try:
+            return _node_value(fs, name)
+        except KeyError:
             continue
-        if node.isMap() or node.isSeq():
-            mat = node.mat()
-            if mat is None and node.isSeq():
-                mat = np.array([node.at(i).real() for i in range(node.size())])
-            return name, mat
-        if node.isString():
-            return name, node.string()
-        return name, node.real()
+        except cv2.error as exc:
+            reason = str(exc).strip().splitlines()[-1].strip() if str(exc).strip() else ''
+            raise CalibrationError(
+                f"{where}: node '{name}' cannot be read as numbers ({reason})"
+            ) from None
     return None, None
+
+
+def _node_value(fs, name):
+    """Return (name, value) of node ``name``; KeyError when it is absent."""
+    node = fs.getNode(name)
+    if node.empty() or node.isNone():
+        raise KeyError(name)
+    if node.isSeq():  # a plain list (of lists) of numbers; mat() reads only !!opencv-matrix
+        return name, np.array(_seq_numbers(node, name))
+    if node.isMap():
+        return name, node.mat()
+    if node.isString():
+        return name, node.string()
+    return name, node.real()
+
+
+def _seq_numbers(node, name) -> list:
+    """Return the numbers of a sequence node, nested sequences flattened; cv2.error otherwise."""
+    import cv2
+
+    out = []
+    for i in range(node.size()):
+        item = node.at(i)
+        if item.isSeq():
+            out += _seq_numbers(item, name)
+        elif item.isInt() or item.isReal():
+            out.append(item.real())
+        else:
+            raise cv2.error(f'item {i} is not a number')
+    return out
 
 
 def read_opencv(path: Path, size=None) -> ForeignCamera:
@@ -235,7 +269,7 @@ def read_opencv(path: Path, size=None) -> ForeignCamera:
     try:
         name = camera_name(path.parent.name if path.parent.name else path.stem)
         where = f"{path}: camera '{name}'"
-        found = {what: _node(fs, what) for what in OPENCV_NODES}
+        found = {what: _node(fs, what, where) for what in OPENCV_NODES}
     finally:
         fs.release()
     for what in ('K', 'rotation', 'translation'):
@@ -252,7 +286,9 @@ def read_opencv(path: Path, size=None) -> ForeignCamera:
     t = _array(tvec, where, tname, (3,))
     size_from = ''
     if found['width'][0] and found['height'][0]:
-        w, h = _size([found['width'][1], found['height'][1]], where, found['width'][0])
+        (wname, width), (hname, height) = found['width'], found['height']
+        w, h = _size([_array(width, where, wname, (1,))[0], _array(height, where, hname, (1,))[0]],
+                     where, f'{wname}/{hname}')
     elif found['size'][0]:
         w, h = _size(found['size'][1], where, found['size'][0])
     elif size is not None:

@@ -198,7 +198,7 @@ def _unknown(node: str, names) -> list[tuple[str, str]]:
     """Return (name, its closest parameter or '') for the names that are no parameter of node."""
     known = for_node(node)
     out = []
-    for name in names:
+    for name in map(str, names):  # a YAML key may be a number, true or null
         if name in known or name in ROS_BUILTINS or name.startswith(ROS_BUILTIN_PREFIXES):
             continue
         if name == ROS_BUILTIN_PREFIXES[0].rstrip('.'):  # qos_overrides: {...} in a file
@@ -334,9 +334,21 @@ class ParamFiles:
         """
         Every parameter of ``node``.
 
-        ``overrides`` over the files over the defaults, each checked.
+        ``overrides`` over the files over the defaults, each checked; a bad value from a file
+        names that file ('FILE: node: parameter ...').
         """
-        return resolve(node, {**self.given.get(node, {}), **(overrides or {})})
+        given = {**self.given.get(node, {}), **(overrides or {})}
+        try:
+            return resolve(node, given)
+        except ParameterError:
+            sources = self.sources.get(node, {})
+            for name, value in given.items():
+                if name in sources and name not in (overrides or {}):
+                    try:
+                        resolve(node, {name: value})
+                    except ParameterError as exc:
+                        raise ParameterError(f'{sources[name]}: {exc}') from None
+            raise
 
 
 def _own_section(data, node: str, where: str) -> dict:

@@ -241,10 +241,29 @@ def _node_value(fs, name):
     if node.isSeq():  # a plain list (of lists) of numbers; mat() reads only !!opencv-matrix
         return name, np.array(_seq_numbers(node, name))
     if node.isMap():
-        return name, node.mat()
+        return name, _matrix(node)
     if node.isString():
         return name, node.string()
     return name, node.real()
+
+
+def _matrix(node) -> np.ndarray:
+    """
+    Return an !!opencv-matrix node's values (rows x cols); cv2.error when it is not one.
+
+    Read field by field rather than with ``node.mat()``: on some malformed matrices (a ``dt`` or
+    ``data`` that does not match) cv2 aborts the whole process instead of raising.
+    """
+    import cv2
+
+    rows, cols, data = (node.getNode(k) for k in ('rows', 'cols', 'data'))
+    if not (rows.isInt() and cols.isInt()) or not data.isSeq():
+        raise cv2.error('not a matrix: it needs integer rows and cols and a data list')
+    r, c = int(rows.real()), int(cols.real())
+    values = _seq_numbers(data, '')
+    if not (0 < r <= 64 and 0 < c <= 64) or len(values) != r * c:
+        raise cv2.error(f'{r}x{c} matrix with {len(values)} values')
+    return np.array(values, dtype=np.float64).reshape(r, c)
 
 
 def _seq_numbers(node, name) -> list:

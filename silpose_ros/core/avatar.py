@@ -32,7 +32,6 @@ from importlib import resources
 import math
 from pathlib import Path
 from typing import Sequence
-from xml.sax.saxutils import escape
 
 import numpy as np
 from silpose_ros.core.avatar_shape import (
@@ -45,6 +44,7 @@ from silpose_ros.core.avatar_shape import (
     _shaped_end,
     _substitute,
 )
+from silpose_ros.core.avatar_urdf import urdf_text
 from silpose_ros.core.files import parse_yaml, read_yaml
 import yaml
 
@@ -554,67 +554,8 @@ class AvatarModel:
 
     # ------------------------------------------------------------------ URDF
     def to_urdf(self) -> str:
-        """
-        Return a URDF whose joint names equal the JointState names.
-
-        Capsules are drawn as two spheres + a cylinder.
-        """
-        out = [
-            '<?xml version="1.0"?>',
-            f'<!-- Generated from {escape(self.source)} by silpose_ros (height {self.height:.3f} '
-            'm). -->',
-            f'<robot name="{escape(self.name)}">',
-            '  <material name="skin"><color rgba="0.85 0.65 0.5 1"/></material>',
-        ]
-        parts_by_link: dict[str, list[Part]] = {}
-        for part in self.parts:
-            parts_by_link.setdefault(part.link, []).append(part)
-        for link in [self.world_frame] + [j.child for j in self.joints]:
-            out.append(f'  <link name="{link}">')
-            for part in parts_by_link.get(link, []):
-                out.extend(_capsule_visuals(part))
-            out.append('  </link>')
-        for j in self.joints:
-            ox, oy, oz = j.origin
-            ax, ay, az = j.axis
-            out += [
-                f'  <joint name="{j.name}" type="{j.type}">',
-                f'    <parent link="{j.parent}"/>',
-                f'    <child link="{j.child}"/>',
-                f'    <origin xyz="{ox:.6g} {oy:.6g} {oz:.6g}" rpy="0 0 0"/>',
-                f'    <axis xyz="{ax:.6g} {ay:.6g} {az:.6g}"/>',
-                f'    <limit lower="{j.lower:.6g}" upper="{j.upper:.6g}" effort="100" '
-                'velocity="10"/>',
-                '  </joint>',
-            ]
-        out.append('</robot>')
-        return '\n'.join(out) + '\n'
-
-
-def _capsule_visuals(part: Part) -> list[str]:
-    a, b = part.a, part.b
-    lines = []
-    for end in (a, b):
-        lines.append(
-            f'    <visual><origin xyz="{end[0]:.6g} {end[1]:.6g} {end[2]:.6g}"/>'
-            f'<geometry><sphere radius="{end[3]:.6g}"/></geometry><material name="skin"/></visual>'
-        )
-    d = b[:3] - a[:3]
-    length = float(np.linalg.norm(d))
-    if length > 1e-9:
-        mid = 0.5 * (a[:3] + b[:3])
-        u = d / length
-        # URDF cylinders lie along z: find roll/pitch/yaw turning z onto u.
-        pitch = math.acos(max(-1.0, min(1.0, u[2])))
-        yaw = math.atan2(u[1], u[0])
-        r = 0.5 * (a[3] + b[3])
-        lines.append(
-            f'    <visual><origin xyz="{mid[0]:.6g} {mid[1]:.6g} {mid[2]:.6g}" rpy="0 {pitch:.6g} '
-            f'{yaw:.6g}"/>'
-            f'<geometry><cylinder radius="{r:.6g}" length="{length:.6g}"/></geometry>'
-            '<material name="skin"/></visual>'
-        )
-    return lines
+        """Return a URDF whose joint names equal the JointState names (see ``avatar_urdf``)."""
+        return urdf_text(self)
 
 
 def as_batch(poses: Sequence[float] | np.ndarray) -> np.ndarray:

@@ -50,3 +50,21 @@ def discovery_warning(environ=None) -> str:
         'host set ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; across hosts use a domain ID of your '
         "own and SROS2 (README, 'Security')"
     )
+
+
+def keep_discovery_local(domain_id: str, environ=None) -> list[str]:
+    """
+    Keep discovery on this machine unless the user chose otherwise; return what was set.
+
+    For the commands that start their own graph (the demo, the soak benchmark): loopback
+    discovery, and ``domain_id`` unless ROS_DOMAIN_ID is set.
+    """
+    env = os.environ if environ is None else environ
+    notes = []
+    if not env.get('ROS_AUTOMATIC_DISCOVERY_RANGE') and not env.get('ROS_LOCALHOST_ONLY'):
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        notes.append('ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST')
+    if not env.get('ROS_DOMAIN_ID'):
+        env['ROS_DOMAIN_ID'] = str(domain_id)
+        notes.append(f'ROS_DOMAIN_ID={domain_id}')
+    return notes

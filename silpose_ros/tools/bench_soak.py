@@ -41,6 +41,8 @@ import threading
 import time
 import traceback
 
+from silpose_ros.ros.security import keep_discovery_local
+
 SOAK_DOMAIN_ID = '62'
 TARGET_RSS_GROWTH_MB = 50.0
 WARMUP_S = 30.0
@@ -74,19 +76,6 @@ def rss_mb() -> float:
 
 def _err(text: str) -> None:
     print(text, file=sys.stderr, flush=True)
-
-
-def _local_discovery() -> list[str]:
-    notes = []
-    if not os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') and not os.environ.get(
-        'ROS_LOCALHOST_ONLY'
-    ):
-        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-        notes.append('ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST')
-    if not os.environ.get('ROS_DOMAIN_ID'):
-        os.environ['ROS_DOMAIN_ID'] = SOAK_DOMAIN_ID
-        notes.append(f'ROS_DOMAIN_ID={SOAK_DOMAIN_ID}')
-    return notes
 
 
 # ---------------------------------------------------------------------------------------- sets
@@ -419,7 +408,7 @@ def run(args) -> int:
     if not args.minutes > 0 or not args.rate > 0:
         _err('silpose bench --soak: --minutes and --rate must be > 0')
         return 2
-    notes = _local_discovery()
+    notes = keep_discovery_local(SOAK_DOMAIN_ID)
     if notes:
         _err(f'silpose bench --soak: set {" and ".join(notes)} (discovery stays on this machine; '
              'export them to override)')

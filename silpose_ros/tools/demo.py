@@ -58,6 +58,7 @@ import threading
 import time
 
 import numpy as np
+from silpose_ros.ros.security import keep_discovery_local
 from silpose_ros.tools.demo_motion import demo_motion
 from silpose_ros.tools.demo_report import compose_figure, print_bench, print_summary, summarise
 
@@ -184,25 +185,11 @@ def _err(text: str) -> None:
     sys.stderr.flush()
 
 
-def _local_discovery() -> list[str]:
-    """Keep discovery on this machine unless the user chose otherwise; say what was set."""
-    notes = []
-    if not os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE') and not os.environ.get(
-        'ROS_LOCALHOST_ONLY'
-    ):
-        os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-        notes.append('ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST')
-    if not os.environ.get('ROS_DOMAIN_ID'):
-        os.environ['ROS_DOMAIN_ID'] = DEFAULT_DOMAIN_ID
-        notes.append(f'ROS_DOMAIN_ID={DEFAULT_DOMAIN_ID}')
-    return notes
-
-
 def run(args) -> int:
     if args.frames < 1:
         _err('silpose demo: --frames must be >= 1')
         return 2
-    notes = _local_discovery()
+    notes = keep_discovery_local(DEFAULT_DOMAIN_ID)
     if notes:
         _err(
             f'silpose demo: set {" and ".join(notes)} (discovery stays on this machine; export '

@@ -119,7 +119,7 @@ def test_demo_sets_local_discovery_when_unset(tmp_path):
     }
     code = (
         'import argparse, os; from silpose_ros.tools import demo; notes = '
-        'demo._local_discovery(); '
+        'demo.keep_discovery_local(demo.DEFAULT_DOMAIN_ID); '
         "print(os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'], os.environ['ROS_DOMAIN_ID'], "
         'len(notes))'
     )

@@ -67,3 +67,37 @@ def board_views(board, K, size, n=12, seed=0):
         t = np.array([rng.uniform(-0.15, 0.15), rng.uniform(-0.1, 0.1), rng.uniform(0.9, 1.4)])
         poses.append((R, t - R @ centre))
     return poses
+
+
+CHARUCO_PX = 40  # texture pixels per ChArUco square
+
+
+def render_charuco(board, K, R, t, size, background=110):
+    """Render a ChArUco board (core.board.CharucoBoard, z = 0) seen by x_cam = R X + t, grey."""
+    margin = CHARUCO_PX // 2
+    w_tex = board.squares_x * CHARUCO_PX + 2 * margin
+    h_tex = board.squares_y * CHARUCO_PX + 2 * margin
+    tex = board.cv_board().generateImage((w_tex, h_tex), marginSize=margin, borderBits=1)
+    # texture pixel centre (u, v) -> board metres: the board's origin is its top-left corner
+    s = board.square / CHARUCO_PX
+    S = np.array([[s, 0, (0.5 - margin) * s], [0, s, (0.5 - margin) * s], [0, 0, 1.0]])
+    H = K @ np.column_stack([R[:, 0], R[:, 1], t]) @ S
+    w, h = size
+    img = cv2.warpPerspective(tex, H, (w, h), flags=cv2.INTER_AREA,
+                              borderMode=cv2.BORDER_CONSTANT, borderValue=background)
+    mask = cv2.warpPerspective(np.ones_like(tex), H, (w, h), flags=cv2.INTER_NEAREST)
+    img[mask == 0] = background
+    return img
+
+
+def charuco_views(board, n=12, seed=0):
+    """Poses of a ChArUco board held in front of a camera, tilted every way."""
+    rng = np.random.default_rng(seed)
+    centre = board.object_points().mean(axis=0)
+    poses = []
+    for _ in range(n):
+        rvec = rng.uniform(-0.5, 0.5, 3)
+        R = cv2.Rodrigues(rvec)[0]
+        t = np.array([rng.uniform(-0.1, 0.1), rng.uniform(-0.08, 0.08), rng.uniform(0.6, 0.9)])
+        poses.append((R, t - R @ centre))
+    return poses

@@ -13,13 +13,18 @@
 # limitations under the License.
 
 """
-Calibration checkerboards: geometry, frames from videos or image folders, corner detection.
+Calibration boards: geometry, frames from videos or image folders, corner detection.
 
-No ROS here. A :class:`Board` is counted in inner corners (``cols`` x ``rows``, as OpenCV counts
-them) with its square size in metres; its corners lie at ``(i * square, j * square, 0)``, the
-board's x along its ``cols`` corners. :func:`detect_corners` finds them in a grey image; when the
-board is small and seen at a grazing angle (a board on the floor), it finds the board's white
-outline, looks at it face on through a homography and maps the corners back.
+No ROS here. A :class:`Board` (checkerboard) is counted in inner corners (``cols`` x ``rows``, as
+OpenCV counts them) with its square size in metres; its corners lie at ``(i * square, j * square,
+0)``, the board's x along its ``cols`` corners. :func:`detect_corners` finds them in a grey image;
+when the board is small and seen at a grazing angle (a board on the floor), it finds the board's
+white outline, looks at it face on through a homography and maps the corners back.
+
+A :class:`CharucoBoard` is counted in squares (OpenCV's ``cv2.aruco.CharucoBoard``), with square
+and marker sizes in metres and an ArUco dictionary; its markers name each corner, so a view that
+shows part of the board counts. Both boards answer :meth:`detect` with the corners found and their
+board coordinates, which is all intrinsics calibration needs.
 """
 
 from __future__ import annotations
@@ -45,6 +50,15 @@ class Board:
     @property
     def pattern(self) -> tuple[int, int]:
         return self.cols, self.rows
+
+    @property
+    def label(self) -> str:
+        return f'{self.cols}x{self.rows} board'
+
+    def detect(self, gray: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Return (board points (N, 3) m, image points (N, 2) px) of a view, or None."""
+        corners = detect_corners(gray, self)
+        return None if corners is None else (self.object_points(), corners)
 
     def object_points(self) -> np.ndarray:
         """Return the corners (rows * cols, 3) in the board frame, row by row, metres."""
@@ -92,6 +106,99 @@ class Board:
             f"{int(values['CheckerBoardWidth'])}x{int(values['CheckerBoardHeight'])}",
             values['CheckerBoardSquareSize'] / 1000.0,
         )
+
+
+CHARUCO_MIN_CORNERS = 6  # fewer corners in a view say little about the lens
+
+
+@dataclass(frozen=True)
+class CharucoBoard:
+    """
+    A ChArUco board: ``squares_x`` x ``squares_y`` squares of ``square`` m, ``marker`` m markers.
+
+    ``dictionary`` is an OpenCV ArUco dictionary name (``DICT_5X5_100``, ...; the ``DICT_`` may
+    be left out). The board's corners are OpenCV's ``getChessboardCorners()``: the inner corners,
+    ``(squares_x - 1) * (squares_y - 1)`` of them.
+    """
+
+    squares_x: int
+    squares_y: int
+    square: float
+    marker: float
+    dictionary: str = 'DICT_5X5_100'
+
+    @property
+    def label(self) -> str:
+        return f'{self.squares_x}x{self.squares_y} ChArUco board ({self.dictionary})'
+
+    @classmethod
+    def parse(cls, text: str, square: float | None, marker: float | None,
+              dictionary: str) -> 'CharucoBoard':
+        """'7x5' (squares), square and marker sizes in metres, a dictionary name."""
+        import cv2
+
+        try:
+            sx, sy = (int(v) for v in text.lower().split('x'))
+        except (ValueError, AttributeError):
+            raise CalibrationError(
+                f"--charuco must be squares like '7x5', got {text!r}"
+            ) from None
+        if sx < 2 or sy < 2 or sx * sy < 6:
+            raise CalibrationError(f'--charuco needs at least 3x2 squares, got {text}')
+        if square is None or marker is None or not 0 < marker < square:
+            raise CalibrationError(
+                '--charuco needs --square M and --marker M with 0 < marker < square, got '
+                f'square {square} and marker {marker}'
+            )
+        name = str(dictionary).upper()
+        name = name if name.startswith('DICT_') else 'DICT_' + name
+        if not isinstance(getattr(cv2.aruco, name, None), int):
+            known = sorted(n for n in dir(cv2.aruco) if n.startswith('DICT_') and n.isupper())
+            raise CalibrationError(
+                f'--dictionary must be an OpenCV ArUco dictionary ({", ".join(known)}), got '
+                f'{dictionary!r}'
+            )
+        board = cls(sx, sy, float(square), float(marker), name)
+        if board.corner_count() > 0 and len(board.cv_board().getIds()) > board.dictionary_size():
+            raise CalibrationError(
+                f'{name} holds {board.dictionary_size()} markers; a {sx}x{sy} board needs '
+                f'{len(board.cv_board().getIds())}'
+            )
+        return board
+
+    def dictionary_size(self) -> int:
+        import cv2
+
+        d = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, self.dictionary))
+        return int(d.bytesList.shape[0])
+
+    def corner_count(self) -> int:
+        return (self.squares_x - 1) * (self.squares_y - 1)
+
+    def cv_board(self):
+        """Return the ``cv2.aruco.CharucoBoard``."""
+        import cv2
+
+        d = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, self.dictionary))
+        return cv2.aruco.CharucoBoard((self.squares_x, self.squares_y), self.square,
+                                      self.marker, d)
+
+    def object_points(self) -> np.ndarray:
+        """Return the inner corners (N, 3) in the board frame, metres, in id order."""
+        return np.asarray(self.cv_board().getChessboardCorners(), np.float64).reshape(-1, 3)
+
+    def detect(self, gray: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Return (board points (N, 3) m, image points (N, 2) px) of the corners seen, or None."""
+        import cv2
+
+        board = self.cv_board()
+        corners, ids, _, _ = cv2.aruco.CharucoDetector(board).detectBoard(gray)
+        if ids is None or len(ids) < CHARUCO_MIN_CORNERS:
+            return None
+        obj = self.object_points()[np.asarray(ids).reshape(-1)]
+        if len(np.unique(obj[:, 0])) < 2 or len(np.unique(obj[:, 1])) < 2:
+            return None  # corners on one line of the board: no view of a plane
+        return obj, np.asarray(corners, np.float64).reshape(-1, 2)
 
 
 def read_frames(source: str | Path, step: int = 1, max_frames: int | None = None):

@@ -35,7 +35,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from silpose_ros.core.board import Board, detect_corners, read_frames
+from silpose_ros.core.board import Board, read_frames
 from silpose_ros.core.calibration import CalibrationError
 
 
@@ -52,27 +52,38 @@ class IntrinsicsResult:
     frames: int  # frames looked at
 
 
-def calibrate_intrinsics(source, board: Board, step: int = 1, max_views: int = 40,
-                         max_frames: int | None = None) -> IntrinsicsResult:
-    """Return K and plumb_bob distortion from the frames of ``source`` that show the board."""
+def calibrate_intrinsics(source, board, step: int = 1, max_views: int = 40,
+                         max_frames: int | None = None, frames=None) -> IntrinsicsResult:
+    """
+    Return K and plumb_bob distortion from the frames of ``source`` that show the board.
+
+    ``board`` is a :class:`Board` or a :class:`CharucoBoard`. ``frames`` (an iterable of (index,
+    grey image)) replaces reading ``source`` (a video or an image folder), which then only names
+    the source in errors: a bag's frames come this way.
+    """
     import cv2
 
     found, looked, size = [], 0, None
-    for _, gray in read_frames(source, step, max_frames):
+    for _, gray in (frames if frames is not None else read_frames(source, step, max_frames)):
         looked += 1
+        if size is not None and gray.shape[::-1] != size:
+            raise CalibrationError(
+                f'{source}: frame {looked - 1} is {gray.shape[1]}x{gray.shape[0]}, the first '
+                f'was {size[0]}x{size[1]}; one camera, one size'
+            )
         size = gray.shape[::-1]
-        corners = detect_corners(gray, board)
-        if corners is not None:
-            found.append(corners.astype(np.float32))
+        view = board.detect(gray)
+        if view is not None:
+            found.append((view[0].astype(np.float32), view[1].astype(np.float32)))
     if len(found) < 3:
         raise CalibrationError(
-            f'{source}: the {board.cols}x{board.rows} board was found in {len(found)} of '
+            f'{source}: the {board.label} was found in {len(found)} of '
             f'{looked} frames; intrinsics need at least 3 views'
         )
     if len(found) > max_views:
         found = [found[i] for i in np.linspace(0, len(found) - 1, max_views).round().astype(int)]
-    obj = [board.object_points().astype(np.float32)] * len(found)
-    rms, K, D, _, _ = cv2.calibrateCamera(obj, found, size, None, None)
+    obj, img = [f[0] for f in found], [f[1].reshape(-1, 1, 2) for f in found]
+    rms, K, D, _, _ = cv2.calibrateCamera(obj, img, size, None, None)
     return IntrinsicsResult(K, D.reshape(-1)[:5], int(size[0]), int(size[1]), float(rms),
                             len(found), looked)
 

@@ -15,8 +15,9 @@
 """
 silpose calibrate: calibrate a rig here, with OpenCV underneath.
 
-``silpose calibrate intrinsics SOURCE -o cam.yaml`` finds a checkerboard in the frames of a video
-or an image folder and writes the camera's camera_calibration_parsers YAML. ``silpose calibrate
+``silpose calibrate intrinsics SOURCE -o cam.yaml`` finds a checkerboard or a ChArUco board in the
+frames of a video, an image folder or a bag's camera topic and writes the camera's
+camera_calibration_parsers YAML. ``silpose calibrate
 extrinsics SOURCES... --intrinsics RIG -o rig.yaml`` finds the board lying on the floor in every
 camera's view (the world: origin at its first corner, z up), solves each camera's pose, refines all
 of them jointly and writes the rig file; ``--compare RIG`` reports how far its camera centres lie
@@ -44,15 +45,23 @@ def _board_arguments(p):
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest='calibrate_command', metavar='STEP', required=True)
-    p = sub.add_parser('intrinsics', help='one camera from checkerboard views',
-                       description='one camera from checkerboard views')
-    p.add_argument('source', type=Path, help='a video file or a folder of images')
+    p = sub.add_parser('intrinsics', help='one camera from checkerboard or ChArUco views',
+                       description='one camera from checkerboard or ChArUco views')
+    p.add_argument('source', type=Path,
+                   help='a video file, a folder of images, or a bag (folder, .db3 or .mcap)')
+    p.add_argument('--topic', help="the bag's image topic (raw, or its /compressed; default: "
+                   'the only image topic)')
     p.add_argument('-o', '--output', type=Path, required=True,
                    help='the camera_calibration_parsers YAML to write')
     p.add_argument('--name', help='camera_name (default: the source folder or file name)')
     p.add_argument('--step', type=int, default=5, help='look at every Nth frame (default 5)')
     p.add_argument('--max-views', type=int, default=40, help='views used at most (default 40)')
     _board_arguments(p)
+    p.add_argument('--charuco', metavar='SXxSY',
+                   help="a ChArUco board of SX x SY squares, e.g. '7x5' (with --square, --marker)")
+    p.add_argument('--marker', type=float, metavar='M', help='ChArUco marker size in metres')
+    p.add_argument('--dictionary', default='DICT_5X5_100',
+                   help='ChArUco ArUco dictionary (default DICT_5X5_100)')
     _overwrite_argument(p)
     p = sub.add_parser('extrinsics', help='every camera from a board lying on the floor',
                        description='every camera from a board lying on the floor')
@@ -80,12 +89,18 @@ def _overwrite_argument(p):
 
 
 def _board(args):
-    from silpose_ros.core.board import Board
+    from silpose_ros.core.board import Board, CharucoBoard
 
+    if getattr(args, 'charuco', None):
+        if args.board or args.board_file:
+            raise CalibrationError('give one board: --charuco, or --board / --board-file')
+        return CharucoBoard.parse(args.charuco, args.square, args.marker, args.dictionary)
     if args.board_file:
         return Board.from_file(args.board_file)
     if not args.board or args.square is None:
-        raise CalibrationError('give the board: --board COLSxROWS --square M, or --board-file')
+        raise CalibrationError('give the board: --board COLSxROWS --square M, or --board-file'
+                               + (', or --charuco SXxSY --square M --marker M'
+                                  if hasattr(args, 'charuco') else ''))
     return Board.parse(args.board, args.square)
 
 
@@ -114,20 +129,37 @@ def run(args) -> int:
 def _intrinsics(args) -> int:
     from silpose_ros.core.calibrate import calibrate_intrinsics
     from silpose_ros.core.rig_import import camera_info, camera_info_yaml
+    from silpose_ros.offline.bag_frames import bag_frames, is_bag
     from silpose_ros.offline.output import write_atomically
 
     board = _board(args)
-    name = args.name or _names([args.source], None)[0]
-    res = calibrate_intrinsics(args.source, board, step=max(1, args.step),
-                               max_views=args.max_views)
+    step = max(1, args.step)
+    frames = None
+    if is_bag(args.source):
+        frames = bag_frames(args.source, args.topic, step)
+    elif args.topic:
+        raise CalibrationError(f'--topic is for a bag; {args.source} is not one')
+    name = args.name or _default_name(args.source, args.topic if frames is not None else None)
+    res = calibrate_intrinsics(args.source, board, step=step, max_views=args.max_views,
+                               frames=frames)
     info = camera_info(name, res.width, res.height, res.K, res.D, 'plumb_bob')
     args.output.parent.mkdir(parents=True, exist_ok=True)
     write_atomically(args.output, camera_info_yaml(info))
-    print(f'{args.output}: {name} {res.width}x{res.height}, board found in {res.views} of '
+    print(f'{args.output}: {name} {res.width}x{res.height}, {board.label} found in {res.views} of '
           f'{res.frames} frames, RMS reprojection {res.rms:.3f} px')
     print(f'  fx {res.K[0, 0]:.2f} fy {res.K[1, 1]:.2f} cx {res.K[0, 2]:.2f} '
           f'cy {res.K[1, 2]:.2f}  D {np.round(res.D, 5).tolist()}')
     return 0
+
+
+def _default_name(source, topic):
+    """Return the camera name: the topic's first part (``/cam1/image_raw``), else the source's."""
+    from silpose_ros.core.rig_formats import camera_name
+
+    parts = [p for p in (topic or '').split('/') if p]
+    if parts:
+        return camera_name(parts[0])
+    return _names([source], None)[0]
 
 
 def _load_intrinsics(paths, names, use_prior):

@@ -19,11 +19,17 @@ The board is rendered exactly (a homography) through the default rig's cameras a
 camera with known intrinsics; the real footage is in test_calibrate_footage.
 """
 
-from board_fixtures import board_views, render_board, true_corners
+from board_fixtures import (
+    board_views,
+    charuco_views,
+    render_board,
+    render_charuco,
+    true_corners,
+)
 import cv2
 import numpy as np
 import pytest
-from silpose_ros.core.board import Board, detect_corners, read_frames
+from silpose_ros.core.board import Board, CharucoBoard, detect_corners, read_frames
 from silpose_ros.core.calibrate import (
     board_frames,
     BoardView,
@@ -135,3 +141,38 @@ def test_intrinsics_need_views(tmp_path):
     (tmp_path / 'bad.avi').write_bytes(b'\0' * 100)
     with pytest.raises(CalibrationError, match='bad.avi: not a video OpenCV can decode'):
         list(read_frames(tmp_path / 'bad.avi'))
+
+
+def test_intrinsics_from_charuco_views():
+    board = CharucoBoard.parse('7x5', 0.04, 0.03, '5x5_100')
+    assert board.dictionary == 'DICT_5X5_100' and board.object_points().shape == (24, 3)
+    K = np.array([[610.0, 0, 331], [0, 595.0, 236], [0, 0, 1]])
+    frames = [(k, render_charuco(board, K, R, t, (640, 480)))
+              for k, (R, t) in enumerate(charuco_views(board))]
+    obj, uv = board.detect(frames[0][1])
+    R, t = charuco_views(board)[0]
+    truth = cv2.projectPoints(obj, cv2.Rodrigues(R)[0], t, K, None)[0].reshape(-1, 2)
+    assert np.abs(uv - truth).max() < 0.5  # corners where the pose puts them, ids matched
+    res = calibrate_intrinsics('rendered', board, frames=frames)
+    assert res.views == 12 and (res.width, res.height) == (640, 480)
+    np.testing.assert_allclose(res.K[[0, 1, 0, 1], [0, 1, 2, 2]], [610, 595, 331, 236], atol=3.0)
+    assert res.rms < 0.3
+    # a partly seen board still counts: crop away a third of one view
+    part = frames[0][1].copy()
+    part[:, :220] = 110
+    seen = board.detect(part)
+    assert seen is not None and 6 <= len(seen[0]) < 24
+
+
+def test_charuco_board_errors():
+    with pytest.raises(CalibrationError, match="--charuco must be squares like '7x5'"):
+        CharucoBoard.parse('7', 0.04, 0.03, 'DICT_5X5_100')
+    with pytest.raises(CalibrationError, match='0 < marker < square, got square 0.04 and marker'):
+        CharucoBoard.parse('7x5', 0.04, 0.05, 'DICT_5X5_100')
+    with pytest.raises(CalibrationError, match='--dictionary must be an OpenCV ArUco dictionary'):
+        CharucoBoard.parse('7x5', 0.04, 0.03, 'DICT_9X9_1')
+    with pytest.raises(CalibrationError, match='DICT_4X4_50 holds 50 markers; a 12x12 board'):
+        CharucoBoard.parse('12x12', 0.04, 0.03, '4x4_50')
+    with pytest.raises(CalibrationError, match='the 7x5 ChArUco board .* was found in 0 of 1'):
+        calibrate_intrinsics('blank', CharucoBoard.parse('7x5', 0.04, 0.03, '5x5_100'),
+                             frames=[(0, np.full((48, 64), 128, np.uint8))])

@@ -17,12 +17,14 @@
 import json
 from pathlib import Path
 
-from board_fixtures import board_views, render_board
+from bag_fixtures import write_camera_bag
+from board_fixtures import board_views, charuco_views, render_board, render_charuco
 import cv2
 import numpy as np
+import pytest
 import silpose_ros
 from silpose_ros import cli
-from silpose_ros.core.board import Board
+from silpose_ros.core.board import Board, CharucoBoard
 from silpose_ros.core.calibration import load_camera_info
 from silpose_ros.core.cameras import default_rig, load_rig
 
@@ -92,3 +94,56 @@ def test_calibrate_refuses_an_existing_output_unless_overwrite(tmp_path, capsys)
     rc = cli.main(['calibrate', 'intrinsics', str(tmp_path / 'missing.avi'), '-o', str(out),
                    '--board', '8x6', '--square', '0.05', '--overwrite'])
     assert rc == 1 and 'exists already' not in capsys.readouterr().err
+
+
+CHARUCO = ['--charuco', '7x5', '--square', '0.04', '--marker', '0.03', '--dictionary',
+           'DICT_5X5_100']
+K_TRUE = np.array([[600.0, 0, 320], [0, 600.0, 240], [0, 0, 1]])
+
+
+def _charuco_frames(n=8):
+    board = CharucoBoard.parse('7x5', 0.04, 0.03, 'DICT_5X5_100')
+    return [render_charuco(board, K_TRUE, R, t, (640, 480)) for R, t in charuco_views(board, n)]
+
+
+@pytest.mark.parametrize('compressed', [None, 'jpeg'])
+def test_calibrate_intrinsics_from_a_bag_topic(tmp_path, capsys, compressed):
+    imgs = _charuco_frames()
+    frames = {'cam_b': [(1_000_000_000 + k * 33_000_000, img) for k, img in enumerate(imgs)],
+              'cam_c': [(1_000_000_000, np.zeros((48, 64), np.uint8))]}
+    bag = write_camera_bag(tmp_path / 'calib_bag', frames, compressed=compressed)
+    out = tmp_path / 'cam_b.yaml'
+    rc = cli.main(['calibrate', 'intrinsics', str(bag), '-o', str(out), '--topic',
+                   '/cam_b/image_raw', '--step', '1', *CHARUCO])
+    assert rc == 0, capsys.readouterr().err
+    assert 'ChArUco board (DICT_5X5_100) found in 8 of 8' in capsys.readouterr().out
+    name, raw = load_camera_info(out)
+    assert name == 'cam_b' and (raw.width, raw.height) == (640, 480)
+    np.testing.assert_allclose(raw.K, K_TRUE, atol=4.0)
+    # two image topics and none named: the error lists them
+    rc = cli.main(['calibrate', 'intrinsics', str(bag), '-o', str(tmp_path / 'x.yaml'),
+                   *CHARUCO])
+    err = capsys.readouterr().err
+    assert rc == 1 and len(err.strip().splitlines()) == 1
+    assert 'give the camera topic with --topic (image topics: /cam_b/image_raw' in err
+    rc = cli.main(['calibrate', 'intrinsics', str(bag), '-o', str(tmp_path / 'x.yaml'),
+                   '--topic', '/nope', *CHARUCO])
+    assert rc == 1 and 'no image topic /nope (image topics:' in capsys.readouterr().err
+
+
+def test_calibrate_intrinsics_charuco_from_a_video(tmp_path, capsys):
+    video = tmp_path / 'cam_v.avi'
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*'MJPG'), 10, (640, 480), False)
+    for img in _charuco_frames():
+        writer.write(img)
+    writer.release()
+    out = tmp_path / 'cam_v.yaml'
+    rc = cli.main(['calibrate', 'intrinsics', str(video), '-o', str(out), '--step', '1',
+                   *CHARUCO])
+    assert rc == 0, capsys.readouterr().err
+    name, raw = load_camera_info(out)
+    assert name == 'cam_v'
+    np.testing.assert_allclose(raw.K, K_TRUE, atol=4.0)
+    rc = cli.main(['calibrate', 'intrinsics', str(video), '-o', str(out), '--overwrite',
+                   '--board', '8x6', *CHARUCO])
+    assert rc == 1 and 'give one board' in capsys.readouterr().err

@@ -68,9 +68,10 @@ camera_sync:
     # load backgrounds at start: <dir>/<camera>/*.png|jpg, <dir>/<camera>.npz, or one .npz with an array per camera
     #   ('' = none)
     background_dir: ""
-    # run the background model on images scaled by this factor (1 = camera resolution; 0.5 is about 4x cheaper,
-    #   clean-up sizes then count pixels of the smaller image); 0.05 .. 1.0
-    background_scale: 1.0
+    # run the background model on images area-downscaled by this factor, and rectify the mask at that size (0 = at
+    #   the working resolution, the cheapest; 1 = at the camera resolution, the mask rectified there; else 0.05 ..
+    #   1; opening and closing sizes scale with it); 0.0 .. 1.0
+    background_scale: 0.0
     # per-channel kernel density threshold (8-bit units^-1): a pixel is foreground when its density is below
     #   threshold**channels; 1e-30 .. 1.0
     threshold: 0.002
@@ -101,6 +102,10 @@ camera_sync:
     max_components: 3
     # fill holes smaller than this fraction of the image (0 = off); 0.0 .. 1.0
     max_hole_fraction: 0.002
+    # a pixel on the rim of the foreground whose colour distance from the background is below this fraction of its
+    #   foreground neighbours' largest is taken for partly covered and dropped (keeps silhouettes from growing half
+    #   a pixel at a reduced model size; 0 = off); 0.0 .. 1.0
+    edge_coverage: 0.4
 estimator:
   ros__parameters:
     # --- inputs, outputs and frames

@@ -43,6 +43,15 @@ means consecutive in that order):
   i.e. its chromaticity matches a background sample whose brightness differs only by a plausible
   factor. Mono images have no chromaticity, so this step is skipped for them (a ratio-only test
   would erase every object darker than the background).
+- Partly covered pixels (``edge_coverage``): a pixel on the rim of the raw foreground (one with a
+  background pixel among its 8 neighbours) whose colour distance from the per-pixel mean of the
+  samples is below ``edge_coverage`` times the largest such distance among its foreground
+  neighbours is relabelled background. A pixel covered by a fraction a of the person has the
+  colour ``a f + (1 - a) b``, at a distance ``a |f - b|`` from the background's, and the density
+  test takes it for foreground from a few per cent of cover on: at a reduced resolution (pixels
+  of 4x4 camera pixels) that widens every silhouette by about half a pixel all round. This keeps
+  the rim pixels that are about half covered, as the area downscale of a full-resolution mask
+  does. 0 turns it off.
 - Clean-up, in this order: morphological opening (``open_size``), closing (``close_size``), removal
   of connected components smaller than ``min_blob_fraction`` of the image, keeping the
   ``max_components`` largest, filling holes smaller than ``max_hole_fraction`` of the image (larger
@@ -103,6 +112,7 @@ class BackgroundParams:
     min_blob_fraction: float = 5e-4  # of the image area
     max_components: int = 3  # 0: keep all
     max_hole_fraction: float = 2e-3  # of the image area; 0 disables hole filling
+    edge_coverage: float = 0.4  # rim pixels less covered than this fraction: background (0: off)
     backend: str = 'auto'  # 'auto' | 'numba' | 'numpy'
 
     def validated(self) -> 'BackgroundParams':
@@ -124,6 +134,7 @@ class BackgroundParams:
         rng('min_blob_fraction', 0.0, 1.0)
         rng('max_components', 0, 100000)
         rng('max_hole_fraction', 0.0, 1.0)
+        rng('edge_coverage', 0.0, 1.0)
         if self.backend not in ('auto', 'numba', 'numpy'):
             raise BackgroundError(
                 f"parameter 'backend' must be 'auto', 'numba' or 'numpy', got {self.backend!r}"
@@ -430,6 +441,7 @@ class BackgroundModel:
         self._kc_pc = np.ascontiguousarray(self._kc.T)
         self._box_pc = np.ascontiguousarray(box.transpose(2, 0, 1))
         self._cbox_pc = np.ascontiguousarray(self._cbox.T)
+        self._mean = samples.astype(np.float32).mean(axis=0)  # (C, P), for edge_coverage
         self._frames = stack
         self._shape = stack.shape[1:]
 
@@ -503,8 +515,23 @@ class BackgroundModel:
         return out.reshape(self._shape[:2])
 
     def segment(self, image: np.ndarray) -> np.ndarray:
-        """Foreground mask (bool, H x W) after shadow suppression and clean-up."""
-        return clean_mask(self.foreground(image), self.params)
+        """Foreground mask (bool, H x W) after shadow suppression, edge coverage and clean-up."""
+        fg = self.foreground(image)
+        if self.params.edge_coverage > 0:
+            fg = self._covered(self._check(image), fg)
+        return clean_mask(fg, self.params)
+
+    def _covered(self, img: np.ndarray, fg: np.ndarray) -> np.ndarray:
+        """Drop the rim pixels of ``fg`` that are less than edge_coverage covered (module doc)."""
+        import cv2
+
+        h, w = self._shape[:2]
+        d2 = np.square(_to_cp(_as_8bit_units(img)).astype(np.float32) - self._mean).sum(0)
+        dist = np.sqrt(d2).reshape(h, w) * fg
+        kernel = np.ones((3, 3), np.uint8)
+        rim = fg & ~cv2.erode(fg.astype(np.uint8), kernel, borderValue=1).astype(bool)
+        thin = rim & (dist < np.float32(self.params.edge_coverage) * cv2.dilate(dist, kernel))
+        return fg & ~thin
 
     def density(self, image: np.ndarray) -> np.ndarray:
         """

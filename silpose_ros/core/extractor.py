@@ -16,6 +16,7 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Sequence
 
 import numpy as np
@@ -36,10 +37,14 @@ class SilhouetteExtractor:
     Output: uint8 0/255, (height, width).
 
     ``scale`` < 1 runs the background model on area-downscaled images (learning and segmenting
-    alike; the clean-up sizes then count pixels of the smaller image) and scales the mask back up
-    before rectification: about 1/scale^2 times cheaper, and at a working resolution well below the
-    camera's the silhouette barely changes. 1 (the default) keeps the model at the camera's
-    resolution.
+    alike) and rectifies the mask at that smaller size, with the rectification maps resampled to
+    it, before the area downscale to the working resolution: about 1/scale^2 times cheaper, and
+    nothing runs at the camera's resolution but the first area downscale. The opening and
+    closing sizes are given in camera pixels and scaled with it (to the nearest odd size; 1 is
+    off), so they cover the same part of the scene at every scale; the model gets those scaled
+    sizes. ``scale`` 0 means the working resolution itself (``width`` / the camera's width): one
+    area downscale, the model, one remap. 1 keeps the model at the camera's resolution and
+    rectifies the mask there.
     """
 
     def __init__(
@@ -50,18 +55,36 @@ class SilhouetteExtractor:
         model: BackgroundModel | None = None,
         scale: float = 1.0,
     ):
-        if not 0.05 <= scale <= 1.0:
+        if not (scale == 0 or 0.05 <= scale <= 1.0):
             raise BackgroundError(
-                f'{camera.name}: background scale must be in [0.05, 1], got {scale}'
+                f'{camera.name}: background scale must be 0 (the working resolution) or in '
+                f'[0.05, 1], got {scale}'
             )
         self.camera = camera
         self.width, self.height = int(width), int(height)
-        self.scale = float(scale)
+        self.scale = float(scale) if scale else min(1.0, self.width / camera.width)
+        self._maps = None  # rectification maps at the model's size (scale < 1), built once
         self.model_size = (
-            max(1, round(camera.width * scale)),
-            max(1, round(camera.height * scale)),
+            max(1, round(camera.width * self.scale)),
+            max(1, round(camera.height * self.scale)),
         )
-        self.model = model or BackgroundModel(camera.name)
+        self.params = model.params if model is not None else BackgroundParams()
+        self.model = model or BackgroundModel(camera.name, self.model_params(self.params))
+
+    def model_params(self, params: BackgroundParams) -> BackgroundParams:
+        """Return ``params`` with the opening and closing sizes scaled to the model's size."""
+        if self.scale == 1.0:
+            return params
+
+        def odd(size):  # the nearest odd size: an even element shifts the mask
+            return 2 * round((size * self.scale - 1) / 2) + 1 if size > 1 else size
+
+        return replace(params, open_size=odd(params.open_size), close_size=odd(params.close_size))
+
+    def set_params(self, params: BackgroundParams) -> None:
+        """Take new parameters (camera pixels) for the model in use; see model_params."""
+        self.params = params
+        self.model.set_params(self.model_params(params))
 
     def check_size(self, image: np.ndarray) -> None:
         h, w = image.shape[:2]
@@ -87,7 +110,8 @@ class SilhouetteExtractor:
         frames = list(frames) if not isinstance(frames, np.ndarray) else frames
         for f in frames:
             self.check_size(np.asarray(f))
-        model = BackgroundModel(self.camera.name, params or self.model.params)
+        self.params = params or self.params
+        model = BackgroundModel(self.camera.name, self.model_params(self.params))
         model.learn([self._to_model_size(np.asarray(f)) for f in frames])
         self.model = model
         return model
@@ -97,10 +121,41 @@ class SilhouetteExtractor:
         mask = self.model.segment(self._to_model_size(image))
         return self.downscale(mask)
 
+    def _model_maps(self):
+        """
+        Rectification maps at the model's size, in the model image's pixel coordinates.
+
+        None when the camera needs no rectification. The camera's maps sampled at the model
+        grid's pixel centres (cv2.resize's linear mapping is the same pixel-centre mapping as
+        INTER_AREA's), their raw-image coordinates then scaled to the model image.
+        """
+        raw = self.camera.raw
+        if raw is None or raw.is_identity():
+            return None
+        if self._maps is None:
+            import cv2
+
+            mw, mh = self.model_size
+            fx, fy = mw / self.camera.width, mh / self.camera.height
+            mx, my = raw.maps()
+            sx = cv2.resize(mx, (mw, mh), interpolation=cv2.INTER_LINEAR)
+            sy = cv2.resize(my, (mw, mh), interpolation=cv2.INTER_LINEAR)
+            self._maps = ((sx + 0.5) * fx - 0.5, (sy + 0.5) * fy - 0.5)
+        return self._maps
+
     def downscale(self, mask: np.ndarray) -> np.ndarray:
         import cv2
 
         m8 = np.where(mask, np.uint8(255), np.uint8(0))
+        if self.scale < 1.0:
+            # rectify at the model's size: no pass at the camera's resolution
+            maps = self._model_maps()
+            if maps is not None:
+                m8 = cv2.remap(m8, maps[0], maps[1], cv2.INTER_LINEAR)
+            if m8.shape[1] != self.width or m8.shape[0] != self.height:
+                inter = cv2.INTER_AREA if m8.shape[1] > self.width else cv2.INTER_LINEAR
+                m8 = cv2.resize(m8, (self.width, self.height), interpolation=inter)
+            return np.where(m8 >= 128, np.uint8(255), np.uint8(0))
         if m8.shape[:2] != (self.camera.height, self.camera.width):
             m8 = cv2.resize(
                 m8, (self.camera.width, self.camera.height), interpolation=cv2.INTER_LINEAR

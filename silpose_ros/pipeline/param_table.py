@@ -214,9 +214,10 @@ PARAMETERS: tuple[Param, ...] = (
        'after start (the scene must be empty)', offline=False, group=_G_BG),
     _p('background_dir', _S, str, '', 'load backgrounds at start: <dir>/<camera>/*.png|jpg, '
        "<dir>/<camera>.npz, or one .npz with an array per camera ('' = none)", group=_G_BG),
-    _p('background_scale', _S, float, 1.0, 'run the background model on images scaled by this '
-       'factor (1 = camera resolution; 0.5 is about 4x cheaper, clean-up sizes then count pixels '
-       'of the smaller image)', (0.05, 1.0), group=_G_BG),
+    _p('background_scale', _S, float, 0.0, 'run the background model on images area-downscaled '
+       'by this factor, and rectify the mask at that size (0 = at the working resolution, the '
+       'cheapest; 1 = at the camera resolution, the mask rectified there; else 0.05 .. 1; '
+       'opening and closing sizes scale with it)', (0.0, 1.0), group=_G_BG),
     _p('threshold', _S, float, 2e-3, 'per-channel kernel density threshold (8-bit units^-1): a '
        'pixel is foreground when its density is below threshold**channels', (1e-30, 1.0),
        live=True, field='BackgroundParams.threshold', group=_G_BG),
@@ -251,6 +252,11 @@ PARAMETERS: tuple[Param, ...] = (
     _p('max_hole_fraction', _S, float, 2e-3, 'fill holes smaller than this fraction of the image '
        '(0 = off)', (0.0, 1.0), live=True, field='BackgroundParams.max_hole_fraction',
        group=_G_CLEAN),
+    _p('edge_coverage', _S, float, 0.4, 'a pixel on the rim of the foreground whose colour '
+       "distance from the background is below this fraction of its foreground neighbours' "
+       'largest is taken for partly covered and dropped (keeps silhouettes from growing half a '
+       'pixel at a reduced model size; 0 = off)', (0.0, 1.0), live=True,
+       field='BackgroundParams.edge_coverage', group=_G_CLEAN),
     # --- estimator: the schedule
     _p('mode', _E, str, 'tracking', "single: every frame from the silhouettes alone (the paper's "
        "protocol); tracking: start from the previous frame's estimate", choices=MODES, live=True,

@@ -274,7 +274,7 @@ class SilhouetteStage:
             capture = self._capture
         if pending is not None:
             for ex in self.extractors:
-                ex.model.set_params(pending)
+                ex.set_params(pending)
         captured = 0
         if capture is not None and all(f is not None for f in frames):  # full sets only
             for lst, f in zip(capture, frames):

@@ -19,13 +19,16 @@ For four 640x480 colour images, decode the rgb8 message data, subtract the backg
 downscale to the working resolution.
 
     silpose bench-sync [--sets 40] [--resolution 160x120] [--workers 2] [--backend auto]
-                       [--rig RIG.yaml] [--json FILE]
+                       [--scale 0] [--rig RIG.yaml] [--json FILE]
 
 The scene is synthetic: a textured background with sensor noise and a person-sized bright ellipse
 with a cast shadow (about 12 % of each image foreground). Unless ``--rig`` is given, the built-in
 rig gets mild barrel distortion so rectification really remaps (the built-in calibration is
 distortion-free, and rectifying it would be free). "Per set" is what the node's worker does for one
 synchronised set; "parallel" runs the cameras of a set on ``--workers`` threads as the node does.
+"CPU per set" is the process CPU time of one set after another, beside the same for the
+camera-resolution path (``background_scale`` 1) in the same run, and the IoU of the two paths'
+silhouettes.
 """
 
 from __future__ import annotations
@@ -88,6 +91,25 @@ def _scene(cam, n_frames, rng):
     return frames, noisy(scene)
 
 
+def _extractors(rig, scenes, width, height, backend, scale):
+    """Return (extractors learnt from the scenes' empty frames, learning s per camera)."""
+    out, learn_s = [], 0.0
+    for cam, (frames, _) in zip(rig, scenes):
+        ex = SilhouetteExtractor(
+            cam, width, height, BackgroundModel(cam.name, backend=backend), scale
+        )
+        t0 = time.perf_counter()
+        ex.learn(frames)
+        learn_s += (time.perf_counter() - t0) / len(rig)
+        out.append(ex)
+    return out, learn_s
+
+
+def _iou(a, b) -> float:
+    return float(sum(int(((x > 0) & (y > 0)).sum()) for x, y in zip(a, b))
+                 / max(1, sum(int(((x > 0) | (y > 0)).sum()) for x, y in zip(a, b))))
+
+
 def run_bench(
     n_sets: int = 40,
     resolution: str = '160x120',
@@ -96,23 +118,14 @@ def run_bench(
     rig_file: str | None = None,
     n_frames: int = 20,
     seed: int = 0,
-    scale: float = 1.0,
+    scale: float = 0.0,
 ) -> dict:
     rig = load_rig(rig_file) if rig_file else _distorted_default_rig()
     width, height = parse_resolution(resolution)
     rng = np.random.default_rng(seed)
-    extractors, msgs = [], []
-    learn_s = 0.0
-    for cam in rig:
-        frames, person = _scene(cam, n_frames, rng)
-        ex = SilhouetteExtractor(
-            cam, width, height, BackgroundModel(cam.name, backend=backend), scale
-        )
-        t0 = time.perf_counter()
-        ex.learn(frames)
-        learn_s += (time.perf_counter() - t0) / len(rig)
-        extractors.append(ex)
-        msgs.append(images.encode_image(person, 'rgb8'))
+    scenes = [_scene(cam, n_frames, rng) for cam in rig]
+    extractors, learn_s = _extractors(rig, scenes, width, height, backend, scale)
+    msgs = [images.encode_image(person, 'rgb8') for _, person in scenes]
 
     def one(ex, f):
         img = images.decode_image(f.height, f.width, f.encoding, f.step, f.data, f.is_bigendian)
@@ -139,7 +152,25 @@ def run_bench(
             out.append(time.perf_counter() - t)
         return 1e3 * float(np.median(out)), 1e3 * float(np.min(out))
 
+    def cpu_per_set(exs):
+        """Process CPU time per set, ms, one set after another on this thread."""
+        t = time.process_time()
+        for _ in range(n_sets):
+            for ex, f in zip(exs, msgs):
+                one(ex, f)
+        return 1e3 * (time.process_time() - t) / n_sets
+
     reps = max(5, n_sets)
+    cpu_ms = cpu_per_set(extractors)
+    # the camera-resolution path (background_scale 1) in the same run, as the baseline
+    full, _ = (extractors, 0) if extractors[0].scale == 1.0 else _extractors(
+        rig, scenes, width, height, backend, 1.0)
+    cpu_full_ms = cpu_per_set(full) if full is not extractors else cpu_ms
+    agreement = _iou([one(ex, f) for ex, f in zip(extractors, msgs)],
+                     [one(ex, f) for ex, f in zip(full, msgs)])
+    shrink_ms, _ = timed(lambda: extractors[0]._to_model_size(
+        images.decode_image(msgs[0].height, msgs[0].width, 'rgb8', msgs[0].step, msgs[0].data)),
+        reps)
     load = os.getloadavg()[0] if hasattr(os, 'getloadavg') else float('nan')
     fg_ms, fg_min = timed(lambda: extractors[0].model.foreground(decoded[0]), reps)
     seg_ms, seg_min = timed(lambda: extractors[0].model.segment(decoded[0]), reps)
@@ -186,6 +217,10 @@ def run_bench(
         'rectify_downscale_ms_per_image': post_ms,
         'ms_per_set_sequential': seq_ms,
         'ms_per_set_parallel': par_ms,
+        'area_downscale_ms_per_image': shrink_ms,
+        'cpu_ms_per_set': cpu_ms,
+        'cpu_ms_per_set_camera_resolution': cpu_full_ms,
+        'iou_vs_camera_resolution': agreement,
         'budget_ms_per_set_at_30hz': budget,
         'keeps_up_with_30hz': bool(par_ms < budget),
     }
@@ -194,6 +229,7 @@ def run_bench(
 def format_table(r: dict) -> str:
     rows = [
         ('decode rgb8 (ms/image)', r['decode_ms_per_image'], None),
+        ('area downscale to the model size (ms/image)', r['area_downscale_ms_per_image'], None),
         ('KDE + shadow test (ms/image)', r['kde_ms_per_image'], r['kde_ms_per_image_min']),
         (
             'background subtraction incl. clean-up (ms/image)',
@@ -227,6 +263,11 @@ def format_table(r: dict) -> str:
     ]
     lines.append(f'  {"":<{w}}  {"median":>8}  {"min":>8}')
     lines += [f'  {k:<{w}}  {v:8.2f}  {"" if m is None else f"{m:8.2f}"}' for k, v, m in rows]
+    lines.append(f'  CPU per set: {r["cpu_ms_per_set"]:.2f} core-ms (model at '
+                 f'{r["model_size"]}); {r["cpu_ms_per_set_camera_resolution"]:.2f} core-ms with '
+                 f'the model at {r["camera_size"]} (background_scale 1) in the same run')
+    lines.append(f'  silhouettes vs the background_scale 1 path: IoU '
+                 f'{r["iou_vs_camera_resolution"]:.3f}')
     lines.append(f'  load average during the run: {r["load_average_1min"]:.2f}')
     verdict = 'keeps up with' if r['keeps_up_with_30hz'] else 'does NOT keep up with'
     # the verdict uses the median with the node's thread count
@@ -248,8 +289,9 @@ def add_arguments(ap) -> None:
     ap.add_argument(
         '--scale',
         type=float,
-        default=1.0,
-        help="background model scale, as the node's 'background_scale' (default 1)",
+        default=0.0,
+        help="background model scale, as the node's 'background_scale' (default 0: the "
+        'working resolution; 1: the camera resolution)',
     )
     ap.add_argument(
         '--rig', default=None, help='rig YAML (default: built-in rig with mild distortion)'

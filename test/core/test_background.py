@@ -292,6 +292,58 @@ def test_silhouette_extractor_downscales_to_working_resolution():
     assert (half.process(img) != sil).mean() < 0.005
 
 
+def test_extractor_at_the_working_resolution_matches_the_camera_resolution_path():
+    """background_scale 0: one area downscale, the model at 160x120, one remap (distorted)."""
+    from dataclasses import replace
+
+    from silpose_ros.core.cameras import load_rig
+
+    cam0 = load_rig(None)[0]
+    raw = replace(cam0.raw, D=np.array([-0.12, 0.03, 0.0, 0.0, 0.0]))
+    cam = replace(cam0, raw=raw)
+    assert not cam.raw.is_identity()
+    rng = np.random.default_rng(0)
+    frames = rng.integers(90, 110, (6, cam.height, cam.width, 3), dtype=np.uint8)
+    img = frames[0].copy()
+    img[100:300, 200:280] = 250
+    full = SilhouetteExtractor(cam, 160, 120, scale=1.0)
+    full.learn(frames)
+    fast = SilhouetteExtractor(cam, 160, 120, scale=0)
+    fast.learn(frames)
+    assert fast.scale == 0.25 and fast.model.shape == (120, 160, 3)
+    a, b = full.process(img) > 0, fast.process(img) > 0
+    assert a.sum() > 500 and (a & b).sum() / (a | b).sum() > 0.95
+    # the remap really moved the block: distortion bends its straight edges
+    plain = SilhouetteExtractor(cam0, 160, 120, scale=0)
+    plain.learn(frames)
+    corner = frames[1].copy()
+    corner[10:150, 10:150] = 250  # near the corner, where the distortion is strongest
+    assert (plain.process(corner) != fast.process(corner)).sum() > 20
+    # opening and closing sizes are camera pixels, scaled to the nearest odd size
+    p = BackgroundParams(open_size=3, close_size=7)
+    assert (fast.model_params(p).open_size, fast.model_params(p).close_size) == (1, 1)
+    half = SilhouetteExtractor(cam, 160, 120, scale=0.5)
+    assert (half.model_params(p).open_size, half.model_params(p).close_size) == (1, 3)
+    assert full.model_params(p) == p
+    with pytest.raises(BackgroundError, match='working resolution'):
+        SilhouetteExtractor(cam, 160, 120, scale=0.01)
+
+
+def test_edge_coverage_drops_partly_covered_rim_pixels():
+    rng = np.random.default_rng(1)
+    frames = rng.integers(99, 102, (6, 40, 40, 3), dtype=np.uint8)
+    img = frames[0].copy()
+    img[10:30, 10:30] = 200  # the person
+    img[9, 10:30] = 115  # a rim row 15 % covered
+    img[30, 10:30] = 160  # and one 60 % covered
+    kw = dict(open_size=0, close_size=0, min_blob_fraction=0.0, max_hole_fraction=0.0)
+    off = BackgroundModel(params=BackgroundParams(edge_coverage=0.0, **kw)).learn(frames)
+    on = BackgroundModel(params=BackgroundParams(edge_coverage=0.4, **kw)).learn(frames)
+    assert off.segment(img)[9, 12:28].all() and off.segment(img)[30, 12:28].all()
+    seg = on.segment(img)
+    assert not seg[9, 12:28].any() and seg[30, 12:28].all() and seg[10:30, 10:30].all()
+
+
 STUDIO = (
     Path(__file__).resolve().parents[3] / 'shared' / 'data' / 'footage' / 'studio_4cam_background'
 )

@@ -90,6 +90,10 @@ SUBCOMMANDS = {
         'silpose_ros.tools.calibrate',
         'calibrate a rig: intrinsics from checkerboard views, extrinsics from a floor board',
     ),
+    'silhouette-quality': (
+        'silpose_ros.tools.silhouette_quality',
+        'background model vs a median baseline on footage, by the visual hull of the cameras',
+    ),
 }
 
 

@@ -163,3 +163,15 @@ def apply_roi(image: np.ndarray, mask: np.ndarray, plate: np.ndarray) -> np.ndar
     image = np.asarray(image)
     m = mask[..., None] if image.ndim == 3 else mask
     return np.where(m, image, plate).astype(image.dtype)
+
+
+def median_difference(image: np.ndarray, plate: np.ndarray, threshold: float) -> np.ndarray:
+    """
+    Return the pixels whose colour lies more than ``threshold`` from the plate's (bool (H, W)).
+
+    The simple baseline the density model is measured against: the Euclidean distance in 8-bit
+    RGB (or grey) units to a per-pixel median plate, thresholded, with no clean-up.
+    """
+    d = np.asarray(image, np.float32) - np.asarray(plate, np.float32)
+    dist2 = (d * d).sum(axis=-1) if d.ndim == 3 else d * d
+    return dist2 > float(threshold) ** 2

@@ -1,0 +1,96 @@
+# Copyright 2026 silpose_ros developers
+#
+# Licensed under the Apache License, Version 2.0 (the "License");
+# you may not use this file except in compliance with the License.
+# You may obtain a copy of the License at
+#
+#     http://www.apache.org/licenses/LICENSE-2.0
+#
+# Unless required by applicable law or agreed to in writing, software
+# distributed under the License is distributed on an "AS IS" BASIS,
+# WITHOUT WARRANTIES OR CONDITIONS OF ANY KIND, either express or implied.
+# See the License for the specific language governing permissions and
+# limitations under the License.
+
+"""silpose silhouette-quality on two frames of the studio footage (skipped when it is absent)."""
+
+import csv
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from silpose_ros import cli
+from silpose_ros.core.avatar import AvatarModel
+from silpose_ros.offline.export import csv_columns, csv_values
+from silpose_ros.tools import rig as rig_cmd
+
+
+STUDIO = Path(__file__).resolve().parents[3] / 'shared' / 'data' / 'footage' / \
+    'studio_4cam_background'
+
+
+def _params(tmp_path):
+    rig = tmp_path / 'studio_rig.yaml'
+    files = sorted(str(p) for p in STUDIO.glob('cam*/config_lorenzobini.xml'))
+    assert rig_cmd.main(['import', 'opencv', *files, '-o', str(rig)]) == 0
+    params = tmp_path / 'studio.yaml'
+    params.write_text(''.join(
+        f'{node}:\n  ros__parameters:\n    rig_file: "{rig}"\n    cameras: [cam1, cam2, cam3, '
+        f'cam4]\n' + ('    background_scale: 1.0\n' if node == 'camera_sync' else '')
+        for node in ('camera_sync', 'estimator')))
+    return params
+
+
+def _poses_csv(path, stamp_ns):
+    """Write a one-row process-video --csv: the default avatar standing near the chair."""
+    model = AvatarModel.load(None)
+    pose = np.zeros(model.dof)
+    for name, v in (('root_x', 0.8), ('root_y', 0.3), ('root_z', 0.95)):
+        pose[model.joint_names.index(name)] = v
+    with path.open('w', newline='') as fh:
+        w = csv.writer(fh)
+        w.writerow(csv_columns(model))
+        w.writerow(csv_values(stamp_ns, pose, model.keypoints_of(pose[None])[0]))
+
+
+@pytest.mark.skipif(not STUDIO.is_dir(), reason=f'{STUDIO} is absent (real footage, not shipped)')
+def test_scores_and_figure_on_two_studio_frames(tmp_path, capsys):
+    params = _params(tmp_path)
+    _poses_csv(tmp_path / 'poses.csv', 2_000_000_000)  # frame 100 at the files' 50 fps
+    out, fig = tmp_path / 'sq.json', tmp_path / 'sq.png'
+    rc = cli.main(['silhouette-quality', str(STUDIO), '--params', str(params), '--frames',
+                   '100:102', '--voxel', '0.03', '--thresholds', '30,60', '--background-sets',
+                   '5', '--json', str(out), '--figure', str(fig), '--figure-frames', '100',
+                   '--poses', str(tmp_path / 'poses.csv')])
+    text = capsys.readouterr()
+    assert rc == 0, text.err
+    report = json.loads(out.read_text())
+    assert report['frames_scored'] == [100, 101] and report['voxel_m'] == 0.03
+    assert set(report['methods']) == {'kde', 'median@30', 'median@60', 'median+clean@30',
+                                      'median+clean@60'}
+    assert report['best_median'] in ('median@30', 'median@60')
+    kde = report['methods']['kde']
+    for cam in ('cam1', 'cam2', 'cam3', 'cam4'):
+        c = kde['cameras'][cam]
+        assert 300 < c['silhouette_px'] < 3000  # a seated person at 160x120, not the room
+        assert 0.3 < c['loo_iou'] < 1.0 and 0.5 < c['explained'] <= 1.0
+    assert kde['mean_loo_iou'] > 0.5  # the views agree on one body
+    assert 'leave-one-out IoU' in text.out and 'median+clean@' in text.out
+    img = cv2.imread(str(fig))
+    assert img.shape == (26 + 4 * 180, 5 * 240, 3)  # 4 cameras x 5 columns, one header
+    image, avatar = (img[26:, k * 240:(k + 1) * 240].astype(int) for k in (0, 3))
+    tinted = np.abs(avatar - image).max(axis=2) > 40  # the avatar is drawn over the image
+    assert 2000 < tinted.sum() < 0.2 * tinted.size
+
+
+def test_bad_input_is_one_line(tmp_path, capsys):
+    rc = cli.main(['silhouette-quality', str(tmp_path), '--frames', '5:2'])
+    err = capsys.readouterr().err
+    assert rc == 1 and len(err.strip().splitlines()) == 1
+    assert "--frames must be START:END[:STEP] with 0 <= START < END, got '5:2'" in err
+    rc = cli.main(['silhouette-quality', str(tmp_path)])
+    err = capsys.readouterr().err
+    assert rc == 1 and len(err.strip().splitlines()) == 1
+    assert 'no video file for camera(s)' in err and str(tmp_path) in err

@@ -25,7 +25,7 @@ rosbag2 recordings without rclpy or a ROS install, on the pure-Python ``rosbags`
   distro in the schema row, ``topic_type_hash`` on MCAP channels).
 - ``repair``: making a bag whose writer was killed readable again.
 - ``messages``: building the messages the package writes, decoding the images it reads.
-- ``errors``: ``BagError``, ``ImageDecodeError``.
+- ``errors``: ``BagError``, ``BagFullError`` (a full disk), ``ImageDecodeError``.
 
 The ``silpose record`` / ``silpose play`` commands live in ``record`` and ``play`` (with ``cli``);
 they need rclpy and are not imported here.
@@ -38,7 +38,7 @@ except ImportError as err:  # pragma: no cover
         f"silpose_ros.bag needs the 'rosbags' package (pip install rosbags): {err}"
     ) from err
 
-from silpose_ros.bag.errors import BagError, ImageDecodeError
+from silpose_ros.bag.errors import BagError, BagFullError, ImageDecodeError
 from silpose_ros.bag.messages import (
     clock_msg,
     compressed_image_msg,
@@ -89,6 +89,7 @@ from silpose_ros.bag.writer import (
 __all__ = [
     # errors
     'BagError',
+    'BagFullError',
     'ImageDecodeError',
     # reading
     'BagMessage',

@@ -23,3 +23,11 @@ class BagError(RuntimeError):
 
 class ImageDecodeError(ValueError):
     """One image message could not be turned into an array."""
+
+
+class BagFullError(BagError):
+    """
+    The disk under a bag being written filled up (or a quota or file-size limit was reached).
+
+    The writer has rolled the bag back to its last flush; closing it then leaves a readable bag.
+    """

@@ -47,7 +47,7 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
-from silpose_ros.bag import BagError, BagWriter, STORAGES
+from silpose_ros.bag import BagError, BagFullError, BagWriter, STORAGES
 from silpose_ros.bag import cli as bag_cli
 from silpose_ros.core.stamps import from_ns, NS_PER_S, to_ns
 
@@ -161,6 +161,7 @@ class Recorder:
         self.subs = {}
         self.skipped: dict[str, str] = {}
         self.done = threading.Event()
+        self.error: str | None = None  # why recording stopped early (a full disk)
         self._lock = threading.Lock()
         self._hinted = False
         self._started = time.monotonic()
@@ -263,7 +264,12 @@ class Recorder:
         if t is None:
             t = self.node.get_clock().now().nanoseconds
         with self._lock:
-            self.writer.write_raw(name, t, data)
+            try:
+                self.writer.write_raw(name, t, data)
+            except BagFullError as err:  # the bag is closed readable; recording stops
+                self.error = str(err)
+                self.done.set()
+                return
             self.counts[name] += 1
             if self.max_messages is not None and sum(self.counts.values()) >= self.max_messages:
                 self.done.set()
@@ -303,7 +309,11 @@ def run(args) -> int:
             if args.duration is not None and time.monotonic() - t0 >= args.duration:
                 break
             executor.spin_once(timeout_sec=0.05)
-            writer.maybe_flush()  # also when idle, so metadata.yaml stays current
+            try:
+                writer.maybe_flush()  # also when idle, so metadata.yaml stays current
+            except BagFullError as err:
+                rec.error = str(err)
+                break
     finally:
         if rec is not None:
             rec.done.set()
@@ -322,6 +332,7 @@ def run(args) -> int:
         if rec
         else {},
         'not_recorded': dict(rec.skipped) if rec else {},
+        'error': rec.error if rec else None,
     }
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -334,6 +345,9 @@ def run(args) -> int:
             print(f'  {n} [{t["type"]}]: {t["count"]}')
         for n, why in summary['not_recorded'].items():
             print(f'  not recorded {n}: {why}')
+    if summary['error']:
+        print(f'silpose record: recording stopped: {summary["error"]}', file=sys.stderr)
+        return 4
     return 0
 
 

@@ -38,6 +38,7 @@ from silpose_ros.bag.metadata import (
     write_metadata,
 )
 from silpose_ros.bag.reader import check_mcap_complete
+from silpose_ros.bag.space import RESERVE_NAME
 
 
 def _salvage_mcap(src: Path) -> dict:
@@ -231,6 +232,7 @@ def repair(path: str | os.PathLike) -> dict:
     if len(kinds) != 1:
         raise BagError(f'{bag}: mixed storage files ({", ".join(f.name for f in files)})')
     storage = kinds.pop()
+    (bag / RESERVE_NAME).unlink(missing_ok=True)  # the space a killed writer held back
     old_hashes, old_qos = {}, {}
     if (bag / 'metadata.yaml').exists():
         try:

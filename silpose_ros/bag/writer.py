@@ -35,7 +35,8 @@ from typing import Sequence
 from rosbags.interfaces import Qos
 from rosbags.rosbag2 import Writer as _Writer
 from rosbags.rosbag2.enums import StoragePlugin
-from silpose_ros.bag.errors import BagError
+from silpose_ros.bag import space
+from silpose_ros.bag.errors import BagError, BagFullError
 from silpose_ros.bag.messages import jazzy_typestore
 from silpose_ros.bag.metadata import (
     build_metadata,
@@ -179,7 +180,10 @@ class BagWriter:
       flushed so far.
 
     A SIGKILL therefore loses at most the last ``flush_interval_s`` of data. A Python exception
-    (Ctrl-C included) inside a ``with BagWriter(...)`` block still closes the bag properly.
+    (Ctrl-C included) inside a ``with BagWriter(...)`` block still closes the bag properly. A full
+    disk raises :class:`BagFullError` from the write or flush that met it, with the bag rolled back
+    to its last flush and the space for closing it held back (``space``): ``close()`` then leaves a
+    readable bag of everything flushed, and later writes raise the same error.
     """
 
     def __init__(
@@ -220,7 +224,18 @@ class BagWriter:
         _adapt_storage(self._w.storage, storage, self._storage_metadata_text)
         if storage == 'sqlite3':
             self._w.storage.conn.execute('PRAGMA journal_mode=WAL')
-        self._write_metadata()
+        self._failed: str | None = None
+        self._reserve = space.Reserve(self.path)
+        try:
+            self._write_metadata()
+            self._reserve.ensure(space.reserve_needed(self._w.storage))
+        except OSError as err:
+            if not space.is_out_of_space(err):
+                raise
+            self._reserve.release()
+            raise BagFullError(f'{self.path}: no room to start a bag on this disk '
+                               f'({space.describe(err)})') from err
+        self._checkpoint = self._take_checkpoint()
 
     # -- topics and messages
     # ------------------------------------------------------------------------------------
@@ -281,8 +296,15 @@ class BagWriter:
             raise BagError(f'{self.path}: topic {name} was not added (add_topic first)')
         if self._closed:
             raise BagError(f'{self.path}: writer is closed')
+        if self._failed:
+            raise BagFullError(self._failed)
         ts = int(log_time_ns)
-        self._w.write(t.conn, ts, data)
+        try:
+            self._w.write(t.conn, ts, data)
+        except Exception as err:  # noqa: BLE001 - only a full disk is handled here
+            if space.is_out_of_space(err):
+                self._out_of_space(err, f'writing {name}')
+            raise
         t.count += 1
         self._min_t = min(self._min_t, ts)
         self._max_t = max(self._max_t, ts)
@@ -312,22 +334,52 @@ class BagWriter:
 
         (see the class docstring).
         """
-        if self._closed:
+        if self._closed or self._failed:
             return
         st = self._w.storage
-        if self.storage == 'sqlite3':
-            st.conn.commit()
-            st.conn.execute('PRAGMA wal_checkpoint(TRUNCATE)')
-        else:
-            if (
-                st.chunk.msgs
-            ):  # a chunk with only schemas/channels would carry a nonsense time range
-                st.close_chunk()
-            st.bio.flush()
-            if self.fsync:
-                os.fsync(st.bio.fileno())
-        self._write_metadata()
+        try:
+            # Space for closing the bag first: a flush that would leave none is not committed.
+            self._reserve.ensure(space.reserve_needed(st))
+            if self.storage == 'sqlite3':
+                st.conn.commit()
+                st.conn.execute('PRAGMA wal_checkpoint(TRUNCATE)')
+            else:
+                if (
+                    st.chunk.msgs
+                ):  # a chunk with only schemas/channels would carry a nonsense time range
+                    st.close_chunk()
+                st.bio.flush()
+                if self.fsync:
+                    os.fsync(st.bio.fileno())
+        except Exception as err:  # noqa: BLE001 - only a full disk is handled here
+            if space.is_out_of_space(err):
+                self._out_of_space(err, 'flushing')
+            raise
+        self._checkpoint = self._take_checkpoint()
+        try:
+            self._write_metadata()
+        except OSError as err:
+            if space.is_out_of_space(err):
+                self._out_of_space(err, 'writing metadata.yaml')
+            raise
         self._last_flush = time.monotonic()
+
+    def _take_checkpoint(self) -> space.Checkpoint:
+        counts = {name: t.count for name, t in self._topics.items()}
+        return space.take_checkpoint(self.storage, self._w, counts, self._min_t, self._max_t)
+
+    def _out_of_space(self, err: BaseException, what: str):
+        """Roll back to the last flush, release the reserve and raise :class:`BagFullError`."""
+        cp = space.roll_back(self.storage, self._w, self._checkpoint)
+        for name, t in self._topics.items():
+            t.count = cp.counts.get(name, 0)
+        self._min_t, self._max_t = cp.min_t, cp.max_t
+        self._reserve.release()
+        self._failed = (
+            f'{self.path}: the disk is full ({space.describe(err)}) while {what}; the bag keeps '
+            f'the {sum(cp.counts.values())} messages written up to its last flush'
+        )
+        raise BagFullError(self._failed) from err
 
     def _metadata_dict(self) -> dict:
         count = self.message_count
@@ -352,16 +404,19 @@ class BagWriter:
         if self._closed:
             return
         self._closed = True
-        if self.storage == 'sqlite3':
-            self._w.storage.conn.commit()
-            self._w.storage.conn.execute('PRAGMA journal_mode=DELETE')
+        self._reserve.release()  # what closing needs was held back for this moment
         try:
+            if self.storage == 'sqlite3':
+                self._w.storage.conn.commit()
+                self._w.storage.conn.execute('PRAGMA journal_mode=DELETE')
             self._w.close()
+            # rosbags wrote its own metadata.yaml; replace it with ours so that eager and final
+            # files agree.
+            self._write_metadata()
         except Exception as err:  # noqa: BLE001
-            raise BagError(f'{self.path}: closing the bag failed ({err})') from err
-        # rosbags wrote its own metadata.yaml; replace it with ours so that eager and final files
-        # agree.
-        self._write_metadata()
+            why = space.describe(err) if space.is_out_of_space(err) else err
+            raise BagError(f'{self.path}: closing the bag failed ({why}); `silpose repair '
+                           f'{self.path}` keeps what was flushed') from err
 
     def __enter__(self):
         return self

@@ -33,6 +33,8 @@ from pathlib import Path
 import sys
 import time
 
+from silpose_ros.bag import BagError
+from silpose_ros.offline import full_disk
 from silpose_ros.offline.export import export_output
 from silpose_ros.offline.output import (
     CsvOutput,
@@ -131,6 +133,7 @@ def process_sets(args, guard, settings, rig, model, source, make_reader, spec, t
     reader = make_reader(done_stamps)
     t_main = time.monotonic()
     last_flush = time.monotonic()
+    written: list[tuple[int, str]] = []  # (stamp, status) of every frame written, in order
     emitted: list[float] = []  # monotonic time of every frame written: start-up cost, steady rate
     # /tf_static and /robot_description: once, at the first frame kept or written
     static = {'written': False}
@@ -146,6 +149,7 @@ def process_sets(args, guard, settings, rig, model, source, make_reader, spec, t
     def emit(r: FrameResult):
         nonlocal last_flush
         emitted.append(time.monotonic())
+        written.append((r.stamp_ns, r.status))
         with guard.critical():
             write_static_once(r.stamp_ns)
             write_frame(writer, r, model, rig, settings)
@@ -195,15 +199,23 @@ def process_sets(args, guard, settings, rig, model, source, make_reader, spec, t
     except KeyboardInterrupt as exc:
         state['interrupted'] = str(exc) or 'SIGINT'
     except Exception as exc:  # noqa: BLE001 - keep what was written; report below
-        state['error'] = f'{type(exc).__name__}: {exc}'
+        state['full'] = full_disk.is_full(exc)
+        state['error'] = (full_disk.error_text(exc) if state['full']
+                          else f'{type(exc).__name__}: {exc}')
     finally:
         guard.closing = True
-        writer.close()
+        try:
+            writer.close()
+        except BagError as exc:
+            state['error'] = state['error'] or str(exc)
         if csv_file is not None:
-            csv_file.close()
+            # after a full disk the rows stay in <csv>.partial, which --resume completes
+            csv_file.close(keep_partial=state.get('full', False))
         if resume:
             resume.swap()
         guard.closing = False
+    if state.get('full'):
+        counts['lost_to_full_disk'] = full_disk.settle(out, written, counts, residuals)
     progress.update(counts['estimated'] + skipped(), counts['estimated'], skipped(), final=True)
     if reader.read_error:
         state['error'] = state['error'] or f'input: {reader.read_error}'
@@ -223,5 +235,10 @@ def finish(args, summary: dict, prog: str = PROG) -> int:
     """Print the summary, write ``--json``; return the exit code."""
     print_summary(summary, prog)
     if args.json:
-        write_atomically(Path(args.json), json.dumps(summary, indent=2, default=str) + '\n')
+        try:
+            write_atomically(Path(args.json), json.dumps(summary, indent=2, default=str) + '\n')
+        except OSError as exc:
+            print(f'{prog}: error: --json {args.json} could not be written ({exc})',
+                  file=sys.stderr)
+            return summary['exit_code'] or 4
     return summary['exit_code']

@@ -276,9 +276,15 @@ class CsvOutput:
         self._writer.writerow(csv_row(r))
         self._fh.flush()
 
-    def close(self) -> None:
-        self._fh.close()
-        os.replace(self.tmp, self.path)
+    def close(self, keep_partial: bool = False) -> None:
+        """Move the rows into place (``keep_partial``: leave them in ``<name>.partial``)."""
+        try:
+            self._fh.close()
+        except OSError:
+            if not keep_partial:
+                raise
+        if not keep_partial:
+            os.replace(self.tmp, self.path)
 
 
 def open_output(args, topics, inp: Path, out: Path, bag):

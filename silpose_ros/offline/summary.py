@@ -94,6 +94,8 @@ def build_summary(
         'sets_synchronised': counts['sets'],
         'sets_estimated': est,
         'sets_already_done': counts['already_done'],
+        # estimated after the output's last flush when its disk filled up: in no file
+        'sets_lost_to_full_disk': counts['lost_to_full_disk'],
         # read and synchronised, but an interruption or error came first
         'sets_unprocessed': counts['sets']
         - counts['background']
@@ -155,7 +157,9 @@ def print_summary(s: dict, prog: str = PROG) -> None:
             if s['sets_skipped']
             else ''
         )
-        + (f', {s["sets_unprocessed"]} not processed' if s['sets_unprocessed'] else ''),
+        + (f', {s["sets_unprocessed"]} not processed' if s['sets_unprocessed'] else '')
+        + (f' ({s["sets_lost_to_full_disk"]} of them estimated but lost with the full disk)'
+           if s.get('sets_lost_to_full_disk') else ''),
     ]
     for k, v in s['skip_examples'].items():
         lines.append(f'            e.g. {k.replace("_", " ")}: {v}')

@@ -52,7 +52,8 @@ camera_sync:
     #   .. 60.0
     max_clock_offset: 0.1
     # fewest cameras a set may have once cameras are missing (capped at the rig's count, so a rig of that many or
-    #   fewer needs them all); with fewer, camera_sync publishes no set and the estimator estimates none; 2 .. 64
+    #   fewer needs them all); with fewer, camera_sync publishes no set, the estimator estimates none and the
+    #   offline tools skip the set (too_few_cameras); 2 .. 64
     min_cameras: 3
     # period of /diagnostics, s; 0.05 .. 60.0
     diagnostics_period: 1.0

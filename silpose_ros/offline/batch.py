@@ -54,7 +54,7 @@ from silpose_ros.offline.processor import (
 )
 from silpose_ros.offline.progress import Progress
 from silpose_ros.offline.settings import PROG
-from silpose_ros.offline.summary import build_summary, print_summary
+from silpose_ros.offline.summary import build_summary, count_missing, print_summary
 
 
 FLUSH_INTERVAL_S = 1.0
@@ -162,6 +162,7 @@ def process_sets(args, guard, settings, rig, model, source, make_reader, spec, t
                 counts[r.status] += 1
                 no_estimate.append(r.stamp_ns)
                 examples.setdefault(r.status, f'set stamped {r.stamp_ns}: {r.detail}')
+            count_missing(counts, examples, r)
             # Flushing only here keeps whole frames on disk whatever kills the process.
             if time.monotonic() - last_flush >= FLUSH_INTERVAL_S:
                 writer.flush()

@@ -155,7 +155,8 @@ def csv_columns(model) -> list[str]:
     cols += [f'{j.name}_{"m" if j.type == "prismatic" else "rad"}' for j in model.joints]
     for k in model.keypoint_names:
         cols += [f'{k}_x_m', f'{k}_y_m', f'{k}_z_m']
-    return cols + ['residual', 'evaluations', 'compute_s']
+    # cameras_missing: the cameras a degraded set lacked, space-separated ('' for a full set)
+    return cols + ['residual', 'evaluations', 'compute_s', 'cameras_missing']
 
 
 def stamp_seconds(ns: int) -> str:
@@ -164,11 +165,12 @@ def stamp_seconds(ns: int) -> str:
     return f'{sign}{ns // NS_PER_S}.{ns % NS_PER_S:09d}'
 
 
-def csv_values(stamp_ns: int, pose, keypoints, residual='', evaluations='', seconds='') -> list:
+def csv_values(stamp_ns: int, pose, keypoints, residual='', evaluations='', seconds='',
+               missing='') -> list:
     row = [str(int(stamp_ns)), stamp_seconds(stamp_ns)]
     row += [repr(float(v)) for v in pose]
     row += [f'{float(v):.6f}' for v in np.asarray(keypoints).reshape(-1)]
-    return row + [residual, evaluations, seconds]
+    return row + [residual, evaluations, seconds, missing]
 
 
 def _write_csv(path: Path, motion: Motion, model, residuals: dict) -> None:

@@ -84,6 +84,11 @@ def add_estimation_options(parser: argparse.ArgumentParser) -> None:
     est.add_argument(
         '--seed', type=int, help='annealing seed (every set uses it: results are reproducible)'
     )
+    est.add_argument(
+        '--min-cameras', type=int, metavar='N',
+        help='fewest cameras a set may be estimated from when cameras are missing from it (the '
+        "nodes' min_cameras, default 3; capped at the rig's count); sets with fewer are skipped",
+    )
     parser.add_argument(
         '--jobs',
         type=int,

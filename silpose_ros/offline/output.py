@@ -107,6 +107,8 @@ def write_frame(writer, r: FrameResult, model, rig, settings: Settings) -> None:
             writer.write(RESIDUAL_IMAGE, t, image_msg(r.residual_image, t, frame))
     if r.silhouettes is not None:
         for cam, sil in zip(rig, r.silhouettes):
+            # a camera missing from a degraded set: a 0x0 image, as camera_sync publishes it
+            sil = np.zeros((0, 0), np.uint8) if sil is None else sil
             writer.write(silhouette_topic(settings, cam.name), t, image_msg(sil, t, cam.frame_id))
 
 
@@ -117,7 +119,7 @@ def csv_columns(model) -> list[str]:
 
 def csv_row(r: FrameResult) -> list[str]:
     return export.csv_values(r.stamp_ns, r.pose, r.keypoints, repr(float(r.residual)),
-                             str(r.evaluations), f'{r.seconds:.6f}')
+                             str(r.evaluations), f'{r.seconds:.6f}', ' '.join(r.missing or ()))
 
 
 class Resume:

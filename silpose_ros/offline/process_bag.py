@@ -22,8 +22,10 @@ Pipeline per synchronised image set, the same stages the live nodes run (``offli
 Sets are formed by
 ``pipeline.sets.ApproximateTimeSynchronizer`` with camera_sync's ``slop`` and ``queue_size``, fed
 in the bag's log-time order (the order a live subscription sees). Raw images with an unsupported
-encoding or a size that differs from the calibration are dropped before synchronisation, as
-camera_sync drops them.
+encoding or a size that differs from the calibration are refused before synchronisation, as
+camera_sync refuses them. A set without a camera's usable image (none of that instant, refused,
+undecodable, or no topic for the camera) is estimated from the others when ``min_cameras``
+remain (degraded, the missing cameras named), else skipped as ``too_few_cameras``.
 
 Background: the first ``--background-sets`` synchronised sets (default: camera_sync's
 ``background_frames`` when a parameter file sets it, else 10) are taken as the empty scene and not
@@ -205,7 +207,12 @@ def _run(args, guard) -> int:
 def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) -> int:
     for w in bag.warnings:
         print(f'{PROG}: warning: input: {w}', file=sys.stderr)
-    ctopics = find_camera_topics(bag, rig.names, settings.image_topic)
+    ctopics = find_camera_topics(bag, rig.names, settings.image_topic, settings.min_cameras)
+    lacking = [c for c in rig.names if c not in {ct.camera for ct in ctopics}]
+    if lacking:
+        print(f'{PROG}: warning: input: no image topic for {", ".join(lacking)}: every set is '
+              f'estimated from the other {len(ctopics)} cameras (min_cameras '
+              f'{settings.min_cameras})', file=sys.stderr)
     config = settings.estimator_config()
     spec = ProcessorSpec(
         settings.rig_file,
@@ -221,6 +228,7 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
         settings.workers if jobs == 1 else 1,
         args.silhouettes,
         args.residual_images,
+        min_cameras=settings.min_cameras,
     )
     t_bg = time.monotonic()
     models, bg_stamps, bg_note = learn_background(
@@ -241,7 +249,8 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
     summary = process_sets(
         args, guard, settings, rig, model, bag,
         lambda done: SetReader(bag, ctopics, rig, settings.slop, settings.queue_size,
-                               keep='bytes' if jobs > 1 else 'msg'),
+                               keep='bytes' if jobs > 1 else 'msg',
+                               min_cameras=settings.min_cameras),
         spec, topics, (bg_stamps, bg_note, bg_seconds), inp, out, jobs, t_start, upper,
     )
     if body_fit is not None:

@@ -331,6 +331,7 @@ def _run(args, guard) -> int:
         settings.avatar_file, settings.body_height, settings.estimator_config(), models, STORE,
         None if jobs == 1 else max(1, (os.cpu_count() or 1) // jobs),
         settings.workers if jobs == 1 else 1, args.silhouettes, args.residual_images,
+        min_cameras=settings.min_cameras,
     )
     body_fit = None
     if args.fit_body:

@@ -31,13 +31,21 @@ import time
 
 import numpy as np
 from silpose_ros.offline.settings import load_cameras, PROG
-from silpose_ros.pipeline.estimation import EstimationStage, FAILED, NO_PERSON
+from silpose_ros.pipeline.estimation import (
+    EstimationStage,
+    FAILED,
+    NO_PERSON,
+    TOO_FEW_CAMERAS,
+)
 from silpose_ros.pipeline.silhouettes import SilhouetteStage
 
 
-SET_SKIP_REASONS = (NO_PERSON, 'undecodable', 'wrong_size', FAILED)
+SET_SKIP_REASONS = (NO_PERSON, TOO_FEW_CAMERAS, FAILED)
 # An item that is already an image array (RGB or mono), as the video reader hands them out.
 ARRAY_ITEM = 'silpose/array'
+# An image refused on its header before synchronisation: (REFUSED_ITEM, why), the set degraded.
+REFUSED_ITEM = 'silpose/refused'
+NO_IMAGE = 'no image of this instant in the recording'
 
 
 # ================================================================================================
@@ -64,6 +72,7 @@ class FrameResult:
     set_seconds: float = 0.0  # decode + silhouettes + estimate
     silhouettes: list | None = None
     residual_image: np.ndarray | None = None
+    missing: dict | None = None  # camera -> why it is not in the set (a degraded set); None: none
 
 
 @dataclass
@@ -84,6 +93,7 @@ class ProcessorSpec:
     silhouettes: bool
     residual_image: bool
     previous: np.ndarray | None = None  # tracking: the pose to continue from (resume)
+    min_cameras: int | None = None  # fewest cameras a degraded set may have (None: every camera)
 
 
 class SetProcessor:
@@ -110,7 +120,8 @@ class SetProcessor:
             rig.at_resolution(spec.resolution), self.model, threads=spec.threads
         )
         self.estimation = EstimationStage(
-            PoseEstimator(rig, self.model, spec.config, evaluator=evaluator)
+            PoseEstimator(rig, self.model, spec.config, evaluator=evaluator),
+            len(rig) if spec.min_cameras is None else spec.min_cameras,
         )
         problem = self.estimation.estimator.turned_round_problem
         if problem:
@@ -129,26 +140,35 @@ class SetProcessor:
         t0 = time.perf_counter()
         r = FrameResult(task.index, task.stamp_ns, 'ok')
         try:
+            # A camera without a usable image is left out of the set, as the live nodes do.
+            missing = {}
             frames = []
-            for cam, (msgtype, item) in zip(self.silhouettes.cameras, task.items):
-                try:
-                    frames.append(self.decode(msgtype, item))
-                except ImageDecodeError as exc:
-                    r.status, r.detail = 'undecodable', f'{cam.name}: {exc}'
-                    return r
+            for cam, it in zip(self.silhouettes.cameras, task.items):
+                frame = None
+                if it is None:
+                    missing[cam.name] = NO_IMAGE
+                elif it[0] == REFUSED_ITEM:
+                    missing[cam.name] = it[1]
+                else:
+                    try:
+                        frame = self.decode(*it)
+                    except ImageDecodeError as exc:
+                        missing[cam.name] = f'undecodable: {exc}'
+                frames.append(frame)
             try:
                 sils = self.silhouettes.silhouettes(frames)
-            except BackgroundSizeError as exc:
-                r.status, r.detail = 'wrong_size', str(exc)
-                return r
+            except BackgroundSizeError:
+                sils = self._silhouettes_one_by_one(frames, missing)
+            r.missing = missing or None
             if self.spec.silhouettes:
                 r.silhouettes = sils
             e = self.estimation.estimate(sils, residual_image=self.spec.residual_image)
             if not e.ok:
-                r.status, r.detail = (
-                    e.status,
-                    e.detail,
-                )  # NO_PERSON is 'no_silhouette', FAILED is 'error'
+                # NO_PERSON is 'no_silhouette', FAILED is 'error'
+                r.status, r.detail = e.status, e.detail
+                if e.cause == TOO_FEW_CAMERAS:
+                    r.status = TOO_FEW_CAMERAS
+                    r.detail += '; ' + '; '.join(f'{c}: {why}' for c, why in missing.items())
                 return r
             r.pose, r.residual, r.keypoints = e.pose, e.residual, e.keypoints
             r.evaluations, r.seconds, r.residual_image = e.evaluations, e.seconds, e.residual_image
@@ -158,6 +178,21 @@ class SetProcessor:
             return r
         finally:
             r.set_seconds = time.perf_counter() - t0
+
+    def _silhouettes_one_by_one(self, frames, missing: dict) -> list:
+        """Return the set's silhouettes, a camera whose image has the wrong size left out."""
+        from silpose_ros.core.background import BackgroundSizeError
+
+        sils = []
+        for cam, img in zip(self.silhouettes.cameras, frames):
+            one = [None] * len(frames)
+            one[len(sils)] = img
+            try:
+                sils.append(self.silhouettes.silhouettes(one)[len(sils)])
+            except BackgroundSizeError as exc:
+                sils.append(None)
+                missing[cam.name] = f'wrong_size: {exc}'
+        return sils
 
 
 def decode_item(typestore, msgtype: str, item) -> np.ndarray:
@@ -175,6 +210,8 @@ def decode_item(typestore, msgtype: str, item) -> np.ndarray:
 
     if msgtype == ARRAY_ITEM:
         return item
+    if msgtype == REFUSED_ITEM:
+        raise ImageDecodeError(item)
     msg = item
     if isinstance(item, (bytes, bytearray, memoryview)):
         try:

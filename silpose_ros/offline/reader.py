@@ -34,11 +34,13 @@ class CameraTopic:
     count: int
 
 
-def find_camera_topics(bag, cameras, pattern: str) -> list[CameraTopic]:
+def find_camera_topics(bag, cameras, pattern: str, need: int | None = None) -> list[CameraTopic]:
     """
     Return the image topic of each camera.
 
-    ``<pattern>`` (Image) or ``<pattern>/compressed`` (CompressedImage).
+    ``<pattern>`` (Image) or ``<pattern>/compressed`` (CompressedImage). A camera without one is
+    refused, unless ``need`` is given and at least that many cameras have one (degraded sets: the
+    others are left out of every set; the caller says so).
     """
     from silpose_ros.bag import COMPRESSED_TYPE, IMAGE_TYPE
 
@@ -57,11 +59,14 @@ def find_camera_topics(bag, cameras, pattern: str) -> list[CameraTopic]:
             )
             continue
         out.append(CameraTopic(cam, hit[0], hit[1], topics[hit[0]].count))
-    if missing:
+    if missing and (need is None or len(out) < min(need, len(cameras))):
+        enough = '' if need is None else (
+            f'; only {len(out)} of {len(cameras)} cameras have one and min_cameras is '
+            f'{min(need, len(cameras))}')
         have = '; '.join(f'{n} [{t.msgtype}, {t.count} msgs]' for n, t in topics.items()) or 'none'
         raise ProcessBagError(
             f'{bag.path}: no image topic for camera(s) {"; ".join(missing)}. Topics in the bag: '
-            f'{have}'
+            f'{have}{enough}'
         )
     return out
 
@@ -70,18 +75,34 @@ class SetReader:
     """
     Image messages of the camera topics -> synchronised sets.
 
-    With camera_sync's pre-sync checks.
+    With camera_sync's pre-sync checks. ``min_cameras`` None: complete sets only. Else degraded
+    sets too, as the live nodes make them: a camera without an image of an instant (none in the
+    recording, or one that cannot be deserialised) is left out of that set once the other cameras
+    have passed it, and a camera without a topic (``ctopics`` lacks it) out of every set. Sets of
+    two cameras or more are made; the processor skips those below ``min_cameras``. An image
+    refused on its header (wrong size, unsupported encoding) is then paired as
+    ``(REFUSED_ITEM, why)``, so the set says why the camera is missing. Sets hold one item per rig
+    camera, None for a camera left out.
     """
 
     def __init__(
-        self, bag, ctopics: list[CameraTopic], rig, slop: float, queue_size: int, keep: str
+        self, bag, ctopics: list[CameraTopic], rig, slop: float, queue_size: int, keep: str,
+        min_cameras: int | None = None,
     ):
         from silpose_ros.pipeline.sets import ApproximateTimeSynchronizer
 
         self.bag, self.ctopics, self.rig = bag, ctopics, rig
         self.keep = keep  # 'bytes' (send to worker processes) or 'msg'
         self.by_topic = {ct.topic: i for i, ct in enumerate(ctopics)}
-        self.sync = ApproximateTimeSynchronizer([ct.camera for ct in ctopics], queue_size, slop)
+        names = list(rig.names)
+        self.rig_index = [names.index(ct.camera) for ct in ctopics]
+        self.degraded = min_cameras is not None
+        self.without_topic = [c for c in names if c not in {ct.camera for ct in ctopics}]
+        # Degraded sets of two cameras or more are made, so that one below min_cameras is
+        # skipped by the processor naming the cameras it lacked; a lone image is unmatched.
+        self.sync = ApproximateTimeSynchronizer(
+            [ct.camera for ct in ctopics], queue_size, slop, leave_out_passed=self.degraded,
+            min_streams=2 if self.degraded else None)
         n = len(ctopics)
         self.received = [0] * n
         self.undecodable = [0] * n
@@ -92,6 +113,7 @@ class SetReader:
     def sets(self, start_ns=None, stop_ns=None):
         from silpose_ros.bag import BagError, IMAGE_TYPE
         from silpose_ros.core.stamps import stamp_to_ns
+        from silpose_ros.offline.processor import REFUSED_ITEM
         from silpose_ros.pipeline.silhouettes import header_problem, UNSUPPORTED_ENCODING
 
         it = self.bag.messages(
@@ -101,14 +123,16 @@ class SetReader:
             try:
                 m = next(it)
             except StopIteration:
+                yield from self._in_rig_order(self.sync.flush())
                 return
             except BagError as exc:
                 # Everything before the damage is good and has been handed out; say where reading
                 # stopped.
                 self.read_error = str(exc)
+                yield from self._in_rig_order(self.sync.flush())
                 return
             i = self.by_topic[m.topic]
-            cam = self.rig[i]
+            cam = self.rig[self.rig_index[i]]
             self.received[i] += 1
             try:
                 msg = self.bag.typestore.deserialize_cdr(m.data, m.msgtype)
@@ -129,10 +153,28 @@ class SetReader:
                     counter[i] += 1
                     key = 'undecodable' if cause == UNSUPPORTED_ENCODING else 'wrong_size'
                     self.examples.setdefault(key, f'{m.topic}: {text}')
+                    if not self.degraded:
+                        continue
+                    item = (REFUSED_ITEM, f'{cause}: {text}')
+                    yield from self._in_rig_order(
+                        self.sync.add(i, stamp_to_ns(msg.header.stamp), item))
                     continue
             stamp = stamp_to_ns(msg.header.stamp)
             item = (m.msgtype, m.data if self.keep == 'bytes' else msg)
-            yield from self.sync.add(i, stamp, item)
+            yield from self._in_rig_order(self.sync.add(i, stamp, item))
+
+    def _in_rig_order(self, sets):
+        """Return the synchroniser's sets with a stamp and an item per rig camera (None: out)."""
+        from silpose_ros.pipeline.sets import SyncSet
+
+        if not self.without_topic and self.rig_index == list(range(len(self.rig_index))):
+            yield from sets
+            return
+        for s in sets:
+            stamps, items = [None] * len(self.rig), [None] * len(self.rig)
+            for i, k in enumerate(self.rig_index):
+                stamps[k], items[k] = s.stamps[i], s.items[i]
+            yield SyncSet(s.stamp, tuple(stamps), tuple(items))
 
     def counters(self) -> dict:
         st = self.sync.stats
@@ -143,6 +185,7 @@ class SetReader:
             'images_wrong_size': dict(zip(names, self.wrong_size)),
             'images_unsynchronised': {r: sum(v) for r, v in st.dropped.items() if sum(v)}
             | ({'left_over': sum(self.sync.queued())} if sum(self.sync.queued()) else {}),
+            'cameras_without_topic': list(self.without_topic),
         }
 
 
@@ -150,7 +193,8 @@ def learn_background(
     settings: Settings, bag, ctopics, rig, processor_for_decode
 ) -> tuple[list, set, str]:
     """(BackgroundModel per camera, stamps of the sets used, description)."""
-    reader = SetReader(bag, ctopics, rig, settings.slop, settings.queue_size, keep='msg')
+    reader = SetReader(bag, ctopics, rig, settings.slop, settings.queue_size, keep='msg',
+                       min_cameras=settings.min_cameras)
     limit = None
     if settings.background_range:
         a, b = settings.background_range
@@ -188,11 +232,16 @@ def learn_background_from(
     the counters for the message when too few sets are usable; ``detail`` adds to it. Sets of a
     person are refused by camera_sync's empty-scene check unless ``--force-background``.
     """
+    from silpose_ros.core.background import BackgroundModel
     from silpose_ros.pipeline.silhouettes import SilhouetteStage
 
+    # A camera without an image topic (degraded sets) has no background: it is in no set.
+    absent = set(getattr(reader, 'without_topic', ()))
+    present = [k for k, c in enumerate(rig) if c.name not in absent]
+    cams = rig.select([rig[k].name for k in present]) if absent else rig
     # Learnt through the stage camera_sync uses, so background_scale applies to learning too.
     stage = SilhouetteStage(
-        rig,
+        cams,
         settings.resolution,
         settings.background_params(),
         settings.background_scale,
@@ -200,10 +249,27 @@ def learn_background_from(
     )
     try:
         if settings.background_dir:
-            return _load(settings, stage)
-        return _learn(settings, rig, sets, decode, what, limit, reader, detail, stage)
+            models, used, note = _load(settings, stage)
+        else:
+            models, used, note = _learn(settings, cams, _only(sets, present, absent), decode,
+                                        what, limit, reader, detail, stage)
     finally:
         stage.close()
+    if absent:
+        learnt = dict(zip(present, models))
+        models = [learnt.get(k) or BackgroundModel(c.name, settings.background_params())
+                  for k, c in enumerate(rig)]
+    return models, used, note
+
+
+def _only(sets, present: list[int], absent):
+    """Return ``sets`` with the items of the ``present`` cameras only (all when none is absent)."""
+    from silpose_ros.pipeline.sets import SyncSet
+
+    if not absent:
+        return sets
+    return lambda: (SyncSet(s.stamp, tuple(s.stamps[k] for k in present),
+                            tuple(s.items[k] for k in present)) for s in sets())
 
 
 def _load(settings, stage):
@@ -225,6 +291,9 @@ def _learn(settings, rig, sets, decode, what, limit, reader, detail, stage):
     used: set[int] = set()
     skipped = 0
     for s in sets():
+        if any(item is None for item in s.items):  # a degraded set: the background takes full ones
+            skipped += 1
+            continue
         try:
             imgs = [decode(mt, item) for mt, item in s.items]
         except ValueError:
@@ -244,9 +313,10 @@ def _learn(settings, rig, sets, decode, what, limit, reader, detail, stage):
         c = reader.counters()
         raise ProcessBagError(
             f'the background needs at least 2 synchronised sets from {what}, found {len(used)} '
-            f'usable ({skipped} undecodable or of the wrong size); images read per camera: '
+            f'usable ({skipped} undecodable, of the wrong size or without a camera); images '
+            'read per camera: '
             f'{c["images_read"]}, dropped by the synchroniser: {c["images_unsynchronised"]}'
-            f'{detail}'
+            f'{detail}' + ''.join(f'; e.g. {v}' for v in reader.examples.values())
         )
     note = f'learnt from {len(used)} sets ({what})' + (
         f'; {skipped} unusable sets skipped' if skipped else ''

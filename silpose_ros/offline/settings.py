@@ -83,6 +83,8 @@ class Settings:
     body_height = property(lambda self: self.est['body_height'] or None)
     world_frame = property(lambda self: self.est['world_frame'])
     mode = property(lambda self: self.est['mode'])
+    # fewest cameras a degraded set may have (one value for both nodes, as in silpose run)
+    min_cameras = property(lambda self: self.est['min_cameras'])
 
     def estimator_config(self):
         from silpose_ros.pipeline import params
@@ -142,6 +144,7 @@ def resolve_settings(args) -> tuple[Settings, list[str]]:
         ('rig_file', None),
         ('cameras', args.cameras),
         ('resolution', args.resolution),
+        ('min_cameras', getattr(args, 'min_cameras', None)),
     ):
         value = _agree(name, given_sync, given_est, cli, empty=('', None, []))
         if value not in ('', None, []):

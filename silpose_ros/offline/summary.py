@@ -37,6 +37,22 @@ EXIT_CODES = {
 }
 
 
+def count_missing(counts, examples: dict, r) -> None:
+    """
+    Count the cameras a set lacked (``r.missing``), and a degraded set: estimated without them.
+
+    Into ``counts`` (``degraded``, ``without:<camera>``); the first degraded set is the example.
+    """
+    if not r.missing:
+        return
+    for cam in r.missing:
+        counts[f'without:{cam}'] += 1
+    if r.status == 'ok':
+        counts['degraded'] += 1
+        examples.setdefault('degraded', f'set stamped {r.stamp_ns}: without ' + '; '.join(
+            f'{c} ({why})' for c, why in r.missing.items()))
+
+
 def build_summary(
     args,
     settings,
@@ -71,7 +87,8 @@ def build_summary(
         status = 'interrupted'
     elif state['error'] or counts['error']:
         status = 'finished_with_errors'
-    elif not est:
+    elif not est and not (resume and resume.estimated):
+        # a resumed output whose frames were all estimated before is done, not empty
         status = 'nothing_estimated'
     else:
         status = 'ok'
@@ -93,6 +110,15 @@ def build_summary(
         'background_seconds': bg_seconds,
         'sets_synchronised': counts['sets'],
         'sets_estimated': est,
+        # estimated from fewer cameras than the rig's (min_cameras or more)
+        'degraded_sets': counts['degraded'],
+        # per camera: processed sets (estimated or skipped) it was missing from
+        'sets_without_camera': {
+            cam: counts[f'without:{cam}']
+            for cam in [*c['images_read'], *c.get('cameras_without_topic', [])]
+            if counts[f'without:{cam}']
+        },
+        'degraded_example': examples.get('degraded'),
         'sets_already_done': counts['already_done'],
         # estimated after the output's last flush when its disk filled up: in no file
         'sets_lost_to_full_disk': counts['lost_to_full_disk'],
@@ -103,7 +129,8 @@ def build_summary(
         - est
         - sum(counts[k] for k in SET_SKIP_REASONS),
         'sets_skipped': {k: counts[k] for k in SET_SKIP_REASONS if counts[k]},
-        'skip_examples': {**reader.examples, **examples},
+        'skip_examples': {k: v for k, v in {**reader.examples, **examples}.items()
+                          if k != 'degraded'},
         **c,
         'mean_residual': float(np.mean(residuals)) if residuals else None,
         'seconds': main_seconds,
@@ -149,7 +176,10 @@ def print_summary(s: dict, prog: str = PROG) -> None:
         ),
         f'  sets      {s["sets_synchronised"]} synchronised: {s["background_sets"]} background, '
         + (f'{s["sets_already_done"]} already in the output, ' if s['resume'] else '')
-        + f'{s["sets_estimated"]} estimated, {sum(s["sets_skipped"].values())} skipped'
+        + f'{s["sets_estimated"]} estimated'
+        + (f' ({s["degraded_sets"]} degraded, from fewer cameras)' if s.get('degraded_sets')
+           else '')
+        + f', {sum(s["sets_skipped"].values())} skipped'
         + (
             ' ('
             + ', '.join(f'{k.replace("_", " ")} {v}' for k, v in s['sets_skipped'].items())
@@ -163,6 +193,13 @@ def print_summary(s: dict, prog: str = PROG) -> None:
     ]
     for k, v in s['skip_examples'].items():
         lines.append(f'            e.g. {k.replace("_", " ")}: {v}')
+    if s.get('sets_without_camera'):
+        lines.append('  missing   sets without ' + ', '.join(
+            f'{c} {n}' for c, n in s['sets_without_camera'].items())
+            + (f' (no image topic for {", ".join(s["cameras_without_topic"])})'
+               if s.get('cameras_without_topic') else ''))
+    if s.get('degraded_example'):
+        lines.append(f'            e.g. degraded: {s["degraded_example"]}')
     mr = s['mean_residual']
     rate = s['sets_per_second']
     lines.append(

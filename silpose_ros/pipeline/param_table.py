@@ -181,8 +181,8 @@ PARAMETERS: tuple[Param, ...] = (
        (0.001, 60.0), offline=False, group=_G_TIMING),
     _p('min_cameras', BOTH, int, 3, 'fewest cameras a set may have once cameras are missing '
        "(capped at the rig's count, so a rig of that many or fewer needs them all); with fewer, "
-       'camera_sync publishes no set and the estimator estimates none', (2, 64), offline=False,
-       group=_G_TIMING),
+       'camera_sync publishes no set, the estimator estimates none and the offline tools '
+       'skip the set (too_few_cameras)', (2, 64), group=_G_TIMING),
     _p('diagnostics_period', BOTH, float, 1.0, 'period of /diagnostics, s', (0.05, 60.0),
        offline=False, group=_G_TIMING),
     _p('frame_policy', _E, str, 'latest', 'latest: estimate the newest set, skipping older ones '

@@ -45,6 +45,12 @@ Contract:
   None as its item and stamp, as long as at least ``min_streams`` are present; the set stamp is
   then the first *present* stream's. It is back in the next set once its images arrive again.
   The lag is measured in stamps, not wall time, so a bag replayed at any rate behaves alike.
+- **Passed streams** (``leave_out_passed``, for a whole recording read in order): when the heads
+  span more than ``slop``, a stream whose head is newer than the oldest head + ``slop`` has no
+  message of that instant (its queue is sorted, so its later ones are newer still). The streams
+  whose heads lie within the window then make a set without it, as long as there are
+  ``min_streams`` of them; else the oldest head is dropped as usual. :meth:`flush` at the end of
+  the input matches what is still queued, leaving out the streams with nothing queued.
 - ``refuse(stream, reason)`` counts an image the caller would not pair (e.g. ``clock_offset``).
 
 Dropped messages are counted per stream and per reason in
@@ -140,6 +146,7 @@ class ApproximateTimeSynchronizer:
         reset_on_jump_back: float = 1.0,
         missing_after: float = 0.0,
         min_streams: int | None = None,
+        leave_out_passed: bool = False,
     ):
         if len(names) < 1:
             raise ValueError('at least one stream is needed')
@@ -158,6 +165,8 @@ class ApproximateTimeSynchronizer:
         n = len(self.names)
         self.missing_ns = int(round(missing_after * 1e9)) if missing_after > 0 else None
         self.min_streams = n if min_streams is None else max(1, min(int(min_streams), n))
+        self.leave_out_passed = bool(leave_out_passed)
+        self._flushing = False
         self._newest: list[int | None] = [None] * n  # newest stamp taken per stream
         self._first: int | None = None  # the first stamp taken from any stream
         # per stream, on the caller's clock: when another stream first sent a message newer than
@@ -257,11 +266,27 @@ class ApproximateTimeSynchronizer:
             st.dropped[QUEUE_FULL][i] += 1
         return self._match(int(now_ns) if now_ns else None)
 
+    def flush(self) -> list[SyncSet]:
+        """
+        At the end of the input: the sets still queued, without the streams that have nothing.
+
+        Only with ``leave_out_passed`` (else nothing: a live stream's image may still come).
+        """
+        if not self.leave_out_passed:
+            return []
+        self._flushing = True
+        try:
+            return self._match()
+        finally:
+            self._flushing = False
+
     def _match(self, now_ns: int | None = None) -> list[SyncSet]:
         out = []
         st = self.stats
         while True:
             absent = self.absent(now_ns)
+            if self._flushing:
+                absent = [k for k, q in enumerate(self._queues) if not q.stamps]
             used = [k for k in range(len(self._queues)) if k not in absent]
             queues = [self._queues[k] for k in used]
             if len(used) < self.min_streams or not all(q.stamps for q in queues):
@@ -270,9 +295,17 @@ class ApproximateTimeSynchronizer:
             lo, hi = min(heads), max(heads)
             oldest = heads.index(lo)
             if hi - lo > self.slop_ns:
-                queues[oldest].pop_head()
-                st.dropped[UNMATCHED][used[oldest]] += 1
-                continue
+                window = [k for k, h in enumerate(heads) if h - lo <= self.slop_ns]
+                if not self.leave_out_passed or len(window) < self.min_streams:
+                    queues[oldest].pop_head()
+                    st.dropped[UNMATCHED][used[oldest]] += 1
+                    continue
+                # the others have passed this instant: a set of the window's streams without them
+                used = [used[k] for k in window]
+                queues = [queues[k] for k in window]
+                heads = [heads[k] for k in window]
+                hi = max(heads)
+                oldest = heads.index(lo)
             q = queues[oldest]
             if len(q.stamps) > 1 and len(heads) > 1:
                 others = heads[:oldest] + heads[oldest + 1:]

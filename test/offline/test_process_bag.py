@@ -138,9 +138,10 @@ def test_end_to_end(kind, bags, scene, world, tmp_path, capsys):
     assert cols[2:6] == ['root_x_m', 'root_y_m', 'root_z_m', 'root_yaw_rad']
     assert cols[2 + model.dof:2 + model.dof + 3] == ['head_x_m', 'head_y_m', 'head_z_m']
     assert (
-        cols[-3:] == ['residual', 'evaluations', 'compute_s']
-        and len(cols) == 2 + model.dof + 36 + 3
+        cols[-4:] == ['residual', 'evaluations', 'compute_s', 'cameras_missing']
+        and len(cols) == 2 + model.dof + 36 + 4
     )
+    assert all(r['cameras_missing'] == '' for r in rows)  # every set whole
     assert [int(r['stamp_ns']) for r in rows] == stamps
     # stamp_s is stamp_ns exactly, in decimal (a float product was up to 305 ns off)
     assert [r['stamp_s'].replace('.', '').lstrip('0') for r in rows] == [str(s) for s in stamps]
@@ -304,13 +305,15 @@ def test_output_beside_a_bare_storage_file(bags, tmp_path):
 
 
 def test_missing_topic_names_the_topics_there(tmp_path, capsys):
-    frames = bag_fixtures.synthetic_frames(3, 64, 48, cameras=bag_fixtures.CAMERA_NAMES[:3])
-    bag = bag_fixtures.write_camera_bag(tmp_path / 'three', frames, storage='mcap')
+    """Fewer cameras with a topic than min_cameras (3 by default): refused, naming them."""
+    frames = bag_fixtures.synthetic_frames(3, 64, 48, cameras=bag_fixtures.CAMERA_NAMES[:2])
+    bag = bag_fixtures.write_camera_bag(tmp_path / 'two', frames, storage='mcap')
     assert pb.main([str(bag), str(tmp_path / 'out')]) == 1
     err = capsys.readouterr().err
     assert (
-        'cam_back_left' in err
+        'cam_back_left' in err and 'cam_back_right' in err
         and '/cam_front_left/image_raw [sensor_msgs/msg/Image, 3 msgs]' in err
+        and 'only 2 of 4 cameras have one and min_cameras is 3' in err
     )
     assert not (tmp_path / 'out').exists()
 
@@ -362,10 +365,11 @@ def test_damage_inside_the_input_keeps_what_was_good(bags, tmp_path, capsys):
 
 def test_bad_messages_are_skipped_and_counted(scene, tmp_path, capsys):
     """
-    Check that the other sets are estimated around bad images; each problem is counted, reported.
+    Check that the sets are estimated around bad images; each problem is counted, reported.
 
     One set has an undecodable JPEG, one an image of the wrong size, one a raw image of the wrong
-    size.
+    size. Each such set is estimated from its other three cameras (degraded, min_cameras 3), and
+    skipped with --min-cameras 4.
     """
     import cv2
 
@@ -387,53 +391,39 @@ def test_bad_messages_are_skipped_and_counted(scene, tmp_path, capsys):
                         cv2.resize(img, (320, 240)), stamp, f'{cam}_optical_frame'
                     )
                 w.write(f'/{cam}/image_raw/compressed', stamp + 1_000_000, msg)
-    out = tmp_path / 'out'
-    assert (
-        pb.main(
-            [
-                str(bag),
-                str(out),
-                '--params',
-                str(params_file(tmp_path)),
-                '--json',
-                str(tmp_path / 's.json'),
-                '--quiet',
-            ]
-        )
-        == 0
-    )
-    s = json.loads((tmp_path / 's.json').read_text())
-    assert s['sets_estimated'] == 1 and s['sets_skipped'] == {'undecodable': 1, 'wrong_size': 1}
-    assert '320x240' in s['skip_examples']['wrong_size']
+
+    def run(out, name, *extra):
+        argv = [str(bag), str(tmp_path / out), '--params', str(params_file(tmp_path)),
+                '--json', str(tmp_path / name), '--quiet', *extra]
+        assert pb.main(argv) == 0
+        return json.loads((tmp_path / name).read_text())
+
+    s = run('out', 's.json')
+    assert s['sets_estimated'] == 3 and s['degraded_sets'] == 2 and s['sets_skipped'] == {}
+    assert s['sets_without_camera'] == {cams[1]: 1, cams[2]: 1}
+    assert 'undecodable' in s['degraded_example']
     text = capsys.readouterr().out
-    assert 'undecodable 1' in text and 'wrong size 1' in text
-    with b.open_reader(out) as r:
+    assert '3 estimated (2 degraded, from fewer cameras)' in text
+    with b.open_reader(tmp_path / 'out') as r:
+        assert [m.log_time_ns for m in r.messages(['/joint_states'])] == person
+
+    s = run('out4', 's4.json', '--min-cameras', '4')
+    assert s['sets_estimated'] == 1 and s['sets_skipped'] == {'too_few_cameras': 2}
+    assert 'undecodable' in s['skip_examples']['too_few_cameras']
+    assert 'skipped (too few cameras 2)' in capsys.readouterr().out
+    with b.open_reader(tmp_path / 'out4') as r:
         assert [m.log_time_ns for m in r.messages(['/joint_states'])] == [person[2]]
 
-    # raw images of the wrong size are dropped before synchronisation, as camera_sync drops them
+    # raw images of the wrong size are refused before synchronisation, as camera_sync refuses
+    # them; their set goes on without that camera
     raw = {c: list(v) for c, v in frames.items()}
     stamp, img = raw[cams[3]][N_EMPTY + 1]
     raw[cams[3]][N_EMPTY + 1] = (stamp, cv2.resize(img, (320, 240)))
-    bag2 = bag_fixtures.write_camera_bag(tmp_path / 'raw_bad', raw, storage='sqlite3')
-    assert (
-        pb.main(
-            [
-                str(bag2),
-                str(tmp_path / 'out2'),
-                '--params',
-                str(params_file(tmp_path)),
-                '--json',
-                str(tmp_path / 's2.json'),
-                '--quiet',
-            ]
-        )
-        == 0
-    )
-    s = json.loads((tmp_path / 's2.json').read_text())
-    assert s['images_wrong_size'][cams[3]] == 1 and s['sets_estimated'] == 2
-    assert (
-        sum(s['images_unsynchronised'].values()) == 3
-    )  # the other cameras' images of that instant
+    bag = bag_fixtures.write_camera_bag(tmp_path / 'raw_bad', raw, storage='sqlite3')
+    s = run('out2', 's2.json')
+    assert s['images_wrong_size'][cams[3]] == 1 and s['sets_estimated'] == 3
+    assert s['degraded_sets'] == 1 and '320x240' in s['degraded_example']
+    assert s['images_unsynchronised'] == {}  # the other cameras' images of that instant are used
 
 
 def test_background_sets_with_the_person_in_them_are_refused_unless_forced(bags, tmp_path, capsys):

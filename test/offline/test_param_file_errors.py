@@ -129,3 +129,6 @@ def test_silpose_run_checks_the_file_the_same_way(tmp_path):
     typo.write_text('estimator:\n  ros__parameters:\n    restartz: 4\n')
     assert "section 'estimator': unknown parameter 'restartz'" in check_params(typo)
     assert check_params(typo, allow_unknown=True) == ''  # the nodes then warn and run
+    broken = tmp_path / 'broken.yaml'
+    broken.write_text('estimator:\n  ros__parameters:\n    nover: [3\n')
+    assert check_params(broken).startswith(f'{broken}:4:1: not valid YAML: ')  # no RCLError

@@ -317,6 +317,8 @@ def _learn(settings, rig, sets, decode, what, limit, reader, detail, stage):
             'read per camera: '
             f'{c["images_read"]}, dropped by the synchroniser: {c["images_unsynchronised"]}'
             f'{detail}' + ''.join(f'; e.g. {v}' for v in reader.examples.values())
+            + ('; a camera none of whose images can be used is left out with --cameras (the '
+               'background takes whole sets)' if skipped else '')
         )
     note = f'learnt from {len(used)} sets ({what})' + (
         f'; {skipped} unusable sets skipped' if skipped else ''

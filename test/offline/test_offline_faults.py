@@ -91,6 +91,9 @@ def test_one_camera_at_a_wrong_size_names_the_sizes(scene, tmp_path, capsys):
     err = capsys.readouterr().err
     assert 'found 0 usable' in err
     assert f'camera {cam}: image is 320x240, the calibration expects 640x480' in err
+    assert 'left out with --cameras' in err
+    others = [c for c in frames if c != cam]
+    assert _main(bad, tmp_path / 'out', tmp_path, '--cameras', *others) == 0  # as it says
 
 
 def test_resume_of_a_finished_output_adds_nothing(bag, tmp_path, capsys):

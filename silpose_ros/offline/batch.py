@@ -35,6 +35,7 @@ import time
 
 from silpose_ros.bag import BagError
 from silpose_ros.offline import full_disk
+from silpose_ros.offline.dispatch import run_estimation
 from silpose_ros.offline.export import export_output
 from silpose_ros.offline.output import (
     CsvOutput,
@@ -44,64 +45,14 @@ from silpose_ros.offline.output import (
     write_frame,
     write_static,
 )
-from silpose_ros.offline.processor import (
-    FrameResult,
-    SET_SKIP_REASONS,
-    SetProcessor,
-    SetTask,
-    worker_init,
-    worker_run,
-)
+from silpose_ros.offline.processor import FrameResult, SET_SKIP_REASONS, SetTask
 from silpose_ros.offline.progress import Progress
+from silpose_ros.offline.segments import plan_of
 from silpose_ros.offline.settings import PROG
 from silpose_ros.offline.summary import build_summary, count_missing, print_summary
 
 
 FLUSH_INTERVAL_S = 1.0
-
-
-def run_pool(jobs: int, spec, tasks, emit, guard) -> None:
-    """Single mode over worker processes, the results written in recording order."""
-    from concurrent.futures import ProcessPoolExecutor
-    import multiprocessing
-
-    # spawn: forking a parent that has started numba/OpenMP thread pools or GL contexts can hang.
-    pool = ProcessPoolExecutor(
-        jobs,
-        mp_context=multiprocessing.get_context('spawn'),
-        initializer=worker_init,
-        initargs=(spec,),
-    )
-    inflight: collections.deque = collections.deque()
-    try:
-        # A future leaves the queue only once its result is in hand, so an interrupt while waiting
-        # cannot lose it and the output stays an unbroken prefix of the recording.
-        for task in tasks():
-            inflight.append(pool.submit(worker_run, task))
-            while len(inflight) >= 2 * jobs:
-                r = inflight[0].result()
-                inflight.popleft()
-                emit(r)
-        while inflight:
-            r = inflight[0].result()
-            inflight.popleft()
-            emit(r)
-    except KeyboardInterrupt:
-        # Frames already being computed are finished and kept (in order); nothing new starts.
-        guard.closing = True
-        for f in inflight:
-            f.cancel()
-        for f in inflight:
-            if f.cancelled():
-                break
-            try:
-                emit(f.result())
-            except Exception:  # noqa: BLE001
-                break
-        raise
-    finally:
-        guard.closing = True
-        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def process_sets(args, guard, settings, rig, model, source, make_reader, spec, topics,
@@ -123,6 +74,7 @@ def process_sets(args, guard, settings, rig, model, source, make_reader, spec, t
     residuals: list[float] = []
     examples: dict[str, str] = {}
     state = {'interrupted': None, 'error': None}
+    extra: dict = {}
     csv_file = None
     no_estimate: list[int] = []
     done_stamps = resume.done if resume else set()
@@ -130,7 +82,8 @@ def process_sets(args, guard, settings, rig, model, source, make_reader, spec, t
         max(0, upper - len(bg_stamps) - len(done_stamps)), args.log_every,
         enabled=not args.quiet, prog=prog,
     )
-    reader = make_reader(done_stamps)
+    # segments compute the sets of OUTPUT again where they need them: the reader must not skip them
+    reader = make_reader(set() if plan_of(args, settings.mode) else done_stamps)
     t_main = time.monotonic()
     last_flush = time.monotonic()
     written: list[tuple[int, str]] = []  # (stamp, status) of every frame written, in order
@@ -169,15 +122,17 @@ def process_sets(args, guard, settings, rig, model, source, make_reader, spec, t
                 last_flush = time.monotonic()
         progress.update(counts['estimated'] + skipped(), counts['estimated'], skipped())
 
-    def tasks():
+    def tasks(keep_done: bool):
         for s in reader.sets():
             counts['sets'] += 1
             if s.stamp in bg_stamps:
                 counts['background'] += 1
-            elif s.stamp in done_stamps:
+                continue
+            if s.stamp in done_stamps:
                 counts['already_done'] += 1
-            else:
-                yield SetTask(counts['sets'] - 1, s.stamp, s.items)
+                if not keep_done:  # segments compute them again where they need them
+                    continue
+            yield SetTask(counts['sets'] - 1, s.stamp, s.items)
 
     try:
         with guard.critical():
@@ -191,12 +146,8 @@ def process_sets(args, guard, settings, rig, model, source, make_reader, spec, t
             writer.flush()
             if args.csv:
                 csv_file = CsvOutput(Path(args.csv), model, resume)
-        if jobs == 1:
-            proc = SetProcessor(spec)
-            for task in tasks():
-                emit(proc.process(task))
-        else:
-            run_pool(jobs, spec, tasks, emit, guard)
+        extra = run_estimation(args, spec, jobs, tasks, emit, guard, done_stamps,
+                               lambda t: print(f'{prog}: {t}', file=sys.stderr))
     except KeyboardInterrupt as exc:
         state['interrupted'] = str(exc) or 'SIGINT'
     except Exception as exc:  # noqa: BLE001 - keep what was written; report below
@@ -229,6 +180,7 @@ def process_sets(args, guard, settings, rig, model, source, make_reader, spec, t
     )
     if exports:
         summary['exports'] = exports
+    summary.update(extra)
     return summary
 
 

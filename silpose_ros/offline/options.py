@@ -98,6 +98,38 @@ def add_estimation_options(parser: argparse.ArgumentParser) -> None:
         'process already runs its annealing chains on every core (numba threads), so more '
         'processes pay off only with more cores than chains',
     )
+    add_cluster_options(parser)
+
+
+def add_cluster_options(parser: argparse.ArgumentParser) -> None:
+    """--cluster, --segment-length, --segment-overlap, --stitch-tolerance."""
+    from silpose_ros.offline import segments
+
+    dist = parser.add_argument_group(
+        'beyond one machine (the results do not depend on the number of workers)')
+    dist.add_argument(
+        '--cluster', metavar='ADDRESS',
+        help='estimate on the workers of a running Dask distributed cluster, e.g. '
+        'tcp://10.0.0.5:8786 (needs the package distributed; README "Scaling out"): the sets in '
+        'single mode, the segments in tracking mode; the output is the one a local run writes',
+    )
+    dist.add_argument(
+        '--segment-length', type=int, metavar='N',
+        help='tracking: cut the recording into segments of N sets, each started from a fresh '
+        'search and stitched where they overlap, so they run in parallel (--jobs, --cluster); '
+        f'default with --cluster {segments.DEFAULT_LENGTH}, else one unbroken track',
+    )
+    dist.add_argument(
+        '--segment-overlap', type=int, metavar='N',
+        help='tracking segments: sets each segment starts before its own, estimated by both '
+        f'and compared (default {segments.DEFAULT_OVERLAP}, at most half the length)',
+    )
+    dist.add_argument(
+        '--stitch-tolerance', type=float, default=segments.DEFAULT_TOLERANCE_CM, metavar='CM',
+        help='tracking segments agree at a stitch when their keypoints lie this close on average '
+        f'(default {segments.DEFAULT_TOLERANCE_CM:g} cm); else the summary says so and the lower '
+        'residual wins the overlap',
+    )
 
 
 def add_output_options(parser: argparse.ArgumentParser):

@@ -73,6 +73,7 @@ import sys
 import time
 
 from silpose_ros.offline.batch import finish, process_sets
+from silpose_ros.offline.dispatch import prepare_workers
 from silpose_ros.offline.export import check_exports
 from silpose_ros.offline.fit_body import add_run_fit_arguments
 from silpose_ros.offline.options import (
@@ -177,13 +178,7 @@ def _run(args, guard) -> int:
         raise ProcessBagError(
             f'{out} exists already; pass --overwrite to replace it or --resume to continue it'
         )
-    jobs = args.jobs if args.jobs > 0 else (os.cpu_count() or 1)
-    if settings.mode == 'tracking' and jobs > 1:
-        print(
-            f'{PROG}: note: tracking mode runs the sets in order; --jobs {jobs} ignored',
-            file=sys.stderr,
-        )
-        jobs = 1
+    jobs = prepare_workers(args, settings.mode, lambda t: print(f'{PROG}: {t}', file=sys.stderr))
     rig = load_cameras(settings.rig_file, settings.cameras, settings.cameras_from)
     try:
         model = AvatarModel.load(settings.avatar_file, height=settings.body_height)
@@ -249,7 +244,7 @@ def _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start) ->
     summary = process_sets(
         args, guard, settings, rig, model, bag,
         lambda done: SetReader(bag, ctopics, rig, settings.slop, settings.queue_size,
-                               keep='bytes' if jobs > 1 else 'msg',
+                               keep='bytes' if jobs > 1 or args.cluster else 'msg',
                                min_cameras=settings.min_cameras),
         spec, topics, (bg_stamps, bg_note, bg_seconds), inp, out, jobs, t_start, upper,
     )

@@ -39,6 +39,7 @@ import sys
 import time
 
 from silpose_ros.offline.batch import finish, process_sets
+from silpose_ros.offline.dispatch import prepare_workers
 from silpose_ros.offline.export import check_exports
 from silpose_ros.offline.fit_body import add_run_fit_arguments
 from silpose_ros.offline.options import (
@@ -269,10 +270,7 @@ def _run(args, guard) -> int:
     if not settings.background_dir and not frames_range and not median:
         bg_pairs, bg_folder = _background_videos(args, rig, inp)
     masks = load_masks(args.roi, rig) if args.roi else None
-    jobs = args.jobs if args.jobs > 0 else (os.cpu_count() or 1)
-    if settings.mode == 'tracking' and jobs > 1:
-        _say(f'note: tracking mode runs the sets in order; --jobs {jobs} ignored')
-        jobs = 1
+    jobs = prepare_workers(args, settings.mode, _say)
     try:
         model = AvatarModel.load(settings.avatar_file, height=settings.body_height)
     except AvatarError as exc:

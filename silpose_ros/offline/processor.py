@@ -93,6 +93,9 @@ class ProcessorSpec:
     silhouettes: bool
     residual_image: bool
     previous: np.ndarray | None = None  # tracking: the pose to continue from (resume)
+    # the rig and avatar, loaded (--cluster: its workers need not have the files); None: the files
+    rig: object = None
+    model: object = None
     min_cameras: int | None = None  # fewest cameras a degraded set may have (None: every camera)
 
 
@@ -106,8 +109,8 @@ class SetProcessor:
         from silpose_ros.core.evaluator import SilhouetteEvaluator
 
         self.spec = spec
-        rig = load_cameras(spec.rig_file, spec.cameras)
-        self.model = AvatarModel.load(spec.avatar_file, height=spec.body_height)
+        rig = spec.rig or load_cameras(spec.rig_file, spec.cameras)
+        self.model = spec.model or AvatarModel.load(spec.avatar_file, height=spec.body_height)
         self.silhouettes = SilhouetteStage(
             rig,
             spec.resolution,

@@ -51,6 +51,9 @@ estimator:
     # latest: estimate the newest set, skipping older ones (live); all: every set in order (replay); one of latest,
     #   all
     frame_policy: "latest"
+    # 'i/n': this estimator is shard i of n that share one camera_sync's sets, each set estimated by the one shard
+    #   a hash of its stamp picks, all publishing on the same topics; n > 1 needs mode single ('0/1': every set)
+    shard: "0/1"
     # compute ~/residual_image (only while it has subscribers)
     publish_residual_image: true
     # --- live body fit (~/fit_body): read at each call

@@ -188,6 +188,10 @@ PARAMETERS: tuple[Param, ...] = (
     _p('frame_policy', _E, str, 'latest', 'latest: estimate the newest set, skipping older ones '
        '(live); all: every set in order (replay)', choices=FRAME_POLICIES, live=True,
        offline=False, group=_G_TIMING),
+    _p('shard', _E, str, '0/1', "'i/n': this estimator is shard i of n that share one "
+       "camera_sync's sets, each set estimated by the one shard a hash of its stamp picks, all "
+       "publishing on the same topics; n > 1 needs mode single ('0/1': every set)",
+       rule='shard', offline=False, group=_G_TIMING),
     _p('publish_residual_image', _E, bool, True, 'compute ~/residual_image (only while it has '
        'subscribers)', live=True, offline=False, group=_G_TIMING),
     # --- estimator: the live body fit (~/fit_body)

@@ -46,6 +46,7 @@ from silpose_ros.core.background import BackgroundError, BackgroundParams
 from silpose_ros.core.cameras import default_rig, parse_resolution
 from silpose_ros.core.estimator import EstimatorConfig
 from silpose_ros.core.files import read_yaml
+from silpose_ros.pipeline import shard
 from silpose_ros.pipeline.param_table import CAMERA_SYNC, ESTIMATOR, NODES, Param, PARAMETERS
 from silpose_ros.pipeline.param_table import FRAME_POLICIES  # noqa: F401 (the estimator node's)
 from silpose_ros.pipeline.param_table import TYPE_WORDS
@@ -99,6 +100,10 @@ def _rule_pattern(value):
         raise ValueError(f"must contain '{{camera}}', got {value!r}")
 
 
+def _rule_shard(value):
+    shard.parse(value)
+
+
 def _rule_nonempty(value):
     if not value:
         raise ValueError('must not be empty')
@@ -122,6 +127,7 @@ _RULES = {
     'nonempty': _rule_nonempty,
     'cameras': _rule_cameras,
     'body_height': _rule_body_height,
+    'shard': _rule_shard,
 }
 
 
@@ -250,6 +256,9 @@ def estimator_config(values: dict) -> EstimatorConfig:
     ParameterError if they conflict.
     """
     fields = core_fields(ESTIMATOR, values, 'EstimatorConfig')
+    reason = shard.conflict(values)  # shards share sets in single mode only
+    if reason:
+        raise ParameterError(f'estimator parameters: {reason}')
     try:
         config = EstimatorConfig(anneal=anneal_config(values), **fields).validate()
         # the shipped avatar's degrees of freedom; an avatar file of its own is checked again by

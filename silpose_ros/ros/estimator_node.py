@@ -30,7 +30,7 @@ Topics
   out  ``robot_description`` (String, transient local): the URDF of the body in use.
   out  ``/tf`` (``publish_tf``, default false): the avatar's links from its forward kinematics.
   out  ``/diagnostics``: rates, sets by outcome, bad input, time per frame, residual, causes of
-       failure, the intrinsics and the body fit.
+       failure, the intrinsics, the body fit and the shard (``shard``: one of n estimators).
 Services (std_srvs/Trigger)
   ``~/reset``: forget the tracking state; the next frame starts from the silhouettes alone.
   ``~/fit_body``: fit the body on the next sets, beside the estimation; it answers at once.
@@ -57,7 +57,7 @@ from silpose_ros.core import images
 from silpose_ros.core.avatar import AvatarError, AvatarModel
 from silpose_ros.core.estimator import PoseEstimator
 from silpose_ros.core.stamps import stamp_to_ns
-from silpose_ros.pipeline import estimation, health, params
+from silpose_ros.pipeline import estimation, health, params, shard
 from silpose_ros.pipeline.body_fit_job import BodyFitJob, FitSettings
 from silpose_ros.pipeline.estimation_report import EstimationReport, SetWorker, startup_text
 from silpose_ros.pipeline.params import ParameterError
@@ -94,8 +94,8 @@ class EstimatorNode(ThrottledWarnings, Node):
             raise
         if self._stage.estimator.turned_round_problem:
             self.get_logger().warning(self._stage.estimator.turned_round_problem)
-        v = self._values
-        names = [c.name for c in self._cameras]
+        v, names = self._values, [c.name for c in self._cameras]
+        self._shard = shard.Shard(v['shard'])  # which sets are this estimator's (scale-out)
         self._lock = threading.Lock()
         self._cond = threading.Condition(self._lock)
         self._listeners, self._warned = [], {}
@@ -197,7 +197,7 @@ class EstimatorNode(ThrottledWarnings, Node):
         ns = stamp_to_ns(msg.header.stamp)
         with self._cond:
             complete, stale = self._report.assemble(i, ns, msg, topic)
-            if complete is not None:
+            if complete is not None and self._shard.owns(ns):  # else another shard's
                 self._worker.put(*complete, self._values['frame_policy'])
         if stale:
             self._warn_every(('stamp', topic), 10.0, stale)
@@ -278,9 +278,9 @@ class EstimatorNode(ThrottledWarnings, Node):
             f'{", ".join(self._subs[i].topic_name for i in silent)} | ' + ' | '.join(details))
 
     def diagnostic_statuses(self) -> list[health.Status]:
-        return [*self._report.statuses(self.get_name(), self._stage.config.mode,
-                                       self._values['frame_policy']),
-                self._fit.status(self.get_name()), self._info.status(self.get_name())]
+        n, mode = self.get_name(), self._stage.config.mode
+        return [*self._report.statuses(n, mode, self._values['frame_policy']),
+                self._fit.status(n), self._info.status(n), self._shard.status(n)]
 
     def _on_diagnostics(self) -> None:
         self._diag_pub.publish(

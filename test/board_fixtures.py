@@ -39,9 +39,8 @@ def board_texture(board):
     return tex, S
 
 
-def render_board(board, K, R, t, size, background=110):
-    """Render the board (in its frame, z = 0) seen by a camera x_cam = R X + t, grey uint8."""
-    tex, S = board_texture(board)
+def render_texture(tex, S, K, R, t, size, background=110):
+    """Render a plane's texture (``S``: texture px -> plane metres) seen by x_cam = R X + t."""
     H = K @ np.column_stack([R[:, 0], R[:, 1], t]) @ S
     w, h = size
     img = cv2.warpPerspective(tex, H, (w, h), flags=cv2.INTER_AREA,
@@ -49,6 +48,12 @@ def render_board(board, K, R, t, size, background=110):
     mask = cv2.warpPerspective(np.ones_like(tex), H, (w, h), flags=cv2.INTER_NEAREST)
     img[mask == 0] = background
     return img
+
+
+def render_board(board, K, R, t, size, background=110):
+    """Render the board (in its frame, z = 0) seen by a camera x_cam = R X + t, grey uint8."""
+    tex, S = board_texture(board)
+    return render_texture(tex, S, K, R, t, size, background)
 
 
 def true_corners(board, K, R, t):
@@ -81,13 +86,7 @@ def render_charuco(board, K, R, t, size, background=110):
     # texture pixel centre (u, v) -> board metres: the board's origin is its top-left corner
     s = board.square / CHARUCO_PX
     S = np.array([[s, 0, (0.5 - margin) * s], [0, s, (0.5 - margin) * s], [0, 0, 1.0]])
-    H = K @ np.column_stack([R[:, 0], R[:, 1], t]) @ S
-    w, h = size
-    img = cv2.warpPerspective(tex, H, (w, h), flags=cv2.INTER_AREA,
-                              borderMode=cv2.BORDER_CONSTANT, borderValue=background)
-    mask = cv2.warpPerspective(np.ones_like(tex), H, (w, h), flags=cv2.INTER_NEAREST)
-    img[mask == 0] = background
-    return img
+    return render_texture(tex, S, K, R, t, size, background)
 
 
 def charuco_views(board, n=12, seed=0):

@@ -137,6 +137,11 @@ class CharucoBoard:
         """'7x5' (squares), square and marker sizes in metres, a dictionary name."""
         import cv2
 
+        if not hasattr(getattr(cv2, 'aruco', None), 'CharucoDetector'):
+            raise CalibrationError(
+                f'ChArUco boards need OpenCV >= 4.7 (cv2.aruco.CharucoDetector); this is OpenCV '
+                f'{cv2.__version__} (pip install opencv-python-headless, as .ci/requirements.txt)'
+            )
         try:
             sx, sy = (int(v) for v in text.lower().split('x'))
         except (ValueError, AttributeError):

@@ -164,7 +164,7 @@ def test_intrinsics_from_charuco_views():
     assert seen is not None and 6 <= len(seen[0]) < 24
 
 
-def test_charuco_board_errors():
+def test_charuco_board_errors(monkeypatch):
     with pytest.raises(CalibrationError, match="--charuco must be squares like '7x5'"):
         CharucoBoard.parse('7', 0.04, 0.03, 'DICT_5X5_100')
     with pytest.raises(CalibrationError, match='0 < marker < square, got square 0.04 and marker'):
@@ -176,3 +176,6 @@ def test_charuco_board_errors():
     with pytest.raises(CalibrationError, match='the 7x5 ChArUco board .* was found in 0 of 1'):
         calibrate_intrinsics('blank', CharucoBoard.parse('7x5', 0.04, 0.03, '5x5_100'),
                              frames=[(0, np.full((48, 64), 128, np.uint8))])
+    monkeypatch.delattr(cv2.aruco, 'CharucoDetector')  # OpenCV 4.6 (Ubuntu 24.04's python3-opencv)
+    with pytest.raises(CalibrationError, match=r'ChArUco boards need OpenCV >= 4.7'):
+        CharucoBoard.parse('7x5', 0.04, 0.03, 'DICT_5X5_100')

@@ -92,6 +92,13 @@ def frame_scores(grid, per_camera: list[dict[str, np.ndarray]]) -> dict[str, lis
     return {m: hull_agreement(grid, [s[m] for s in per_camera]) for m in per_camera[0]}
 
 
+def _mean(values) -> float:
+    """Return the mean of the finite values (nan, without a warning, when there is none)."""
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    return float(v.mean()) if v.size else float('nan')
+
+
 def summarise(records: list[dict[str, list]], names: list[str], thresholds) -> dict:
     """
     Average the frames' scores per method and camera; name the best median threshold.
@@ -105,8 +112,8 @@ def summarise(records: list[dict[str, list]], names: list[str], thresholds) -> d
         for c, name in enumerate(names):
             rows = [r[m][c] for r in records]
             cams[name] = {
-                'loo_iou': float(np.nanmean([a.loo_iou for a in rows])),
-                'explained': float(np.nanmean([a.explained for a in rows])),
+                'loo_iou': _mean([a.loo_iou for a in rows]),
+                'explained': _mean([a.explained for a in rows]),
                 'silhouette_px': float(np.mean([a.silhouette_px for a in rows])),
                 'loo_px': float(np.mean([a.loo_px for a in rows])),
             }

@@ -109,9 +109,12 @@ def _setup(args):
     from silpose_ros.pipeline import params
 
     files = read_param_files(args.params)
-    sync = params.resolve(params.CAMERA_SYNC, files.given[params.CAMERA_SYNC])
+    given = files.given[params.CAMERA_SYNC]
+    sync = params.resolve(params.CAMERA_SYNC, given)
     est = params.resolve(params.ESTIMATOR, files.given[params.ESTIMATOR])
-    rig = load_cameras(args.rig or sync['rig_file'] or None, sync['cameras'] or None)
+    # the cameras the files name (the schema's default names the default rig's)
+    names = given.get('cameras') or files.given[params.ESTIMATOR].get('cameras') or None
+    rig = load_cameras(args.rig or sync['rig_file'] or None, names)
     return rig, parse_resolution(sync['resolution']), params.background_params(sync), sync, est
 
 

@@ -94,3 +94,58 @@ def test_bad_input_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 1 and len(err.strip().splitlines()) == 1
     assert 'no video file for camera(s)' in err and str(tmp_path) in err
+
+
+def _synthetic_recording(tmp_path):
+    """Write a 4-camera rig (320x240) and videos of a red ball in a textured room."""
+    from silpose_ros.core.cameras import load_rig
+    from silpose_ros.core.raster import render_masks
+
+    info = ('{image_width: 320, image_height: 240, camera_matrix: {rows: 3, cols: 3, data: '
+            '[280, 0, 159.5, 0, 280, 119.5, 0, 0, 1]}, distortion_model: plumb_bob, '
+            'distortion_coefficients: {rows: 1, cols: 5, data: [0, 0, 0, 0, 0]}}')
+    corners = ((3.9, 1.9), (3.9, -1.9), (-3.9, -1.9), (-3.9, 1.9))
+    cams = ''.join(f'  - {{name: c{k}, camera_info: {info}, pose: {{position: [{x}, {y}, 2.6], '
+                   'look_at: [0, 0, 0.9]}}\n' for k, (x, y) in enumerate(corners))
+    rig_file = tmp_path / 'rig.yaml'
+    rig_file.write_text('capture_volume: {lower: [-1, -1, 0.3], upper: [1, 1, 1.7]}\ncameras:\n'
+                        + cams)
+    rig = load_rig(rig_file)
+    centre = np.array([0.1, -0.2, 1.0])
+    balls = render_masks(rig, np.array([[centre, centre]]), np.array([[0.35, 0.35]]))
+    rng = np.random.default_rng(3)
+    for cam, ball in zip(rig, balls):
+        coarse = rng.integers(40, 200, (12, 16, 3), dtype=np.uint8)
+        room = cv2.resize(coarse, (320, 240), interpolation=cv2.INTER_CUBIC)
+        d = tmp_path / 'rec' / cam.name
+        d.mkdir(parents=True)
+        for name, n, person in (('background', 12, False), ('video', 3, True)):
+            w = cv2.VideoWriter(str(d / f'{name}.avi'), cv2.VideoWriter_fourcc(*'MJPG'), 25,
+                                (320, 240))
+            for _ in range(n):
+                img = np.clip(room + rng.normal(0, 2, room.shape), 0, 255).astype(np.uint8)
+                if person:
+                    img[ball] = (30, 30, 220)  # BGR: red
+                w.write(img)
+            w.release()
+    params = tmp_path / 'p.yaml'
+    params.write_text(''.join(
+        f'{node}:\n  ros__parameters:\n    rig_file: "{rig_file}"\n    resolution: "160x120"\n'
+        for node in ('camera_sync', 'estimator')))
+    return tmp_path / 'rec', params
+
+
+def test_a_rendered_ball_agrees_in_every_view(tmp_path, capsys):
+    rec, params = _synthetic_recording(tmp_path)
+    rc = cli.main(['silhouette-quality', str(rec), '--params', str(params), '--frames', '0:3',
+                   '--thresholds', '5,40,200', '--json', str(tmp_path / 'q.json')])
+    assert rc == 0, capsys.readouterr().err
+    report = json.loads((tmp_path / 'q.json').read_text())
+    m = report['methods']
+    assert report['frames_scored'] == [0, 1, 2] and report['best_median'] == 'median@40'
+    for method in ('kde', 'median@40', 'median+clean@40'):
+        for cam in m[method]['cameras'].values():
+            assert 0.7 < cam['loo_iou'] < 1.0 and cam['explained'] > 0.95
+    # a threshold below the noise finds the whole room, one above the ball's contrast nothing
+    assert m['median@5']['mean_loo_iou'] < 0.5
+    assert m['median@200']['cameras']['c0']['silhouette_px'] == 0

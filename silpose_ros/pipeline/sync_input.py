@@ -87,6 +87,54 @@ class ClockOffsets:
         return out
 
 
+class StampGaps:
+    """
+    Per camera: frames that never arrived, told by the gaps in its stamps.
+
+    The rig's frame period is the shortest of the cameras' typical steps between their last
+    ``window`` stamps (a camera that loses every other frame steps by two periods); a step of k
+    periods (rounded, k >= 2) means k - 1 frames lost on the way (transport, a best-effort
+    subscription under load) or never sent. Kept over the last ``window`` steps, so it follows the
+    present rather than the whole run; ``lost`` also keeps the totals.
+    """
+
+    def __init__(self, n: int, window: int = 60, min_steps: int = 10):
+        self._last: list[int | None] = [None] * int(n)
+        self._steps = [collections.deque(maxlen=int(window)) for _ in range(int(n))]
+        self.min_steps = int(min_steps)
+        self.lost = [0] * int(n)
+        self.seen = [0] * int(n)
+
+    def add(self, i: int, stamp_ns: int) -> None:
+        last, self._last[i] = self._last[i], int(stamp_ns)
+        self.seen[i] += 1
+        if last is not None and stamp_ns > last:
+            self._steps[i].append(int(stamp_ns) - last)
+            period = self.period_ns()
+            if period:
+                self.lost[i] += max(0, int(round((stamp_ns - last) / period)) - 1)
+
+    def _own_period(self, i: int) -> int | None:
+        q = self._steps[i]
+        # the lower quartile: a run of lost frames must not stretch the period
+        return (int(np.percentile(np.fromiter(q, np.int64, len(q)), 25))
+                if len(q) >= self.min_steps else None)
+
+    def period_ns(self) -> int | None:
+        """Return the rig's frame period, ns (None until a camera has enough stamps)."""
+        own = [p for p in (self._own_period(i) for i in range(len(self._steps))) if p]
+        return min(own) if own else None
+
+    def recent_loss(self, i: int) -> float | None:
+        """Return the fraction of camera ``i``'s frames missing over the window (None: too few)."""
+        period = self.period_ns()
+        if not period or len(self._steps[i]) < self.min_steps:
+            return None
+        steps = np.fromiter(self._steps[i], np.int64, len(self._steps[i]))
+        expected = np.maximum(1, np.rint(steps / period)).sum()
+        return float(1.0 - len(steps) / expected)
+
+
 class SetIntake:
     """
     Images in, synchronised sets out into a drop-oldest work queue.
@@ -107,6 +155,8 @@ class SetIntake:
                                                 missing_after=missing_after,
                                                 min_streams=min_cameras)
         self.offsets = ClockOffsets(len(names))
+        self.gaps = StampGaps(len(names))
+        self.reliability = ['?'] * len(names)  # of each image subscription, for the advice
         self.work: collections.deque = collections.deque(maxlen=int(worker_queue))
         self.health = hl
         self.slop = float(slop)
@@ -116,6 +166,7 @@ class SetIntake:
     def add(self, i: int, stamp_ns: int, item, arrival_ns: int) -> bool:
         """Take camera ``i``'s image; return whether a set went into ``work``."""
         self.offsets.add(i, stamp_ns, arrival_ns)
+        self.gaps.add(i, stamp_ns)
         offset = self.offsets.offsets()[i]
         if offset is not None and abs(offset) > self.max_offset:
             self.sync.refuse(i, CLOCK_OFFSET)
@@ -135,6 +186,22 @@ class SetIntake:
     def offset_texts(self) -> list[str]:
         """Return the per-camera offsets as the diagnostics show them, ms."""
         return ['n/a' if o is None else f'{1e3 * o:+.1f}' for o in self.offsets.offsets()]
+
+    def loss_warnings(self, limit: float = 0.1) -> list[str]:
+        """Return a text per camera that lost more than ``limit`` of its frames of late."""
+        out = []
+        for i, name in enumerate(self.sync.names):
+            loss = self.gaps.recent_loss(i)
+            if loss is None or loss <= limit:
+                continue
+            fix = ('its subscription is best effort: make the driver publish reliable '
+                   '(camera_sync then subscribes reliable, image_qos auto) or set image_qos '
+                   'reliable'
+                   if self.reliability[i] == 'best_effort' else
+                   'lower the camera rate or image size, or free CPU on this host')
+            out.append(f'{name} lost {100 * loss:.0f}% of its frames on the way (gaps in its '
+                       f'stamps); {fix}')
+        return out
 
     def offset_warnings(self) -> list[str]:
         """Return a text per camera whose offset exceeds half the slop."""

@@ -64,6 +64,9 @@ def counters(stage, hl: health.Health, stats, bad: dict, intake=None) -> dict:
             for i, n in enumerate(names)},
         'clock_offset_ms': dict(zip(names, intake.offset_texts())) if intake else {},
         'offset_warnings': intake.offset_warnings() if intake else [],
+        # frames missing from each camera's stamps (lost on the way, or never sent)
+        'frames_lost': dict(zip(names, intake.gaps.lost)) if intake else {},
+        'loss_warnings': intake.loss_warnings() if intake else [],
         'missing': [names[k] for k in intake.last_missing] if intake else [],
         'absent': [names[k] for k in intake.sync.absent()] if intake else [],
         'min_cameras': intake.sync.min_streams if intake else len(names),
@@ -94,6 +97,8 @@ def statuses(
                  **{k: c[k][cam] for k in ('unsupported_encoding', 'wrong_size') if c[k][cam]}}
         values.append((f'images dropped {cam}',
                        ', '.join(f'{k} {v}' for k, v in sorted(drops.items())) or 'none'))
+        if cam in c.get('frames_lost', {}):
+            values.append((f'frames lost on the way {cam}', str(c['frames_lost'][cam])))
     set_rate = w.rate('sets_published')
     values += [
         ('set rate (Hz)', f'{set_rate:.2f}'),
@@ -155,7 +160,7 @@ def degraded_texts(c: dict, silent: Sequence[str], n: int) -> list[str]:
                    f'without {", ".join(missing)}')
     elif absent:
         out.append(f'left out of the sets: {", ".join(absent)}')
-    return out + c.get('offset_warnings', [])
+    return out + c.get('offset_warnings', []) + c.get('loss_warnings', [])
 
 
 class Watchdog:
@@ -182,6 +187,8 @@ class Watchdog:
         """
         out = [(('offset', text.split()[0]), text) for text in
                (intake.offset_warnings() if intake else [])]
+        out += [(('lost', text.split()[0]), text) for text in
+                (intake.loss_warnings() if intake else [])]
         missing = [stats.names[k] for k in intake.last_missing] if intake else []
         if missing:
             out.append(('degraded', f'publishing sets without {", ".join(missing)}: from '

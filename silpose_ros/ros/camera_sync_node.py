@@ -20,8 +20,8 @@ Background-subtracted, rectified, downscaled. A thin rclpy shell around ROS-free
 
 Topics (README "ROS interfaces" has them all)
   in   ``<image_topic with {camera}>`` (default ``<camera>/image_raw``), sensor_msgs/Image, or
-       ``<image_topic>/compressed`` (CompressedImage, ``image_transport: compressed``), sensor-data
-       QoS (best effort; ``qos_overrides.<topic>.subscription.*``).
+       ``<image_topic>/compressed`` (CompressedImage, ``image_transport: compressed``); QoS by
+       ``image_qos`` (auto: reliable while every publisher is; ``ros/image_qos.py``).
   in   ``<camera>/camera_info`` (``intrinsics_source``); silhouettes wait for every camera's.
   out  ``silhouettes/<camera>``, Image mono8 0/255, reliable; a set's cameras share its stamp,
        ``frame_id`` ``<camera>_optical_frame``; a camera left out of a set gets a 0x0 image.
@@ -58,9 +58,10 @@ from silpose_ros.pipeline.sync_input import SetIntake
 from silpose_ros.ros import messages, parameters
 from silpose_ros.ros.camera_info import CameraInfoInput, info_msg, info_publishers
 from silpose_ros.ros.common import (
-    diagnostic_array, health_timers, log_safely, reliable_qos, run_node, sensor_qos,
-    silent_topic_details, ThrottledWarnings,
+    diagnostic_array, health_timers, log_safely, reliable_qos, run_node, silent_topic_details,
+    ThrottledWarnings,
 )
+from silpose_ros.ros.image_qos import ImageSubscriptions
 from silpose_ros.ros.tf_publish import publish_camera_frames
 from std_srvs.srv import Trigger
 
@@ -107,12 +108,10 @@ class CameraSyncNode(ThrottledWarnings, Node):
         self._info_pubs = info_publishers(self, v['silhouette_topic'], names)
         self._compressed = v['image_transport'] == 'compressed'
         kind, tail = (CompressedImage, '/compressed') if self._compressed else (Image, '')
-        self._subs = [
-            self.create_subscription(kind, v['image_topic'].format(camera=n) + tail,
-                                     lambda msg, i=i: self._on_image(i, msg), sensor_qos(),
-                                     qos_overriding_options=qos())
-            for i, n in enumerate(names)
-        ]
+        self._images = ImageSubscriptions(self, kind, [v['image_topic'].format(camera=n) + tail
+                                                       for n in names], self._on_image,
+                                          v['image_qos'], self._intake)
+        self._subs = self._images.subs
         self._watchdog = sync_report.Watchdog([s.topic_name for s in self._subs], v['slop'])
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self._srv = self.create_service(Trigger, '~/capture_background',

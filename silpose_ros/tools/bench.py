@@ -122,6 +122,12 @@ def add_arguments(parser):
     )
     from silpose_ros.tools import bench_soak
     bench_soak.add_arguments(parser)
+    parser.add_argument(
+        '--qos', action='store_true',
+        help='instead: images lost per image QoS pairing (best effort / reliable publishers and '
+        'subscriptions, shared memory and UDP) on this host (silpose_ros/tools/bench_qos.py)')
+    from silpose_ros.tools import bench_qos
+    bench_qos.add_arguments(parser)
 
 
 def _truth_silhouettes(rig, model, poses, which):
@@ -307,6 +313,9 @@ def run(args) -> int:
     if getattr(args, 'soak', False):
         from silpose_ros.tools import bench_soak
         return bench_soak.run(args)
+    if getattr(args, 'qos', False):
+        from silpose_ros.tools import bench_qos
+        return bench_qos.run(args)
     rows = _parse_rows(args.rows, args.quick)
     frames = 5 if args.quick and args.frames == 20 else args.frames
     if frames < 1:

@@ -62,7 +62,7 @@ class HullGrid:
     upper: np.ndarray
     voxel: float
     shape: tuple[int, int, int]
-    index: list[np.ndarray]  # per camera (N,) int: v * width + u, -1 where it does not see it
+    index: list[np.ndarray]  # per camera (N,) int: v * width + u; width * height: not seen
     sizes: list[tuple[int, int]]  # per camera (height, width)
 
     @classmethod
@@ -79,7 +79,7 @@ class HullGrid:
                 f'{max_voxels}); give a larger voxel'
             )
         axes = [a + (np.arange(k) + 0.5) * voxel for a, k in zip(lower, shape)]
-        index = [np.full(n, -1, np.int32) for _ in cameras]
+        index = [np.full(n, c.width * c.height, np.int32) for c in cameras]
         chunk = 1_000_000
         flat = np.arange(n)
         for s in range(0, n, chunk):
@@ -96,23 +96,18 @@ class HullGrid:
 
     def inside(self, c: int, mask: np.ndarray) -> np.ndarray:
         """Return which voxels camera ``c``'s silhouette holds (bool (N,))."""
-        idx = self.index[c]
         flat = np.asarray(mask, bool).ravel()
         if flat.size != self.sizes[c][0] * self.sizes[c][1]:
             raise ValueError(f'camera {c}: silhouette is {np.shape(mask)}, the grid was built '
                              f'for {self.sizes[c]}')
-        out = np.zeros(idx.size, bool)
-        seen = idx >= 0
-        out[seen] = flat[idx[seen]]
-        return out
+        return np.append(flat, False)[self.index[c]]  # the last slot: not seen
 
     def project(self, c: int, voxels: np.ndarray) -> np.ndarray:
         """Return the pixels of camera ``c`` that the kept ``voxels`` (bool (N,)) project onto."""
         h, w = self.sizes[c]
-        idx = self.index[c][voxels]
-        hit = np.zeros(h * w, bool)
-        hit[idx[idx >= 0]] = True
-        return hit.reshape(h, w)
+        hit = np.zeros(h * w + 1, bool)  # the last slot: not seen
+        hit[self.index[c][voxels]] = True
+        return hit[:-1].reshape(h, w)
 
 
 def iou(a: np.ndarray, b: np.ndarray) -> float:
@@ -135,14 +130,22 @@ class CameraAgreement:
 def hull_agreement(grid: HullGrid, masks: Sequence[np.ndarray]) -> list[CameraAgreement]:
     """Return the agreement of every camera's silhouette with the others' (one frame)."""
     inside = [grid.inside(c, m) for c, m in enumerate(masks)]
-    full = np.logical_and.reduce(inside)
+    n = len(inside)
+    count = np.zeros(inside[0].size, np.uint8)
+    for s in inside:
+        count += s
+    near = np.flatnonzero(count >= n - 1)  # the only voxels a hull of n - 1 cameras can hold
+    full = np.zeros(count.size, bool)
+    full[near[count[near] == n]] = True
     out = []
     for c, m in enumerate(masks):
-        others = np.logical_and.reduce([s for k, s in enumerate(inside) if k != c])
+        others = np.zeros(count.size, bool)
+        keep = near[(count[near] - inside[c][near]) == n - 1]
+        others[keep] = True
         loo = grid.project(c, others)
         m = np.asarray(m, bool)
-        n = int(np.count_nonzero(m))
+        k = int(np.count_nonzero(m))
         covered = int(np.count_nonzero(grid.project(c, full) & m))
-        out.append(CameraAgreement(n, iou(loo, m), int(np.count_nonzero(loo)),
-                                   covered / n if n else float('nan')))
+        out.append(CameraAgreement(k, iou(loo, m), int(np.count_nonzero(loo)),
+                                   covered / k if k else float('nan')))
     return out

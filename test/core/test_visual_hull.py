@@ -43,7 +43,7 @@ def test_the_voxel_spans_under_a_pixel_where_it_is_nearest(grid):
         assert cam.K[0, 0] * grid.voxel / near < 1.0
     # one voxel lands on one pixel, where the camera projects its centre
     one = np.zeros(grid.index[0].size, bool)
-    k = np.flatnonzero(grid.index[0] >= 0)[1234]
+    k = np.flatnonzero(grid.index[0] < 160 * 120)[1234]  # a voxel camera 0 sees
     one[k] = True
     hit = grid.project(0, one)
     assert hit.sum() == 1 and np.flatnonzero(hit.ravel())[0] == grid.index[0][k]

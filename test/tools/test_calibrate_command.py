@@ -129,6 +129,9 @@ def test_calibrate_intrinsics_from_a_bag_topic(tmp_path, capsys, compressed):
     rc = cli.main(['calibrate', 'intrinsics', str(bag), '-o', str(tmp_path / 'x.yaml'),
                    '--topic', '/nope', *CHARUCO])
     assert rc == 1 and 'no image topic /nope (image topics:' in capsys.readouterr().err
+    rc = cli.main(['calibrate', 'intrinsics', str(tmp_path), '-o', str(tmp_path / 'x.yaml'),
+                   '--topic', '/cam_b/image_raw', *CHARUCO])
+    assert rc == 1 and f'--topic is for a bag; {tmp_path} is not one' in capsys.readouterr().err
 
 
 def test_calibrate_intrinsics_charuco_from_a_video(tmp_path, capsys):

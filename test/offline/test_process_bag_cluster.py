@@ -17,8 +17,9 @@ process-bag --cluster on a local Dask cluster of 2 worker processes: the local r
 
 Single mode (sets) and tracking (overlapping segments, stitched): the same output bag message for
 message and the same CSV byte for byte (but ``compute_s``, the time each set took) as a run in this
-process; an interrupted cluster run resumes on the cluster to the uninterrupted result. The
-segmentation and the stitch are checked without a cluster too.
+process; the same for process-video (tracking in segments); an interrupted cluster run resumes on
+the cluster to the uninterrupted result. The segmentation and the stitch are checked without a
+cluster too.
 """
 
 import json
@@ -35,10 +36,12 @@ import pytest
 from silpose_ros import bag as b
 from silpose_ros.core.poses import sample_poses
 from silpose_ros.offline import process_bag as pb
+from silpose_ros.offline import process_video as pv
 from silpose_ros.offline import segments
 from silpose_ros.offline.processor import FrameResult, SetTask
 from silpose_ros.offline.settings import PROG
 from test_process_bag_resume import _wait_for_frames
+from test_process_video import write_video
 
 
 @pytest.fixture(scope='module')
@@ -50,21 +53,24 @@ def cluster():
 
 
 @pytest.fixture(scope='module')
-def walk(world, tmp_path_factory):
+def frames(world):
     model, rig = world
-    poses = sample_poses(model, rig, 3, seed=3)[np.arange(7) % 3]
-    frames = render(world, poses, seed=2)
+    return render(world, sample_poses(model, rig, 3, seed=3)[np.arange(7) % 3], seed=2)
+
+
+@pytest.fixture(scope='module')
+def walk(frames, tmp_path_factory):
     return bag_fixtures.write_camera_bag(
         tmp_path_factory.mktemp('walk') / 'walk', frames, storage='mcap', compressed='jpeg'
     ), person_stamps(frames)
 
 
-def _run(bag, out, params, *extra):
+def _run(bag, out, params, *extra, command=pb):
     csv = out.with_suffix('.csv')
     js = out.with_suffix('.json')
     argv = [str(bag), str(out), '--params', str(params), '--csv', str(csv), '--json', str(js),
             '--quiet', *extra]
-    assert pb.main(argv) == 0
+    assert command.main(argv) == 0
     return csv, json.loads(js.read_text())
 
 
@@ -107,9 +113,25 @@ def test_cluster_writes_what_a_local_run_writes(mode, cluster, walk, tmp_path):
         # 7 sets in segments of 3 overlapping by 1: [0,3) [2,6) [5,7), two stitches, checked
         assert local['segments'] == remote['segments']
         assert remote['segments']['stitches'] == 2 and remote['segments']['unchecked'] == 0
+        # segments over --jobs processes: the same again
+        jobs_csv, _ = _run(bag, tmp_path / 'jobs', params, *seg, '--jobs', '2')
+        _same((local_csv, tmp_path / 'local'), (jobs_csv, tmp_path / 'jobs'))
         # and it is not one unbroken track: the segments' fresh searches change estimates
         whole_csv, _ = _run(bag, tmp_path / 'whole', params)
         assert _csv_without_times(whole_csv) != _csv_without_times(local_csv)
+
+
+def test_process_video_on_the_cluster_writes_what_a_local_run_writes(cluster, frames, tmp_path):
+    folder = tmp_path / 'videos'
+    for cam, seq in frames.items():
+        write_video(folder / f'{cam}.avi', [img for _, img in seq])
+    params = params_file(tmp_path, mode='tracking', nover=3, nlimit=2)
+    seg = ['--segment-length', '4', '--segment-overlap', '2']
+    local_csv, local = _run(folder, tmp_path / 'local', params, *seg, command=pv)
+    remote_csv, remote = _run(folder, tmp_path / 'remote', params, '--cluster', cluster, *seg,
+                              command=pv)
+    _same((local_csv, tmp_path / 'local'), (remote_csv, tmp_path / 'remote'))
+    assert remote['sets_estimated'] == 7 and remote['segments']['stitches'] == 1
 
 
 def test_interrupted_cluster_run_resumes_on_the_cluster(cluster, walk, tmp_path):

@@ -50,6 +50,14 @@ def render(world, poses, seed=0):
     return frames
 
 
+def person_scene(world, n: int, seed: int = 3):
+    """Return (poses, frames): ``n`` poses the cheap schedule finds, after the empty room."""
+    from silpose_ros.core.poses import sample_poses
+
+    poses = sample_poses(*world, n, seed=seed)
+    return poses, render(world, poses)
+
+
 def params_file(tmp_path, **over) -> Path:
     """Return a parameter file in the nodes' format: camera_sync and estimator sections."""
     est = {**CHEAP, **over}

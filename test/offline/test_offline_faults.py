@@ -25,19 +25,16 @@ import math
 
 import bag_fixtures
 import cv2
-from process_bag_scene import params_file, render
+from process_bag_scene import params_file, person_scene
 import pytest
 from silpose_ros import bag as b
-from silpose_ros.core.poses import sample_poses
 from silpose_ros.offline import process_bag as pb
 import yaml
 
 
 @pytest.fixture(scope='module')
 def scene(world):
-    model, rig = world
-    poses = sample_poses(model, rig, 2, seed=3)
-    return poses, render(world, poses)
+    return person_scene(world, 2)
 
 
 @pytest.fixture(scope='module')

@@ -25,18 +25,15 @@ import json
 
 import bag_fixtures
 import cv2
-from process_bag_scene import N_EMPTY, params_file, person_stamps, read_csv, render
+from process_bag_scene import N_EMPTY, params_file, person_scene, person_stamps, read_csv
 import pytest
 from silpose_ros import bag as b
-from silpose_ros.core.poses import sample_poses
 from silpose_ros.offline import process_bag as pb
 
 
 @pytest.fixture(scope='module')
 def scene(world):
-    model, rig = world
-    poses = sample_poses(model, rig, 4, seed=3)
-    return poses, render(world, poses)
+    return person_scene(world, 4)
 
 
 def _write(path, frames, damage=None, skip_cameras=()):

@@ -24,6 +24,7 @@ processor from it on its first task. ``distributed`` is imported only here, only
 
 from __future__ import annotations
 
+import atexit
 import collections
 from dataclasses import replace
 import os
@@ -57,6 +58,8 @@ def connect(address: str):
         raise ProcessBagError(f'--cluster {address}: the scheduler has no workers '
                               f'({type(exc).__name__}: {exc}); start some with: dask worker '
                               f'{address}') from None
+    # closed by the run (ClusterExecutor.close); this covers a command that fails before it
+    atexit.register(client.close)
     return client
 
 
@@ -71,7 +74,7 @@ class ClusterExecutor:
         workers = client.scheduler_info(n_workers=-1)['workers'].values()
         self.threads = sum(int(w['nthreads']) for w in workers)
         self.workers = len(workers)
-        self.window = 2 * max(1, self.threads)
+        self.slots = max(1, self.threads)
         # worker threads per host: each task's numba threads share that host's cores
         hosts = collections.Counter()
         for w in workers:

@@ -21,8 +21,10 @@ sends every set on its own; tracking with ``--segment-length`` sends overlapping
 of the driving process in recording order, and since every set (or segment) is estimated from its
 own data and the configured seed alone, they are the same for any number of workers.
 
-An executor is anything with ``submit(fn, *args) -> future`` and ``window`` (how many futures to
-keep in flight): a process pool here, a Dask client there (:mod:`silpose_ros.offline.cluster`).
+An executor has ``submit_set(task)`` and ``submit_segment(segment)`` (each returns a future) and
+``slots`` (how many tasks it runs at once): a process pool here, a Dask client there
+(:mod:`silpose_ros.offline.cluster`). Twice as many sets as slots are kept in flight, so no worker
+waits; of segments, which carry all their sets' images, one more than the slots.
 """
 
 from __future__ import annotations
@@ -32,19 +34,20 @@ import collections
 from silpose_ros.offline.processor import SetProcessor, worker_init, worker_run
 
 
-def run_in_order(executor, items, call, emit, guard) -> None:
+def run_in_order(window: int, items, call, emit, guard) -> None:
     """
     Submit ``call(item)`` for every item, ``emit`` the results in the items' order.
 
-    A future leaves the queue only once its result is in hand, so an interrupt while waiting cannot
-    lose it and the output stays an unbroken prefix of the recording. On an interrupt the results
-    already computed are emitted (in order) and nothing new starts.
+    At most ``window`` futures are in flight. A future leaves the queue only once its result
+    is in hand, so an interrupt while waiting cannot lose it and the output stays an unbroken
+    prefix of the recording. On an interrupt the results already computed are emitted (in order)
+    and nothing new starts.
     """
     inflight: collections.deque = collections.deque()
     try:
         for item in items:
             inflight.append(call(item))
-            while len(inflight) >= executor.window:
+            while len(inflight) >= window:
                 r = inflight[0].result()
                 inflight.popleft()
                 emit(r)
@@ -78,8 +81,7 @@ class LocalPool:
         self._pool = ProcessPoolExecutor(
             jobs, mp_context=multiprocessing.get_context('spawn'), initializer=worker_init,
             initargs=(spec,))
-        self.window = 2 * jobs
-        self.workers = jobs
+        self.slots = jobs
 
     def submit_set(self, task):
         return self._pool.submit(worker_run, task)
@@ -94,8 +96,7 @@ class LocalPool:
 class InProcess:
     """``--jobs 1``: this process; a future is the finished result."""
 
-    window = 1
-    workers = 1
+    slots = 1
 
     def __init__(self, spec):
         self._proc = SetProcessor(spec)
@@ -161,7 +162,7 @@ def run_estimation(args, spec, jobs: int, tasks, emit, guard, done, say) -> dict
     plan = segments.plan_of(args, spec.config.mode)
     try:
         if plan is None:
-            run_in_order(executor, tasks(False), executor.submit_set, emit, guard)
+            run_in_order(2 * executor.slots, tasks(False), executor.submit_set, emit, guard)
         else:
             extra['segments'] = segments.run_segments(
                 executor, plan, tasks(True), done, emit, guard, say)

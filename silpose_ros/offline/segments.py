@@ -167,7 +167,7 @@ def run_segments(executor, plan: Plan, tasks, done, emit, guard, say) -> dict:
         submitted.append(segment)
         return executor.submit_segment(segment)
 
-    run_in_order(executor, cut(plan, tasks, done), submit, arrived, guard)
+    run_in_order(executor.slots + 1, cut(plan, tasks, done), submit, arrived, guard)
     if held:
         prev, prev_results = held.pop('segment')
         write(own(prev, prev_results))

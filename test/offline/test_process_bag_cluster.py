@@ -226,7 +226,7 @@ def test_stitch_keeps_the_earlier_segment_where_they_agree_else_the_lower_residu
 class _Fake:
     """An executor whose segments' estimates depend on the set and the segment's start."""
 
-    window = 2
+    slots = 1
 
     def submit_segment(self, segment):
         from silpose_ros.offline.dispatch import _Done

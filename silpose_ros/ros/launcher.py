@@ -34,9 +34,11 @@ from __future__ import annotations
 from pathlib import Path
 import sys
 
+from silpose_ros.pipeline.params import PRESETS as _PRESETS
+
 
 PACKAGE = 'silpose_ros'
-PRESETS = ('fast', 'balanced', 'accurate')
+PRESETS = tuple(_PRESETS)  # the names of config/preset_<name>.yaml
 
 
 def share_dirs() -> list[Path]:

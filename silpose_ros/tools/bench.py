@@ -123,6 +123,13 @@ def add_arguments(parser):
     from silpose_ros.tools import bench_soak
     bench_soak.add_arguments(parser)
     parser.add_argument(
+        '--live', action='store_true',
+        help='instead: four 640x480 streams at --rate (30) Hz through camera_sync and the '
+        'estimator for --minutes (5) or --seconds: rate, drops, latency, CPU per stage '
+        '(silpose_ros/tools/bench_live.py; its options below)')
+    from silpose_ros.tools import bench_live
+    bench_live.add_arguments(parser)
+    parser.add_argument(
         '--qos', action='store_true',
         help='instead: images lost per image QoS pairing (best effort / reliable publishers and '
         'subscriptions, shared memory and UDP) on this host (silpose_ros/tools/bench_qos.py)')
@@ -313,6 +320,9 @@ def run(args) -> int:
     if getattr(args, 'soak', False):
         from silpose_ros.tools import bench_soak
         return bench_soak.run(args)
+    if getattr(args, 'live', False):
+        from silpose_ros.tools import bench_live
+        return bench_live.run(args)
     if getattr(args, 'qos', False):
         from silpose_ros.tools import bench_qos
         return bench_qos.run(args)

@@ -53,13 +53,13 @@ RENDERED_MOTION = 20
 
 def add_arguments(parser):
     g = parser.add_argument_group('soak (--soak)')
-    g.add_argument('--minutes', type=float, default=10.0,
-                   help='--soak: how long to replay (default 10)')
+    g.add_argument('--minutes', type=float, default=None,
+                   help='--soak, --live: how long to replay (default 10; --live: 5)')
     g.add_argument('--bag', metavar='BAG', default=None,
-                   help='--soak: recording with the images of the 4 cameras (default: a few sets '
-                        'rendered into memory)')
-    g.add_argument('--rate', type=float, default=10.0,
-                   help='--soak: image sets per second (default 10)')
+                   help='--soak, --live: recording with the images of the 4 cameras (default: a '
+                        'few sets rendered into memory)')
+    g.add_argument('--rate', type=float, default=None,
+                   help='--soak, --live: image sets per second (default 10; --live: 30)')
 
 
 def rss_mb() -> float:
@@ -147,6 +147,7 @@ def bag_sets(path, rig):
 
 # ---------------------------------------------------------------------------------------- soak
 class _Soak:
+    label = 'soak'  # the command's option, in messages
 
     def __init__(self, args):
         self.args = args
@@ -162,9 +163,10 @@ class _Soak:
                 'type': getattr(exc_type, '__name__', str(exc_type)), 'message': str(exc),
                 'traceback': ''.join(traceback.format_exception(exc_type, exc, tb))[-2000:],
             })
-        _err(f'silpose bench --soak: exception in {where}: {exc_type.__name__}: {exc}')
+        _err(f'silpose bench --{self.label}: exception in {where}: {exc_type.__name__}: {exc}')
 
-    def _build(self, bg_count):
+    def _build(self, bg_count, sync_params=None, est_params=None, ros_args=()):
+        """Start both nodes and the cameras' node; ``*_params`` override the nodes' defaults."""
         import rclpy
         from rclpy.executors import MultiThreadedExecutor
         from rclpy.logging import LoggingSeverity
@@ -176,18 +178,16 @@ class _Soak:
         from silpose_ros.ros.estimator_node import EstimatorNode
 
         self.ctx = rclpy.context.Context()
-        rclpy.init(args=['silpose'], context=self.ctx)
+        rclpy.init(args=['silpose', *ros_args], context=self.ctx)
         for name in ('camera_sync', 'estimator', 'soak_cameras'):
             rclpy.logging.set_logger_level(name, LoggingSeverity.WARN)
+        sync = {'learn_background_on_start': True, 'background_frames': int(bg_count),
+                'silent_timeout': 60.0, **(sync_params or {})}
+        est = {'frame_policy': 'latest', 'silent_timeout': 60.0, **(est_params or {})}
         self.cs = CameraSyncNode(context=self.ctx, parameter_overrides=[
-            Parameter('learn_background_on_start', value=True),
-            Parameter('background_frames', value=int(bg_count)),
-            Parameter('silent_timeout', value=60.0),
-        ])
+            Parameter(k, value=v) for k, v in sync.items()])
         self.est = EstimatorNode(context=self.ctx, parameter_overrides=[
-            Parameter('frame_policy', value='latest'),
-            Parameter('silent_timeout', value=60.0),
-        ])
+            Parameter(k, value=v) for k, v in est.items()])
         self.cams = Node('soak_cameras', context=self.ctx)
         reliable = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
         self.pubs = [self.cams.create_publisher(Image, f'{c.name}/image_raw', reliable)
@@ -269,8 +269,9 @@ class _Soak:
             bg, motion = rendered_sets(self.rig, model)
             source = 'rendered into memory'
         load_s = time.perf_counter() - t_load
-        print(f'soak: {len(bg)} empty-room and {len(motion)} sets with a person ({source}, '
-              f'{load_s:.1f} s), replayed at {a.rate:g} Hz for {a.minutes:g} min', flush=True)
+        print(f'{self.label}: {len(bg)} empty-room and {len(motion)} sets with a person ('
+              f'{source}, {load_s:.1f} s), replayed at {a.rate:g} Hz for {a.minutes:g} min',
+              flush=True)
         self.sent = 0
         old_hook = threading.excepthook
 
@@ -283,13 +284,13 @@ class _Soak:
         try:
             self._build(min(len(bg), 20))
             if not self._wait(self._connected, 30.0):
-                raise SystemExit('silpose bench --soak: the nodes did not discover each other '
-                                 'within 30 s (is DDS on loopback blocked?)')
+                raise SystemExit(f'silpose bench --{self.label}: the nodes did not discover each '
+                                 'other within 30 s (is DDS on loopback blocked?)')
             period = 1.0 / a.rate
             t_bg, k = time.monotonic(), 0
             while self.cs.background_state != 'ready':
                 if time.monotonic() - t_bg > 60.0:
-                    raise SystemExit('silpose bench --soak: camera_sync did not learn a '
+                    raise SystemExit(f'silpose bench --{self.label}: camera_sync did not learn a '
                                      f'background from {k} sets in 60 s')
                 self._publish(bg[k % len(bg)])
                 k += 1
@@ -405,19 +406,30 @@ def verdict(r: dict) -> str:
 
 
 def run(args) -> int:
+    args.minutes = 10.0 if args.minutes is None else args.minutes
+    args.rate = 10.0 if args.rate is None else args.rate
     if not args.minutes > 0 or not args.rate > 0:
         _err('silpose bench --soak: --minutes and --rate must be > 0')
         return 2
-    notes = keep_discovery_local(SOAK_DOMAIN_ID)
+    return run_with(args, _Soak, SOAK_DOMAIN_ID, verdict)
+
+
+def run_with(args, cls, domain_id: str, report) -> int:
+    """
+    Run ``cls(args)`` (a :class:`_Soak`) with discovery kept local; print ``report(result)``.
+
+    ``domain_id`` is the ROS_DOMAIN_ID unless one is set; --json writes the result.
+    """
+    notes = keep_discovery_local(domain_id)
     if notes:
-        _err(f'silpose bench --soak: set {" and ".join(notes)} (discovery stays on this machine; '
-             'export them to override)')
+        _err(f'silpose bench --{cls.label}: set {" and ".join(notes)} (discovery stays on this '
+             'machine; export them to override)')
     try:
-        result = _Soak(args).run()
+        result = cls(args).run()
     except KeyboardInterrupt:
-        _err('silpose bench --soak: interrupted')
+        _err(f'silpose bench --{cls.label}: interrupted')
         return 130
-    print(verdict(result), flush=True)
+    print(report(result), flush=True)
     if args.json:
         with open(args.json, 'w') as f:
             json.dump(result, f, indent=2, default=str)

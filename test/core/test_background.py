@@ -336,7 +336,7 @@ def test_edge_coverage_drops_partly_covered_rim_pixels():
     img[10:30, 10:30] = 200  # the person
     img[9, 10:30] = 115  # a rim row 15 % covered
     img[30, 10:30] = 160  # and one 60 % covered
-    kw = dict(open_size=0, close_size=0, min_blob_fraction=0.0, max_hole_fraction=0.0)
+    kw = {'open_size': 0, 'close_size': 0, 'min_blob_fraction': 0.0, 'max_hole_fraction': 0.0}
     off = BackgroundModel(params=BackgroundParams(edge_coverage=0.0, **kw)).learn(frames)
     on = BackgroundModel(params=BackgroundParams(edge_coverage=0.4, **kw)).learn(frames)
     assert off.segment(img)[9, 12:28].all() and off.segment(img)[30, 12:28].all()

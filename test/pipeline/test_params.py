@@ -228,6 +228,14 @@ def test_generated_files_hold_every_parameter_and_the_presets_differ_only_in_the
                 k for k, v in doc[node]['ros__parameters'].items() if v != P.default(node, k)
             }
             assert differ <= {'resolution', 'nover', 'nlimit'}, (preset, node, differ)
+    # the live preset (issue 13): a cheaper tracking schedule, camera_sync at its defaults
+    live = files['preset_live.yaml']
+    sync = {k: v for k, v in P.defaults('camera_sync').items() if k not in P.PRESET_UNSET}
+    assert live['camera_sync']['ros__parameters'] == sync
+    est = live['estimator']['ros__parameters']
+    differ = {k for k, v in est.items() if v != P.default('estimator', k)}
+    assert differ == {'nover', 'nlimit', 'tracking_swap_check', 'recovery_restarts'}, differ
+    assert P.estimator_config(est).mode == 'tracking'
 
 
 def test_every_value_round_trips_through_yaml_with_its_type():

@@ -55,7 +55,8 @@ def test_bad_start_up_values_fail_clearly(ros, override, words):
         assert w in str(info.value), (w, str(info.value))
 
 
-CONFIGS = ['estimator.yaml', 'preset_fast.yaml', 'preset_balanced.yaml', 'preset_accurate.yaml']
+CONFIGS = ['estimator.yaml', 'preset_fast.yaml', 'preset_balanced.yaml', 'preset_accurate.yaml',
+           'preset_live.yaml']
 
 
 def test_body_height_zero_takes_the_avatar_files_height(ros, tmp_path):

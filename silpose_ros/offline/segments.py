@@ -178,13 +178,19 @@ def run_segments(executor, plan: Plan, tasks, done, emit, guard, say) -> dict:
             f'apart (tolerance {plan.tolerance_cm:g}), residual {s["residual_earlier"]:.4f} vs '
             f'{s["residual_later"]:.4f}; kept the {s["kept"]} segment there')
     distances = [s['distance_cm'] for s in stitches if s['checked']]
+    agreed = sum(1 for s in stitches if s['agree'])
+    unchecked = sum(1 for s in stitches if not s['checked'])
+    say(f'note: tracking in segments of {plan.length} sets overlapping by {plan.overlap}: '
+        f'{len(stitches)} stitches, {agreed} agree, {len(bad)} disagree'
+        + (f', {unchecked} unchecked (no set both estimated)' if unchecked else '')
+        + (f'; keypoints at most {max(distances):.1f} cm apart' if distances else ''))
     return {
         'length': plan.length,
         'overlap': plan.overlap,
         'tolerance_cm': plan.tolerance_cm,
         'stitches': len(stitches),
-        'agreed': sum(1 for s in stitches if s['agree']),
+        'agreed': agreed,
         'disagreed': bad,
-        'unchecked': sum(1 for s in stitches if not s['checked']),
+        'unchecked': unchecked,
         'max_distance_cm': max(distances) if distances else None,
     }

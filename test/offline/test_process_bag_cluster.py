@@ -238,13 +238,20 @@ class _Fake:
 def test_a_resumed_segmented_run_writes_what_an_uninterrupted_one_does():
     plan = segments.Plan(4, 2, 5.0)
 
+    said = []
+
     def run(done):
         out = []
         report = segments.run_segments(_Fake(), plan, iter(_tasks(11)), done, out.append,
-                                       None, lambda t: None)
+                                       None, said.append)
         return [(r.index, float(r.keypoints[0, 0])) for r in out], report
 
     full, report = run(set())
+    assert said == [
+        'warning: segments 0 and 1 disagree at the stitch before set 4 (stamp 1003): keypoints '
+        '34.6 cm apart (tolerance 5), residual 0.1000 vs 0.1100; kept the earlier segment there',
+        'note: tracking in segments of 4 sets overlapping by 2: 2 stitches, 1 agree, 1 disagree; '
+        'keypoints at most 34.6 cm apart']
     assert [i for i, _ in full] == list(range(11))
     # segments 1 and 2 are 20 cm off segment 0 at their overlap and has the higher residual:
     # segment 0 keeps sets 2, 3; segments 1 and 2 agree at theirs

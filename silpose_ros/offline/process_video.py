@@ -320,8 +320,10 @@ def _run(args, guard) -> int:
         plates = plates or plates_of(models, rig)
         _say(f'--roi {args.roi}: outside its regions the background plate is put in every frame')
 
-    def read(skip=frozenset(), limit=args.frames):
-        reader = VideoSetReader(videos, fps, start_ns, skip=skip, limit=limit)
+    def read(skip=frozenset(), limit=args.frames, degraded=True):
+        # degraded: a camera whose video ends is left out of the later sets (min_cameras)
+        reader = VideoSetReader(videos, fps, start_ns, skip=skip, limit=limit,
+                                min_cameras=settings.min_cameras if degraded else None)
         return reader if masks is None else RoiReader(reader, masks, plates)
 
     spec = ProcessorSpec(
@@ -352,7 +354,8 @@ def _run(args, guard) -> int:
         return images.tap(reader) if images else reader
 
     topics = output_topics(rig, settings, args.silhouettes, args.residual_images)
-    probe_reader = VideoSetReader(videos, fps, start_ns, limit=args.frames)
+    probe_reader = VideoSetReader(videos, fps, start_ns, limit=args.frames,
+                                  min_cameras=settings.min_cameras)
     try:
         summary = process_sets(
             args, guard, settings, rig, model, source, make_reader, spec, topics,
@@ -390,7 +393,7 @@ def _fit_body(args, settings, rig, model, backgrounds, bg_stamps, read, inp, out
     from silpose_ros.offline.fit_body import fit_for_output, fit_from_sets
 
     def candidates(pick):
-        for s in read(_Except(pick, bg_stamps)).sets():
+        for s in read(_Except(pick, bg_stamps), degraded=False).sets():  # whole sets
             if s.stamp not in bg_stamps:
                 yield s
 

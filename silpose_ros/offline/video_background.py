@@ -92,10 +92,11 @@ class RoiReader:
 
         for s in self.reader.sets():
             if s.items is not None:
+                # an item None: a camera whose video ended, left out of a degraded set
                 s.items = tuple(
-                    (mt, item) if m is None or mt != ARRAY_ITEM else
-                    (mt, apply_roi(item, m, p))
-                    for (mt, item), m, p in zip(s.items, self.masks, self.plates))
+                    it if it is None or m is None or it[0] != ARRAY_ITEM else
+                    (it[0], apply_roi(it[1], m, p))
+                    for it, m, p in zip(s.items, self.masks, self.plates))
             yield s
 
 

@@ -70,7 +70,10 @@ class ImageBag:
     def write(self, s) -> None:
         from silpose_ros.bag import compressed_image_msg, image_msg
 
-        for cam, topic, (_, img) in zip(self.rig, self.topics, s.items):
+        for cam, topic, item in zip(self.rig, self.topics, s.items):
+            if item is None:  # its video has ended: no image, as in a recording without it
+                continue
+            img = item[1]
             msg = (compressed_image_msg(img, s.stamp, cam.frame_id) if self.jpeg
                    else image_msg(img, s.stamp, cam.frame_id))
             self.writer.write(topic, s.stamp, msg)

@@ -248,14 +248,17 @@ class VideoSetReader:
     Video files -> sets paired by index; the interface of ``reader.SetReader``.
 
     ``skip``: stamps whose sets are passed over without decoding (``cv2.grab``): a resumed run's
-    frames, the background sets. ``limit``: at most that many sets.
+    frames, the background sets. ``limit``: at most that many sets. ``min_cameras`` None: the sets
+    end where the first video ends. Else a camera whose video ends (or stops decoding) is left out
+    of the later sets (its item None: degraded sets) while ``min_cameras`` videos go on.
     """
 
     def __init__(self, videos: list[CameraVideo], fps: float, start_ns: int = 0,
-                 skip=frozenset(), limit: int | None = None):
+                 skip=frozenset(), limit: int | None = None, min_cameras: int | None = None):
         self.videos, self.fps, self.start_ns = videos, fps, start_ns
         self.skip, self.limit = skip, limit
         n = len(videos)
+        self.need = n if min_cameras is None else max(1, min(int(min_cameras), n))
         self.received = [0] * n
         self.undecodable = [0] * n
         self.wrong_size = [0] * n
@@ -276,7 +279,9 @@ class VideoSetReader:
         """Return how many sets the containers' frame counts promise (0 when unknown)."""
         if any(v.frames <= 0 for v in self.videos):
             return 0
-        n = min(v.frames - v.offset for v in self.videos) - self.first
+        # the sets go on while ``need`` videos have frames
+        n = sorted((v.frames - v.offset for v in self.videos), reverse=True)[self.need - 1]
+        n -= self.first
         return max(0, n if self.limit is None else min(n, self.limit))
 
     def sets(self):
@@ -297,36 +302,50 @@ class VideoSetReader:
                         )
                         return
             k = self.first
+            ended: set[int] = set()
             while self.limit is None or k - self.first < self.limit:
                 stamp = self.stamp(k)
                 decode = stamp not in self.skip
                 frames = []
                 for i, (v, cap) in enumerate(zip(self.videos, caps)):
+                    if i in ended:
+                        frames.append(None)
+                        continue
                     ok = cap.grab()
                     img = None
                     if ok and decode:
                         ok, img = cap.retrieve()
                     if not ok:
-                        self._ended(i, k)
-                        return
+                        ended.add(i)
+                        if len(self.videos) - len(ended) < self.need:
+                            self._ended(i, k, ended)
+                            return
+                        self._note_end(i, k)
+                        frames.append(None)
+                        continue
                     self.received[i] += 1
-                    if img is not None:
-                        frames.append(fit_frame(cv2.cvtColor(img, cv2.COLOR_BGR2RGB), v))
-                items = tuple((ARRAY_ITEM, f) for f in frames) if decode else None
+                    frames.append(None if img is None
+                                  else fit_frame(cv2.cvtColor(img, cv2.COLOR_BGR2RGB), v))
+                items = tuple(None if f is None else (ARRAY_ITEM, f) for f in frames) if decode \
+                    else None
                 yield VideoSet(k, stamp, items)
                 k += 1
         finally:
             for cap in caps:
                 cap.release()
 
-    def _ended(self, i: int, k: int) -> None:
+    def _ended(self, i: int, k: int, ended=()) -> None:
         """Camera i has no frame for set k: the run ends there; say so when it is early."""
-        v = self.videos[i]
-        got = k + v.offset
         # frames the other cameras still have: read but never paired
         for j, w in enumerate(self.videos):
-            if j != i and w.frames:
+            if j not in ended and w.frames:
                 self.left_over += max(0, w.frames - (k + w.offset) - (1 if j < i else 0))
+        self._note_end(i, k)
+
+    def _note_end(self, i: int, k: int) -> None:
+        """Say when camera i's video gave fewer frames than its header promised."""
+        v = self.videos[i]
+        got = k + v.offset
         if v.frames and got < v.frames - 1:
             self.examples.setdefault(
                 'video_ended',

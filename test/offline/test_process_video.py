@@ -146,6 +146,29 @@ def test_background_video_offsets_write_images_and_resume(scene, world, tmp_path
         assert z[late].shape == (N_EMPTY, 480, 640, 3)
 
 
+def test_a_video_that_ends_early_leaves_its_camera_out_of_the_later_sets(scene, tmp_path, capsys):
+    """As process-bag: the sets go on from the other cameras while min_cameras remain."""
+    _, frames = scene
+    cams = list(frames)
+    short = tmp_path / 'videos'
+    for cam, seq in frames.items():
+        write_video(short / f'{cam}.avi', [img for _, img in seq][:N_EMPTY + 1 if cam == cams[2]
+                                                                  else None])
+    base = [short, tmp_path / 'out', '--params', params_file(tmp_path), '--quiet']
+    rc, printed, err = _run(base + ['--csv', tmp_path / 'f.csv', '--json', tmp_path / 's.json'],
+                            capsys)
+    s = json.loads((tmp_path / 's.json').read_text())
+    assert rc == 0 and s['sets_estimated'] == 3 and s['degraded_sets'] == 2, err
+    assert s['sets_without_camera'] == {cams[2]: 2} and '3 estimated (2 degraded' in printed
+    assert [r['cameras_missing'] for r in read_csv(tmp_path / 'f.csv')] == ['', cams[2], cams[2]]
+    # with every camera required, the sets end with the shortest video, as before
+    rc, printed, err = _run(base + ['--overwrite', '--min-cameras', '4', '--json',
+                                    tmp_path / 's4.json'], capsys)
+    s = json.loads((tmp_path / 's4.json').read_text())
+    assert rc == 0 and s['sets_estimated'] == 1 and s['degraded_sets'] == 0, err
+    assert s['images_unsynchronised'] == {'left_over': 4}  # the others' frames left unread
+
+
 def test_bad_input_is_refused_naming_camera_and_file(folder, world, tmp_path, capsys):
     _, rig = world
     cam = rig[2].name

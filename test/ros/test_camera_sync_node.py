@@ -497,7 +497,10 @@ def test_out_of_order_sets_are_dropped_and_parameters_change_at_run_time(graph):
     res = node.set_parameters([Parameter('close_size', value=9)])
     assert res[0].successful
     h.person_set_until_received()
-    assert all(ex.model.params.close_size == 9 for ex in node._stage.extractors)
+    # the parameter is in camera pixels; the model at the working resolution gets it scaled
+    assert all(ex.params.close_size == 9 for ex in node._stage.extractors)
+    assert all(ex.model.params.close_size == ex.model_params(ex.params).close_size
+               for ex in node._stage.extractors)
     res = node.set_parameters([Parameter('close_size', value=7)])
     assert res[0].successful
 

@@ -19,7 +19,7 @@ For four 640x480 colour images, decode the rgb8 message data, subtract the backg
 downscale to the working resolution.
 
     silpose bench-sync [--sets 40] [--resolution 160x120] [--workers 2] [--backend auto]
-                       [--scale 0] [--rig RIG.yaml] [--json FILE]
+                       [--scale 0] [--rig RIG.yaml] [--quality FRAMES] [--json FILE]
 
 The scene is synthetic: a textured background with sensor noise and a person-sized bright ellipse
 with a cast shadow (about 12 % of each image foreground). Unless ``--rig`` is given, the built-in
@@ -28,7 +28,8 @@ distortion-free, and rectifying it would be free). "Per set" is what the node's 
 synchronised set; "parallel" runs the cameras of a set on ``--workers`` threads as the node does.
 "CPU per set" is the process CPU time of one set after another, beside the same for the
 camera-resolution path (``background_scale`` 1) in the same run, and the IoU of the two paths'
-silhouettes.
+silhouettes. ``--quality N`` also scores each path's silhouettes against exact masks of N rendered
+frames of the demo scene (:func:`run_quality`).
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ import time
 
 import numpy as np
 from silpose_ros.core import images
-from silpose_ros.core.background import BackgroundModel
+from silpose_ros.core.background import BackgroundModel, BackgroundParams
 from silpose_ros.core.cameras import load_rig, parse_resolution, rig_from_dict
 from silpose_ros.core.extractor import SilhouetteExtractor
 
@@ -296,12 +297,74 @@ def add_arguments(ap) -> None:
     ap.add_argument(
         '--rig', default=None, help='rig YAML (default: built-in rig with mild distortion)'
     )
+    ap.add_argument('--quality', type=int, default=0, metavar='FRAMES',
+                    help='also score the silhouettes of each path against exact masks of this '
+                    'many rendered frames of the demo scene (needs EGL; default 0: off)')
     ap.add_argument('--json', default=None, metavar='FILE', help='also write the numbers as JSON')
+
+
+QUALITY_PATHS = {  # name: (background_scale, edge_coverage)
+    'background_scale 0 (default)': (0.0, 0.4),
+    'background_scale 0, edge_coverage 0': (0.0, 0.0),
+    'background_scale 1, edge_coverage 0 (the old default)': (1.0, 0.0),
+}
+
+
+def run_quality(n_frames: int = 20, resolution: str = '160x120', seed: int = 1) -> dict:
+    """
+    Score each camera_sync path (:data:`QUALITY_PATHS`) by its IoU with exact masks of the demo.
+
+    The room and the walking avatar are rendered with sensor noise (sim/scene.py), the exact
+    masks with the mesh renderer (sim/render.py) and area-downscaled like camera_sync's.
+    """
+    from silpose_ros.core.avatar import AvatarModel
+    from silpose_ros.core.cameras import default_rig, downscale_mask
+    from silpose_ros.sim.render import Renderer
+    from silpose_ros.sim.scene import room_images
+    from silpose_ros.tools.demo_motion import demo_motion
+
+    rig, model = default_rig(), AvatarModel.load()
+    width, height = parse_resolution(resolution)
+    rng = np.random.default_rng(seed)
+    empty = [room_images(rig, None, rng, model=model) for _ in range(20)]
+    poses = demo_motion(model, rig, n_frames, seed=seed)
+    scenes = [room_images(rig, q, rng, model=model) for q in poses]
+    with Renderer(rig, model) as ren:
+        truth = [[downscale_mask(m, width, height) for m in ren.silhouettes(q)] for q in poses]
+    out = {}
+    for name, (scale, edge) in QUALITY_PATHS.items():
+        params = BackgroundParams(edge_coverage=edge)
+        exs = [SilhouetteExtractor(c, width, height, BackgroundModel(c.name, params), scale)
+               for c in rig]
+        for k, ex in enumerate(exs):
+            ex.learn([f[k] for f in empty], params)
+        ious, sizes = [], []
+        for imgs, tr in zip(scenes, truth):
+            sils = [ex.process(img) for ex, img in zip(exs, imgs)]
+            ious.append(_iou(sils, tr))
+            sizes.append(sum(int((s > 0).sum()) for s in sils) / sum(int(t.sum()) for t in tr))
+        out[name] = {'iou_mean': float(np.mean(ious)), 'iou_min': float(np.min(ious)),
+                     'size_vs_truth': float(np.mean(sizes))}
+    return {'frames': n_frames, 'resolution': resolution, 'paths': out}
+
+
+def format_quality(q: dict) -> str:
+    lines = [f'silhouettes against exact masks of the demo scene ({q["frames"]} frames, '
+             f'{q["resolution"]}, 4 cameras):']
+    w = max(len(k) for k in q['paths'])
+    lines.append(f'  {"path":<{w}}  {"IoU mean":>8}  {"IoU min":>8}  {"size/truth":>10}')
+    for k, v in q['paths'].items():
+        lines.append(f'  {k:<{w}}  {v["iou_mean"]:8.3f}  {v["iou_min"]:8.3f}  '
+                     f'{v["size_vs_truth"]:10.3f}')
+    return '\n'.join(lines)
 
 
 def run(a) -> int:
     r = run_bench(a.sets, a.resolution, a.workers, a.backend, a.rig, a.frames, scale=a.scale)
     sys.stdout.write(format_table(r) + '\n')
+    if a.quality:
+        r['quality'] = run_quality(a.quality, a.resolution)
+        sys.stdout.write(format_quality(r['quality']) + '\n')
     if a.json:
         with open(a.json, 'w') as fh:
             json.dump(r, fh, indent=2)

@@ -122,7 +122,8 @@ def add_cluster_options(parser: argparse.ArgumentParser) -> None:
     dist.add_argument(
         '--segment-overlap', type=int, metavar='N',
         help='tracking segments: sets each segment starts before its own, estimated by both '
-        f'and compared (default {segments.DEFAULT_OVERLAP}, at most half the length)',
+        f'and compared (default {segments.DEFAULT_OVERLAP}, or half a shorter --segment-length; '
+        'less than the length)',
     )
     dist.add_argument(
         '--stitch-tolerance', type=float, default=segments.DEFAULT_TOLERANCE_CM, metavar='CM',

@@ -397,17 +397,17 @@ PRESETS = {
         'Table 1 row 11 (160x120, nover 10, nlimit 5): good accuracy at interactive rates.',
         {'resolution': '160x120', 'nover': 10, 'nlimit': 5},
     ),
-    'live': (
-        'tracking at 30 Hz on two cores (issue 13): 160x120, nover 3, nlimit 2, no swap check, '
-        'fresh searches of 4 chains; see README "Live at 30 Hz".',
-        {'resolution': '160x120', 'nover': 3, 'nlimit': 2, 'tracking_swap_check': False,
-         'recovery_restarts': 4},
-    ),
     'accurate': (
         "Table 1 row 14 (320x240, nover 50, nlimit 5): the paper's most accurate schedule at a "
         'size '
         'a CPU affords (row 13, 640x480, is 2-4x slower again).',
         {'resolution': '320x240', 'nover': 50, 'nlimit': 5},
+    ),
+    'live': (
+        'tracking at 30 Hz on two cores (issue 13): 160x120, nover 3, nlimit 2, no swap check, '
+        'fresh searches of 4 chains; see README "Live at 30 Hz".',
+        {'resolution': '160x120', 'nover': 3, 'nlimit': 2, 'tracking_swap_check': False,
+         'recovery_restarts': 4},
     ),
 }
 # Left unset in the presets (a comment shows the default rig's value): a preset must work with

@@ -194,4 +194,4 @@ def test_silpose_run_refuses_bad_values():
         text=True,
         timeout=60,
     )
-    assert out.returncode == 2 and 'fast, balanced, accurate' in out.stderr
+    assert out.returncode == 2 and 'fast, balanced, accurate, live' in out.stderr

@@ -105,6 +105,141 @@ def _fk(q, jint, jflt, plink, pflt, Rl, pl, cen):
                 )
 
 
+@njit(cache=True, fastmath=_FM, nogil=True, inline='always')
+def _part_rows(cen, rad, k, cam, W, H, fl, fr):
+    """
+    Covered columns of part ``k`` in one camera, row by row.
+
+    Returns the rows (iy0, iy1) it may cover (iy0 > iy1: none, the part is skipped) and writes
+    ``fl[i]``, ``fr[i]``, the first and last covered column of row iy0 + i as floats (fl > fr for
+    a row it misses). The one rasterisation of a part: the full and the incremental evaluation
+    both call it.
+    """
+    fy, cy, A, B, Cc = cam[_CAM_FY], cam[_CAM_CY], cam[_CAM_A], cam[_CAM_B], cam[_CAM_C]
+    cx = cam[_CAM_CX]
+    wmax = W - 1.0
+    wf = W * 1.0
+    # Project both spheres: X isotropic (fy-scaled) so discs stay discs; Y is the pixel row
+    # coordinate.
+    zs0 = (
+        cam[6] * cen[k, 0, 0] + cam[7] * cen[k, 0, 1] + cam[8] * cen[k, 0, 2] + cam[_CAM_T + 2]
+    )
+    zs1 = (
+        cam[6] * cen[k, 1, 0] + cam[7] * cen[k, 1, 1] + cam[8] * cen[k, 1, 2] + cam[_CAM_T + 2]
+    )
+    r1 = rad[k, 0]
+    r2 = rad[k, 1]
+    if zs0 - r1 < ZNEAR or zs1 - r2 < ZNEAR:
+        return 0, -1
+    xs0 = cam[0] * cen[k, 0, 0] + cam[1] * cen[k, 0, 1] + cam[2] * cen[k, 0, 2] + cam[_CAM_T]
+    ys0 = (
+        cam[3] * cen[k, 0, 0] + cam[4] * cen[k, 0, 1] + cam[5] * cen[k, 0, 2] + cam[_CAM_T + 1]
+    )
+    xs1 = cam[0] * cen[k, 1, 0] + cam[1] * cen[k, 1, 1] + cam[2] * cen[k, 1, 2] + cam[_CAM_T]
+    ys1 = (
+        cam[3] * cen[k, 1, 0] + cam[4] * cen[k, 1, 1] + cam[5] * cen[k, 1, 2] + cam[_CAM_T + 1]
+    )
+    iz0 = fy / zs0
+    iz1 = fy / zs1
+    X1 = xs0 * iz0 + cx
+    Y1 = ys0 * iz0 + cy
+    R1 = r1 * iz0
+    X2 = xs1 * iz1 + cx
+    Y2 = ys1 * iz1 + cy
+    R2 = r2 * iz1
+    ylo = min(Y1 - R1, Y2 - R2)
+    yhi = max(Y1 + R1, Y2 + R2)
+    xlo = min(X1 - R1, X2 - R2)
+    xhi = max(X1 + R1, X2 + R2)
+    # Written so that NaN fails it too: nothing non-finite or absurdly far reaches an int
+    # conversion.
+    if not (
+        yhi >= 0.0
+        and ylo <= H - 1.0
+        and ylo > -_FAR
+        and yhi < _FAR
+        and xlo > -_FAR
+        and xhi < _FAR
+    ):
+        return 0, -1
+    bmin = min(B * ylo, B * yhi)
+    bmax = max(B * ylo, B * yhi)
+    if A * xhi + bmax + Cc < 0.0 or A * xlo + bmin + Cc > wmax:
+        return 0, -1
+    iy0 = int(math.ceil(max(ylo, 0.0)))
+    iy1 = int(math.floor(min(yhi, H - 1.0)))
+    if iy0 > iy1:
+        return 0, -1
+
+    dx = X2 - X1
+    dy = Y2 - Y1
+    d2 = dx * dx + dy * dy
+    dr = R1 - R2
+    # Tangent segments: y-range [sa, sb] (empty when sa > sb), x(y) = sx + y * sm.
+    sa1, sb1, sx1, sm1 = 1.0, 0.0, 0.0, 0.0
+    sa2, sb2, sx2, sm2 = 1.0, 0.0, 0.0, 0.0
+    if d2 <= dr * dr:
+        # One disc contains the other: the bigger one is the outline. Use it as both discs.
+        if R2 > R1:
+            X1, Y1, R1 = X2, Y2, R2
+        else:
+            X2, Y2, R2 = X1, Y1, R1
+    else:
+        d = math.sqrt(d2)
+        ex = dx / d
+        ey = dy / d
+        s = dr / d
+        ct = math.sqrt(max(1.0 - s * s, 0.0))
+        # m = s e +- ct n, n = (-ey, ex); tangent points c_i + R_i m.
+        mx = s * ex - ct * ey
+        my = s * ey + ct * ex
+        ax, ay, bx, by = X1 + R1 * mx, Y1 + R1 * my, X2 + R2 * mx, Y2 + R2 * my
+        if abs(by - ay) > 1e-12:
+            sm1 = (bx - ax) / (by - ay)
+            sx1 = ax - ay * sm1
+            sa1, sb1 = min(ay, by), max(ay, by)
+        mx = s * ex + ct * ey
+        my = s * ey - ct * ex
+        ax, ay, bx, by = X1 + R1 * mx, Y1 + R1 * my, X2 + R2 * mx, Y2 + R2 * my
+        if abs(by - ay) > 1e-12:
+            sm2 = (bx - ax) / (by - ay)
+            sx2 = ax - ay * sm2
+            sa2, sb2 = min(ay, by), max(ay, by)
+    R1s = R1 * R1
+    R2s = R2 * R2
+    # No branches in this pass, so LLVM vectorises it (sqrt included); the callers then insert
+    # the non-empty intervals in a scalar pass.
+    nrow = iy1 - iy0 + 1
+    for i in range(nrow):
+        y = float(iy0 + i)
+        t = y - Y1
+        h2 = R1s - t * t
+        h = math.sqrt(max(h2, 0.0))
+        ok = h2 >= 0.0
+        lo = X1 - h if ok else _BIG
+        hi = X1 + h if ok else -_BIG
+        t = y - Y2
+        h2 = R2s - t * t
+        h = math.sqrt(max(h2, 0.0))
+        ok = h2 >= 0.0
+        lo = min(lo, X2 - h if ok else _BIG)
+        hi = max(hi, X2 + h if ok else -_BIG)
+        x = sx1 + y * sm1
+        ok = (y >= sa1) & (y <= sb1)
+        lo = min(lo, x if ok else _BIG)
+        hi = max(hi, x if ok else -_BIG)
+        x = sx2 + y * sm2
+        ok = (y >= sa2) & (y <= sb2)
+        lo = min(lo, x if ok else _BIG)
+        hi = max(hi, x if ok else -_BIG)
+        # Clamped to [-1, W] before rounding: a row the part misses by rounding (lo, hi still
+        # at the sentinels) comes out as the empty interval [W, -1], and no float beyond int
+        # range is ever converted.
+        fl[i] = np.ceil(min(max(A * lo + B * y + Cc, 0.0), wf))
+        fr[i] = np.floor(max(min(A * hi + B * y + Cc, wmax), -1.0))
+    return iy0, iy1
+
+
 @njit(cache=True, fastmath=_FM, nogil=True)
 def _camera_rows(cen, rad, cam, W, H, buf, fl, fr):
     """
@@ -115,131 +250,13 @@ def _camera_rows(cen, rad, cam, W, H, buf, fl, fr):
     and one compare orders two intervals. Returns the (first, last) row touched, first > last if
     none.
     """
-    fy, cy, A, B, Cc = cam[_CAM_FY], cam[_CAM_CY], cam[_CAM_A], cam[_CAM_B], cam[_CAM_C]
-    cx = cam[_CAM_CX]
-    wmax = W - 1.0
-    wf = W * 1.0
     ylo_all = H
     yhi_all = -1
     for k in range(cen.shape[0]):
-        # Project both spheres: X isotropic (fy-scaled) so discs stay discs; Y is the pixel row
-        # coordinate.
-        zs0 = (
-            cam[6] * cen[k, 0, 0] + cam[7] * cen[k, 0, 1] + cam[8] * cen[k, 0, 2] + cam[_CAM_T + 2]
-        )
-        zs1 = (
-            cam[6] * cen[k, 1, 0] + cam[7] * cen[k, 1, 1] + cam[8] * cen[k, 1, 2] + cam[_CAM_T + 2]
-        )
-        r1 = rad[k, 0]
-        r2 = rad[k, 1]
-        if zs0 - r1 < ZNEAR or zs1 - r2 < ZNEAR:
-            continue
-        xs0 = cam[0] * cen[k, 0, 0] + cam[1] * cen[k, 0, 1] + cam[2] * cen[k, 0, 2] + cam[_CAM_T]
-        ys0 = (
-            cam[3] * cen[k, 0, 0] + cam[4] * cen[k, 0, 1] + cam[5] * cen[k, 0, 2] + cam[_CAM_T + 1]
-        )
-        xs1 = cam[0] * cen[k, 1, 0] + cam[1] * cen[k, 1, 1] + cam[2] * cen[k, 1, 2] + cam[_CAM_T]
-        ys1 = (
-            cam[3] * cen[k, 1, 0] + cam[4] * cen[k, 1, 1] + cam[5] * cen[k, 1, 2] + cam[_CAM_T + 1]
-        )
-        iz0 = fy / zs0
-        iz1 = fy / zs1
-        X1 = xs0 * iz0 + cx
-        Y1 = ys0 * iz0 + cy
-        R1 = r1 * iz0
-        X2 = xs1 * iz1 + cx
-        Y2 = ys1 * iz1 + cy
-        R2 = r2 * iz1
-        ylo = min(Y1 - R1, Y2 - R2)
-        yhi = max(Y1 + R1, Y2 + R2)
-        xlo = min(X1 - R1, X2 - R2)
-        xhi = max(X1 + R1, X2 + R2)
-        # Written so that NaN fails it too: nothing non-finite or absurdly far reaches an int
-        # conversion.
-        if not (
-            yhi >= 0.0
-            and ylo <= H - 1.0
-            and ylo > -_FAR
-            and yhi < _FAR
-            and xlo > -_FAR
-            and xhi < _FAR
-        ):
-            continue
-        bmin = min(B * ylo, B * yhi)
-        bmax = max(B * ylo, B * yhi)
-        if A * xhi + bmax + Cc < 0.0 or A * xlo + bmin + Cc > wmax:
-            continue
-        iy0 = int(math.ceil(max(ylo, 0.0)))
-        iy1 = int(math.floor(min(yhi, H - 1.0)))
+        iy0, iy1 = _part_rows(cen, rad, k, cam, W, H, fl, fr)
         if iy0 > iy1:
             continue
-
-        dx = X2 - X1
-        dy = Y2 - Y1
-        d2 = dx * dx + dy * dy
-        dr = R1 - R2
-        # Tangent segments: y-range [sa, sb] (empty when sa > sb), x(y) = sx + y * sm.
-        sa1, sb1, sx1, sm1 = 1.0, 0.0, 0.0, 0.0
-        sa2, sb2, sx2, sm2 = 1.0, 0.0, 0.0, 0.0
-        if d2 <= dr * dr:
-            # One disc contains the other: the bigger one is the outline. Use it as both discs.
-            if R2 > R1:
-                X1, Y1, R1 = X2, Y2, R2
-            else:
-                X2, Y2, R2 = X1, Y1, R1
-        else:
-            d = math.sqrt(d2)
-            ex = dx / d
-            ey = dy / d
-            s = dr / d
-            ct = math.sqrt(max(1.0 - s * s, 0.0))
-            # m = s e +- ct n, n = (-ey, ex); tangent points c_i + R_i m.
-            mx = s * ex - ct * ey
-            my = s * ey + ct * ex
-            ax, ay, bx, by = X1 + R1 * mx, Y1 + R1 * my, X2 + R2 * mx, Y2 + R2 * my
-            if abs(by - ay) > 1e-12:
-                sm1 = (bx - ax) / (by - ay)
-                sx1 = ax - ay * sm1
-                sa1, sb1 = min(ay, by), max(ay, by)
-            mx = s * ex + ct * ey
-            my = s * ey - ct * ex
-            ax, ay, bx, by = X1 + R1 * mx, Y1 + R1 * my, X2 + R2 * mx, Y2 + R2 * my
-            if abs(by - ay) > 1e-12:
-                sm2 = (bx - ax) / (by - ay)
-                sx2 = ax - ay * sm2
-                sa2, sb2 = min(ay, by), max(ay, by)
-        R1s = R1 * R1
-        R2s = R2 * R2
-        # Two passes: the first has no branches, so LLVM vectorises it (sqrt included); the second,
-        # scalar, inserts the non-empty intervals keeping each row sorted by start.
         nrow = iy1 - iy0 + 1
-        for i in range(nrow):
-            y = float(iy0 + i)
-            t = y - Y1
-            h2 = R1s - t * t
-            h = math.sqrt(max(h2, 0.0))
-            ok = h2 >= 0.0
-            lo = X1 - h if ok else _BIG
-            hi = X1 + h if ok else -_BIG
-            t = y - Y2
-            h2 = R2s - t * t
-            h = math.sqrt(max(h2, 0.0))
-            ok = h2 >= 0.0
-            lo = min(lo, X2 - h if ok else _BIG)
-            hi = max(hi, X2 + h if ok else -_BIG)
-            x = sx1 + y * sm1
-            ok = (y >= sa1) & (y <= sb1)
-            lo = min(lo, x if ok else _BIG)
-            hi = max(hi, x if ok else -_BIG)
-            x = sx2 + y * sm2
-            ok = (y >= sa2) & (y <= sb2)
-            lo = min(lo, x if ok else _BIG)
-            hi = max(hi, x if ok else -_BIG)
-            # Clamped to [-1, W] before rounding: a row the part misses by rounding (lo, hi still
-            # at the sentinels) comes out as the empty interval [W, -1], and no float beyond int
-            # range is ever converted.
-            fl[i] = np.ceil(min(max(A * lo + B * y + Cc, 0.0), wf))
-            fr[i] = np.floor(max(min(A * hi + B * y + Cc, wmax), -1.0))
         for i in range(nrow):
             if fl[i] > fr[i]:
                 continue
@@ -260,6 +277,39 @@ def _camera_rows(cen, rad, cam, W, H, buf, fl, fr):
 
 
 @njit(cache=True, fastmath=_FM, nogil=True)
+def _row_counts(pref, iy, keys, ky, j0, j1):
+    """
+    Return (covered pixels, covered observed pixels) of image row ``iy``.
+
+    Its intervals are ``keys[ky, j0:j1]``, packed and sorted by start; ``pref[iy]`` holds the row's
+    prefix sums of the observed mask. Indices, not row views: with views made in the row loop the
+    full evaluation measured up to 2x slower at 640x480.
+    """
+    if j1 <= j0:
+        return 0, 0
+    ns = 0
+    nrs = 0
+    k = keys[ky, j0]
+    s = k >> 32
+    e = k & 0xFFFFFFFF
+    for j in range(j0 + 1, j1):
+        k = keys[ky, j]
+        a = k >> 32
+        b = k & 0xFFFFFFFF
+        if a <= e + 1:
+            if b > e:
+                e = b
+        else:
+            ns += e - s + 1
+            nrs += pref[iy, e + 1] - pref[iy, s]
+            s = a
+            e = b
+    ns += e - s + 1
+    nrs += pref[iy, e + 1] - pref[iy, s]
+    return ns, nrs
+
+
+@njit(cache=True, fastmath=_FM, nogil=True)
 def _count_rows(pref, y0, y1, buf):
     """
     Merge each row's sorted intervals.
@@ -272,23 +322,9 @@ def _count_rows(pref, y0, y1, buf):
         n = buf[iy, 0]
         if n == 0:
             continue
-        k = buf[iy, 1]
-        s = k >> 32
-        e = k & 0xFFFFFFFF
-        for j in range(2, n + 1):
-            k = buf[iy, j]
-            a = k >> 32
-            b = k & 0xFFFFFFFF
-            if a <= e + 1:
-                if b > e:
-                    e = b
-            else:
-                ns += e - s + 1
-                nrs += pref[iy, e + 1] - pref[iy, s]
-                s = a
-                e = b
-        ns += e - s + 1
-        nrs += pref[iy, e + 1] - pref[iy, s]
+        a, b = _row_counts(pref, iy, buf, iy, 1, n + 1)
+        ns += a
+        nrs += b
         buf[iy, 0] = 0
     return ns, nrs
 
@@ -312,6 +348,13 @@ def kernel_scratch(jint, plink, hmax):
     return Rl, pl, cen, buf, fl, fr
 
 
+@njit(cache=True, fastmath=_FM, nogil=True, inline='always')
+def pooled_residual(nr, ns, nrs):
+    """Return ``|r XOR s| / |r OR s|`` from the counts |r|, |s|, |r AND s| (0 if no pixel)."""
+    union = nr + ns - nrs
+    return (union - nrs) / union if union > 0 else 0.0
+
+
 @njit(cache=True, fastmath=_FM, nogil=True)
 def residual_kernel(
     q, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr
@@ -332,8 +375,7 @@ def residual_kernel(
         a, b = _count_rows(pref[c], y0, y1, buf)
         ns += a
         nrs += b
-    union = nr + ns - nrs
-    return (union - nrs) / union if union > 0 else 0.0
+    return pooled_residual(nr, ns, nrs)
 
 
 @njit(cache=True, fastmath=_FM, nogil=True)

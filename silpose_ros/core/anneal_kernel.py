@@ -34,12 +34,17 @@ import time
 
 from numba import njit, prange
 import numpy as np
+from silpose_ros.core import evaluator_incremental as incr
 from silpose_ros.core.anneal import _RandomStream, AnnealConfig, AnnealResult, StepStats
 from silpose_ros.core.evaluator import SilhouetteEvaluator
 from silpose_ros.core.evaluator_kernels import kernel_scratch, residual_kernel
 
 
 MAX_TRACE = 8192
+
+# Score proposals incrementally (evaluator_incremental: only the moved parts' rows again) unless a
+# caller asks otherwise; the chains are the same bit for bit either way (test_anneal_kernel.py).
+INCREMENTAL = True
 
 
 # Per-chain state kept between calls, so a chain can be paused after some temperature steps and
@@ -82,7 +87,9 @@ def _advance(
     uninterrupted call.
 
     fpar = (p_random, step_scale, min_step_factor, cooling, min_ratio, initial_acceptance, T0 or <=
-    0 for automatic, accept_limit, stop_below); ipar = (max_tests, max_steps). ``state``,
+    0 for automatic, accept_limit, stop_below); ipar = (max_tests, max_steps, incremental: 1 to
+    score proposals with :mod:`~silpose_ros.core.evaluator_incremental`, 0 in full; the same
+    numbers either way). ``state``,
     ``best_out``, ``stats``, ``trace``, ``fst`` (e, best e, T, T0, step factor) and ``ist``
     (evaluations, steps, trace entries, converged, cursor, phase) persist between calls.
     """
@@ -90,6 +97,8 @@ def _advance(
         return
     D = start.shape[0]
     Rl, pl, cen, buf, fl, fr = kernel_scratch(jint, plink, pref.shape[1])
+    inc = ipar[2] != 0
+    st = incr.scratch(jint, plink, cams.shape[0], pref.shape[1] if inc else 1)
     p_random, step_scale, min_step_factor, cooling, min_ratio, p0, T0, accept_limit, stop_below = (
         fpar[0],
         fpar[1],
@@ -107,9 +116,12 @@ def _advance(
         for i in range(D):
             state[i] = min(max(start[i], lower[i]), upper[i])
         prop = state.copy()
-        e = residual_kernel(
-            state, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr
-        )
+        if inc:
+            e = incr.build(state, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, st)
+        else:
+            e = residual_kernel(
+                state, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr
+            )
         evaluations = 1
         best_e = e
         best_out[:] = state
@@ -128,8 +140,12 @@ def _advance(
                 v = state[j] + rnd[k, 3] * steps[j] * step_scale * 1.0
                 prop[j] = min(max(v, lower[j]), upper[j])
                 probes[k] = prop
-                de[k] = (
-                    residual_kernel(
+                if inc:
+                    en = incr.score(
+                        prop, j, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, st, buf
+                    )
+                else:
+                    en = residual_kernel(
                         prop,
                         jint,
                         jflt,
@@ -147,8 +163,7 @@ def _advance(
                         fl,
                         fr,
                     )
-                    - e
-                )
+                de[k] = en - e
             cursor = n
             npos = 0
             for k in range(n):
@@ -179,6 +194,8 @@ def _advance(
         nsteps = 0
         converged = 0
     else:
+        if inc:
+            incr.build(state, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, st)
         e, best_e, T, T0, step_factor = (
             fst[_F_E],
             fst[_F_BEST],
@@ -207,9 +224,15 @@ def _advance(
                 v = state[j] + rnd[cursor, 3] * steps[j] * step_scale * step_factor
             old = state[j]
             state[j] = min(max(v, lo), hi)
-            en = residual_kernel(
-                state, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr
-            )
+            if inc:
+                en = incr.score(
+                    state, j, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, st, buf
+                )
+            else:
+                en = residual_kernel(
+                    state, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf,
+                    fl, fr,
+                )
             d = en - e
             ok = d <= 0.0
             if not ok:
@@ -220,6 +243,8 @@ def _advance(
             if ok:
                 e = en
                 accepted += 1
+                if inc:
+                    incr.accept(state, j, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, st)
                 if e < best_e:
                     best_e = e
                     best_out[:] = state
@@ -356,6 +381,7 @@ class Chains:
         starts,
         seeds=None,
         start_temperature: float | None = None,
+        incremental: bool | None = None,
     ):
         cfg = config.validate()
         self.starts = np.ascontiguousarray(np.atleast_2d(starts), dtype=np.float64)
@@ -388,7 +414,10 @@ class Chains:
                 0.2 * cfg.nlimit * D,
             ]
         )
-        self._ipar = np.array([self._max_tests, self._max_steps], dtype=np.int64)
+        self.incremental = INCREMENTAL if incremental is None else bool(incremental)
+        self._ipar = np.array(
+            [self._max_tests, self._max_steps, int(self.incremental)], dtype=np.int64
+        )
         self._streams = [_RandomStream(seed, D) for seed in self.seeds]
         self._rnds = np.empty((n, 2 * D + self._max_tests * self._max_steps, 5))
         self._filled = np.zeros(n, dtype=np.int64)
@@ -517,14 +546,18 @@ def run_chains(
     starts,
     seeds=None,
     start_temperature: float | None = None,
+    incremental: bool | None = None,
 ) -> list[AnnealResult]:
     """
     Compiled twin of :meth:`Annealer.run_many` for the silhouette energy of ``evaluator``.
 
-    Every chain to its end in one go.
+    Every chain to its end in one go. ``incremental``: score proposals incrementally (None: the
+    module's ``INCREMENTAL``); the results are the same either way.
     """
     return (
-        Chains(evaluator, lower, upper, steps, config, starts, seeds, start_temperature)
+        Chains(
+            evaluator, lower, upper, steps, config, starts, seeds, start_temperature, incremental
+        )
         .advance()
         .results()
     )

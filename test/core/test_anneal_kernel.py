@@ -82,6 +82,23 @@ def test_step_cap_follows_the_temperature_floor():
     assert step_cap(AnnealConfig(max_temperature_steps=10)) == 10
 
 
+def _same_chains(a, b):
+    """Assert the same chains: poses, residuals, counts, steps and traces."""
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x.pose, y.pose)
+        assert (x.residual, x.evaluations, x.temperature_steps, x.converged) == (
+            y.residual,
+            y.evaluations,
+            y.temperature_steps,
+            y.converged,
+        )
+        assert x.start_temperature == y.start_temperature
+        assert [(s.temperature, s.evaluations, s.accepted, s.best_residual) for s in x.steps] == [
+            (s.temperature, s.evaluations, s.accepted, s.best_residual) for s in y.steps
+        ]
+        assert [(t[0], t[1]) for t in x.trace] == [(t[0], t[1]) for t in y.trace]
+
+
 @pytest.mark.parametrize('pauses', [(1,), (3, 7), (1, 2, 3, 40)])
 def test_chains_run_in_stages_equal_one_uninterrupted_run(scene, pauses):
     model, ev, truth = scene
@@ -95,18 +112,7 @@ def test_chains_run_in_stages_equal_one_uninterrupted_run(scene, pauses):
         staged.advance(steps=k)
         assert all(r.temperature_steps <= k for r in staged.results())
     staged.advance(chains=[2]).advance(chains=[0, 1])  # the rest, one alone and two together
-    for a, b in zip(whole, staged.results()):
-        np.testing.assert_array_equal(a.pose, b.pose)
-        assert (a.residual, a.evaluations, a.temperature_steps, a.converged) == (
-            b.residual,
-            b.evaluations,
-            b.temperature_steps,
-            b.converged,
-        )
-        assert [(s.temperature, s.evaluations, s.accepted) for s in a.steps] == [
-            (s.temperature, s.evaluations, s.accepted) for s in b.steps
-        ]
-        assert [t[0] for t in a.trace] == [t[0] for t in b.trace]
+    _same_chains(whole, staged.results())
 
 
 def test_chains_refuse_bad_use(scene):
@@ -120,3 +126,22 @@ def test_chains_refuse_bad_use(scene):
         chains.advance(chains=[2])
     with pytest.raises(ValueError, match='2 starts but 1 seeds'):
         Chains(ev, model.lower, model.upper, model.steps, cfg, [model.default_pose] * 2, seeds=[1])
+
+
+@pytest.mark.parametrize('resolution', [(80, 60), (160, 120), (640, 480)])
+def test_incremental_scoring_gives_the_same_chains(model, resolution):
+    """Incremental proposals on or off: the same moves accepted, poses, counts and traces."""
+    rig = default_rig(resolution)
+    ev = SilhouetteEvaluator(rig, model)
+    truth = sample_poses(model, default_rig(), 4, seed=21)
+    ev.set_observation(ev.spans_masks(truth[0]))
+    starts = truth[1:].copy()
+    starts[:, :2] = truth[0, :2]
+    cfg = AnnealConfig(nover=2, nlimit=1, seed=8, random_move_probability=0.2)
+    args = (ev, model.lower, model.upper, model.steps, cfg, starts)
+    full = run_chains(*args, incremental=False)
+    _same_chains(full, run_chains(*args, incremental=True))
+    staged = Chains(*args, incremental=True)
+    staged.advance(steps=2).advance(steps=5).advance(chains=[1]).advance()
+    _same_chains(full, staged.results())
+    assert sum(s.accepted for r in full for s in r.steps) > 50  # the chains did move

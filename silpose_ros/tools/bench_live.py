@@ -40,7 +40,9 @@ Reported, for the time after the first second (``SETTLE_S``):
 
 The parameters are the ``live`` preset unless ``--params`` gives files; the estimator runs with
 ``--frame-policy all`` (every set in order, so a slow frame delays the next ones instead of
-dropping them; ``latest`` skips to the newest set, and its skips count as drops).
+dropping them; ``latest`` skips to the newest set, and its skips count as drops), and the nodes
+on a MultiThreadedExecutor as ``silpose run`` does (``--executor events``: rclpy's experimental
+EventsExecutor, whose callbacks cost far less Python).
 """
 
 from __future__ import annotations
@@ -65,6 +67,9 @@ def add_arguments(parser):
                    help='--live: how long to replay, s (instead of --minutes)')
     g.add_argument('--frame-policy', choices=('all', 'latest'), default='all',
                    help="--live: the estimator's frame_policy (default all)")
+    g.add_argument('--executor', choices=('multi', 'events'), default='multi',
+                   help="--live: the nodes' executor: multi, a MultiThreadedExecutor as silpose "
+                        "run's (default), or events, rclpy's experimental EventsExecutor")
 
 
 # ---------------------------------------------------------------------------------------- CPU
@@ -150,7 +155,7 @@ class _Live(_Soak):
         for p in self.args.params or ['live']:
             ros_args += ['--params-file', str(find_params(p))]
         super()._build(bg_count, est_params={'frame_policy': self.args.frame_policy},
-                       ros_args=ros_args)
+                       ros_args=ros_args, events=self.args.executor == 'events')
         self.answers = []  # (stamp ns, arrival ns) of every joint_states
         self.sent_stamps = []  # (stamp ns, monotonic s since the start of the loop)
         self.cams.create_subscription(
@@ -227,6 +232,7 @@ class _Live(_Soak):
             'command': 'silpose bench --live', 'source': source,
             'sets_background': n_bg, 'sets_motion': n_motion,
             'params': a.params or ['live'], 'frame_policy': a.frame_policy,
+            'executor': a.executor,
             'rate_hz': a.rate, 'seconds': round(self.end_send - self.loop_t0, 2),
             'settle_s': SETTLE_S, 'domain_id': os.environ.get('ROS_DOMAIN_ID'),
             'machine': platform.machine(), 'cpu_count': os.cpu_count(),
@@ -260,7 +266,8 @@ def format_report(r: dict) -> str:
     lat = s['latency_ms']
     lines = [
         f'live pipeline: {r["source"]}, {r["rate_hz"]:g} Hz for {r["seconds"]:.0f} s, params '
-        f'{", ".join(r["params"])}, frame_policy {r["frame_policy"]}, {r["cpu_count"]} CPUs, '
+        f'{", ".join(r["params"])}, frame_policy {r["frame_policy"]}, {r["executor"]} executor, '
+        f'{r["cpu_count"]} CPUs, '
         f'load {r["load_average_1min"]:.2f}',
         f'  after the first {r["settle_s"]:g} s ({s["seconds"]:.1f} s):',
         f'    sets sent {s["sets_sent"]} ({s["sent_rate_hz"]:.2f} Hz; replay slots missed '

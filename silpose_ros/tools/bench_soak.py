@@ -165,8 +165,12 @@ class _Soak:
             })
         _err(f'silpose bench --{self.label}: exception in {where}: {exc_type.__name__}: {exc}')
 
-    def _build(self, bg_count, sync_params=None, est_params=None, ros_args=()):
-        """Start both nodes and the cameras' node; ``*_params`` override the nodes' defaults."""
+    def _build(self, bg_count, sync_params=None, est_params=None, ros_args=(), events=False):
+        """
+        Start both nodes and the cameras' node; ``*_params`` override the nodes' defaults.
+
+        ``events``: rclpy's EventsExecutor instead of a MultiThreadedExecutor of 4 threads.
+        """
         import rclpy
         from rclpy.executors import MultiThreadedExecutor
         from rclpy.logging import LoggingSeverity
@@ -192,7 +196,12 @@ class _Soak:
         reliable = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
         self.pubs = [self.cams.create_publisher(Image, f'{c.name}/image_raw', reliable)
                      for c in self.rig]
-        self.exe = MultiThreadedExecutor(num_threads=4, context=self.ctx)
+        if events:
+            from rclpy.experimental import EventsExecutor
+
+            self.exe = EventsExecutor(context=self.ctx)
+        else:
+            self.exe = MultiThreadedExecutor(num_threads=4, context=self.ctx)
         for n in (self.cs, self.est, self.cams):
             self.exe.add_node(n)
         self.spin_thread = threading.Thread(target=self._spin, name='soak_executor', daemon=True)

@@ -29,10 +29,11 @@ from ros_helpers import cli, graph_env  # noqa: E402
 DOMAIN_ID = '98'
 
 
-def test_live_runs_briefly_and_reports_rate_drops_latency_and_cpu(tmp_path):
+@pytest.mark.parametrize('executor', ['multi', 'events'])
+def test_live_runs_briefly_and_reports_rate_drops_latency_and_cpu(tmp_path, executor):
     out = tmp_path / 'live.json'
     proc = subprocess.run(
-        cli('bench', '--live', '--seconds', '5', '--json', str(out)),
+        cli('bench', '--live', '--seconds', '5', '--executor', executor, '--json', str(out)),
         cwd=tmp_path,
         env=dict(os.environ, **graph_env(DOMAIN_ID), PYTHONUNBUFFERED='1'),
         capture_output=True,
@@ -45,6 +46,7 @@ def test_live_runs_briefly_and_reports_rate_drops_latency_and_cpu(tmp_path):
     r = json.loads(out.read_text())
     assert r['command'] == 'silpose bench --live' and r['params'] == ['live']
     assert r['rate_hz'] == 30.0 and r['frame_policy'] == 'all' and r['settle_s'] == 1.0
+    assert r['executor'] == executor
     assert 4.0 < r['seconds'] < 8.0
     s = r['after_settle']
     assert s['sets_sent'] > 10 and s['sets_sent'] == s['joint_states'] + s['sets_unanswered']

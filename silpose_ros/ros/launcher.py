@@ -125,7 +125,8 @@ def add_arguments(parser):
         '--executor', choices=('multi', 'events'), default='multi',
         help="multi: a MultiThreadedExecutor of --threads threads (default); events: rclpy's "
         'experimental EventsExecutor, whose callbacks cost far less Python (silpose bench --live '
-        '--executor events: 12.3 against 7.8 poses/s, no camera_sync drops, README "Live at 30 Hz")')
+        '--executor events: 12.3 against 7.8 poses/s, no camera_sync drops; README "Live at 30 '
+        'Hz")')
 
 
 def run(args) -> int:

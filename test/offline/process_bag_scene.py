@@ -80,3 +80,15 @@ def person_stamps(frames):
 def read_csv(path):
     with open(path, newline='') as fh:
         return list(csv.DictReader(fh))
+
+
+def repeating_bag(world, folder, n: int):
+    """Return (an MCAP/JPEG camera bag of n person sets cycling 3 poses, their stamps)."""
+    import bag_fixtures
+    from silpose_ros.core.poses import sample_poses
+
+    model, rig = world
+    poses = sample_poses(model, rig, 3, seed=3)[np.arange(n) % 3]
+    frames = render(world, poses, seed=1)
+    return bag_fixtures.write_camera_bag(folder, frames, storage='mcap', compressed='jpeg'), \
+        person_stamps(frames)

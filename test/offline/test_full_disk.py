@@ -26,12 +26,9 @@ import shlex
 import subprocess
 import sys
 
-import bag_fixtures
-import numpy as np
-from process_bag_scene import params_file, person_stamps, read_csv, render
+from process_bag_scene import params_file, read_csv, repeating_bag
 import pytest
 from silpose_ros import bag as b
-from silpose_ros.core.poses import sample_poses
 
 
 def _can_mount() -> bool:
@@ -44,12 +41,7 @@ def _can_mount() -> bool:
 
 @pytest.fixture(scope='module')
 def bag_in(world, tmp_path_factory):
-    model, rig = world
-    poses = sample_poses(model, rig, 3, seed=3)[np.arange(12) % 3]
-    frames = render(world, poses, seed=1)
-    return bag_fixtures.write_camera_bag(
-        tmp_path_factory.mktemp('full') / 'in', frames, storage='mcap', compressed='jpeg'
-    ), person_stamps(frames)
+    return repeating_bag(world, tmp_path_factory.mktemp('full') / 'in', 12)
 
 
 @pytest.mark.skipif(not _can_mount(), reason='needs a tmpfs mount in a mount namespace (root)')

@@ -21,13 +21,11 @@ import signal
 import subprocess
 import sys
 
-import bag_fixtures
 import numpy as np
-from process_bag_scene import params_file, person_stamps, read_csv, render
+from process_bag_scene import params_file, read_csv, repeating_bag
 import pytest
 from ros_helpers import wait_for
 from silpose_ros import bag as b
-from silpose_ros.core.poses import sample_poses
 from silpose_ros.offline import process_bag as pb
 from tf_checks import check_tf_topics
 
@@ -39,12 +37,7 @@ REPO = Path(__file__).resolve().parents[2]
 # interruption
 @pytest.fixture(scope='module')
 def long_bag(world, tmp_path_factory):
-    model, rig = world
-    poses = sample_poses(model, rig, 3, seed=3)[np.arange(14) % 3]
-    frames = render(world, poses, seed=1)
-    return bag_fixtures.write_camera_bag(
-        tmp_path_factory.mktemp('long') / 'long', frames, storage='mcap', compressed='jpeg'
-    ), person_stamps(frames)
+    return repeating_bag(world, tmp_path_factory.mktemp('long') / 'long', 14)
 
 
 def _spawn(args):

@@ -15,3 +15,7 @@
 """silpose_ros: markerless human motion capture from multi-camera silhouettes by annealing."""
 
 __version__ = '0.1.0'
+
+from silpose_ros.core.numba_cache import use_versioned_cache  # noqa: E402 - before numba is imported
+
+use_versioned_cache()

@@ -16,6 +16,7 @@
 
 __version__ = '0.1.0'
 
-from silpose_ros.core.numba_cache import use_versioned_cache  # noqa: E402 - before numba is imported
+# before numba is imported
+from silpose_ros.core.numba_cache import use_versioned_cache  # noqa: E402
 
 use_versioned_cache()

@@ -254,6 +254,11 @@ estimator:
     #   the tracking result's, (1 - twice this) when the fresh pose jumps from the last pose beyond the root or
     #   joint step limits and further than the tracking result; 0.0 .. 0.49
     recovery_margin: 0.05
+    # weight of the edge term (the body parts' outlines against the colour images' edges, README "A second cue:
+    #   edges") in a refinement of Eq. 1 + this x edges after the search; process-bag, process-video and bench
+    #   --motion give it the images' edge maps, the live nodes do not yet (0 = Eq. 1 alone, the paper's energy);
+    #   0.0 .. 10.0
+    edge_weight: 0.0
     # fewest silhouette pixels per camera for a camera to count; with fewer than two such cameras the set has no
     #   person; 0 .. 1000000
     min_silhouette_pixels: 20

@@ -57,6 +57,7 @@ from silpose_ros.core.anneal import AnnealConfig, Annealer, AnnealResult
 from silpose_ros.core.anneal_kernel import Chains
 from silpose_ros.core.avatar import AvatarError, AvatarModel
 from silpose_ros.core.cameras import parse_resolution, Rig
+from silpose_ros.core.edge_refine import refine_result
 from silpose_ros.core.evaluator import SilhouetteEvaluator
 from silpose_ros.core.poses import on_floor
 from silpose_ros.core.start_poses import PROTOTYPES, START_RESOLUTION, StartPoses
@@ -115,6 +116,7 @@ class EstimatorConfig:
     recovery_interval: int = 0
     recovery_restarts: int = 0
     recovery_margin: float = 0.05
+    edge_weight: float = 0.0  # > 0 with edge maps: Eq. 1 + this x the edge term (edge_refine)
 
     def check_budget(self, dof: int) -> None:
         """
@@ -318,13 +320,14 @@ class PoseEstimator(StartPoses, Tracking):
 
     # ------------------------------------------------------------------ estimation
     def estimate(
-        self, silhouettes, truth: np.ndarray | None = None, mode: str | None = None
+        self, silhouettes, truth: np.ndarray | None = None, mode: str | None = None, edges=None
     ) -> Estimate:
         """
         Estimate the pose for one set of silhouettes.
 
         (one boolean mask per camera, working resolution). None for a camera missing from the set:
-        the pose is then estimated from the cameras present only (see :meth:`cameras`).
+        the pose is then estimated from the cameras present only (see :meth:`cameras`). ``edges``:
+        edge distance maps per camera (edge_cue), used only when ``edge_weight`` > 0.
         """
         if not self._in_view:
             used = tuple(i for i, s in enumerate(silhouettes) if s is not None)
@@ -333,7 +336,8 @@ class PoseEstimator(StartPoses, Tracking):
             self._used = used
             if len(used) < len(silhouettes) and len(silhouettes) == len(self.rig):
                 with self.cameras(used):
-                    return self.estimate([silhouettes[i] for i in used], truth, mode)
+                    return self.estimate([silhouettes[i] for i in used], truth, mode,
+                                         None if edges is None else [edges[i] for i in used])
         t0 = time.perf_counter()
         cfg = self.config
         mode = mode or cfg.mode
@@ -375,6 +379,9 @@ class PoseEstimator(StartPoses, Tracking):
                 -max(2, cfg.recovery_window):
             ]
         self.previous = result.pose.copy()
+        if edges is not None and cfg.edge_weight > 0:  # the output only: the track goes on as is
+            result, n = refine_result(self.evaluator, self.model, result, edges, cfg.edge_weight)
+            extra, computed_extra = extra + n, computed_extra + n
         kp = self.model.keypoints_of(result.pose)[0]
         pos = (
             float(self.model.positional_residual_cm(result.pose, truth)[0])

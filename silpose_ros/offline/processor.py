@@ -139,6 +139,7 @@ class SetProcessor:
     def process(self, task: SetTask) -> FrameResult:
         from silpose_ros.bag import ImageDecodeError
         from silpose_ros.core.background import BackgroundSizeError
+        from silpose_ros.core.edge_cue import edge_maps
 
         t0 = time.perf_counter()
         r = FrameResult(task.index, task.stamp_ns, 'ok')
@@ -165,7 +166,10 @@ class SetProcessor:
             r.missing = missing or None
             if self.spec.silhouettes:
                 r.silhouettes = sils
-            e = self.estimation.estimate(sils, residual_image=self.spec.residual_image)
+            edges = (edge_maps(self.silhouettes.cameras, frames, sils)
+                     if self.estimation.config.edge_weight > 0 else None)
+            e = self.estimation.estimate(sils, residual_image=self.spec.residual_image,
+                                         edges=edges)
             if not e.ok:
                 # NO_PERSON is 'no_silhouette', FAILED is 'error'
                 r.status, r.detail = e.status, e.detail

@@ -79,11 +79,12 @@ class EstimationStage:
     def reset(self) -> None:
         self.estimator.reset()
 
-    def estimate(self, masks, residual_image: bool = False) -> EstimationResult:
+    def estimate(self, masks, residual_image: bool = False, edges=None) -> EstimationResult:
         """
         ``masks``: one boolean.
 
         (or 0/non-zero) silhouette per camera at the working resolution; None: missing.
+        ``edges``: the set's edge distance maps (core.edge_cue), for ``edge_weight`` > 0.
         """
         masks = [None if m is None else np.asarray(m) != 0 for m in masks]
         names = self.estimator.rig.names
@@ -94,7 +95,7 @@ class EstimationStage:
                 FAILED, f'{len(names) - len(missing)} of {len(names)} cameras in the set (without '
                 f'{", ".join(missing)}); min_cameras is {need}', TOO_FEW_CAMERAS, missing=missing)
         try:
-            e = self.estimator.estimate(masks)
+            e = self.estimator.estimate(masks, edges=edges)
         except SilhouetteMissing as exc:
             self.estimator.reset()
             return EstimationResult(NO_PERSON, str(exc), 'SilhouetteMissing')

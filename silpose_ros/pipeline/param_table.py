@@ -350,6 +350,11 @@ PARAMETERS: tuple[Param, ...] = (
        'this) when the fresh pose jumps from the last pose beyond the root or joint step limits '
        'and further than the tracking result', (0.0, 0.49), live=True,
        field='EstimatorConfig.recovery_margin', group=_G_ADV),
+    _p('edge_weight', _E, float, 0.0, "weight of the edge term (the body parts' outlines against "
+       'the colour images\' edges, README "A second cue: edges") in a refinement of Eq. 1 + this '
+       'x edges after the search; process-bag, process-video and bench --motion give it the '
+       "images' edge maps, the live nodes do not yet (0 = Eq. 1 alone, the paper's energy)",
+       (0.0, 10.0), live=True, field='EstimatorConfig.edge_weight', group=_G_ADV),
     _p('min_silhouette_pixels', _E, int, 20, 'fewest silhouette pixels per camera for a camera to '
        'count; with fewer than two such cameras the set has no person', (0, 1000000), live=True,
        field='EstimatorConfig.min_silhouette_pixels', group=_G_ADV),

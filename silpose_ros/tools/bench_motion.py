@@ -42,6 +42,7 @@ from silpose_ros.core import anatomy
 from silpose_ros.core.avatar import AvatarModel
 from silpose_ros.core.bvh import load_bvh
 from silpose_ros.core.cameras import downscale_mask, load_rig, parse_resolution
+from silpose_ros.core.edge_cue import edge_distance_map
 from silpose_ros.core.estimator import PoseEstimator, SilhouetteMissing
 from silpose_ros.pipeline import params
 
@@ -157,6 +158,9 @@ def add_arguments(parser):
                    help=f'sets the fit sees, spread over the clip (default {FIT_SETS})')
     g.add_argument('--fit-rounds', type=int, default=FIT_ROUNDS,
                    help=f'shape rounds after the height scan (default {FIT_ROUNDS})')
+    g.add_argument('--edge-weight', type=float, default=None,
+                   help='the estimator parameter edge_weight (the edge cue of the colour images; '
+                        "default: the preset's, 0)")
     g.add_argument('--data', metavar='DIR', default=str(DATA_DIR),
                    help='the mocap folder (default ../shared/data/mocap)')
 
@@ -246,11 +250,15 @@ class Scene:
         masks, scene = self._body
         w, h = self.resolution
         exact = [downscale_mask(m, w, h) for m in masks.masks(vertices)]
+        self.edges = None  # the edge distance maps of the colour images (edge_cue), if any
         if how == 'exact':
             return exact, exact
         images = scene.render(vertices, vertex_normals(vertices, mesh.triangles),
                               rng=self.seed + frame)
-        return [ex.process(im) > 0 for ex, im in zip(self.extractors, images)], exact
+        sil = [ex.process(im) > 0 for ex, im in zip(self.extractors, images)]
+        self.edges = [edge_distance_map(im, s, cam)
+                      for im, s, cam in zip(images, sil, self.rig.cameras)]
+        return sil, exact
 
     def release(self):
         for r in self._body or ():
@@ -352,10 +360,11 @@ def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None
                 truth = posed.keypoints()
                 verts = mesh.vertices(posed)
                 t0 = time.perf_counter()
-                sets, ious = [], []
+                sets, ious, edge_sets = [], [], []
                 for f in range(len(verts)):
                     sil, exact = scene.silhouettes(mesh, verts[f], f, silhouettes)
                     sets.append(sil)
+                    edge_sets.append(scene.edges)
                     inter = sum(int(np.count_nonzero(a & b)) for a, b in zip(sil, exact))
                     union = sum(int(np.count_nonzero(a | b)) for a, b in zip(sil, exact))
                     ious.append(inter / max(union, 1))
@@ -365,7 +374,7 @@ def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None
                     errors, residuals, secs, missed = [], [], [], 0
                     for f, sil in enumerate(sets):
                         try:
-                            e = est.estimate(sil, mode=mode)
+                            e = est.estimate(sil, mode=mode, edges=edge_sets[f])
                         except SilhouetteMissing:
                             missed += 1
                             continue
@@ -494,7 +503,9 @@ def run(args) -> int:
 
     t0 = time.perf_counter()
     doc = run_benchmark(clips, bodies, rigs, modes, frames, args.stride, args.resolution,
-                        args.params, avatar_file=args.avatar, avatar_height=height,
+                        args.params, None if args.edge_weight is None else
+                        {'edge_weight': args.edge_weight}, avatar_file=args.avatar,
+                        avatar_height=height,
                         silhouettes=args.silhouettes, data_dir=args.data, seed=args.seed,
                         all_pairs=args.all_pairs, progress=progress, fit=fit)
     total = time.perf_counter() - t0

@@ -32,7 +32,6 @@ body parts (a chamfer distance, as in Gall et al.'s silhouettes-plus-edges annea
 The maps travel as mono8 (:func:`to_mono8`, 0..255) between camera_sync and the estimator.
 """
 
-import math
 from typing import Sequence
 
 from numba import njit, prange
@@ -41,7 +40,7 @@ from silpose_ros.core.evaluator_kernels import (
     _camera_rows, _fk, camera_arrays, kernel_scratch, model_arrays)
 
 # Defaults of the map: pixels at the working resolution.
-CLIP_PX = 6.0
+CLIP_PX = 3.0
 DILATE_PX = 2
 CANNY_LOW = 20
 CANNY_HIGH = 60
@@ -130,12 +129,7 @@ def pack_maps(maps: Sequence[np.ndarray], dims: np.ndarray) -> np.ndarray:
 def _edge_range(Q, lo, hi, jint, jflt, plink, pflt, rad, cams, dims, dist, out):
     Rl, pl, cen, buf, fl, fr = kernel_scratch(jint, plink, dist.shape[1])
     for i in range(lo, hi):
-        finite = True
-        for j in range(Q.shape[1]):
-            finite &= math.isfinite(Q[i, j])
-        if not finite:
-            out[i] = np.nan
-            continue
+        # a non-finite pose projects nowhere (the rasterisation refuses non-finite discs)
         _fk(Q[i], jint, jflt, plink, pflt, Rl, pl, cen)
         total = 0.0
         count = 0
@@ -183,4 +177,5 @@ class EdgeTerm:
         out = np.empty(Q.shape[0])
         _edge_batch(Q, *self._model, self._cams, self._dims, self._dist, out,
                     max(1, min(int(chunks), Q.shape[0])))
+        out[~np.isfinite(Q).all(axis=1)] = np.nan
         return out

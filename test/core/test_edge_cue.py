@@ -159,3 +159,25 @@ def test_edges_place_an_arm_the_silhouette_cannot():
     assert res0 == res1 == 0.0 and spent > 1200
     assert hand_off(without) == pytest.approx(off[flat].max())  # Eq. 1 alone: nothing to gain
     assert hand_off(with_edges) < off[flat].max() - 5
+
+
+def test_edge_maps_of_a_set_and_the_estimation_stage_passes_them(scene, cheap_estimator):
+    from silpose_ros.core.edge_cue import edge_maps
+    from silpose_ros.pipeline.estimation import EstimationStage
+
+    model, rig, truth, sils = scene
+    cams = list(rig.cameras)
+    rng = np.random.default_rng(5)
+    frames = [rng.integers(0, 255, (c.height, c.width, 3), dtype=np.uint8) for c in cams]
+    frames[1] = None  # a camera missing from the set
+    maps = edge_maps(cams, frames, sils[0])
+    assert maps[1] is None
+    np.testing.assert_array_equal(maps[0], edge_distance_map(frames[0], sils[0][0], cams[0]))
+    assert maps[0].shape == sils[0][0].shape
+    spent = {}
+    for w in (0.0, 0.5):
+        stage = EstimationStage(PoseEstimator(rig, model, replace(cheap_estimator,
+                                                                     edge_weight=w)))
+        full = [np.zeros(s.shape, np.float32) for s in sils[0]]
+        spent[w] = stage.estimate(sils[0], edges=full).evaluations
+    assert spent[0.5] > spent[0.0] + 1000  # the refinement ran, through the stage

@@ -176,8 +176,8 @@ def test_edge_maps_of_a_set_and_the_estimation_stage_passes_them(scene, cheap_es
     assert maps[0].shape == sils[0][0].shape
     spent = {}
     for w in (0.0, 0.5):
-        stage = EstimationStage(PoseEstimator(rig, model, replace(cheap_estimator,
-                                                                     edge_weight=w)))
+        config = replace(cheap_estimator, edge_weight=w)
+        stage = EstimationStage(PoseEstimator(rig, model, config))
         full = [np.zeros(s.shape, np.float32) for s in sils[0]]
         spent[w] = stage.estimate(sils[0], edges=full).evaluations
     assert spent[0.5] > spent[0.0] + 1000  # the refinement ran, through the stage

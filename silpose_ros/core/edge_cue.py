@@ -34,7 +34,7 @@ The maps travel as mono8 (:func:`to_mono8`, 0..255) between camera_sync and the 
 
 from typing import Sequence
 
-from numba import njit, prange
+from numba import get_num_threads, njit, prange
 import numpy as np
 from silpose_ros.core.evaluator_kernels import (
     _camera_rows, _fk, camera_arrays, kernel_scratch, model_arrays)
@@ -170,12 +170,14 @@ class EdgeTerm:
         self._cams, self._dims = camera_arrays(scaled)
         self._dist = pack_maps(maps, self._dims)
         self._model = tuple(model_arrays(evaluator.model).values())
+        # as many pieces as the evaluator may use threads (1 beside other evaluators, --jobs)
+        self._chunks = int(evaluator.threads or get_num_threads())
 
-    def __call__(self, poses: np.ndarray, chunks: int = 2) -> np.ndarray:
+    def __call__(self, poses: np.ndarray) -> np.ndarray:
         """Return the edge term (N,) in [0, 1] of poses (N, D); NaN for a non-finite pose."""
         Q = np.ascontiguousarray(np.atleast_2d(np.asarray(poses, dtype=np.float64)))
         out = np.empty(Q.shape[0])
         _edge_batch(Q, *self._model, self._cams, self._dims, self._dist, out,
-                    max(1, min(int(chunks), Q.shape[0])))
+                    max(1, min(self._chunks, Q.shape[0])))
         out[~np.isfinite(Q).all(axis=1)] = np.nan
         return out

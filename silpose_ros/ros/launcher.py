@@ -121,12 +121,6 @@ def add_arguments(parser):
     parser.add_argument('--allow-unknown-params', action='store_true',
                         help="run although a node's section of --params has an unknown key")
     parser.add_argument('--threads', type=int, default=4, help='executor threads (default 4)')
-    parser.add_argument(
-        '--executor', choices=('multi', 'events'), default='multi',
-        help="multi: a MultiThreadedExecutor of --threads threads (default); events: rclpy's "
-        'experimental EventsExecutor, whose callbacks cost far less Python (silpose bench --live '
-        '--executor events: 12.3 against 7.8 poses/s, no camera_sync drops; README "Live at 30 '
-        'Hz")')
 
 
 def run(args) -> int:
@@ -169,20 +163,10 @@ def run(args) -> int:
         nodes.append(CameraSyncNode(parameter_overrides=overrides))
         nodes.append(EstimatorNode(parameter_overrides=overrides))
         nodes[-1].get_logger().info(f'parameters from {params}')
-        if args.executor == 'events':
-            from rclpy.experimental import EventsExecutor
-
-            executor = EventsExecutor()
-        else:
-            executor = MultiThreadedExecutor(num_threads=max(2, args.threads))
+        executor = MultiThreadedExecutor(num_threads=max(2, args.threads))
         for n in nodes:
             executor.add_node(n)
-        if args.executor == 'events':
-            # its spin() does not return on Ctrl-C; short turns let rclpy's handler stop it
-            while rclpy.ok():
-                executor.spin_once(timeout_sec=0.2)
-        else:
-            executor.spin()
+        executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, ParameterException) as exc:

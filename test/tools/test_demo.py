@@ -129,13 +129,10 @@ def test_demo_sets_local_discovery_when_unset(tmp_path):
     assert out.stdout.split() == ['LOCALHOST', '61', '2'], out.stderr
 
 
-@pytest.mark.parametrize('executor', ['multi', 'events'])
-def test_silpose_run_starts_both_nodes_from_a_preset(tmp_path, executor):
+def test_silpose_run_starts_both_nodes_from_a_preset(tmp_path):
     proc = subprocess.Popen(
         cli(
             'run',
-            '--executor',
-            executor,
             '--params',
             'fast',
             '--cameras',

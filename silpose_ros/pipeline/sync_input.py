@@ -163,9 +163,16 @@ class SetIntake:
         self.max_offset = float(max_offset)
         self.last_missing: tuple = ()  # the cameras left out of the newest set
 
-    def add(self, i: int, stamp_ns: int, item, arrival_ns: int) -> bool:
-        """Take camera ``i``'s image; return whether a set went into ``work``."""
-        self.offsets.add(i, stamp_ns, arrival_ns)
+    def add(self, i: int, stamp_ns: int, item, arrival_ns: int,
+            received_ns: int | None = None) -> bool:
+        """
+        Take camera ``i``'s image; return whether a set went into ``work``.
+
+        ``received_ns``: when the transport received it (DDS's received_timestamp), which the
+        clock offsets use where given: ``arrival_ns`` (the node's clock in the callback) also holds
+        the time the image waited in a reliable subscription's queue.
+        """
+        self.offsets.add(i, stamp_ns, received_ns if received_ns else arrival_ns)
         self.gaps.add(i, stamp_ns)
         offset = self.offsets.offsets()[i]
         if offset is not None and abs(offset) > self.max_offset:

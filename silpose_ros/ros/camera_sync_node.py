@@ -165,7 +165,7 @@ class CameraSyncNode(ThrottledWarnings, Node):
             self._stage.force_background = bool(self._values['background_force'])
 
     # ----------------------------------------------------------------------------------- input
-    def _on_image(self, i: int, msg) -> None:
+    def _on_image(self, i: int, msg, info=None) -> None:
         self._health.received(i)
         if not self._info.admit(self._health):  # silhouettes wait for every camera's intrinsics
             return
@@ -184,7 +184,8 @@ class CameraSyncNode(ThrottledWarnings, Node):
             return
         arrival_ns = self.get_clock().now().nanoseconds  # against the stamp: the clock offset
         with self._cond:
-            if self._intake.add(i, stamp_to_ns(msg.header.stamp), msg, arrival_ns):
+            if self._intake.add(i, stamp_to_ns(msg.header.stamp), msg, arrival_ns,
+                                received_ns=(info or {}).get('received_timestamp')):
                 self._cond.notify()
 
     # ----------------------------------------------------------------------------------- service

@@ -49,7 +49,7 @@ class ImageSubscriptions:
         self.intake = intake
         start = 'reliable' if mode == 'reliable' else 'best_effort'
         self.subs = [
-            node.create_subscription(kind, t, lambda msg, i=i: callback(i, msg), _profile(start),
+            node.create_subscription(kind, t, self._taking(i), _profile(start),
                                      qos_overriding_options=QoSOverridingOptions
                                      .with_default_policies())
             for i, t in enumerate(topics)
@@ -62,6 +62,12 @@ class ImageSubscriptions:
         self.timer = (node.create_timer(CHECK_PERIOD_S, self.adapt,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
                       if mode == 'auto' else None)
+
+    def _taking(self, i: int):
+        # Two arguments: rclpy then hands over the MessageInfo, whose received_timestamp is when
+        # DDS got the image. A reliable subscription queues images while the executor is busy, so
+        # the callback's own clock would read that wait as the camera's clock running late.
+        return lambda msg, info: self.callback(i, msg, info)
 
     @staticmethod
     def _reliability_of(sub) -> str:
@@ -92,8 +98,7 @@ class ImageSubscriptions:
             # The qos_overrides parameters were declared with the first profile: the new one is
             # made without them (the user set none for reliability on this topic).
             topic = sub.topic_name
-            new = self.node.create_subscription(self.kind, topic,
-                                                lambda msg, i=i: self.callback(i, msg),
+            new = self.node.create_subscription(self.kind, topic, self._taking(i),
                                                 _profile(want))
             self.node.destroy_subscription(sub)
             self.subs[i] = new

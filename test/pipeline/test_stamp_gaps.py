@@ -57,3 +57,23 @@ def test_loss_warning_names_the_camera_and_the_fix():
     assert 'best effort' in warnings[0] and 'publish reliable' in warnings[0]
     intake.reliability[1] = 'reliable'
     assert 'lower the camera rate' in intake.loss_warnings()[0]
+
+
+def test_clock_offsets_use_the_transport_time_not_the_wait_in_a_queue():
+    # camera b's callbacks run 0.9 s late (its reliable queue waits for a busy executor), but DDS
+    # received its images on time: no clock offset, nothing refused
+    intake = _intake()
+    t0 = 10**12
+    for k in range(40):
+        t = k * PERIOD
+        intake.add(0, t, None, t0 + t, received_ns=t0 + t)
+        intake.add(1, t, None, t0 + t + 900_000_000, received_ns=t0 + t + 1_000_000)
+    assert intake.offset_warnings() == []
+    assert all(abs(o) < 0.005 for o in intake.offsets.offsets())
+    # without the transport time the wait reads as a camera clock 0.9 s off, and it is refused
+    late = _intake()
+    for k in range(40):
+        t = k * PERIOD
+        late.add(0, t, None, t0 + t)
+        late.add(1, t, None, t0 + t + 900_000_000)
+    assert any('refused' in w for w in late.offset_warnings())

@@ -35,6 +35,10 @@ from silpose_ros.ros.common import log_safely, reliable_qos, sensor_qos
 
 RELIABLE_DEPTH = 10
 CHECK_PERIOD_S = 1.0
+# rclpy's experimental EventsExecutor fails on callbacks that take the MessageInfo (SystemError:
+# null argument to internal routine); whoever runs the nodes on it sets this False first, and the
+# clock offsets then fall back to the callback's clock.
+MESSAGE_INFO = True
 
 
 def _profile(reliability: str):
@@ -67,6 +71,8 @@ class ImageSubscriptions:
         # Two arguments: rclpy then hands over the MessageInfo, whose received_timestamp is when
         # DDS got the image. A reliable subscription queues images while the executor is busy, so
         # the callback's own clock would read that wait as the camera's clock running late.
+        if not MESSAGE_INFO:
+            return lambda msg: self.callback(i, msg)
         return lambda msg, info: self.callback(i, msg, info)
 
     @staticmethod

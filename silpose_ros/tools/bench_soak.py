@@ -181,6 +181,9 @@ class _Soak:
         from silpose_ros.ros.camera_sync_node import CameraSyncNode
         from silpose_ros.ros.estimator_node import EstimatorNode
 
+        from silpose_ros.ros import image_qos
+
+        image_qos.MESSAGE_INFO = not events  # see there: the EventsExecutor cannot hand it over
         self.ctx = rclpy.context.Context()
         rclpy.init(args=['silpose', *ros_args], context=self.ctx)
         for name in ('camera_sync', 'estimator', 'soak_cameras'):

@@ -18,11 +18,11 @@ camera_sync:
     # raw: sensor_msgs/Image on image_topic; compressed: sensor_msgs/CompressedImage (jpeg/png) on
     #   <image_topic>/compressed, decoded in the worker; one of raw, compressed
     image_transport: "raw"
-    # image subscriptions: auto (reliable, depth 10, while every publisher of the topic offers reliable, which
-    #   loses fewest frames; best effort while any offers best effort, which a reliable subscription cannot
-    #   receive), reliable, or best_effort; qos_overrides.<topic>.subscription.* still win; one of auto, reliable,
-    #   best_effort
-    image_qos: "auto"
+    # image subscriptions: best_effort (sensor data, reaches every publisher), auto (reliable, depth 10, while
+    #   every publisher of the topic offers reliable, which lost fewest frames in silpose bench --qos; best effort
+    #   while any offers best effort, which a reliable subscription cannot receive), or reliable;
+    #   qos_overrides.<topic>.subscription.* still win; one of auto, reliable, best_effort
+    image_qos: "best_effort"
     # each camera's intrinsics: file (the rig file), topic (camera_info_topic) or auto (the rig file's where it
     #   gives them, else the topic); the poses always come from the rig file; one of file, topic, auto
     intrinsics_source: "auto"

@@ -87,6 +87,16 @@ class ClockOffsets:
         return out
 
 
+TOLERANCE = 0.25  # a step counts as k periods when within a quarter period of k
+
+
+def _missing(step_ns: int, period_ns: int) -> int:
+    """Return the frames missing in one step of a steady stream (0 for an irregular step)."""
+    k = step_ns / period_ns
+    n = int(round(k))
+    return n - 1 if n >= 2 and abs(k - n) <= TOLERANCE else 0
+
+
 class StampGaps:
     """
     Per camera: frames that never arrived, told by the gaps in its stamps.
@@ -111,14 +121,22 @@ class StampGaps:
         if last is not None and stamp_ns > last:
             self._steps[i].append(int(stamp_ns) - last)
             period = self.period_ns()
-            if period:
-                self.lost[i] += max(0, int(round((stamp_ns - last) / period)) - 1)
+            if period and self._steady(i, period):
+                self.lost[i] += _missing(stamp_ns - last, period)
 
     def _own_period(self, i: int) -> int | None:
         q = self._steps[i]
         # the lower quartile: a run of lost frames must not stretch the period
         return (int(np.percentile(np.fromiter(q, np.int64, len(q)), 25))
                 if len(q) >= self.min_steps else None)
+
+    def _steady(self, i: int, period: int) -> bool:
+        """Whether nearly all of camera ``i``'s recent steps are whole numbers of periods."""
+        q = self._steps[i]
+        if len(q) < self.min_steps:
+            return False
+        k = np.fromiter(q, np.int64, len(q)) / period
+        return bool(np.mean(np.abs(k - np.rint(k)) <= TOLERANCE) >= 0.9)
 
     def period_ns(self) -> int | None:
         """Return the rig's frame period, ns (None until a camera has enough stamps)."""
@@ -130,9 +148,11 @@ class StampGaps:
         period = self.period_ns()
         if not period or len(self._steps[i]) < self.min_steps:
             return None
+        if not self._steady(i, period):
+            return None  # no steady frame rate (the demo, a triggered camera): gaps tell nothing
         steps = np.fromiter(self._steps[i], np.int64, len(self._steps[i]))
-        expected = np.maximum(1, np.rint(steps / period)).sum()
-        return float(1.0 - len(steps) / expected)
+        lost = sum(_missing(int(d), period) for d in steps)
+        return float(lost / (len(steps) + lost))
 
 
 class SetIntake:
@@ -201,9 +221,8 @@ class SetIntake:
             loss = self.gaps.recent_loss(i)
             if loss is None or loss <= limit:
                 continue
-            fix = ('its subscription is best effort: make the driver publish reliable '
-                   '(camera_sync then subscribes reliable, image_qos auto) or set image_qos '
-                   'reliable'
+            fix = ('its subscription is best effort: make the driver publish reliable and set '
+                   'image_qos auto (or reliable)'
                    if self.reliability[i] == 'best_effort' else
                    'lower the camera rate or image size, or free CPU on this host')
             out.append(f'{name} lost {100 * loss:.0f}% of its frames on the way (gaps in its '

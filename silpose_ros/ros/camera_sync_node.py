@@ -21,7 +21,7 @@ Background-subtracted, rectified, downscaled. A thin rclpy shell around ROS-free
 Topics (README "ROS interfaces" has them all)
   in   ``<image_topic with {camera}>`` (default ``<camera>/image_raw``), sensor_msgs/Image, or
        ``<image_topic>/compressed`` (CompressedImage, ``image_transport: compressed``); QoS by
-       ``image_qos`` (auto: reliable while every publisher is; ``ros/image_qos.py``).
+       ``image_qos`` (best effort; auto: reliable while every publisher is; ``ros/image_qos.py``).
   in   ``<camera>/camera_info`` (``intrinsics_source``); silhouettes wait for every camera's.
   out  ``silhouettes/<camera>``, Image mono8 0/255, reliable; a set's cameras share its stamp,
        ``frame_id`` ``<camera>_optical_frame``; a camera left out of a set gets a 0x0 image.

@@ -28,6 +28,8 @@ effort when one offers best effort, as rosbag2's recorder adapts to what is offe
 
 from __future__ import annotations
 
+import collections
+
 from rclpy.clock import Clock, ClockType
 from rclpy.qos import ReliabilityPolicy
 from rclpy.qos_overriding_options import QoSOverridingOptions
@@ -62,6 +64,9 @@ class ImageSubscriptions:
         self.fixed = [f'qos_overrides.{s.topic_name}.subscription.reliability' in overrides
                       for s in self.subs]
         self.reliability = [self._reliability_of(s) for s in self.subs]
+        # per camera: the subscription being replaced, kept one check period so that no image is
+        # lost while the new one is matched, and the stamps delivered meanwhile (both get them)
+        self._retiring: dict[int, tuple] = {}
         self._publish_state()
         self.timer = (node.create_timer(CHECK_PERIOD_S, self.adapt,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -72,8 +77,17 @@ class ImageSubscriptions:
         # DDS got the image. A reliable subscription queues images while the executor is busy, so
         # the callback's own clock would read that wait as the camera's clock running late.
         if not MESSAGE_INFO:
-            return lambda msg: self.callback(i, msg)
-        return lambda msg, info: self.callback(i, msg, info)
+            return lambda msg: self._deliver(i, msg, None)
+        return lambda msg, info: self._deliver(i, msg, info)
+
+    def _deliver(self, i: int, msg, info) -> None:
+        overlap = self._retiring.get(i)
+        if overlap is not None:  # two subscriptions: each image once
+            stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+            if stamp in overlap[1]:
+                return
+            overlap[1].append(stamp)
+        self.callback(i, msg, info)
 
     @staticmethod
     def _reliability_of(sub) -> str:
@@ -95,6 +109,9 @@ class ImageSubscriptions:
 
     def adapt(self) -> None:
         """Make each subscription whose publishers changed their offer anew (auto mode)."""
+        for i, (old, _) in list(self._retiring.items()):  # the new one has had a period to match
+            del self._retiring[i]
+            self.node.destroy_subscription(old)
         for i, sub in enumerate(self.subs):
             if self.fixed[i]:
                 continue
@@ -104,9 +121,9 @@ class ImageSubscriptions:
             # The qos_overrides parameters were declared with the first profile: the new one is
             # made without them (the user set none for reliability on this topic).
             topic = sub.topic_name
+            self._retiring[i] = (sub, collections.deque(maxlen=64))
             new = self.node.create_subscription(self.kind, topic, self._taking(i),
                                                 _profile(want))
-            self.node.destroy_subscription(sub)
             self.subs[i] = new
             self.reliability[i] = want
             self._publish_state()

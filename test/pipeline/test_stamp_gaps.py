@@ -14,6 +14,7 @@
 
 """Frames lost on the way, told by the gaps in a camera's stamps, and what camera_sync says."""
 
+import numpy as np
 from silpose_ros.pipeline import health
 from silpose_ros.pipeline.sync_input import SetIntake, StampGaps
 
@@ -77,3 +78,14 @@ def test_clock_offsets_use_the_transport_time_not_the_wait_in_a_queue():
         late.add(0, t, None, t0 + t)
         late.add(1, t, None, t0 + t + 900_000_000)
     assert any('refused' in w for w in late.offset_warnings())
+
+
+def test_a_stream_without_a_steady_rate_reports_no_loss():
+    # sets sent whenever the last was done (the demo): irregular steps are not lost frames
+    g = StampGaps(1)
+    rng = np.random.default_rng(0)
+    t = 0
+    for _ in range(60):
+        t += int(rng.uniform(0.15, 0.6) * 1e9)
+        g.add(0, t)
+    assert g.recent_loss(0) is None and g.lost[0] < 10

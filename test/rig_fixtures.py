@@ -86,3 +86,17 @@ def qca_text(cams, left=0):
             '</camera>',
         ]
     return '\n'.join(out + ['</cameras></calibration>'])
+
+
+def pose_only_rig(tmp_path):
+    """Return the path of the default rig written without intrinsics (poses only)."""
+    from importlib import resources
+    import yaml
+
+    spec = yaml.safe_load((resources.files('silpose_ros') / 'data' / 'default_rig.yaml')
+                          .read_text())
+    for cam in spec['cameras']:
+        cam.pop('camera_info')
+    path = tmp_path / 'poses.yaml'
+    path.write_text(yaml.safe_dump(spec))
+    return path

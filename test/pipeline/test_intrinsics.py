@@ -17,6 +17,7 @@
 import cv2
 import numpy as np
 import pytest
+from rig_fixtures import pose_only_rig
 from silpose_ros.core import images
 from silpose_ros.core.cameras import default_rig, load_rig
 from silpose_ros.core.files import read_yaml
@@ -32,19 +33,6 @@ def info(width=640, height=480, f=560.0):
     return {'width': width, 'height': height, 'distortion_model': 'plumb_bob', 'd': [0.0] * 5,
             'k': k, 'r': [1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0], 'p': k[:3] + [0] + k[3:6] + [0]
             + k[6:] + [0]}
-
-
-def pose_only_rig(tmp_path):
-    from importlib import resources
-    import yaml
-
-    spec = yaml.safe_load((resources.files('silpose_ros') / 'data' / 'default_rig.yaml')
-                          .read_text())
-    for cam in spec['cameras']:
-        cam.pop('camera_info')
-    path = tmp_path / 'poses.yaml'
-    path.write_text(yaml.safe_dump(spec))
-    return path
 
 
 def test_a_rig_may_give_poses_only_when_intrinsics_come_from_topics(tmp_path):

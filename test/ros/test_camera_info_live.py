@@ -35,6 +35,7 @@ from rcl_interfaces.msg import Log  # noqa: E402, I100
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
+from rig_fixtures import pose_only_rig  # noqa: E402
 from ros_helpers import wait_for  # noqa: E402
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image  # noqa: E402
 from silpose_ros.core.cameras import default_rig  # noqa: E402
@@ -51,19 +52,6 @@ def camera_info(f=560.0, width=W, height=H):
     return CameraInfo(width=width, height=height, distortion_model='plumb_bob', d=[0.0] * 5, k=k,
                       r=[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
                       p=k[:3] + [0.0] + k[3:6] + [0.0] + k[6:] + [0.0])
-
-
-def pose_only_rig(tmp_path):
-    from importlib import resources
-    import yaml
-
-    spec = yaml.safe_load((resources.files('silpose_ros') / 'data' / 'default_rig.yaml')
-                          .read_text())
-    for cam in spec['cameras']:
-        cam.pop('camera_info')
-    path = tmp_path / 'poses.yaml'
-    path.write_text(yaml.safe_dump(spec))
-    return str(path)
 
 
 class Harness:
@@ -126,7 +114,7 @@ def test_compressed_input_with_intrinsics_from_camera_info(ros, tmp_path):
 
     ctx, exe = ros
     names = default_rig().names
-    params = {'rig_file': pose_only_rig(tmp_path), 'image_transport': 'compressed',
+    params = {'rig_file': str(pose_only_rig(tmp_path)), 'image_transport': 'compressed',
               'background_frames': 3, 'resolution': '160x120', 'diagnostics_period': 0.3}
     node = CameraSyncNode(context=ctx,
                           parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])

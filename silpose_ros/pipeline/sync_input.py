@@ -114,15 +114,25 @@ class StampGaps:
         self.min_steps = int(min_steps)
         self.lost = [0] * int(n)
         self.seen = [0] * int(n)
+        # the rig's period, measured again every REFRESH steps: add() runs for every image
+        self._period: int | None = None
+        self._since = 0
+
+    REFRESH = 8
 
     def add(self, i: int, stamp_ns: int) -> None:
         last, self._last[i] = self._last[i], int(stamp_ns)
         self.seen[i] += 1
         if last is not None and stamp_ns > last:
-            self._steps[i].append(int(stamp_ns) - last)
-            period = self.period_ns()
-            if period and self._steady(i, period):
-                self.lost[i] += _missing(stamp_ns - last, period)
+            step = int(stamp_ns) - last
+            self._steps[i].append(step)
+            self._since += 1
+            if self._period is None or self._since >= self.REFRESH:
+                self._period, self._since = self.period_ns(), 0
+            period = self._period
+            # only a step of at least 1.75 periods can hold a lost frame (see _missing)
+            if period and step > 1.5 * period and self._steady(i, period):
+                self.lost[i] += _missing(step, period)
 
     def _own_period(self, i: int) -> int | None:
         q = self._steps[i]

@@ -84,7 +84,7 @@ def _publish(reliability: str, rate: float, seconds: float) -> None:
     time.sleep(1.0)  # discovery settles on both sides
     sent, t0 = 0, time.monotonic()
     while time.monotonic() - t0 < seconds:
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(sent, 1)[0] + 1, sent
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(sent * 1e9 // rate), 10**9)
         for p in pubs:
             p.publish(msg)
         sent += 1

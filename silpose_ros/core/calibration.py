@@ -85,6 +85,27 @@ class RawCalibration:
             object.__setattr__(self, '_maps', cache)
         return cache
 
+    def maps_at(self, width: int, height: int):
+        """
+        Return the rectification maps of the image area-downscaled to ``width`` x ``height``.
+
+        In that small image's pixel coordinates, so rectifying there costs no pass at the
+        camera's resolution: :meth:`maps` sampled at the small grid's pixel centres
+        (cv2.resize's linear mapping is the same pixel-centre mapping as INTER_AREA's), their
+        raw-image coordinates then scaled to the small image. Cached per size.
+        """
+        size = (int(width), int(height))
+        cache = self.__dict__.setdefault('_maps_at', {})
+        if size not in cache:
+            import cv2
+
+            fx, fy = size[0] / self.width, size[1] / self.height
+            mx, my = self.maps()
+            sx = cv2.resize(mx, size, interpolation=cv2.INTER_LINEAR)
+            sy = cv2.resize(my, size, interpolation=cv2.INTER_LINEAR)
+            cache[size] = ((sx + 0.5) * fx - 0.5, (sy + 0.5) * fy - 0.5)
+        return cache[size]
+
 
 # ----------------------------------------------------------------------------------------------
 # parsing

@@ -21,9 +21,9 @@ against the shirt). This module turns each camera's colour image into an **edge 
 the working resolution, and scores poses by the mean of that map over the outlines of their
 body parts (a chamfer distance, as in Gall et al.'s silhouettes-plus-edges annealing):
 
-- :func:`edge_distance_map`: the image, rectified like the silhouette and area-downscaled to the
-  working resolution; Canny per colour channel (an edge in any channel counts); only the edges
-  inside the silhouette dilated by ``dilate_px``; then the distance to the nearest of them,
+- :func:`edge_distance_map`: the image, area-downscaled to the working resolution and rectified
+  there like the silhouette; Canny per colour channel (an edge in any channel counts); only the
+  edges inside the silhouette dilated by ``dilate_px``; then the distance to the nearest of them,
   clipped at ``clip_px`` and scaled to [0, 1] (0 on an edge, 1 at ``clip_px`` or further).
 - :class:`EdgeTerm`: per pose, the mean of the maps at both ends of every part's covered
   interval in every row of every camera, the very intervals the silhouette evaluator rasterises
@@ -52,11 +52,13 @@ def edge_distance_map(image: np.ndarray, silhouette: np.ndarray, camera=None, si
     """
     Return one camera's edge distance map, float32 (H, W) in [0, 1].
 
-    ``image``: the raw camera image (H0, W0[, 3]) of the camera's calibrated size, rectified with
-    ``camera.rectify`` when a camera is given (as camera_sync rectifies the masks); ``silhouette``
-    the working-resolution mask (non-zero = person). ``size`` (W, H): the map's resolution
-    (default the silhouette's); the silhouette is scaled to it (nearest) and ``clip_px`` and
-    ``dilate_px`` are pixels of the map. No edge inside: all ones.
+    ``image``: the raw camera image (H0, W0[, 3]), area-downscaled to the map's size and then
+    rectified there with ``camera``'s maps (``RawCalibration.maps_at``) when a camera is given,
+    as camera_sync rectifies the masks (no pass at the camera's resolution; an image already at
+    the map's size is only rectified). ``silhouette``: the working-resolution mask (non-zero =
+    person). ``size`` (W, H): the map's resolution (default the silhouette's); the silhouette is
+    scaled to it (nearest) and ``clip_px`` and ``dilate_px`` are pixels of the map. No edge
+    inside: all ones.
     """
     import cv2
 
@@ -67,13 +69,14 @@ def edge_distance_map(image: np.ndarray, silhouette: np.ndarray, camera=None, si
     if sil.shape != (h, w):
         sil = cv2.resize(sil.astype(np.uint8), (w, h), interpolation=cv2.INTER_NEAREST) > 0
     img = np.asarray(image)
-    if camera is not None:
-        img = camera.rectify(img, interpolation=cv2.INTER_LINEAR)
     if img.dtype != np.uint8:
         img = np.clip(img, 0, 255).astype(np.uint8)
     if img.shape[:2] != (h, w):
         inter = cv2.INTER_AREA if img.shape[1] > w else cv2.INTER_LINEAR
         img = cv2.resize(img, (w, h), interpolation=inter)
+    raw = None if camera is None else camera.raw
+    if raw is not None and not raw.is_identity():
+        img = cv2.remap(img, *raw.maps_at(w, h), cv2.INTER_LINEAR)
     chans = [img] if img.ndim == 2 else [img[..., c] for c in range(img.shape[2])]
     edges = np.zeros((h, w), dtype=bool)
     for ch in chans:
@@ -90,16 +93,20 @@ def edge_distance_map(image: np.ndarray, silhouette: np.ndarray, camera=None, si
     return (np.minimum(dist, clip_px) / clip_px).astype(np.float32)
 
 
-def edge_maps(cameras, frames, silhouettes, **options) -> list:
+def edge_maps(cameras, frames, silhouettes, map_fn=map, **options) -> list:
     """
     Return one set's edge distance maps, in camera order (None where the image or mask is None).
 
     ``frames``: the decoded raw images, ``silhouettes`` the set's working-resolution masks; each
-    map as :func:`edge_distance_map` with that camera (what process-bag and process-video give
-    the estimator when ``edge_weight`` > 0).
+    map as :func:`edge_distance_map` with that camera (what process-bag, process-video and
+    camera_sync give the estimator when ``edge_weight`` > 0). ``map_fn`` may be a thread pool's
+    map (OpenCV releases the GIL).
     """
-    return [None if f is None or s is None else edge_distance_map(f, s, cam, **options)
-            for cam, f, s in zip(cameras, frames, silhouettes)]
+    def one(args):
+        cam, f, s = args
+        return None if f is None or s is None else edge_distance_map(f, s, cam, **options)
+
+    return list(map_fn(one, zip(cameras, frames, silhouettes)))
 
 
 def to_mono8(dist: np.ndarray) -> np.ndarray:

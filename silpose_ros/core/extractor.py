@@ -63,7 +63,6 @@ class SilhouetteExtractor:
         self.camera = camera
         self.width, self.height = int(width), int(height)
         self.scale = float(scale) if scale else min(1.0, self.width / camera.width)
-        self._maps = None  # rectification maps at the model's size (scale < 1), built once
         self.model_size = (
             max(1, round(camera.width * self.scale)),
             max(1, round(camera.height * self.scale)),
@@ -125,23 +124,12 @@ class SilhouetteExtractor:
         """
         Rectification maps at the model's size, in the model image's pixel coordinates.
 
-        None when the camera needs no rectification. The camera's maps sampled at the model
-        grid's pixel centres (cv2.resize's linear mapping is the same pixel-centre mapping as
-        INTER_AREA's), their raw-image coordinates then scaled to the model image.
+        None when the camera needs no rectification (``RawCalibration.maps_at``).
         """
         raw = self.camera.raw
         if raw is None or raw.is_identity():
             return None
-        if self._maps is None:
-            import cv2
-
-            mw, mh = self.model_size
-            fx, fy = mw / self.camera.width, mh / self.camera.height
-            mx, my = raw.maps()
-            sx = cv2.resize(mx, (mw, mh), interpolation=cv2.INTER_LINEAR)
-            sy = cv2.resize(my, (mw, mh), interpolation=cv2.INTER_LINEAR)
-            self._maps = ((sx + 0.5) * fx - 0.5, (sy + 0.5) * fy - 0.5)
-        return self._maps
+        return raw.maps_at(*self.model_size)
 
     def downscale(self, mask: np.ndarray) -> np.ndarray:
         import cv2

@@ -181,3 +181,23 @@ def test_edge_maps_of_a_set_and_the_estimation_stage_passes_them(scene, cheap_es
         full = [np.zeros(s.shape, np.float32) for s in sils[0]]
         spent[w] = stage.estimate(sils[0], edges=full).evaluations
     assert spent[0.5] > spent[0.0] + 1000  # the refinement ran, through the stage
+
+
+def test_a_distorted_camera_is_rectified_at_the_maps_size():
+    """Downscale, then rectify at 160x120 (as the silhouettes): the full-size pass, near enough."""
+    import cv2
+    from silpose_ros.tools.bench_sync import _distorted_default_rig
+
+    cam = _distorted_default_rig().cameras[0]
+    rng = np.random.default_rng(2)
+    img = cv2.GaussianBlur(rng.integers(0, 255, (cam.height, cam.width, 3), np.uint8), (0, 0), 6)
+    img[150:350, 250:400] = (230, 60, 40)
+    sil = np.zeros((120, 160), np.uint8)
+    sil[20:100, 40:120] = 255
+    d = edge_distance_map(img, sil, cam)
+    small = cv2.resize(img, (160, 120), interpolation=cv2.INTER_AREA)
+    np.testing.assert_array_equal(edge_distance_map(small, sil, cam), d)  # one path either way
+    big = cv2.resize(cam.rectify(img, interpolation=cv2.INTER_LINEAR), (160, 120),
+                     interpolation=cv2.INTER_AREA)  # the camera-resolution rectification
+    assert np.abs(edge_distance_map(big, sil) - d).mean() < 0.02
+    assert d.min() == 0.0 and (d < 1).mean() > 0.05

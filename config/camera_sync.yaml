@@ -33,6 +33,9 @@ camera_sync:
     # silhouette topic pattern (camera_sync's output, the estimator's input); {camera} is replaced by the camera
     #   name
     silhouette_topic: "silhouettes/{camera}"
+    # edge distance map topic pattern (mono8, the silhouette's header): camera_sync publishes a set's maps while
+    #   someone subscribes, the estimator subscribes while edge_weight > 0; {camera} is replaced by the camera name
+    edge_topic: "edges/{camera}"
     # parent frame of the cameras' static transforms (world_frame -> <camera>_optical_frame)
     world_frame: "world"
     # publish the rig as static transforms world_frame -> <camera>_optical_frame on /tf_static (transient local);

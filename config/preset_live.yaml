@@ -34,6 +34,9 @@ camera_sync:
     # silhouette topic pattern (camera_sync's output, the estimator's input); {camera} is replaced by the camera
     #   name
     silhouette_topic: "silhouettes/{camera}"
+    # edge distance map topic pattern (mono8, the silhouette's header): camera_sync publishes a set's maps while
+    #   someone subscribes, the estimator subscribes while edge_weight > 0; {camera} is replaced by the camera name
+    edge_topic: "edges/{camera}"
     # parent frame of the cameras' static transforms (world_frame -> <camera>_optical_frame)
     world_frame: "world"
     # publish the rig as static transforms world_frame -> <camera>_optical_frame on /tf_static (transient local);
@@ -133,6 +136,9 @@ estimator:
     # silhouette topic pattern (camera_sync's output, the estimator's input); {camera} is replaced by the camera
     #   name
     silhouette_topic: "silhouettes/{camera}"
+    # edge distance map topic pattern (mono8, the silhouette's header): camera_sync publishes a set's maps while
+    #   someone subscribes, the estimator subscribes while edge_weight > 0; {camera} is replaced by the camera name
+    edge_topic: "edges/{camera}"
     # avatar model YAML ('' = the built-in avatar, 22 DOF)
     avatar_file: ""
     # body height of the person, m (scales the avatar); 0 = the avatar file's own height (1.75 for the built-in
@@ -255,9 +261,10 @@ estimator:
     #   joint step limits and further than the tracking result; 0.0 .. 0.49
     recovery_margin: 0.05
     # weight of the edge term (the body parts' outlines against the colour images' edges, README "A second cue:
-    #   edges") in a refinement of Eq. 1 + this x edges after the search; process-bag, process-video and bench
-    #   --motion give it the images' edge maps, the live nodes do not yet (0 = Eq. 1 alone, the paper's energy);
-    #   0.0 .. 10.0
+    #   edges") in a refinement of Eq. 1 + this x edges after the search; live, the estimator subscribes to
+    #   edge_topic while this is > 0 (camera_sync publishes the maps while subscribed), and a set without its maps
+    #   is Eq. 1 alone with a WARN on /diagnostics; process-bag and process-video compute the maps themselves (0 =
+    #   Eq. 1 alone, the paper's energy); 0.0 .. 10.0
     edge_weight: 0.0
     # fewest silhouette pixels per camera for a camera to count; with fewer than two such cameras the set has no
     #   person; 0 .. 1000000

@@ -146,6 +146,10 @@ PARAMETERS: tuple[Param, ...] = (
     _p('silhouette_topic', BOTH, str, 'silhouettes/{camera}', 'silhouette topic pattern '
        "(camera_sync's output, the estimator's input); {camera} is replaced by the camera name",
        rule='pattern', group=_G_IO),
+    _p('edge_topic', BOTH, str, 'edges/{camera}', 'edge distance map topic pattern (mono8, the '
+       "silhouette's header): camera_sync publishes a set's maps while someone subscribes, the "
+       'estimator subscribes while edge_weight > 0; {camera} is replaced by the camera name',
+       rule='pattern', offline=False, group=_G_IO),
     _p('avatar_file', _E, str, '', "avatar model YAML ('' = the built-in avatar, 22 DOF)",
        group=_G_IO),
     _p('body_height', _E, float, 0.0, 'body height of the person, m (scales the avatar); 0 = the '
@@ -353,8 +357,10 @@ PARAMETERS: tuple[Param, ...] = (
        field='EstimatorConfig.recovery_margin', group=_G_ADV),
     _p('edge_weight', _E, float, 0.0, "weight of the edge term (the body parts' outlines against "
        'the colour images\' edges, README "A second cue: edges") in a refinement of Eq. 1 + this '
-       'x edges after the search; process-bag, process-video and bench --motion give it the '
-       "images' edge maps, the live nodes do not yet (0 = Eq. 1 alone, the paper's energy)",
+       'x edges after the search; live, the estimator subscribes to edge_topic while this is > 0 '
+       '(camera_sync publishes the maps while subscribed), and a set without its maps is Eq. 1 '
+       'alone with a WARN on /diagnostics; process-bag and process-video compute the maps '
+       "themselves (0 = Eq. 1 alone, the paper's energy)",
        (0.0, 10.0), live=True, field='EstimatorConfig.edge_weight', group=_G_ADV),
     _p('min_silhouette_pixels', _E, int, 20, 'fewest silhouette pixels per camera for a camera to '
        'count; with fewer than two such cameras the set has no person', (0, 1000000), live=True,

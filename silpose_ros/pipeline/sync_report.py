@@ -51,6 +51,7 @@ def counters(stage, hl: health.Health, stats, bad: dict, intake=None) -> dict:
         'wrong_size': dict(zip(names, bad['wrong_size'])),
         'sets_synchronised': t['sets_synchronised'],
         'sets_published': t['sets_published'],
+        'sets_with_edge_maps': t['edge_sets_published'],  # only while edge_topic is subscribed
         'sets_dropped': {k: t[k] for k in SET_DROP_REASONS if t[k]},
         'messages_dropped': {r: sum(stats.dropped[r]) for r in DROP_REASONS},
         'out_of_order': dict(zip(names, stats.out_of_order)),
@@ -104,6 +105,7 @@ def statuses(
         ('set rate (Hz)', f'{set_rate:.2f}'),
         ('sets synchronised', str(c['sets_synchronised'])),
         ('sets published', str(c['sets_published'])),
+        ('sets with edge maps published', str(c.get('sets_with_edge_maps', 0))),
         ('sets dropped', str(sum(c['sets_dropped'].values()))),
         ('sets with cameras missing', str(c.get('sets_degraded', 0))),
         ('cameras missing', ', '.join(c.get('missing', [])) or 'none'),

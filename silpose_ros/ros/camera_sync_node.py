@@ -26,15 +26,15 @@ Topics (README "ROS interfaces" has them all)
   out  ``silhouettes/<camera>``, Image mono8 0/255, reliable; a set's cameras share its stamp,
        ``frame_id`` ``<camera>_optical_frame``; a camera left out of a set gets a 0x0 image.
   out  ``silhouettes/<camera>/camera_info``: the rectified, downscaled intrinsics, same stamp.
+  out  ``edges/<camera>`` (``edge_topic``): mono8 edge maps while subscribed; silhouette's header.
   out  ``/tf_static`` (transient local): ``world_frame -> <camera>_optical_frame``; needs tf2_msgs.
   out  ``/diagnostics``: rates, sets published and dropped by reason, time per set, background
        and intrinsics state; one entry per cause of failure (:mod:`...pipeline.sync_report`).
-Service
-  ``~/capture_background`` (Trigger): learn the background from the next ``background_frames``
-  sets; it answers at once. No silhouettes until a background exists; the old one stays in use.
+Service ``~/capture_background`` (Trigger): learn the background from the next
+``background_frames`` sets (answers at once; no silhouettes until one exists, an old one stays).
 
-Threads: image callbacks check headers and feed the synchroniser; complete sets go to a
-drop-oldest queue for one worker thread, which decodes, etc. the cameras on a small thread pool.
+Threads: image callbacks check headers and feed the synchroniser; a drop-oldest queue of sets
+for one worker, which decodes, etc. the cameras on a small thread pool.
 """
 
 from __future__ import annotations
@@ -61,6 +61,7 @@ from silpose_ros.ros.common import (
     diagnostic_array, health_timers, log_safely, reliable_qos, run_node, silent_topic_details,
     ThrottledWarnings,
 )
+from silpose_ros.ros.edge_topics import EdgePublishers
 from silpose_ros.ros.image_qos import ImageSubscriptions
 from silpose_ros.ros.tf_publish import publish_camera_frames
 from std_srvs.srv import Trigger
@@ -100,12 +101,11 @@ class CameraSyncNode(ThrottledWarnings, Node):
                 super().destroy_node()
                 raise ValueError(f"parameter 'background_dir': {exc}") from None
         qos = QoSOverridingOptions.with_default_policies  # the qos_overrides.<topic>.* parameters
-        self._pubs = [
-            self.create_publisher(Image, v['silhouette_topic'].format(camera=n), reliable_qos(),
-                                  qos_overriding_options=qos())
-            for n in names
-        ]
+        self._pubs = [self.create_publisher(Image, v['silhouette_topic'].format(camera=n),
+                                            reliable_qos(), qos_overriding_options=qos())
+                      for n in names]
         self._info_pubs = info_publishers(self, v['silhouette_topic'], names)
+        self._edges = EdgePublishers(self, v['edge_topic'], names, self._health)
         self._compressed = v['image_transport'] == 'compressed'
         kind, tail = (CompressedImage, '/compressed') if self._compressed else (Image, '')
         self._images = ImageSubscriptions(self, kind, [v['image_topic'].format(camera=n) + tail
@@ -226,7 +226,8 @@ class CameraSyncNode(ThrottledWarnings, Node):
     def _process(self, s) -> None:
         t0, log = time.perf_counter(), self.get_logger()
         decode = lambda a: decode_message(*a, self._compressed)  # noqa: E731 - None: missing
-        out = self._stage.process(self._stage.map(decode, zip(self._cameras, s.items)))
+        frames = self._stage.map(decode, zip(self._cameras, s.items))
+        out = self._stage.process(frames)
         if out.captured:
             log.info(f'background ready: learnt from {out.captured} synchronised sets')
         if out.refused:
@@ -240,6 +241,7 @@ class CameraSyncNode(ThrottledWarnings, Node):
                 self._warn_every('no_background', 10.0, text)
             return
         stamp = next(m for m in s.items if m is not None).header.stamp
+        self._edges.publish(self._stage, frames, out.silhouettes, stamp)  # before the silhouettes
         for pub, ip, cam, sil in zip(self._pubs, self._info_pubs, self._cameras, out.silhouettes):
             msg = messages.mask_to_image_msg(sil)  # None: 0x0, the camera is missing from the set
             msg.header.stamp, msg.header.frame_id = stamp, cam.frame_id
@@ -252,13 +254,11 @@ class CameraSyncNode(ThrottledWarnings, Node):
     def _on_watchdog(self) -> None:
         with self._lock:  # busy worker, images without a set, out-of-order stamps
             warnings = self._watchdog.check(self._health, self._sync.stats, self._intake)
-        warnings += self._watchdog.silent(self._health, self._graph_details)
+        warnings += self._watchdog.silent(  # with what the graph knows of a silent topic
+            self._health, lambda i: silent_topic_details(self, self._subs[i],
+                                                         'sensor_msgs/msg/Image'))
         for key, text in warnings:
             self._warn_every(key, 10.0, text)
-
-    def _graph_details(self, i: int) -> str:
-        """Say what the ROS graph knows about the input topic of camera ``i`` (it is silent)."""
-        return silent_topic_details(self, self._subs[i], 'sensor_msgs/msg/Image')
 
     # ----------------------------------------------------------------------------------- report
     @property
@@ -278,8 +278,8 @@ class CameraSyncNode(ThrottledWarnings, Node):
                                       self.counters()), self._info.status(self.get_name())]
 
     def _on_diagnostics(self) -> None:
-        statuses = self.diagnostic_statuses()
-        self._diag_pub.publish(diagnostic_array(statuses, self.get_clock().now().to_msg()))
+        self._diag_pub.publish(diagnostic_array(self.diagnostic_statuses(),
+                                                self.get_clock().now().to_msg()))
 
     # ----------------------------------------------------------------------------------- shutdown
     def destroy_node(self):

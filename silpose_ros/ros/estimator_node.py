@@ -23,6 +23,7 @@ Topics
        = person) at the working ``resolution``, reliable by default (``qos_overrides.<topic>.
        subscription.reliability``). A set is the cameras' images with *identical* stamps.
   in   ``<camera>/camera_info`` (``intrinsics_source``); estimation waits for every camera's.
+  in   ``edges/<camera>`` (``edge_topic``) while ``edge_weight`` > 0: mono8 edge maps, by stamp.
   out  ``joint_states`` (JointState): the avatar's URDF joints, m / rad, ``world_frame``.
   out  ``~/residual`` (Float64): 1 - IoU, pooled; ``~/residual_context``: the cameras it pools.
   out  ``~/keypoints``, visualization_msgs/MarkerArray: keypoint spheres and a skeleton line list.
@@ -35,11 +36,9 @@ Services (std_srvs/Trigger)
   ``~/reset``: forget the tracking state; the next frame starts from the silhouettes alone.
   ``~/fit_body``: fit the body on the next sets, beside the estimation; it answers at once.
 
-Parameters: ``config/estimator.yaml`` says which change at run time; bad values fail at start-up
-with the parameter's name and the allowed range. Outputs carry their set's stamp.
-
-Threads: callbacks check headers and match stamps; complete sets go into a drop-oldest queue
-(``frame_policy``) served by one worker thread. A body fit runs on a thread of its own.
+Parameters: ``config/estimator.yaml`` (which change at run time); a bad value fails at start-up
+naming it and its range. Outputs carry their set's stamp. Threads: callbacks check and match;
+one worker serves a drop-oldest queue of sets (``frame_policy``); a body fit has its own thread.
 """
 
 from __future__ import annotations
@@ -68,6 +67,7 @@ from silpose_ros.ros.common import (
     diagnostic_array, health_timers, log_safely, reliable_qos, run_node, silent_topic_details,
     ThrottledWarnings,
 )
+from silpose_ros.ros.edge_topics import EdgeSubscriptions
 from silpose_ros.ros.tf_publish import link_tf_listener
 from std_msgs.msg import Float64, String
 from std_srvs.srv import Trigger
@@ -108,13 +108,12 @@ class EstimatorNode(ThrottledWarnings, Node):
                                  self._failed, log, self._work_loop)
         self._fit = BodyFitJob(self._rig, log, self._publish_urdf)
         self._info = CameraInfoInput(self, self._rig, v)  # intrinsics from camera_info
-        self._subs = [
-            self.create_subscription(
-                Image, v['silhouette_topic'].format(camera=name),
-                lambda msg, i=i: self._on_silhouette(i, msg), reliable_qos(),
-                qos_overriding_options=QoSOverridingOptions.with_default_policies())
-            for i, name in enumerate(names)
-        ]
+        self._subs = [self.create_subscription(
+            Image, v['silhouette_topic'].format(camera=name),
+            lambda msg, i=i: self._on_silhouette(i, msg), reliable_qos(),
+            qos_overriding_options=QoSOverridingOptions.with_default_policies())
+            for i, name in enumerate(names)]
+        self._edges = EdgeSubscriptions(self, v, names, lambda: self._stage.config.resolution)
         self._joint_pub = self.create_publisher(JointState, 'joint_states', reliable_qos())
         self._residual_pub = self.create_publisher(Float64, '~/residual', reliable_qos())
         self._context_pub = self.create_publisher(DiagnosticArray, '~/residual_context', 10)
@@ -166,6 +165,7 @@ class EstimatorNode(ThrottledWarnings, Node):
             self._values.update(updates)
             for core_class in ('AnnealConfig', 'EstimatorConfig'):
                 self._worker.pending.update(params.core_fields(NODE_NAME, updates, core_class))
+        self._edges.follow(self._values['edge_weight'])  # edge maps subscribed while > 0
         changes = ', '.join(f'{p.name}={p.value}' for p in changed)
         self.get_logger().info(f'parameters changed ({changes}); effective from the next frame')
 
@@ -182,7 +182,7 @@ class EstimatorNode(ThrottledWarnings, Node):
         return list(self._model.joint_names)
 
     def counters(self) -> dict:
-        return self._report.counters()
+        return {**self._report.counters(), **self._edges.counters()}
 
     # ----------------------------------------------------------------------------------- input
     def _on_silhouette(self, i: int, msg: Image) -> None:
@@ -235,7 +235,7 @@ class EstimatorNode(ThrottledWarnings, Node):
         self._model = self._fit.on_set(self._stage, ns, masks) or self._model  # a fitted body
         want_image = (self._values['publish_residual_image']
                       and self._image_pub.get_subscription_count() > 0)
-        r = self._stage.estimate(masks, residual_image=want_image)
+        r = self._edges.estimate(self._stage, ns, masks, want_image)  # with its edge maps, if any
         if r.status == estimation.NO_PERSON:
             self._report.no_person(r.detail)
             self._warn_every(
@@ -273,14 +273,14 @@ class EstimatorNode(ThrottledWarnings, Node):
         details = [silent_topic_details(self, self._subs[i], 'sensor_msgs/msg/Image')
                    for i in silent]
         self._warn_every(
-            'silent', 10.0,
-            f"no silhouettes for {self._values['silent_timeout']:g} s on: "
+            'silent', 10.0, f"no silhouettes for {self._values['silent_timeout']:g} s on: "
             f'{", ".join(self._subs[i].topic_name for i in silent)} | ' + ' | '.join(details))
 
     def diagnostic_statuses(self) -> list[health.Status]:
         n, mode = self.get_name(), self._stage.config.mode
         return [*self._report.statuses(n, mode, self._values['frame_policy']),
-                self._fit.status(n), self._info.status(n), self._shard.status(n)]
+                self._fit.status(n), self._info.status(n), self._shard.status(n),
+                *self._edges.statuses(n, self._stage.config.edge_weight)]
 
     def _on_diagnostics(self) -> None:
         self._diag_pub.publish(

@@ -46,6 +46,7 @@ from silpose_ros.core import images
 from silpose_ros.core.background import BackgroundModel, BackgroundParams
 from silpose_ros.core.cameras import load_rig, parse_resolution, rig_from_dict
 from silpose_ros.core.extractor import SilhouetteExtractor
+from silpose_ros.pipeline.edges import edge_images
 
 
 RATE_HZ = 30.0
@@ -163,6 +164,15 @@ def run_bench(
 
     reps = max(5, n_sets)
     cpu_ms = cpu_per_set(extractors)
+    # what camera_sync adds while the estimator wants edge maps (edge_weight > 0): the same
+    # decoded images and silhouettes, one set after another
+    frames = [images.decode_image(f.height, f.width, f.encoding, f.step, f.data) for f in msgs]
+    sils = [one(ex, f) for ex, f in zip(extractors, msgs)]
+    edge_images(list(rig.cameras), frames, sils)  # warm-up: the resampled rectification maps
+    t = time.process_time()
+    for _ in range(n_sets):
+        edge_images(list(rig.cameras), frames, sils)
+    cpu_edges_ms = 1e3 * (time.process_time() - t) / n_sets
     # the camera-resolution path (background_scale 1) in the same run, as the baseline
     full, _ = (extractors, 0) if extractors[0].scale == 1.0 else _extractors(
         rig, scenes, width, height, backend, 1.0)
@@ -220,6 +230,7 @@ def run_bench(
         'ms_per_set_parallel': par_ms,
         'area_downscale_ms_per_image': shrink_ms,
         'cpu_ms_per_set': cpu_ms,
+        'cpu_ms_per_set_edge_maps': cpu_edges_ms,
         'cpu_ms_per_set_camera_resolution': cpu_full_ms,
         'iou_vs_camera_resolution': agreement,
         'budget_ms_per_set_at_30hz': budget,
@@ -267,6 +278,8 @@ def format_table(r: dict) -> str:
     lines.append(f'  CPU per set: {r["cpu_ms_per_set"]:.2f} core-ms (model at '
                  f'{r["model_size"]}); {r["cpu_ms_per_set_camera_resolution"]:.2f} core-ms with '
                  f'the model at {r["camera_size"]} (background_scale 1) in the same run')
+    lines.append(f'  edge maps (published while subscribed, for edge_weight > 0): '
+                 f'{r["cpu_ms_per_set_edge_maps"]:.2f} core-ms per set more')
     lines.append(f'  silhouettes vs the background_scale 1 path: IoU '
                  f'{r["iou_vs_camera_resolution"]:.3f}')
     lines.append(f'  load average during the run: {r["load_average_1min"]:.2f}')

@@ -151,9 +151,10 @@ class Tracking:
         if cfg.recovery_max_joint_step > 0:
             joints = np.array([not n.startswith('root_') or n == 'root_yaw'
                                for n in m.joint_names])
-            d = np.abs(pose - prev)[joints]
-            if float(d.max()) > cfg.recovery_max_joint_step:
-                return f'a joint moved {float(d.max()):.2f} rad'
+            d = np.where(joints, np.abs(pose - prev), 0.0)
+            j = int(np.argmax(d))
+            if float(d[j]) > cfg.recovery_max_joint_step:
+                return f'{m.joint_names[j]} moved {float(d[j]):.2f} rad'
         return ''
 
     def _track(self, silhouettes):

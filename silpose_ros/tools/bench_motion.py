@@ -27,7 +27,7 @@ are split into a development set and a held-out set, fixed here.
 from __future__ import annotations
 
 import argparse
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
 import json
 import os
@@ -161,6 +161,11 @@ def add_arguments(parser):
     g.add_argument('--edge-weight', type=float, default=None,
                    help='the estimator parameter edge_weight (the edge cue of the colour images; '
                         "default: the preset's, 0)")
+    g.add_argument('--seeds', type=int, default=1,
+                   help='annealing seeds per run (the parameter seed, seed + 1, ...): each row is '
+                        'the mean over them, with the mean of each seed in the JSON (default 1); '
+                        'one seed differs from another by tenths of a cm per run, so compare '
+                        'modes over several')
     g.add_argument('--data', metavar='DIR', default=str(DATA_DIR),
                    help='the mocap folder (default ../shared/data/mocap)')
 
@@ -278,14 +283,15 @@ def _stats(errors: np.ndarray) -> dict:
 def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None, resolution=None,
                   param_files=None, overrides=None, avatar_file=None, avatar_height=None,
                   silhouettes='background', data_dir=DATA_DIR, seed=0, all_pairs=False,
-                  progress=None, fit=None) -> dict:
+                  progress=None, fit=None, seeds=1) -> dict:
     """
     Run the benchmark; return every number (the ``--json`` document less the command line).
 
     A body runs the clips of its own split (and the extra clips), or every clip with ``all_pairs``.
     ``fit`` (``{'clip', 'sets', 'rounds', 'fitted_only'}``): also fit each body per rig on
     ``sets`` frames spread over ``clip`` and run every clip with the fitted body as well (rows
-    ``avatar: fitted``), or only with it (``fitted_only``).
+    ``avatar: fitted``), or only with it (``fitted_only``). ``seeds``: each estimate is run
+    with that many annealing seeds, and a row's statistics pool their frames.
     """
     files = params.read_param_files(param_files or [])
     preset = {} if param_files else dict(params.PRESETS['balanced'][1])
@@ -370,22 +376,28 @@ def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None
                     ious.append(inter / max(union, 1))
                 t_images = time.perf_counter() - t0
                 for (avatar, model, seg_err), mode in ((a, m) for a in avatars for m in modes):
-                    est = PoseEstimator(rig, model, config)
-                    errors, residuals, secs, missed = [], [], [], 0
-                    for f, sil in enumerate(sets):
-                        try:
-                            e = est.estimate(sil, mode=mode, edges=edge_sets[f])
-                        except SilhouetteMissing:
-                            missed += 1
-                            continue
-                        kp = anatomy.avatar_keypoints(model, e.pose)[0]
-                        errors.append(100.0 * np.linalg.norm(kp - truth[f], axis=-1))
-                        residuals.append(e.residual)
-                        secs.append(e.seconds)
+                    errors, residuals, secs, missed, seed_means = [], [], [], 0, []
+                    for k in range(seeds):
+                        anneal = replace(config.anneal, seed=config.anneal.seed + k)
+                        est = PoseEstimator(rig, model, replace(config, anneal=anneal))
+                        first = len(errors)
+                        for f, sil in enumerate(sets):
+                            try:
+                                e = est.estimate(sil, mode=mode, edges=edge_sets[f])
+                            except SilhouetteMissing:
+                                missed += k == 0  # the same frames for every seed
+                                continue
+                            kp = anatomy.avatar_keypoints(model, e.pose)[0]
+                            errors.append(100.0 * np.linalg.norm(kp - truth[f], axis=-1))
+                            residuals.append(e.residual)
+                            secs.append(e.seconds)
+                        if len(errors) > first:
+                            seed_means.append(float(np.mean(errors[first:])))
                     row = {'clip': clip_name, 'body': body_name, 'rig': rig_name, 'mode': mode,
                            'avatar': avatar,
                            'split': split if CLIPS[clip_name].split == split else 'mixed',
-                           'frames': len(sets), 'missed': missed,
+                           'frames': len(sets), 'missed': missed, 'seeds': seeds,
+                           'seed_means_cm': seed_means,
                            'silhouette_residual': float(np.mean(residuals)) if residuals else None,
                            'silhouette_iou': float(np.mean(ious)),
                            'seconds_per_frame': float(np.mean(secs)) if secs else None,
@@ -403,9 +415,11 @@ def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None
                                  's/frame', False)
         scene.release()
     out['seconds'] = time.perf_counter() - t_all
-    from silpose_ros.tools.bench_motion_report import summarise  # it imports this module
+    from silpose_ros.tools.bench_motion_report import (  # it imports this module
+        summarise, tracking_against_single)
 
     out['summary'] = summarise(out['results'])
+    out['tracking_against_single'] = tracking_against_single(out['results'])
     return out
 
 
@@ -465,6 +479,8 @@ def run(args) -> int:
             raise SystemExit(f'silpose bench --motion: unknown mode {m!r}; known: '
                              f'{", ".join(MODES)}')
     frames = args.clip_frames or (QUICK['frames'] if quick else DEFAULT_FRAMES)
+    if args.seeds < 1:
+        raise SystemExit(f'silpose bench --motion: --seeds must be >= 1, got {args.seeds}')
     if frames < 1 or (args.stride is not None and args.stride < 1):
         raise SystemExit('silpose bench --motion: --clip-frames and --stride must be >= 1')
     height = args.avatar_height
@@ -507,7 +523,8 @@ def run(args) -> int:
                         {'edge_weight': args.edge_weight}, avatar_file=args.avatar,
                         avatar_height=height,
                         silhouettes=args.silhouettes, data_dir=args.data, seed=args.seed,
-                        all_pairs=args.all_pairs, progress=progress, fit=fit)
+                        all_pairs=args.all_pairs, progress=progress, fit=fit,
+                        seeds=args.seeds)
     total = time.perf_counter() - t0
     if not doc['results']:
         print('silpose bench --motion: nothing was measured (every clip was skipped)',

@@ -102,8 +102,49 @@ def format_fit_table(doc) -> str:
     return '\n'.join(lines)
 
 
+def tracking_against_single(results) -> list[dict]:
+    """
+    Return, per split and avatar, the runs where tracking's mean is above single mode's.
+
+    With the differences (tracking - single, cm) of every run that has both modes, and of each
+    seed when the rows ran several (``seed_means_cm``).
+    """
+    pairs = {}
+    for r in results:
+        if r.get('mean_cm') is not None and r['mode'] in ('single', 'tracking'):
+            key = (r['split'], r.get('avatar', 'default'), r['clip'], r['body'], r['rig'])
+            pairs.setdefault(key, {})[r['mode']] = r
+    out = {}
+    for (split, avatar, *_), both in pairs.items():
+        if len(both) < 2:
+            continue
+        entry = out.setdefault((split, avatar), {'split': split, 'avatar': avatar, 'runs': 0,
+                                                 'differences_cm': [], 'seed_differences_cm': []})
+        entry['runs'] += 1
+        s, t = both['single'], both['tracking']
+        entry['differences_cm'].append(t['mean_cm'] - s['mean_cm'])
+        seeds = zip(s.get('seed_means_cm', []), t.get('seed_means_cm', []))
+        entry['seed_differences_cm'] += [b - a for a, b in seeds]
+    for entry in out.values():
+        entry['worse'] = sum(d > 0 for d in entry['differences_cm'])
+    return list(out.values())
+
+
 def format_summary(doc) -> str:
     lines = []
+    for c in tracking_against_single(doc['results']):
+        d = np.array(c['differences_cm'])
+        worse = d[d > 0]
+        line = (f'{c["split"]:8s} {c["avatar"]:7s}: tracking worse than single mode on '
+                f'{c["worse"]} of {c["runs"]} runs')
+        if len(worse):
+            line += f' (by {worse.min():.2f}-{worse.max():.2f} cm)'
+        line += f'; tracking - single {d.mean():+.2f} cm on average'
+        seeds = np.array(c['seed_differences_cm'])
+        if len(seeds) > len(d):
+            line += (f'; per seed, tracking worse in {int((seeds > 0).sum())} of {len(seeds)} '
+                     'run-seeds')
+        lines.append(line)
     for s in doc['summary']:
         lines.append(f'{s["split"]:8s} {s["mode"]:8s} {s.get("avatar", "default"):7s}: mean '
                      f'{s["mean_cm"]:.1f} cm over '

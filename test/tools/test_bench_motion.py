@@ -155,3 +155,35 @@ def test_fit_body_fits_each_body_first_and_reports_before_and_after(tmp_path):
     assert {s['avatar'] for s in doc['summary']} == {'default', 'fitted'}
     assert '| dev | walk | broad | default | fitted |' in proc.stdout
     assert '| dev | broad | default |' in proc.stdout and '→' in proc.stdout
+
+
+def test_seeds_run_each_estimate_with_several_annealing_seeds(tmp_path):
+    _need_data('walk')
+    params = tmp_path / 'cheap.yaml'
+    params.write_text(CHEAP)
+    out = tmp_path / 'm.json'
+    proc = subprocess.run([sys.executable, '-m', 'silpose_ros.cli', 'bench', '--motion',
+                           '--clips', 'walk', '--bodies', 'broad', '--rigs', 'default',
+                           '--clip-frames', '2', '--seeds', '2', '--params', str(params),
+                           '--json', str(out)],
+                          capture_output=True, text=True, timeout=300,
+                          cwd=Path(__file__).resolve().parents[2])
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads(out.read_text())
+    for r in doc['results']:
+        assert r['seeds'] == 2 and len(r['seed_means_cm']) == 2 and len(r['per_frame_cm']) == 4
+        assert r['mean_cm'] == pytest.approx(np.mean(r['seed_means_cm']))
+    single = next(r for r in doc['results'] if r['mode'] == 'single')
+    assert single['seed_means_cm'][0] != single['seed_means_cm'][1]  # the seed reaches the chains
+    [vs] = doc['tracking_against_single']
+    assert vs['runs'] == 1 and len(vs['seed_differences_cm']) == 2
+    tracking = next(r for r in doc['results'] if r['mode'] == 'tracking')
+    assert vs['differences_cm'][0] == pytest.approx(tracking['mean_cm'] - single['mean_cm'])
+    assert 'run-seeds' in proc.stdout
+
+
+def test_seeds_below_one_are_refused():
+    proc = subprocess.run([sys.executable, '-m', 'silpose_ros.cli', 'bench', '--motion',
+                           '--seeds', '0'], capture_output=True, text=True, timeout=120,
+                          cwd=Path(__file__).resolve().parents[2])
+    assert proc.returncode != 0 and '--seeds must be >= 1, got 0' in proc.stderr

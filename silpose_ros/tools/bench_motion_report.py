@@ -45,8 +45,10 @@ def format_table(doc) -> str:
     """Return the markdown table: clip x body x rig (x avatar), then mean / median / max cm."""
     modes = doc['modes']
     fitted = any(r.get('avatar') == 'fitted' for r in doc['results'])
+    both = {'single', 'tracking'} <= set(modes)
     head = ['split', 'clip', 'body', 'rig'] + (['avatar'] if fitted else []) + \
-        [f'{m} mean / median / max cm' for m in modes] + ['segments cm', 'sil. IoU']
+        [f'{m} mean / median / max cm' for m in modes] + \
+        (['tracking − single cm'] if both else []) + ['segments cm', 'sil. IoU']
     lines = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
     rows = {}
     for r in doc['results']:
@@ -64,6 +66,13 @@ def format_table(doc) -> str:
                 miss = f' ({r["missed"]} missed)' if r['missed'] else ''
                 cells.append(f'{r["mean_cm"]:.1f} / {r["median_cm"]:.1f} / '
                              f'{r["max_cm"]:.1f}{miss}')
+        if both:
+            s, t = by_mode.get('single'), by_mode.get('tracking')
+            if s and t and s.get('mean_cm') is not None and t.get('mean_cm') is not None:
+                d = t['mean_cm'] - s['mean_cm']
+                cells.append(f'{d:+.1f}' + (' **worse**' if d > 0 else ''))
+            else:
+                cells.append('—')
         any_row = next(iter(by_mode.values()))
         cells += [f'{any_row["segment_error_mean_abs_cm"]:.1f}',
                   f'{any_row["silhouette_iou"]:.3f}']

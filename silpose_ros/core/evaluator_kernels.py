@@ -47,6 +47,58 @@ _CAM_FLOATS = 18
 
 # ----------------------------------------------------------------------------------------------
 # kernels
+@njit(cache=True, fastmath=_FM, nogil=True, inline='always')
+def _fk_joint(q, j, jint, jflt, Rs, ps, Rd, pd):
+    """
+    Joint j's child link (j + 1) from its parent link: read in ``Rs, ps``, written to ``Rd, pd``.
+
+    The one place this arithmetic is written: :func:`_fk` (``Rs is Rd``) and the incremental
+    evaluator's forward kinematics of a subtree (the parent from the current pose) both inline it,
+    so both give the same floats bit for bit.
+    """
+    pi = jint[j, 0]
+    ci = j + 1
+    o0, o1, o2 = jflt[j, 0], jflt[j, 1], jflt[j, 2]
+    for r in range(3):
+        pd[ci, r] = ps[pi, r] + (Rs[pi, r, 0] * o0 + Rs[pi, r, 1] * o1 + Rs[pi, r, 2] * o2)
+    x, y, z = jflt[j, 3], jflt[j, 4], jflt[j, 5]
+    if jint[j, 1] == 0:
+        cs = math.cos(q[j])
+        sn = math.sin(q[j])
+        C = 1.0 - cs
+        m00 = cs + x * x * C
+        m01 = x * y * C - z * sn
+        m02 = x * z * C + y * sn
+        m10 = y * x * C + z * sn
+        m11 = cs + y * y * C
+        m12 = y * z * C - x * sn
+        m20 = z * x * C - y * sn
+        m21 = z * y * C + x * sn
+        m22 = cs + z * z * C
+        for r in range(3):
+            a0, a1, a2 = Rs[pi, r, 0], Rs[pi, r, 1], Rs[pi, r, 2]
+            Rd[ci, r, 0] = a0 * m00 + a1 * m10 + a2 * m20
+            Rd[ci, r, 1] = a0 * m01 + a1 * m11 + a2 * m21
+            Rd[ci, r, 2] = a0 * m02 + a1 * m12 + a2 * m22
+    else:
+        v = q[j]
+        for r in range(3):
+            Rd[ci, r, 0] = Rs[pi, r, 0]
+            Rd[ci, r, 1] = Rs[pi, r, 1]
+            Rd[ci, r, 2] = Rs[pi, r, 2]
+            pd[ci, r] += (Rs[pi, r, 0] * x + Rs[pi, r, 1] * y + Rs[pi, r, 2] * z) * v
+
+
+@njit(cache=True, fastmath=_FM, nogil=True, inline='always')
+def _fk_part(k, plink, pflt, Rl, pl, cen):
+    """Part k's two sphere centres into ``cen[k]`` from its link's pose (see :func:`_fk_joint`)."""
+    li = plink[k]
+    for e in range(2):
+        a0, a1, a2 = pflt[k, 3 * e], pflt[k, 3 * e + 1], pflt[k, 3 * e + 2]
+        for r in range(3):
+            cen[k, e, r] = pl[li, r] + (Rl[li, r, 0] * a0 + Rl[li, r, 1] * a1 + Rl[li, r, 2] * a2)
+
+
 @njit(cache=True, fastmath=_FM, nogil=True)
 def _fk(q, jint, jflt, plink, pflt, Rl, pl, cen):
     """
@@ -62,47 +114,10 @@ def _fk(q, jint, jflt, plink, pflt, Rl, pl, cen):
         pl[0, r] = 0.0
         for c in range(3):
             Rl[0, r, c] = 1.0 if r == c else 0.0
-    nj = jint.shape[0]
-    for j in range(nj):
-        pi = jint[j, 0]
-        ci = j + 1
-        o0, o1, o2 = jflt[j, 0], jflt[j, 1], jflt[j, 2]
-        for r in range(3):
-            pl[ci, r] = pl[pi, r] + (Rl[pi, r, 0] * o0 + Rl[pi, r, 1] * o1 + Rl[pi, r, 2] * o2)
-        x, y, z = jflt[j, 3], jflt[j, 4], jflt[j, 5]
-        if jint[j, 1] == 0:
-            cs = math.cos(q[j])
-            sn = math.sin(q[j])
-            C = 1.0 - cs
-            m00 = cs + x * x * C
-            m01 = x * y * C - z * sn
-            m02 = x * z * C + y * sn
-            m10 = y * x * C + z * sn
-            m11 = cs + y * y * C
-            m12 = y * z * C - x * sn
-            m20 = z * x * C - y * sn
-            m21 = z * y * C + x * sn
-            m22 = cs + z * z * C
-            for r in range(3):
-                a0, a1, a2 = Rl[pi, r, 0], Rl[pi, r, 1], Rl[pi, r, 2]
-                Rl[ci, r, 0] = a0 * m00 + a1 * m10 + a2 * m20
-                Rl[ci, r, 1] = a0 * m01 + a1 * m11 + a2 * m21
-                Rl[ci, r, 2] = a0 * m02 + a1 * m12 + a2 * m22
-        else:
-            v = q[j]
-            for r in range(3):
-                Rl[ci, r, 0] = Rl[pi, r, 0]
-                Rl[ci, r, 1] = Rl[pi, r, 1]
-                Rl[ci, r, 2] = Rl[pi, r, 2]
-                pl[ci, r] += (Rl[pi, r, 0] * x + Rl[pi, r, 1] * y + Rl[pi, r, 2] * z) * v
+    for j in range(jint.shape[0]):
+        _fk_joint(q, j, jint, jflt, Rl, pl, Rl, pl)
     for k in range(plink.shape[0]):
-        li = plink[k]
-        for e in range(2):
-            a0, a1, a2 = pflt[k, 3 * e], pflt[k, 3 * e + 1], pflt[k, 3 * e + 2]
-            for r in range(3):
-                cen[k, e, r] = pl[li, r] + (
-                    Rl[li, r, 0] * a0 + Rl[li, r, 1] * a1 + Rl[li, r, 2] * a2
-                )
+        _fk_part(k, plink, pflt, Rl, pl, cen)
 
 
 @njit(cache=True, fastmath=_FM, nogil=True, inline='always')

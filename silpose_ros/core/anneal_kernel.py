@@ -73,6 +73,7 @@ def _advance(
     dims,
     pref,
     nr,
+    ranks,
     state,
     best_out,
     stats,
@@ -97,7 +98,7 @@ def _advance(
         return
     D = start.shape[0]
     Rl, pl, cen, buf, fl, fr = kernel_scratch(jint, plink, pref.shape[1])
-    inc = ipar[2] != 0
+    inc = ipar[2] != 0 and incr.supports(dims, plink)
     st = incr.scratch(jint, plink, cams.shape[0], pref.shape[1] if inc else 1)
     p_random, step_scale, min_step_factor, cooling, min_ratio, p0, T0, accept_limit, stop_below = (
         fpar[0],
@@ -117,7 +118,7 @@ def _advance(
             state[i] = min(max(start[i], lower[i]), upper[i])
         prop = state.copy()
         if inc:
-            e = incr.build(state, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, st)
+            e = incr.build(state, jint, jflt, plink, pflt, rad, cams, dims, ranks, nr, st)
         else:
             e = residual_kernel(
                 state, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr
@@ -142,7 +143,7 @@ def _advance(
                 probes[k] = prop
                 if inc:
                     en = incr.score(
-                        prop, j, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, st, buf
+                        prop, j, jint, jflt, plink, pflt, rad, cams, dims, ranks, nr, st
                     )
                 else:
                     en = residual_kernel(
@@ -195,7 +196,7 @@ def _advance(
         converged = 0
     else:
         if inc:
-            incr.build(state, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, st)
+            incr.build(state, jint, jflt, plink, pflt, rad, cams, dims, ranks, nr, st)
         e, best_e, T, T0, step_factor = (
             fst[_F_E],
             fst[_F_BEST],
@@ -226,7 +227,7 @@ def _advance(
             state[j] = min(max(v, lo), hi)
             if inc:
                 en = incr.score(
-                    state, j, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, st, buf
+                    state, j, jint, jflt, plink, pflt, rad, cams, dims, ranks, nr, st
                 )
             else:
                 en = residual_kernel(
@@ -244,7 +245,7 @@ def _advance(
                 e = en
                 accepted += 1
                 if inc:
-                    incr.accept(state, j, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, st)
+                    incr.commit(j, st)
                 if e < best_e:
                     best_e = e
                     best_out[:] = state
@@ -300,6 +301,7 @@ def _advance_many(
     dims,
     pref,
     nr,
+    ranks,
     state,
     best,
     stats,
@@ -327,6 +329,7 @@ def _advance_many(
             dims,
             pref,
             nr,
+            ranks,
             state[c],
             best[c],
             stats[c],
@@ -418,6 +421,7 @@ class Chains:
         self._ipar = np.array(
             [self._max_tests, self._max_steps, int(self.incremental)], dtype=np.int64
         )
+        self._ranks = None
         self._streams = [_RandomStream(seed, D) for seed in self.seeds]
         self._rnds = np.empty((n, 2 * D + self._max_tests * self._max_steps, 5))
         self._filled = np.zeros(n, dtype=np.int64)
@@ -428,6 +432,15 @@ class Chains:
         self._fst = np.zeros((n, 5))
         self._ist = np.zeros((n, 6), dtype=np.int64)
         self._seconds = np.zeros(n)
+
+    def _observed_ranks(self, args: tuple) -> np.ndarray:
+        """Return the observation as incremental scoring counts it, made once per observation."""
+        if not self.incremental:
+            return np.zeros((1, 1, 1, 2), dtype=np.int64)
+        pref, dims = args[7], args[6]
+        if self._ranks is None or self._ranks[0] is not pref:
+            self._ranks = (pref, incr.observed_ranks(pref, dims))
+        return self._ranks[1]
 
     def __len__(self) -> int:
         return len(self.starts)
@@ -462,6 +475,7 @@ class Chains:
                     self._rnds[c, : 2 * D, 1] = 1.0
                 self._filled[c] = rows
         lower, upper, stp = self._bounds
+        kargs = self._ev.kernel_arguments()
         args = (
             self._rnds,
             lower,
@@ -470,7 +484,8 @@ class Chains:
             self._fpar,
             self._ipar,
             pause,
-            *self._ev.kernel_arguments(),
+            *kargs,
+            self._observed_ranks(kargs),
         )
         t0 = time.perf_counter()
         if which.size > 1:

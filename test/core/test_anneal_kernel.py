@@ -20,6 +20,7 @@ Same chain, same numbers.
 
 import numpy as np
 import pytest
+from silpose_ros.core import evaluator_incremental as incr
 from silpose_ros.core.anneal import AnnealConfig, Annealer
 from silpose_ros.core.anneal_kernel import Chains, run_chains, step_cap
 from silpose_ros.core.cameras import default_rig
@@ -145,3 +146,36 @@ def test_incremental_scoring_gives_the_same_chains(model, resolution):
     staged.advance(steps=2).advance(steps=5).advance(chains=[1]).advance()
     _same_chains(full, staged.results())
     assert sum(s.accepted for r in full for s in r.steps) > 50  # the chains did move
+
+
+def test_incremental_chains_follow_a_new_observation(model):
+    """A new observation between two stages: the incremental chains count against it too."""
+    rig = default_rig((160, 120))
+    truth = sample_poses(model, default_rig(), 4, seed=6)
+    starts = truth[2:].copy()
+    starts[:, :2] = truth[0, :2]
+    cfg = AnnealConfig(nover=2, nlimit=1, seed=3)
+    got = []
+    for way in (False, True):
+        ev = SilhouetteEvaluator(rig, model)
+        ev.set_observation(ev.spans_masks(truth[0]))
+        chains = Chains(ev, model.lower, model.upper, model.steps, cfg, starts, incremental=way)
+        chains.advance(steps=3)
+        ev.set_observation(ev.spans_masks(truth[1]))
+        got.append(chains.advance().results())
+    _same_chains(*got)
+
+
+def test_incremental_scoring_falls_back_to_full_beyond_its_limits(model):
+    """Images wider than its packed row entries hold: the chains score in full, as without it."""
+    rig = default_rig().scaled(4200, 40)
+    ev = SilhouetteEvaluator(rig, model)
+    truth = sample_poses(model, default_rig(), 2, seed=2)
+    ev.set_observation(ev.spans_masks(truth[0]))
+    args = ev.kernel_arguments()
+    assert not incr.supports(args[6], args[2])
+    starts = truth[1:].copy()
+    starts[:, :2] = truth[0, :2]
+    cfg = AnnealConfig(nover=1, nlimit=1, seed=4)
+    args = (ev, model.lower, model.upper, model.steps, cfg, starts)
+    _same_chains(run_chains(*args, incremental=False), run_chains(*args, incremental=True))

@@ -25,7 +25,7 @@ import pytest
 from silpose_ros.core import evaluator_incremental as incr
 from silpose_ros.core.cameras import default_rig, Rig
 from silpose_ros.core.evaluator import SilhouetteEvaluator
-from silpose_ros.core.evaluator_kernels import model_arrays
+from silpose_ros.core.evaluator_kernels import forward_centers, model_arrays
 from silpose_ros.core.poses import sample_poses
 from silpose_ros.core.raster import render_pose
 
@@ -48,13 +48,20 @@ def _counts(ev, pose, observed):
     return ns, nrs
 
 
+def _arguments(ev):
+    """Return the kernel arguments with the observation as the incremental path takes it."""
+    a = list(ev.kernel_arguments())
+    a[7] = incr.observed_ranks(a[7], a[6])
+    return tuple(a)
+
+
 def _chain_state(model, rig, seed):
     """Return an evaluator on one seeded pose's silhouettes and a chain's state at another."""
     truth = sample_poses(model, default_rig(), 2, seed=seed)
     ev = SilhouetteEvaluator(rig, model)
     observed = render_pose(rig, model, truth[0])
     ev.set_observation(observed)
-    a = ev.kernel_arguments()
+    a = _arguments(ev)
     st = incr.scratch(a[0], a[2], len(rig), ev._hmax)
     q = truth[1].copy()
     assert incr.build(q, *a, st) == ev.evaluate_one(q)
@@ -70,6 +77,21 @@ def _proposal(model, rng, q, p_random):
     else:
         p[j] = np.clip(p[j] + rng.normal() * model.steps[j], model.lower[j], model.upper[j])
     return j, p
+
+
+def test_observed_ranks_count_the_mask(model):
+    rig = _skewed(default_rig((160, 120)))  # cameras of two sizes
+    ev = SilhouetteEvaluator(rig, model)
+    rng = np.random.default_rng(0)
+    masks = [rng.random((c.height, c.width)) < 0.4 for c in rig]
+    ev.set_observation(masks)
+    pref, dims = ev.kernel_arguments()[7], ev.kernel_arguments()[6]
+    ranks = incr.observed_ranks(pref, dims)
+    for c, m in enumerate(masks):
+        for y in (0, 7, m.shape[0] - 1):
+            for s, e in ((0, m.shape[1] - 1), (3, 3), (60, 64), (63, 127), (64, 64), (5, 150)):
+                e = min(e, m.shape[1] - 1)
+                assert incr.observed_pixels(ranks, c, y, s, e) == m[y, s:e + 1].sum(), (c, y, s, e)
 
 
 def test_subtrees_follow_the_kinematic_tree(model):
@@ -99,8 +121,9 @@ def test_incremental_counts_equal_the_full_evaluation(model, rig_name, proposals
     changed = accepted = 0
     for i in range(proposals):
         j, p = _proposal(model, rng, q, 0.2)
-        e = incr.propose(p, j, *a, st)
-        assert e == ev.evaluate_one(p), (i, model.joint_names[j])
+        rebuild = bool(rng.random() < 0.3)  # either way, for any joint
+        e = incr.propose(p, j, *a, st, rebuild)
+        assert e == ev.evaluate_one(p), (i, model.joint_names[j], rebuild)
         if i % 10 == 0:  # the counts themselves, against the painted coverage
             assert incr.counts(st, True) == _counts(ev, p, observed)
         changed += incr.counts(st, True) != incr.counts(st, False)
@@ -115,17 +138,46 @@ def test_incremental_counts_equal_the_full_evaluation(model, rig_name, proposals
     assert accepted > proposals // 4
 
 
-def test_score_and_accept_with_full_scoring_of_big_subtrees(model):
+def test_subtree_kinematics_equal_the_full_kinematics_bit_for_bit(model):
+    """The proposal's frames come from the current pose's parent frame: the same floats."""
+    ev, observed, a, st, q = _chain_state(model, default_rig((80, 60)), 3)
+    sub, nsub = st[14], st[15]
+    rng = np.random.default_rng(7)
+    for _ in range(300):
+        j, p = _proposal(model, rng, q, 0.3)
+        incr.propose(p, j, *a, st, False)
+        want = forward_centers(model, p)[0]
+        moved = sub[j, :nsub[j]]
+        np.testing.assert_array_equal(st[23][moved], want[moved])
+        if rng.random() < 0.5:
+            incr.commit(j, st)
+            q = p
+        np.testing.assert_array_equal(st[20], forward_centers(model, q)[0])
+
+
+def test_score_and_commit_rebuild_for_big_subtrees(model):
     ev, observed, a, st, q = _chain_state(model, default_rig((160, 120)), 5)
-    buf = np.zeros((ev._hmax, len(model.parts) + 1), dtype=np.int64)
     rng = np.random.default_rng(2)
     full = 0
     for _ in range(120):
         j, p = _proposal(model, rng, q, 0.3)
-        assert incr.score(p, j, *a, st, buf) == ev.evaluate_one(p)
-        full += int(st[5][4])
+        assert incr.score(p, j, *a, st) == ev.evaluate_one(p)
+        full += int(incr.rebuilds(j, st))
         if rng.random() < 0.5:
-            incr.accept(p, j, *a, st)
+            incr.commit(j, st)
             q = p
         assert incr.counts(st, False) == _counts(ev, q, observed)
-    assert 3 < full < 100  # both paths were taken
+    assert 3 < full < 100  # both ways were taken
+    names = model.joint_names
+    assert incr.rebuilds(names.index('root_yaw'), st)
+    assert not incr.rebuilds(names.index('left_elbow'), st)
+
+
+def test_build_replaces_any_previous_state(model):
+    """A chain resumed at another pose rebuilds from whatever state it held."""
+    ev, observed, a, st, q = _chain_state(model, default_rig((160, 120)), 9)
+    other = sample_poses(model, default_rig(), 3, seed=11)[2]
+    assert incr.build(other, *a, st) == ev.evaluate_one(other)
+    assert incr.counts(st, False) == _counts(ev, other, observed)
+    assert incr.build(q, *a, st) == ev.evaluate_one(q)
+    assert incr.counts(st, False) == _counts(ev, q, observed)

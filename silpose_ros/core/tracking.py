@@ -200,14 +200,16 @@ class Tracking:
         self._since_search += 1
         if why:
             self._since_search = 0
-            # The last pose is one more chain of the fresh search, at single mode's temperature
-            # and steps: a fast turn or swing the tracking chains could not follow is then
-            # found near the track, rather than only from the silhouettes, whose best fit may
-            # face the other way.
+            # The last pose and the best of its candidates (limbs swapped, turned round, after
+            # the posture search) are two more chains of the fresh search, at single mode's
+            # temperature and steps: a fast turn or swing the tracking chains could not follow is
+            # then found near the track, rather than only from the silhouettes, whose best fit may
+            # face the other way. The second chain: 4.14 against 4.32 cm over two seeds on the
+            # motion benchmark (fitted bodies, tracking), both seeds lower.
             fresh, f_start, f_extra, f_computed = self._search(
                 silhouettes,
                 restarts=min(cfg.recovery_restarts, cfg.heading_candidates) or None,
-                also=prev,
+                also=np.stack([prev, refined[best]]),
             )
             self.recoveries += 1
             extra += fresh.evaluations + f_extra

@@ -81,6 +81,12 @@ camera_sync:
     #   the working resolution, the cheapest; 1 = at the camera resolution, the mask rectified there; else 0.05 ..
     #   1; opening and closing sizes scale with it); 0.0 .. 1.0
     background_scale: 0.0
+    # with background_scale < 1, coarse to fine: the model also learns at the camera resolution and re-decides
+    #   there the pixels of the coarse silhouette's rim, this many model pixels deep and one outside, and around
+    #   what the coarse test took for foreground next to the largest blob; each such pixel becomes the fraction of
+    #   its camera pixels found foreground (0 = off: the coarse mask alone; keeps thin limbs, for about 3.5 core-ms
+    #   more per set of four 640x480 images and about 1 s more learning per camera); 0 .. 16
+    refine_band: 2
     # per-channel kernel density threshold (8-bit units^-1): a pixel is foreground when its density is below
     #   threshold**channels; 1e-30 .. 1.0
     threshold: 0.002

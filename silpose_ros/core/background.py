@@ -79,11 +79,19 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 import numpy as np
-from silpose_ros.core.background_kernels import chroma, HAVE_NUMBA, segment_numba, segment_numpy
+from silpose_ros.core.background_clean import clean_mask
+from silpose_ros.core.background_kernels import (
+    chroma,
+    coverage_numpy,
+    HAVE_NUMBA,
+    segment_numba,
+    segment_numpy,
+)
 
 
 IMAGE_SUFFIXES = ('.png', '.jpg', '.jpeg', '.bmp', '.pgm', '.ppm', '.tif', '.tiff')
 _SQRT_2PI = math.sqrt(2.0 * math.pi)
+_ZERO = np.zeros(1, np.int64)
 
 
 class BackgroundError(ValueError):
@@ -113,6 +121,7 @@ class BackgroundParams:
     max_components: int = 3  # 0: keep all
     max_hole_fraction: float = 2e-3  # of the image area; 0 disables hole filling
     edge_coverage: float = 0.4  # rim pixels less covered than this fraction: background (0: off)
+    refine_band: int = 2  # SilhouetteExtractor's coarse-to-fine band, model pixels (0: off)
     backend: str = 'auto'  # 'auto' | 'numba' | 'numpy'
 
     def validated(self) -> 'BackgroundParams':
@@ -135,6 +144,7 @@ class BackgroundParams:
         rng('max_components', 0, 100000)
         rng('max_hole_fraction', 0.0, 1.0)
         rng('edge_coverage', 0.0, 1.0)
+        rng('refine_band', 0, 16)
         if self.backend not in ('auto', 'numba', 'numpy'):
             raise BackgroundError(
                 f"parameter 'backend' must be 'auto', 'numba' or 'numpy', got {self.backend!r}"
@@ -183,82 +193,6 @@ def _to_cp(img: np.ndarray) -> np.ndarray:
     if img.ndim == 2:
         return img.reshape(1, -1)
     return np.ascontiguousarray(np.moveaxis(img, 2, 0)).reshape(img.shape[2], -1)
-
-
-# ------------------------------------------------------------------------------------------
-# clean-up
-def _bbox(m: np.ndarray):
-    rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
-    if rows.size == 0:
-        return None
-    return rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
-
-
-def clean_mask(mask: np.ndarray, params: BackgroundParams | None = None) -> np.ndarray:
-    """
-    Morphological open/close, small-blob removal, largest components, hole filling.
-
-    (see module doc).
-
-    Labelling runs on the foreground's bounding box only, and areas come from a bincount of the
-    labels: OpenCV's connectedComponentsWithStats costs several times the labelling itself.
-    """
-    import cv2
-
-    p = params or BackgroundParams()
-    m = (np.asarray(mask) != 0).astype(np.uint8)  # a copy: the caller's mask is never modified
-    if p.open_size > 1:
-        m = cv2.morphologyEx(
-            m, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (p.open_size,) * 2)
-        )
-    if p.close_size > 1:
-        m = cv2.morphologyEx(
-            m, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (p.close_size,) * 2)
-        )
-    box = _bbox(m)
-    if box is None:
-        return m.astype(bool)
-    area = m.shape[0] * m.shape[1]
-    min_area = p.min_blob_fraction * area
-    if min_area > 0 or p.max_components > 0:
-        y0, y1, x0, x1 = box
-        sub = m[y0:y1, x0:x1]
-        n, labels = cv2.connectedComponents(sub, connectivity=8, ltype=cv2.CV_32S)
-        if n > 1:
-            areas = np.bincount(labels.ravel(), minlength=n)[1:]
-            order = np.argsort(-areas, kind='stable')
-            keep_ids = [i + 1 for i in order if areas[i] >= min_area]
-            if p.max_components > 0:
-                keep_ids = keep_ids[: p.max_components]
-            if len(keep_ids) < n - 1:
-                lut = np.zeros(n, np.uint8)
-                lut[keep_ids] = 1
-                m[y0:y1, x0:x1] = lut[labels]
-                box = _bbox(m)
-    max_hole = p.max_hole_fraction * area
-    if max_hole > 0 and box is not None:
-        # Holes lie inside the foreground's bounding box; one pixel more all round is background
-        # that connects to everything outside, so labelling that window finds the same holes as
-        # labelling the whole image.
-        y0, y1, x0, x1 = box
-        y0, y1, x0, x1 = (
-            max(y0 - 1, 0),
-            min(y1 + 1, m.shape[0]),
-            max(x0 - 1, 0),
-            min(x1 + 1, m.shape[1]),
-        )
-        win = m[y0:y1, x0:x1]
-        n, labels = cv2.connectedComponents(1 - win, connectivity=4, ltype=cv2.CV_32S)
-        if n > 1:
-            areas = np.bincount(labels.ravel(), minlength=n)
-            fill = areas <= max_hole
-            fill[0] = False  # label 0 is the foreground itself in the inverted window
-            fill[
-                np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
-            ] = False
-            if fill.any():
-                m[y0:y1, x0:x1] = win | fill.astype(np.uint8)[labels]
-    return m.astype(bool)
 
 
 # ------------------------------------------------------------------------------------------ the
@@ -463,6 +397,33 @@ class BackgroundModel:
 
     def foreground(self, image: np.ndarray) -> np.ndarray:
         """Raw per-pixel decision (density below threshold, shadows removed), before clean-up."""
+        return self._decide(image).reshape(self._shape[:2])
+
+    def block_coverage(self, image: np.ndarray, ys, xs, by, bx) -> np.ndarray:
+        """
+        Return the fraction of :meth:`foreground` pixels in each listed block (B,) float32.
+
+        Only those blocks' pixels are decided. The blocks tile the image: ``ys`` (rows + 1) and
+        ``xs`` (columns + 1) are the grid's edges in pixels, from 0 to the height and width;
+        block b is grid row ``by[b]``, column ``bx[b]``.
+        """
+        h, w = self._check(image).shape[:2]
+        ys, xs = (np.asarray(v, np.int64) for v in (ys, xs))
+        by, bx = (np.asarray(v, np.int64).ravel() for v in (by, bx))
+        for name, edges, size, pick in (('ys', ys, h, by), ('xs', xs, w, bx)):
+            cells = edges.size - 1
+            if (edges.ndim != 1 or cells < 1 or edges[0] != 0 or edges[-1] != size
+                    or (edges[1:] < edges[:-1]).any()
+                    or (pick.size and (pick.min() < 0 or pick.max() >= cells))):
+                raise BackgroundError(
+                    f'{self._where()}block_coverage: {name} must rise from 0 to {size} and the '
+                    f'blocks must lie inside its {max(edges.size - 1, 0)} cells')
+        if by.size != bx.size:
+            raise BackgroundError(f'{self._where()}block_coverage: {by.size} rows, {bx.size} cols')
+        return self._decide(image, (ys, xs, by, bx))
+
+    def _decide(self, image: np.ndarray, blocks=None) -> np.ndarray:
+        """Return every pixel's decision (P,) bool, or the ``blocks``' foreground fractions."""
         img = self._check(image)
         p = self.params
         samples, first = self._samples, self._first
@@ -473,53 +434,36 @@ class BackgroundModel:
         if units.dtype != samples.dtype:  # e.g. a float image against a uint8 background
             units = units.astype(np.float32)
             samples, first = samples.astype(np.float32), first.astype(np.float32)
-        if self._pixel_major:
-            x = units.reshape(-1, c)
-            out = np.empty(x.shape[0], bool)
-            segment_numba(
-                x,
-                first,
-                samples,
-                self._sidx_pc,
-                self._klut,
-                self._llut,
-                self._log_t0,
-                self._box_pc,
-                shadow,
-                self._kc_pc,
-                self._target_s,
-                self._log_target_s,
-                self._cbox_pc,
-                lo,
-                hi,
-                self._log_n,
-                out,
-            )
+        grid = blocks or (np.array([0, img.shape[0]]), np.array([0, img.shape[1]]), _ZERO, _ZERO)
+        if self._pixel_major:  # the whole image is one block
+            out, hits = np.empty(img.shape[0] * img.shape[1], bool), np.empty(grid[2].size, int)
+            segment_numba(*grid, units.reshape(-1, c), first, samples, self._sidx_pc, self._klut,
+                          self._llut, self._log_t0, self._box_pc, shadow, self._kc_pc,
+                          self._target_s, self._log_target_s, self._cbox_pc, lo, hi, self._log_n,
+                          out, hits)
+            if blocks is None:
+                return out
         else:
-            out = segment_numpy(
-                _to_cp(units),
-                samples,
-                self._k,
-                self._target,
-                self._log_target,
-                self._box,
-                shadow,
-                self._kc,
-                self._target_s,
-                self._log_target_s,
-                self._cbox,
-                lo,
-                hi,
-                self._log_n,
-            )
-        return out.reshape(self._shape[:2])
+            args = (_to_cp(units), samples, self._k, self._target, self._log_target, self._box,
+                    shadow, self._kc, self._target_s, self._log_target_s, self._cbox, lo, hi,
+                    self._log_n)
+            if blocks is None:
+                return segment_numpy(*args)
+            hits = coverage_numpy(*blocks, *args)
+        ys, xs, by, bx = blocks
+        return (hits / np.maximum((ys[by + 1] - ys[by]) * (xs[bx + 1] - xs[bx]), 1)).astype(
+            np.float32)
 
-    def segment(self, image: np.ndarray) -> np.ndarray:
-        """Foreground mask (bool, H x W) after shadow suppression, edge coverage and clean-up."""
-        fg = self.foreground(image)
-        if self.params.edge_coverage > 0:
-            fg = self._covered(self._check(image), fg)
-        return clean_mask(fg, self.params)
+    def segment(self, image: np.ndarray, with_raw: bool = False):
+        """
+        Foreground mask (bool, H x W) after shadow suppression, edge coverage and clean-up.
+
+        ``with_raw``: (mask, :meth:`foreground`'s raw decisions).
+        """
+        raw = self.foreground(image)
+        fg = self._covered(self._check(image), raw) if self.params.edge_coverage > 0 else raw
+        mask = clean_mask(fg, self.params)
+        return (mask, raw) if with_raw else mask
 
     def _covered(self, img: np.ndarray, fg: np.ndarray) -> np.ndarray:
         """Drop the rim pixels of ``fg`` that are less than edge_coverage covered (module doc)."""

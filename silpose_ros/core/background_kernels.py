@@ -148,6 +148,10 @@ def _shadow_numpy(xs, samples, idx, kc, log_ts, target_s, cbox, lo, hi, log_n):
 
 
 def _segment_numba_py(
+    ys,
+    xs,
+    by,
+    bx,
     x,
     first,
     samples,
@@ -165,82 +169,112 @@ def _segment_numba_py(
     hi,
     log_n,
     out,
+    hits,
 ):
     """
-    Pixel layout: x (P, C), first (P, C) = sample 0, samples (P, N, C), sidx.
+    Decide the pixels of the listed blocks: out[q] (P,) for those pixels, hits[b] their count.
 
-    (P, C) bandwidth level, box (P, 2, C), kc (P, 2), cbox (P, 6). klut/llut: 1/(2 sigma^2) and
-    log(sqrt(2 pi) sigma) per level; log_t0 = log N + C log thr. A pixel's samples are contiguous,
-    so an undecided pixel reads straight on; a background pixel reads 3 bytes each of x, sample 0
-    and bandwidth levels, which keeps the memory traffic of four cameras' models out of the way of
-    each other.
+    Block b spans rows ys[by[b]] .. ys[by[b] + 1] - 1 and columns xs[bx[b]] .. xs[bx[b] + 1] - 1
+    of the image (width xs[-1]; the whole image is one block). Pixel layout: x (P, C), first
+    (P, C) = sample 0, samples (P, N, C), sidx (P, C) bandwidth level, box (P, 2, C), kc (P, 2),
+    cbox (P, 6). klut/llut: 1/(2 sigma^2) and log(sqrt(2 pi) sigma) per level; log_t0 = log N + C
+    log thr. A pixel's samples are contiguous, so an undecided pixel reads straight on; a
+    background pixel reads 3 bytes each of x, sample 0 and bandwidth levels, which keeps the memory
+    traffic of four cameras' models out of the way of each other.
     """
-    p, n, c = samples.shape
+    n, c = samples.shape[1], samples.shape[2]
     kq = np.empty(c, np.float32)
-    for q in range(p):
-        log_t = log_t0
-        e = 0.0
-        for j in range(c):
-            lv = sidx[q, j]
-            kq[j] = klut[lv]
-            log_t += llut[lv]
-            d = np.float32(x[q, j]) - np.float32(first[q, j])
-            e += d * d * kq[j]
-        if e <= -log_t:  # exp(-e) >= target = exp(log_t), without computing exp
-            out[q] = False
-            continue
-        # lower bound of every sample's e from the per-pixel sample box (see segment_numpy)
-        eb = 0.0
-        for j in range(c):
-            xv = np.float32(x[q, j])
-            d = max(np.float32(box[q, 0, j]) - xv, xv - np.float32(box[q, 1, j]), 0.0)
-            eb += d * d * kq[j]
-        fg = True
-        if eb <= log_n - log_t:
-            acc = math.exp(-e) if e < _EXP_CUTOFF else 0.0
-            tq = math.exp(log_t)
-            for i in range(1, n):
+    width = xs[xs.size - 1]
+    for b in range(by.size):
+        count = 0
+        for yy in range(ys[by[b]], ys[by[b] + 1]):
+            for q in range(yy * width + xs[bx[b]], yy * width + xs[bx[b] + 1]):
+                log_t = log_t0
                 e = 0.0
                 for j in range(c):
-                    d = np.float32(x[q, j]) - np.float32(samples[q, i, j])
+                    lv = sidx[q, j]
+                    kq[j] = klut[lv]
+                    log_t += llut[lv]
+                    d = np.float32(x[q, j]) - np.float32(first[q, j])
                     e += d * d * kq[j]
-                if e < _EXP_CUTOFF:
-                    acc += math.exp(-e)
-                    if acc >= tq:
-                        fg = False
-                        break
-        if fg and shadow:
-            st = np.float32(x[q, 0]) + np.float32(x[q, 1]) + np.float32(x[q, 2])
-            inv = 255.0 / max(st, 1e-3)
-            rt = np.float32(x[q, 0]) * inv
-            gt = np.float32(x[q, 1]) * inv
-            dr = max(cbox[q, 0] - rt, rt - cbox[q, 1], 0.0)
-            dg = max(cbox[q, 2] - gt, gt - cbox[q, 3], 0.0)
-            if (
-                st >= lo * cbox[q, 4]
-                and st <= hi * cbox[q, 5]
-                and dr * dr * kc[q, 0] + dg * dg * kc[q, 1] <= log_n + log_target_s[q]
-            ):
-                acc = 0.0
-                tq = target_s[q]
-                for i in range(n):
-                    si = (
-                        np.float32(samples[q, i, 0])
-                        + np.float32(samples[q, i, 1])
-                        + np.float32(samples[q, i, 2])
-                    )
-                    if st < lo * si or st > hi * si:
-                        continue
-                    inv = 255.0 / max(si, 1e-3)
-                    dr = rt - np.float32(samples[q, i, 0]) * inv
-                    dg = gt - np.float32(samples[q, i, 1]) * inv
-                    e = dr * dr * kc[q, 0] + dg * dg * kc[q, 1]
-                    if e < _EXP_CUTOFF:
-                        acc += math.exp(-e)
-                        if acc >= tq:
-                            fg = False
-                            break
-        out[q] = fg
+                if e <= -log_t:  # exp(-e) >= target = exp(log_t), without computing exp
+                    out[q] = False
+                    continue
+                # lower bound of every sample's e from the per-pixel sample box (see segment_numpy)
+                eb = 0.0
+                for j in range(c):
+                    xv = np.float32(x[q, j])
+                    d = max(np.float32(box[q, 0, j]) - xv, xv - np.float32(box[q, 1, j]), 0.0)
+                    eb += d * d * kq[j]
+                fg = True
+                if eb <= log_n - log_t:
+                    acc = math.exp(-e) if e < _EXP_CUTOFF else 0.0
+                    tq = math.exp(log_t)
+                    for i in range(1, n):
+                        e = 0.0
+                        for j in range(c):
+                            d = np.float32(x[q, j]) - np.float32(samples[q, i, j])
+                            e += d * d * kq[j]
+                        if e < _EXP_CUTOFF:
+                            acc += math.exp(-e)
+                            if acc >= tq:
+                                fg = False
+                                break
+                if fg and shadow:
+                    st = np.float32(x[q, 0]) + np.float32(x[q, 1]) + np.float32(x[q, 2])
+                    inv = 255.0 / max(st, 1e-3)
+                    rt = np.float32(x[q, 0]) * inv
+                    gt = np.float32(x[q, 1]) * inv
+                    dr = max(cbox[q, 0] - rt, rt - cbox[q, 1], 0.0)
+                    dg = max(cbox[q, 2] - gt, gt - cbox[q, 3], 0.0)
+                    if (
+                        st >= lo * cbox[q, 4]
+                        and st <= hi * cbox[q, 5]
+                        and dr * dr * kc[q, 0] + dg * dg * kc[q, 1] <= log_n + log_target_s[q]
+                    ):
+                        acc = 0.0
+                        tq = target_s[q]
+                        for i in range(n):
+                            si = (
+                                np.float32(samples[q, i, 0])
+                                + np.float32(samples[q, i, 1])
+                                + np.float32(samples[q, i, 2])
+                            )
+                            if st < lo * si or st > hi * si:
+                                continue
+                            inv = 255.0 / max(si, 1e-3)
+                            dr = rt - np.float32(samples[q, i, 0]) * inv
+                            dg = gt - np.float32(samples[q, i, 1]) * inv
+                            e = dr * dr * kc[q, 0] + dg * dg * kc[q, 1]
+                            if e < _EXP_CUTOFF:
+                                acc += math.exp(-e)
+                                if acc >= tq:
+                                    fg = False
+                                    break
+                out[q] = fg
+                count += fg
+        hits[b] = count
+
+
+def coverage_numpy(ys, xs, by, bx, x, samples, k, target, log_target, box, shadow, kc, target_s,
+                   log_target_s, cbox, lo, hi, log_n):
+    """
+    :func:`segment_numpy` for the pixels of the listed blocks only -> their count per block (B,).
+
+    Blocks as :func:`_segment_numba_py`'s; the arrays in segment_numpy's plane layout.
+    """
+    # a label per pixel: the (unique) listed block it lies in, else -1
+    ids, back = np.unique(by * (xs.size - 1) + bx, return_inverse=True)
+    block = np.full((ys.size - 1) * (xs.size - 1), -1, np.int64)
+    block[ids] = np.arange(ids.size)
+    label = block.reshape(ys.size - 1, xs.size - 1)[
+        np.repeat(np.arange(ys.size - 1), np.diff(ys))][
+        :, np.repeat(np.arange(xs.size - 1), np.diff(xs))].ravel()
+    idx = np.flatnonzero(label >= 0)
+    fg = segment_numpy(
+        x[:, idx], samples[:, :, idx], k[:, idx], target[idx], log_target[idx], box[:, :, idx],
+        shadow, kc[:, idx], target_s[idx], log_target_s[idx], cbox[:, idx], lo, hi, log_n)
+    return np.bincount(label[idx], weights=fg, minlength=ids.size).astype(np.int64)[back]
 
 
 if _numba is not None:

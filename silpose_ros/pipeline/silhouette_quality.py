@@ -78,7 +78,7 @@ class CameraMethods:
     def silhouettes(self, image: np.ndarray, thresholds) -> dict[str, np.ndarray]:
         """Return {method: bool (H, W) working-resolution silhouette} of one raw image."""
         out = {KDE: self.extractor.process(image) > 0}
-        params = self.extractor.model.params
+        params = self.extractor.model_params(self.extractor.params)
         image = self._small(self.extractor, image)
         for t in thresholds:
             raw = median_difference(image, self.plate, t)

@@ -287,13 +287,13 @@ def test_silhouette_extractor_downscales_to_working_resolution():
         ex.process(img[:240, :320])
     # the model at half the camera's resolution gives the same silhouette here
     half = SilhouetteExtractor(cam, 160, 120, scale=0.5)
-    half.learn(frames)
+    half.learn(frames, BackgroundParams(refine_band=0))
     assert half.model.shape == (240, 320, 3)
     assert (half.process(img) != sil).mean() < 0.005
 
 
 def test_extractor_at_the_working_resolution_matches_the_camera_resolution_path():
-    """background_scale 0: one area downscale, the model at 160x120, one remap (distorted)."""
+    """background_scale 0, refine_band 0: one area downscale, the model at 160x120, one remap."""
     from dataclasses import replace
 
     from silpose_ros.core.cameras import load_rig
@@ -308,14 +308,15 @@ def test_extractor_at_the_working_resolution_matches_the_camera_resolution_path(
     img[100:300, 200:280] = 250
     full = SilhouetteExtractor(cam, 160, 120, scale=1.0)
     full.learn(frames)
+    coarse = BackgroundParams(refine_band=0)
     fast = SilhouetteExtractor(cam, 160, 120, scale=0)
-    fast.learn(frames)
+    fast.learn(frames, coarse)
     assert fast.scale == 0.25 and fast.model.shape == (120, 160, 3)
     a, b = full.process(img) > 0, fast.process(img) > 0
     assert a.sum() > 500 and (a & b).sum() / (a | b).sum() > 0.95
     # the remap really moved the block: distortion bends its straight edges
     plain = SilhouetteExtractor(cam0, 160, 120, scale=0)
-    plain.learn(frames)
+    plain.learn(frames, coarse)
     corner = frames[1].copy()
     corner[10:150, 10:150] = 250  # near the corner, where the distortion is strongest
     assert (plain.process(corner) != fast.process(corner)).sum() > 20

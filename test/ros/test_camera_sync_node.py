@@ -497,10 +497,11 @@ def test_out_of_order_sets_are_dropped_and_parameters_change_at_run_time(graph):
     res = node.set_parameters([Parameter('close_size', value=9)])
     assert res[0].successful
     h.person_set_until_received()
-    # the parameter is in camera pixels; the model at the working resolution gets it scaled
+    # the parameter is in camera pixels; the model at the working resolution (the coarse one of
+    # the coarse-to-fine path) gets it scaled
     assert all(ex.params.close_size == 9 for ex in node._stage.extractors)
-    assert all(ex.model.params.close_size == ex.model_params(ex.params).close_size
-               for ex in node._stage.extractors)
+    assert all((ex.coarse_model() if ex.refine else ex.model).params.close_size
+               == ex.model_params(ex.params).close_size for ex in node._stage.extractors)
     res = node.set_parameters([Parameter('close_size', value=7)])
     assert res[0].successful
 

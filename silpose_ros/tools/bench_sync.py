@@ -19,17 +19,19 @@ For four 640x480 colour images, decode the rgb8 message data, subtract the backg
 downscale to the working resolution.
 
     silpose bench-sync [--sets 40] [--resolution 160x120] [--workers 2] [--backend auto]
-                       [--scale 0] [--rig RIG.yaml] [--quality FRAMES] [--json FILE]
+                       [--scale 0] [--refine-band 2] [--rig RIG.yaml] [--quality FRAMES]
+                       [--json FILE]
 
 The scene is synthetic: a textured background with sensor noise and a person-sized bright ellipse
 with a cast shadow (about 12 % of each image foreground). Unless ``--rig`` is given, the built-in
 rig gets mild barrel distortion so rectification really remaps (the built-in calibration is
 distortion-free, and rectifying it would be free). "Per set" is what the node's worker does for one
 synchronised set; "parallel" runs the cameras of a set on ``--workers`` threads as the node does.
-"CPU per set" is the process CPU time of one set after another, beside the same for the
-camera-resolution path (``background_scale`` 1) in the same run, and the IoU of the two paths'
-silhouettes. ``--quality N`` also scores each path's silhouettes against exact masks of N rendered
-frames of the demo scene (:func:`run_quality`).
+"CPU per set" is the process CPU time of one set after another, beside the same for the coarse
+mask alone (``refine_band`` 0) and for the camera-resolution path (``background_scale`` 1) in the
+same run, and the IoU of each path's silhouettes with the latter's. ``--quality N`` also scores
+each path's silhouettes against exact masks of N rendered frames of the demo scene
+(:func:`run_quality`).
 """
 
 from __future__ import annotations
@@ -93,13 +95,12 @@ def _scene(cam, n_frames, rng):
     return frames, noisy(scene)
 
 
-def _extractors(rig, scenes, width, height, backend, scale):
+def _extractors(rig, scenes, width, height, backend, scale, refine_band=0):
     """Return (extractors learnt from the scenes' empty frames, learning s per camera)."""
     out, learn_s = [], 0.0
     for cam, (frames, _) in zip(rig, scenes):
-        ex = SilhouetteExtractor(
-            cam, width, height, BackgroundModel(cam.name, backend=backend), scale
-        )
+        model = BackgroundModel(cam.name, backend=backend, refine_band=refine_band)
+        ex = SilhouetteExtractor(cam, width, height, model, scale)
         t0 = time.perf_counter()
         ex.learn(frames)
         learn_s += (time.perf_counter() - t0) / len(rig)
@@ -121,12 +122,14 @@ def run_bench(
     n_frames: int = 20,
     seed: int = 0,
     scale: float = 0.0,
+    refine_band: int = 2,
 ) -> dict:
     rig = load_rig(rig_file) if rig_file else _distorted_default_rig()
     width, height = parse_resolution(resolution)
     rng = np.random.default_rng(seed)
     scenes = [_scene(cam, n_frames, rng) for cam in rig]
-    extractors, learn_s = _extractors(rig, scenes, width, height, backend, scale)
+    extractors, learn_s = _extractors(rig, scenes, width, height, backend, scale, refine_band)
+    refine = extractors[0].refine
     msgs = [images.encode_image(person, 'rgb8') for _, person in scenes]
 
     def one(ex, f):
@@ -140,6 +143,8 @@ def run_bench(
         ex._to_model_size(images.decode_image(f.height, f.width, f.encoding, f.step, f.data))
         for ex, f in zip(extractors, msgs)
     ]
+    # the model that judges the model-size image (the coarse one when refining)
+    model = extractors[0].coarse_model() if refine else extractors[0].model
 
     def timed(fn, repeats):
         """
@@ -154,16 +159,36 @@ def run_bench(
             out.append(time.perf_counter() - t)
         return 1e3 * float(np.median(out)), 1e3 * float(np.min(out))
 
-    def cpu_per_set(exs):
-        """Process CPU time per set, ms, one set after another on this thread."""
-        t = time.process_time()
-        for _ in range(n_sets):
-            for ex, f in zip(exs, msgs):
-                one(ex, f)
-        return 1e3 * (time.process_time() - t) / n_sets
+    def cpu_per_set(*paths):
+        """
+        Process CPU time per set of each path, ms, one set after another on this thread.
+
+        The paths take turns, a few sets each, so a change in the machine's load falls on all.
+        """
+        spent, rounds = [0.0] * len(paths), max(1, n_sets // 4)
+        for _ in range(rounds):
+            for k, exs in enumerate(paths):
+                t = time.process_time()
+                for _ in range(4):
+                    for ex, f in zip(exs, msgs):
+                        one(ex, f)
+                spent[k] += time.process_time() - t
+        return [1e3 * v / (4 * rounds) for v in spent]
 
     reps = max(5, n_sets)
-    cpu_ms = cpu_per_set(extractors)
+    # the camera-resolution path (background_scale 1) in the same run, as the baseline, and the
+    # coarse mask alone (refine_band 0) beside a coarse-to-fine run
+    full, _ = (extractors, 0) if extractors[0].scale == 1.0 else _extractors(
+        rig, scenes, width, height, backend, 1.0)
+    coarse = _extractors(rig, scenes, width, height, backend, scale)[0] if refine else None
+    for exs in (full, coarse or []):
+        for ex, f in zip(exs, msgs):
+            one(ex, f)  # warm-up
+    # The coarse mask alone takes turns with the coarse-to-fine path; the camera-resolution path
+    # runs on its own, since its models (ten times the memory) would push theirs out of the cache.
+    cpu_ms, *cpu_coarse_ms = cpu_per_set(extractors, *([coarse] if refine else []))
+    cpu_coarse_ms = cpu_coarse_ms[0] if refine else None
+    cpu_full_ms = cpu_per_set(full)[0] if full is not extractors else cpu_ms
     # what camera_sync adds while the estimator wants edge maps (edge_weight > 0): the same
     # decoded images and silhouettes, one set after another
     frames = [images.decode_image(f.height, f.width, f.encoding, f.step, f.data) for f in msgs]
@@ -173,27 +198,29 @@ def run_bench(
     for _ in range(n_sets):
         edge_images(list(rig.cameras), frames, sils)
     cpu_edges_ms = 1e3 * (time.process_time() - t) / n_sets
-    # the camera-resolution path (background_scale 1) in the same run, as the baseline
-    full, _ = (extractors, 0) if extractors[0].scale == 1.0 else _extractors(
-        rig, scenes, width, height, backend, 1.0)
-    cpu_full_ms = cpu_per_set(full) if full is not extractors else cpu_ms
-    agreement = _iou([one(ex, f) for ex, f in zip(extractors, msgs)],
-                     [one(ex, f) for ex, f in zip(full, msgs)])
+    sils_full = [one(ex, f) for ex, f in zip(full, msgs)]
+    agreement = _iou([one(ex, f) for ex, f in zip(extractors, msgs)], sils_full)
+    agreement_coarse = _iou([one(ex, f) for ex, f in zip(coarse, msgs)], sils_full) if refine \
+        else None
     shrink_ms, _ = timed(lambda: extractors[0]._to_model_size(
         images.decode_image(msgs[0].height, msgs[0].width, 'rgb8', msgs[0].step, msgs[0].data)),
         reps)
     load = os.getloadavg()[0] if hasattr(os, 'getloadavg') else float('nan')
-    fg_ms, fg_min = timed(lambda: extractors[0].model.foreground(decoded[0]), reps)
-    seg_ms, seg_min = timed(lambda: extractors[0].model.segment(decoded[0]), reps)
-    empty = extractors[0].model.frames[-1]
-    empty_ms, empty_min = timed(lambda: extractors[0].model.segment(empty), reps)
+    fg_ms, fg_min = timed(lambda: model.foreground(decoded[0]), reps)
+    seg_ms, seg_min = timed(lambda: model.segment(decoded[0]), reps)
+    empty = model.frames[-1]
+    empty_ms, empty_min = timed(lambda: model.segment(empty), reps)
+    frame0 = images.decode_image(msgs[0].height, msgs[0].width, 'rgb8', msgs[0].step, msgs[0].data)
+    # the coarse-to-fine path's extra: the coarse mask's band, then the rim at camera resolution
+    fine_ms, fine_min = timed(lambda: extractors[0].coverage(frame0), reps) if refine else (
+        None, None)
     decode_ms, _ = timed(
         lambda: images.decode_image(
             msgs[0].height, msgs[0].width, 'rgb8', msgs[0].step, msgs[0].data
         ),
         reps,
     )
-    mask = extractors[0].model.segment(decoded[0])
+    mask = model.segment(decoded[0])
     post_ms, _ = timed(lambda: extractors[0].downscale(mask), reps)
     seq_ms, seq_min = timed(lambda: [one(ex, f) for ex, f in zip(extractors, msgs)], n_sets)
     with ThreadPoolExecutor(max_workers=workers) as pool:
@@ -215,6 +242,7 @@ def run_bench(
         'backend': extractors[0].model.backend,
         'background_frames': n_frames,
         'background_scale': scale,
+        'refine_band': refine_band if refine else 0,
         'model_size': '%dx%d' % extractors[0].model_size,
         'foreground_fraction': float(mask.mean()),
         'workers': workers,
@@ -229,10 +257,14 @@ def run_bench(
         'ms_per_set_sequential': seq_ms,
         'ms_per_set_parallel': par_ms,
         'area_downscale_ms_per_image': shrink_ms,
+        'coarse_to_fine_ms_per_image': fine_ms,
+        'coarse_to_fine_ms_per_image_min': fine_min,
         'cpu_ms_per_set': cpu_ms,
         'cpu_ms_per_set_edge_maps': cpu_edges_ms,
         'cpu_ms_per_set_camera_resolution': cpu_full_ms,
+        'cpu_ms_per_set_coarse_only': cpu_coarse_ms,
         'iou_vs_camera_resolution': agreement,
+        'iou_coarse_only_vs_camera_resolution': agreement_coarse,
         'budget_ms_per_set_at_30hz': budget,
         'keeps_up_with_30hz': bool(par_ms < budget),
     }
@@ -254,6 +286,11 @@ def format_table(r: dict) -> str:
             r['background_subtraction_ms_per_empty_image_min'],
         ),
         ('rectify + downscale (ms/image)', r['rectify_downscale_ms_per_image'], None),
+    ]
+    if r['refine_band']:
+        rows.append(('coarse mask + its rim at camera resolution (ms/image)',
+                     r['coarse_to_fine_ms_per_image'], r['coarse_to_fine_ms_per_image_min']))
+    rows += [
         (
             f'per set of {r["cameras"]}, sequential (ms)',
             r['ms_per_set_sequential'],
@@ -275,13 +312,20 @@ def format_table(r: dict) -> str:
     ]
     lines.append(f'  {"":<{w}}  {"median":>8}  {"min":>8}')
     lines += [f'  {k:<{w}}  {v:8.2f}  {"" if m is None else f"{m:8.2f}"}' for k, v, m in rows]
-    lines.append(f'  CPU per set: {r["cpu_ms_per_set"]:.2f} core-ms (model at '
-                 f'{r["model_size"]}); {r["cpu_ms_per_set_camera_resolution"]:.2f} core-ms with '
-                 f'the model at {r["camera_size"]} (background_scale 1) in the same run')
+    fine = (f', its rim re-decided at {r["camera_size"]}: refine_band {r["refine_band"]}'
+            if r['refine_band'] else '')
+    coarse = (f'; {r["cpu_ms_per_set_coarse_only"]:.2f} with the coarse mask alone (refine_band 0)'
+              if r['refine_band'] else '')
+    lines.append(f'  CPU per set, same run: {r["cpu_ms_per_set"]:.2f} core-ms (model at '
+                 f'{r["model_size"]}{fine}){coarse}; '
+                 f'{r["cpu_ms_per_set_camera_resolution"]:.2f} with the model at '
+                 f'{r["camera_size"]} (background_scale 1)')
     lines.append(f'  edge maps (published while subscribed, for edge_weight > 0): '
                  f'{r["cpu_ms_per_set_edge_maps"]:.2f} core-ms per set more')
     lines.append(f'  silhouettes vs the background_scale 1 path: IoU '
-                 f'{r["iou_vs_camera_resolution"]:.3f}')
+                 f'{r["iou_vs_camera_resolution"]:.3f}' + (
+                     f' (refine_band 0: {r["iou_coarse_only_vs_camera_resolution"]:.3f})'
+                     if r['refine_band'] else ''))
     lines.append(f'  load average during the run: {r["load_average_1min"]:.2f}')
     verdict = 'keeps up with' if r['keeps_up_with_30hz'] else 'does NOT keep up with'
     # the verdict uses the median with the node's thread count
@@ -307,6 +351,8 @@ def add_arguments(ap) -> None:
         help="background model scale, as the node's 'background_scale' (default 0: the "
         'working resolution; 1: the camera resolution)',
     )
+    ap.add_argument('--refine-band', type=int, default=2,
+                    help="as the node's 'refine_band' (default 2; 0: the coarse mask alone)")
     ap.add_argument(
         '--rig', default=None, help='rig YAML (default: built-in rig with mild distortion)'
     )
@@ -316,10 +362,11 @@ def add_arguments(ap) -> None:
     ap.add_argument('--json', default=None, metavar='FILE', help='also write the numbers as JSON')
 
 
-QUALITY_PATHS = {  # name: (background_scale, edge_coverage)
-    'background_scale 0 (default)': (0.0, 0.4),
-    'background_scale 0, edge_coverage 0': (0.0, 0.0),
-    'background_scale 1, edge_coverage 0 (the old default)': (1.0, 0.0),
+QUALITY_PATHS = {  # name: (background_scale, edge_coverage, refine_band)
+    'background_scale 0, refine_band 2 (default)': (0.0, 0.4, 2),
+    'background_scale 0, refine_band 0': (0.0, 0.4, 0),
+    'background_scale 0, edge_coverage 0, refine_band 0': (0.0, 0.0, 0),
+    'background_scale 1, edge_coverage 0 (the old default)': (1.0, 0.0, 0),
 }
 
 
@@ -345,8 +392,8 @@ def run_quality(n_frames: int = 20, resolution: str = '160x120', seed: int = 1) 
     with Renderer(rig, model) as ren:
         truth = [[downscale_mask(m, width, height) for m in ren.silhouettes(q)] for q in poses]
     out = {}
-    for name, (scale, edge) in QUALITY_PATHS.items():
-        params = BackgroundParams(edge_coverage=edge)
+    for name, (scale, edge, band) in QUALITY_PATHS.items():
+        params = BackgroundParams(edge_coverage=edge, refine_band=band)
         exs = [SilhouetteExtractor(c, width, height, BackgroundModel(c.name, params), scale)
                for c in rig]
         for k, ex in enumerate(exs):
@@ -373,7 +420,8 @@ def format_quality(q: dict) -> str:
 
 
 def run(a) -> int:
-    r = run_bench(a.sets, a.resolution, a.workers, a.backend, a.rig, a.frames, scale=a.scale)
+    r = run_bench(a.sets, a.resolution, a.workers, a.backend, a.rig, a.frames, scale=a.scale,
+                  refine_band=a.refine_band)
     sys.stdout.write(format_table(r) + '\n')
     if a.quality:
         r['quality'] = run_quality(a.quality, a.resolution)

@@ -73,7 +73,6 @@ def _advance(
     dims,
     pref,
     nr,
-    ranks,
     state,
     best_out,
     stats,
@@ -118,7 +117,7 @@ def _advance(
             state[i] = min(max(start[i], lower[i]), upper[i])
         prop = state.copy()
         if inc:
-            e = incr.build(state, jint, jflt, plink, pflt, rad, cams, dims, ranks, nr, st)
+            e = incr.build(state, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, st)
         else:
             e = residual_kernel(
                 state, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr
@@ -143,7 +142,7 @@ def _advance(
                 probes[k] = prop
                 if inc:
                     en = incr.score(
-                        prop, j, jint, jflt, plink, pflt, rad, cams, dims, ranks, nr, st
+                        prop, j, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, st
                     )
                 else:
                     en = residual_kernel(
@@ -196,7 +195,7 @@ def _advance(
         converged = 0
     else:
         if inc:
-            incr.build(state, jint, jflt, plink, pflt, rad, cams, dims, ranks, nr, st)
+            incr.build(state, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, st)
         e, best_e, T, T0, step_factor = (
             fst[_F_E],
             fst[_F_BEST],
@@ -227,7 +226,7 @@ def _advance(
             state[j] = min(max(v, lo), hi)
             if inc:
                 en = incr.score(
-                    state, j, jint, jflt, plink, pflt, rad, cams, dims, ranks, nr, st
+                    state, j, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, st
                 )
             else:
                 en = residual_kernel(
@@ -301,7 +300,6 @@ def _advance_many(
     dims,
     pref,
     nr,
-    ranks,
     state,
     best,
     stats,
@@ -329,7 +327,6 @@ def _advance_many(
             dims,
             pref,
             nr,
-            ranks,
             state[c],
             best[c],
             stats[c],
@@ -421,7 +418,6 @@ class Chains:
         self._ipar = np.array(
             [self._max_tests, self._max_steps, int(self.incremental)], dtype=np.int64
         )
-        self._ranks = None
         self._streams = [_RandomStream(seed, D) for seed in self.seeds]
         self._rnds = np.empty((n, 2 * D + self._max_tests * self._max_steps, 5))
         self._filled = np.zeros(n, dtype=np.int64)
@@ -432,15 +428,6 @@ class Chains:
         self._fst = np.zeros((n, 5))
         self._ist = np.zeros((n, 6), dtype=np.int64)
         self._seconds = np.zeros(n)
-
-    def _observed_ranks(self, args: tuple) -> np.ndarray:
-        """Return the observation as incremental scoring counts it, made once per observation."""
-        if not self.incremental:
-            return np.zeros((1, 1, 1, 2), dtype=np.int64)
-        pref, dims = args[7], args[6]
-        if self._ranks is None or self._ranks[0] is not pref:
-            self._ranks = (pref, incr.observed_ranks(pref, dims))
-        return self._ranks[1]
 
     def __len__(self) -> int:
         return len(self.starts)
@@ -475,7 +462,6 @@ class Chains:
                     self._rnds[c, : 2 * D, 1] = 1.0
                 self._filled[c] = rows
         lower, upper, stp = self._bounds
-        kargs = self._ev.kernel_arguments()
         args = (
             self._rnds,
             lower,
@@ -484,8 +470,7 @@ class Chains:
             self._fpar,
             self._ipar,
             pause,
-            *kargs,
-            self._observed_ranks(kargs),
+            *self._ev.kernel_arguments(),
         )
         t0 = time.perf_counter()
         if which.size > 1:

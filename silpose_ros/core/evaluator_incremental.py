@@ -36,11 +36,9 @@ two blocks of row lists, the current one and a spare that a proposal writes its 
 :func:`commit` copies the changed rows over, or after a root proposal swaps the blocks, and copies
 the moved parts' intervals and frames.
 
-Observed pixels are counted from :func:`observed_ranks` (the masks as bits with a count per 64
-columns), not the evaluator's row prefix sums: they and a chain's state stay in cache. The
-proposal and commit functions are compiled without numba's reference counting (``_NO_RC``): with
-it every call took and dropped a reference to each of the state's 29 arrays, and every inlined
-helper to each of its arrays, which made a limb proposal 1.6x slower at 160x120 (measured).
+The proposal and commit functions are compiled without numba's reference counting (``_NO_RC``):
+with it every call took and dropped a reference to each of the state's 29 arrays, and every
+inlined helper to each of its arrays, which made a limb proposal 1.6x slower at 160x120 (measured).
 
 State, one tuple per chain (:func:`scratch`; C cameras, H rows, P parts, J joints):
 0 ``pk`` (C, P, H) each part's interval per row, int32 ``start << 16 | end``, ``EMPTY`` outside
@@ -57,10 +55,7 @@ sphere centres ``Rl, pl, cen``, 21-23 the proposal's; 24, 25 ``fl, fr`` raster s
 block's.
 """
 
-from llvmlite import ir
-from numba import njit, types
-from numba.core import cgutils
-from numba.extending import intrinsic
+from numba import njit
 import numpy as np
 from silpose_ros.core.evaluator_kernels import (
     _fk,
@@ -81,58 +76,6 @@ MAX_PARTS = 128
 # No reference counting in the functions that only index the state (see the module doc): they
 # allocate nothing and keep no array beyond the call.
 _NO_RC = {'_nrt': False}
-
-
-@intrinsic
-def _popcount(typingctx, x):
-    """Return the set bits of an int64 (LLVM's ctpop: one instruction)."""
-    def codegen(context, builder, signature, args):
-        fnty = ir.FunctionType(ir.IntType(64), [ir.IntType(64)])
-        fn = cgutils.get_or_insert_function(builder.module, fnty, 'llvm.ctpop.i64')
-        return builder.call(fn, args)
-
-    return types.int64(types.int64), codegen
-
-
-@njit(cache=True, nogil=True)
-def observed_ranks(pref, dims):
-    """
-    Return the observed masks as bits for counting (C, H, W // 64 + 1, 2), from prefix sums.
-
-    Per camera, row and 64-column word: the word's bits and the observed pixels before it. A
-    chain's state and these fit in cache where the row prefix sums (4 bytes a pixel) do not.
-    """
-    ncams, hmax, w1 = pref.shape
-    out = np.zeros((ncams, hmax, (w1 - 1) // 64 + 1, 2), dtype=np.int64)
-    for c in range(ncams):
-        for y in range(dims[c, 1]):
-            for x in range(dims[c, 0]):
-                if pref[c, y, x + 1] != pref[c, y, x]:
-                    out[c, y, x >> 6, 0] |= np.int64(1) << (x & 63)
-            n = 0
-            for w in range(out.shape[2]):
-                out[c, y, w, 1] = n
-                n += _popcount(out[c, y, w, 0])
-    return out
-
-
-@njit(cache=True, nogil=True, inline='always')
-def _rank(ranks, c, y, x):
-    """Observed pixels of row y before column x."""
-    w = x >> 6
-    return ranks[c, y, w, 1] + _popcount(ranks[c, y, w, 0] & ((np.int64(1) << (x & 63)) - 1))
-
-
-@njit(cache=True, nogil=True, inline='always')
-def _observed(ranks, c, y, s, e):
-    """Observed pixels of row y in columns s..e."""
-    return _rank(ranks, c, y, e + 1) - _rank(ranks, c, y, s)
-
-
-@njit(cache=True, nogil=True)
-def observed_pixels(ranks, c, y, s, e):
-    """Return the observed pixels of camera c's row y in columns s..e (for tests)."""
-    return _observed(ranks, c, y, s, e)
 
 
 @njit(cache=True, nogil=True)
@@ -220,14 +163,15 @@ def scratch(jint, plink, ncams, hmax):
 
 
 @njit(cache=True, fastmath=_FM, nogil=True, **_NO_RC)
-def _propose_rebuild(cen, g, rad, cams, dims, ranks, nr, st):
+def _propose_rebuild(cen, g, rad, cams, dims, pref, nr, st):
     """
-    Score the parts ``sub[g]`` at ``cen`` by building every row again in the spare block.
+    Score the parts ``sub[g]`` at ``cen`` by building every row again.
 
-    As the full evaluation builds its rows, but with the kept parts' intervals taken from the
-    state instead of rasterised; :func:`commit` then swaps the blocks.
+    As the full evaluation builds its rows (in ``nl``, which every proposal keeps in cache), but
+    with the kept parts' intervals taken from the state instead of rasterised; each row is then
+    counted and copied to the spare block, which :func:`commit` swaps in.
     """
-    pk, ry, rl, cur, rows, tot, nk, nry = st[:8]
+    pk, ry, rl, cur, rows, tot, nk, nry, nl = st[:9]
     drows, nd, dcnt, moved, sub, nsub = st[9], st[10], st[11], st[13], st[14], st[15]
     fl, fr, yr, nyr, dirty = st[24], st[25], st[26], st[27], st[28]
     moved[:] = False
@@ -240,48 +184,54 @@ def _propose_rebuild(cen, g, rad, cams, dims, ranks, nr, st):
         W, H = dims[c, 0], dims[c, 1]
         cam = cams[c]
         b1 = 1 - cur[c]
-        for y in range(dirty[c, 0], dirty[c, 1] + 1):
-            rl[c, b1, y, 0] = 0
         lo = H
         hi = -1
         for k in range(pk.shape[1]):
             if moved[k]:
                 y0, y1 = _part_rows(cen, rad, k, cam, W, H, fl, fr)
                 nry[c, k, 0], nry[c, k, 1] = y0, y1
+                for t in range(y1 - y0 + 1):
+                    nk[c, k, y0 + t] = (
+                        (int(fl[t]) << 16) | int(fr[t]) if fl[t] <= fr[t] else EMPTY
+                    )
+                keys = nk
             else:
                 y0, y1 = ry[c, k, 0], ry[c, k, 1]
-            for t in range(y1 - y0 + 1):
-                y = y0 + t
-                if moved[k]:
-                    key = (int(fl[t]) << 16) | int(fr[t]) if fl[t] <= fr[t] else EMPTY
-                    nk[c, k, y] = key
-                else:
-                    key = pk[c, k, y]
+                keys = pk
+            for y in range(y0, y1 + 1):
+                key = keys[c, k, y]
                 if key >= 0:
                     e = ((key >> 16) << _ES) | ((key & 0xFFFF) << _EE) | k
-                    n = rl[c, b1, y, 0]
+                    n = nl[y, 0]
                     m = n + 1
-                    while m > 1 and rl[c, b1, y, m - 1] > e:
-                        rl[c, b1, y, m] = rl[c, b1, y, m - 1]
+                    while m > 1 and nl[y, m - 1] > e:
+                        nl[y, m] = nl[y, m - 1]
                         m -= 1
-                    rl[c, b1, y, m] = e
-                    rl[c, b1, y, 0] = n + 1
+                    nl[y, m] = e
+                    nl[y, 0] = n + 1
             if y0 <= y1:
                 lo = min(lo, y0)
                 hi = max(hi, y1)
-        # Every row that has or had an interval.
+        # Every row that has or had an interval, counted and copied to the spare block.
         ca = min(lo, yr[c, 0])
         cb = max(hi, yr[c, 1])
+        for y in range(dirty[c, 0], min(dirty[c, 1], ca - 1) + 1):
+            rl[c, b1, y, 0] = 0
+        for y in range(max(dirty[c, 0], cb + 1), dirty[c, 1] + 1):
+            rl[c, b1, y, 0] = 0
         for y in range(ca, cb + 1):
-            nb = rl[c, b1, y, 0]
+            nb = nl[y, 0]
+            rl[c, b1, y, 0] = nb
             a = 0
             b = 0
             if nb > 0:
-                x = rl[c, b1, y, 1]
+                x = nl[y, 1]
+                rl[c, b1, y, 1] = x
                 cs = x >> _ES
                 ce = (x >> _EE) & _EMASK
                 for i in range(2, nb + 1):
-                    x = rl[c, b1, y, i]
+                    x = nl[y, i]
+                    rl[c, b1, y, i] = x
                     xs = x >> _ES
                     xe = (x >> _EE) & _EMASK
                     if xs <= ce + 1:
@@ -289,11 +239,12 @@ def _propose_rebuild(cen, g, rad, cams, dims, ranks, nr, st):
                             ce = xe
                     else:
                         a += ce - cs + 1
-                        b += _observed(ranks, c, y, cs, ce)
+                        b += pref[c, y, ce + 1] - pref[c, y, cs]
                         cs = xs
                         ce = xe
                 a += ce - cs + 1
-                b += _observed(ranks, c, y, cs, ce)
+                b += pref[c, y, ce + 1] - pref[c, y, cs]
+                nl[y, 0] = 0
             drows[c, y - ca] = y
             dcnt[c, y - ca, 0], dcnt[c, y - ca, 1] = a, b
             ns += a - rows[c, y, 0]
@@ -306,7 +257,7 @@ def _propose_rebuild(cen, g, rad, cams, dims, ranks, nr, st):
 
 
 @njit(cache=True, fastmath=_FM, nogil=True, **_NO_RC)
-def _propose_merge(cen, g, rad, cams, dims, ranks, nr, st):
+def _propose_merge(cen, g, rad, cams, dims, pref, nr, st):
     """
     Score the parts ``sub[g]`` at ``cen``: merge the rows where one of their intervals changed.
 
@@ -410,12 +361,12 @@ def _propose_merge(cen, g, rad, cams, dims, ranks, nr, st):
                 else:
                     if ce >= 0:
                         a += ce - cs + 1
-                        b += _observed(ranks, c, y, cs, ce)
+                        b += pref[c, y, ce + 1] - pref[c, y, cs]
                     cs = xs
                     ce = xe
             if ce >= 0:
                 a += ce - cs + 1
-                b += _observed(ranks, c, y, cs, ce)
+                b += pref[c, y, ce + 1] - pref[c, y, cs]
             rl[c, b1, y, 0] = no
             dcnt[c, i, 0], dcnt[c, i, 1] = a, b
             ns += a - rows[c, y, 0]
@@ -431,7 +382,7 @@ def _propose_merge(cen, g, rad, cams, dims, ranks, nr, st):
 
 
 @njit(cache=True, fastmath=_FM, nogil=True, **_NO_RC)
-def propose(q, j, jint, jflt, plink, pflt, rad, cams, dims, ranks, nr, st, rebuild):
+def propose(q, j, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, st, rebuild):
     """
     Residual of pose ``q``, which differs from the current pose in joint ``j`` only.
 
@@ -447,8 +398,8 @@ def propose(q, j, jint, jflt, plink, pflt, rad, cams, dims, ranks, nr, st, rebui
     for i in range(nsub[j]):
         _fk_part(sub[j, i], plink, pflt, Rlp, plp, cenp)
     if rebuild:
-        return _propose_rebuild(cenp, j, rad, cams, dims, ranks, nr, st)
-    return _propose_merge(cenp, j, rad, cams, dims, ranks, nr, st)
+        return _propose_rebuild(cenp, j, rad, cams, dims, pref, nr, st)
+    return _propose_merge(cenp, j, rad, cams, dims, pref, nr, st)
 
 
 @njit(cache=True, nogil=True, **_NO_RC)
@@ -507,7 +458,7 @@ def supports(dims, plink):
 
 
 @njit(cache=True, fastmath=_FM, nogil=True)
-def build(q, jint, jflt, plink, pflt, rad, cams, dims, ranks, nr, st):
+def build(q, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, st):
     """Make pose ``q`` the current one, from scratch; return its residual."""
     pk, ry, rl, rows, tot, yr, dirty = st[0], st[1], st[2], st[4], st[5], st[26], st[28]
     if not supports(dims, plink):
@@ -524,7 +475,7 @@ def build(q, jint, jflt, plink, pflt, rad, cams, dims, ranks, nr, st):
     tot[0], tot[1] = 0, 0
     _fk(q, jint, jflt, plink, pflt, st[18], st[19], st[20])
     g = jint.shape[0]  # sub's row of all parts
-    e = _propose_rebuild(st[20], g, rad, cams, dims, ranks, nr, st)
+    e = _propose_rebuild(st[20], g, rad, cams, dims, pref, nr, st)
     _commit_rows(g, st)
     return e
 
@@ -547,8 +498,8 @@ def rebuilds(j, st):
 
 
 @njit(cache=True, nogil=True, **_NO_RC)
-def score(q, j, jint, jflt, plink, pflt, rad, cams, dims, ranks, nr, st):
+def score(q, j, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, st):
     """Residual of proposal ``q`` (the current pose but for joint ``j``), the cheaper way."""
     return propose(
-        q, j, jint, jflt, plink, pflt, rad, cams, dims, ranks, nr, st, rebuilds(j, st)
+        q, j, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, st, rebuilds(j, st)
     )

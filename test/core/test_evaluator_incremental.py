@@ -48,20 +48,13 @@ def _counts(ev, pose, observed):
     return ns, nrs
 
 
-def _arguments(ev):
-    """Return the kernel arguments with the observation as the incremental path takes it."""
-    a = list(ev.kernel_arguments())
-    a[7] = incr.observed_ranks(a[7], a[6])
-    return tuple(a)
-
-
 def _chain_state(model, rig, seed):
     """Return an evaluator on one seeded pose's silhouettes and a chain's state at another."""
     truth = sample_poses(model, default_rig(), 2, seed=seed)
     ev = SilhouetteEvaluator(rig, model)
     observed = render_pose(rig, model, truth[0])
     ev.set_observation(observed)
-    a = _arguments(ev)
+    a = ev.kernel_arguments()
     st = incr.scratch(a[0], a[2], len(rig), ev._hmax)
     q = truth[1].copy()
     assert incr.build(q, *a, st) == ev.evaluate_one(q)
@@ -77,21 +70,6 @@ def _proposal(model, rng, q, p_random):
     else:
         p[j] = np.clip(p[j] + rng.normal() * model.steps[j], model.lower[j], model.upper[j])
     return j, p
-
-
-def test_observed_ranks_count_the_mask(model):
-    rig = _skewed(default_rig((160, 120)))  # cameras of two sizes
-    ev = SilhouetteEvaluator(rig, model)
-    rng = np.random.default_rng(0)
-    masks = [rng.random((c.height, c.width)) < 0.4 for c in rig]
-    ev.set_observation(masks)
-    pref, dims = ev.kernel_arguments()[7], ev.kernel_arguments()[6]
-    ranks = incr.observed_ranks(pref, dims)
-    for c, m in enumerate(masks):
-        for y in (0, 7, m.shape[0] - 1):
-            for s, e in ((0, m.shape[1] - 1), (3, 3), (60, 64), (63, 127), (64, 64), (5, 150)):
-                e = min(e, m.shape[1] - 1)
-                assert incr.observed_pixels(ranks, c, y, s, e) == m[y, s:e + 1].sum(), (c, y, s, e)
 
 
 def test_subtrees_follow_the_kinematic_tree(model):
@@ -155,22 +133,23 @@ def test_subtree_kinematics_equal_the_full_kinematics_bit_for_bit(model):
         np.testing.assert_array_equal(st[20], forward_centers(model, q)[0])
 
 
-def test_score_and_commit_rebuild_for_big_subtrees(model):
+def test_score_and_commit_rebuild_root_moves(model):
     ev, observed, a, st, q = _chain_state(model, default_rig((160, 120)), 5)
     rng = np.random.default_rng(2)
-    full = 0
-    for _ in range(120):
+    rebuilt = 0
+    for _ in range(150):
         j, p = _proposal(model, rng, q, 0.3)
         assert incr.score(p, j, *a, st) == ev.evaluate_one(p)
-        full += int(incr.rebuilds(j, st))
+        rebuilt += int(incr.rebuilds(j, st))
         if rng.random() < 0.5:
             incr.commit(j, st)
             q = p
         assert incr.counts(st, False) == _counts(ev, q, observed)
-    assert 3 < full < 100  # both ways were taken
+        np.testing.assert_array_equal(st[20], forward_centers(model, q)[0])
+    assert 10 < rebuilt < 100  # both ways were taken
     names = model.joint_names
     assert incr.rebuilds(names.index('root_yaw'), st)
-    assert not incr.rebuilds(names.index('left_elbow'), st)
+    assert not incr.rebuilds(names.index('spine_pitch'), st)
 
 
 def test_build_replaces_any_previous_state(model):

@@ -62,6 +62,7 @@ from silpose_ros.core.evaluator_kernels import (
     _fk_joint,
     _fk_part,
     _FM,
+    _NO_RC,
     _part_rows,
     pooled_residual,
 )
@@ -73,9 +74,6 @@ EMPTY = -1  # a row a part does not cover (packed keys of covered rows are >= 0)
 _ES, _EE, _EMASK, _PMASK = 19, 7, 0xFFF, 0x7F
 MAX_WIDTH = 4096
 MAX_PARTS = 128
-# No reference counting in the functions that only index the state (see the module doc): they
-# allocate nothing and keep no array beyond the call.
-_NO_RC = {'_nrt': False}
 
 
 @njit(cache=True, nogil=True)

@@ -40,6 +40,11 @@ _BIG = 1e30
 # touching the camera plane, or a pose far outside any limit, gets there.
 _FAR = 1e8
 
+# No reference counting in the per-pose kernels, which only index arrays they are given (allocate
+# nothing, keep nothing): with it each call and each inlined helper took and dropped a reference to
+# every array it touched, 1.2-1.5x the time of a full evaluation (measured, 640x480 and 160x120).
+_NO_RC = {'_nrt': False}
+
 # Layout of the packed per-camera float row (see _camera_rows).
 _CAM_R, _CAM_T, _CAM_FY, _CAM_CY, _CAM_CX, _CAM_A, _CAM_B, _CAM_C = 0, 9, 12, 13, 14, 15, 16, 17
 _CAM_FLOATS = 18
@@ -99,7 +104,7 @@ def _fk_part(k, plink, pflt, Rl, pl, cen):
             cen[k, e, r] = pl[li, r] + (Rl[li, r, 0] * a0 + Rl[li, r, 1] * a1 + Rl[li, r, 2] * a2)
 
 
-@njit(cache=True, fastmath=_FM, nogil=True)
+@njit(cache=True, fastmath=_FM, nogil=True, **_NO_RC)
 def _fk(q, jint, jflt, plink, pflt, Rl, pl, cen):
     """
     Forward kinematics of one pose into ``cen`` (P, 2, 3).
@@ -255,7 +260,7 @@ def _part_rows(cen, rad, k, cam, W, H, fl, fr):
     return iy0, iy1
 
 
-@njit(cache=True, fastmath=_FM, nogil=True)
+@njit(cache=True, fastmath=_FM, nogil=True, **_NO_RC)
 def _camera_rows(cen, rad, cam, W, H, buf, fl, fr):
     """
     Covered column intervals of every part in one camera, inserted into the row lists of ``buf``.
@@ -291,7 +296,7 @@ def _camera_rows(cen, rad, cam, W, H, buf, fl, fr):
     return ylo_all, yhi_all
 
 
-@njit(cache=True, fastmath=_FM, nogil=True)
+@njit(cache=True, fastmath=_FM, nogil=True, **_NO_RC)
 def _row_counts(pref, iy, keys, ky, j0, j1):
     """
     Return (covered pixels, covered observed pixels) of image row ``iy``.
@@ -324,7 +329,7 @@ def _row_counts(pref, iy, keys, ky, j0, j1):
     return ns, nrs
 
 
-@njit(cache=True, fastmath=_FM, nogil=True)
+@njit(cache=True, fastmath=_FM, nogil=True, **_NO_RC)
 def _count_rows(pref, y0, y1, buf):
     """
     Merge each row's sorted intervals.
@@ -370,7 +375,7 @@ def pooled_residual(nr, ns, nrs):
     return (union - nrs) / union if union > 0 else 0.0
 
 
-@njit(cache=True, fastmath=_FM, nogil=True)
+@njit(cache=True, fastmath=_FM, nogil=True, **_NO_RC)
 def residual_kernel(
     q, jint, jflt, plink, pflt, rad, cams, dims, pref, nr, Rl, pl, cen, buf, fl, fr
 ):

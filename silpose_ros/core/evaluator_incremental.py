@@ -83,6 +83,7 @@ def subtrees(jint, plink):
 
     Joint j's child is link j + 1 and parents come before children (as in ``_fk``).
     """
+    dj, ndj = subtree_joints(jint)
     nj = jint.shape[0]
     nparts = plink.shape[0]
     sub = np.zeros((nj, nparts), dtype=np.int64)
@@ -90,10 +91,8 @@ def subtrees(jint, plink):
     inside = np.zeros(nj + 1, dtype=np.bool_)
     for j in range(nj):
         inside[:] = False
-        inside[j + 1] = True
-        for k in range(j + 1, nj):
-            if inside[jint[k, 0]]:
-                inside[k + 1] = True
+        for t in range(ndj[j]):
+            inside[dj[j, t] + 1] = True  # joint k's child link is k + 1
         for p in range(nparts):
             if inside[plink[p]]:
                 sub[j, nsub[j]] = p

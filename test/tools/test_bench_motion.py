@@ -46,6 +46,21 @@ def _need_data(*clips):
         pytest.skip(f'the mocap data folder {DATA_DIR} is absent (clips {", ".join(missing)})')
 
 
+def _cheap_run(tmp_path, *args):
+    """Run ``silpose bench --motion`` on the cheap schedule; return (process, JSON document)."""
+    _need_data('walk')
+    params = tmp_path / 'cheap.yaml'
+    params.write_text(CHEAP)
+    out = tmp_path / 'm.json'
+    proc = subprocess.run([sys.executable, '-m', 'silpose_ros.cli', 'bench', '--motion',
+                           '--clips', 'walk', '--bodies', 'broad', '--clip-frames', '2', *args,
+                           '--params', str(params), '--json', str(out)],
+                          capture_output=True, text=True, timeout=300,
+                          cwd=Path(__file__).resolve().parents[2])
+    assert proc.returncode == 0, proc.stderr
+    return proc, json.loads(out.read_text())
+
+
 def test_splits_are_fixed_and_cover_the_motions():
     dev = {n for n, c in CLIPS.items() if c.split == DEV}
     held = {n for n, c in CLIPS.items() if c.split == HELD_OUT}
@@ -85,18 +100,7 @@ def test_clip_window_is_where_the_joints_move():
 
 
 def test_tiny_run_writes_every_field(tmp_path):
-    _need_data('walk')
-    params = tmp_path / 'cheap.yaml'
-    params.write_text(CHEAP)
-    out = tmp_path / 'm.json'
-    proc = subprocess.run([sys.executable, '-m', 'silpose_ros.cli', 'bench', '--motion',
-                           '--clips', 'walk',
-                           '--bodies', 'broad', '--rigs', 'mixed', '--clip-frames', '2',
-                           '--params', str(params), '--json', str(out)],
-                          capture_output=True, text=True, timeout=300,
-                          cwd=Path(__file__).resolve().parents[2])
-    assert proc.returncode == 0, proc.stderr
-    doc = json.loads(out.read_text())
+    proc, doc = _cheap_run(tmp_path, '--rigs', 'mixed')
     assert doc['command'] == 'silpose bench --motion' and doc['resolution'] == '160x120'
     assert doc['estimator']['nover'] == 1 and doc['clips']['walk']['frames'] == 2
     assert set(doc['bodies']) == {'broad'}
@@ -124,19 +128,8 @@ def test_tiny_run_writes_every_field(tmp_path):
 
 
 def test_fit_body_fits_each_body_first_and_reports_before_and_after(tmp_path):
-    _need_data('walk')
-    params = tmp_path / 'cheap.yaml'
-    params.write_text(CHEAP)
-    out = tmp_path / 'm.json'
-    proc = subprocess.run([sys.executable, '-m', 'silpose_ros.cli', 'bench', '--motion',
-                           '--clips', 'walk', '--bodies', 'broad', '--rigs', 'default',
-                           '--clip-frames', '2', '--modes', 'single', '--fit-body',
-                           '--fit-sets', '5', '--fit-rounds', '1', '--params', str(params),
-                           '--json', str(out)],
-                          capture_output=True, text=True, timeout=300,
-                          cwd=Path(__file__).resolve().parents[2])
-    assert proc.returncode == 0, proc.stderr
-    doc = json.loads(out.read_text())
+    proc, doc = _cheap_run(tmp_path, '--rigs', 'default', '--modes', 'single', '--fit-body',
+                           '--fit-sets', '5', '--fit-rounds', '1')
     [fit] = doc['fits']
     assert (fit['body'], fit['rig'], fit['clip'], fit['sets']) == ('broad', 'default', 'walk', 5)
     assert fit['residual'] < fit['start_residual'] and fit['seconds'] > 0
@@ -158,18 +151,7 @@ def test_fit_body_fits_each_body_first_and_reports_before_and_after(tmp_path):
 
 
 def test_seeds_run_each_estimate_with_several_annealing_seeds(tmp_path):
-    _need_data('walk')
-    params = tmp_path / 'cheap.yaml'
-    params.write_text(CHEAP)
-    out = tmp_path / 'm.json'
-    proc = subprocess.run([sys.executable, '-m', 'silpose_ros.cli', 'bench', '--motion',
-                           '--clips', 'walk', '--bodies', 'broad', '--rigs', 'default',
-                           '--clip-frames', '2', '--seeds', '2', '--params', str(params),
-                           '--json', str(out)],
-                          capture_output=True, text=True, timeout=300,
-                          cwd=Path(__file__).resolve().parents[2])
-    assert proc.returncode == 0, proc.stderr
-    doc = json.loads(out.read_text())
+    proc, doc = _cheap_run(tmp_path, '--rigs', 'default', '--seeds', '2')
     for r in doc['results']:
         assert r['seeds'] == 2 and len(r['seed_means_cm']) == 2 and len(r['per_frame_cm']) == 4
         assert r['mean_cm'] == pytest.approx(np.mean(r['seed_means_cm']))

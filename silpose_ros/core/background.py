@@ -67,6 +67,15 @@ the distance to the per-pixel box of sample values bounds every kernel from abov
 stored as one of 256 log-spaced levels between the clamps (1.2 % apart by default), a byte per
 pixel and channel. :func:`warm_up` compiles the numba kernel ahead of the first image.
 
+Memory: a model keeps the samples and per-pixel tables in the one layout its backend reads (numba
+pixel by pixel, numpy plane by plane), samples as bytes whenever the learnt frames hold 8-bit
+integer values (float32 otherwise; the kernels convert as they read), and the shadow test's
+tables only where that test runs. The learnt frames are not kept beside the samples when these
+give them back exactly (8- and 16-bit frames, all of them sampled): :attr:`BackgroundModel.frames`
+rebuilds them. At 640x480 with 20 frames that is 112 bytes a pixel in colour with numba (34 MB;
+129 with numpy) and 24 in mono (35), against 254 and 138 when both layouts and the frames were
+kept.
+
 Colour channel order does not matter to the model (the shadow test uses the first two channels'
 chromaticity, which is as good as any two); images.decode_image always gives RGB.
 """
@@ -81,11 +90,16 @@ from typing import Iterable, Sequence
 import numpy as np
 from silpose_ros.core.background_clean import clean_mask
 from silpose_ros.core.background_kernels import (
+    as_8bit_units,
+    bytes_if_exact,
     chroma,
     coverage_numpy,
+    frames_from_units,
     HAVE_NUMBA,
     segment_numba,
     segment_numpy,
+    stack_cp,
+    to_cp,
 )
 
 
@@ -168,33 +182,6 @@ def describe_shape(shape) -> str:
     return f'{w}x{h} {"mono" if c == 1 else f"{c}-channel"}'
 
 
-def _as_8bit_units(a: np.ndarray) -> np.ndarray:
-    """
-    uint8 stays uint8 (compact, exact).
-
-    Anything else becomes float32 in 8-bit intensity units.
-    """
-    if a.dtype == np.uint8:
-        return a
-    if a.dtype == np.uint16:
-        return a.astype(np.float32) / np.float32(257.0)
-    if np.issubdtype(a.dtype, np.floating):
-        # float images in [0, 1] (the usual OpenCV/ROS convention for 32FC*)
-        return a.astype(np.float32) * np.float32(255.0)
-    return a.astype(np.float32)
-
-
-def _to_cp(img: np.ndarray) -> np.ndarray:
-    """
-    (H, W[, C]) -> (C, P).
-
-    per-channel planes, so per-channel arithmetic runs over contiguous memory.
-    """
-    if img.ndim == 2:
-        return img.reshape(1, -1)
-    return np.ascontiguousarray(np.moveaxis(img, 2, 0)).reshape(img.shape[2], -1)
-
-
 # ------------------------------------------------------------------------------------------ the
 # model
 class BackgroundModel:
@@ -207,11 +194,14 @@ class BackgroundModel:
     def __init__(self, name: str = '', params: BackgroundParams | None = None, **overrides):
         self.name = name
         self.params = replace(params or BackgroundParams(), **overrides).validated()
-        self._frames: np.ndarray | None = None  # (N, H, W[, C]) as learnt, for save()
-        self._samples: np.ndarray | None = None  # (N, C, P), uint8 or float32 8-bit units
+        # (N, H, W[, C]) as learnt, only when the samples cannot give them back (see frames)
+        self._frames: np.ndarray | None = None
+        self._frames_dtype = None
+        self._samples: np.ndarray | None = None  # uint8 or float32 8-bit units, layout: _fit
         self._shape: tuple[int, ...] | None = None
-        self._k = self._kc = self._target = self._target_s = None
-        self._sigma = None
+        self._n_frames = 0
+        self._sidx = None
+        self._mean = None  # edge_coverage's per-pixel sample mean (C, P), made on first use
 
     # ------------------------------------------------------------------ state
     @property
@@ -225,19 +215,37 @@ class BackgroundModel:
 
     @property
     def n_frames(self) -> int:
-        return 0 if self._frames is None else int(self._frames.shape[0])
+        return self._n_frames
 
     @property
     def frames(self) -> np.ndarray | None:
-        return self._frames
+        """
+        Return the learnt stack (N, H, W[, C]) in its own dtype.
+
+        Rebuilt from the samples (a new array each time) unless it had to be kept.
+        """
+        if self._frames is not None or self._samples is None:
+            return self._frames
+        per_pixel = self._samples.transpose((1, 0, 2) if self._pixel_major else (0, 2, 1))
+        units = np.ascontiguousarray(per_pixel)  # (N, P, C)
+        return frames_from_units(units, self._frames_dtype).reshape((-1,) + self._shape)
+
+    @property
+    def nbytes(self) -> int:
+        """Return the bytes of the arrays this model holds (what a --jobs worker is sent)."""
+        return sum(v.nbytes for v in vars(self).values() if isinstance(v, np.ndarray))
+
+    def _planes(self) -> np.ndarray:
+        """Return the samples as (N, C, P), a view."""
+        return self._samples.transpose(1, 2, 0) if self._pixel_major else self._samples
 
     @property
     def sigma(self) -> np.ndarray | None:
         """Per-pixel, per-channel kernel bandwidth (H, W, C), 8-bit units."""
-        if self._sigma is None:
+        if self._sidx is None:
             return None
         h, w = self._shape[:2]
-        return np.moveaxis(self._sigma.reshape(-1, h, w), 0, 2)
+        return self._levels[self._sidx].reshape(h, w, -1)
 
     @property
     def backend(self) -> str:
@@ -247,8 +255,8 @@ class BackgroundModel:
     def set_params(self, params: BackgroundParams | None = None, **overrides) -> None:
         """Change parameters; thresholds and bandwidth clamps re-derive from the learnt frames."""
         self.params = replace(params or self.params, **overrides).validated()
-        if self._frames is not None:
-            self._fit(self._frames)
+        if self._samples is not None:
+            self._fit(self.frames)
 
     def _where(self) -> str:
         return f'{self.name}: ' if self.name else ''
@@ -297,8 +305,8 @@ class BackgroundModel:
     def _fit(self, stack: np.ndarray) -> None:
         p = self.params
         n_all = stack.shape[0]
-        units = _as_8bit_units(stack)
-        samples = np.stack([_to_cp(f) for f in units])  # (N, C, P)
+        units = bytes_if_exact(as_8bit_units(stack))
+        samples = stack_cp(units)  # (N, C, P)
         # Bandwidths use all consecutive pairs, even when only a subset of samples is evaluated.
         diffs = np.abs(
             np.diff(
@@ -327,34 +335,48 @@ class BackgroundModel:
             pick = np.unique(np.linspace(0, n_all - 1, p.max_samples).round().astype(int))
             samples = samples[pick]
         n, c, npx = samples.shape
+        self._shadow = bool(p.shadow_suppression and c == 3)  # mono has no chromaticity
+        for name in ('_first', '_klut', '_llut', '_log_t0', '_k', '_target', '_log_target'):
+            self.__dict__.pop(name, None)  # the other backend's, from an earlier fit
         self._pixel_major = self.backend == 'numba'
-        # numpy works plane by plane (N, C, P); numba pixel by pixel (P, N, C), where one pixel's
-        # samples are contiguous so a pixel decided after one sample touches one cache line.
-        self._samples = np.ascontiguousarray(
-            samples.transpose(2, 0, 1) if self._pixel_major else samples
-        )
-        self._first = np.ascontiguousarray(samples[0].T)
-        self._sigma = sigma
-        self._k = (0.5 / (sigma * sigma)).astype(np.float32)
+        # Only the layout the backend reads is kept: numpy works plane by plane (N, C, P), numba
+        # pixel by pixel (P, N, C), where one pixel's samples are contiguous so a pixel decided
+        # after one sample touches one cache line.
+        pm = self._pixel_major
+
+        def layout(a, pixel_major_axes):
+            return np.ascontiguousarray(a.transpose(pixel_major_axes)) if pm else a
+
+        self._samples = layout(samples, (2, 0, 1))
+        self._sidx = np.ascontiguousarray(sidx.T)  # (P, C): numba's, and sigma's
+        self._levels = levels
         # Pr < thr^C  <=>  sum_i exp(-e_i) < N thr^C prod_j (sqrt(2 pi) sigma_j)
-        log_t = (
-            math.log(n)
-            + c * math.log(p.threshold)
-            + np.log(_SQRT_2PI * sigma.astype(np.float64)).sum(0)
-        )
-        self._target = np.exp(log_t).astype(np.float32)
-        self._log_target = (-log_t).astype(np.float32)
+        if pm:  # the kernel sums the thresholds' logarithms from these per pixel
+            self._first = np.ascontiguousarray(samples[0].T)
+            self._klut = (0.5 / (levels * levels)).astype(np.float32)
+            self._llut = np.log(_SQRT_2PI * levels.astype(np.float64))
+            self._log_t0 = math.log(n) + c * math.log(p.threshold)
+        else:
+            self._k = (0.5 / (sigma * sigma)).astype(np.float32)
+            log_t = (
+                math.log(n)
+                + c * math.log(p.threshold)
+                + np.log(_SQRT_2PI * sigma.astype(np.float64)).sum(0)
+            )
+            self._target = np.exp(log_t).astype(np.float32)
+            self._log_target = (-log_t).astype(np.float32)
         self._log_n = np.float32(math.log(n))
         box = np.stack([samples.min(axis=0), samples.max(axis=0)])  # (2, C, P)
-        if c == 3:
+        if self._shadow:
             r, g, bright = chroma(samples)
             cbox = np.stack([r.min(0), r.max(0), g.min(0), g.max(0), bright.min(0), bright.max(0)])
             cd = np.stack([np.abs(np.diff(r, axis=0)), np.abs(np.diff(g, axis=0))], axis=1)
+            del r, g, bright
             mc = np.median(cd, axis=0) if cd.shape[0] else np.zeros((2, npx), np.float32)
             sc = np.clip(mc / np.float32(0.68 * math.sqrt(2.0)), p.min_chroma_sigma, None).astype(
                 np.float32
             )
-            self._kc = (0.5 / (sc * sc)).astype(np.float32)
+            kc = (0.5 / (sc * sc)).astype(np.float32)
             log_ts = (
                 math.log(n)
                 + 2 * math.log(p.shadow_threshold)
@@ -362,22 +384,40 @@ class BackgroundModel:
             )
             self._target_s = np.exp(log_ts).astype(np.float32)
             self._log_target_s = (-log_ts).astype(np.float32)
-        else:
-            self._kc = np.ones((2, npx), np.float32)
-            self._target_s = np.ones(npx, np.float32)
-            self._log_target_s = np.zeros(npx, np.float32)
-            cbox = np.zeros((6, npx), np.float32)
-        self._box, self._cbox = box, cbox.astype(np.float32)
-        self._sidx_pc = np.ascontiguousarray(sidx.T)
-        self._klut = (0.5 / (levels * levels)).astype(np.float32)
-        self._llut = np.log(_SQRT_2PI * levels.astype(np.float64))
-        self._log_t0 = math.log(n) + c * math.log(p.threshold)
-        self._kc_pc = np.ascontiguousarray(self._kc.T)
-        self._box_pc = np.ascontiguousarray(box.transpose(2, 0, 1))
-        self._cbox_pc = np.ascontiguousarray(self._cbox.T)
-        self._mean = samples.astype(np.float32).mean(axis=0)  # (C, P), for edge_coverage
-        self._frames = stack
+        else:  # no shadow test reads them (new parameters fit again)
+            kc, cbox = np.zeros((2, 0), np.float32), np.zeros((6, 0), np.float32)
+            self._target_s = self._log_target_s = np.zeros(0, np.float32)
+        self._box = layout(box, (2, 0, 1))
+        self._kc = layout(kc, (1, 0))
+        self._cbox = layout(cbox.astype(np.float32), (1, 0))
+        self._mean = None
         self._shape = stack.shape[1:]
+        self._n_frames = n_all
+        self._frames_dtype = stack.dtype
+        # The frames are kept only when the samples cannot give them back exactly.
+        rebuilt = stack.dtype in (np.uint8, np.uint16) and n == n_all
+        if rebuilt and stack.dtype == np.uint16:
+            rebuilt = np.array_equal(frames_from_units(samples, stack.dtype), stack_cp(stack))
+        self._frames = None if rebuilt else stack
+
+    def _sample_mean(self) -> np.ndarray:
+        """Return the per-pixel mean of the samples (C, P), float32, kept from the first call."""
+        if self._mean is None:
+            planes = self._planes()
+            mean = np.empty(planes.shape[1:], np.float32)
+            # A slice of pixels at a time, as contiguous float32 planes: the sums run in the same
+            # order as over the whole, without a float copy of all the samples.
+            for a in range(0, mean.shape[1], 1 << 15):
+                cut = np.ascontiguousarray(planes[:, :, a:a + (1 << 15)], dtype=np.float32)
+                mean[:, a:a + (1 << 15)] = cut.mean(axis=0)
+            self._mean = mean
+        return self._mean
+
+    def __getstate__(self) -> dict:
+        """Leave edge_coverage's mean out of a pickle (--jobs workers): it is made again."""
+        state = dict(self.__dict__)
+        state['_mean'] = None
+        return state
 
     # ------------------------------------------------------------------ applying
     def _check(self, image: np.ndarray) -> np.ndarray:
@@ -426,25 +466,23 @@ class BackgroundModel:
         """Return every pixel's decision (P,) bool, or the ``blocks``' foreground fractions."""
         img = self._check(image)
         p = self.params
-        samples, first = self._samples, self._first
-        c = self._k.shape[0]
-        shadow = bool(p.shadow_suppression and c == 3)
+        samples = self._samples
+        c, shadow = 1 if len(self._shape) == 2 else self._shape[2], self._shadow
         lo, hi = np.float32(p.shadow_min_ratio), np.float32(p.shadow_max_ratio)
-        units = _as_8bit_units(img)
-        if units.dtype != samples.dtype:  # e.g. a float image against a uint8 background
-            units = units.astype(np.float32)
-            samples, first = samples.astype(np.float32), first.astype(np.float32)
+        # A float image against byte samples, or the other way round, is fine: the kernels read
+        # every value as float32, which holds 8-bit integers exactly.
+        units = as_8bit_units(img)
         grid = blocks or (np.array([0, img.shape[0]]), np.array([0, img.shape[1]]), _ZERO, _ZERO)
         if self._pixel_major:  # the whole image is one block
             out, hits = np.empty(img.shape[0] * img.shape[1], bool), np.empty(grid[2].size, int)
-            segment_numba(*grid, units.reshape(-1, c), first, samples, self._sidx_pc, self._klut,
-                          self._llut, self._log_t0, self._box_pc, shadow, self._kc_pc,
-                          self._target_s, self._log_target_s, self._cbox_pc, lo, hi, self._log_n,
+            segment_numba(*grid, units.reshape(-1, c), self._first, samples, self._sidx,
+                          self._klut, self._llut, self._log_t0, self._box, shadow, self._kc,
+                          self._target_s, self._log_target_s, self._cbox, lo, hi, self._log_n,
                           out, hits)
             if blocks is None:
                 return out
         else:
-            args = (_to_cp(units), samples, self._k, self._target, self._log_target, self._box,
+            args = (to_cp(units), samples, self._k, self._target, self._log_target, self._box,
                     shadow, self._kc, self._target_s, self._log_target_s, self._cbox, lo, hi,
                     self._log_n)
             if blocks is None:
@@ -470,7 +508,7 @@ class BackgroundModel:
         import cv2
 
         h, w = self._shape[:2]
-        d2 = np.square(_to_cp(_as_8bit_units(img)).astype(np.float32) - self._mean).sum(0)
+        d2 = np.square(to_cp(as_8bit_units(img)).astype(np.float32) - self._sample_mean()).sum(0)
         dist = np.sqrt(d2).reshape(h, w) * fg
         kernel = np.ones((3, 3), np.uint8)
         rim = fg & ~cv2.erode(fg.astype(np.uint8), kernel, borderValue=1).astype(bool)
@@ -484,11 +522,9 @@ class BackgroundModel:
         For inspection.
         """
         img = self._check(image)
-        x = _to_cp(_as_8bit_units(img)).astype(np.float64)
-        s = (self._samples.transpose(1, 2, 0) if self._pixel_major else self._samples).astype(
-            np.float64
-        )
-        sig = self._sigma.astype(np.float64)
+        x = to_cp(as_8bit_units(img)).astype(np.float64)
+        s = self._planes().astype(np.float64)
+        sig = self._levels[self._sidx].T.astype(np.float64)
         z = (x[None] - s) / sig[None]
         kern = np.exp(-0.5 * z * z) / (_SQRT_2PI * sig[None])
         return kern.prod(axis=1).mean(axis=0).reshape(self._shape[:2])
@@ -500,13 +536,13 @@ class BackgroundModel:
 
         :meth:`from_file` learns them again.
         """
-        if self._frames is None:
+        if not self.ready:
             raise BackgroundError(f'{self._where()}nothing to save: no background learnt yet')
         from silpose_ros.core.background_files import (
             save_frames,
         )  # the files' module imports this one
 
-        save_frames(path, self._frames)
+        save_frames(path, self.frames)
 
     @classmethod
     def from_file(

@@ -18,7 +18,10 @@ The segmentation kernels of :mod:`silpose_ros.core.background`.
 
 The per-pixel decision (kernel density below the threshold, shadows and highlights relabelled) as a
 numpy backend, plane by plane over the still-undecided pixels, and a numba backend, pixel by pixel
-without the GIL. The model, its layouts and the maths are described in the background module.
+without the GIL; and the conversions to the 8-bit units and plane layout they read. Images and
+samples may each be uint8 or float32 (8-bit units): the kernels read every value as float32, so
+bytes and floats holding the same 8-bit integers decide alike. The model, its layouts and the maths
+are described in the background module.
 """
 
 import math
@@ -38,6 +41,61 @@ except ImportError:  # pragma: no cover - exercised only where numba is missing
 HAVE_NUMBA = _numba is not None
 
 
+# ------------------------------------------------------------------------- units and layouts
+def as_8bit_units(a: np.ndarray) -> np.ndarray:
+    """
+    Return an image or stack in 8-bit intensity units: uint8 stays uint8 (compact, exact).
+
+    Anything else becomes float32 in 8-bit intensity units.
+    """
+    if a.dtype == np.uint8:
+        return a
+    if a.dtype == np.uint16:
+        return a.astype(np.float32) / np.float32(257.0)
+    if np.issubdtype(a.dtype, np.floating):
+        # float images in [0, 1] (the usual OpenCV/ROS convention for 32FC*)
+        return a.astype(np.float32) * np.float32(255.0)
+    return a.astype(np.float32)
+
+
+def bytes_if_exact(units: np.ndarray) -> np.ndarray:
+    """
+    Return ``units`` as uint8 when every value is an 8-bit integer, else unchanged.
+
+    Exact either way (the kernels read both as float32); bytes take a quarter of the memory.
+    """
+    if units.dtype == np.uint8:
+        return units
+    with np.errstate(invalid='ignore'):  # NaN or out of range: caught by the comparison
+        as8 = units.astype(np.uint8)
+    return as8 if np.array_equal(as8, units) else units
+
+
+def frames_from_units(units: np.ndarray, dtype) -> np.ndarray:
+    """Return the uint8 or uint16 values whose 8-bit units are ``units`` (as_8bit_units undone)."""
+    if dtype == np.uint8:
+        return units.astype(np.uint8, copy=False)
+    # x / 257 in float32 is off by at most 2e-3 once multiplied back: rint gives x again
+    return np.rint(units.astype(np.float64) * 257.0).astype(np.uint16)
+
+
+def to_cp(img: np.ndarray) -> np.ndarray:
+    """
+    (H, W[, C]) -> (C, P).
+
+    per-channel planes, so per-channel arithmetic runs over contiguous memory.
+    """
+    if img.ndim == 2:
+        return img.reshape(1, -1)
+    return np.ascontiguousarray(np.moveaxis(img, 2, 0)).reshape(img.shape[2], -1)
+
+
+def stack_cp(stack: np.ndarray) -> np.ndarray:
+    """(N, H, W[, C]) -> (N, C, P)."""
+    return np.stack([to_cp(f) for f in stack])
+
+
+# ------------------------------------------------------------------------------------ kernels
 def _outside(x, lo, hi):
     """Distance of x from the interval [lo, hi] (0 inside)."""
     return np.maximum(np.maximum(lo - x, x - hi), np.float32(0.0))
@@ -271,9 +329,12 @@ def coverage_numpy(ys, xs, by, bx, x, samples, k, target, log_target, box, shado
         np.repeat(np.arange(ys.size - 1), np.diff(ys))][
         :, np.repeat(np.arange(xs.size - 1), np.diff(xs))].ravel()
     idx = np.flatnonzero(label >= 0)
+    # without the shadow test its tables are empty, and not read
+    shadow_tables = (kc[:, idx], target_s[idx], log_target_s[idx], cbox[:, idx]) if shadow else (
+        kc, target_s, log_target_s, cbox)
     fg = segment_numpy(
         x[:, idx], samples[:, :, idx], k[:, idx], target[idx], log_target[idx], box[:, :, idx],
-        shadow, kc[:, idx], target_s[idx], log_target_s[idx], cbox[:, idx], lo, hi, log_n)
+        shadow, *shadow_tables, lo, hi, log_n)
     return np.bincount(label[idx], weights=fg, minlength=ids.size).astype(np.int64)[back]
 
 

@@ -20,10 +20,12 @@ real studio footage.
 """
 
 from pathlib import Path
+import pickle
 
 import cv2
 import numpy as np
 import pytest
+from silpose_ros.core import background
 from silpose_ros.core.background import (
     BackgroundError,
     BackgroundModel,
@@ -180,6 +182,61 @@ def test_set_params_relearns():
     m.set_params(threshold=1e-30)  # nothing is that unlikely: all background
     assert m.foreground(img).sum() < before
     assert isinstance(m.params, BackgroundParams) and m.params.threshold == 1e-30
+
+
+def _decisions(m, img):
+    """Return every mask and per-block fraction the model gives for ``img``."""
+    ys, xs = np.arange(0, H + 1, 4), np.arange(0, W + 1, 4)
+    by, bx = np.nonzero(np.ones((H // 4, W // 4), bool))
+    mask, raw = m.segment(img, with_raw=True)
+    return mask, raw, m.block_coverage(img, ys, xs, by, bx)
+
+
+@pytest.mark.parametrize('backend', BACKENDS)
+def test_model_memory_is_one_layout_of_byte_samples(backend):
+    # Before issue 13's leftover, a model held both backends' layouts, a float32 copy of the
+    # bandwidths and of the sample mean, and the learnt frames beside the samples: 2 N C + 134
+    # bytes a pixel (254 here, 78 MB at 640x480). One layout of byte samples stays under N C + 72.
+    frames, img, *_ = _scene(n_frames=20)
+    n, c, pixels = 20, 3, H * W
+    bound = pixels * (n * c + 72)
+    m = BackgroundModel(backend=backend).learn(frames)
+    assert m._samples.dtype == np.uint8 and m.nbytes < bound < pixels * (2 * n * c + 134)
+    np.testing.assert_array_equal(m.frames, frames)  # rebuilt from the samples, exactly
+    assert m.n_frames == n and m.frames.dtype == np.uint8
+    before = _decisions(m, img)  # edge_coverage's mean is made now, and kept
+    copy = pickle.loads(pickle.dumps(m))  # what a process-bag --jobs worker gets
+    assert len(pickle.dumps(m)) < bound and copy.nbytes < bound
+    for a, b in zip(before, _decisions(copy, img)):
+        np.testing.assert_array_equal(a, b)
+    # mono: no shadow test, so no chromaticity tables (old: 2 N + 98 bytes a pixel)
+    mono = BackgroundModel(backend=backend).learn(_scene(n_frames=20, mono=True)[0])
+    assert mono.nbytes < pixels * (n + 24) < pixels * (2 * n + 98)
+    # 16-bit frames are given back exactly too; other frames are kept as learnt
+    f16 = frames.astype(np.uint16) * 250 + 7
+    m16 = BackgroundModel(backend=backend).learn(f16)
+    assert m16._frames is None and m16.frames.dtype == np.uint16
+    np.testing.assert_array_equal(m16.frames, f16)
+    m4 = BackgroundModel(backend=backend, max_samples=4).learn(frames)
+    assert m4._frames is not None  # 4 of 20 samples cannot give the frames back
+    np.testing.assert_array_equal(m4.frames, frames)
+
+
+@pytest.mark.parametrize('backend', BACKENDS)
+def test_byte_and_float_samples_give_identical_masks(backend, monkeypatch):
+    frames, img, held_out, *_ = _scene(seed=3)
+    as_bytes = BackgroundModel(backend=backend).learn(frames)
+    unit = np.float32(255.0)
+    # float images in [0, 1] holding 8-bit values are stored as bytes as well ...
+    assert BackgroundModel(backend=backend).learn(frames / unit)._samples.dtype == np.uint8
+    # ... so keep them float32 here, to compare the two storages
+    monkeypatch.setattr(background, 'bytes_if_exact', lambda units: units)
+    as_float = BackgroundModel(backend=backend).learn(frames / unit)
+    assert as_float._samples.dtype == np.float32
+    assert np.array_equal(as_bytes.sigma, as_float.sigma)
+    for image in (img, held_out, img / unit):
+        for a, b in zip(_decisions(as_bytes, image), _decisions(as_float, image)):
+            np.testing.assert_array_equal(a, b)
 
 
 def test_save_load_npz_and_png_dir(tmp_path):

@@ -39,6 +39,7 @@ from __future__ import annotations
 from concurrent.futures import ThreadPoolExecutor
 import json
 import os
+import pickle
 import platform
 import sys
 import time
@@ -227,6 +228,10 @@ def run_bench(
         list(pool.map(one, extractors, msgs))
         par_ms, par_min = timed(lambda: list(pool.map(one, extractors, msgs)), n_sets)
     budget = 1e3 / RATE_HZ
+    # one camera's background: what camera_sync holds, and what process-bag sends each --jobs
+    # worker (the coarse model is learnt again there from the fine one)
+    held = extractors[0].model.nbytes + (extractors[0].coarse_model().nbytes if refine else 0)
+    sent = len(pickle.dumps(extractors[0].model, protocol=pickle.HIGHEST_PROTOCOL))
     return {
         'load_average_1min': load,
         'kde_ms_per_image_min': fg_min,
@@ -250,6 +255,8 @@ def run_bench(
         'cpu_count': os.cpu_count(),
         'machine': platform.processor() or platform.machine(),
         'learn_ms_per_camera': 1e3 * learn_s,
+        'model_mb_per_camera': held / 1e6,
+        'model_pickle_mb_per_camera': sent / 1e6,
         'decode_ms_per_image': decode_ms,
         'kde_ms_per_image': fg_ms,
         'background_subtraction_ms_per_image': seg_ms,
@@ -320,6 +327,9 @@ def format_table(r: dict) -> str:
                  f'{r["model_size"]}{fine}){coarse}; '
                  f'{r["cpu_ms_per_set_camera_resolution"]:.2f} with the model at '
                  f'{r["camera_size"]} (background_scale 1)')
+    lines.append(f'  background model per camera: {r["model_mb_per_camera"]:.1f} MB '
+                 f'(pickled for a --jobs worker: {r["model_pickle_mb_per_camera"]:.1f} MB), '
+                 f'learnt in {r["learn_ms_per_camera"]:.0f} ms')
     lines.append(f'  edge maps (published while subscribed, for edge_weight > 0): '
                  f'{r["cpu_ms_per_set_edge_maps"]:.2f} core-ms per set more')
     lines.append(f'  silhouettes vs the background_scale 1 path: IoU '

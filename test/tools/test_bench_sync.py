@@ -21,7 +21,8 @@ def test_bench_sync_reports_stages_cpu_and_the_camera_resolution_baseline():
     r = bench_sync.run_bench(n_sets=2, n_frames=4)
     assert r['model_size'] == '160x120' and r['background_scale'] == 0.0
     for k in ('area_downscale_ms_per_image', 'kde_ms_per_image', 'rectify_downscale_ms_per_image',
-              'cpu_ms_per_set', 'cpu_ms_per_set_camera_resolution', 'cpu_ms_per_set_edge_maps'):
+              'cpu_ms_per_set', 'cpu_ms_per_set_camera_resolution', 'cpu_ms_per_set_edge_maps',
+              'model_mb_per_camera', 'model_pickle_mb_per_camera', 'learn_ms_per_camera'):
         assert r[k] > 0, k
     # the two paths see the same person in the same place (the scene is distorted and remapped)
     assert 0.9 < r['iou_vs_camera_resolution'] <= 1.0

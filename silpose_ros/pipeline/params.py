@@ -303,8 +303,34 @@ def node_section(data, node: str, where: str) -> dict:
         body = data[key]
         if not isinstance(body, dict) or not isinstance(body.get('ros__parameters', {}), dict):
             raise ParamFileError(f"{where}: section '{key}' must hold 'ros__parameters: {{...}}'")
+        _refuse_stray_keys(body, key, where)
         out.update(body.get('ros__parameters') or {})
     return out
+
+
+def _refuse_stray_keys(body: dict, key, where: str) -> None:
+    """
+    Refuse keys of a node's section that are not under its ``ros__parameters``.
+
+    Such a key is a parameter indented one level too shallow, or a section without
+    ``ros__parameters``; read as nothing, it would be dropped without a word (rcl refuses it too).
+    A mapping that holds ``ros__parameters`` is a node nested in this namespace, not a stray key.
+    """
+    stray = [
+        str(k) for k, v in body.items()
+        if k != 'ros__parameters' and not (isinstance(v, dict) and 'ros__parameters' in v)
+    ]
+    if not stray:
+        return
+    if 'ros__parameters' in body:
+        what, fix = 'beside', 'indent them one level deeper'
+    else:
+        what, fix = 'but no', "add the 'ros__parameters:' line and indent them under it"
+    raise ParamFileError(
+        f"{where}: section '{key}' has {', '.join(stray)} {what} 'ros__parameters:'; a node's "
+        f"parameters go under it ('{key}:' / '  ros__parameters:' / '    {stray[0]}: ...'): "
+        f'{fix}'
+    )
 
 
 @dataclass
@@ -319,7 +345,7 @@ class ParamFiles:
     unknown: list  # 'camera_sync.bogus (file)' for every key that is no parameter of its node
     notes: list  # files that held nothing for these nodes
     sources: dict = field(default_factory=dict)  # node -> {name: the file that set it last}
-    typos: list = field(default_factory=list)  # (file, node, key, closest parameter or '')
+    typos: list = field(default_factory=list)  # (file, node or None for a section, key, closest)
 
     def refuse_unknown(self, flag: str = '--allow-unknown-params') -> None:
         """
@@ -334,7 +360,10 @@ class ParamFiles:
         parts = []
         for path, node, key, close in self.typos:
             hint = f' (did you mean {close}?)' if close else ''
-            parts.append(f"{path}: section '{node}': unknown parameter '{key}'{hint}")
+            if node is None:  # a section named almost like a node
+                parts.append(f"{path}: section '{key}' is no node's{hint}")
+            else:
+                parts.append(f"{path}: section '{node}': unknown parameter '{key}'{hint}")
         raise ParamFileError(
             '; '.join(parts) + f'; correct the key, or pass {flag} to ignore it'
         )
@@ -367,6 +396,26 @@ def _own_section(data, node: str, where: str) -> dict:
     return node_section({k: v for k, v in data.items() if str(k).strip('/') != '**'}, node, where)
 
 
+def _misspelt_sections(data, nodes) -> list[tuple[str, str]]:
+    """
+    Return (section, node) for the top-level keys spelt almost like a node's name.
+
+    Another node's section (robot_state_publisher) is no error, but 'camerasync' or 'estimater'
+    is a typo whose parameters would be dropped.
+    """
+    if not isinstance(data, dict):
+        return []
+    out = []
+    for key in map(str, data):
+        name = key.strip('/').split('/')[-1]
+        if name in nodes or name == '**':
+            continue
+        close = difflib.get_close_matches(name, list(nodes), n=1, cutoff=0.85)
+        if close:
+            out.append((key, close[0]))
+    return out
+
+
 def read_param_files(paths, nodes=NODES) -> ParamFiles:
     given = {n: {} for n in nodes}
     sources = {n: {} for n in nodes}
@@ -376,6 +425,7 @@ def read_param_files(paths, nodes=NODES) -> ParamFiles:
         sections = {n: node_section(data, n, str(path)) for n in nodes}
         if not any(sections.values()):
             notes.append(f'{path}: no {" or ".join(nodes)} section; nothing used from it')
+        typos += [(str(path), None, k, close) for k, close in _misspelt_sections(data, nodes)]
         for n, sec in sections.items():
             unknown += [f'{n}.{k} ({path})' for k in unknown_keys(n, sec)]
             own = _own_section(data, n, str(path))  # /** may hold other nodes' keys

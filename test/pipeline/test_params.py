@@ -198,6 +198,42 @@ def test_one_reader_for_parameter_files(tmp_path):
         P.read_param_files([tmp_path / 'missing.yaml'])
 
 
+@pytest.mark.parametrize('text, says', [
+    # a parameter one level too shallow, beside ros__parameters: dropped without a word before
+    ('camera_sync:\n  ros__parameters:\n    slop: 0.01\n  background_frames: 5\n',
+     "section 'camera_sync' has background_frames beside 'ros__parameters:'"),
+    # no ros__parameters at all: was reported as 'no camera_sync section'
+    ('camera_sync:\n  rig_file: rig.yaml\n',
+     "section 'camera_sync' has rig_file but no 'ros__parameters:'"),
+    ('/**:\n  ros__parameters: {}\n  rig_file: rig.yaml\n',
+     "section '/**' has rig_file beside"),
+])
+def test_keys_outside_ros__parameters_are_refused_naming_them(tmp_path, text, says):
+    f = tmp_path / 'p.yaml'
+    f.write_text(text)
+    with pytest.raises(P.ParamFileError, match='ros__parameters') as err:
+        P.read_param_files([f])
+    assert str(f) in str(err.value) and says in str(err.value)
+
+
+def test_a_nested_node_is_no_stray_key(tmp_path):
+    f = tmp_path / 'p.yaml'
+    f.write_text('camera_sync:\n  ros__parameters:\n    slop: 0.01\n'
+                 '  inner:\n    ros__parameters:\n      x: 1\n')
+    assert P.read_param_files([f]).given['camera_sync'] == {'slop': 0.01}
+
+
+def test_a_misspelt_node_section_is_refused_with_the_node_it_resembles(tmp_path):
+    f = tmp_path / 'p.yaml'
+    f.write_text('camerasync:\n  ros__parameters:\n    slop: 0.01\n'
+                 'robot_state_publisher:\n  ros__parameters:\n    x: 1\n')
+    files = P.read_param_files([f])
+    with pytest.raises(P.ParamFileError) as err:
+        files.refuse_unknown()
+    assert f"{f}: section 'camerasync' is no node's (did you mean camera_sync?)" in str(err.value)
+    assert 'robot_state_publisher' not in str(err.value)  # another node's section is no error
+
+
 def test_committed_config_files_are_the_generated_ones():
     """Run `silpose params --write-config config` after changing the schema."""
     files = P.config_files()

@@ -48,10 +48,15 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     from silpose_ros.bag import BagError, repair
+    from silpose_ros.bag.metadata import bag_files
 
     src = Path(args.bag)
     if not src.is_dir():
         print(f'silpose repair: {src} is not a rosbag2 directory', file=sys.stderr)
+        return 1
+    if not bag_files(src):  # before the copy: a folder that is no bag may be large
+        print(f'silpose repair: {src}: no .db3 or .mcap storage files to repair (not a rosbag2 '
+              'directory)', file=sys.stderr)
         return 1
     target = src
     if not args.in_place:
@@ -63,7 +68,9 @@ def run(args) -> int:
     try:
         report = repair(target)
     except BagError as exc:
-        print(f'silpose repair: cannot repair {src}: {exc}', file=sys.stderr)
+        # The copy is removed below, so name the user's files, not the copy's.
+        why = str(exc).replace(str(target), str(src)) if target != src else str(exc)
+        print(f'silpose repair: cannot repair {src}: {why}', file=sys.stderr)
         if target != src:
             shutil.rmtree(target, ignore_errors=True)
         return 1

@@ -215,3 +215,22 @@ def test_silpose_repair_truncated_storage_on_a_copy(tmp_path, storage, capsys):
     assert f'holds {report["message_count"]} messages' in out.out
     assert repair_command.main([str(bag)]) == 1  # the copy exists: not overwritten
     assert 'exists already' in capsys.readouterr().err
+
+
+def test_silpose_repair_names_the_input_not_its_copy(tmp_path, capsys):
+    """A refusal names the user's bag; a folder with no storage file is not copied first."""
+    from silpose_ros.bag import repair_command
+
+    empty = tmp_path / 'empty'
+    empty.mkdir()
+    assert repair_command.main([str(empty), '-o', str(tmp_path / 'copy')]) == 1
+    err = capsys.readouterr().err
+    assert f'{empty}: no .db3 or .mcap storage files' in err and 'copy' not in err
+    assert not (tmp_path / 'copy').exists()
+    junk = tmp_path / 'junk'
+    junk.mkdir()
+    (junk / 'x.db3').write_bytes(bytes(range(256)) * 20)
+    assert repair_command.main([str(junk), '-o', str(tmp_path / 'copy')]) == 1
+    err = capsys.readouterr().err
+    assert f'{junk / "x.db3"}: damaged' in err and 'copy' not in err, err
+    assert not (tmp_path / 'copy').exists()

@@ -357,6 +357,10 @@ def parse_resolution(value) -> tuple[int, int]:
     return w, h
 
 
+# Rig.source of the built-in rig, what a run without rig_file uses.
+DEFAULT_RIG_SOURCE = 'silpose_ros/data/default_rig.yaml'
+
+
 def load_rig(path: str | Path | None = None, intrinsics_optional: bool = False) -> Rig:
     """
     Load a rig YAML file (``None``: the built-in default rig).
@@ -377,7 +381,7 @@ def load_rig(path: str | Path | None = None, intrinsics_optional: bool = False) 
     """
     if path is None:
         text = (resources.files('silpose_ros') / 'data' / 'default_rig.yaml').read_text()
-        source, base = 'silpose_ros/data/default_rig.yaml', None
+        source, base = DEFAULT_RIG_SOURCE, None
         spec = parse_yaml(text, source, CalibrationError)
     else:
         source, base = str(path), Path(path).parent

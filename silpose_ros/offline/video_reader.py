@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from silpose_ros.core.cameras import DEFAULT_RIG_SOURCE
 from silpose_ros.offline.processor import ARRAY_ITEM
 from silpose_ros.offline.settings import ProcessBagError
 
@@ -80,7 +81,30 @@ def _videos_in(folder: Path) -> list[Path]:
                   if p.is_file() and p.suffix.lower() in VIDEO_EXTENSIONS)
 
 
-def find_videos(folder: Path | None, cameras, pairs: dict[str, str], role: str) -> dict:
+def _renamed_hint(folder: Path | None, cameras, missing, rig_source: str) -> str:
+    """
+    Say where the rig's camera names come from when none of them has a video.
+
+    The usual causes: no rig_file (the built-in rig's names), or a calibration tool that named
+    the cameras otherwise (Pose2Sim's cam_01 for cam01.mp4).
+    """
+    if folder is None or not folder.is_dir() or len(missing) != len(cameras):
+        return ''
+    if rig_source == DEFAULT_RIG_SOURCE:
+        return ("; these are the built-in rig's cameras: set rig_file (in a --params file) to "
+                'your rig file')
+    stems = [p.stem for p in _videos_in(folder)] or sorted(
+        p.name for p in folder.iterdir() if p.is_dir() and _videos_in(p))
+    if len(stems) != len(cameras):
+        return ''
+    of = f'{rig_source} names them otherwise' if rig_source else 'the rig names them otherwise'
+    return (f'; {of}: name them after the files with `silpose rig import ... --names '
+            f'{" ".join(stems)}` (in the calibration\'s camera order)')
+
+
+def find_videos(
+    folder: Path | None, cameras, pairs: dict[str, str], role: str, rig_source: str = ''
+) -> dict:
     """
     Return {camera: video file} for every camera, or raise naming what is missing.
 
@@ -131,6 +155,7 @@ def find_videos(folder: Path | None, cameras, pairs: dict[str, str], role: str) 
             f'no {label} for camera(s) {", ".join(missing)} {where}: looked for '
             f'<camera>.<ext> and <camera>/{role}.<ext> (ext one of '
             f'{" ".join(VIDEO_EXTENSIONS[:4])} ...); there: {have}. Pass --{role} CAMERA=FILE'
+            + _renamed_hint(folder, cameras, missing, rig_source)
         )
     return out
 

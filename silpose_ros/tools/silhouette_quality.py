@@ -142,8 +142,8 @@ def _run(args) -> int:
     frames = _frames(args.frames)
     rig, resolution, bparams, sync, est = _setup(args)
     n_bg = args.background_sets or sync['background_frames'] or 10
-    videos = find_videos(args.input, rig.names, {}, 'video')
-    backgrounds = find_videos(args.input, rig.names, {}, 'background')
+    videos = find_videos(args.input, rig.names, {}, 'video', rig.source)
+    backgrounds = find_videos(args.input, rig.names, {}, 'background', rig.source)
     methods, images = [], []
     for cam in rig:
         bg = _read(cam.name, backgrounds[cam.name], set(range(n_bg)))

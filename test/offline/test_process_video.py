@@ -187,6 +187,16 @@ def test_bad_input_is_refused_naming_camera_and_file(folder, world, tmp_path, ca
         (part / f'{c}.avi').symlink_to(folder / f'{c}.avi')
     rc, _, err = _run([part, tmp_path / 'o3', '--params', p], capsys)
     assert rc == 1 and f'no video file for camera(s) {rig[3].name} in {part}' in err
+    renamed = tmp_path / 'renamed'  # every camera under another name: say where names come from
+    renamed.mkdir()
+    for k, c in enumerate(rig.names):
+        (renamed / f'cam{k + 1:02d}.avi').symlink_to(folder / f'{c}.avi')
+    rc, _, err = _run([renamed, tmp_path / 'o3b', '--params', p], capsys)
+    assert rc == 1 and "these are the built-in rig's cameras: set rig_file" in err, err
+    with pytest.raises(ProcessBagError) as info:
+        vr.find_videos(renamed, rig.names, {}, 'video', 'my_rig.yaml')
+    assert ('my_rig.yaml names them otherwise: name them after the files with `silpose rig '
+            'import ... --names cam01 cam02 cam03 cam04`') in str(info.value)
     rc, _, err = _run([folder, tmp_path / 'o4', '--params', p, '--video', 'nocam=x.avi'], capsys)
     assert rc == 1 and 'nocam' in err
     rc, _, err = _run([tmp_path / 'nothing', tmp_path / 'o5', '--params', p], capsys)

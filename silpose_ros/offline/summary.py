@@ -151,10 +151,21 @@ def build_summary(
     }
 
 
+def _all_background(s: dict) -> str:
+    """Say why nothing was estimated when the background took every set of the recording."""
+    n = s['sets_synchronised']
+    if s['status'] != 'nothing_estimated' or not n or s['background_sets'] != n:
+        return ''
+    return (f': the background took all {n} synchronised sets of the recording, none was left '
+            'to estimate; learn it from fewer (--background-sets N) or elsewhere '
+            '(--background-range, --background-dir)')
+
+
 def print_summary(s: dict, prog: str = PROG) -> None:
     lines = [
         f'{prog}: {s["status"].replace("_", " ")} (exit code {s["exit_code"]})'
         + (f' ({s["error"]})' if s['error'] else '')
+        + _all_background(s)
         + (
             f' by {s["interrupted_by"]}; the output holds every frame finished so far'
             if s['interrupted_by']

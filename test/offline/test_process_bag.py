@@ -287,7 +287,14 @@ def test_nothing_estimated_and_failed_sets_have_exit_codes_of_their_own(
     s = json.loads(js.read_text())
     assert rc == 3 and s['status'] == 'nothing_estimated' and s['exit_code'] == 3
     assert s['sets_skipped'] == {'no_silhouette': N_EMPTY - 2}
-    assert 'nothing estimated (exit code 3)' in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert 'nothing estimated (exit code 3)' in out and 'background took all' not in out
+    # more background sets than the recording holds: the summary says that is why
+    rc = pb.main([str(empty), str(tmp_path / 'c'), '--params', params, '--background-sets',
+                  str(N_EMPTY + 5), '--quiet'])
+    out = capsys.readouterr().out
+    assert rc == 3 and (f'nothing estimated (exit code 3): the background took all {N_EMPTY} '
+                        'synchronised sets of the recording, none was left to estimate') in out
 
 
 def test_output_beside_a_bare_storage_file(bags, tmp_path):

@@ -49,27 +49,46 @@ class CompareError(ValueError):
     """A file or option that cannot be used; the message says which."""
 
 
+def _text(path: Path, what: str) -> str:
+    """Return the file's text, or raise CompareError naming it and why it cannot be read."""
+    try:
+        return path.read_text()
+    except OSError as exc:
+        raise CompareError(f'{path}: cannot read {what} ({exc.strerror or exc})') from None
+    except UnicodeDecodeError:
+        raise CompareError(f'{path}: not a {what} (binary data)') from None
+
+
 def read_trc(path) -> tuple[float, list[str], np.ndarray]:
     """Return (rate, marker names, (F, M, 3) positions in metres; NaN where missing)."""
     path = Path(path)
-    lines = path.read_text().splitlines()
+    lines = _text(path, 'TRC file').splitlines()
     if len(lines) < 6:
         raise CompareError(f'{path}: not a TRC file (fewer than 6 lines)')
     keys, vals = lines[1].split('\t'), lines[2].split('\t')
     head = dict(zip((k.strip() for k in keys), (v.strip() for v in vals)))
+    if 'DataRate' not in head:
+        raise CompareError(f'{path}: not a TRC file: its second line names no DataRate (an '
+                           "OpenSim TRC's is 'DataRate CameraRate NumFrames NumMarkers Units "
+                           "...', tab-separated)")
     try:
         rate = float(head['DataRate'])
-        scale = UNITS[head.get('Units', 'm')]
-    except (KeyError, ValueError):
-        raise CompareError(f'{path}: header lacks DataRate or has Units other than '
-                           f'{", ".join(UNITS)}: {head}') from None
+    except ValueError:
+        raise CompareError(f'{path}: DataRate {head["DataRate"]!r} is no number') from None
+    if head.get('Units', 'm') not in UNITS:
+        raise CompareError(f'{path}: Units {head["Units"]!r}, expected one of '
+                           f'{", ".join(UNITS)}')
+    scale = UNITS[head.get('Units', 'm')]
     names = [n.strip() for n in lines[3].split('\t')[2:] if n.strip()]
     rows = []
-    for line in lines[5:]:
+    for number, line in enumerate(lines[5:], start=6):
         cells = line.split('\t')
         if len(cells) < 2 or not cells[0].strip():
             continue
-        vals = [float(c) if c.strip() else np.nan for c in cells[2:2 + 3 * len(names)]]
+        try:
+            vals = [float(c) if c.strip() else np.nan for c in cells[2:2 + 3 * len(names)]]
+        except ValueError as exc:
+            raise CompareError(f'{path}: line {number}: {exc}') from None
         vals += [np.nan] * (3 * len(names) - len(vals))
         rows.append(vals)
     data = np.asarray(rows, dtype=np.float64).reshape(len(rows), len(names), 3) * scale
@@ -119,9 +138,11 @@ def compare(csv_path, trc_path, axes: str = 'Z,X,Y', offset: int = 0, model=None
            for k, ms in MARKERS.items()}
     from silpose_ros.core.avatar import AvatarModel
 
-    with open(csv_path, newline='') as fh:
-        rows = list(csv.DictReader(fh))
-    kps = _our_keypoints(rows, model or AvatarModel.load())
+    rows = list(csv.DictReader(_text(Path(csv_path), 'CSV file').splitlines()))
+    try:
+        kps = _our_keypoints(rows, model or AvatarModel.load())
+    except CompareError as exc:
+        raise CompareError(f'{csv_path}: {exc}') from None
     dist = {k: [] for k in MARKERS}
     frames = 0
     for r, kp in zip(rows, kps):

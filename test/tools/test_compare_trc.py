@@ -80,3 +80,25 @@ def test_matches_frames_axes_units_and_maps_markers(rig, tmp_path, capsys):
     assert main(['compare-trc', str(tmp_path / 'o.csv'), str(tmp_path / 'r.trc'), '--offset',
                  '100']) == 1
     assert 'no row of' in capsys.readouterr().err
+
+
+def test_files_it_cannot_use_are_one_line_naming_them(tmp_path, capsys):
+    model = AvatarModel.load()
+    ours = tmp_path / 'o.csv'
+    _csv(ours, np.arange(6) / 60, np.zeros((6, len(model.joints))), model)
+    trc = tmp_path / 'r.trc'
+    _trc(trc, np.zeros((2, len(NAMES), 3)))
+    binary = tmp_path / 'v.avi'
+    binary.write_bytes(bytes(range(128, 256)) * 8)
+    for args, says in (
+        ([ours, tmp_path / 'none.trc'], f'{tmp_path / "none.trc"}: cannot read TRC file (No such'),
+        ([tmp_path / 'none.csv', trc], f'{tmp_path / "none.csv"}: cannot read CSV file (No such'),
+        ([ours, ours], f'{ours}: not a TRC file: its second line names no DataRate'),  # swapped
+        ([ours, binary], f'{binary}: not a TRC file (binary data)'),
+        ([binary, trc], f'{binary}: not a CSV file (binary data)'),
+        ([trc, trc], f"{trc}: the CSV lacks the avatar's joint columns"),
+    ):
+        assert main(['compare-trc', *map(str, args)]) == 1
+        err = capsys.readouterr().err
+        assert len(err.strip().splitlines()) == 1 and says in err, err
+        assert len(err) < 300  # not the file's first row

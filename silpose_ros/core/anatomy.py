@@ -137,6 +137,36 @@ def avatar_keypoints(model, poses) -> np.ndarray:
     return np.stack([out[k] for k in KEYPOINTS], axis=1)
 
 
+def fit_pose_to_keypoints(model, start, keypoints, iterations: int = 30) -> np.ndarray:
+    """
+    Return the pose, within the joint limits, whose keypoints come nearest ``keypoints``.
+
+    Levenberg-Marquardt on the 12 anatomical keypoints (``KEYPOINTS``, (12, 3) m) from ``start``
+    (D,), with a forward-difference Jacobian; a step is kept only when it brings the keypoints
+    nearer, so the result is never further off than ``start``. The nearest the avatar can come
+    to a measured pose: what its joints would be if the search found the truth.
+    """
+    q = model.clip(np.asarray(start, dtype=float)).copy()
+    target = np.asarray(keypoints, dtype=float).ravel()
+    h, damping = 1e-5, 1e-3
+    r = avatar_keypoints(model, q[None]).ravel() - target
+    for _ in range(iterations):
+        probes = np.repeat(q[None], q.size + 1, axis=0)
+        probes[1:] += h * np.eye(q.size)
+        kp = avatar_keypoints(model, probes).reshape(q.size + 1, -1)
+        J = (kp[1:] - kp[0]).T / h
+        step = np.linalg.solve(J.T @ J + damping * np.eye(q.size), -J.T @ r)
+        trial = model.clip(q + step)
+        r_trial = avatar_keypoints(model, trial[None]).ravel() - target
+        if r_trial @ r_trial < r @ r:
+            q, r, damping = trial, r_trial, max(damping / 3, 1e-6)
+            if np.abs(step).max() < 1e-6:
+                break
+        else:
+            damping *= 10
+    return q
+
+
 def segment_lengths(points: dict) -> dict:
     """
     Return the segment lengths (m, ``SEGMENTS``) of one straight pose.

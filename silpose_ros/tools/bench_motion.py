@@ -45,6 +45,7 @@ from silpose_ros.core.cameras import downscale_mask, load_rig, parse_resolution
 from silpose_ros.core.edge_cue import edge_distance_map
 from silpose_ros.core.estimator import PoseEstimator, SilhouetteMissing
 from silpose_ros.pipeline import params
+from silpose_ros.tools.bench_motion_check import format_search_table, SearchCheck
 
 DATA_DIR = Path(__file__).resolve().parents[2].parent / 'shared' / 'data' / 'mocap'
 DEV, HELD_OUT, EXTRA = 'dev', 'held-out', 'extra'
@@ -166,6 +167,10 @@ def add_arguments(parser):
                         'the mean over them, with the mean of each seed in the JSON (default 1); '
                         'one seed differs from another by tenths of a cm per run, so compare '
                         'modes over several')
+    g.add_argument('--search-check', action='store_true',
+                   help='also tell search failures from model failures: per frame (first seed), '
+                        'search from the pose nearest the true keypoints and compare residuals '
+                        '(about doubles the time)')
     g.add_argument('--data', metavar='DIR', default=str(DATA_DIR),
                    help='the mocap folder (default ../shared/data/mocap)')
 
@@ -283,7 +288,7 @@ def _stats(errors: np.ndarray) -> dict:
 def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None, resolution=None,
                   param_files=None, overrides=None, avatar_file=None, avatar_height=None,
                   silhouettes='background', data_dir=DATA_DIR, seed=0, all_pairs=False,
-                  progress=None, fit=None, seeds=1) -> dict:
+                  progress=None, fit=None, seeds=1, search_check=False) -> dict:
     """
     Run the benchmark; return every number (the ``--json`` document less the command line).
 
@@ -291,7 +296,8 @@ def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None
     ``fit`` (``{'clip', 'sets', 'rounds', 'fitted_only'}``): also fit each body per rig on
     ``sets`` frames spread over ``clip`` and run every clip with the fitted body as well (rows
     ``avatar: fitted``), or only with it (``fitted_only``). ``seeds``: each estimate is run
-    with that many annealing seeds, and a row's statistics pool their frames.
+    with that many annealing seeds, and a row's statistics pool their frames. ``search_check``:
+    each row also gets ``search_check`` (:mod:`~silpose_ros.tools.bench_motion_check`, first seed).
     """
     files = params.read_param_files(param_files or [])
     preset = {} if param_files else dict(params.PRESETS['balanced'][1])
@@ -380,6 +386,7 @@ def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None
                     for k in range(seeds):
                         anneal = replace(config.anneal, seed=config.anneal.seed + k)
                         est = PoseEstimator(rig, model, replace(config, anneal=anneal))
+                        checker = SearchCheck(est) if search_check and k == 0 else None
                         first = len(errors)
                         for f, sil in enumerate(sets):
                             try:
@@ -389,6 +396,8 @@ def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None
                                 continue
                             kp = anatomy.avatar_keypoints(model, e.pose)[0]
                             errors.append(100.0 * np.linalg.norm(kp - truth[f], axis=-1))
+                            if checker is not None:
+                                checker.check(sil, e, truth[f])
                             residuals.append(e.residual)
                             secs.append(e.seconds)
                         if len(errors) > first:
@@ -406,6 +415,8 @@ def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None
                            'segment_error_mean_abs_cm': float(np.mean(np.abs(
                                list(seg_err.values()))))}
                     row.update(_stats(np.array(errors)) if errors else {'mean_cm': None})
+                    if search_check and errors:
+                        row['search_check'] = checker.summary()
                     out['results'].append(row)
                     if progress and errors:
                         progress(f'{clip_name:6s} {body_name:12s} {rig_name:7s} {mode:8s} '
@@ -524,7 +535,7 @@ def run(args) -> int:
                         avatar_height=height,
                         silhouettes=args.silhouettes, data_dir=args.data, seed=args.seed,
                         all_pairs=args.all_pairs, progress=progress, fit=fit,
-                        seeds=args.seeds)
+                        seeds=args.seeds, search_check=args.search_check)
     total = time.perf_counter() - t0
     if not doc['results']:
         print('silpose bench --motion: nothing was measured (every clip was skipped)',
@@ -540,6 +551,11 @@ def run(args) -> int:
             print(f'\nBody fits on {fit["sets"]} frames spread over {fit["clip"]} '
                   f'({fit["rounds"]} rounds): before -> after')
             print(format_fit_table(doc))
+        if args.search_check:
+            print('\nWhere the error comes from (--search-check): the pose nearest the true '
+                  'keypoints, a search from it, and the frames where that search found a lower '
+                  'residual than the estimate')
+            print(format_search_table(doc))
     print(f'\ntotal {total:.1f} s')
     if args.json:
         doc.update(command='silpose bench --motion', argv=sys.argv[1:], total_seconds=total,

@@ -97,3 +97,25 @@ def test_retarget_keeps_bone_directions_and_body_lengths():
     assert low.min() == pytest.approx(body.length('ankle_height'))
     # the pelvis travel is centred in the room
     np.testing.assert_allclose(p['pelvis'][:, :2].mean(axis=0), 0.0, atol=1e-9)
+
+
+def test_pose_fitted_to_keypoints_finds_the_pose_and_is_never_further_off():
+    model = AvatarModel.load()
+    rng = np.random.default_rng(5)
+    for q in sample_poses(model, default_rig(), 4, seed=5):
+        kp = anatomy.avatar_keypoints(model, q[None])[0]
+        start = model.clip(q + rng.normal(0.0, 0.15, model.dof))
+        fitted = anatomy.fit_pose_to_keypoints(model, start, kp)
+        assert np.all(fitted >= model.lower) and np.all(fitted <= model.upper)
+        off = np.linalg.norm(anatomy.avatar_keypoints(model, fitted[None])[0] - kp, axis=-1)
+        assert off.max() < 1e-3  # m
+    # keypoints no pose reaches (a wrist 1 m from its elbow): as near as the limits allow, and
+    # never further off than the start
+    kp = anatomy.avatar_keypoints(model, start[None])[0].copy()
+    kp[anatomy.KEYPOINTS.index('left_wrist')] += [0.0, 1.0, 0.0]
+    fitted = anatomy.fit_pose_to_keypoints(model, start, kp)
+
+    def off(pose):
+        return np.linalg.norm(anatomy.avatar_keypoints(model, pose[None])[0] - kp)
+
+    assert off(fitted) < off(start) and np.all(fitted <= model.upper)

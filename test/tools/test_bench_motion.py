@@ -169,3 +169,21 @@ def test_seeds_below_one_are_refused():
                            '--seeds', '0'], capture_output=True, text=True, timeout=120,
                           cwd=Path(__file__).resolve().parents[2])
     assert proc.returncode != 0 and '--seeds must be >= 1, got 0' in proc.stderr
+
+
+def test_search_check_tells_search_failures_from_model_failures(tmp_path):
+    proc, doc = _cheap_run(tmp_path, '--rigs', 'default', '--modes', 'single,tracking',
+                           '--search-check')
+    assert 'Where the error comes from' in proc.stdout and '| walk | broad | default |' in (
+        proc.stdout)
+    for r in doc['results']:
+        s = r['search_check']
+        assert s['frames'] == 2 and 0 <= s['search_failures'] <= 2
+        # the pose nearest the truth is fitted from the estimate and never further off than it;
+        # the search from it keeps its best, so never ends above the fitted pose's residual
+        assert s['truth_fit_cm'] <= s['estimate_cm'] + 1e-9
+        assert s['from_truth_residual'] <= s['truth_fit_residual'] + 1e-9
+        assert s['estimate_cm'] == pytest.approx(r['mean_cm'])
+        assert s['estimate_residual'] == pytest.approx(r['silhouette_residual'])
+        assert set(s['per_keypoint_cm']['from_truth_cm']) == set(anatomy.KEYPOINTS)
+        assert (s['estimate_cm_on_failures'] is None) == (s['search_failures'] == 0)

@@ -318,7 +318,8 @@ def _run(args, guard) -> int:
     _say(f'background {bg_note} ({bg_seconds:.1f} s)')
     if masks is not None:
         plates = plates or plates_of(models, rig)
-        _say(f'--roi {args.roi}: outside its regions the background plate is put in every frame')
+        _say(f'--roi {args.roi}: the background plate is put in every frame outside each '
+             "camera's keep regions and inside its exclude regions")
 
     def read(skip=frozenset(), limit=args.frames, degraded=True):
         # degraded: a camera whose video ends is left out of the later sets (min_cameras)

@@ -179,7 +179,8 @@ def _frame_range(text: str | None) -> tuple[int, int] | None:
 
 
 def _videos(args, rig, inp: Path | None, pairs, offsets, role):
-    files = find_videos(inp, rig.names, pairs, role, rig.source)
+    files = find_videos(inp, rig.names, pairs, role, rig.source,
+                        '--video' if role == 'video' else '--background-video')
     videos, notes = [], []
     for cam in rig:
         v = probe(cam.name, files[cam.name])

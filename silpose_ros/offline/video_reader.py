@@ -103,19 +103,22 @@ def _renamed_hint(folder: Path | None, cameras, missing, rig_source: str) -> str
 
 
 def find_videos(
-    folder: Path | None, cameras, pairs: dict[str, str], role: str, rig_source: str = ''
+    folder: Path | None, cameras, pairs: dict[str, str], role: str, rig_source: str = '',
+    option: str | None = None,
 ) -> dict:
     """
     Return {camera: video file} for every camera, or raise naming what is missing.
 
-    ``pairs`` (``--video cam=FILE``) win; else in ``folder``: ``<cam>.<ext>``, or
+    ``pairs`` (``option`` cam=FILE, e.g. ``--video``) win; else in ``folder``: ``<cam>.<ext>``, or
     ``<cam>/<role>.<ext>``, or (for the recording) the one video of ``<cam>/`` that is not a
-    background. ``role`` is 'video' or 'background'.
+    background. ``role`` is 'video' or 'background'. ``option`` is the caller's option that
+    names a camera's file, None when it reads the folder only: the errors suggest what the
+    command accepts.
     """
     unknown = sorted(set(pairs) - set(cameras))
     if unknown:
         raise ProcessBagError(
-            f'--{role} names camera(s) {", ".join(unknown)}, which the rig does not have (its '
+            f'{option} names camera(s) {", ".join(unknown)}, which the rig does not have (its '
             f'cameras: {", ".join(cameras)})'
         )
     out, missing = {}, []
@@ -139,8 +142,8 @@ def find_videos(
             elif role == 'video' and len(others) > 1:
                 raise ProcessBagError(
                     f'camera {cam}: {sub} holds several videos '
-                    f'({", ".join(p.name for p in others)}); name one video.<ext> or pass '
-                    f'--video {cam}=FILE'
+                    f'({", ".join(p.name for p in others)}); name one video.<ext>'
+                    + (f' or pass {option} {cam}=FILE' if option else '')
                 )
         if hit is None:
             missing.append(cam)
@@ -154,7 +157,9 @@ def find_videos(
         raise ProcessBagError(
             f'no {label} for camera(s) {", ".join(missing)} {where}: looked for '
             f'<camera>.<ext> and <camera>/{role}.<ext> (ext one of '
-            f'{" ".join(VIDEO_EXTENSIONS[:4])} ...); there: {have}. Pass --{role} CAMERA=FILE'
+            f'{" ".join(VIDEO_EXTENSIONS[:4])} ...); there: {have}. '
+            + (f'Pass {option} CAMERA=FILE' if option else
+               'Put them there so named (this command reads only the folder)')
             + _renamed_hint(folder, cameras, missing, rig_source)
         )
     return out

@@ -187,6 +187,11 @@ def test_bad_input_is_refused_naming_camera_and_file(folder, world, tmp_path, ca
         (part / f'{c}.avi').symlink_to(folder / f'{c}.avi')
     rc, _, err = _run([part, tmp_path / 'o3', '--params', p], capsys)
     assert rc == 1 and f'no video file for camera(s) {rig[3].name} in {part}' in err
+    assert 'Pass --video CAMERA=FILE' in err
+    rc, _, err = _run([folder, tmp_path / 'o3a', '--params', p, '--background-video',
+                       f'{rig[0].name}=x.avi'], capsys)
+    assert rc == 1 and 'no background video for camera(s)' in err
+    assert 'Pass --background-video CAMERA=FILE' in err  # the option there is
     renamed = tmp_path / 'renamed'  # every camera under another name: say where names come from
     renamed.mkdir()
     for k, c in enumerate(rig.names):

@@ -94,6 +94,8 @@ def test_bad_input_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 1 and len(err.strip().splitlines()) == 1
     assert 'no video file for camera(s)' in err and str(tmp_path) in err
+    # silhouette-quality has no --video: the error names what it reads instead
+    assert '--video' not in err and 'this command reads only the folder' in err
 
 
 def _synthetic_recording(tmp_path):

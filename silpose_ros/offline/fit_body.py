@@ -86,10 +86,10 @@ def add_run_fit_arguments(parser) -> None:
 def check_fit_arguments(args) -> None:
     """Refuse, before any work, a bad --range, --sets or --fit-rounds (the fit's own names)."""
     from silpose_ros.core.body_fit import BodyFitConfig
-    from silpose_ros.offline.settings import _parse_range
+    from silpose_ros.offline.settings import parse_range
 
     if getattr(args, 'fit_range', None):
-        _parse_range(args.fit_range, '--range')
+        parse_range(args.fit_range, '--range')
     min_sets = BodyFitConfig().min_sets
     if getattr(args, 'sets', None) is not None and args.sets < min_sets:
         raise ProcessBagError(f'--sets must be >= {min_sets}, got {args.sets}')
@@ -107,12 +107,12 @@ def fit_from_bag(settings, bag, rig, model, backgrounds, skip_stamps, sets=None,
     """
     from silpose_ros.offline.processor import decode_item
     from silpose_ros.offline.reader import find_camera_topics, SetReader
-    from silpose_ros.offline.settings import _parse_range
+    from silpose_ros.offline.settings import parse_range
 
     ctopics = find_camera_topics(bag, rig.names, settings.image_topic)
     lo = hi = None
     if fit_range:
-        a, b = _parse_range(fit_range, '--range')
+        a, b = parse_range(fit_range, '--range')
         lo, hi = int(a * 1e9), int(b * 1e9)
 
     def candidates(pick):

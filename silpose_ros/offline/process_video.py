@@ -60,7 +60,9 @@ from silpose_ros.offline.reader import learn_background_from
 from silpose_ros.offline.settings import (
     DEFAULT_BACKGROUND_SETS,
     load_cameras,
+    parse_range,
     ProcessBagError,
+    range_past_end,
     resolve_settings,
 )
 from silpose_ros.offline.signals import SignalGuard
@@ -167,15 +169,31 @@ def _say(text: str) -> None:
 def _frame_range(text: str | None) -> tuple[int, int] | None:
     if text is None:
         return None
-    try:
-        a, b = (int(v) for v in text.split(':'))
-    except ValueError:
-        raise ProcessBagError(
-            f'--background-range must look like START:END in frame indices, got {text!r}'
-        ) from None
-    if not 0 <= a < b - 1:
-        raise ProcessBagError(f'--background-range needs 0 <= START < END - 1, got {text!r}')
+    a, b = parse_range(text, frames=True)
+    if b - a < 2:
+        raise ProcessBagError(f'--background-range {text} holds one set; the background needs '
+                              'at least 2')
     return a, b
+
+
+def _check_lengths(videos, frames_range, range_text) -> None:
+    """
+    Refuse a --background-range the videos' frame counts leave no frames for.
+
+    Before any decoding: found later it costs a whole pass over the videos.
+    A container that gives no frame count is found out by the reading, as before.
+    """
+    if any(v.frames <= 0 for v in videos):
+        return
+    reader = VideoSetReader(videos, 1.0)
+    first = reader.first
+    total = reader.count()
+    if frames_range and frames_range[0] > first + total - 2:
+        raise range_past_end(
+            '--background-range', range_text, f'the recording has {total} frames',
+            "the containers' frame counts: " + ', '.join(
+                f'{v.camera} {v.frames}' + (f' from frame {v.offset}' if v.offset else '')
+                for v in videos))
 
 
 def _videos(args, rig, inp: Path | None, pairs, offsets, role):
@@ -210,7 +228,8 @@ def _run(args, guard) -> int:
     from silpose_ros.core.avatar import AvatarError, AvatarModel
 
     t_start = time.monotonic()
-    frames_range = _frame_range(args.background_range)
+    range_text = args.background_range
+    frames_range = _frame_range(range_text)
     bg_pairs = None
     chosen = [o for o in ('background_video', 'background_range', 'background_dir',
                           'background_median') if getattr(args, o)]
@@ -262,6 +281,7 @@ def _run(args, guard) -> int:
         _say(f'note: {n}')
     if args.frames is not None and args.frames < 1:
         raise ProcessBagError(f'--frames must be >= 1, got {args.frames}')
+    _check_lengths(videos, frames_range, range_text)
     fps, fps_note = frame_rate(videos, args.fps)
     start_ns = int(round(args.start_time * 1e9))
     if start_ns < 0:

@@ -23,7 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from silpose_ros.offline.settings import ProcessBagError, Settings
+from silpose_ros.offline.settings import ProcessBagError, range_past_end, Settings
 
 
 @dataclass
@@ -198,6 +198,12 @@ def learn_background(
     limit = None
     if settings.background_range:
         a, b = settings.background_range
+        if a * 1e9 > bag.duration_ns:  # refused before a whole bag is read for nothing
+            n = min((ct.count for ct in ctopics), default=0)  # sets cannot outnumber these
+            raise range_past_end(
+                '--background-range', f'{a:g}:{b:g}',
+                f'the bag has at most {n} sets over {bag.duration_ns * 1e-9:.3f} s',
+                'images per camera: ' + ', '.join(f'{ct.camera} {ct.count}' for ct in ctopics))
         lo, hi = bag.start_ns + int(a * 1e9), bag.start_ns + int(b * 1e9)
         what = f"the sets stamped {a:g}..{b:g} s after the bag's start"
 

@@ -97,16 +97,34 @@ class Settings:
         return params.background_params(self.sync)
 
 
-def _parse_range(text: str, option: str = '--background-range') -> tuple[float, float]:
+def parse_range(text: str, option: str = '--background-range', frames: bool = False):
+    """
+    Return (START, END) of a ``START:END`` option: seconds, or frame indices (ints).
+
+    The one wording of process-bag's, fit-body's and process-video's ranges.
+    """
     try:
-        a, b = (float(v) for v in text.split(':'))
+        a, b = ((int if frames else float)(v) for v in text.split(':'))
     except ValueError:
         raise ProcessBagError(
-            f'{option} must look like START:END in seconds, got {text!r}'
+            f'{option} must look like START:END in {"frame indices" if frames else "seconds"}, '
+            f'got {text!r}'
         ) from None
     if not (0 <= a < b):
         raise ProcessBagError(f'{option} needs 0 <= START < END, got {text!r}')
     return a, b
+
+
+def range_past_end(option: str, text: str, recording: str, detail: str) -> ProcessBagError:
+    """
+    Return the error for a ``START:END`` range that leaves fewer than 2 sets of the recording.
+
+    ``recording`` says how long the input is (``the bag has ... sets``), ``detail`` whence.
+    """
+    return ProcessBagError(
+        f'{option} {text} is past the end: {recording} ({detail}); give 0 <= START < END '
+        'within it, 2 sets at least'
+    )
 
 
 def _agree(name: str, sync: dict, est: dict, cli, empty=('', None)):
@@ -186,7 +204,7 @@ def resolve_settings(args) -> tuple[Settings, list[str]]:
     if args.background_sets is not None:
         s.background_sets = args.background_sets
     if args.background_range is not None:
-        s.background_range = _parse_range(args.background_range)
+        s.background_range = parse_range(args.background_range)
     elif args.background_dir is not None:
         s.background_dir = args.background_dir
     elif args.background_sets is None and sync['background_dir']:

@@ -456,6 +456,18 @@ def test_background_sets_with_the_person_in_them_are_refused_unless_forced(bags,
     assert rc in (0, 3)  # learnt as asked; the person is then part of the background
 
 
+def test_a_background_range_past_the_end_is_refused_naming_the_bags_sets(bags, tmp_path, capsys):
+    """Refused before the bag is read, in process-video's words (the one helper)."""
+    out = tmp_path / 'out'
+    rc = pb.main([str(bags['sqlite3-raw']), str(out), '--params', str(params_file(tmp_path)),
+                  '--background-range', '50:60', '--quiet'])
+    err = capsys.readouterr().err
+    assert rc == 1 and not out.exists() and len(err.strip().splitlines()) == 1, err
+    assert (f'--background-range 50:60 is past the end: the bag has at most {N_EMPTY + 3} sets '
+            'over ') in err
+    assert 'images per camera: ' in err and 'give 0 <= START < END within it' in err
+
+
 def test_background_from_files(scene, bags, tmp_path):
     """
     --background-dir (camera_sync's background_dir layouts).

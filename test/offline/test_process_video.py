@@ -211,6 +211,30 @@ def test_bad_input_is_refused_naming_camera_and_file(folder, world, tmp_path, ca
     assert not any(tmp_path.glob('o[1-5]'))
 
 
+def test_a_background_range_past_the_end_is_refused_up_front(
+    folder, world, tmp_path, capsys
+):
+    """Found from the containers' frame counts, before a frame is decoded or a file written."""
+    _, rig = world
+    cam, n = rig[1].name, N_EMPTY + 3
+    base = [folder, tmp_path / 'out', '--params', params_file(tmp_path), '--quiet']
+    rc, _, err = _run(base + ['--background-range', '500:520'], capsys)
+    assert rc == 1 and len(err.strip().splitlines()) == 1, err
+    assert (f'--background-range 500:520 is past the end: the recording has {n} frames (the '
+            f"containers' frame counts: {rig[0].name} {n}, ") in err
+    assert 'give 0 <= START < END within it' in err  # process-bag's words (test_process_bag)
+    rc, _, err = _run(base + ['--background-range', f'{n - 1}:{n + 5}'], capsys)  # one set
+    assert rc == 1 and '--background-range' in err and 'past the end' in err
+    rc, _, err = _run(base + ['--background-range', '4:2'], capsys)
+    assert rc == 1 and "--background-range needs 0 <= START < END, got '4:2'" in err
+    rc, _, err = _run(base + ['--background-range', '3:4'], capsys)
+    assert rc == 1 and '--background-range 3:4 holds one set' in err
+    assert not (tmp_path / 'out').exists()
+    # a container without a frame count: left to the reading, as before
+    unknown = vr.CameraVideo(cam, folder / f'{cam}.avi', 640, 480, FPS, 0)
+    pv._check_lengths([unknown], (500, 520), '500:520')
+
+
 def test_a_size_unlike_the_calibration_is_refused_or_fitted(folder, scene, world, tmp_path,
                                                             capsys):
     _, frames = scene

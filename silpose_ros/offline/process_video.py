@@ -178,15 +178,23 @@ def _frame_range(text: str | None) -> tuple[int, int] | None:
 
 def _check_lengths(videos, frames_range, range_text) -> None:
     """
-    Refuse a --background-range the videos' frame counts leave no frames for.
+    Refuse offsets and a --background-range the videos' frame counts leave no frames for.
 
-    Before any decoding: found later it costs a whole pass over the videos.
+    Before any decoding: found later they cost a whole pass over the videos, or an empty output.
     A container that gives no frame count is found out by the reading, as before.
     """
     if any(v.frames <= 0 for v in videos):
         return
     reader = VideoSetReader(videos, 1.0)
     first = reader.first
+    offsets = ' '.join(f'--offset {v.camera}={v.offset}' for v in videos if v.offset)
+    for v in videos:
+        if first + v.offset >= v.frames:
+            raise ProcessBagError(
+                f'{offsets} leaves camera {v.camera} no frame to estimate: set {first}, the '
+                f'first, would take its frame {first + v.offset}, and {v.path} has {v.frames} '
+                'frames'
+            )
     total = reader.count()
     if frames_range and frames_range[0] > first + total - 2:
         raise range_past_end(

@@ -211,13 +211,19 @@ def test_bad_input_is_refused_naming_camera_and_file(folder, world, tmp_path, ca
     assert not any(tmp_path.glob('o[1-5]'))
 
 
-def test_a_background_range_past_the_end_is_refused_up_front(
+def test_offsets_and_a_background_range_past_the_end_are_refused_up_front(
     folder, world, tmp_path, capsys
 ):
     """Found from the containers' frame counts, before a frame is decoded or a file written."""
     _, rig = world
     cam, n = rig[1].name, N_EMPTY + 3
     base = [folder, tmp_path / 'out', '--params', params_file(tmp_path), '--quiet']
+    rc, _, err = _run(base + ['--offset', f'{cam}=1000'], capsys)
+    assert rc == 1 and len(err.strip().splitlines()) == 1, err
+    assert (f'--offset {cam}=1000 leaves camera {cam} no frame to estimate: set 0, the first, '
+            f'would take its frame 1000, and {folder / cam}.avi has {n} frames') in err
+    rc, _, err = _run(base + ['--offset', f'{cam}=-{n}'], capsys)  # the others start at n
+    assert rc == 1 and f'leaves camera {rig[0].name} no frame to estimate: set {n}' in err
     rc, _, err = _run(base + ['--background-range', '500:520'], capsys)
     assert rc == 1 and len(err.strip().splitlines()) == 1, err
     assert (f'--background-range 500:520 is past the end: the recording has {n} frames (the '
@@ -231,7 +237,7 @@ def test_a_background_range_past_the_end_is_refused_up_front(
     assert rc == 1 and '--background-range 3:4 holds one set' in err
     assert not (tmp_path / 'out').exists()
     # a container without a frame count: left to the reading, as before
-    unknown = vr.CameraVideo(cam, folder / f'{cam}.avi', 640, 480, FPS, 0)
+    unknown = vr.CameraVideo(cam, folder / f'{cam}.avi', 640, 480, FPS, 0, offset=1000)
     pv._check_lengths([unknown], (500, 520), '500:520')
 
 

@@ -258,7 +258,7 @@ class PoseEstimator(StartPoses, Tracking):
         # tracking: the lowest residual since the last fresh search (that search's included)
         self._floor: float | None = None
         self.recoveries = self.recovered = 0
-        self.last_recovery = ''
+        self.last_recovery, self.last_fresh = '', None  # last_fresh: (trigger, won) of this frame
         # estimating from some cameras (a set with cameras missing): see cameras()
         self._views: dict = {}
         self._used: tuple | None = None
@@ -363,7 +363,7 @@ class PoseEstimator(StartPoses, Tracking):
                 f'person, got {seen}'
             )
         self.evaluator.set_observation(silhouettes)
-        self.last_recovery = ''
+        self.last_recovery, self.last_fresh = '', None
         if mode == 'tracking' and self.previous is not None:
             result, start, extra, computed_extra = self._track(silhouettes)
         else:

@@ -27,6 +27,9 @@ from dataclasses import replace
 import numpy as np
 from silpose_ros.core.evaluator_kernels import forward_centers, model_arrays
 
+# The checks that start a fresh search, in the order they are made (an estimator's last_fresh)
+TRIGGERS = ('residual', 'root_step', 'joint_step', 'limb_support', 'periodic')
+
 
 class Tracking:
     """
@@ -93,9 +96,9 @@ class Tracking:
             out[limb] = hit / seen if seen else 1.0
         return out
 
-    def _failure(self, pose: np.ndarray, residual: float, silhouettes) -> str:
+    def _failure(self, pose: np.ndarray, residual: float, silhouettes) -> tuple[str, str]:
         """
-        Return why a tracking result looks lost ('' when it does not).
+        Return the check a tracking result fails (``TRIGGERS``) and why; ('', '') if none.
 
         A residual jump against the recent frames, an implausible root or joint velocity, a limb
         without silhouette support, or the periodic check falling due.
@@ -109,19 +112,20 @@ class Tracking:
             ref = self._floor
         if cfg.recovery_residual_ratio > 0 and ref is not None:
             if residual > cfg.recovery_residual_ratio * ref:
-                return f'residual {residual:.3f} > {cfg.recovery_residual_ratio:g} x {ref:.3f}'
+                return 'residual', (f'residual {residual:.3f} > '
+                                    f'{cfg.recovery_residual_ratio:g} x {ref:.3f}')
         prev = self._history[-1][0] if self._history else self.previous
-        why = self._jump(pose, prev)
+        trigger, why = self._jump(pose, prev)
         if why:
-            return why
+            return trigger, why
         if cfg.recovery_min_limb_support > 0:
             support = self.limb_support(pose, silhouettes)
             worst = min(support, key=support.get)
             if support[worst] < cfg.recovery_min_limb_support:
-                return f'{worst} has {support[worst]:.0%} silhouette support'
+                return 'limb_support', f'{worst} has {support[worst]:.0%} silhouette support'
         if cfg.recovery_interval > 0 and self._since_search + 1 >= cfg.recovery_interval:
-            return f'periodic ({cfg.recovery_interval} frames)'
-        return ''
+            return 'periodic', f'periodic ({cfg.recovery_interval} frames)'
+        return '', ''
 
     def _jump_size(self, pose: np.ndarray, prev: np.ndarray) -> float:
         """Return the largest root and joint step from the last pose, in units of its limit."""
@@ -139,23 +143,23 @@ class Tracking:
             size = max(size, step / cfg.recovery_max_joint_step)
         return size
 
-    def _jump(self, pose: np.ndarray, prev: np.ndarray) -> str:
-        """Return how a pose jumps from the last one beyond the step limits ('' if it does not)."""
+    def _jump(self, pose: np.ndarray, prev: np.ndarray) -> tuple[str, str]:
+        """Return the step limit a pose passes from the last one, and how; ('', '') if none."""
         cfg = self.config
         m = self.model
         if cfg.recovery_max_root_step > 0:
             ix, iy, iz = m.index('root_x'), m.index('root_y'), m.index('root_z')
             step = float(np.linalg.norm(pose[[ix, iy, iz]] - prev[[ix, iy, iz]]))
             if step > cfg.recovery_max_root_step:
-                return f'root moved {step:.2f} m'
+                return 'root_step', f'root moved {step:.2f} m'
         if cfg.recovery_max_joint_step > 0:
             joints = np.array([not n.startswith('root_') or n == 'root_yaw'
                                for n in m.joint_names])
             d = np.where(joints, np.abs(pose - prev), 0.0)
             j = int(np.argmax(d))
             if float(d[j]) > cfg.recovery_max_joint_step:
-                return f'{m.joint_names[j]} moved {float(d[j]):.2f} rad'
-        return ''
+                return 'joint_step', f'{m.joint_names[j]} moved {float(d[j]):.2f} rad'
+        return '', ''
 
     def _track(self, silhouettes):
         """
@@ -196,7 +200,7 @@ class Tracking:
             sum(r.computed_evaluations for r in runs + runs_trial) - result.computed_evaluations
         )
         extra += sum(r.evaluations for r in runs + runs_trial) - result.evaluations
-        why = self._failure(result.pose, result.residual, silhouettes)
+        trigger, why = self._failure(result.pose, result.residual, silhouettes)
         self._since_search += 1
         if why:
             self._since_search = 0
@@ -223,6 +227,7 @@ class Tracking:
                 margin *= 2
             won = fresh.residual < (1 - margin) * result.residual
             self.last_recovery = f'{why}; fresh search {"won" if won else "lost"}'
+            self.last_fresh = (trigger, bool(won))
             if won:
                 self.recovered += 1
                 extra += result.evaluations - fresh.evaluations

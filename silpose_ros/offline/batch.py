@@ -49,7 +49,8 @@ from silpose_ros.offline.processor import FrameResult, SET_SKIP_REASONS, SetTask
 from silpose_ros.offline.progress import Progress
 from silpose_ros.offline.segments import plan_of
 from silpose_ros.offline.settings import PROG
-from silpose_ros.offline.summary import build_summary, count_missing, print_summary
+from silpose_ros.offline.summary import (
+    build_summary, count_fresh_search, count_missing, print_summary)
 
 
 FLUSH_INTERVAL_S = 1.0
@@ -116,6 +117,7 @@ def process_sets(args, guard, settings, rig, model, source, make_reader, spec, t
                 no_estimate.append(r.stamp_ns)
                 examples.setdefault(r.status, f'set stamped {r.stamp_ns}: {r.detail}')
             count_missing(counts, examples, r)
+            count_fresh_search(counts, r)
             # Flushing only here keeps whole frames on disk whatever kills the process.
             if time.monotonic() - last_flush >= FLUSH_INTERVAL_S:
                 writer.flush()

@@ -73,6 +73,7 @@ class FrameResult:
     silhouettes: list | None = None
     residual_image: np.ndarray | None = None
     missing: dict | None = None  # camera -> why it is not in the set (a degraded set); None: none
+    fresh_search: tuple | None = None  # tracking: (trigger, won) of a fresh search on this set
 
 
 @dataclass
@@ -179,6 +180,7 @@ class SetProcessor:
                 return r
             r.pose, r.residual, r.keypoints = e.pose, e.residual, e.keypoints
             r.evaluations, r.seconds, r.residual_image = e.evaluations, e.seconds, e.residual_image
+            r.fresh_search = e.fresh_search
             return r
         except Exception as exc:  # noqa: BLE001 - one bad set must not end a long batch
             r.status, r.detail = 'error', f'{type(exc).__name__}: {exc}'

@@ -23,8 +23,10 @@ from __future__ import annotations
 from dataclasses import asdict
 
 import numpy as np
+from silpose_ros.core.tracking import TRIGGERS
 from silpose_ros.offline.processor import SET_SKIP_REASONS
 from silpose_ros.offline.settings import PROG
+from silpose_ros.pipeline.estimation_report import fresh_searches_text
 
 
 # Exit codes: 0 only when at least one set was estimated and nothing failed. 1 is a refusal or an
@@ -51,6 +53,15 @@ def count_missing(counts, examples: dict, r) -> None:
         counts['degraded'] += 1
         examples.setdefault('degraded', f'set stamped {r.stamp_ns}: without ' + '; '.join(
             f'{c} ({why})' for c, why in r.missing.items()))
+
+
+def count_fresh_search(counts, r) -> None:
+    """Count a set that tracking searched afresh (``r.fresh_search``), by the check that failed."""
+    if r.status == 'ok' and r.fresh_search:
+        trigger, won = r.fresh_search
+        counts['fresh'] += 1
+        counts[f'fresh:{trigger}'] += 1
+        counts['fresh_won'] += bool(won)
 
 
 def build_summary(
@@ -119,6 +130,11 @@ def build_summary(
             if counts[f'without:{cam}']
         },
         'degraded_example': examples.get('degraded'),
+        # tracking mode: the sets searched afresh because the tracked pose looked lost
+        'fresh_searches': {
+            'sets': counts['fresh'], 'kept': counts['fresh_won'],
+            'by_trigger': {k: counts[f'fresh:{k}'] for k in TRIGGERS if counts[f'fresh:{k}']},
+        } if settings.mode == 'tracking' else None,
         'sets_already_done': counts['already_done'],
         # estimated after the output's last flush when its disk filled up: in no file
         'sets_lost_to_full_disk': counts['lost_to_full_disk'],
@@ -211,6 +227,10 @@ def print_summary(s: dict, prog: str = PROG) -> None:
                if s.get('cameras_without_topic') else ''))
     if s.get('degraded_example'):
         lines.append(f'            e.g. degraded: {s["degraded_example"]}')
+    if s.get('fresh_searches'):
+        f = s['fresh_searches']
+        lines.append(f'  tracking  fresh searches on {f["sets"]} of {s["sets_estimated"]} sets ('
+                     + fresh_searches_text(f['kept'], f['by_trigger']) + ')')
     mr = s['mean_residual']
     rate = s['sets_per_second']
     lines.append(

@@ -56,6 +56,9 @@ class EstimationResult:
     seconds: float = 0.0  # the estimator's own time
     residual_image: np.ndarray | None = None  # rgb8, the cameras tiled left to right
     missing: tuple = ()  # the names of the cameras missing from the set, not evaluated
+    # tracking mode: (the check that failed, core.tracking.TRIGGERS; whether the fresh search's
+    # pose was kept) when this set was searched afresh, else None
+    fresh_search: tuple | None = None
 
     @property
     def ok(self) -> bool:
@@ -111,6 +114,7 @@ class EstimationStage:
             temperature_steps=int(e.temperature_steps),
             seconds=float(e.seconds),
             missing=missing,
+            fresh_search=self.estimator.last_fresh,
         )
         if residual_image:
             r.residual_image = self.residual_image(masks, e.pose)

@@ -30,6 +30,7 @@ import math
 import threading
 from typing import Sequence
 
+from silpose_ros.core.tracking import TRIGGERS
 from silpose_ros.pipeline import health
 from silpose_ros.pipeline.sets import DUPLICATE, OUT_OF_ORDER, SetAssembler
 
@@ -41,8 +42,14 @@ ALL_POLICY_LIMIT = 1000
 BAD_INPUT = ('unsupported_encoding', 'wrong_size')
 _TOTALS = (
     'sets_complete', 'sets_incomplete', 'sets_skipped', 'sets_estimated', 'silhouette_missing',
-    'processing_errors',
+    'processing_errors', 'fresh_searches', 'fresh_searches_won',
 )
+
+
+def fresh_searches_text(won: int, by_trigger: dict) -> str:
+    """Say how often tracking's fresh searches won, and which checks started them."""
+    why = ', '.join(f'{k.replace("_", " ")} {v}' for k, v in by_trigger.items() if v)
+    return f'{won} kept the fresh pose; started by: {why}'
 
 
 class EstimationReport:
@@ -126,16 +133,23 @@ class EstimationReport:
             self.last_error = f'no person: {detail}'
 
     def estimated(self, seconds: float, residual: float, latency: float, evaluations: float,
-                  search_seconds: float, missing: Sequence[str] = ()) -> None:
+                  search_seconds: float, missing: Sequence[str] = (),
+                  fresh: tuple | None = None) -> None:
         """
         Count a set estimated in ``seconds`` (``search_seconds`` of them annealing).
 
-        ``missing``: the cameras the set lacked (a degraded estimate).
+        ``missing``: the cameras the set lacked (a degraded estimate). ``fresh``: (trigger, won)
+        when tracking searched this set afresh (EstimationResult.fresh_search).
         """
         self.health.count('sets_estimated')
         self.health.took(seconds)
         if missing:
             self.health.count('sets_degraded')
+        if fresh:
+            self.health.count('fresh_searches')
+            self.health.count(('fresh', fresh[0]))
+            if fresh[1]:
+                self.health.count('fresh_searches_won')
         with self.lock:
             self.last_missing = tuple(missing)
             self.last_done = self.health.now()
@@ -203,6 +217,10 @@ class EstimationReport:
             ('mode', mode),
             ('frame policy', frame_policy),
             ('sets estimated with cameras missing', str(self.health.totals['sets_degraded'])),
+            ('fresh searches (tracking)', f'{c["fresh_searches"]} (' + fresh_searches_text(
+                c.get('fresh_searches_won', 0),
+                {k: self.health.totals[('fresh', k)] for k in TRIGGERS}) + ')'
+             if c.get('fresh_searches') else 'none'),
             ('cameras missing', ', '.join(self.last_missing) or 'none'),
         ]
         silent = [self.cameras[i] for i in self.health.silent()]

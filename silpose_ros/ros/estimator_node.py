@@ -262,7 +262,8 @@ class EstimatorNode(ThrottledWarnings, Node):
         dt = time.perf_counter() - t0
         now_ns = self.get_clock().now().nanoseconds  # sim time before the first /clock: 0
         latency = (now_ns - ns) * 1e-9 if now_ns > 0 else float('nan')
-        self._report.estimated(dt, r.residual, latency, r.evaluations, r.seconds, r.missing)
+        self._report.estimated(dt, r.residual, latency, r.evaluations, r.seconds, r.missing,
+                               r.fresh_search)
         for fn in list(self._listeners):
             fn(ns, r, dt)
 

@@ -75,6 +75,7 @@ def test_a_wrong_tracking_state_is_recovered_within_one_frame(stride, cheap_esti
     if wrong == 'far_off':
         # nothing near the old state fits: the root's jump triggers the search from the silhouettes
         assert est.recoveries == 1 and 'root moved' in est.last_recovery
+        assert est.last_fresh == ('root_step', 'won' in est.last_recovery)
 
 
 def test_a_steady_sequence_triggers_no_fresh_search(scene, cheap_estimator):
@@ -83,7 +84,7 @@ def test_a_steady_sequence_triggers_no_fresh_search(scene, cheap_estimator):
     first = est.estimate(sils[1], truth=truth[1])
     for _ in range(4):
         e = est.estimate(sils[1], truth=truth[1])
-        assert est.last_recovery == ''
+        assert est.last_recovery == '' and est.last_fresh is None
     assert est.recoveries == 0
     assert e.positional_residual_cm <= first.positional_residual_cm + 1.0
     support = est.limb_support(e.pose, sils[1])
@@ -100,7 +101,7 @@ def test_the_residual_reference_does_not_creep(scene, cheap_estimator):
         # recent frames follows it, the lowest residual since that search does not
         est.previous, est._floor = q.copy(), 1.0
         est._history = [(q.copy(), r) for r in (1.1, 1.2, 1.3, 1.4, 1.5)]
-        assert est._failure(q, 1.6, sils[1]).startswith(expect), reference
+        assert est._failure(q, 1.6, sils[1])[0] == expect, reference
 
 
 def test_one_hard_frame_triggers_once_not_for_the_following_frames(scene, cheap_estimator):
@@ -113,6 +114,7 @@ def test_one_hard_frame_triggers_once_not_for_the_following_frames(scene, cheap_
     # the person is elsewhere in another pose: one fresh search, and it wins
     est.estimate(sils[0], truth=truth[0])
     assert est.recoveries == 1 and 'won' in est.last_recovery, est.last_recovery
+    assert est.last_fresh == ('residual', True)
     for _ in range(3):
         e = est.estimate(sils[0], truth=truth[0])
         assert est.last_recovery == ''
@@ -127,6 +129,7 @@ def test_the_margin_keeps_a_nearby_tracking_result(scene, cheap_estimator):
     for _ in range(4):
         est.estimate(sils[1])
         assert est.last_recovery in ('', 'periodic (1 frames); fresh search lost')
+        assert est.last_fresh in (None, ('periodic', False))
     assert est.recoveries == 3 and est.recovered == 0
 
 

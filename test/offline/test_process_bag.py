@@ -149,6 +149,7 @@ def test_end_to_end(kind, bags, scene, world, tmp_path, capsys):
     summary = json.loads((tmp_path / 's.json').read_text())
     assert summary['sets_synchronised'] == 8 and summary['sets_estimated'] == 3
     assert summary['background_sets'] == 5 and summary['sets_skipped'] == {}
+    assert summary['fresh_searches'] is None and 'fresh searches' not in printed  # single mode
 
     if storage == 'mcap':  # an independent reader: the mcap library itself
         from mcap.reader import make_reader
@@ -164,6 +165,24 @@ def test_end_to_end(kind, bags, scene, world, tmp_path, capsys):
         assert all(v == ([stamps[0]] if k in static else stamps) for k, v in seen.items())
     # TF and the URDF: the rig's cameras, the avatar's links per estimate, the body in use
     assert check_tf_topics(out, model, rig) == 3
+
+
+def test_tracking_counts_its_fresh_searches_by_the_check_that_started_them(bags, tmp_path,
+                                                                           capsys):
+    # the other checks off, recovery_interval 1: every set after the first is searched afresh,
+    # started by that check
+    params = params_file(tmp_path, mode='tracking', recovery_interval=1,
+                         recovery_residual_ratio=0.0, recovery_max_root_step=0.0,
+                         recovery_max_joint_step=0.0, recovery_min_limb_support=0.0)
+    rc = pb.main([str(bags['sqlite3-raw']), str(tmp_path / 'out'), '--params', str(params),
+                  '--json', str(tmp_path / 's.json'), '--quiet'])
+    assert rc == 0
+    s = json.loads((tmp_path / 's.json').read_text())
+    f = s['fresh_searches']
+    assert s['sets_estimated'] == 3 and f['sets'] == 2 and f['by_trigger'] == {'periodic': 2}
+    assert 0 <= f['kept'] <= 2
+    assert f'fresh searches on 2 of 3 sets ({f["kept"]} kept the fresh pose; started by: ' \
+        'periodic 2)' in capsys.readouterr().out
 
 
 def test_jobs_two_gives_the_same_results(bags, tmp_path):

@@ -130,3 +130,16 @@ def test_estimated_set_reports_rate_and_residual():
     assert values['evaluations per second'] == '2000'
     assert values['latency (s)'] == '0.020'
     assert report.counters()['last_residual'] == 0.25
+
+
+def test_fresh_searches_are_counted_by_the_check_that_started_them():
+    report, clock = _report()
+    assert dict(_main(report).values)['fresh searches (tracking)'] == 'none'
+    for fresh in (None, ('residual', True), ('joint_step', False), ('residual', True)):
+        report.estimated(0.01, 0.25, 0.02, 1000, 0.5, fresh=fresh)
+    clock.t = 1.0
+    values = dict(_main(report).values)
+    assert values['fresh searches (tracking)'] == (
+        '3 (2 kept the fresh pose; started by: residual 2, joint step 1)')
+    c = report.counters()
+    assert (c['fresh_searches'], c['fresh_searches_won'], c['sets_estimated']) == (3, 2, 4)

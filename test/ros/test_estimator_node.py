@@ -192,10 +192,12 @@ def test_diagnostics_report_rates_times_and_residual(graph, scene):
         'evaluations per second',
         'last residual',
         'input rate cam_front_left (Hz)',
+        'fresh searches (tracking)',
     ):
         assert k in keys, k
     values = {kv.key: kv.value for kv in st.values}
     assert float(values['evaluations per second']) > 0
+    assert values['fresh searches (tracking)'] == 'none'  # single mode never searches afresh
 
 
 def test_subscriber_in_another_process(graph, scene, tmp_path):

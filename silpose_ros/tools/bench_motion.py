@@ -383,10 +383,12 @@ def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None
                 t_images = time.perf_counter() - t0
                 for (avatar, model, seg_err), mode in ((a, m) for a in avatars for m in modes):
                     errors, residuals, secs, missed, seed_means = [], [], [], 0, []
+                    checker = None  # the first seed's, kept for the row after the other seeds
                     for k in range(seeds):
                         anneal = replace(config.anneal, seed=config.anneal.seed + k)
                         est = PoseEstimator(rig, model, replace(config, anneal=anneal))
-                        checker = SearchCheck(est) if search_check and k == 0 else None
+                        if search_check and k == 0:
+                            checker = SearchCheck(est)
                         first = len(errors)
                         for f, sil in enumerate(sets):
                             try:
@@ -396,7 +398,7 @@ def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None
                                 continue
                             kp = anatomy.avatar_keypoints(model, e.pose)[0]
                             errors.append(100.0 * np.linalg.norm(kp - truth[f], axis=-1))
-                            if checker is not None:
+                            if checker is not None and k == 0:
                                 checker.check(sil, e, truth[f])
                             residuals.append(e.residual)
                             secs.append(e.seconds)
@@ -415,7 +417,7 @@ def run_benchmark(clips, bodies, rigs, modes, frames=DEFAULT_FRAMES, stride=None
                            'segment_error_mean_abs_cm': float(np.mean(np.abs(
                                list(seg_err.values()))))}
                     row.update(_stats(np.array(errors)) if errors else {'mean_cm': None})
-                    if search_check and errors:
+                    if checker is not None and checker.frames:
                         row['search_check'] = checker.summary()
                     out['results'].append(row)
                     if progress and errors:

@@ -187,3 +187,12 @@ def test_search_check_tells_search_failures_from_model_failures(tmp_path):
         assert s['estimate_residual'] == pytest.approx(r['silhouette_residual'])
         assert set(s['per_keypoint_cm']['from_truth_cm']) == set(anatomy.KEYPOINTS)
         assert (s['estimate_cm_on_failures'] is None) == (s['search_failures'] == 0)
+
+
+def test_search_check_with_several_seeds_checks_the_first(tmp_path):
+    proc, doc = _cheap_run(tmp_path, '--rigs', 'default', '--modes', 'tracking', '--seeds', '2',
+                           '--search-check')
+    [r] = doc['results']
+    s = r['search_check']
+    assert r['seeds'] == 2 and s['frames'] == 2
+    assert s['estimate_cm'] == pytest.approx(r['seed_means_cm'][0])

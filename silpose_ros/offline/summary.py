@@ -64,6 +64,13 @@ def count_fresh_search(counts, r) -> None:
         counts['fresh_won'] += bool(won)
 
 
+def fresh_searches_line(f: dict, estimated: int) -> str:
+    """Say on how many of the ``estimated`` sets tracking searched afresh (``fresh_searches``)."""
+    line = f'fresh searches on {f["sets"]} of {estimated} sets'
+    # with none, there is nothing kept and no check to name
+    return line + (f' ({fresh_searches_text(f["kept"], f["by_trigger"])})' if f['sets'] else '')
+
+
 def build_summary(
     args,
     settings,
@@ -227,10 +234,9 @@ def print_summary(s: dict, prog: str = PROG) -> None:
                if s.get('cameras_without_topic') else ''))
     if s.get('degraded_example'):
         lines.append(f'            e.g. degraded: {s["degraded_example"]}')
-    if s.get('fresh_searches'):
-        f = s['fresh_searches']
-        lines.append(f'  tracking  fresh searches on {f["sets"]} of {s["sets_estimated"]} sets ('
-                     + fresh_searches_text(f['kept'], f['by_trigger']) + ')')
+    if s.get('fresh_searches') is not None:
+        fresh = fresh_searches_line(s['fresh_searches'], s['sets_estimated'])
+        lines.append(f'  tracking  {fresh}')
     mr = s['mean_residual']
     rate = s['sets_per_second']
     lines.append(

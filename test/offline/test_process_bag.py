@@ -32,6 +32,7 @@ from silpose_ros import bag as b
 from silpose_ros.core.poses import sample_poses
 from silpose_ros.core.stamps import stamp_to_ns
 from silpose_ros.offline import process_bag as pb
+from silpose_ros.offline.summary import fresh_searches_line
 from tf_checks import check_tf_topics
 
 
@@ -183,6 +184,13 @@ def test_tracking_counts_its_fresh_searches_by_the_check_that_started_them(bags,
     assert 0 <= f['kept'] <= 2
     assert f'fresh searches on 2 of 3 sets ({f["kept"]} kept the fresh pose; started by: ' \
         'periodic 2)' in capsys.readouterr().out
+
+
+def test_a_tracking_run_without_fresh_searches_says_so_plainly():
+    assert fresh_searches_line({'sets': 0, 'kept': 0, 'by_trigger': {}}, 12) == (
+        'fresh searches on 0 of 12 sets')
+    assert fresh_searches_line({'sets': 3, 'kept': 2, 'by_trigger': {'root_step': 3}}, 12) == (
+        'fresh searches on 3 of 12 sets (2 kept the fresh pose; started by: root step 3)')
 
 
 def test_jobs_two_gives_the_same_results(bags, tmp_path):

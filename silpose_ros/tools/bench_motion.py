@@ -553,11 +553,8 @@ def run(args) -> int:
             print(f'\nBody fits on {fit["sets"]} frames spread over {fit["clip"]} '
                   f'({fit["rounds"]} rounds): before -> after')
             print(format_fit_table(doc))
-        if args.search_check:
-            print('\nWhere the error comes from (--search-check): the pose nearest the true '
-                  'keypoints, a search from it, and the frames where that search found a lower '
-                  'residual than the estimate')
-            print(format_search_table(doc))
+        if format_search_table(doc):
+            print('\n' + format_search_table(doc))
     print(f'\ntotal {total:.1f} s')
     if args.json:
         doc.update(command='silpose bench --motion', argv=sys.argv[1:], total_seconds=total,

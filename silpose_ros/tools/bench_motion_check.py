@@ -92,18 +92,24 @@ class SearchCheck:
 
 
 def format_search_table(doc) -> str:
-    """Return the Markdown table of the rows' ``search_check`` ('' when none has one)."""
+    """Return the title and Markdown table of the rows' ``search_check`` ('' when none has one)."""
     rows = [r for r in doc['results'] if r.get('search_check')]
     if not rows:
         return ''
-    out = ['| clip | body | rig | mode | avatar | estimate | truth fit | search from truth | '
-           'frames the search missed | their error |',
-           '|---|---|---|---|---|---|---|---|---|---|']
+    out = ['Where the error comes from (--search-check, first seed): the mean error of the '
+           'estimate, of a search from the pose nearest the true keypoints, and of that pose (the '
+           'truth fit); a search failure is a frame where the search from truth ends '
+           f'{FAILURE_MARGIN:.0%} or more below the residual of the estimate',
+           '| clip | body | rig | mode | avatar | estimate | search from truth | truth fit | '
+           'search failures | estimate on those frames | '
+           'residual: estimate / from truth / truth fit |',
+           '|---|---|---|---|---|---|---|---|---|---|---|']
     for r in rows:
         s = r['search_check']
         on = s['estimate_cm_on_failures']
         out.append(f'| {r["clip"]} | {r["body"]} | {r["rig"]} | {r["mode"]} | {r["avatar"]} | '
-                   f'{s["estimate_cm"]:.1f} cm | {s["truth_fit_cm"]:.1f} cm | '
-                   f'{s["from_truth_cm"]:.1f} cm | {s["search_failures"]} of {s["frames"]} | '
-                   f'{"-" if on is None else f"{on:.1f} cm"} |')
+                   f'{s["estimate_cm"]:.1f} cm | {s["from_truth_cm"]:.1f} cm | '
+                   f'{s["truth_fit_cm"]:.1f} cm | {s["search_failures"]} of {s["frames"]} | '
+                   f'{"-" if on is None else f"{on:.1f} cm"} | {s["estimate_residual"]:.3f} / '
+                   f'{s["from_truth_residual"]:.3f} / {s["truth_fit_residual"]:.3f} |')
     return '\n'.join(out)

@@ -187,6 +187,8 @@ def test_search_check_tells_search_failures_from_model_failures(tmp_path):
         assert s['estimate_residual'] == pytest.approx(r['silhouette_residual'])
         assert set(s['per_keypoint_cm']['from_truth_cm']) == set(anatomy.KEYPOINTS)
         assert (s['estimate_cm_on_failures'] is None) == (s['search_failures'] == 0)
+    # the table's columns say what the JSON's fields hold
+    assert '| estimate | search from truth | truth fit | search failures |' in proc.stdout
 
 
 def test_search_check_with_several_seeds_checks_the_first(tmp_path):
@@ -196,3 +198,4 @@ def test_search_check_with_several_seeds_checks_the_first(tmp_path):
     s = r['search_check']
     assert r['seeds'] == 2 and s['frames'] == 2
     assert s['estimate_cm'] == pytest.approx(r['seed_means_cm'][0])
+    assert 'Where the error comes from (--search-check, first seed)' in proc.stdout

@@ -170,7 +170,7 @@ def add_arguments(parser):
     g.add_argument('--search-check', action='store_true',
                    help='also tell search failures from model failures: per frame (first seed), '
                         'search from the pose nearest the true keypoints and compare residuals '
-                        '(about doubles the time)')
+                        '(a keypoint fit and one tracking frame more per frame)')
     g.add_argument('--data', metavar='DIR', default=str(DATA_DIR),
                    help='the mocap folder (default ../shared/data/mocap)')
 

@@ -299,6 +299,33 @@ def test_live_parameter_change_and_refusals(graph, scene):
     assert ok.successful
 
 
+def test_tracking_fresh_searches_reach_the_diagnostics(graph, scene):
+    node, h = graph
+    sils = scene[3]
+    # the other checks off, recovery_interval 1: every tracking frame is searched afresh
+    change = {'mode': 'tracking', 'recovery_interval': 1, 'recovery_residual_ratio': 0.0,
+              'recovery_max_root_step': 0.0, 'recovery_max_joint_step': 0.0,
+              'recovery_min_limb_support': 0.0}
+    old = [node.get_parameter(k) for k in change]
+    results = node.set_parameters([Parameter(k, value=v) for k, v in change.items()])
+    try:
+        assert all(r.successful for r in results), [r.reason for r in results]
+        before = node.counters().get('fresh_searches', 0)
+        for _ in range(3):
+            estimate(h, sils[1])
+        assert node.counters().get('fresh_searches', 0) - before >= 2
+
+        def reported():
+            return [kv.value for st in h.statuses('estimator') for kv in st.values
+                    if kv.key == 'fresh searches (tracking)' and 'periodic' in kv.value]
+
+        assert wait_for(reported, timeout=10.0)
+        assert re.match(r'\d+ \(\d+ kept the fresh pose; started by: periodic \d+\)$',
+                        reported()[-1])
+    finally:
+        assert all(r.successful for r in node.set_parameters(old))
+
+
 def test_reset_service(graph):
     node, h = graph
     cli = h.node.create_client(Trigger, '/estimator/reset')

@@ -58,6 +58,18 @@ def person_scene(world, n: int, seed: int = 3):
     return poses, render(world, poses)
 
 
+def camera_bags(frames, root) -> dict:
+    """Return the recording of ``frames`` as two camera bags: sqlite3 raw and MCAP JPEG."""
+    import bag_fixtures
+
+    return {
+        'sqlite3-raw': bag_fixtures.write_camera_bag(root / 'raw_db3', frames, storage='sqlite3'),
+        'mcap-jpeg': bag_fixtures.write_camera_bag(
+            root / 'jpeg_mcap', frames, storage='mcap', compressed='jpeg'
+        ),
+    }
+
+
 def params_file(tmp_path, **over) -> Path:
     """Return a parameter file in the nodes' format: camera_sync and estimator sections."""
     est = {**CHEAP, **over}

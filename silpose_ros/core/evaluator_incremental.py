@@ -64,6 +64,7 @@ from silpose_ros.core.evaluator_kernels import (
     _FM,
     _NO_RC,
     _part_rows,
+    insert_sorted,
     pooled_residual,
 )
 
@@ -159,6 +160,14 @@ def scratch(jint, plink, ncams, hmax):
     )
 
 
+@njit(cache=True, nogil=True, inline='always')
+def _mark_moved(moved, sub, nsub, g):
+    """Flag in ``moved`` the parts of joint ``g``'s subtree, and no others."""
+    moved[:] = False
+    for i in range(nsub[g]):
+        moved[sub[g, i]] = True
+
+
 @njit(cache=True, fastmath=_FM, nogil=True, **_NO_RC)
 def _propose_rebuild(cen, g, rad, cams, dims, pref, nr, st):
     """
@@ -171,9 +180,7 @@ def _propose_rebuild(cen, g, rad, cams, dims, pref, nr, st):
     pk, ry, rl, cur, rows, tot, nk, nry, nl = st[:9]
     drows, nd, dcnt, moved, sub, nsub = st[9], st[10], st[11], st[13], st[14], st[15]
     fl, fr, yr, nyr, dirty = st[24], st[25], st[26], st[27], st[28]
-    moved[:] = False
-    for i in range(nsub[g]):
-        moved[sub[g, i]] = True
+    _mark_moved(moved, sub, nsub, g)
     tot[4] = 1
     ns = tot[0]
     nrs = tot[1]
@@ -198,14 +205,7 @@ def _propose_rebuild(cen, g, rad, cams, dims, pref, nr, st):
             for y in range(y0, y1 + 1):
                 key = keys[c, k, y]
                 if key >= 0:
-                    e = ((key >> 16) << _ES) | ((key & 0xFFFF) << _EE) | k
-                    n = nl[y, 0]
-                    m = n + 1
-                    while m > 1 and nl[y, m - 1] > e:
-                        nl[y, m] = nl[y, m - 1]
-                        m -= 1
-                    nl[y, m] = e
-                    nl[y, 0] = n + 1
+                    insert_sorted(nl, y, ((key >> 16) << _ES) | ((key & 0xFFFF) << _EE) | k)
             if y0 <= y1:
                 lo = min(lo, y0)
                 hi = max(hi, y1)
@@ -262,9 +262,7 @@ def _propose_merge(cen, g, rad, cams, dims, pref, nr, st):
     """
     pk, ry, rl, cur, rows, tot, nk, nry, nl, drows, nd, dcnt, chg, moved, sub, nsub = st[:16]
     fl, fr, yr, nyr, dirty = st[24], st[25], st[26], st[27], st[28]
-    moved[:] = False
-    for i in range(nsub[g]):
-        moved[sub[g, i]] = True
+    _mark_moved(moved, sub, nsub, g)
     tot[4] = 0
     ns = tot[0]
     nrs = tot[1]
@@ -290,14 +288,7 @@ def _propose_merge(cen, g, rad, cams, dims, pref, nr, st):
                     cl = int(fl[t])
                     cr = int(fr[t])
                     key = (cl << 16) | cr
-                    e = (cl << _ES) | (cr << _EE) | k
-                    n = nl[y, 0]
-                    m = n + 1
-                    while m > 1 and nl[y, m - 1] > e:
-                        nl[y, m] = nl[y, m - 1]
-                        m -= 1
-                    nl[y, m] = e
-                    nl[y, 0] = n + 1
+                    insert_sorted(nl, y, (cl << _ES) | (cr << _EE) | k)
                 nk[c, k, y] = key
                 chg[y] |= np.uint8(key != pk[c, k, y])
             if y0 <= y1:

@@ -260,6 +260,18 @@ def _part_rows(cen, rad, k, cam, W, H, fl, fr):
     return iy0, iy1
 
 
+@njit(cache=True, nogil=True, inline='always')
+def insert_sorted(rows, y, key):
+    """Insert ``key`` into row ``y``'s sorted list (``rows[y, 0]`` its length, then the keys)."""
+    n = rows[y, 0]
+    j = n + 1
+    while j > 1 and rows[y, j - 1] > key:
+        rows[y, j] = rows[y, j - 1]
+        j -= 1
+    rows[y, j] = key
+    rows[y, 0] = n + 1
+
+
 @njit(cache=True, fastmath=_FM, nogil=True, **_NO_RC)
 def _camera_rows(cen, rad, cam, W, H, buf, fl, fr):
     """
@@ -283,14 +295,7 @@ def _camera_rows(cen, rad, cam, W, H, buf, fl, fr):
             cl = int(fl[i])
             cr = int(fr[i])
             iy = iy0 + i
-            key = (cl << 32) | cr
-            n = buf[iy, 0]
-            j = n + 1
-            while j > 1 and buf[iy, j - 1] > key:
-                buf[iy, j] = buf[iy, j - 1]
-                j -= 1
-            buf[iy, j] = key
-            buf[iy, 0] = n + 1
+            insert_sorted(buf, iy, (cl << 32) | cr)
         ylo_all = min(ylo_all, iy0)
         yhi_all = max(yhi_all, iy1)
     return ylo_all, yhi_all

@@ -14,6 +14,7 @@
 
 """Fixtures of the offline tests."""
 
+from process_bag_scene import camera_bags
 import pytest
 
 
@@ -21,3 +22,9 @@ import pytest
 def world(model, rig):
     """Return conftest's avatar and default rig."""
     return model, rig
+
+
+@pytest.fixture(scope='module')
+def bags(scene, tmp_path_factory):
+    """Return the recording of the module's scene fixture as camera bags, raw and JPEG."""
+    return camera_bags(scene[1], tmp_path_factory.mktemp('inputs'))

@@ -25,8 +25,7 @@ import json
 from pathlib import Path
 
 import numpy as np
-from process_bag_scene import (camera_bags, N_EMPTY, params_file, person_scene, person_stamps,
-                               read_csv)
+from process_bag_scene import N_EMPTY, params_file, person_scene, person_stamps, read_csv
 import pytest
 from silpose_ros import bag as b
 from silpose_ros.core.stamps import stamp_to_ns
@@ -42,11 +41,6 @@ REPO = Path(__file__).resolve().parents[2]
 def scene(world):
     # stand, walk, reach: poses the cheap schedule finds reliably from silhouettes alone
     return person_scene(world, 3)
-
-
-@pytest.fixture(scope='module')
-def bags(scene, tmp_path_factory):
-    return camera_bags(scene[1], tmp_path_factory.mktemp('inputs'))
 
 
 # ------------------------------------------------------------------------------------------- end

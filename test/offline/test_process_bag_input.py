@@ -25,8 +25,7 @@ import shutil
 
 import bag_fixtures
 import numpy as np
-from process_bag_scene import (camera_bags, N_EMPTY, OFFSETS, params_file, person_scene,
-                               person_stamps, render)
+from process_bag_scene import N_EMPTY, OFFSETS, params_file, person_scene, person_stamps, render
 import pytest
 from silpose_ros import bag as b
 from silpose_ros.offline import process_bag as pb
@@ -35,11 +34,6 @@ from silpose_ros.offline import process_bag as pb
 @pytest.fixture(scope='module')
 def scene(world):
     return person_scene(world, 3)
-
-
-@pytest.fixture(scope='module')
-def bags(scene, tmp_path_factory):
-    return camera_bags(scene[1], tmp_path_factory.mktemp('inputs'))
 
 
 def test_refuses_to_overwrite(bags, tmp_path, capsys):

@@ -211,7 +211,7 @@ estimator:
     # --- start poses, restarts and tracking; these change at run time, from the next frame
     # annealing chains from the best silhouette-derived start poses (single mode and a tracking re-start); at most
     #   heading_candidates; 1 .. 64
-    restarts: 12
+    restarts: 20
     # successive halving: the better half of the chains goes on after this many temperature steps, then after twice
     #   as many, ... (0 = every chain in full); 0 .. 1000
     prune_after_steps: 6
@@ -230,7 +230,7 @@ estimator:
     tracking_step_scale: 0.4
     # --- generator and safety limits of the annealing; rarely changed
     # evenly spaced headings tried for each start posture; 1 .. 360
-    heading_candidates: 16
+    heading_candidates: 20
     # tracking mode: factor on the automatic start temperature; 1e-06 .. 100.0
     tracking_temperature_factor: 0.1
     # tracking mode: every frame, also start from the previous pose with its arms and its legs swapped left and

@@ -73,8 +73,8 @@ class EstimatorConfig:
     resolution: tuple[int, int] = (160, 120)
     anneal: AnnealConfig = field(default_factory=AnnealConfig)
     mode: str = 'single'
-    heading_candidates: int = 16
-    restarts: int = 12
+    heading_candidates: int = 20
+    restarts: int = 20
     prune_after_steps: int = 6
     survivors: int = 2
     # single mode: the winner turned round (AvatarModel.turned_round) is refined by one short

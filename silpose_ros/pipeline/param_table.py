@@ -297,7 +297,7 @@ PARAMETERS: tuple[Param, ...] = (
        live=True, zero_is_auto=True, field='AnnealConfig.start_temperature', group=_G_ANNEAL),
     _p('seed', _E, int, 0, "seed of the annealing's random stream (every set uses it)",
        (0, 2**31 - 1), live=True, field='AnnealConfig.seed', group=_G_ANNEAL),
-    _p('restarts', _E, int, 12, 'annealing chains from the best silhouette-derived start poses '
+    _p('restarts', _E, int, 20, 'annealing chains from the best silhouette-derived start poses '
        '(single mode and a tracking re-start); at most heading_candidates', (1, 64), live=True,
        field='EstimatorConfig.restarts', group=_G_SEARCH),
     _p('prune_after_steps', _E, int, 6, 'successive halving: the better half of the chains goes '
@@ -318,7 +318,7 @@ PARAMETERS: tuple[Param, ...] = (
        '(smaller moves when starting from the last pose)', (0.001, 10.0), live=True,
        field='EstimatorConfig.tracking_step_scale', group=_G_SEARCH),
     # --- estimator: once honoured by process-bag alone, now declared by the node too
-    _p('heading_candidates', _E, int, 16, 'evenly spaced headings tried for each start posture',
+    _p('heading_candidates', _E, int, 20, 'evenly spaced headings tried for each start posture',
        (1, 360), live=True, field='EstimatorConfig.heading_candidates', group=_G_ADV),
     _p('tracking_temperature_factor', _E, float, 0.1, 'tracking mode: factor on the automatic '
        'start temperature', (1e-6, 100.0), live=True,

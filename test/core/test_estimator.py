@@ -173,9 +173,13 @@ def test_pruned_winner_is_exactly_that_chains_full_run(
 
 def test_tracking_starts_from_the_last_estimate_and_reset_forgets_it(scene, cheap_estimator):
     model, rig, truth, sils = scene
-    est = PoseEstimator(rig, model, replace(cheap_estimator, mode='tracking', restarts=2))
+    # the recovery checks off: a fresh search that wins starts elsewhere (test_tracking.py)
+    quiet = {'recovery_residual_ratio': 0, 'recovery_max_root_step': 0,
+             'recovery_max_joint_step': 0, 'recovery_min_limb_support': 0}
+    est = PoseEstimator(rig, model, replace(cheap_estimator, mode='tracking', restarts=2, **quiet))
     first = est.estimate(sils[2])
     second = est.estimate(sils[2])
+    assert est.last_fresh is None
     np.testing.assert_array_equal(second.start_pose, first.pose)
     # the start temperature's probes, the posture search and the second chain beside the winner's
     # count too
@@ -204,9 +208,9 @@ def test_bad_input_names_the_problem(scene, cheap_estimator):
     with pytest.raises(ValueError, match='mode'):
         EstimatorConfig(mode='fast').validate()
     with pytest.raises(
-        ValueError, match=r'restarts \(20\) cannot exceed heading_candidates \(16\)'
+        ValueError, match=r'restarts \(21\) cannot exceed heading_candidates \(20\)'
     ):
-        EstimatorConfig(restarts=20).validate()
+        EstimatorConfig(restarts=21).validate()
     with pytest.raises(ValueError, match='turned_round_gain'):
         EstimatorConfig(turned_round_gain=1.5).validate()
 

@@ -111,6 +111,8 @@ def test_the_core_accepts_both_ends_of_every_range():
                     values['heading_candidates'] = max(end, values['heading_candidates'])
                 if p.name == 'heading_candidates':
                     values['restarts'] = min(end, values['restarts'])
+                if p.name == 'nover':  # the streams' budget: nover x chains (the parameter says)
+                    values['restarts'] = 1
                 if p.name == 'min_sigma':
                     values['max_sigma'] = max(end, values['max_sigma'])
                 if p.name == 'max_sigma':
@@ -134,7 +136,7 @@ def test_bad_values_name_the_parameter_and_what_is_allowed():
     with pytest.raises(P.ParameterError, match="estimator: parameter 'cooling'"):
         P.resolve(P.ESTIMATOR, {'cooling': 2.0})
     with pytest.raises(P.ParameterError, match='heading_candidates'):
-        P.estimator_config({**P.defaults(P.ESTIMATOR), 'restarts': 20})
+        P.estimator_config({**P.defaults(P.ESTIMATOR), 'restarts': 30})
 
 
 def test_zero_means_automatic_in_one_place():

@@ -241,7 +241,7 @@ estimator:
     tracking_velocity_prior: 0.0
     # tracking mode: search afresh from the silhouettes when the residual exceeds this factor times the reference
     #   (recovery_reference; 0 = off); 0.0 .. 100.0
-    recovery_residual_ratio: 1.25
+    recovery_residual_ratio: 1.1
     # tracking mode: what the residual jump is measured against: search = the lowest residual since the last fresh
     #   search, that search included (does not creep up with a slow drift); median = the median of the last
     #   recovery_window frames; one of search, median

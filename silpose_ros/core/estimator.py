@@ -107,7 +107,7 @@ class EstimatorConfig:
     # recovery_margin) x the tracking result's, and (1 - 2 x recovery_margin) x when the fresh
     # pose jumps from the last pose beyond the root or joint step limits and further than the
     # tracking result: single mode's own rare failures are not imported.
-    recovery_residual_ratio: float = 1.25
+    recovery_residual_ratio: float = 1.1
     recovery_reference: str = 'search'
     recovery_window: int = 5
     recovery_max_root_step: float = 0.3

@@ -330,7 +330,7 @@ PARAMETERS: tuple[Param, ...] = (
     _p('tracking_velocity_prior', _E, float, 0.0, 'tracking mode: also start from the previous '
        'pose plus this factor times the motion of the last frame (0 = off)', (0.0, 2.0), live=True,
        field='EstimatorConfig.tracking_velocity_prior', group=_G_ADV),
-    _p('recovery_residual_ratio', _E, float, 1.25, 'tracking mode: search afresh from the '
+    _p('recovery_residual_ratio', _E, float, 1.1, 'tracking mode: search afresh from the '
        'silhouettes when the residual exceeds this factor times the reference '
        '(recovery_reference; 0 = off)', (0.0, 100.0), live=True,
        field='EstimatorConfig.recovery_residual_ratio', group=_G_ADV),

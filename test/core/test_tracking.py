@@ -96,9 +96,11 @@ def test_the_residual_reference_does_not_creep(scene, cheap_estimator):
     model, rig, truth, sils = scene
     q = truth[1]
     for reference, expect in (('median', ''), ('search', 'residual')):
-        est = _tracker(scene, cheap_estimator, recovery_reference=reference)
+        est = _tracker(scene, cheap_estimator, recovery_reference=reference,
+                       recovery_residual_ratio=1.25)
         # a drift of 10 % a frame since the last fresh search (residual 1.0): the median of the
-        # recent frames follows it, the lowest residual since that search does not
+        # recent frames (1.3; 1.6 < 1.25 x 1.3) follows it, the lowest residual since that search
+        # does not
         est.previous, est._floor = q.copy(), 1.0
         est._history = [(q.copy(), r) for r in (1.1, 1.2, 1.3, 1.4, 1.5)]
         assert est._failure(q, 1.6, sils[1])[0] == expect, reference

@@ -32,6 +32,7 @@ import rclpy
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -43,6 +44,9 @@ from silpose_ros.ros.security import discovery_warning
 
 
 HARDWARE_ID = 'silpose_ros'
+# What a spin raises when Ctrl-C shuts the context down while the executor builds its wait set
+# ("the given context is not valid"): a shutdown too, unless the context is still up.
+RCLError = _rclpy.RCLError
 
 
 def enable_stack_dumps() -> None:
@@ -73,6 +77,9 @@ def run_node(node_class, node_name: str, args=None) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        if rclpy.ok():
+            raise
     except (ValueError, ParameterException) as exc:
         # bad configuration: say which parameter and why, exit non-zero
         rclpy.logging.get_logger(node_name).fatal(str(exc))

@@ -143,7 +143,7 @@ def run(args) -> int:
     from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
     from rclpy.parameter import Parameter
     from silpose_ros.ros.camera_sync_node import CameraSyncNode
-    from silpose_ros.ros.common import enable_stack_dumps
+    from silpose_ros.ros.common import enable_stack_dumps, RCLError
     from silpose_ros.ros.estimator_node import EstimatorNode
 
     enable_stack_dumps()
@@ -169,6 +169,9 @@ def run(args) -> int:
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        if rclpy.ok():
+            raise
     except (ValueError, ParameterException) as exc:
         rclpy.logging.get_logger('silpose_run').fatal(f'{params}: {exc}')
         return 1

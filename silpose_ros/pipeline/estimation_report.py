@@ -324,6 +324,8 @@ class SetWorker(threading.Thread):
             if seconds > 2.0:  # a compile, not a cache load: say why the first pose was late
                 self._log('info', f"compiled the estimator's kernels in {seconds:.0f} s (numba "
                           'caches them on disk; later starts load them in well under a second)')
+            else:  # said either way: the moment the estimator is ready for its first set
+                self._log('info', f"loaded the estimator's kernels in {seconds:.1f} s")
         except Exception as exc:  # noqa: BLE001 - the first frame then pays for it, nothing worse
             self._log('warning',
                       f'kernel warm-up failed, the first frame compiles them instead: {exc}')

@@ -162,6 +162,17 @@ def test_silpose_run_starts_both_nodes_from_a_preset(tmp_path):
         assert 'parameters from' in text and 'preset_fast.yaml' in text, text
         assert '[camera_sync]: cameras cam_front_left, cam_back_right' in text, text
         assert 'nover 3, nlimit 1' in text, text  # the preset, with the --ros-args override on top
+        # the stack dump once the kernels are in: faulthandler walking a thread that is importing
+        # or compiling them can crash the process (a fresh clone compiles for tens of seconds)
+        while time.monotonic() < end + 120:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            out.append(line)
+            if "the estimator's kernels in" in line:
+                break
+        text = ''.join(out)
+        assert "the estimator's kernels in" in text, text
         proc.send_signal(signal.SIGUSR1)  # a stack dump of every thread; the process goes on
         time.sleep(1.0)
         assert proc.poll() is None

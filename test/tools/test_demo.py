@@ -129,6 +129,19 @@ def test_demo_sets_local_discovery_when_unset(tmp_path):
     assert out.stdout.split() == ['LOCALHOST', '61', '2'], out.stderr
 
 
+def _read_until(proc, out: list, needle: str, seconds: float) -> str:
+    """Append ``proc``'s output lines to ``out`` up to one with ``needle``; return them all."""
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        out.append(line)
+        if needle in line:
+            break
+    return ''.join(out)
+
+
 def test_silpose_run_starts_both_nodes_from_a_preset(tmp_path):
     proc = subprocess.Popen(
         cli(
@@ -150,28 +163,13 @@ def test_silpose_run_starts_both_nodes_from_a_preset(tmp_path):
     )
     out = []
     try:
-        end = time.monotonic() + 60
-        while time.monotonic() < end:
-            line = proc.stdout.readline()
-            if not line:
-                break
-            out.append(line)
-            if 'parameters from' in line:
-                break
-        text = ''.join(out)
+        text = _read_until(proc, out, 'parameters from', 60)
         assert 'parameters from' in text and 'preset_fast.yaml' in text, text
         assert '[camera_sync]: cameras cam_front_left, cam_back_right' in text, text
         assert 'nover 3, nlimit 1' in text, text  # the preset, with the --ros-args override on top
         # the stack dump once the kernels are in: faulthandler walking a thread that is importing
         # or compiling them can crash the process (a fresh clone compiles for tens of seconds)
-        while time.monotonic() < end + 120:
-            line = proc.stdout.readline()
-            if not line:
-                break
-            out.append(line)
-            if "the estimator's kernels in" in line:
-                break
-        text = ''.join(out)
+        text = _read_until(proc, out, "the estimator's kernels in", 180)
         assert "the estimator's kernels in" in text, text
         proc.send_signal(signal.SIGUSR1)  # a stack dump of every thread; the process goes on
         time.sleep(1.0)

@@ -37,6 +37,12 @@ UNITS = {'m': 1.0, 'cm': 0.01, 'mm': 0.001}
 AXES = {'x': 0, 'y': 1, 'z': 2}
 VOLUME_HALF_WIDTH = 1.0  # m: the automatic capture volume is 2 m x 2 m around the rig's focus
 VOLUME_HEIGHT = 2.0  # m above the floor (z = 0)
+# A rig that films a person: cameras within this of each other and of the capture volume, and
+# not all within MIN_SPREAD of one another (no baseline for a visual hull). A file read in the
+# wrong unit lands 100 or 1000 times off, far outside.
+MAX_DISTANCE = 50.0  # m
+MIN_SPREAD = 0.05  # m
+TYPICAL_SIZE = 4.0  # m: a studio's camera distances, what a --units suggestion aims for
 
 
 def parse_axis(text: str) -> np.ndarray:
@@ -239,6 +245,92 @@ def transform(cameras, A: np.ndarray, scale: float) -> list[ForeignCamera]:
     return [replace(c, R=c.R @ A.T, t=scale * c.t) for c in cameras]
 
 
+def rig_extent(cameras, centre) -> tuple[float, float]:
+    """Return (the largest camera-to-camera distance, the largest camera-to-``centre`` one)."""
+    pos = np.array([c.position for c in cameras])
+    spread = float(np.max(np.linalg.norm(pos[:, None] - pos[None], axis=2)))
+    return spread, float(np.max(np.linalg.norm(pos - centre, axis=1)))
+
+
+def _plausible(spread: float, far: float, n: int) -> bool:
+    return max(spread, far) <= MAX_DISTANCE and (n < 2 or spread >= MIN_SPREAD)
+
+
+def _metres(d: float) -> str:
+    if d >= 1000:
+        return f'{d / 1000:.1f} km'
+    return f'{d:.2f} m' if d >= 0.1 else f'{d * 1000:.1f} mm'
+
+
+def _sized(cameras, unit: str, other: str, volume) -> ImportedRig:
+    """Return the rig as if the file's lengths were in ``other`` (cameras are in ``unit``)."""
+    cams = [replace(c, t=UNITS[other] / UNITS[unit] * c.t) for c in cameras]
+    lower, upper = auto_volume(cams)[:2] if volume is None else volume
+    return ImportedRig(cams, np.asarray(lower, float), np.asarray(upper, float), np.eye(3),
+                       UNITS[other], other)
+
+
+def units_hint(cameras, unit: str, volume=None) -> tuple[str, str] | None:
+    """
+    Return the other --units that gives a plausible, checked rig and its size in words, or None.
+
+    The one whose size is nearest a room's (TYPICAL_SIZE) wins, and only if it is nearer than the
+    rig read in ``unit``: a rig 1000 times too big is often only 10 times too big in the unit
+    between, and a room-sized rig that fails a check has another fault.
+    """
+    def off(spread, far):
+        return abs(np.log(max(spread, far) / TYPICAL_SIZE))
+
+    lower, upper = auto_volume(cameras)[:2] if volume is None else volume
+    centre = 0.5 * (np.asarray(lower, float) + np.asarray(upper, float))
+    found = []
+    now = off(*rig_extent(cameras, centre))
+    for other in UNITS:
+        if other == unit:
+            continue
+        rig = _sized(cameras, unit, other, volume)
+        spread, far = rig_extent(rig.cameras, rig.center)
+        if not _plausible(spread, far, len(cameras)):
+            continue
+        try:
+            check_rig(rig)
+        except CalibrationError:
+            continue
+        if off(spread, far) < now:
+            found.append((off(spread, far), other, spread, far))
+    if not found:
+        return None
+    _, other, spread, far = min(found)
+    apart = f'cameras {_metres(spread)} apart, ' if len(cameras) > 1 else ''
+    return other, f'--units {other} gives {apart}{_metres(far)} from the capture volume centre'
+
+
+def check_units(rig: ImportedRig, volume=None) -> None:
+    """
+    Refuse a rig whose size says its file was read in the wrong length unit.
+
+    ``rig.cameras`` are in metres, read as ``rig.unit``; the error says which --units gives a rig
+    of a plausible size, if one does.
+    """
+    cameras = rig.cameras
+    n = len(cameras)
+    spread, far = rig_extent(cameras, rig.center)
+    if _plausible(spread, far, n):
+        return
+    size = (f'the cameras are up to {_metres(spread)} apart and up to {_metres(far)} from the '
+            'capture volume centre' if n > 1 else f'the camera is {_metres(far)} from the '
+            'capture volume centre')
+    sources = list(dict.fromkeys(c.source for c in cameras))
+    where = sources[0] + (f' (and {len(sources) - 1} more)' if len(sources) > 1 else '')
+    msg = (f'{where}: with --units {rig.unit} {size}: not a mocap rig (cameras within '
+           f'{MAX_DISTANCE:g} m of each other and of the volume'
+           + (f', at least {MIN_SPREAD * 100:g} cm apart' if n > 1 else '') + '); ')
+    hint = units_hint(cameras, rig.unit, volume)
+    if hint is None:
+        raise CalibrationError(msg + 'no --units gives a rig of that size: check the translations')
+    raise CalibrationError(msg + f"the file's lengths are probably in {hint[0]}: {hint[1]}")
+
+
 def check_rig(rig: ImportedRig) -> None:
     """
     Each camera faces the capture volume and sees its centre inside the image.
@@ -324,5 +416,14 @@ def import_rig(fmt, files, *, names=None, units=None, world_up=None, world_axes=
         if not np.all(lower < upper):
             raise CalibrationError('--capture-volume: lower must be below upper')
     rig = ImportedRig(cameras, lower, upper, A, UNITS[unit], unit, how, fmt)
-    check_rig(rig)
+    check_units(rig, volume)
+    try:
+        check_rig(rig)
+    except CalibrationError as exc:
+        # a rig of a size we accept can still be read in the wrong unit (cm for m: cameras
+        # inside the 2 m volume); say so when another unit gives a rig that passes
+        hint = units_hint(cameras, unit, volume)
+        if hint is None:
+            raise
+        raise CalibrationError(f'{exc}; or the file is not in {unit}: {hint[1]}') from None
     return rig

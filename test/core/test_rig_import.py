@@ -196,3 +196,40 @@ def test_automatic_capture_volume_is_around_the_cameras_focus(tmp_path):
     # the default rig's cameras all look at (0, 0, 0.9)
     np.testing.assert_allclose(imported.center, [0.0, 0.0, 1.0], atol=1e-3)
     assert math.isclose(imported.upper[2], 2.0) and imported.lower[2] == 0.0
+
+
+def test_a_file_read_in_the_wrong_unit_is_refused_naming_the_right_one(tmp_path):
+    # the default rig (cameras 8.7 m apart at most) written in mm, cm and m
+    mm = opencv_files(tmp_path / 'mm')
+    with pytest.raises(CalibrationError) as exc:
+        import_rig('opencv', mm, units='m')
+    msg = str(exc.value)
+    assert msg.startswith(f'{mm[0]} (and 3 more): with --units m the cameras are up to 8.7 km '
+                          'apart'), msg
+    assert 'probably in mm: --units mm gives cameras 8.68 m apart' in msg
+    # a cm file read as m: cm gives the room, not mm (0.9 m apart, also under the limits)
+    cm = opencv_files(tmp_path / 'cm', scale=100.0)
+    with pytest.raises(CalibrationError, match='probably in cm: --units cm gives cameras 8.68 m'):
+        import_rig('opencv', cm, units='m')
+    # metres read as the OpenCV default mm: cameras 8.7 mm apart inside the capture volume
+    m = opencv_files(tmp_path / 'm', scale=1.0)
+    with pytest.raises(CalibrationError, match=r'with --units mm the cameras are up to 8\.7 mm '
+                                               r'apart.*probably in m: --units m gives'):
+        import_rig('opencv', m)
+    # read right, each is the default rig
+    for files, unit in ((mm, 'mm'), (cm, 'cm'), (m, 'm')):
+        assert_same_cameras(import_rig('opencv', files, units=unit), tol=1e-5)
+
+
+def test_a_rig_too_small_to_refuse_on_size_still_names_the_unit_when_a_check_fails(tmp_path):
+    # metres read as cm: cameras 8.7 cm apart, inside the 2 m volume, so they cannot all face it
+    m = opencv_files(tmp_path, scale=1.0)
+    with pytest.raises(CalibrationError, match=r'the camera faces away .*; or the file is not in '
+                                               r'cm: --units m gives cameras 8\.68 m apart'):
+        import_rig('opencv', m, units='cm')
+
+
+def test_a_rig_far_from_a_given_capture_volume_is_refused(tmp_path):
+    with pytest.raises(CalibrationError, match=r'from the capture volume centre: not a mocap '
+                                               r'rig .*no --units gives'):
+        import_rig('opencv', opencv_files(tmp_path), volume=([99, 99, 0], [101, 101, 2]))

@@ -26,6 +26,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from silpose_ros.core.calibration import CalibrationError
 from silpose_ros.core.cameras import load_rig
 from silpose_ros.core.rig_import import import_rig
 
@@ -90,6 +91,25 @@ def test_studio_rig_file_loads_back(tmp_path):
     for cam in rig:
         uv, z = cam.project(lorenzo.center)
         assert z > 2.0 and 0 <= uv[0] < 644 and 0 <= uv[1] < 486
+
+
+@needs_studio
+@needs_balancing
+def test_the_real_calibrations_in_a_wrong_unit_are_refused_naming_the_right_one():
+    # the studio XMLs and the .qca.txt are in mm, the TOML in m (imported right above and below)
+    studio = sorted(STUDIO.glob('cam*/config_lorenzobini.xml'))
+    with pytest.raises(CalibrationError, match=r'with --units m the cameras are up to 6\.3 km '
+                                               r'.*probably in mm: --units mm gives cameras '
+                                               r'6\.27 m apart, 3\.68 m from'):
+        import_rig('opencv', studio, units='m')
+    with pytest.raises(CalibrationError, match=r'probably in mm: --units mm gives cameras 6\.27'):
+        import_rig('opencv', studio, units='cm')
+    calib = BALANCING / 'calibration'
+    with pytest.raises(CalibrationError, match=r'probably in mm: --units mm gives cameras 6\.69'):
+        import_rig('qualisys', [calib / 'Calib.qca.txt'], units='m')
+    with pytest.raises(CalibrationError, match=r'with --units mm the cameras are up to 6\.7 mm '
+                                               r'.*probably in m: --units m gives cameras 6\.69'):
+        import_rig('toml', [calib / 'Calib_qualisys.toml'], units='mm')
 
 
 @needs_balancing

@@ -73,3 +73,13 @@ def test_rig_import_refuses_an_existing_file_unless_overwrite(tmp_path, capsys):
     assert cli.main(['rig', 'import', 'qualisys', str(path), '-o', str(out), '--overwrite']) == 0
     assert load_rig(out).names == ['cam_01', 'cam_02', 'cam_03', 'cam_04']
     assert sorted(p.name for p in tmp_path.iterdir()) == ['Calib.qca.txt', 'rig.yaml']
+
+
+def test_rig_import_in_a_wrong_unit_exits_1_naming_the_unit_and_writes_nothing(tmp_path, capsys):
+    files = [str(f) for f in opencv_files(tmp_path)]  # mm
+    out = tmp_path / 'rig.yaml'
+    rc = cli.main(['rig', 'import', 'opencv', *files, '-o', str(out), '--units', 'm'])
+    err = capsys.readouterr().err
+    assert rc == 1 and len(err.strip().splitlines()) == 1, err
+    assert 'not a mocap rig' in err and '--units mm gives cameras 8.68 m apart' in err
+    assert not out.exists() and list(tmp_path.glob('rig*')) == []

@@ -22,7 +22,9 @@ error names the file, the camera and the size expected against the size found.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
+import zipfile
+import zlib
 
 import numpy as np
 from silpose_ros.core.background import (
@@ -54,6 +56,43 @@ def save_frames(path: str | Path, frames: np.ndarray) -> None:
             raise BackgroundError(f'{path / f"frame_{i:04d}.png"}: cannot write image')
 
 
+# numpy's own test for an .npz: a zip archive, or an empty one
+_ZIP_MAGIC = (b'PK\x03\x04', b'PK\x05\x06')
+
+
+def read_npz(
+    path: Path, choose: Callable[[list[str]], list[str]], where: str = ''
+) -> dict[str, np.ndarray]:
+    """
+    Read the arrays that ``choose`` picks from the archive's names; never unpickle.
+
+    A damaged, truncated or foreign file is a BackgroundError naming the file, like one of the
+    wrong size, so the tools print one line and camera_sync reports it instead of dying in a
+    traceback (or repeating numpy's advice to allow pickles).
+    """
+    bad = f'{where}{path}: not a background .npz written by silpose or numpy.savez'
+    try:
+        with open(path, 'rb') as f:
+            magic = f.read(4)
+    except OSError as exc:
+        raise BackgroundError(f'{where}{path}: cannot read ({exc.strerror or exc})') from None
+    if not magic.startswith(_ZIP_MAGIC):
+        raise BackgroundError(f'{bad} ({"an empty file" if not magic else "not a zip archive"})')
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in choose(list(z.keys()))}
+    except BackgroundError:
+        raise
+    except zipfile.BadZipFile as exc:
+        raise BackgroundError(f'{bad} (truncated or damaged zip archive: {exc})') from None
+    except ValueError as exc:
+        pickled = 'pickle' in str(exc)  # an object array: numpy would advise allow_pickle
+        why = 'holds pickled Python objects, which silpose never loads' if pickled else str(exc)
+        raise BackgroundError(f'{bad} ({why})') from None
+    except (OSError, EOFError, zlib.error) as exc:
+        raise BackgroundError(f'{bad} (damaged data: {exc})') from None
+
+
 def load_frames(
     path: str | Path, expected_shape: tuple[int, ...] | None = None, name: str = ''
 ) -> np.ndarray:
@@ -69,19 +108,12 @@ def load_frames(
     path = Path(path)
     where = f'{name}: ' if name else ''
     if path.is_file() and path.suffix == '.npz':
-        try:
-            with np.load(path) as z:
-                keys = list(z.keys())
-                key = 'frames' if 'frames' in keys else (keys[0] if len(keys) == 1 else None)
-                if key is None:
-                    raise BackgroundError(
-                        f"{where}{path}: expected an array 'frames', found {keys}"
-                    )
-                stack = z[key]
-        except (OSError, ValueError) as exc:
-            if isinstance(exc, BackgroundError):
-                raise
-            raise BackgroundError(f'{where}{path}: cannot read npz ({exc})') from None
+        def frames_key(keys):
+            if 'frames' in keys or len(keys) == 1:
+                return ['frames' if 'frames' in keys else keys[0]]
+            raise BackgroundError(f"{where}{path}: expected an array 'frames', found {keys}")
+
+        stack = next(iter(read_npz(path, frames_key, where).values()))
         if stack.ndim not in (3, 4):
             raise BackgroundError(
                 f'{where}{path}: frames must be (N, H, W) or (N, H, W, C), got {stack.shape}'
@@ -131,7 +163,8 @@ def find_camera_backgrounds(root: str | Path, names: Sequence[str]) -> dict[str,
     found, missing = {}, []
     if root.is_file():
         raise BackgroundError(
-            f'{root}: use load_camera_backgrounds for a single .npz with one array per camera'
+            f'{root}: a file but not an .npz (expected <dir>/<camera>/*.png, <dir>/<camera>.npz '
+            f'or one .npz with an array per camera)'
         )
     for n in names:
         if (root / n).is_dir():
@@ -159,13 +192,15 @@ def load_camera_backgrounds(
     root = Path(root)
     shapes = shapes or {}
     if root.is_file() and root.suffix == '.npz':
-        with np.load(root) as z:
-            missing = [n for n in names if n not in z]
+        def camera_keys(keys):
+            missing = [n for n in names if n not in keys]
             if missing:
                 raise BackgroundError(
-                    f'{root}: no array for camera(s) {", ".join(missing)}; found {list(z.keys())}'
+                    f'{root}: no array for camera(s) {", ".join(missing)}; found {keys}'
                 )
-            out = {n: z[n] for n in names}
+            return list(names)
+
+        out = read_npz(root, camera_keys)
         for n, stack in out.items():
             exp = shapes.get(n)
             if exp is not None and tuple(stack.shape[1:3]) != tuple(exp[:2]):

@@ -291,6 +291,49 @@ def test_camera_background_layouts(tmp_path):
         load_camera_backgrounds(tmp_path / 'all.npz', ['cam_b'], shapes={'cam_b': (480, 640, 3)})
 
 
+def _damaged_npz_files(tmp_path, frames):
+    """Files named .npz that are not readable backgrounds, as a user may meet them."""
+    good = tmp_path / 'good.npz'
+    np.savez_compressed(good, frames=frames)
+    data = good.read_bytes()
+    files = {'random bytes': np.random.default_rng(1).bytes(5000), 'empty': b'',
+             'truncated': data[: len(data) // 2]}
+    damaged = bytearray(data)
+    damaged[len(data) // 2: len(data) // 2 + 40] = b'x' * 40  # the CRC no longer matches
+    files['damaged'] = bytes(damaged)
+    for what, content in files.items():
+        (tmp_path / f'{what}.npz').write_bytes(content)
+    np.save(tmp_path / 'npy.npy', frames)  # one .npy renamed: not an archive
+    (tmp_path / 'npy.npy').rename(tmp_path / 'npy.npz')
+    marker = tmp_path / 'unpickled'
+    evil = type('Evil', (), {'__reduce__': lambda self: (open, (str(marker), 'w'))})
+    np.savez(tmp_path / 'pickled.npz', frames=np.array([evil()], dtype=object))
+    return sorted(tmp_path.glob('[!g]*.npz')), marker
+
+
+def test_a_damaged_npz_is_one_error_naming_the_file(tmp_path):
+    """Damaged, truncated or pickled .npz files: a BackgroundError naming the file, no pickle."""
+    frames, *_ = _scene(n_frames=2)
+    paths, marker = _damaged_npz_files(tmp_path, frames)
+    assert len(paths) == 6
+    for p in paths:
+        for load in (lambda: load_frames(p, name='cam_a'),
+                     lambda: load_camera_backgrounds(p, ['frames'])):
+            with pytest.raises(BackgroundError) as exc:
+                load()
+            text = str(exc.value)
+            assert str(p) in text and 'not a background .npz' in text, text
+            assert 'allow_pickle' not in text and '\n' not in text, text
+    assert not marker.exists()  # the pickled object was never loaded
+    with pytest.raises(BackgroundError, match='pickled Python objects'):
+        load_frames(tmp_path / 'pickled.npz')
+    with pytest.raises(BackgroundError, match='truncated or damaged zip'):
+        load_frames(tmp_path / 'truncated.npz')
+    (tmp_path / 'bg.zip').write_bytes(b'')
+    with pytest.raises(BackgroundError, match='bg.zip: a file but not an .npz'):
+        load_camera_backgrounds(tmp_path / 'bg.zip', ['cam_a'])
+
+
 def test_clean_mask():
     m = np.zeros((100, 100), bool)
     m[20:80, 30:70] = True  # the person

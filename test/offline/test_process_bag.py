@@ -207,33 +207,28 @@ def test_jobs_two_gives_the_same_results(bags, tmp_path):
         np.testing.assert_array_equal(a, c)
 
 
-def test_background_from_files(scene, bags, tmp_path):
+def test_background_from_files(scene, bags, tmp_path, capsys):
     """
     --background-dir (camera_sync's background_dir layouts).
 
-    Then every set is estimated, the empty ones are skipped as having no person.
+    Then every set is estimated, the empty ones are skipped as having no person. A truncated
+    background file is one error line naming it.
     """
     from silpose_ros.core.background_files import save_frames
 
     _, frames = scene
     for cam, seq in frames.items():
         save_frames(tmp_path / 'bg' / f'{cam}.npz', np.stack([img for _, img in seq[:N_EMPTY]]))
-    assert (
-        pb.main(
-            [
-                str(bags['sqlite3-raw']),
-                str(tmp_path / 'out'),
-                '--params',
-                str(params_file(tmp_path)),
-                '--background-dir',
-                str(tmp_path / 'bg'),
-                '--json',
-                str(tmp_path / 's.json'),
-                '--quiet',
-            ]
-        )
-        == 0
-    )
+    args = [str(bags['sqlite3-raw']), str(tmp_path / 'out'), '--params',
+            str(params_file(tmp_path)), '--background-dir', str(tmp_path / 'bg'), '--json',
+            str(tmp_path / 's.json'), '--quiet']
+    good = (tmp_path / 'bg' / f'{cam}.npz').read_bytes()
+    (tmp_path / 'bg' / f'{cam}.npz').write_bytes(good[: len(good) // 2])
+    assert pb.main(args) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f'{cam}.npz: not a background .npz' in err, err
+    (tmp_path / 'bg' / f'{cam}.npz').write_bytes(good)
+    assert pb.main(args) == 0
     s = json.loads((tmp_path / 's.json').read_text())
     assert (
         s['background_sets'] == 0

@@ -133,6 +133,20 @@ def test_silhouette_stage_captures_then_cuts_the_person():
         stage.close()
 
 
+def test_a_damaged_background_file_from_camera_info_is_a_refusal(tmp_path):
+    """Cameras from camera_info load background_dir: a damaged .npz is reported, not raised."""
+    rig = list(default_rig())[:2]
+    stage = silhouettes.SilhouetteStage(rig, (160, 120), BackgroundParams())
+    bad = tmp_path / 'bg.npz'
+    bad.write_bytes(b'PK\x03\x04' + bytes(100))  # a zip's start, the rest lost
+    try:
+        stage.set_cameras(rig, str(bad))
+        assert stage.state == silhouettes.MISSING
+        assert stage.last_refusal.startswith(f'background_dir: {bad}: not a background .npz')
+    finally:
+        stage.close()
+
+
 def test_a_capture_that_is_not_an_empty_scene_is_refused_unless_forced():
     rig = list(default_rig())[:2]
     stage = silhouettes.SilhouetteStage(rig, (160, 120), BackgroundParams())

@@ -390,7 +390,7 @@ def test_silent_camera_is_reported_with_publisher_qos(ros, graph):
         h.node.destroy_publisher(pub)
 
 
-def test_bad_parameters_fail_at_start_naming_the_parameter(ros):
+def test_bad_parameters_fail_at_start_naming_the_parameter(ros, tmp_path):
     from silpose_ros.ros.camera_sync_node import CameraSyncNode
 
     ctx, _ = ros
@@ -427,6 +427,13 @@ def test_bad_parameters_fail_at_start_naming_the_parameter(ros):
             context=ctx,
             namespace='bad4',
             parameter_overrides=[Parameter('background_dir', value='/nonexistent/backgrounds')],
+        )
+    (tmp_path / 'bg.npz').write_bytes(b'PK\x03\x04' + bytes(100))  # a truncated download
+    with pytest.raises(ValueError, match="'background_dir'.*bg.npz: not a background .npz"):
+        CameraSyncNode(
+            context=ctx,
+            namespace='bad5',
+            parameter_overrides=[Parameter('background_dir', value=str(tmp_path / 'bg.npz'))],
         )
 
 

@@ -343,17 +343,48 @@ class Rig:
         return self.scaled(w, h)
 
 
-def parse_resolution(value) -> tuple[int, int]:
-    """'160x120' or (160, 120) -> (160, 120); accepts widths 80..640 with a 4:3 aspect."""
+def _width_height(value) -> tuple[int, int]:
     if isinstance(value, str):
         try:
             w, h = (int(v) for v in value.lower().replace('*', 'x').split('x'))
         except ValueError:
             raise ValueError(f"resolution must look like '160x120', got {value!r}") from None
-    else:
-        w, h = (int(v) for v in value)
+        return w, h
+    w, h = (int(v) for v in value)
+    return w, h
+
+
+def parse_resolution(value) -> tuple[int, int]:
+    """
+    Return (width, height) of '160x120' or (160, 120): any image size from 16x16 to 4096x4096.
+
+    Rigs and maps are scaled to such sizes; the estimator's working resolution is narrower, see
+    :func:`working_resolution`.
+    """
+    w, h = _width_height(value)
     if not (16 <= w <= 4096 and 16 <= h <= 4096):
         raise ValueError(f'resolution must be between 16x16 and 4096x4096, got {w}x{h}')
+    return w, h
+
+
+# The working resolutions the estimator supports (Table 1's 80x60 .. 640x480; README "Resolution"):
+# the same in the parameter descriptions, both nodes, the offline tools and the benchmarks.
+WORKING_WIDTHS = (80, 640)
+WORKING_RESOLUTIONS = '4:3, width 80..640'
+
+
+def working_resolution(value) -> tuple[int, int]:
+    """
+    Return (width, height) of a working resolution: 4:3 with a width of 80 .. 640.
+
+    ValueError says what is allowed and what was given.
+    """
+    w, h = _width_height(value)
+    if not WORKING_WIDTHS[0] <= w <= WORKING_WIDTHS[1] or 3 * w != 4 * h:
+        raise ValueError(
+            f'resolution must be {WORKING_RESOLUTIONS} (80x60, 160x120, 320x240, 640x480, ...), '
+            f'got {w}x{h}'
+        )
     return w, h
 
 

@@ -56,7 +56,7 @@ import numpy as np
 from silpose_ros.core.anneal import AnnealConfig, Annealer, AnnealResult
 from silpose_ros.core.anneal_kernel import Chains
 from silpose_ros.core.avatar import AvatarError, AvatarModel
-from silpose_ros.core.cameras import parse_resolution, Rig
+from silpose_ros.core.cameras import parse_resolution, Rig, working_resolution
 from silpose_ros.core.edge_refine import refine_result
 from silpose_ros.core.evaluator import SilhouetteEvaluator
 from silpose_ros.core.poses import on_floor
@@ -139,7 +139,7 @@ class EstimatorConfig:
             )
 
     def validate(self) -> 'EstimatorConfig':
-        self.resolution = parse_resolution(self.resolution)
+        self.resolution = working_resolution(self.resolution)
         if self.mode not in MODES:
             raise ValueError(f'mode must be one of {", ".join(MODES)}, got {self.mode!r}')
         if self.heading_candidates < 1:

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from silpose_ros.core.cameras import WORKING_RESOLUTIONS
 from silpose_ros.core.estimator import MODES
 
 
@@ -120,7 +121,7 @@ PARAMETERS: tuple[Param, ...] = (
     _p('cameras', BOTH, list, None, 'cameras to use, in order; the first gives the set stamp '
        "(default: the rig's cameras)", rule='cameras', group=_G_IO),
     _p('resolution', BOTH, str, '160x120', 'working resolution of the silhouettes, WIDTHxHEIGHT '
-       '(4:3, width 80..640); camera_sync publishes and the estimator expects it',
+       f'({WORKING_RESOLUTIONS}); camera_sync publishes and the estimator expects it',
        field='EstimatorConfig.resolution', rule='resolution', group=_G_IO),
     _p('image_topic', _S, str, '{camera}/image_raw', 'input topic pattern; {camera} is replaced '
        'by the camera name', rule='pattern', group=_G_IO),

@@ -43,7 +43,7 @@ import textwrap
 
 from silpose_ros.core.anneal import AnnealConfig
 from silpose_ros.core.background import BackgroundError, BackgroundParams
-from silpose_ros.core.cameras import default_rig, parse_resolution
+from silpose_ros.core.cameras import default_rig, working_resolution
 from silpose_ros.core.estimator import EstimatorConfig
 from silpose_ros.core.files import read_yaml
 from silpose_ros.pipeline import shard
@@ -92,7 +92,7 @@ def defaults(node: str) -> dict:
 # -------------------------------------------------------------------------------------------
 # checks
 def _rule_resolution(value):
-    parse_resolution(value)
+    working_resolution(value)
 
 
 def _rule_pattern(value):
@@ -225,7 +225,7 @@ def core_value(p: Param, value):
     if p.zero_is_auto and value == 0:
         return None
     if p.field == 'EstimatorConfig.resolution':
-        return parse_resolution(value)
+        return working_resolution(value)
     if p.type is int and p.core_class == 'AnnealConfig' and p.core_name in ('nover', 'nlimit'):
         return float(value)
     return value

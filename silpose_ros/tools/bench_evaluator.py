@@ -45,7 +45,7 @@ import numpy as np
 from silpose_ros.core.anneal import AnnealConfig
 from silpose_ros.core.anneal_kernel import run_chains
 from silpose_ros.core.avatar import AvatarModel
-from silpose_ros.core.cameras import default_rig, parse_resolution
+from silpose_ros.core.cameras import default_rig, working_resolution
 from silpose_ros.core.evaluator import SilhouetteEvaluator, warmup
 from silpose_ros.core.poses import sample_poses
 from silpose_ros.core.raster import render_pose
@@ -104,7 +104,7 @@ def measure(
     warmup()
     rows = []
     for res in resolutions:
-        w, h = parse_resolution(res)
+        w, h = working_resolution(res)
         r = base_rig.at_resolution((w, h))
         pool = sample_poses(model, r, 64, seed=seed)
         ev = SilhouetteEvaluator(r, model)
@@ -180,7 +180,7 @@ def measure_chains(
     cfg = AnnealConfig(nover=nover, nlimit=nlimit, seed=seed)
     rows = []
     for res in resolutions:
-        w, h = parse_resolution(res)
+        w, h = working_resolution(res)
         r = default_rig().at_resolution((w, h))
         truth = sample_poses(model, default_rig(), chains + 1, seed=seed + 3)
         ev = SilhouetteEvaluator(r, model)

@@ -41,7 +41,7 @@ import numpy as np
 from silpose_ros.core import anatomy
 from silpose_ros.core.avatar import AvatarModel
 from silpose_ros.core.bvh import load_bvh
-from silpose_ros.core.cameras import downscale_mask, load_rig, parse_resolution
+from silpose_ros.core.cameras import downscale_mask, load_rig, working_resolution
 from silpose_ros.core.edge_cue import edge_distance_map
 from silpose_ros.core.estimator import PoseEstimator, SilhouetteMissing
 from silpose_ros.pipeline import params
@@ -504,7 +504,10 @@ def run(args) -> int:
             raise SystemExit("silpose bench --motion: --avatar-height must be metres or 'truth', "
                              f'got {height!r}')
     if args.resolution:
-        parse_resolution(args.resolution)
+        try:
+            working_resolution(args.resolution)
+        except ValueError as exc:
+            raise SystemExit(f'silpose bench --motion: --resolution: {exc}') from None
     if not args.allow_unknown_params:
         try:
             params.read_param_files(args.params or []).refuse_unknown()

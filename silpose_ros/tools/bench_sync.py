@@ -47,7 +47,7 @@ import time
 import numpy as np
 from silpose_ros.core import images
 from silpose_ros.core.background import BackgroundModel, BackgroundParams
-from silpose_ros.core.cameras import load_rig, parse_resolution, rig_from_dict
+from silpose_ros.core.cameras import load_rig, rig_from_dict, working_resolution
 from silpose_ros.core.extractor import SilhouetteExtractor
 from silpose_ros.pipeline.edges import edge_images
 
@@ -126,7 +126,7 @@ def run_bench(
     refine_band: int = 2,
 ) -> dict:
     rig = load_rig(rig_file) if rig_file else _distorted_default_rig()
-    width, height = parse_resolution(resolution)
+    width, height = working_resolution(resolution)
     rng = np.random.default_rng(seed)
     scenes = [_scene(cam, n_frames, rng) for cam in rig]
     extractors, learn_s = _extractors(rig, scenes, width, height, backend, scale, refine_band)
@@ -394,7 +394,7 @@ def run_quality(n_frames: int = 20, resolution: str = '160x120', seed: int = 1) 
     from silpose_ros.tools.demo_motion import demo_motion
 
     rig, model = default_rig(), AvatarModel.load()
-    width, height = parse_resolution(resolution)
+    width, height = working_resolution(resolution)
     rng = np.random.default_rng(seed)
     empty = [room_images(rig, None, rng, model=model) for _ in range(20)]
     poses = demo_motion(model, rig, n_frames, seed=seed)
@@ -430,6 +430,11 @@ def format_quality(q: dict) -> str:
 
 
 def run(a) -> int:
+    try:
+        working_resolution(a.resolution)
+    except ValueError as exc:
+        sys.stderr.write(f'silpose bench-sync: --resolution: {exc}\n')
+        return 2
     r = run_bench(a.sets, a.resolution, a.workers, a.backend, a.rig, a.frames, scale=a.scale,
                   refine_band=a.refine_band)
     sys.stdout.write(format_table(r) + '\n')

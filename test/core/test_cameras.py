@@ -26,7 +26,9 @@ from silpose_ros.core.cameras import (
     load_rig,
     look_at_rotation,
     matrix_to_quaternion,
+    parse_resolution,
     quaternion_to_matrix,
+    working_resolution,
 )
 import yaml
 
@@ -61,6 +63,18 @@ def test_projection_agrees_with_cv2_projectPoints(res):
         uv, z = cam.project(pts)
         assert np.all(z > 0)
         np.testing.assert_allclose(uv, ref.reshape(-1, 2), atol=1e-6)
+
+
+def test_working_resolutions_are_4_to_3_from_80_to_640_wide():
+    """What `silpose params` and the README say; a rig or a map may have any size."""
+    for ok in ('80x60', '160x120', '320x240', '640x480', '100x75', (400, 300)):
+        assert working_resolution(ok) == parse_resolution(ok)
+    for bad in ('100x100', '1000x750', '60x45', '7x5000', '1280x720', (644, 486)):
+        with pytest.raises(ValueError, match=r'4:3, width 80\.\.640.*got \d+x\d+'):
+            working_resolution(bad)
+    with pytest.raises(ValueError, match="look like '160x120'"):
+        working_resolution('big')
+    assert parse_resolution('1088x1920') == (1088, 1920)  # a camera's size is no working one
 
 
 def test_scaling_matches_image_downscaling():

@@ -213,6 +213,8 @@ def test_bad_input_names_the_problem(scene, cheap_estimator):
         EstimatorConfig(restarts=21).validate()
     with pytest.raises(ValueError, match='turned_round_gain'):
         EstimatorConfig(turned_round_gain=1.5).validate()
+    with pytest.raises(ValueError, match=r'4:3, width 80\.\.640 .*got 1000x750'):
+        EstimatorConfig(resolution=(1000, 750)).validate()  # what the parameter's text says
 
 
 def test_a_model_without_a_mirror_image_estimates_without_the_turned_round_check(

@@ -128,6 +128,12 @@ def test_bad_values_name_the_parameter_and_what_is_allowed():
     assert 'integer' in P.check(est['seed'], True)  # YAML true is no integer
     assert 'single, tracking' in P.check(est['mode'], 'fast')
     assert '160x120' in P.check(est['resolution'], 'big')
+    for node in P.NODES:  # the range the parameter's text gives, in both nodes
+        p = P.for_node(node)['resolution']
+        assert '4:3, width 80..640' in p.text
+        for bad in ('100x100', '1000x750', '60x45', '7x5000'):
+            assert '4:3, width 80..640' in P.check(p, bad), (node, bad)
+        assert P.check(p, '640x480') == P.check(p, '80x60') == ''
     assert '{camera}' in P.check(est['silhouette_topic'], 'silhouettes')
     assert 'empty' in P.check(est['world_frame'], '')
     assert P.check(est['cameras'], ['a', 'b']) == '' and 'distinct' in P.check(

@@ -416,12 +416,13 @@ def test_bad_parameters_fail_at_start_naming_the_parameter(ros, tmp_path):
             namespace='bad2',
             parameter_overrides=[Parameter('cameras', value=['nope'])],
         )
-    with pytest.raises(ValueError, match="'resolution'"):
-        CameraSyncNode(
-            context=ctx,
-            namespace='bad3',
-            parameter_overrides=[Parameter('resolution', value='big')],
-        )
+    for bad in ('big', '60x45', '7x5000'):  # 60x45 is 4:3 but below Table 1's 80x60
+        with pytest.raises(ValueError, match="'resolution'"):
+            CameraSyncNode(
+                context=ctx,
+                namespace='bad3',
+                parameter_overrides=[Parameter('resolution', value=bad)],
+            )
     with pytest.raises(ValueError, match="'background_dir'.*no background"):
         CameraSyncNode(
             context=ctx,

@@ -41,6 +41,9 @@ ROOT = Path(__file__).resolve().parents[2]
         (Parameter('mode', value='fast'), ["'mode'", 'single, tracking']),
         (Parameter('frame_policy', value='some'), ["'frame_policy'", 'latest, all']),
         (Parameter('resolution', value='big'), ["'resolution'", '160x120']),
+        # the documented range (Table 1's 80x60 .. 640x480), not just any image size
+        (Parameter('resolution', value='1000x750'), ["'resolution'", '4:3, width 80..640']),
+        (Parameter('resolution', value='100x100'), ["'resolution'", '4:3, width 80..640']),
         (Parameter('cameras', value=['nope']), ["'cameras'", 'cam_front_left']),
         (Parameter('body_height', value=4.0), ["'body_height'", '0.8 .. 2.4']),
     ],

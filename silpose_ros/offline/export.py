@@ -51,6 +51,7 @@ AXES = {
     'csv': 'REP 103 world, z up; m, rad, ns',
 }
 JOINT_STATES = '/joint_states'
+KEYPOINT_TOLERANCE = 1e-5  # m: a --csv holds its keypoints to 1 um, its joint values exactly
 
 
 def export_format(path: Path, formats=('bvh', 'trc', 'c3d'), option: str = '--export') -> str:
@@ -210,24 +211,35 @@ def motion_from_bag(path: Path, model, extra_stamps=()) -> tuple[Motion, dict]:
     return Motion.from_frames(model.dof, frames), residuals
 
 
-def motion_from_csv(path: Path, model) -> tuple[Motion, dict]:
-    """Return (the motion of a ``--csv`` file, residual per stamp); old unit-less headers too."""
+def _read_csv(path: Path) -> tuple[list, list]:
     with path.open(newline='') as fh:
         rows = list(csv.reader(fh))
     if not rows or 'stamp_ns' not in rows[0]:
-        raise ExportError(f'{path}: no stamp_ns column (is it a silpose process-bag --csv?)')
-    head = rows[0]
+        raise ExportError(f'{path}: no stamp_ns column (not a --csv of process-bag or '
+                          'process-video)')
+    return rows[0], rows[1:]
+
+
+def _joint_columns(head: list, model) -> list:
+    """Return each joint's column in ``head`` (None where it has none; old unit-less too)."""
     cols = []
     for j in model.joints:
         unit = 'm' if j.type == 'prismatic' else 'rad'
         name = next((c for c in (f'{j.name}_{unit}', j.name) if c in head), None)
-        if name is None:
-            raise ExportError(f'{path}: no column for joint {j.name!r}; pass the avatar the '
-                              'motion was estimated with (--avatar)')
-        cols.append(head.index(name))
+        cols.append(None if name is None else head.index(name))
+    return cols
+
+
+def motion_from_csv(path: Path, model) -> tuple[Motion, dict]:
+    """Return (the motion of a ``--csv`` file, residual per stamp); old unit-less headers too."""
+    head, rows = _read_csv(path)
+    cols = _joint_columns(head, model)
+    if None in cols:
+        raise ExportError(f'{path}: no column for joint {model.joints[cols.index(None)].name!r}; '
+                          'pass the avatar the motion was estimated with (--avatar)')
     key, res = head.index('stamp_ns'), head.index('residual') if 'residual' in head else None
     frames, residuals = [], {}
-    for n, row in enumerate(rows[1:], start=2):
+    for n, row in enumerate(rows, start=2):
         try:
             stamp = int(row[key])
             frames.append((stamp, [float(row[c]) for c in cols]))
@@ -236,6 +248,80 @@ def motion_from_csv(path: Path, model) -> tuple[Motion, dict]:
         except (ValueError, IndexError):
             raise ExportError(f'{path}:{n}: not a row of numbers') from None
     return Motion.from_frames(model.dof, frames), residuals
+
+
+def csv_keypoint_gap(path: Path, model, rows_checked: int = 200) -> float | None:
+    """
+    Return how far (m) the CSV's own keypoint columns lie from ``model``'s at its joint values.
+
+    None: the CSV has no keypoint columns, so it cannot tell; inf: ``model`` lacks its joints or
+    keypoints. Up to ``rows_checked`` rows, spread over the file.
+    """
+    head, rows = _read_csv(path)
+    names = [f'{k}_{a}_m' for k in model.keypoint_names for a in 'xyz']
+    if not any(c.endswith('_x_m') for c in head):
+        return None
+    cols = _joint_columns(head, model)
+    if None in cols or any(n not in head for n in names):
+        return float('inf')
+    kcols = [head.index(n) for n in names]
+    poses, points = [], []
+    for row in rows[::max(1, -(-len(rows) // rows_checked))]:
+        try:
+            poses.append([float(row[c]) for c in cols])
+            points.append([float(row[c]) for c in kcols])
+        except (ValueError, IndexError):
+            continue  # motion_from_csv names the bad row
+    if not poses:
+        return None
+    got = model.keypoints_of(np.array(poses)).reshape(len(poses), -1)
+    return float(np.max(np.abs(got - np.array(points))))
+
+
+def motion_avatar(inp: Path, avatar=None, height: float | None = None, is_csv: bool = False):
+    """
+    Return (the avatar INPUT's motion was estimated with, its file or None, [(level, text)]).
+
+    The one rule (README, "Export"): ``avatar`` (and ``height``) when given; else, for an output
+    bag, the fitted body ``--fit-body`` wrote beside it (OUTPUT.avatar.yaml); for a ``--csv``,
+    which names no bag, the built-in avatar or a fitted body in the CSV's folder
+    (``*.avatar.yaml``), whichever reproduces the CSV's own keypoint columns. A CSV whose
+    keypoints the avatar used does not reproduce gets a warning: its files would not be its body.
+    """
+    from silpose_ros.core.avatar import AvatarError, AvatarModel
+    from silpose_ros.offline.output_checks import FITTED_BODY, fitted_body_path
+
+    if not is_csv:
+        if avatar is None and fitted_body_path(inp).exists():
+            avatar = fitted_body_path(inp)
+            return (AvatarModel.load(avatar, height=height), avatar,
+                    [('note', f'using the fitted body beside the bag, {avatar}')])
+        return AvatarModel.load(avatar, height=height), avatar, []
+    model = AvatarModel.load(avatar, height=height)
+    gap = csv_keypoint_gap(inp, model)
+    if gap is None or gap <= KEYPOINT_TOLERANCE:
+        return model, avatar, []
+    if avatar is not None:
+        return model, avatar, [('warning', (
+            f"{inp}'s keypoints {_off(gap)} {avatar}'s at its joint values: its rows "
+            'were estimated with another body, and the files will hold this one'))]
+    for path in sorted(inp.parent.glob('*' + FITTED_BODY)):
+        try:
+            fitted = AvatarModel.load(path, height=height)
+            if csv_keypoint_gap(inp, fitted) <= KEYPOINT_TOLERANCE:
+                return fitted, path, [('note', (
+                    f'using the fitted body {path}: it reproduces the keypoints of {inp}'))]
+        except (AvatarError, ExportError):
+            continue
+    return model, avatar, [('warning', (
+        f"{inp}'s keypoints {_off(gap)} the built-in avatar's at its joint values and no "
+        f'fitted body {inp.parent / ("*" + FITTED_BODY)} reproduces them: its rows were '
+        'estimated with another body; the files hold the built-in one. Give the body: --avatar '
+        'OUTPUT.avatar.yaml (what process-bag --fit-body wrote)'))]
+
+
+def _off(metres: float) -> str:
+    return f'are up to {metres * 1000:.1f} mm off' if np.isfinite(metres) else 'do not match'
 
 
 def _by_name(names: list, values, model, where: str) -> np.ndarray:

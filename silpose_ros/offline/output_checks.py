@@ -72,9 +72,12 @@ def check_side_outputs(args, inp: Path, out: Path) -> None:
             )
 
 
+FITTED_BODY = '.avatar.yaml'  # the suffix --fit-body adds to OUTPUT's name
+
+
 def fitted_body_path(out: Path) -> Path:
     """Return where ``--fit-body`` writes the fitted avatar: OUTPUT.avatar.yaml beside OUTPUT."""
-    return out.with_name(out.name + '.avatar.yaml')
+    return out.with_name(out.name + FITTED_BODY)
 
 
 def check_fit_outputs(args, inp: Path, out: Path) -> None:

@@ -17,13 +17,15 @@
 
 OUTPUT.csv is a ``--csv`` of process-bag / process-video: its joint values give the avatar's
 anatomical keypoints (:func:`silpose_ros.core.anatomy.avatar_keypoints`, in the rig's world) of the
-avatar given with ``--avatar`` (the run's, e.g. the OUTPUT.avatar.yaml of ``--fit-body``; default:
-the built-in avatar). The TRC's header gives its rate and units; its markers are mapped to those
-keypoints (:data:`MARKERS`; ``pelvis`` is the middle of the two hips) and its axes turned to the
-rig's with ``--axes`` (default ``Z,X,Y``: our x, y, z are the TRC's Z, X, Y, as for a Y-up Pose2Sim
-file over a z-up Qualisys world). Frames are matched by index: a row stamped ``t`` s is frame
-``round(t * rate) + --offset`` of the TRC (its rows counted from 0). The mean and median distance
-per keypoint over the matched frames are printed, and written with ``--json``.
+avatar given with ``--avatar`` (the run's, e.g. the OUTPUT.avatar.yaml of ``--fit-body``), else the
+one ``silpose export`` takes for a CSV (the built-in avatar or a fitted body in its folder,
+whichever gives the CSV's own keypoints; :func:`silpose_ros.offline.export.motion_avatar`). The
+TRC's header gives its rate and units; its markers are mapped to those keypoints (:data:`MARKERS`;
+``pelvis`` is the middle of the two hips) and its axes turned to the rig's with ``--axes``
+(default ``Z,X,Y``: our x, y, z are the TRC's Z, X, Y, as for a Y-up Pose2Sim file over a z-up
+Qualisys world). Frames are matched by index: a row stamped ``t`` s is frame ``round(t * rate) +
+--offset`` of the TRC (its rows counted from 0). The mean and median distance per keypoint over
+the matched frames are printed, and written with ``--json``.
 """
 
 from __future__ import annotations
@@ -123,9 +125,16 @@ def _our_keypoints(rows, model) -> np.ndarray:
     return kps[:, [list(KEYPOINTS).index(k) for k in MARKERS]]
 
 
-def compare(csv_path, trc_path, axes: str = 'Z,X,Y', offset: int = 0, model=None) -> dict:
-    """Return {'frames': n, 'per_keypoint': {name: {mean_m, median_m, n}}, 'mean_m': ...}."""
+def compare(csv_path, trc_path, axes: str = 'Z,X,Y', offset: int = 0, avatar=None) -> dict:
+    """
+    Return {'frames': n, 'per_keypoint': {name: {mean_m, median_m, n}}, 'mean_m': ...}.
+
+    ``avatar``: the run's avatar file (default: found as ``silpose export`` finds it); the result's
+    'avatar' and 'notes' ([(level, text)]) say which was used.
+    """
     import csv
+
+    from silpose_ros.offline.export import motion_avatar
 
     rate, names, data = read_trc(trc_path)
     idx, sign = parse_axes(axes)
@@ -136,11 +145,10 @@ def compare(csv_path, trc_path, axes: str = 'Z,X,Y', offset: int = 0, model=None
                            f'{", ".join(names)})')
     ref = {k: np.mean([data[:, names.index(m)] for m in ms], axis=0)
            for k, ms in MARKERS.items()}
-    from silpose_ros.core.avatar import AvatarModel
-
     rows = list(csv.DictReader(_text(Path(csv_path), 'CSV file').splitlines()))
+    model, avatar, notes = motion_avatar(Path(csv_path), avatar, is_csv=True)
     try:
-        kps = _our_keypoints(rows, model or AvatarModel.load())
+        kps = _our_keypoints(rows, model)
     except CompareError as exc:
         raise CompareError(f'{csv_path}: {exc}') from None
     dist = {k: [] for k in MARKERS}
@@ -161,6 +169,7 @@ def compare(csv_path, trc_path, axes: str = 'Z,X,Y', offset: int = 0, model=None
            for k, v in dist.items() if v}
     every = [d for v in dist.values() for d in v]
     return {'frames': frames, 'rate_hz': rate, 'axes': axes, 'offset': offset,
+            'avatar': str(avatar or 'built-in'), 'notes': notes,
             'per_keypoint': per, 'mean_m': float(np.mean(every))}
 
 
@@ -173,19 +182,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--offset', type=int, default=0, metavar='N',
                         help='our frame k is TRC frame k + N, rows counted from 0 (default 0)')
     parser.add_argument('--avatar', metavar='FILE',
-                        help='avatar file of the run (default: the built-in avatar)')
+                        help='avatar file of the run (default: the built-in avatar or a fitted '
+                        'body beside the CSV (*.avatar.yaml), the one that gives its keypoints)')
     parser.add_argument('--json', metavar='FILE', help='also write the numbers as JSON')
 
 
 def run(args) -> int:
-    from silpose_ros.core.avatar import AvatarError, AvatarModel
+    from silpose_ros.core.avatar import AvatarError
 
     try:
-        model = AvatarModel.load(args.avatar) if args.avatar else None
-        res = compare(args.output, args.reference, args.axes, args.offset, model)
+        res = compare(args.output, args.reference, args.axes, args.offset, args.avatar)
     except (AvatarError, CompareError, OSError, KeyError, ValueError) as exc:
         print(f'silpose compare-trc: error: {exc}', file=sys.stderr)
         return 1
+    for level, text in res['notes']:
+        print(f'silpose compare-trc: {level}: {text}', file=sys.stderr)
     print(f'{res["frames"]} frames matched ({res["rate_hz"]:g} Hz, axes {args.axes}, offset '
           f'{args.offset})')
     print('| keypoint | TRC marker(s) | mean cm | median cm |')

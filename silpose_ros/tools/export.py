@@ -20,9 +20,12 @@ INPUT is an output bag of ``silpose process-bag`` (its ``/joint_states``) or a C
 from ``--format``. The keypoints are the avatar's forward kinematics of the joint values, so the
 avatar must be the one the motion was estimated with: ``--avatar`` (and ``--body-height``), else
 the fitted body ``process-bag --fit-body`` wrote beside the bag (``OUTPUT.avatar.yaml``), else the
-built-in avatar. Files are refused in the input or over an existing file (without ``--overwrite``)
-and written under a temporary name, then moved into place. Exit codes: 0 written, 1 a refusal or
-bad input, 2 a usage error, 3 nothing estimated in INPUT.
+built-in avatar; for a CSV, which names no bag, the built-in avatar or a fitted body in the CSV's
+folder (``*.avatar.yaml``), whichever reproduces the CSV's own keypoints, with a warning when
+none does (:func:`silpose_ros.offline.export.motion_avatar`). Files are refused in the input or
+over an existing file (without ``--overwrite``) and written under a temporary name, then moved
+into place. Exit codes: 0 written, 1 a refusal or bad input, 2 a usage error, 3 nothing estimated
+in INPUT.
 """
 
 from __future__ import annotations
@@ -45,7 +48,8 @@ def add_arguments(parser) -> None:
                         help='the format of every file, whatever its extension')
     parser.add_argument('--avatar', metavar='FILE',
                         help='the avatar the motion was estimated with (default: '
-                        'INPUT.avatar.yaml beside a bag when there is one, else the built-in one)')
+                        'INPUT.avatar.yaml beside a bag when there is one, else the built-in one; '
+                        "for a CSV the one of those in its folder that gives the CSV's keypoints)")
     parser.add_argument('--body-height', type=float, metavar='M',
                         help='body height in m (as the estimator parameter body_height)')
     parser.add_argument('--rate', type=float, metavar='HZ',
@@ -67,10 +71,8 @@ def run(args) -> int:
 
 
 def _run(args) -> int:
-    from silpose_ros.core.avatar import AvatarModel
     from silpose_ros.offline import export
     from silpose_ros.offline.output import write_atomically
-    from silpose_ros.offline.output_checks import fitted_body_path
     from silpose_ros.offline.settings import ProcessBagError
 
     files = list(args.files) + list(args.output)
@@ -89,11 +91,9 @@ def _run(args) -> int:
     targets = export.check_exports(files, inp, None, args.overwrite, formats, 'FILE', args.format)
     if args.json:
         export.check_exports([args.json], inp, None, args.overwrite, ('json',), '--json', 'json')
-    avatar = args.avatar
-    if avatar is None and not is_csv and fitted_body_path(inp).exists():
-        avatar = fitted_body_path(inp)
-        print(f'{PROG}: note: using the fitted body beside the bag, {avatar}', file=sys.stderr)
-    model = AvatarModel.load(avatar, height=args.body_height)
+    model, avatar, notes = export.motion_avatar(inp, args.avatar, args.body_height, is_csv)
+    for level, text in notes:
+        print(f'{PROG}: {level}: {text}', file=sys.stderr)
     if is_csv:
         motion, residuals = export.motion_from_csv(inp, model)
     else:

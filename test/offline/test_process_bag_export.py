@@ -175,3 +175,37 @@ def test_silpose_export_takes_the_fitted_body_beside_the_bag(processed, world, t
     assert silpose(['export', str(tmp_path / 'out'), str(tmp_path / 'g.bvh'), '--avatar',
                     str(tmp_path / 'builtin.yaml')]) == 1
     assert 'builtin.yaml' in capsys.readouterr().err
+
+
+def test_silpose_export_from_a_csv_finds_the_body_of_its_keypoints(processed, world, tmp_path,
+                                                                   capsys):
+    d, _ = processed
+    model, _ = world
+    shutil.copytree(d / 'out', tmp_path / 'out')
+    model.with_shape(thigh=1.2, shin=1.1).save(tmp_path / 'out.avatar.yaml')
+    # another run's fitted body beside it, found first by name, does not give the keypoints
+    model.with_shape(thigh=0.9).save(tmp_path / 'a_run.avatar.yaml')
+    # the --csv of a run with the fitted body: its keypoints are that body's
+    assert silpose(['export', str(tmp_path / 'out'), str(tmp_path / 'run.csv'),
+                    str(tmp_path / 'bag.bvh')]) == 0
+    capsys.readouterr()
+    assert silpose(['export', str(tmp_path / 'run.csv'), str(tmp_path / 'csv.bvh')]) == 0
+    err = capsys.readouterr().err
+    assert (f'note: using the fitted body {tmp_path / "out.avatar.yaml"}: it reproduces the '
+            f'keypoints of {tmp_path / "run.csv"}') in err, err
+    assert (tmp_path / 'csv.bvh').read_text() == (tmp_path / 'bag.bvh').read_text()
+    # alone in its folder it cannot be told: the built-in body, with a warning naming the fix
+    (tmp_path / 'alone').mkdir()
+    shutil.copy(tmp_path / 'run.csv', tmp_path / 'alone' / 'run.csv')
+    assert silpose(['export', str(tmp_path / 'alone' / 'run.csv'),
+                    str(tmp_path / 'alone' / 'x.bvh')]) == 0
+    err = capsys.readouterr().err
+    assert 'warning: ' in err and 'keypoints are up to ' in err and 'mm off the built-in ' in err
+    assert '--avatar OUTPUT.avatar.yaml' in err
+    assert (tmp_path / 'alone' / 'x.bvh').read_text() == (d / 'm.bvh').read_text()
+    # an --avatar that does not give them is used, with a warning; the built-in CSV has none
+    assert silpose(['export', str(tmp_path / 'run.csv'), str(tmp_path / 'y.bvh'), '--avatar',
+                    str(tmp_path / 'a_run.avatar.yaml')]) == 0
+    assert 'were estimated with another body' in capsys.readouterr().err
+    assert silpose(['export', str(d / 'f.csv'), str(tmp_path / 'z.bvh')]) == 0
+    assert 'warning' not in capsys.readouterr().err

@@ -23,6 +23,7 @@ from silpose_ros.cli import main
 from silpose_ros.core.anatomy import avatar_keypoints, KEYPOINTS
 from silpose_ros.core.avatar import AvatarModel
 from silpose_ros.core.poses import sample_poses
+from silpose_ros.offline.export import csv_columns, csv_values
 from silpose_ros.tools import compare_trc as ct
 
 NAMES = ['RHip', 'LHip', 'Head', 'LShoulder', 'RShoulder', 'LElbow', 'RElbow', 'LWrist',
@@ -42,7 +43,15 @@ def _trc(path, pos_mm, rate=60):
     path.write_text('\n'.join(head + rows) + '\n')
 
 
-def _csv(path, stamps, poses, model):
+def _csv(path, stamps, poses, model, keypoints=False):
+    """Write a --csv; ``keypoints``: with its keypoint columns, as process-bag writes them."""
+    if keypoints:
+        with open(path, 'w', newline='') as fh:
+            w = csv.writer(fh)
+            w.writerow(csv_columns(model))
+            for s, q, kp in zip(stamps, poses, model.keypoints_of(poses)):
+                w.writerow(csv_values(int(round(s * 1e9)), q, kp))
+        return
     cols = ['stamp_ns', 'stamp_s'] + [
         f'{j.name}_{"m" if j.type == "prismatic" else "rad"}' for j in model.joints]
     with open(path, 'w', newline='') as fh:
@@ -50,6 +59,16 @@ def _csv(path, stamps, poses, model):
         w.writerow(cols)
         for s, q in zip(stamps, poses):
             w.writerow([int(s * 1e9), f'{s:.9f}'] + [repr(float(v)) for v in q])
+
+
+def _reference(path, model, poses, rate=60):
+    """Write the avatar's anatomical keypoints of ``poses`` as a Y-up TRC in mm."""
+    kps = avatar_keypoints(model, poses)
+    zup = np.zeros((len(poses), len(NAMES), 3))
+    for k, ms in ct.MARKERS.items():
+        for m in ms:
+            zup[:, NAMES.index(m)] = kps[:, KEYPOINTS.index(k)]
+    _trc(path, 1000 * zup[..., [1, 2, 0]], rate)
 
 
 def test_matches_frames_axes_units_and_maps_markers(rig, tmp_path, capsys):
@@ -96,9 +115,25 @@ def test_files_it_cannot_use_are_one_line_naming_them(tmp_path, capsys):
         ([ours, ours], f'{ours}: not a TRC file: its second line names no DataRate'),  # swapped
         ([ours, binary], f'{binary}: not a TRC file (binary data)'),
         ([binary, trc], f'{binary}: not a CSV file (binary data)'),
-        ([trc, trc], f"{trc}: the CSV lacks the avatar's joint columns"),
+        ([trc, trc], f'{trc}: no stamp_ns column (not a --csv of process-bag or process-video)'),
     ):
         assert main(['compare-trc', *map(str, args)]) == 1
         err = capsys.readouterr().err
         assert len(err.strip().splitlines()) == 1 and says in err, err
         assert len(err) < 300  # not the file's first row
+
+
+def test_the_fitted_body_beside_the_csv_gives_its_keypoints(rig, tmp_path, capsys):
+    fitted = AvatarModel.load().with_shape(thigh=1.2, shin=1.1)
+    poses = sample_poses(fitted, rig, 4, seed=5)
+    _reference(tmp_path / 'r.trc', fitted, poses)
+    _csv(tmp_path / 'o.csv', np.arange(4) / 60, poses, fitted, keypoints=True)
+    fitted.save(tmp_path / 'run.avatar.yaml')
+    assert main(['compare-trc', str(tmp_path / 'o.csv'), str(tmp_path / 'r.trc'), '--json',
+                 str(tmp_path / 'c.json')]) == 0
+    assert 'note: using the fitted body' in capsys.readouterr().err
+    res = json.loads((tmp_path / 'c.json').read_text())
+    assert res['avatar'] == str(tmp_path / 'run.avatar.yaml') and res['mean_m'] < 1e-5
+    (tmp_path / 'run.avatar.yaml').unlink()
+    assert main(['compare-trc', str(tmp_path / 'o.csv'), str(tmp_path / 'r.trc')]) == 0
+    assert 'warning: ' in capsys.readouterr().err

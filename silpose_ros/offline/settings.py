@@ -127,22 +127,25 @@ def range_past_end(option: str, text: str, recording: str, detail: str) -> Proce
     )
 
 
-def _agree(name: str, sync: dict, est: dict, cli, empty=('', None)):
+def _agree(name: str, files, cli, empty=('', None)):
     """
-    One value for a parameter both nodes declare.
+    One value for a parameter both nodes declare, and the node whose section gave it.
 
-    The command line wins, else they must not contradict.
+    The command line wins (node None), else the files' sections must not contradict.
     """
+    from silpose_ros.pipeline.params import CAMERA_SYNC, ESTIMATOR
+
     if cli is not None:
-        return cli
-    a, b = sync.get(name), est.get(name)
+        return cli, None
+    a, b = files.given[CAMERA_SYNC].get(name), files.given[ESTIMATOR].get(name)
     if a in empty:
-        return b
+        return b, ESTIMATOR
     if b in empty or b == a:
-        return a
+        return a, CAMERA_SYNC
+    fa, fb = (files.sources[node][name] for node in (CAMERA_SYNC, ESTIMATOR))
     raise ProcessBagError(
-        f'camera_sync.{name} ({a!r}) and estimator.{name} ({b!r}) differ in the parameter '
-        f'files; make them agree or pass --{name.replace("_", "-")}'
+        f'camera_sync.{name} ({a!r}, in {fa}) and estimator.{name} ({b!r}, in {fb}) differ in '
+        f'the parameter files; make them agree or pass --{name.replace("_", "-")}'
     )
 
 
@@ -158,23 +161,31 @@ def resolve_settings(args) -> tuple[Settings, list[str]]:
         )
     given_sync, given_est = files.given[params.CAMERA_SYNC], files.given[params.ESTIMATOR]
     shared = {}  # what both nodes declare must agree: one value for the whole run
+    # what set each value, for its error: the file and section, or the option
+    where = {node: files.labels(node) for node in params.NODES}
     for name, cli in (
         ('rig_file', None),
         ('cameras', args.cameras),
         ('resolution', args.resolution),
         ('min_cameras', getattr(args, 'min_cameras', None)),
     ):
-        value = _agree(name, given_sync, given_est, cli, empty=('', None, []))
+        value, node = _agree(name, files, cli, empty=('', None, []))
         if value not in ('', None, []):
             shared[name] = list(value) if name == 'cameras' else value
+            label = where[node][name] if node else f'--{name.replace("_", "-")}'
+            for labels in where.values():
+                labels[name] = label
     cli = {
         k: getattr(args, k)
         for k in ('mode', 'nover', 'nlimit', 'seed', 'restarts')
         if getattr(args, k) is not None
     }
+    where[params.ESTIMATOR].update({k: f'--{k}' for k in cli})
     try:
-        sync = params.resolve(params.CAMERA_SYNC, {**given_sync, **shared})
-        est = params.resolve(params.ESTIMATOR, {**given_est, **shared, **cli})
+        sync = params.resolve(params.CAMERA_SYNC, {**given_sync, **shared},
+                              where=where[params.CAMERA_SYNC])
+        est = params.resolve(params.ESTIMATOR, {**given_est, **shared, **cli},
+                             where=where[params.ESTIMATOR])
         s = Settings(
             sync,
             est,

@@ -166,14 +166,17 @@ def check(p: Param, value) -> str:
     return ''
 
 
-def resolve(node: str, given: dict, *, base: dict | None = None) -> dict:
+def resolve(node: str, given: dict, *, base: dict | None = None,
+            where: dict | None = None) -> dict:
     """
     Every parameter of ``node``.
 
     ``given`` over ``base`` over the schema's defaults, each value checked. Unknown names in
-    ``given`` are left to :func:`unknown_keys`; a bad value raises ParameterError.
+    ``given`` are left to :func:`unknown_keys`; a bad value raises ParameterError, which starts
+    with what set it: ``where[name]`` ('a.yaml: estimator', '--resolution'), else ``node``.
     """
     schema = for_node(node)
+    where = where or {}
     values = {**defaults(node), **(base or {})}
     for name, value in given.items():
         p = schema.get(name)
@@ -183,7 +186,7 @@ def resolve(node: str, given: dict, *, base: dict | None = None) -> dict:
             value = list(value)
         reason = check(p, value)
         if reason:
-            raise ParameterError(f'{node}: {reason}')
+            raise ParameterError(f'{where.get(name, node)}: {reason}')
         values[name] = value
     return values
 
@@ -368,25 +371,20 @@ class ParamFiles:
             '; '.join(parts) + f'; correct the key, or pass {flag} to ignore it'
         )
 
+    def labels(self, node: str) -> dict:
+        """Return {name: 'FILE: node'} for the values the files give ``node`` (the last file's)."""
+        return {name: f'{path}: {node}' for name, path in self.sources.get(node, {}).items()}
+
     def values(self, node: str, overrides: dict | None = None) -> dict:
         """
         Every parameter of ``node``.
 
         ``overrides`` over the files over the defaults, each checked; a bad value from a file
-        names that file ('FILE: node: parameter ...').
+        names that file and section once ('FILE: node: parameter ...').
         """
-        given = {**self.given.get(node, {}), **(overrides or {})}
-        try:
-            return resolve(node, given)
-        except ParameterError:
-            sources = self.sources.get(node, {})
-            for name, value in given.items():
-                if name in sources and name not in (overrides or {}):
-                    try:
-                        resolve(node, {name: value})
-                    except ParameterError as exc:
-                        raise ParameterError(f'{sources[name]}: {exc}') from None
-            raise
+        overrides = overrides or {}
+        where = {k: v for k, v in self.labels(node).items() if k not in overrides}
+        return resolve(node, {**self.given.get(node, {}), **overrides}, where=where)
 
 
 def _own_section(data, node: str, where: str) -> dict:

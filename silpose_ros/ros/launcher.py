@@ -87,8 +87,8 @@ def check_params(path: Path, cameras=None, allow_unknown: bool = False) -> str:
     """
     Read the file through the parameter schema before any node starts.
 
-    a bad value gives one line that names the file and the parameter ('' if the file is usable),
-    and so does an unknown key in a node's section unless ``allow_unknown``
+    A bad value gives one line that names the file (once) and the parameter ('' if the file is
+    usable), and so does an unknown key in a node's section unless ``allow_unknown``
     (--allow-unknown-params; the nodes then warn about it by name and run).
     """
     from silpose_ros.pipeline import params
@@ -101,7 +101,7 @@ def check_params(path: Path, cameras=None, allow_unknown: bool = False) -> str:
         for node in params.NODES:
             files.values(node, over)
     except (params.ParamFileError, params.ParameterError) as exc:
-        return f'{path}: {exc}' if isinstance(exc, params.ParameterError) else str(exc)
+        return str(exc)  # each names the file
     return ''
 
 

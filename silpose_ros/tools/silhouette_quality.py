@@ -110,8 +110,7 @@ def _setup(args):
 
     files = read_param_files(args.params)
     given = files.given[params.CAMERA_SYNC]
-    sync = params.resolve(params.CAMERA_SYNC, given)
-    est = params.resolve(params.ESTIMATOR, files.given[params.ESTIMATOR])
+    sync, est = files.values(params.CAMERA_SYNC), files.values(params.ESTIMATOR)  # naming files
     # the cameras the files name (the schema's default names the default rig's)
     names = given.get('cameras') or files.given[params.ESTIMATOR].get('cameras') or None
     rig = load_cameras(args.rig or sync['rig_file'] or None, names)

@@ -132,3 +132,55 @@ def test_silpose_run_checks_the_file_the_same_way(tmp_path):
     broken = tmp_path / 'broken.yaml'
     broken.write_text('estimator:\n  ros__parameters:\n    nover: [3\n')
     assert check_params(broken).startswith(f'{broken}:4:1: not valid YAML: ')  # no RCLError
+
+
+def _process_bag(tmp_path, *extra):
+    return main(['process-bag', str(tmp_path / 'no_bag'), str(tmp_path / 'out'), *extra])
+
+
+def _param_file(path, node, text):
+    path.write_text(f'{node}:\n  ros__parameters:\n    {text}\n')
+    return path
+
+
+@pytest.mark.parametrize('value', ['100x100', '1000x750', '60x45', '7x5000'])
+def test_a_resolution_out_of_range_names_its_file_and_section(tmp_path, capsys, value):
+    """README "Resolution": 4:3, width 80..640; set under estimator:, named so."""
+    other = _param_file(tmp_path / 'a.yaml', 'camera_sync', 'slop: 0.02')
+    bad = _param_file(tmp_path / 'r.yaml', 'estimator', f'resolution: "{value}"')
+    for cmd in (['process-bag', str(tmp_path / 'no_bag'), str(tmp_path / 'out')],
+                ['fit-body', str(tmp_path / 'no_bag'), '-o', str(tmp_path / 'p.yaml')]):
+        assert main([*cmd, '--params', str(other), '--params', str(bad)]) == 1
+        err = _one_line(capsys)
+        assert (f"error: {bad}: estimator: parameter 'resolution': resolution must be 4:3, width "
+                f'80..640') in err and f'got {value}' in err, err
+        assert 'camera_sync' not in err and str(other) not in err, err
+    assert _process_bag(tmp_path, '--resolution', value) == 1
+    assert "error: --resolution: parameter 'resolution': resolution must be 4:3" in _one_line(
+        capsys)
+
+
+def test_a_bad_value_names_the_file_that_set_it_once(tmp_path, capsys):
+    a = _param_file(tmp_path / 'a.yaml', 'estimator', 'nover: 3')
+    prange = _param_file(tmp_path / 'prange.yaml', 'estimator', 'nover: -3')
+    assert _process_bag(tmp_path, '--params', str(a), '--params', str(prange)) == 1
+    err = _one_line(capsys)
+    assert f"error: {prange}: estimator: parameter 'nover' = -3 is out of range" in err, err
+    assert err.count(str(prange)) == 1 and str(a) not in err
+    assert _process_bag(tmp_path, '--params', str(a), '--nover', '-3') == 1  # the option's
+    assert "error: --nover: parameter 'nover' = -3" in _one_line(capsys)
+    sync = _param_file(tmp_path / 's.yaml', 'camera_sync', 'resolution: "320x240"')
+    est = _param_file(tmp_path / 'e.yaml', 'estimator', 'resolution: "160x120"')
+    assert _process_bag(tmp_path, '--params', str(sync), '--params', str(est)) == 1
+    err = _one_line(capsys)
+    assert (f"camera_sync.resolution ('320x240', in {sync}) and estimator.resolution "
+            f"('160x120', in {est}) differ") in err, err
+
+
+def test_silpose_run_names_the_file_of_a_bad_value_once(tmp_path):
+    from silpose_ros.ros.launcher import check_params
+
+    bad = _param_file(tmp_path / 'int.yaml', 'estimator', 'body_height: 2')
+    problem = check_params(bad)
+    assert problem.startswith(f"{bad}: estimator: parameter 'body_height' = 2 has the wrong type")
+    assert problem.count(str(bad)) == 1, problem

@@ -198,6 +198,14 @@ def test_one_reader_for_parameter_files(tmp_path):
     assert len(files.notes) == 1 and str(c) in files.notes[0]
     values = files.values('estimator', {'mode': 'single'})
     assert (values['nover'], values['mode'], values['nlimit']) == (7, 'single', 5)
+    worse = tmp_path / 'worse.yaml'
+    worse.write_text('estimator:\n  ros__parameters:\n    nover: -3\n')
+    with pytest.raises(P.ParameterError) as err:  # the file that set it, once, and its section
+        P.read_param_files([a, worse]).values('estimator')
+    assert str(err.value).startswith(f"{worse}: estimator: parameter 'nover' = -3")
+    assert str(a) not in str(err.value)
+    with pytest.raises(P.ParameterError, match="^estimator: parameter 'nover'"):
+        files.values('estimator', {'nover': 0})  # an override is no file's
     bad = tmp_path / 'bad.yaml'
     bad.write_text('estimator: [1, 2]\n')
     with pytest.raises(P.ParamFileError, match='ros__parameters'):

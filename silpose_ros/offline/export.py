@@ -259,9 +259,10 @@ def csv_keypoint_gap(path: Path, model, rows_checked: int = 200) -> float | None
     """
     head, rows = _read_csv(path)
     names = [f'{k}_{a}_m' for k in model.keypoint_names for a in 'xyz']
-    if not any(c.endswith('_x_m') for c in head):
-        return None
     cols = _joint_columns(head, model)
+    joints = {head[c] for c in cols if c is not None}
+    if not any(c.endswith('_x_m') and c not in joints for c in head):
+        return None  # joint values only (root_x_m is a joint)
     if None in cols or any(n not in head for n in names):
         return float('inf')
     kcols = [head.index(n) for n in names]

@@ -84,8 +84,9 @@ def test_matches_frames_axes_units_and_maps_markers(rig, tmp_path, capsys):
     _csv(tmp_path / 'o.csv', [1 / 60, 3 / 60, 5 / 60], poses[[1, 3, 5]], model)
     assert main(['compare-trc', str(tmp_path / 'o.csv'), str(tmp_path / 'r.trc'), '--json',
                  str(tmp_path / 'c.json')]) == 0
-    out = capsys.readouterr().out
+    out, err = capsys.readouterr()
     assert '3 frames matched (60 Hz' in out and '| head | Head |' in out
+    assert err == ''  # joint values only (no keypoint columns): nothing to check the avatar by
     res = json.loads((tmp_path / 'c.json').read_text())
     assert res['per_keypoint']['head']['mean_m'] == pytest.approx(0.1, abs=1e-5)
     assert res['per_keypoint']['pelvis']['mean_m'] < 1e-5

@@ -24,8 +24,9 @@ TRC's header gives its rate and units; its markers are mapped to those keypoints
 ``pelvis`` is the middle of the two hips) and its axes turned to the rig's with ``--axes``
 (default ``Z,X,Y``: our x, y, z are the TRC's Z, X, Y, as for a Y-up Pose2Sim file over a z-up
 Qualisys world). Frames are matched by index: a row stamped ``t`` s is frame ``round(t * rate) +
---offset`` of the TRC (its rows counted from 0). The mean and median distance per keypoint over
-the matched frames are printed, and written with ``--json``.
+--offset`` of the TRC (its rows counted from 0); rows stamped between the TRC's frames (a CSV of
+another rate or recording) are refused unless ``--force``. The mean and median distance per
+keypoint over the matched frames are printed, and written with ``--json``.
 """
 
 from __future__ import annotations
@@ -45,6 +46,8 @@ MARKERS = {
     'right_knee': ('RKnee',), 'left_ankle': ('LAnkle',), 'right_ankle': ('RAnkle',),
 }
 UNITS = {'m': 1.0, 'mm': 0.001, 'cm': 0.01}
+# a row stamped further than this (in TRC frames) from a TRC frame is on another clock or rate
+GRID_TOLERANCE = 0.1
 
 
 class CompareError(ValueError):
@@ -125,12 +128,42 @@ def _our_keypoints(rows, model) -> np.ndarray:
     return kps[:, [list(KEYPOINTS).index(k) for k in MARKERS]]
 
 
-def compare(csv_path, trc_path, axes: str = 'Z,X,Y', offset: int = 0, avatar=None) -> dict:
+def csv_rate(stamps) -> float | None:
+    """Return the CSV's row rate, Hz, from its median stamp interval (None: under two rows)."""
+    gaps = np.diff(np.unique(np.asarray(stamps, dtype=float)))
+    return float(1.0 / np.median(gaps)) if gaps.size else None
+
+
+def check_rate(csv_path, trc_path, stamps, rate: float, force: bool = False) -> list:
+    """
+    Refuse rows stamped between the TRC's frames (another recording or rate); return notes.
+
+    Rows on the TRC's grid may skip frames (a CSV of every 5th frame is fine). With ``force``
+    the refusal becomes a warning and each row is matched with the nearest frame.
+    """
+    t = np.asarray(stamps, dtype=float) * rate
+    off = np.abs(t - np.round(t))
+    bad = int(np.sum(off > GRID_TOLERANCE))
+    if not bad:
+        return []
+    ours = csv_rate(stamps)
+    apart = (f'its rows are {1000 / ours:.4g} ms apart ({ours:.4g} Hz) and ' if ours else '')
+    text = (f'{csv_path}: {apart}{bad} of {len(t)} fall between the {rate:g} Hz frames of '
+            f'{trc_path}: another recording or another rate (matched by index, a row is paired '
+            f'with a frame up to {1000 * off.max() / rate:.1f} ms away)')
+    if not force:
+        raise CompareError(text + '; --force compares them anyway, each with the nearest frame')
+    return [('warning', text + '; compared anyway (--force), each with the nearest frame')]
+
+
+def compare(csv_path, trc_path, axes: str = 'Z,X,Y', offset: int = 0, avatar=None,
+            force: bool = False) -> dict:
     """
     Return {'frames': n, 'per_keypoint': {name: {mean_m, median_m, n}}, 'mean_m': ...}.
 
     ``avatar``: the run's avatar file (default: found as ``silpose export`` finds it); the result's
-    'avatar' and 'notes' ([(level, text)]) say which was used.
+    'avatar' and 'notes' ([(level, text)]) say which was used. Rows stamped between the TRC's
+    frames are refused (:func:`check_rate`) unless ``force``.
     """
     import csv
 
@@ -151,10 +184,12 @@ def compare(csv_path, trc_path, axes: str = 'Z,X,Y', offset: int = 0, avatar=Non
         kps = _our_keypoints(rows, model)
     except CompareError as exc:
         raise CompareError(f'{csv_path}: {exc}') from None
+    stamps = [float(r['stamp_s']) for r in rows]
+    notes = notes + check_rate(csv_path, trc_path, stamps, rate, force)
     dist = {k: [] for k in MARKERS}
     frames = 0
-    for r, kp in zip(rows, kps):
-        i = int(round(float(r['stamp_s']) * rate)) + offset
+    for t, kp in zip(stamps, kps):
+        i = int(round(t * rate)) + offset
         if not 0 <= i < data.shape[0]:
             continue
         frames += 1
@@ -168,7 +203,8 @@ def compare(csv_path, trc_path, axes: str = 'Z,X,Y', offset: int = 0, avatar=Non
     per = {k: {'mean_m': float(np.mean(v)), 'median_m': float(np.median(v)), 'n': len(v)}
            for k, v in dist.items() if v}
     every = [d for v in dist.values() for d in v]
-    return {'frames': frames, 'rate_hz': rate, 'axes': axes, 'offset': offset,
+    return {'frames': frames, 'rate_hz': rate, 'csv_rate_hz': csv_rate(stamps), 'axes': axes,
+            'offset': offset,
             'avatar': str(avatar or 'built-in'), 'notes': notes,
             'per_keypoint': per, 'mean_m': float(np.mean(every))}
 
@@ -184,6 +220,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--avatar', metavar='FILE',
                         help='avatar file of the run (default: the built-in avatar or a fitted '
                         'body beside the CSV (*.avatar.yaml), the one that gives its keypoints)')
+    parser.add_argument('--force', action='store_true',
+                        help="compare even when the CSV's rows fall between the TRC's frames "
+                        '(another recording or rate), each with the nearest frame')
     parser.add_argument('--json', metavar='FILE', help='also write the numbers as JSON')
 
 
@@ -191,7 +230,8 @@ def run(args) -> int:
     from silpose_ros.core.avatar import AvatarError
 
     try:
-        res = compare(args.output, args.reference, args.axes, args.offset, args.avatar)
+        res = compare(args.output, args.reference, args.axes, args.offset, args.avatar,
+                      args.force)
     except (AvatarError, CompareError, OSError, KeyError, ValueError) as exc:
         print(f'silpose compare-trc: error: {exc}', file=sys.stderr)
         return 1

@@ -138,3 +138,26 @@ def test_the_fitted_body_beside_the_csv_gives_its_keypoints(rig, tmp_path, capsy
     (tmp_path / 'run.avatar.yaml').unlink()
     assert main(['compare-trc', str(tmp_path / 'o.csv'), str(tmp_path / 'r.trc')]) == 0
     assert 'warning: ' in capsys.readouterr().err
+
+
+def test_a_csv_of_another_rate_is_refused_naming_both_unless_forced(rig, tmp_path, capsys):
+    model = AvatarModel.load()
+    poses = sample_poses(model, rig, 10, seed=4)
+    _reference(tmp_path / 'r.trc', model, poses, rate=60)
+    # 50 Hz rows (another recording): 8 of 10 fall between the TRC's 60 Hz frames
+    _csv(tmp_path / 'o50.csv', np.arange(10) / 50, poses, model)
+    args = ['compare-trc', str(tmp_path / 'o50.csv'), str(tmp_path / 'r.trc')]
+    assert main(args) == 1
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1, err
+    assert 'its rows are 20 ms apart (50 Hz) and 8 of 10 fall between the 60 Hz frames' in err
+    assert '--force' in err
+    assert main(args + ['--force', '--json', str(tmp_path / 'c.json')]) == 0
+    assert 'warning: ' in capsys.readouterr().err
+    res = json.loads((tmp_path / 'c.json').read_text())
+    assert res['csv_rate_hz'] == pytest.approx(50) and res['rate_hz'] == 60
+    # every 3rd frame of the TRC's own 60 Hz grid: matched, no warning
+    _csv(tmp_path / 'o20.csv', np.arange(0, 10, 3) / 60, poses[::3], model)
+    assert main(['compare-trc', str(tmp_path / 'o20.csv'), str(tmp_path / 'r.trc')]) == 0
+    out, err = capsys.readouterr()
+    assert '4 frames matched (60 Hz' in out and err == ''

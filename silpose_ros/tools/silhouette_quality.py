@@ -169,12 +169,20 @@ def _run(args) -> int:
     if args.json:
         write_atomically(args.json, json.dumps(summary, indent=2) + '\n')
     if args.figure:
-        pick = ([int(v) for v in args.figure_frames.split(',') if v.strip()]
-                if args.figure_frames else [ks[0], ks[-1]])
+        # each frame once: the first and last scored are one frame when one is scored
+        pick = list(dict.fromkeys([int(v) for v in args.figure_frames.split(',') if v.strip()]
+                                  if args.figure_frames else [ks[0], ks[-1]]))
         bad = [k for k in pick if k not in masks]
         if bad:
             raise ProcessBagError(f'--figure-frames {bad} are not among the frames scored {ks}')
         poses = _poses(args, est, videos) if args.poses else None
+        lacking = [k for k in pick if poses is not None and k not in poses[1]]
+        if lacking:
+            rows = sorted(poses[1])
+            held = f'frames {rows[0]}..{rows[-1]}' if rows else 'none estimated'
+            print(f'{PROG}: warning: --poses {args.poses} has no row for frame(s) '
+                  f'{", ".join(map(str, lacking))} of the figure (its rows: {held}); their '
+                  'avatar and residual cells are left blank', file=sys.stderr)
         _figure(args.figure, pick, images, masks, grid, rig, work, summary['best_median'],
                 poses)
         print(f'wrote {args.figure}')
@@ -202,17 +210,24 @@ def _print(summary, names, thresholds):
 
 
 def _poses(args, est, videos):
-    """Return (model, {frame: pose}) from a process-video --csv (stamp k / fps from 0)."""
-    from silpose_ros.core.avatar import AvatarError, AvatarModel
-    from silpose_ros.offline.export import ExportError, motion_from_csv
+    """
+    Return (model, {frame: pose}) from a process-video --csv (stamp k / fps from 0).
+
+    The avatar: --avatar, else the param files', else the one ``silpose export`` takes for the
+    CSV (a fitted body beside it that gives its keypoints); a mismatch is warned about.
+    """
+    from silpose_ros.core.avatar import AvatarError
+    from silpose_ros.offline.export import ExportError, motion_avatar, motion_from_csv
     from silpose_ros.offline.video_reader import frame_rate, probe
 
     try:
-        model = AvatarModel.load(str(args.avatar) if args.avatar else est['avatar_file'] or None,
-                                 height=est['body_height'] or None)
+        model, _, notes = motion_avatar(args.poses, args.avatar or est['avatar_file'] or None,
+                                        est['body_height'] or None, is_csv=True)
         motion, _ = motion_from_csv(args.poses, model)
     except (AvatarError, ExportError, OSError) as exc:
         raise ProcessBagError(f'--poses: {exc}') from None
+    for level, text in notes:
+        print(f'{PROG}: {level}: --poses: {text}', file=sys.stderr)
     fps, _ = frame_rate([probe(c, p) for c, p in videos.items()], args.fps)
     out = {}
     for stamp, pose in zip(motion.stamps_ns, motion.poses):
@@ -230,8 +245,23 @@ def _outline(cell, mask, colour=(0, 200, 0)):
     return cell
 
 
+def _blank(text: str) -> np.ndarray:
+    """Return a grey cell that says why it is empty."""
+    import cv2
+
+    cell = np.full((CELL[1], CELL[0], 3), 96, np.uint8)
+    cv2.putText(cell, text, (8, CELL[1] // 2), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255),
+                1, cv2.LINE_AA)
+    return cell
+
+
 def _figure(path, pick, images, masks, grid, rig, work, best, poses):
-    """One block per frame: rows are cameras; image, KDE, baseline, [avatar, residual]."""
+    """
+    One block per frame: rows are cameras; image, KDE, baseline, [avatar, residual].
+
+    A frame the poses lack gets blank avatar and residual cells: a residual against no avatar
+    would paint the whole silhouette as unexplained.
+    """
     import cv2
     from silpose_ros.core.raster import render_pose
     from silpose_ros.core.residual import residual_image
@@ -256,8 +286,10 @@ def _figure(path, pick, images, masks, grid, rig, work, best, poses):
                 others = np.logical_and.reduce([s for j, s in enumerate(inside[m]) if j != c])
                 sil = np.repeat((per_cam[c][m].astype(np.uint8) * 255)[:, :, None], 3, axis=2)
                 cells.append(_outline(sil, grid.project(c, others)))
-            if poses is not None:
-                av = rendered[c] if rendered is not None else np.zeros(per_cam[c][KDE].shape, bool)
+            if poses is not None and rendered is None:
+                cells += [_blank('no row in --poses')] * 2
+            elif poses is not None:
+                av = rendered[c]
                 over = img.copy()
                 over[av] = (0.45 * over[av] + 0.55 * np.array([255, 140, 0])).astype(np.uint8)
                 cells += [over, residual_image(per_cam[c][KDE], av)]

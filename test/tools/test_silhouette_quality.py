@@ -151,3 +151,26 @@ def test_a_rendered_ball_agrees_in_every_view(tmp_path, capsys):
     # a threshold below the noise finds the whole room, one above the ball's contrast nothing
     assert m['median@5']['mean_loo_iou'] < 0.5
     assert m['median@200']['cameras']['c0']['silhouette_px'] == 0
+
+
+def test_the_figure_shows_each_frame_once_and_names_frames_without_a_pose(tmp_path, capsys):
+    rec, params = _synthetic_recording(tmp_path)
+    _poses_csv(tmp_path / 'poses.csv', 80_000_000)  # frame 2 at the videos' 25 fps
+    base = ['silhouette-quality', str(rec), '--params', str(params), '--thresholds', '40',
+            '--poses', str(tmp_path / 'poses.csv')]
+    # one frame scored: it is the first and the last, drawn once
+    assert cli.main(base + ['--frames', '2:3', '--figure', str(tmp_path / 'one.png')]) == 0
+    assert 'warning' not in capsys.readouterr().err
+    one = cv2.imread(str(tmp_path / 'one.png'))
+    assert one.shape == (26 + 4 * 180, 5 * 240, 3)
+    # frame 0 has no row: named, and its avatar and residual cells blank (no red residual)
+    assert cli.main(base + ['--frames', '0:3', '--figure', str(tmp_path / 'two.png')]) == 0
+    err = capsys.readouterr().err
+    assert (f'warning: --poses {tmp_path / "poses.csv"} has no row for frame(s) 0 of the '
+            'figure (its rows: frames 2..2)') in err, err
+    two = cv2.cvtColor(cv2.imread(str(tmp_path / 'two.png')), cv2.COLOR_BGR2RGB)
+    block = 26 + 4 * 180
+    assert two.shape == (2 * block, 5 * 240, 3)
+    red = (two[..., 0] > 150) & (two[..., 1] < 80) & (two[..., 2] < 80)
+    assert not red[26:block, 3 * 240:].any()  # frame 0: nothing drawn against no avatar
+    assert red[block + 26:, 4 * 240:].any()  # frame 2: the ball the avatar misses is red

@@ -1,5 +1,5 @@
 # Parameters of the camera_sync node, all at their defaults.
-# Generated from silpose_ros/pipeline/params.py by `silpose params --write-config config`; edit that.
+# Generated from silpose_ros/pipeline/ (param_table.py, presets.py) by `silpose params --write-config config`; edit those.
 # Use: ros2 run silpose_ros camera_sync --ros-args --params-file config/camera_sync.yaml
 # Types matter: integers without a decimal point, floating-point values with one (0.0, not 0).
 camera_sync:

@@ -1,7 +1,7 @@
 # Preset "accurate": Table 1 row 14 (320x240, nover 50, nlimit 5): the paper's most accurate schedule at a size a CPU affords (row 13, 640x480, is 2-4x slower again).
-# Generated from silpose_ros/pipeline/params.py by `silpose params --write-config config`; edit that.
-# One file configures a whole run (both nodes):
-#   silpose run --params config/preset_accurate.yaml
+# Generated from silpose_ros/pipeline/ (param_table.py, presets.py) by `silpose params --write-config config`; edit those.
+# One file configures a whole run (both nodes); every --params takes the name:
+#   silpose run --params accurate
 #   ros2 launch silpose_ros silpose.launch.py params_file:=$(ros2 pkg prefix silpose_ros)/share/silpose_ros/config/preset_accurate.yaml
 camera_sync:
   ros__parameters:

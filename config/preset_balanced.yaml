@@ -1,7 +1,7 @@
 # Preset "balanced": Table 1 row 11 (160x120, nover 10, nlimit 5): good accuracy at interactive rates.
-# Generated from silpose_ros/pipeline/params.py by `silpose params --write-config config`; edit that.
-# One file configures a whole run (both nodes):
-#   silpose run --params config/preset_balanced.yaml
+# Generated from silpose_ros/pipeline/ (param_table.py, presets.py) by `silpose params --write-config config`; edit those.
+# One file configures a whole run (both nodes); every --params takes the name:
+#   silpose run --params balanced
 #   ros2 launch silpose_ros silpose.launch.py params_file:=$(ros2 pkg prefix silpose_ros)/share/silpose_ros/config/preset_balanced.yaml
 camera_sync:
   ros__parameters:

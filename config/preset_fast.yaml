@@ -1,7 +1,7 @@
 # Preset "fast": Table 1 row 3 (160x120, nover 2, nlimit 1): the cheapest schedule, live tracking.
-# Generated from silpose_ros/pipeline/params.py by `silpose params --write-config config`; edit that.
-# One file configures a whole run (both nodes):
-#   silpose run --params config/preset_fast.yaml
+# Generated from silpose_ros/pipeline/ (param_table.py, presets.py) by `silpose params --write-config config`; edit those.
+# One file configures a whole run (both nodes); every --params takes the name:
+#   silpose run --params fast
 #   ros2 launch silpose_ros silpose.launch.py params_file:=$(ros2 pkg prefix silpose_ros)/share/silpose_ros/config/preset_fast.yaml
 camera_sync:
   ros__parameters:

@@ -1,7 +1,7 @@
 # Preset "live": tracking at 30 Hz on two cores (issue 13): 160x120, nover 3, nlimit 2, no swap check, fresh searches of 4 chains; see README "Live at 30 Hz".
-# Generated from silpose_ros/pipeline/params.py by `silpose params --write-config config`; edit that.
-# One file configures a whole run (both nodes):
-#   silpose run --params config/preset_live.yaml
+# Generated from silpose_ros/pipeline/ (param_table.py, presets.py) by `silpose params --write-config config`; edit those.
+# One file configures a whole run (both nodes); every --params takes the name:
+#   silpose run --params live
 #   ros2 launch silpose_ros silpose.launch.py params_file:=$(ros2 pkg prefix silpose_ros)/share/silpose_ros/config/preset_live.yaml
 camera_sync:
   ros__parameters:

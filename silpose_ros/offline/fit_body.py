@@ -30,6 +30,7 @@ import time
 
 import numpy as np
 from silpose_ros.offline.settings import ProcessBagError
+from silpose_ros.pipeline.presets import PARAMS_HELP
 
 PROG = 'silpose fit-body'
 DEFAULT_SETS = 10
@@ -42,7 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='avatar file to write (person.yaml); the URDF goes beside it')
     parser.add_argument('--params', metavar='FILE', action='append', default=[],
                         help='ROS 2 parameter file(s) with camera_sync: and/or estimator: '
-                             'sections, as for process-bag')
+                             f'sections as for process-bag, {PARAMS_HELP}')
     parser.add_argument('--allow-unknown-params', action='store_true',
                         help='go on when a node section of --params has a key that is no '
                              'parameter of its node (default: refuse it)')

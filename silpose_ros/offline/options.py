@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import argparse
 
+from silpose_ros.pipeline.presets import PARAMS_HELP
+
 
 def add_run_options(parser: argparse.ArgumentParser) -> None:
     """--params, --cameras, --storage."""
@@ -32,7 +34,7 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
         action='append',
         default=[],
         help="ROS 2 parameter file with camera_sync: and/or estimator: sections (the nodes' "
-        'files, e.g. config/camera_sync.yaml); repeatable, later files win',
+        f'files, e.g. config/camera_sync.yaml), {PARAMS_HELP}; repeatable, later files win',
     )
     parser.add_argument(
         '--allow-unknown-params',

@@ -24,8 +24,9 @@ Everything else is derived from it:
 
 - the nodes declare their parameters from it (``silpose_ros.ros.parameters`` builds the
   descriptors) and check start-up values and live changes with :func:`check`;
-- ``silpose process-bag``, ``silpose demo`` and ``silpose run`` read parameter files with
-  :func:`read_param_files` (one reader for ROS 2 ``node: {ros__parameters: ...}`` files);
+- ``silpose process-bag``, ``silpose demo``, ``silpose run`` and the other tools read parameter
+  files with :func:`read_param_files` (one reader for ROS 2 ``node: {ros__parameters: ...}``
+  files, or a preset's name: :mod:`silpose_ros.pipeline.presets`);
 - the core configurations come from :func:`anneal_config`, :func:`estimator_config` and
   :func:`background_params`, so a file gives the same ``EstimatorConfig`` live and offline;
 - the YAML files in ``config/`` are written by :func:`write_config`
@@ -50,6 +51,7 @@ from silpose_ros.pipeline import shard
 from silpose_ros.pipeline.param_table import CAMERA_SYNC, ESTIMATOR, NODES, Param, PARAMETERS
 from silpose_ros.pipeline.param_table import FRAME_POLICIES  # noqa: F401 (the estimator node's)
 from silpose_ros.pipeline.param_table import TYPE_WORDS
+from silpose_ros.pipeline.presets import find_param_file, PRESETS
 
 
 # Declared by rclpy itself or derived from topic names: never reported as unknown in a file.
@@ -415,10 +417,15 @@ def _misspelt_sections(data, nodes) -> list[tuple[str, str]]:
 
 
 def read_param_files(paths, nodes=NODES) -> ParamFiles:
+    """Read parameter files, or presets by name (:func:`find_param_file`); later ones win."""
     given = {n: {} for n in nodes}
     sources = {n: {} for n in nodes}
     unknown, notes, typos = [], [], []
-    for path in map(Path, paths or ()):
+    for value in paths or ():
+        try:
+            path = find_param_file(value)  # a file, or a preset's name
+        except FileNotFoundError as exc:
+            raise ParamFileError(str(exc)) from None
         data = read_yaml(path, 'parameter file', ParamFileError)
         sections = {n: node_section(data, n, str(path)) for n in nodes}
         if not any(sections.values()):
@@ -434,36 +441,13 @@ def read_param_files(paths, nodes=NODES) -> ParamFiles:
 
 
 # -------------------------------------------------------------------------------------------
-# generated files Table 1's rows (README): the presets differ from the defaults in these values
-# only.
-PRESETS = {
-    'fast': (
-        'Table 1 row 3 (160x120, nover 2, nlimit 1): the cheapest schedule, live tracking.',
-        {'resolution': '160x120', 'nover': 2, 'nlimit': 1},
-    ),
-    'balanced': (
-        'Table 1 row 11 (160x120, nover 10, nlimit 5): good accuracy at interactive rates.',
-        {'resolution': '160x120', 'nover': 10, 'nlimit': 5},
-    ),
-    'accurate': (
-        "Table 1 row 14 (320x240, nover 50, nlimit 5): the paper's most accurate schedule at a "
-        'size '
-        'a CPU affords (row 13, 640x480, is 2-4x slower again).',
-        {'resolution': '320x240', 'nover': 50, 'nlimit': 5},
-    ),
-    'live': (
-        'tracking at 30 Hz on two cores (issue 13): 160x120, nover 3, nlimit 2, no swap check, '
-        'fresh searches of 4 chains; see README "Live at 30 Hz".',
-        {'resolution': '160x120', 'nover': 3, 'nlimit': 2, 'tracking_swap_check': False,
-         'recovery_restarts': 4},
-    ),
-}
+# generated files (the presets: silpose_ros/pipeline/presets.py)
 # Left unset in the presets (a comment shows the default rig's value): a preset must work with
 # any rig_file, and an unset cameras means all the rig's cameras.
 PRESET_UNSET = ('cameras',)
 _GENERATED = (
-    '# Generated from silpose_ros/pipeline/params.py by '
-    '`silpose params --write-config config`; edit that.'
+    '# Generated from silpose_ros/pipeline/ (param_table.py, presets.py) by '
+    '`silpose params --write-config config`; edit those.'
 )
 
 
@@ -522,8 +506,8 @@ def config_files() -> dict[str, str]:
         head = [
             f'# Preset "{name}": {what}',
             _GENERATED,
-            '# One file configures a whole run (both nodes):',
-            f'#   silpose run --params config/preset_{name}.yaml',
+            '# One file configures a whole run (both nodes); every --params takes the name:',
+            f'#   silpose run --params {name}',
             '#   ros2 launch silpose_ros silpose.launch.py params_file:=$(ros2 pkg prefix '
             'silpose_ros)/share/'
             f'silpose_ros/config/preset_{name}.yaml',

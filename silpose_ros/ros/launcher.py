@@ -21,7 +21,8 @@ available (pip installs of the ROS 2 PyPI wheels).
     silpose run [--params FILE|fast|balanced|accurate] [--cameras CAM ...] [--ros-args ...]
 
 ``--params`` takes a parameter file with ``camera_sync:`` and ``estimator:`` sections, or the name
-of a preset shipped in ``share/silpose_ros/config/preset_<name>.yaml`` (default: balanced). The
+of a preset shipped in ``share/silpose_ros/config/preset_<name>.yaml`` (default: balanced), found
+as every command's ``--params`` finds it (:mod:`silpose_ros.pipeline.presets`). The
 file goes to rclpy as ``--params-file``, so everything after ``--ros-args``
 (``-p estimator:nover:=20``, remappings, ``use_sim_time``, ``--log-level``) works as for
 ``ros2 run``. ``--cameras`` overrides both nodes' cameras. Both nodes spin on one
@@ -34,53 +35,10 @@ from __future__ import annotations
 from pathlib import Path
 import sys
 
-from silpose_ros.pipeline.params import PRESETS as _PRESETS
+from silpose_ros.pipeline.presets import find_param_file, PARAMS_HELP, PRESETS as _PRESETS
 
 
-PACKAGE = 'silpose_ros'
 PRESETS = tuple(_PRESETS)  # the names of config/preset_<name>.yaml
-
-
-def share_dirs() -> list[Path]:
-    """
-    Where this package's share/ files may be.
-
-    The ament index, the Python prefix, the source tree.
-    """
-    dirs = []
-    try:
-        from ament_index_python.packages import get_package_share_directory
-
-        dirs.append(Path(get_package_share_directory(PACKAGE)))
-    except Exception:  # noqa: BLE001 - not a ROS install, or the package is not in its index
-        pass
-    dirs.append(Path(sys.prefix) / 'share' / PACKAGE)
-    dirs.append(Path(__file__).resolve().parents[2])  # source checkout / editable install
-    return dirs
-
-
-def find_params(value: str) -> Path:
-    """
-    Return a parameter file path, or a preset name -> the preset's file.
-
-    FileNotFoundError says where it looked.
-    """
-    p = Path(value).expanduser()
-    if p.is_file():
-        return p
-    names = [f'preset_{value}.yaml'] if value in PRESETS else [value]
-    tried = []
-    for d in share_dirs():
-        for name in names:
-            cand = d / 'config' / name
-            tried.append(str(cand))
-            if cand.is_file():
-                return cand
-    looked = list(dict.fromkeys([str(p)] + tried))  # an absolute path is the same in every dir
-    raise FileNotFoundError(
-        f'no parameter file {value!r} (a path, or one of the presets {", ".join(PRESETS)}); '
-        f'looked for {", ".join(looked)}'
-    )
 
 
 def check_params(path: Path, cameras=None, allow_unknown: bool = False) -> str:
@@ -109,7 +67,7 @@ def add_arguments(parser):
     parser.add_argument(
         '--params',
         default='balanced',
-        help=f'parameter file, or a preset: {", ".join(PRESETS)} (default balanced)',
+        help=f'parameter file, {PARAMS_HELP} (default balanced)',
     )
     parser.add_argument(
         '--cameras',
@@ -125,7 +83,7 @@ def add_arguments(parser):
 
 def run(args) -> int:
     try:
-        params = find_params(args.params)
+        params = find_param_file(args.params)
     except FileNotFoundError as exc:
         sys.stderr.write(f'silpose run: {exc}\n')
         return 2

@@ -148,12 +148,12 @@ class _Live(_Soak):
     def _build(self, bg_count):
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
-        from silpose_ros.ros.launcher import find_params
+        from silpose_ros.pipeline.presets import find_param_file
 
         self.numba_tids = launch_numba_threads()  # before DDS starts its own native threads
         ros_args = ['--ros-args']
         for p in self.args.params or ['live']:
-            ros_args += ['--params-file', str(find_params(p))]
+            ros_args += ['--params-file', str(find_param_file(p))]
         super()._build(bg_count, est_params={'frame_policy': self.args.frame_policy},
                        ros_args=ros_args, events=self.args.executor == 'events')
         self.answers = []  # (stamp ns, arrival ns) of every joint_states
@@ -303,7 +303,7 @@ def verdict(r: dict) -> str:
 
 
 def run(args) -> int:
-    from silpose_ros.ros.launcher import find_params
+    from silpose_ros.pipeline.presets import find_param_file
 
     args.minutes = 5.0 if args.minutes is None else args.minutes
     args.rate = 30.0 if args.rate is None else args.rate
@@ -316,7 +316,7 @@ def run(args) -> int:
         return 2
     try:
         for p in args.params or ['live']:
-            find_params(p)
+            find_param_file(p)
     except FileNotFoundError as exc:
         _err(f'silpose bench --live: --params: {exc}')
         return 2

@@ -45,6 +45,7 @@ from silpose_ros.core.cameras import downscale_mask, load_rig, working_resolutio
 from silpose_ros.core.edge_cue import edge_distance_map
 from silpose_ros.core.estimator import PoseEstimator, SilhouetteMissing
 from silpose_ros.pipeline import params
+from silpose_ros.pipeline.presets import PARAMS_HELP
 from silpose_ros.tools.bench_motion_check import format_search_table, SearchCheck
 
 DATA_DIR = Path(__file__).resolve().parents[2].parent / 'shared' / 'data' / 'mocap'
@@ -131,8 +132,8 @@ def add_arguments(parser):
     g.add_argument('--resolution', default=None,
                    help="working resolution (default: the preset's, 160x120)")
     g.add_argument('--params', action='append', metavar='FILE',
-                   help='parameter files for camera_sync and the estimator (default: the balanced '
-                        'preset)')
+                   help=f'parameter files for camera_sync and the estimator, {PARAMS_HELP} '
+                        '(default: the balanced preset; --live: the live one)')
     g.add_argument('--allow-unknown-params', action='store_true',
                    help='go on when a node section of --params has an unknown key')
     g.add_argument('--avatar', metavar='FILE',

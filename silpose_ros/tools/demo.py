@@ -58,6 +58,7 @@ import threading
 import time
 
 import numpy as np
+from silpose_ros.pipeline.presets import PARAMS_HELP
 from silpose_ros.ros.security import keep_discovery_local
 from silpose_ros.tools.demo_motion import demo_motion
 from silpose_ros.tools.demo_report import compose_figure, print_bench, print_summary, summarise
@@ -80,7 +81,7 @@ def add_arguments(parser):
         default=[],
         metavar='FILE',
         help='parameter files for the nodes (camera_sync and estimator sections; later files '
-        'win); the options below override them',
+        f'win), {PARAMS_HELP}; the options below override them',
     )
     parser.add_argument('--allow-unknown-params', action='store_true',
                         help='go on when a node section of --params has an unknown key')

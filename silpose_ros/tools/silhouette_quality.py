@@ -35,6 +35,7 @@ import sys
 
 import numpy as np
 from silpose_ros.offline.settings import ProcessBagError
+from silpose_ros.pipeline.presets import PARAMS_HELP
 
 
 PROG = 'silpose silhouette-quality'
@@ -45,7 +46,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('input', type=Path, help='folder: <camera>/video.<ext>, '
                         '<camera>/background.<ext> per rig camera')
     parser.add_argument('--params', action='append', default=[], metavar='FILE',
-                        help='parameter files (rig_file, cameras, resolution, background model)')
+                        help='parameter files (rig_file, cameras, resolution, background '
+                             f'model), {PARAMS_HELP}')
     parser.add_argument('--rig', help='rig file (default: rig_file of the parameter files)')
     parser.add_argument('--frames', default='0:400:25', metavar='START:END:STEP',
                         help='frames of the videos to score (default 0:400:25)')

@@ -184,3 +184,16 @@ def test_silpose_run_names_the_file_of_a_bad_value_once(tmp_path):
     problem = check_params(bad)
     assert problem.startswith(f"{bad}: estimator: parameter 'body_height' = 2 has the wrong type")
     assert problem.count(str(bad)) == 1, problem
+
+
+def test_every_command_takes_a_preset_by_name_from_any_directory(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # config/ is not here
+    for cmd in (['process-bag', 'no_bag', 'out'], ['process-video', 'no_videos', 'out'],
+                ['fit-body', 'no_bag', '-o', 'p.yaml']):
+        assert main([*cmd, '--params', 'balanced', '--params', 'accurate']) == 1, cmd
+        err = _one_line(capsys)
+        assert 'no_' in err and 'parameter file' not in err, err  # it got as far as the input
+        assert main([*cmd, '--params', 'balancd']) == 1
+        err = _one_line(capsys)
+        assert ('error: --params balancd: no such parameter file, and no preset (the presets: '
+                'fast, balanced, accurate, live); looked for balancd, ') in err, err

@@ -210,8 +210,22 @@ def test_one_reader_for_parameter_files(tmp_path):
     bad.write_text('estimator: [1, 2]\n')
     with pytest.raises(P.ParamFileError, match='ros__parameters'):
         P.read_param_files([bad])
-    with pytest.raises(P.ParamFileError, match='cannot read'):
+    with pytest.raises(P.ParamFileError, match='missing.yaml: no such parameter file'):
         P.read_param_files([tmp_path / 'missing.yaml'])
+
+
+def test_a_preset_is_read_by_name_from_any_directory(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # not the repository root: config/ is not here
+    files = P.read_param_files(['balanced', 'preset_accurate.yaml'])
+    assert files.given['estimator']['nover'] == 50 and files.given['estimator']['nlimit'] == 5
+    assert Path(files.sources['estimator']['nover']).name == 'preset_accurate.yaml'
+    for name in ('balancd', 'config/preset_balanced.yaml'):  # a path is only that path
+        with pytest.raises(P.ParamFileError) as err:
+            P.read_param_files([name])
+        assert str(err.value).startswith(f'{name}: no such parameter file, and no preset (the '
+                                         'presets: fast, balanced, accurate, live); looked for')
+    (tmp_path / 'fast').write_text('estimator:\n  ros__parameters:\n    nover: 7\n')
+    assert P.read_param_files(['fast']).given['estimator']['nover'] == 7  # a file wins
 
 
 @pytest.mark.parametrize('text, says', [

@@ -34,6 +34,9 @@ from silpose_ros.pipeline.presets import PARAMS_HELP
 
 PROG = 'silpose fit-body'
 DEFAULT_SETS = 10
+# BodyFitConfig().min_sets for the help texts, without importing the fit (~1 s); test_fit_body
+# holds them equal
+MIN_SETS = 5
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -63,7 +66,8 @@ def add_fit_arguments(parser) -> None:
     """Add --sets, --range and --fit-rounds (shared with ``process-bag --fit-body``)."""
     g = parser.add_mutually_exclusive_group()
     g.add_argument('--sets', type=int, metavar='N', default=None,
-                   help=f'fit on N sets spread over the recording (default {DEFAULT_SETS})')
+                   help=f'fit on N sets spread over the recording (at least {MIN_SETS}, default '
+                        f'{DEFAULT_SETS})')
     g.add_argument('--range', dest='fit_range', metavar='START:END',
                    help="fit on the sets stamped START..END s after the bag's start")
     parser.add_argument('--fit-rounds', type=int, default=2, metavar='N',
@@ -79,7 +83,8 @@ def add_run_fit_arguments(parser) -> None:
         'every set with the fitted body and write it beside OUTPUT as OUTPUT.avatar.yaml and '
         'OUTPUT.avatar.urdf')
     fit.add_argument('--fit-sets', type=int, default=None, metavar='N',
-                     help=f'fit on N sets spread over the recording (default {DEFAULT_SETS})')
+                     help=f'fit on N sets spread over the recording (at least {MIN_SETS}, '
+                          f'default {DEFAULT_SETS})')
     fit.add_argument('--fit-rounds', type=int, default=2, metavar='N',
                      help='shape rounds of the fit after its height scan (default 2)')
 

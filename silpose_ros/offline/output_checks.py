@@ -88,13 +88,14 @@ def check_fit_outputs(args, inp: Path, out: Path) -> None:
     estimated with it).
     """
     from silpose_ros.bag import overlaps_input
+    from silpose_ros.offline.fit_body import MIN_SETS
 
     if not args.fit_body:
         if args.fit_sets is not None:
             raise ProcessBagError('--fit-sets needs --fit-body')
         return
-    if args.fit_sets is not None and args.fit_sets < 5:
-        raise ProcessBagError(f'--fit-sets must be >= 5, got {args.fit_sets}')
+    if args.fit_sets is not None and args.fit_sets < MIN_SETS:
+        raise ProcessBagError(f'--fit-sets must be >= {MIN_SETS}, got {args.fit_sets}')
     if args.fit_rounds < 1:
         raise ProcessBagError(f'--fit-rounds must be >= 1, got {args.fit_rounds}')
     yaml_path = fitted_body_path(out)

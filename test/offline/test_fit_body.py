@@ -173,3 +173,17 @@ def test_bad_fit_options_are_refused_before_any_work(tmp_path, capsys, extra, te
     assert rc == 1 and len(err.strip().splitlines()) == 1, err
     assert text in err and '--background-range' not in err
     assert not (tmp_path / 'p.yaml').exists()
+
+
+def test_the_helps_give_the_least_number_of_sets_the_fit_takes(capsys):
+    from silpose_ros.core.body_fit import BodyFitConfig
+    from silpose_ros.offline.fit_body import MIN_SETS
+
+    assert MIN_SETS == BodyFitConfig().min_sets  # the help's copy, kept without importing the fit
+    for cmd in (['fit-body'], ['process-bag'], ['process-video']):
+        with pytest.raises(SystemExit):
+            main([*cmd, '--help'])
+        text = ' '.join(capsys.readouterr().out.split())
+        assert 'spread over the recording (at least 5, default 10)' in text, cmd
+    assert main(['process-bag', 'no_bag', 'out', '--fit-body', '--fit-sets', '2']) == 1
+    assert '--fit-sets must be >= 5, got 2' in capsys.readouterr().err

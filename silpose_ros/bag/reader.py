@@ -34,6 +34,7 @@ import numpy as np
 from rosbags.interfaces import MessageDefinitionFormat
 from rosbags.rosbag2 import Reader as _Reader
 from rosbags.typesys import get_types_from_idl, get_types_from_msg, get_typestore, Stores
+from silpose_ros.bag.damage import repair_hint, why_unopenable
 from silpose_ros.bag.errors import BagError, ImageDecodeError
 from silpose_ros.bag.messages import (
     compressed_to_array,
@@ -425,14 +426,15 @@ class BagReader:
                 if side.exists() and side.stat().st_size > 0:
                     self.warnings.append(
                         f'{side.name} exists: the writer of {f.name} did not finish; '
-                        'run silpose_ros.bag.repair() on a copy you may modify'
+                        f'{repair_hint(self.path)}'
                     )
         if self.metadata is not None:
             listed = int(self.metadata['rosbag2_bagfile_information'].get('message_count', 0) or 0)
             if listed != self.message_count:
                 self.warnings.append(
                     f'metadata.yaml counts {listed} messages, the storage holds '
-                    f'{self.message_count}: the writer was interrupted; repair() rebuilds it'
+                    f'{self.message_count}: the writer was interrupted; to rebuild it, '
+                    f'{repair_hint(self.path)}'
                 )
 
     def close(self):
@@ -514,8 +516,8 @@ def open_reader(path: str | os.PathLike) -> BagReader:
             if len(files) != 1:
                 raise BagError(
                     f'{path}: no metadata.yaml and {len(files)} storage files (.db3/.mcap) — not '
-                    'a '
-                    'rosbag2 directory' + ('; repair() rebuilds the metadata' if files else '')
+                    'a rosbag2 directory' + (f'; to rebuild the metadata, {repair_hint(path)}'
+                                             if len({f.suffix for f in files}) == 1 else '')
                 )
             target = files[0]
             storage = STORAGE_SUFFIX[target.suffix]
@@ -539,7 +541,7 @@ def open_reader(path: str | os.PathLike) -> BagReader:
     except Exception as err:  # noqa: BLE001
         raise BagError(
             f'{", ".join(map(str, files))}: cannot open {storage} storage '
-            f'({type(err).__name__}: {err}); the file is truncated, corrupt or not a rosbag2'
+            f'({type(err).__name__}: {err}); {why_unopenable(storage, files, path)}'
         ) from err
     try:
         bag = BagReader(path, reader, storage, metadata, files)
@@ -548,7 +550,8 @@ def open_reader(path: str | os.PathLike) -> BagReader:
         raise
     if metadata is None and path.is_dir():
         bag.warnings.append(
-            f'{path} has no metadata.yaml; read {target.name} directly (repair() rebuilds it)'
+            f'{path} has no metadata.yaml; read {target.name} directly (to rebuild it, '
+            f'{repair_hint(path)})'
         )
     return bag
 
@@ -572,5 +575,5 @@ def check_mcap_complete(f: Path):
     if tail != _MCAP_MAGIC or size < 8 + 37:
         raise BagError(
             f'{f}: MCAP footer missing — the file is truncated (its writer was interrupted); '
-            'silpose_ros.bag.repair(bag_dir) rewrites it with every complete message'
+            f'silpose repair keeps every complete message: {repair_hint(f)}'
         )

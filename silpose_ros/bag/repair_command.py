@@ -60,7 +60,8 @@ def run(args) -> int:
         return 1
     target = src
     if not args.in_place:
-        target = Path(args.output) if args.output else src.with_name(src.name + '.repaired')
+        named = src if src.name else src.resolve()  # 'silpose repair .' in the bag's folder
+        target = Path(args.output) if args.output else named.with_name(named.name + '.repaired')
         if target.exists():
             print(f'silpose repair: {target} exists already; choose another -o', file=sys.stderr)
             return 1

@@ -188,13 +188,8 @@ def _run(args, guard) -> int:
         bag = open_reader(inp)
     except FileNotFoundError as exc:
         raise ProcessBagError(str(exc)) from None
-    except BagError as exc:
-        hint = (
-            ' (process-bag never modifies its input: repair a copy)'
-            if 'repair' in str(exc)
-            else ''
-        )
-        raise ProcessBagError(f'cannot read the input: {exc}{hint}') from None
+    except BagError as exc:  # its advice to run silpose repair says that repair makes a copy
+        raise ProcessBagError(f'cannot read the input: {exc}') from None
     with bag:
         return _process(args, guard, settings, rig, model, bag, inp, out, jobs, t_start)
 

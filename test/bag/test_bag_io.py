@@ -20,9 +20,11 @@ Round trips in both storage formats, image decoding, the real rosbag2-written ba
 test_bag_repair.py).
 """
 
+import contextlib
 import os
 from pathlib import Path
 import shutil
+import sqlite3
 
 from bag_fixtures import CAMERA_NAMES, synthetic_frames, write_camera_bag
 import cv2
@@ -390,8 +392,17 @@ def test_errors_missing_path_unknown_storage_and_corruption(tmp_path):
         b.BagWriter(tmp_path / 'w', 'leveldb')
     junk = tmp_path / 'junk.db3'
     junk.write_bytes(os.urandom(3000))
-    with pytest.raises(b.BagError, match='junk.db3'):
+    with pytest.raises(b.BagError, match='junk.db3.*beyond what silpose repair mends'):
         b.open_reader(junk)
+    other = tmp_path / 'other'
+    other.mkdir()
+    with contextlib.closing(sqlite3.connect(other / 'notes.db3')) as con:
+        con.execute('CREATE TABLE notes (t TEXT)')
+        con.commit()
+    with pytest.raises(b.BagError) as err:
+        b.open_reader(other)
+    assert 'not a rosbag2 (no topics/messages tables)' in str(err.value), err.value
+    assert 'try: silpose repair' not in str(err.value)  # repair refuses it too
     empty = tmp_path / 'empty'
     empty.mkdir()
     with pytest.raises(b.BagError, match='not a rosbag2 directory'):
@@ -409,6 +420,16 @@ def test_truncated_storage_file_is_a_clear_error(tmp_path, storage):
             list(r.messages())
     assert f.name in str(err.value)
     assert 'truncated' in str(err.value) or 'corrupt' in str(err.value)
+    # what repair mends, repair is offered for (test_bag_repair follows the advice)
+    assert f'try: silpose repair {bag} ' in str(err.value), err.value
+    # a storage file given alone: repaired through its folder only when that is all the folder
+    # holds, as silpose repair copies the folder whole
+    (bag / 'metadata.yaml').unlink()
+    with pytest.raises(b.BagError, match=f'try: silpose repair {bag} '):
+        b.open_reader(f)
+    (bag / 'thesis.txt').write_text('keep me')
+    with pytest.raises(b.BagError, match=f'move {f.name} into a folder of its own'):
+        b.open_reader(f)
 
 
 def test_missing_topic_error_lists_topics(tmp_path):

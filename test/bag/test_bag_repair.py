@@ -193,7 +193,7 @@ def test_threaded_writer_takes_writes_from_any_thread(tmp_path, storage):
 
 
 @pytest.mark.parametrize('storage', STORAGES)
-def test_silpose_repair_truncated_storage_on_a_copy(tmp_path, storage, capsys):
+def test_silpose_repair_truncated_storage_on_a_copy(tmp_path, storage, capsys, monkeypatch):
     """`silpose repair` keeps what can be read of a cut-off bag, in a copy; the original stays."""
     from silpose_ros.bag import repair_command
 
@@ -203,6 +203,8 @@ def test_silpose_repair_truncated_storage_on_a_copy(tmp_path, storage, capsys):
     data = f.read_bytes()
     f.write_bytes(data[: int(len(data) * 0.6)])
     cut = f.read_bytes()
+    with pytest.raises(b.BagError, match=f'try: silpose repair {bag} '):  # the advice followed
+        b.open_reader(bag)
     rc = repair_command.main([str(bag), '--json', str(tmp_path / 'r.json')])
     out = capsys.readouterr()
     assert f.read_bytes() == cut  # the damaged original is left as it was
@@ -215,6 +217,10 @@ def test_silpose_repair_truncated_storage_on_a_copy(tmp_path, storage, capsys):
     assert f'holds {report["message_count"]} messages' in out.out
     assert repair_command.main([str(bag)]) == 1  # the copy exists: not overwritten
     assert 'exists already' in capsys.readouterr().err
+    monkeypatch.chdir(bag)  # run in the bag's folder: the copy goes beside it
+    assert repair_command.main(['.', '-o', str(tmp_path / 'again')]) == 0
+    fixed.rename(tmp_path / 'first')
+    assert repair_command.main(['.']) == 0 and fixed.is_dir()
 
 
 def test_silpose_repair_names_the_input_not_its_copy(tmp_path, capsys):

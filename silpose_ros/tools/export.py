@@ -51,7 +51,8 @@ def add_arguments(parser) -> None:
                         'INPUT.avatar.yaml beside a bag when there is one, else the built-in one; '
                         "for a CSV the one of those in its folder that gives the CSV's keypoints)")
     parser.add_argument('--body-height', type=float, metavar='M',
-                        help='body height in m (as the estimator parameter body_height)')
+                        help='body height in m, 0.8 .. 2.4 (as the estimator parameter '
+                        "body_height; 0: the avatar file's own)")
     parser.add_argument('--rate', type=float, metavar='HZ',
                         help='frame rate of the files (default: from the median stamp interval)')
     parser.add_argument('--overwrite', action='store_true', help='replace existing files')
@@ -68,6 +69,19 @@ def run(args) -> int:
     except (ExportError, ProcessBagError, AvatarError, OSError) as exc:
         print(f'{PROG}: error: {exc}', file=sys.stderr)
         return 1
+
+
+def _body_height(value):
+    """Return --body-height for the avatar (0: the file's own), refused as the parameter is."""
+    from silpose_ros.offline.settings import ProcessBagError
+    from silpose_ros.pipeline import params
+
+    if value is None:
+        return None
+    reason = params.check(params.for_node(params.ESTIMATOR)['body_height'], float(value))
+    if reason:  # before the avatar file is read, which would take the blame
+        raise ProcessBagError(f'--body-height {value:g}: {reason}')
+    return value or None
 
 
 def _run(args) -> int:
@@ -91,7 +105,8 @@ def _run(args) -> int:
     targets = export.check_exports(files, inp, None, args.overwrite, formats, 'FILE', args.format)
     if args.json:
         export.check_exports([args.json], inp, None, args.overwrite, ('json',), '--json', 'json')
-    model, avatar, notes = export.motion_avatar(inp, args.avatar, args.body_height, is_csv)
+    height = _body_height(args.body_height)
+    model, avatar, notes = export.motion_avatar(inp, args.avatar, height, is_csv)
     for level, text in notes:
         print(f'{PROG}: {level}: {text}', file=sys.stderr)
     if is_csv:

@@ -29,3 +29,18 @@ def test_a_binary_avatar_file_is_one_line_naming_it(tmp_path, capsys):
 def test_urdf_height_names_the_option(capsys):
     assert cli.main(['urdf', '--height', '-1']) == 2
     assert '--height must be 0 or 0.8 .. 2.4 m, got -1' in capsys.readouterr().err
+
+
+def test_export_body_height_names_the_option_not_the_avatar_file(tmp_path, capsys):
+    studio = tmp_path / 'studio'
+    studio.mkdir()
+    out = str(tmp_path / 'x.bvh')
+    for bad in ('5', '-1', 'nan'):
+        assert cli.main(['export', str(studio), out, '--body-height', bad]) == 1
+        err = capsys.readouterr().err.strip()
+        assert err.startswith(f'silpose export: error: --body-height {bad}: ') and (
+            '0.8 .. 2.4 m' in err and 'avatar.yaml' not in err), err
+    # 0 is the avatar file's own height, as for the parameter: on to the input
+    assert cli.main(['export', str(studio), out, '--body-height', '0']) == 1
+    assert 'not a rosbag2 directory' in capsys.readouterr().err
+    assert not (tmp_path / 'x.bvh').exists()

@@ -88,13 +88,23 @@ class ClockOffsets:
 
 
 TOLERANCE = 0.25  # a step counts as k periods when within a quarter period of k
+# A step of more periods than PAUSE is the publisher pausing (the demo waiting for its first
+# pose, a driver restarted), not frames lost on the way, and is left out: that long a step is a
+# whole number of periods by chance. A best-effort subscription under load (silpose bench
+# --qos' driver and subscriber on a busy 2-core host: 60-88 % lost at 30 Hz) lost mostly 1-4
+# frames in a row, now and then 10-25, once 42.
+PAUSE = 30
+# Frames lost on the way leave gaps again and again: with fewer than MIN_GAPS gaps among its
+# recent steps, a camera lost nothing that the stamps can show (a stream that stopped once,
+# or a stand-in that sends when it is ready and was steady for a while).
+MIN_GAPS = 5
 
 
 def _missing(step_ns: int, period_ns: int) -> int:
-    """Return the frames missing in one step of a steady stream (0 for an irregular step)."""
+    """Return the frames missing in one step of a steady stream (0: irregular, or a pause)."""
     k = step_ns / period_ns
     n = int(round(k))
-    return n - 1 if n >= 2 and abs(k - n) <= TOLERANCE else 0
+    return n - 1 if 2 <= n <= PAUSE and abs(k - n) <= TOLERANCE else 0
 
 
 class StampGaps:
@@ -103,9 +113,11 @@ class StampGaps:
 
     The rig's frame period is the shortest of the cameras' typical steps between their last
     ``window`` stamps (a camera that loses every other frame steps by two periods); a step of k
-    periods (rounded, k >= 2) means k - 1 frames lost on the way (transport, a best-effort
-    subscription under load) or never sent. Kept over the last ``window`` steps, so it follows the
-    present rather than the whole run; ``lost`` also keeps the totals.
+    periods (rounded, 2 <= k <= PAUSE) means k - 1 frames lost on the way (transport, a
+    best-effort subscription under load) or never sent. That is judged over the last ``window``
+    steps, so it follows the present: at least ``min_steps`` of them besides the pauses, 90 % of
+    them and of their gaps whole numbers of periods (a steady stream), and MIN_GAPS gaps among
+    them (loss, not a stream that stopped once). ``lost`` keeps the totals.
     """
 
     def __init__(self, n: int, window: int = 60, min_steps: int = 10):
@@ -131,8 +143,10 @@ class StampGaps:
                 self._period, self._since = self.period_ns(), 0
             period = self._period
             # only a step of at least 1.75 periods can hold a lost frame (see _missing)
-            if period and step > 1.5 * period and self._steady(i, period):
-                self.lost[i] += _missing(step, period)
+            if period and step > 1.5 * period:
+                missing = self._missing_per_step(i, period)
+                if missing is not None and missing.any():
+                    self.lost[i] += _missing(step, period)
 
     def _own_period(self, i: int) -> int | None:
         q = self._steps[i]
@@ -140,13 +154,21 @@ class StampGaps:
         return (int(np.percentile(np.fromiter(q, np.int64, len(q)), 25))
                 if len(q) >= self.min_steps else None)
 
-    def _steady(self, i: int, period: int) -> bool:
-        """Whether nearly all of camera ``i``'s recent steps are whole numbers of periods."""
+    def _missing_per_step(self, i: int, period: int) -> np.ndarray | None:
+        """Return the frames missing in each recent step but the pauses (None: not steady)."""
         q = self._steps[i]
-        if len(q) < self.min_steps:
-            return False
         k = np.fromiter(q, np.int64, len(q)) / period
-        return bool(np.mean(np.abs(k - np.rint(k)) <= TOLERANCE) >= 0.9)
+        k = k[k < PAUSE + 0.5]
+        if len(k) < self.min_steps:
+            return None
+        n = np.rint(k)
+        whole = np.abs(k - n) <= TOLERANCE
+        gap = n >= 2
+        if np.mean(whole) < 0.9 or (gap.any() and np.mean(whole[gap]) < 0.9):
+            return None  # no steady frame rate (the demo, a triggered camera): gaps tell nothing
+        if np.count_nonzero(gap) < MIN_GAPS:
+            return np.zeros(len(k))
+        return np.where(gap & whole, n - 1, 0)
 
     def period_ns(self) -> int | None:
         """Return the rig's frame period, ns (None until a camera has enough stamps)."""
@@ -156,13 +178,11 @@ class StampGaps:
     def recent_loss(self, i: int) -> float | None:
         """Return the fraction of camera ``i``'s frames missing over the window (None: too few)."""
         period = self.period_ns()
-        if not period or len(self._steps[i]) < self.min_steps:
+        missing = self._missing_per_step(i, period) if period else None
+        if missing is None:
             return None
-        if not self._steady(i, period):
-            return None  # no steady frame rate (the demo, a triggered camera): gaps tell nothing
-        steps = np.fromiter(self._steps[i], np.int64, len(self._steps[i]))
-        lost = sum(_missing(int(d), period) for d in steps)
-        return float(lost / (len(steps) + lost))
+        lost = float(missing.sum())
+        return lost / (len(missing) + lost)
 
 
 class SetIntake:

@@ -89,3 +89,70 @@ def test_a_stream_without_a_steady_rate_reports_no_loss():
         t += int(rng.uniform(0.15, 0.6) * 1e9)
         g.add(0, t)
     assert g.recent_loss(0) is None and g.lost[0] < 10
+
+
+# the stamps one camera of silpose demo --frames 5 sent on a fresh clone (ns steps, measured): ten
+# empty-room sets paced by camera_sync, 3 s to the first frame, 52 s while the estimator compiled
+# its kernels, then frames sent as the estimates came back. The old rule read 45 lost frames
+# (86 %) into the 3 s, and ~1000 into a 36 s compile pause.
+DEMO_STEPS = [1150537581, 71039266, 67790705, 71550483, 63529890, 68154537, 64360023, 68670308,
+              67142903, 3087927898, 52249974852, 1629824332, 245425020, 498383099]
+
+
+def _feed(intake, steps):
+    t = 10**12
+    for step in [0, *steps]:
+        t += step
+        for i in range(len(intake.sync.names)):
+            intake.add(i, t, None, t)
+        yield t
+
+
+def test_the_demo_pausing_is_not_frames_lost():
+    for steps in (DEMO_STEPS, [*DEMO_STEPS[:9], 36 * 10**9, *DEMO_STEPS[11:]]):
+        intake = _intake()
+        intake.reliability[:] = ['best_effort'] * 2
+        for _ in _feed(intake, steps):
+            assert intake.loss_warnings() == []
+        assert intake.gaps.lost == [0, 0]
+
+
+def test_a_steady_stream_that_stops_now_and_then_lost_nothing():
+    # 30 Hz with one gap of 20 periods and a pause of 10 s: the publisher stopped, twice
+    g = StampGaps(1)
+    stamps = [k * PERIOD for k in range(40)]
+    stamps += [stamps[-1] + 20 * PERIOD + k * PERIOD for k in range(40)]
+    stamps += [stamps[-1] + 10**10 + k * PERIOD for k in range(40)]
+    for t in stamps:
+        g.add(0, t)
+        assert g.recent_loss(0) in (None, 0.0)
+    assert g.recent_loss(0) == 0.0 and g.lost[0] == 0
+
+
+def test_loss_is_told_across_a_pause_and_the_pause_is_not_counted():
+    g = StampGaps(1)
+    ks = [k for k in range(90) if k % 3 != 2]  # one in three lost
+    for k in ks:
+        g.add(0, k * PERIOD)
+    for k in ks:  # the publisher paused 5 s (150 periods), then went on losing the same
+        g.add(0, 5 * 10**9 + 90 * PERIOD + k * PERIOD)
+    assert abs(g.recent_loss(0) - 1 / 3) < 0.05
+    assert 50 <= g.lost[0] <= 60  # 59 lost after the period was set, none for the pause
+
+
+def test_runs_of_lost_frames_of_a_busy_best_effort_subscription_are_told():
+    # a camera's steps (in frame periods) under load, as silpose bench --qos' driver and
+    # subscriber measured them (best effort, 79 % lost): mostly short runs, some of 10-14 frames
+    runs = [1, 2, 4, 5, 1, 3, 14, 2, 4, 12, 5, 1, 6, 2, 4, 8, 10, 3, 11, 1, 2, 12, 4, 5, 14, 1, 2,
+            3, 13, 4, 14, 5, 1, 4, 2, 1, 3, 8, 5, 4]
+    intake = _intake()
+    intake.reliability[:] = ['reliable', 'best_effort']
+    t = 10**12
+    for n in runs:
+        for k in range(n):
+            intake.add(0, t + k * PERIOD, None, t + k * PERIOD)
+        t += n * PERIOD
+        intake.add(1, t, None, t)
+    assert intake.gaps.recent_loss(1) > 0.7
+    warnings = intake.loss_warnings()
+    assert len(warnings) == 1 and warnings[0].startswith('b lost') and 'best effort' in warnings[0]

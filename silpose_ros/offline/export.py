@@ -56,6 +56,11 @@ KEYPOINT_TOLERANCE = 1e-5  # m: a --csv holds its keypoints to 1 um, its joint v
 
 def export_format(path: Path, formats=('bvh', 'trc', 'c3d'), option: str = '--export') -> str:
     fmt = FORMATS.get(path.suffix.lower())
+    if fmt == 'csv' and fmt not in formats:  # process-bag's own --csv writes every column
+        raise ProcessBagError(
+            f'{option} {path}: a CSV is written with --csv {path} (one row per estimated set); '
+            f'{option} takes ' + ', '.join(f'.{f}' for f in formats)
+        )
     if fmt not in formats:
         raise ProcessBagError(
             f'{option} {path}: the extension says no format; use '

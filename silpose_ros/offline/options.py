@@ -152,7 +152,7 @@ def add_output_options(parser: argparse.ArgumentParser):
     out.add_argument(
         '--export', metavar='FILE', action='append', default=[],
         help='also write the motion to FILE.bvh, .trc or .c3d, the format from the extension '
-        '(repeatable; README "Export": axes, units, frames without an estimate)',
+        '(repeatable; a CSV is --csv; README "Export": axes, units, frames without an estimate)',
     )
     out.add_argument('--overwrite', action='store_true', help='replace an existing OUTPUT bag')
     out.add_argument(

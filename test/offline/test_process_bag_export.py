@@ -131,6 +131,8 @@ def test_export_refusals(recording, processed, tmp_path, capsys):
         (str(tmp_path / 'o' / 'x.bvh'), 'inside the output bag'),
         (str(d / 'm.bvh'), 'exists already'),
         (str(tmp_path / 'x.fbx'), 'use .bvh, .trc, .c3d'),
+        # silpose export writes a .csv; process-bag has its own --csv, with every column
+        (str(tmp_path / 'x.csv'), f'a CSV is written with --csv {tmp_path / "x.csv"} (one row'),
         (str(tmp_path), 'the extension says no format'),
     ]
     for target, why in cases:

@@ -39,6 +39,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from importlib import resources
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -416,6 +417,12 @@ def load_rig(path: str | Path | None = None, intrinsics_optional: bool = False) 
         spec = parse_yaml(text, source, CalibrationError)
     else:
         source, base = str(path), Path(path).parent
+        if not Path(path).is_absolute() and not Path(path).exists():
+            # a rig_file in a parameter file reads as if beside it; say where it was looked for
+            raise CalibrationError(
+                f'{path}: no such rig file: {os.path.abspath(path)} (a relative path is taken '
+                'from the folder you run in)'
+            )
         spec = read_yaml(path, 'rig file', CalibrationError)
     return rig_from_dict(spec, source, base, intrinsics_optional)
 

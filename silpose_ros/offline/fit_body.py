@@ -251,7 +251,8 @@ def _run(args) -> int:
     settings, notes = resolve_settings(args)
     for n in notes:
         print(f'{PROG}: note: {n}', file=sys.stderr)
-    rig = load_cameras(settings.rig_file, settings.cameras, settings.cameras_from)
+    rig = load_cameras(settings.rig_file, settings.cameras, settings.cameras_from,
+                       settings.rig_from)
     try:
         model = AvatarModel.load(settings.avatar_file, height=settings.body_height)
     except AvatarError as exc:

@@ -179,7 +179,8 @@ def _run(args, guard) -> int:
             f'{out} exists already; pass --overwrite to replace it or --resume to continue it'
         )
     jobs = prepare_workers(args, settings.mode, lambda t: print(f'{PROG}: {t}', file=sys.stderr))
-    rig = load_cameras(settings.rig_file, settings.cameras, settings.cameras_from)
+    rig = load_cameras(settings.rig_file, settings.cameras, settings.cameras_from,
+                       settings.rig_from)
     try:
         model = AvatarModel.load(settings.avatar_file, height=settings.body_height)
     except AvatarError as exc:

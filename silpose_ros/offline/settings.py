@@ -63,6 +63,7 @@ class Settings:
     sync: dict  # every camera_sync parameter (schema defaults filled in)
     est: dict  # every estimator parameter
     rig_file: str | None = None
+    rig_from: str = ''  # the parameter file (and section) that set ``rig_file``
     cameras: list[str] | None = None  # None: every camera of the rig
     cameras_from: str = ''  # where ``cameras`` came from: a parameter file or '--cameras'
     resolution: tuple[int, int] = (160, 120)
@@ -190,6 +191,7 @@ def resolve_settings(args) -> tuple[Settings, list[str]]:
             sync,
             est,
             rig_file=sync['rig_file'] or None,
+            rig_from=where[params.CAMERA_SYNC].get('rig_file', ''),
             cameras=shared.get('cameras'),
             cameras_from=_cameras_from(args, files),
             resolution=parse_resolution(sync['resolution']),
@@ -242,10 +244,12 @@ def _cameras_from(args, files) -> str:
     return ''
 
 
-def load_cameras(rig_file: str | None, names: list[str] | None, cameras_from: str = ''):
+def load_cameras(rig_file: str | None, names: list[str] | None, cameras_from: str = '',
+                 rig_from: str = ''):
     """
     Return the rig of ``rig_file`` (None: the default rig), only ``names`` if given.
 
+    A rig file that cannot be loaded is named with the parameter file that set it (``rig_from``).
     Cameras that are not the rig's are refused naming them, where they came from
     (``cameras_from``: '--cameras' or the parameter file) and what to do.
     """
@@ -255,7 +259,8 @@ def load_cameras(rig_file: str | None, names: list[str] | None, cameras_from: st
     try:
         rig = load_rig(rig_file)
     except CalibrationError as exc:
-        raise ProcessBagError(f'rig_file: {exc}') from None
+        where = f'{rig_from}: ' if rig_from else ''
+        raise ProcessBagError(f'{where}rig_file: {exc}') from None
     if not names:
         return rig
     try:

@@ -220,6 +220,20 @@ def test_calibration_file_path_is_relative_to_the_rig(tmp_path):
         load_rig(tmp_path / 'rig.yaml')
 
 
+def test_a_relative_rig_file_not_in_the_folder_you_run_in_says_where_it_looked(
+        tmp_path, monkeypatch):
+    """The error gives the absolute path tried: a relative path is from the folder you run in."""
+    (tmp_path / 'elsewhere').mkdir()
+    monkeypatch.chdir(tmp_path / 'elsewhere')
+    with pytest.raises(CalibrationError) as exc:
+        load_rig('studio_rig.yaml')
+    assert str(exc.value) == (
+        f'studio_rig.yaml: no such rig file: {Path.cwd() / "studio_rig.yaml"} (a relative path '
+        'is taken from the folder you run in)')
+    with pytest.raises(CalibrationError, match=r'no_rig\.yaml: cannot read rig file \(No such'):
+        load_rig(tmp_path / 'no_rig.yaml')  # an absolute path is its own answer
+
+
 @needs_data
 def test_real_camera_info_files_load():
     files = sorted(DATA.rglob('*.yaml'))

@@ -72,6 +72,23 @@ def test_cameras_not_in_the_rig_name_them_their_file_and_the_fix(cam01_rig, tmp_
     assert 'leave --cameras out' in err
 
 
+def test_a_relative_rig_file_names_its_parameter_file_and_the_path_tried(
+        cam01_rig, tmp_path, capsys, monkeypatch):
+    """rig_file: rig.yaml in a parameter file is read from the folder you run in (README)."""
+    mine = tmp_path / 'mine.yaml'
+    mine.write_text('/**:\n  ros__parameters:\n    rig_file: rig.yaml\n')
+    (tmp_path / 'elsewhere').mkdir()
+    monkeypatch.chdir(tmp_path / 'elsewhere')
+    assert _fit_body(tmp_path, '--params', str(mine)) == 1
+    err = _one_line(capsys)
+    assert err.startswith(f'silpose fit-body: error: {mine}: ') and (
+        f'rig_file: rig.yaml: no such rig file: {Path.cwd() / "rig.yaml"} (a relative path is '
+        'taken from the folder you run in)') in err, err
+    monkeypatch.chdir(tmp_path)  # the rig file's folder: it loads, and the run gets to the input
+    assert _fit_body(tmp_path, '--params', str(mine)) == 1
+    assert 'no_bag' in _one_line(capsys)
+
+
 @pytest.mark.parametrize('which', ['rig', 'params'])
 def test_malformed_yaml_is_one_line_file_line_col(which, tmp_path, capsys):
     broken = tmp_path / 'broken.yaml'

@@ -210,6 +210,22 @@ def run(args) -> int:
         return 130
 
 
+def _warm_kernels() -> None:
+    """Compile or load the estimator's kernels before the nodes start; say so when it is long."""
+    # a first run after an install or an update compiles them for tens of seconds; in the
+    # estimator's worker that held the first frame back, unseen (the nodes log at WARN here)
+    from silpose_ros.core.estimator import warmup
+
+    t0, job = time.perf_counter(), threading.Thread(target=warmup, daemon=True)
+    job.start()
+    job.join(2.0)  # loaded from numba's disk cache well before that
+    if job.is_alive():
+        print("compiling the estimator's kernels (the first run after an install or an update; "
+              'numba keeps them on disk for later runs)', flush=True)
+        job.join()
+        print(f'compiled them in {time.perf_counter() - t0:.0f} s', flush=True)
+
+
 class _Demo:
 
     def __init__(self, args):
@@ -340,6 +356,7 @@ class _Demo:
     def run(self) -> int:
         a = self.args
         t_start = time.perf_counter()
+        _warm_kernels()
         try:
             self._build()
             if not self._wait(self.stand_in.connected, 30.0):

@@ -68,6 +68,21 @@ def test_demo_motion_is_smooth_visible_and_on_the_floor():
     assert not np.array_equal(q, demo_motion(model, rig, 60, seed=6))
 
 
+def test_demo_says_when_it_compiles_the_kernels(monkeypatch, capsys):
+    # a fresh clone compiles them for tens of seconds before the first frame; the demo shows only
+    # the nodes' warnings, so it must say so itself, and stay quiet when they load from the cache
+    from silpose_ros.core import estimator
+    from silpose_ros.tools import demo
+
+    monkeypatch.setattr(estimator, 'warmup', lambda: time.sleep(2.3))
+    demo._warm_kernels()
+    out = capsys.readouterr().out
+    assert "compiling the estimator's kernels" in out and 'compiled them in 2 s' in out, out
+    monkeypatch.setattr(estimator, 'warmup', lambda: 0.1)
+    demo._warm_kernels()
+    assert capsys.readouterr().out == ''
+
+
 def test_demo_runs_end_to_end(tmp_path):
     fig, js, bag = tmp_path / 'demo.png', tmp_path / 'demo.json', tmp_path / 'demo_bag'
     proc = subprocess.run(

@@ -43,6 +43,7 @@ from silpose_ros.core.avatar_shape import (
     _shape_maps,
     _shaped_end,
     _substitute,
+    HEIGHT_RANGE,
 )
 from silpose_ros.core.avatar_urdf import urdf_text
 from silpose_ros.core.files import parse_yaml, read_yaml
@@ -225,9 +226,10 @@ class AvatarModel:
         height = values.get('height', height)
         stretch, radius = _shape_maps(self.shape_parameters, values)
         self.height = float(height) if height is not None else self.nominal_height
-        if not (0.8 <= self.height <= 2.4):
+        lo, hi = HEIGHT_RANGE
+        if not (lo <= self.height <= hi):
             raise AvatarError(
-                f'{where}: body height must be within [0.8, 2.4] m, got {self.height}'
+                f'{where}: body height must be within [{lo:g}, {hi:g}] m, got {self.height}'
             )
         k = self.height / self.nominal_height
         self.scale = k

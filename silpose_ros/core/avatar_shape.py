@@ -59,6 +59,8 @@ class ShapeParameter:
 
 SHAPE_AXES = {'x': 0, 'y': 1, 'z': 2}
 DEFAULT_SHAPE_BOUNDS = (0.75, 1.25)  # factors: +-25 % of the file's geometry
+# metres: the body heights an avatar (and every height option and parameter) accepts
+HEIGHT_RANGE = (0.8, 2.4)
 
 
 class _FlowDumper(yaml.SafeDumper):
@@ -128,7 +130,7 @@ def _parse_shape(spec: dict, nominal_height: float, where: str):
                 f'({type(exc).__name__}: {exc})'
             ) from None
     if 'height' not in values:  # every model has a height: nominal_height unless told
-        params.insert(0, ShapeParameter('height', nominal_height, 0.8, 2.4))
+        params.insert(0, ShapeParameter('height', nominal_height, *HEIGHT_RANGE))
         values['height'] = nominal_height
     return tuple(params), values
 
@@ -159,7 +161,7 @@ def _parse_entry(entry, i: int, where: str, nominal_height: float, params: list,
         sw = f'{where}: shape parameter {name!r}'
         is_height = name == 'height'
         default = _finite(e.get('value', nominal_height if is_height else 1.0), sw, 'value')
-        bounds = e.get('bounds', (0.8, 2.4) if is_height else DEFAULT_SHAPE_BOUNDS)
+        bounds = e.get('bounds', HEIGHT_RANGE if is_height else DEFAULT_SHAPE_BOUNDS)
         if not isinstance(bounds, (list, tuple)) or len(bounds) != 2:
             raise AvatarError(f"{sw}: field 'bounds' must be [lower, upper], got {bounds!r}")
         lo, hi = (_finite(v, sw, 'bounds') for v in bounds)

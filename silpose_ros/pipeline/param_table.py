@@ -25,6 +25,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from silpose_ros.core.avatar_shape import HEIGHT_RANGE
 from silpose_ros.core.cameras import WORKING_RESOLUTIONS
 from silpose_ros.core.estimator import MODES
 
@@ -155,8 +156,8 @@ PARAMETERS: tuple[Param, ...] = (
        group=_G_IO),
     _p('body_height', _E, float, 0.0, 'body height of the person, m (scales the avatar); 0 = the '
        "avatar file's own height (1.75 for the built-in avatar, the fitted height for a file from "
-       'silpose fit-body); else 0.8 .. 2.4 (what the avatar allows)', rule='body_height',
-       group=_G_IO),
+       f'silpose fit-body); else {HEIGHT_RANGE[0]:g} .. {HEIGHT_RANGE[1]:g} (what the avatar '
+       'allows)', rule='body_height', group=_G_IO),
     _p('world_frame', _E, str, 'world', 'frame_id of joint_states and ~/keypoints',
        rule='nonempty', group=_G_IO),
     _p('publish_robot_description', _E, bool, True, 'publish the URDF of the body in use on '

@@ -43,6 +43,7 @@ from pathlib import Path
 import textwrap
 
 from silpose_ros.core.anneal import AnnealConfig
+from silpose_ros.core.avatar_shape import HEIGHT_RANGE
 from silpose_ros.core.background import BackgroundError, BackgroundParams
 from silpose_ros.core.cameras import default_rig, working_resolution
 from silpose_ros.core.estimator import EstimatorConfig
@@ -112,9 +113,10 @@ def _rule_nonempty(value):
 
 
 def _rule_body_height(value):
-    if value != 0 and not 0.8 <= value <= 2.4:
+    lo, hi = HEIGHT_RANGE
+    if value != 0 and not lo <= value <= hi:
         raise ValueError(
-            f"{value!r} must be 0 (the avatar file's own height) or within 0.8 .. 2.4 m"
+            f"{value!r} must be 0 (the avatar file's own height) or within {lo:g} .. {hi:g} m"
         )
 
 

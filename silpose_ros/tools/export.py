@@ -34,6 +34,8 @@ import json
 from pathlib import Path
 import sys
 
+from silpose_ros.core.avatar_shape import HEIGHT_RANGE
+
 PROG = 'silpose export'
 
 
@@ -51,8 +53,8 @@ def add_arguments(parser) -> None:
                         'INPUT.avatar.yaml beside a bag when there is one, else the built-in one; '
                         "for a CSV the one of those in its folder that gives the CSV's keypoints)")
     parser.add_argument('--body-height', type=float, metavar='M',
-                        help='body height in m, 0.8 .. 2.4 (as the estimator parameter '
-                        "body_height; 0: the avatar file's own)")
+                        help=f'body height in m, {HEIGHT_RANGE[0]:g} .. {HEIGHT_RANGE[1]:g} '
+                        "(as the estimator parameter body_height; 0: the avatar file's own)")
     parser.add_argument('--rate', type=float, metavar='HZ',
                         help='frame rate of the files (default: from the median stamp interval)')
     parser.add_argument('--overwrite', action='store_true', help='replace existing files')

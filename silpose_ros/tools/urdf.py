@@ -24,6 +24,7 @@ from pathlib import Path
 import sys
 
 from silpose_ros.core.avatar import AvatarModel
+from silpose_ros.core.avatar_shape import HEIGHT_RANGE
 
 
 def add_arguments(parser):
@@ -33,13 +34,15 @@ def add_arguments(parser):
         '--height',
         type=float,
         default=0.0,
-        help="body height in metres, 0.8 .. 2.4 (default 0: the model file's own height)",
+        help=f'body height in metres, {HEIGHT_RANGE[0]:g} .. {HEIGHT_RANGE[1]:g} (default 0: the '
+        "model file's own height)",
     )
 
 
 def run(args) -> int:
-    if args.height and not 0.8 <= args.height <= 2.4:
-        print(f'silpose urdf: --height must be 0 or 0.8 .. 2.4 m, got {args.height:g}',
+    lo, hi = HEIGHT_RANGE
+    if args.height and not lo <= args.height <= hi:
+        print(f'silpose urdf: --height must be 0 or {lo:g} .. {hi:g} m, got {args.height:g}',
               file=sys.stderr)
         return 2
     text = AvatarModel.load(args.avatar, height=args.height or None).to_urdf()

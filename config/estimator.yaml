@@ -112,8 +112,9 @@ estimator:
     # --- generator and safety limits of the annealing; rarely changed
     # evenly spaced headings tried for each start posture; 1 .. 360
     heading_candidates: 20
-    # tracking mode: factor on the automatic start temperature; 1e-06 .. 100.0
-    tracking_temperature_factor: 0.1
+    # tracking mode: factor on the automatic start temperature (also of the turned-round refinement); 1e-06 ..
+    #   100.0
+    tracking_temperature_factor: 0.5
     # tracking mode: every frame, also start from the previous pose with its arms and its legs swapped left and
     #   right and turned round (each after the posture search)
     tracking_swap_check: true

@@ -86,7 +86,10 @@ class EstimatorConfig:
     tracking_start_temperature: float | None = (
         None  # None: automatic rule, scaled by the factor below
     )
-    tracking_temperature_factor: float = 0.1
+    # half the automatic rule's start temperature: at a tenth the tracking chains were nearly
+    # greedy and lagged a turn or a step, compensating with the spine and arms, and the fresh
+    # searches that then ran won 86 % of the time (README "Tracking mode")
+    tracking_temperature_factor: float = 0.5
     tracking_step_scale: float = 0.4
     min_silhouette_pixels: int = 20
     # tracking: every frame, chain 2 starts from the best of the previous pose, its arms and its

@@ -322,8 +322,8 @@ PARAMETERS: tuple[Param, ...] = (
     # --- estimator: once honoured by process-bag alone, now declared by the node too
     _p('heading_candidates', _E, int, 20, 'evenly spaced headings tried for each start posture',
        (1, 360), live=True, field='EstimatorConfig.heading_candidates', group=_G_ADV),
-    _p('tracking_temperature_factor', _E, float, 0.1, 'tracking mode: factor on the automatic '
-       'start temperature', (1e-6, 100.0), live=True,
+    _p('tracking_temperature_factor', _E, float, 0.5, 'tracking mode: factor on the automatic '
+       'start temperature (also of the turned-round refinement)', (1e-6, 100.0), live=True,
        field='EstimatorConfig.tracking_temperature_factor', group=_G_ADV),
     _p('tracking_swap_check', _E, bool, True, 'tracking mode: every frame, also start from the '
        'previous pose with its arms and its legs swapped left and right and turned round (each '

@@ -111,13 +111,16 @@ def test_fit_body_fits_beside_the_estimation_and_switches_the_body(graph, person
     again = _call(h)
     assert not again.success and 'running already' in again.message
     during = []
-    for k in range(200):
-        if len(_urdfs(h)) > len(before):
-            break
+    # sets go on until the fit is in: its length depends on the machine (a fit scores every
+    # candidate shape with a tracking frame per set), so the limit is time, not a count of sets
+    end = time.monotonic() + 240.0
+    k = 0
+    while len(_urdfs(h)) <= len(before) and time.monotonic() < end:
         fitting = node._fit.state == 'fitting'
         estimate(h, person[k % len(person)])
         if fitting and node._fit.state == 'fitting':
             during.append(k)  # published while the fit ran, before and after
+        k += 1
     assert len(_urdfs(h)) > len(before), 'no new robot_description'
     assert during, 'no pose was published while the fit ran'
     new = _urdfs(h)[-1]

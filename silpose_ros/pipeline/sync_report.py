@@ -269,13 +269,21 @@ def refused_text(reason: str, has_background: bool) -> str:
     )
 
 
-def no_background_text(node_fqn: str) -> str:
-    """Return the warning that no silhouettes come out for want of a background."""
-    return (
-        f'no background yet, so no silhouettes: call the service {node_fqn}/capture_background '
-        '(std_srvs/Trigger) with the scene empty, or set background_dir or '
-        'learn_background_on_start'
-    )
+def no_background_text(node_fqn: str, stage=None) -> str:
+    """
+    Return the warning that no silhouettes come out for want of a background.
+
+    ``stage``: the silhouette stage, whose ``last_refusal`` says why a ``background_dir`` given
+    for the cameras camera_info brought could not be loaded; the warning then names that, not
+    the parameter as a cure (it is set already).
+    """
+    service = (f'call the service {node_fqn}/capture_background (std_srvs/Trigger) with the '
+               'scene empty')
+    failed = getattr(stage, 'last_refusal', '')
+    if failed.startswith('background_dir'):
+        return f'no background yet, so no silhouettes: {failed}; fix the file, or {service}'
+    return (f'no background yet, so no silhouettes: {service}, or set background_dir or '
+            'learn_background_on_start')
 
 
 def capture_answer(started: int | None, progress: tuple | None) -> tuple[bool, str]:

@@ -237,7 +237,7 @@ class CameraSyncNode(ThrottledWarnings, Node):
         if out.silhouettes is None:
             self._health.count(out.reason)
             if self._stage.capture_progress() is None and not out.captured:
-                text = sync_report.no_background_text(self.get_fully_qualified_name())
+                text = sync_report.no_background_text(self.get_fully_qualified_name(), self._stage)
                 self._warn_every('no_background', 10.0, text)
             return
         stamp = next(m for m in s.items if m is not None).header.stamp

@@ -175,4 +175,15 @@ def test_texts():
     assert ok and text.startswith('capturing the background from the next 30 synchronised sets')
     assert '(none yet)' in sync_report.refused_text('people in view', False)
     text = sync_report.no_background_text('/ns/camera_sync')
-    assert '/ns/camera_sync/capture_background' in text
+    assert '/ns/camera_sync/capture_background' in text and 'set background_dir' in text
+
+
+def test_the_no_background_warning_names_a_background_dir_that_failed():
+    class Stage:
+        last_refusal = 'background_dir: bg/cam1.npz: not a background .npz written by silpose'
+
+    text = sync_report.no_background_text('/camera_sync', Stage())
+    assert 'bg/cam1.npz: not a background .npz' in text and 'set background_dir' not in text
+    assert '/camera_sync/capture_background' in text
+    Stage.last_refusal = 'people in view'  # a refused capture: the parameter is still a cure
+    assert 'set background_dir' in sync_report.no_background_text('/camera_sync', Stage())

@@ -26,23 +26,45 @@ from pathlib import Path
 import sqlite3
 from typing import Sequence
 
+from silpose_ros.bag.errors import BagError
+from silpose_ros.bag.metadata import bag_files, load_metadata
+
 _SQLITE_MAGIC = b'SQLite format 3\x00'
+
+
+def _bag_members(folder: Path, given: str) -> tuple[list[str], set[str]]:
+    """
+    Return the bag's storage file names in ``folder`` and every name that belongs to the bag.
+
+    A split bag holds several storage files: those metadata.yaml lists or, without readable
+    metadata, every .db3/.mcap of the folder (what repair rebuilds the metadata from).
+    """
+    try:
+        info = load_metadata(folder)['rosbag2_bagfile_information']
+        listed = [Path(str(p)).name for p in info.get('relative_file_paths') or []]
+    except (BagError, AttributeError, TypeError):
+        listed = [p.name for p in bag_files(folder)]
+    storage = [given] + [n for n in listed if n != given and (folder / n).exists()]
+    side = {f'{n}{s}' for n in storage for s in ('-journal', '-wal', '-shm')}
+    return storage, {'metadata.yaml', *storage, *side}
 
 
 def repair_hint(path: str | Path) -> str:
     """
-    ``try: silpose repair DIR`` for the bag at ``path``.
+    ``try: silpose repair DIR`` for the bag at ``path`` (a bag directory or one of its files).
 
     ``silpose repair`` takes a rosbag2 directory, and copies it whole: a storage file given alone
-    is repaired through its folder only when that holds nothing else of the user's.
+    is repaired through its folder only when that holds nothing but the bag (its metadata and all
+    its split storage files).
     """
     path = Path(path)
     if path.is_file():
         folder = path.parent if path.parent.name else path.resolve().parent  # never '.'
-        bag = {path.name, 'metadata.yaml', f'{path.name}-journal', f'{path.name}-wal'}
+        storage, bag = _bag_members(folder, path.name)
         if any(p.name not in bag for p in folder.iterdir()):
-            return (f'silpose repair mends a rosbag2 directory: move {path.name} into a folder '
-                    'of its own and run silpose repair FOLDER')
+            names = ', '.join(storage[:-1]) + f' and {storage[-1]}' if storage[1:] else path.name
+            return (f'move {names} into a folder of {"their" if storage[1:] else "its"} own '
+                    'and run silpose repair FOLDER (it mends a rosbag2 directory, copied whole)')
         path = folder
     elif not path.name:
         path = path.resolve()  # '.' has no name to put '.repaired' after

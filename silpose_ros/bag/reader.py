@@ -532,7 +532,7 @@ def open_reader(path: str | os.PathLike) -> BagReader:
         target = path
     if storage == 'mcap':
         for f in files:
-            check_mcap_complete(f)
+            check_mcap_complete(f, path)
     try:
         reader = _Reader(target)
         reader.open()
@@ -556,11 +556,12 @@ def open_reader(path: str | os.PathLike) -> BagReader:
     return bag
 
 
-def check_mcap_complete(f: Path):
+def check_mcap_complete(f: Path, bag: Path | None = None):
     """
     Raise BagError unless ``f`` is a whole MCAP file (magic at both ends).
 
-    a killed writer leaves no footer.
+    A killed writer leaves no footer. The repair advice is for ``bag`` (the bag ``f`` is part of,
+    as the user named it), since repair mends a whole bag, every split file of it included.
     """
     try:
         size = f.stat().st_size
@@ -575,5 +576,5 @@ def check_mcap_complete(f: Path):
     if tail != _MCAP_MAGIC or size < 8 + 37:
         raise BagError(
             f'{f}: MCAP footer missing — the file is truncated (its writer was interrupted); '
-            f'silpose repair keeps every complete message: {repair_hint(f)}'
+            f'every complete message before the cut can be kept — {repair_hint(bag or f)}'
         )

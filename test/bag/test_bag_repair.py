@@ -240,3 +240,33 @@ def test_silpose_repair_names_the_input_not_its_copy(tmp_path, capsys):
     err = capsys.readouterr().err
     assert f'{junk / "x.db3"}: damaged' in err and 'copy' not in err, err
     assert not (tmp_path / 'copy').exists()
+
+
+def test_split_mcap_bag_is_repaired_as_a_whole(tmp_path, capsys):
+    """A cut file of a split bag gets the advice to repair the bag, not to move it out of it."""
+    from ruamel.yaml import YAML
+    from silpose_ros.bag import repair_command
+
+    split = tmp_path / 'split'
+    split.mkdir()
+    yaml = YAML(typ='safe')
+    files = []
+    for i in range(2):
+        part = write_camera_bag(tmp_path / f'p{i}', _frames(n=6, w=160, h=120), storage='mcap')
+        b.bag_files(part)[0].rename(split / f'a_{i}.mcap')
+        info = yaml.load(part / 'metadata.yaml')
+        files += [dict(f, path=f'a_{i}.mcap') for f in info['rosbag2_bagfile_information']['files']]
+    info['rosbag2_bagfile_information'].update(relative_file_paths=['a_0.mcap', 'a_1.mcap'],
+                                               files=files)
+    yaml.dump(info, split / 'metadata.yaml')
+    cut = split / 'a_0.mcap'
+    cut.write_bytes(cut.read_bytes()[: cut.stat().st_size * 6 // 10])
+    with pytest.raises(b.BagError) as err:
+        b.open_reader(split)
+    why = str(err.value)
+    assert f'try: silpose repair {split} ' in why and 'folder of its own' not in why, why
+    assert why.count('silpose repair') == 1, why
+    with pytest.raises(b.BagError, match=f'try: silpose repair {split} '):
+        b.open_reader(cut)  # a split file given alone: its folder is still the bag
+    assert repair_command.main([str(split)]) == 0, capsys.readouterr().err
+    assert (tmp_path / 'split.repaired' / 'a_1.mcap').is_file()

@@ -80,9 +80,10 @@ def find_param_file(value) -> Path:
     """
     Return the parameter file a ``--params`` value names: a path, else a preset's file.
 
-    A preset name (``balanced``) or a shipped file's bare name (``preset_balanced.yaml``,
-    ``estimator.yaml``) is looked for in ``config/`` of :func:`share_dirs`, so it works from any
-    directory; a path with a directory is only that path. FileNotFoundError lists the presets and
+    A preset's name (``balanced``) or its file's name (``preset_balanced.yaml``) is looked for in
+    ``config/`` of :func:`share_dirs`, so it works from any directory. Any other value is only
+    that path: a bare ``estimator.yaml`` missing here is not the shipped defaults, which would
+    run without a word about the file the user meant. FileNotFoundError lists the presets and
     where it looked.
     """
     value = str(value)
@@ -91,7 +92,7 @@ def find_param_file(value) -> Path:
         return p
     name = f'preset_{value}.yaml' if value in PRESETS else value
     tried = []
-    if Path(name).name == name:  # 'config/mine.yaml' that is missing is no shipped file
+    if name in {f'preset_{n}.yaml' for n in PRESETS}:
         for d in share_dirs():
             cand = d / 'config' / name
             tried.append(str(cand))

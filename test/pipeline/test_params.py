@@ -219,7 +219,9 @@ def test_a_preset_is_read_by_name_from_any_directory(tmp_path, monkeypatch):
     files = P.read_param_files(['balanced', 'preset_accurate.yaml'])
     assert files.given['estimator']['nover'] == 50 and files.given['estimator']['nlimit'] == 5
     assert Path(files.sources['estimator']['nover']).name == 'preset_accurate.yaml'
-    for name in ('balancd', 'config/preset_balanced.yaml'):  # a path is only that path
+    # a path is only that path; a shipped file that is no preset's (estimator.yaml) is not read
+    # for a missing file of that name either: that ran with the defaults without a word
+    for name in ('balancd', 'config/preset_balanced.yaml', 'estimator.yaml', 'camera_sync.yaml'):
         with pytest.raises(P.ParamFileError) as err:
             P.read_param_files([name])
         assert str(err.value).startswith(f'{name}: no such parameter file, and no preset (the '

@@ -210,15 +210,15 @@ def run(args) -> int:
         return 130
 
 
-def _warm_kernels() -> None:
-    """Compile or load the estimator's kernels before the nodes start; say so when it is long."""
+def _warm_kernels(patience: float = 2.0) -> None:
+    """Compile or load the estimator's kernels; say so when they take over `patience` seconds."""
     # a first run after an install or an update compiles them for tens of seconds; in the
     # estimator's worker that held the first frame back, unseen (the nodes log at WARN here)
     from silpose_ros.core.estimator import warmup
 
     t0, job = time.perf_counter(), threading.Thread(target=warmup, daemon=True)
     job.start()
-    job.join(2.0)  # loaded from numba's disk cache well before that
+    job.join(patience)  # loaded from numba's disk cache well before 2 s
     if job.is_alive():
         print("compiling the estimator's kernels (the first run after an install or an update; "
               'numba keeps them on disk for later runs)', flush=True)

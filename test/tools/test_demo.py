@@ -25,6 +25,7 @@ from pathlib import Path
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -70,16 +71,25 @@ def test_demo_motion_is_smooth_visible_and_on_the_floor():
 
 def test_demo_says_when_it_compiles_the_kernels(monkeypatch, capsys):
     # a fresh clone compiles them for tens of seconds before the first frame; the demo shows only
-    # the nodes' warnings, so it must say so itself, and stay quiet when they load from the cache
+    # the nodes' warnings, so it must say so itself, and stay quiet when they load from the cache.
+    # The slow warm-up waits until the demo has spoken, so no sleep races its patience
     from silpose_ros.core import estimator
     from silpose_ros.tools import demo
 
-    monkeypatch.setattr(estimator, 'warmup', lambda: time.sleep(2.3))
-    demo._warm_kernels()
+    spoke = threading.Event()
+
+    def say(*args, **kwargs):
+        print(*args, **kwargs)
+        spoke.set()
+
+    monkeypatch.setattr(demo, 'print', say, raising=False)
+    monkeypatch.setattr(estimator, 'warmup', lambda: spoke.wait(60))
+    demo._warm_kernels(patience=0.0)
     out = capsys.readouterr().out
-    assert "compiling the estimator's kernels" in out and 'compiled them in 2 s' in out, out
-    monkeypatch.setattr(estimator, 'warmup', lambda: 0.1)
-    demo._warm_kernels()
+    assert "compiling the estimator's kernels" in out and 'compiled them in' in out, out
+    # a large patience costs nothing when the kernels load at once: join returns when they do
+    monkeypatch.setattr(estimator, 'warmup', lambda: None)
+    demo._warm_kernels(patience=60.0)
     assert capsys.readouterr().out == ''
 
 

@@ -279,7 +279,9 @@ def units_hint(cameras, unit: str, volume=None) -> tuple[str, str] | None:
     between, and a room-sized rig that fails a check has another fault.
     """
     def off(spread, far):
-        return abs(np.log(max(spread, far) / TYPICAL_SIZE))
+        size = max(spread, far)
+        # cameras all at the volume centre have no size that any unit could make a room's
+        return abs(np.log(size / TYPICAL_SIZE)) if size > 0 else np.inf
 
     lower, upper = auto_volume(cameras)[:2] if volume is None else volume
     centre = 0.5 * (np.asarray(lower, float) + np.asarray(upper, float))
@@ -326,9 +328,21 @@ def check_units(rig: ImportedRig, volume=None) -> None:
            f'{MAX_DISTANCE:g} m of each other and of the volume'
            + (f', at least {MIN_SPREAD * 100:g} cm apart' if n > 1 else '') + '); ')
     hint = units_hint(cameras, rig.unit, volume)
-    if hint is None:
-        raise CalibrationError(msg + 'no --units gives a rig of that size: check the translations')
-    raise CalibrationError(msg + f"the file's lengths are probably in {hint[0]}: {hint[1]}")
+    if hint is not None:
+        raise CalibrationError(msg + f"the file's lengths are probably in {hint[0]}: {hint[1]}")
+    if volume is not None:
+        lower, upper, _ = auto_volume(cameras)
+        if _plausible(*rig_extent(cameras, 0.5 * (lower + upper)), n):
+            # the cameras make a rig around where they look: the volume given is what is off
+            raise CalibrationError(
+                msg + 'the cameras make a rig of a plausible size around the point they look '
+                f'at, {_flow(0.5 * (lower + upper))}: check --capture-volume (rig world, metres), '
+                'or leave it out for 2 x 2 x 2 m there')
+    limit = (f' (a rig over {MAX_DISTANCE:g} m cannot be imported: no option lifts the limit)'
+             if max(spread, far) > MAX_DISTANCE else '')
+    also = ' and --capture-volume' if volume is not None else ''
+    raise CalibrationError(
+        msg + f'no --units gives a rig of that size: check the translations{also}{limit}')
 
 
 def check_rig(rig: ImportedRig) -> None:

@@ -21,6 +21,7 @@ The real calibrations of ../shared/data are in test_rig_import_footage.
 
 from dataclasses import replace
 import math
+import warnings
 
 import cv2
 import numpy as np
@@ -28,7 +29,8 @@ import pytest
 from rig_fixtures import opencv_files, qca_text, RIG, toml_text, write_filestorage
 from silpose_ros.core.calibration import CalibrationError
 from silpose_ros.core.cameras import load_rig, look_at_rotation
-from silpose_ros.core.rig_import import axes_transform, import_rig, up_transform
+from silpose_ros.core.rig_formats import ForeignCamera
+from silpose_ros.core.rig_import import axes_transform, import_rig, units_hint, up_transform
 
 
 K = RIG[0].K
@@ -229,7 +231,31 @@ def test_a_rig_too_small_to_refuse_on_size_still_names_the_unit_when_a_check_fai
         import_rig('opencv', m, units='cm')
 
 
-def test_a_rig_far_from_a_given_capture_volume_is_refused(tmp_path):
+def test_a_rig_far_from_a_given_capture_volume_is_refused_naming_the_volume(tmp_path):
+    # the rig is room-sized where its cameras look: the volume given is what is wrong
     with pytest.raises(CalibrationError, match=r'from the capture volume centre: not a mocap '
-                                               r'rig .*no --units gives'):
+                                               r'rig .*plausible size around the point they look '
+                                               r'at, \[0\.0, 0\.0, 1\.0\]: check '
+                                               r'--capture-volume'):
         import_rig('opencv', opencv_files(tmp_path), volume=([99, 99, 0], [101, 101, 2]))
+
+
+def test_a_rig_too_big_in_every_unit_names_the_limit(tmp_path):
+    # 86.8 km apart read as m, still 86.8 m as mm: no unit makes a room of it
+    files = opencv_files(tmp_path, scale=1e4)
+    with pytest.raises(CalibrationError) as exc:
+        import_rig('opencv', files, units='m')
+    msg = str(exc.value)
+    assert msg.endswith('no --units gives a rig of that size: check the translations (a rig '
+                        'over 50 m cannot be imported: no option lifts the limit)'), msg
+    with pytest.raises(CalibrationError, match=r'check the translations and --capture-volume '
+                                               r'\(a rig over 50 m'):
+        import_rig('opencv', files, units='m', volume=([-1, -1, 0], [1, 1, 2]))
+
+
+def test_units_hint_of_cameras_all_at_the_volume_centre_is_none():
+    centre = np.array([0.0, 0.0, 1.0])
+    cam = ForeignCamera('c', 'f', 640, 480, K, np.zeros(5), 'plumb_bob', np.eye(3), -centre)
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')  # no log(0)
+        assert units_hint([cam, replace(cam, name='d')], 'm', ([-1, -1, 0], [1, 1, 2])) is None

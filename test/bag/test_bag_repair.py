@@ -255,9 +255,9 @@ def test_split_mcap_bag_is_repaired_as_a_whole(tmp_path, capsys):
         part = write_camera_bag(tmp_path / f'p{i}', _frames(n=6, w=160, h=120), storage='mcap')
         b.bag_files(part)[0].rename(split / f'a_{i}.mcap')
         info = yaml.load(part / 'metadata.yaml')
-        files += [dict(f, path=f'a_{i}.mcap') for f in info['rosbag2_bagfile_information']['files']]
-    info['rosbag2_bagfile_information'].update(relative_file_paths=['a_0.mcap', 'a_1.mcap'],
-                                               files=files)
+        about = info['rosbag2_bagfile_information']
+        files += [dict(f, path=f'a_{i}.mcap') for f in about['files']]
+    about.update(relative_file_paths=['a_0.mcap', 'a_1.mcap'], files=files)
     yaml.dump(info, split / 'metadata.yaml')
     cut = split / 'a_0.mcap'
     cut.write_bytes(cut.read_bytes()[: cut.stat().st_size * 6 // 10])

@@ -213,4 +213,5 @@ def test_every_command_takes_a_preset_by_name_from_any_directory(tmp_path, capsy
         assert main([*cmd, '--params', 'balancd']) == 1
         err = _one_line(capsys)
         assert ('error: --params balancd: no such parameter file, and no preset (the presets: '
-                'fast, balanced, accurate, live); looked for balancd, ') in err, err
+                'fast, balanced, accurate, live); looked for balancd') in err, err
+        assert 'config' not in err, err  # a name that is no preset's is no shipped file

@@ -284,7 +284,8 @@ def csv_keypoint_gap(path: Path, model, rows_checked: int = 200) -> float | None
     return float(np.max(np.abs(got - np.array(points))))
 
 
-def motion_avatar(inp: Path, avatar=None, height: float | None = None, is_csv: bool = False):
+def motion_avatar(inp: Path, avatar=None, height: float | None = None, is_csv: bool = False,
+                  use: str = 'the files', height_option: str | None = '--body-height'):
     """
     Return (the avatar INPUT's motion was estimated with, its file or None, [(level, text)]).
 
@@ -292,7 +293,9 @@ def motion_avatar(inp: Path, avatar=None, height: float | None = None, is_csv: b
     bag, the fitted body ``--fit-body`` wrote beside it (OUTPUT.avatar.yaml); for a ``--csv``,
     which names no bag, the built-in avatar or a fitted body in the CSV's folder
     (``*.avatar.yaml``), whichever reproduces the CSV's own keypoint columns. A CSV whose
-    keypoints the avatar used does not reproduce gets a warning: its files would not be its body.
+    keypoints the avatar used does not reproduce gets a warning: ``use`` would not be its body.
+    ``use``: what the caller makes with the body ('the files', 'the comparison', 'the figure');
+    ``height_option``: how its user gives a body height (None: not at all), for the warning.
     """
     from silpose_ros.core.avatar import AvatarError, AvatarModel
     from silpose_ros.offline.output_checks import FITTED_BODY, fitted_body_path
@@ -307,10 +310,11 @@ def motion_avatar(inp: Path, avatar=None, height: float | None = None, is_csv: b
     gap = csv_keypoint_gap(inp, model)
     if gap is None or gap <= KEYPOINT_TOLERANCE:
         return model, avatar, []
+    scaled = f' (scaled to {height:g} m)' if height else ''
     if avatar is not None:
         return model, avatar, [('warning', (
-            f"{inp}'s keypoints {_off(gap)} {avatar}'s at its joint values: its rows "
-            'were estimated with another body, and the files will hold this one'))]
+            f"{inp}'s keypoints {_off(gap)} {avatar}'s{scaled} at its joint values: its rows "
+            f'were estimated with another body, and this one is used for {use}'))]
     for path in sorted(inp.parent.glob('*' + FITTED_BODY)):
         try:
             fitted = AvatarModel.load(path, height=height)
@@ -319,11 +323,14 @@ def motion_avatar(inp: Path, avatar=None, height: float | None = None, is_csv: b
                     f'using the fitted body {path}: it reproduces the keypoints of {inp}'))]
         except (AvatarError, ExportError):
             continue
+    # a run of the built-in avatar at another body_height differs from it only by its height
+    other = (f', or the body height the run used ({height_option}'
+             + (f'; {height:g} m is not it)' if height else ')')) if height_option else ''
     return model, avatar, [('warning', (
-        f"{inp}'s keypoints {_off(gap)} the built-in avatar's at its joint values and no "
-        f'fitted body {inp.parent / ("*" + FITTED_BODY)} reproduces them: its rows were '
-        'estimated with another body; the files hold the built-in one. Give the body: --avatar '
-        'OUTPUT.avatar.yaml (what process-bag --fit-body wrote)'))]
+        f"{inp}'s keypoints {_off(gap)} the built-in avatar's{scaled} at its joint values and "
+        f'no fitted body {inp.parent / ("*" + FITTED_BODY)} reproduces them: its rows were '
+        f'estimated with another body; the built-in one{scaled} is used for {use}. Give the '
+        f'body: --avatar OUTPUT.avatar.yaml (what process-bag --fit-body wrote){other}'))]
 
 
 def _off(metres: float) -> str:

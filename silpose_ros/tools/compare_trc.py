@@ -179,7 +179,8 @@ def compare(csv_path, trc_path, axes: str = 'Z,X,Y', offset: int = 0, avatar=Non
     ref = {k: np.mean([data[:, names.index(m)] for m in ms], axis=0)
            for k, ms in MARKERS.items()}
     rows = list(csv.DictReader(_text(Path(csv_path), 'CSV file').splitlines()))
-    model, avatar, notes = motion_avatar(Path(csv_path), avatar, is_csv=True)
+    model, avatar, notes = motion_avatar(Path(csv_path), avatar, is_csv=True,
+                                         use='the comparison', height_option=None)
     try:
         kps = _our_keypoints(rows, model)
     except CompareError as exc:

@@ -161,3 +161,23 @@ def test_a_csv_of_another_rate_is_refused_naming_both_unless_forced(rig, tmp_pat
     assert main(['compare-trc', str(tmp_path / 'o20.csv'), str(tmp_path / 'r.trc')]) == 0
     out, err = capsys.readouterr()
     assert '4 frames matched (60 Hz' in out and err == ''
+
+
+def test_the_avatar_warning_names_the_comparison_and_the_height_given(rig, tmp_path, capsys):
+    from silpose_ros.offline.export import motion_avatar
+
+    fitted = AvatarModel.load().with_shape(thigh=1.2, shin=1.1)
+    poses = sample_poses(fitted, rig, 4, seed=5)
+    _reference(tmp_path / 'r.trc', fitted, poses)
+    _csv(tmp_path / 'o.csv', np.arange(4) / 60, poses, fitted, keypoints=True)
+    assert main(['compare-trc', str(tmp_path / 'o.csv'), str(tmp_path / 'r.trc')]) == 0
+    err = capsys.readouterr().err
+    # compare-trc writes no motion files, and has no --body-height to suggest
+    assert 'the built-in one is used for the comparison' in err and 'files' not in err, err
+    assert '--body-height' not in err
+    # a height given: the body used is the scaled one, and the height is a fix too
+    _, _, notes = motion_avatar(tmp_path / 'o.csv', height=1.8, is_csv=True)
+    (level, text), = notes
+    assert level == 'warning' and "the built-in avatar's (scaled to 1.8 m)" in text, text
+    assert 'is used for the files' in text
+    assert '(--body-height; 1.8 m is not it)' in text

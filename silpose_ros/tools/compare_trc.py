@@ -116,16 +116,28 @@ def parse_axes(text: str) -> tuple[list[int], np.ndarray]:
     return idx, np.asarray(sign)
 
 
-def _our_keypoints(rows, model) -> np.ndarray:
+def _our_keypoints(poses, model) -> np.ndarray:
     from silpose_ros.core.anatomy import avatar_keypoints, KEYPOINTS
 
-    cols = [f'{j.name}_{"m" if j.type == "prismatic" else "rad"}' for j in model.joints]
-    if rows and any(c not in rows[0] for c in cols):
-        raise CompareError("the CSV lacks the avatar's joint columns (root_x_m, ...): not a "
-                           '--csv of process-bag or process-video, or of another avatar')
-    poses = np.array([[float(r[c]) for c in cols] for r in rows], dtype=np.float64)
-    kps = avatar_keypoints(model, poses.reshape(-1, len(cols)))
+    kps = avatar_keypoints(model, poses.reshape(-1, model.dof))
     return kps[:, [list(KEYPOINTS).index(k) for k in MARKERS]]
+
+
+def _motion(csv_path: Path, avatar):
+    """Return (model, avatar, notes, Motion) of the CSV, read as ``silpose export`` reads it."""
+    from silpose_ros.offline.export import ExportError, motion_avatar, motion_from_csv
+
+    try:
+        model, avatar, notes = motion_avatar(csv_path, avatar, is_csv=True,
+                                             use='the comparison', height_option=None)
+        motion, _ = motion_from_csv(csv_path, model)
+    except ExportError as exc:  # names the file and the missing column or bad row
+        raise CompareError(str(exc)) from None
+    except OSError as exc:
+        raise CompareError(f'{csv_path}: cannot read CSV file ({exc.strerror or exc})') from None
+    except UnicodeDecodeError:
+        raise CompareError(f'{csv_path}: not a CSV file (binary data)') from None
+    return model, avatar, notes, motion
 
 
 def csv_rate(stamps) -> float | None:
@@ -165,10 +177,6 @@ def compare(csv_path, trc_path, axes: str = 'Z,X,Y', offset: int = 0, avatar=Non
     'avatar' and 'notes' ([(level, text)]) say which was used. Rows stamped between the TRC's
     frames are refused (:func:`check_rate`) unless ``force``.
     """
-    import csv
-
-    from silpose_ros.offline.export import motion_avatar
-
     rate, names, data = read_trc(trc_path)
     idx, sign = parse_axes(axes)
     data = data[..., idx] * sign
@@ -178,14 +186,9 @@ def compare(csv_path, trc_path, axes: str = 'Z,X,Y', offset: int = 0, avatar=Non
                            f'{", ".join(names)})')
     ref = {k: np.mean([data[:, names.index(m)] for m in ms], axis=0)
            for k, ms in MARKERS.items()}
-    rows = list(csv.DictReader(_text(Path(csv_path), 'CSV file').splitlines()))
-    model, avatar, notes = motion_avatar(Path(csv_path), avatar, is_csv=True,
-                                         use='the comparison', height_option=None)
-    try:
-        kps = _our_keypoints(rows, model)
-    except CompareError as exc:
-        raise CompareError(f'{csv_path}: {exc}') from None
-    stamps = [float(r['stamp_s']) for r in rows]
+    model, avatar, notes, motion = _motion(Path(csv_path), avatar)
+    kps = _our_keypoints(motion.poses, model)
+    stamps = motion.stamps_ns * 1e-9
     notes = notes + check_rate(csv_path, trc_path, stamps, rate, force)
     dist = {k: [] for k in MARKERS}
     frames = 0

@@ -181,3 +181,26 @@ def test_the_avatar_warning_names_the_comparison_and_the_height_given(rig, tmp_p
     assert level == 'warning' and "the built-in avatar's (scaled to 1.8 m)" in text, text
     assert 'is used for the files' in text
     assert '(--body-height; 1.8 m is not it)' in text
+
+
+def test_the_csv_is_read_as_silpose_export_reads_it(rig, tmp_path, capsys):
+    model = AvatarModel.load()
+    poses = sample_poses(model, rig, 4, seed=3)
+    _reference(tmp_path / 'r.trc', model, poses)
+    # an old --csv: unit-less joint columns and no stamp_s (export takes it; stamps are stamp_ns)
+    with open(tmp_path / 'old.csv', 'w', newline='') as fh:
+        w = csv.writer(fh)
+        w.writerow(['stamp_ns'] + [j.name for j in model.joints])
+        for k, q in enumerate(poses):
+            w.writerow([round(k * 1e9 / 60)] + [repr(float(v)) for v in q])
+    assert main(['compare-trc', str(tmp_path / 'old.csv'), str(tmp_path / 'r.trc'), '--json',
+                 str(tmp_path / 'c.json')]) == 0
+    assert '4 frames matched (60 Hz' in capsys.readouterr().out
+    assert json.loads((tmp_path / 'c.json').read_text())['mean_m'] < 1e-5
+    # a joint column missing: one line naming the file and the joint
+    rows = (tmp_path / 'old.csv').read_text().splitlines()
+    cut = [','.join(r.split(',')[:-1]) for r in rows]
+    (tmp_path / 'cut.csv').write_text('\n'.join(cut) + '\n')
+    assert main(['compare-trc', str(tmp_path / 'cut.csv'), str(tmp_path / 'r.trc')]) == 1
+    err = capsys.readouterr().err
+    assert f"{tmp_path / 'cut.csv'}: no column for joint {model.joints[-1].name!r}" in err, err

@@ -143,11 +143,17 @@ def _agree(name: str, files, cli, empty=('', None)):
         return b, ESTIMATOR
     if b in empty or b == a:
         return a, CAMERA_SYNC
-    fa, fb = (files.sources[node][name] for node in (CAMERA_SYNC, ESTIMATOR))
+    fa, fb = (_file_of(files, node, name) for node in (CAMERA_SYNC, ESTIMATOR))
     raise ProcessBagError(
         f'camera_sync.{name} ({a!r}, in {fa}) and estimator.{name} ({b!r}, in {fb}) differ in '
         f'the parameter files; make them agree or pass --{name.replace("_", "-")}'
     )
+
+
+def _file_of(files, node: str, name: str) -> str:
+    """Return the file that set ``node``'s ``name``, and its section if not the node's own."""
+    path, section = files.sources[node][name], files.sections.get(node, {}).get(name, node)
+    return path if section.strip('/').split('/')[-1] == node else f"{path}, section '{section}'"
 
 
 def resolve_settings(args) -> tuple[Settings, list[str]]:

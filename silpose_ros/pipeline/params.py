@@ -289,11 +289,12 @@ def background_params(values: dict) -> BackgroundParams:
 
 
 # ------------------------------------------------------------------------------------------- files
-def node_section(data, node: str, where: str) -> dict:
+def node_section(data, node: str, where: str, found: dict | None = None) -> dict:
     """
     ``ros__parameters`` for ``node`` in a loaded ROS 2 parameter file.
 
     ``/**`` first, then ``node``, ``/node`` or ``/<namespace>/node`` (later ones win, as in rcl).
+    ``found`` receives {name: the section key, as written, that set it}.
     """
     if data is None:
         return {}
@@ -312,6 +313,8 @@ def node_section(data, node: str, where: str) -> dict:
             raise ParamFileError(f"{where}: section '{key}' must hold 'ros__parameters: {{...}}'")
         _refuse_stray_keys(body, key, where)
         out.update(body.get('ros__parameters') or {})
+        if found is not None:
+            found.update(dict.fromkeys(body.get('ros__parameters') or {}, str(key)))
     return out
 
 
@@ -353,6 +356,8 @@ class ParamFiles:
     notes: list  # files that held nothing for these nodes
     sources: dict = field(default_factory=dict)  # node -> {name: the file that set it last}
     typos: list = field(default_factory=list)  # (file, node or None for a section, key, closest)
+    # node -> {name: the section of sources' file that set it: '/**', '/camera_sync', ...}
+    sections: dict = field(default_factory=dict)
 
     def refuse_unknown(self, flag: str = '--allow-unknown-params') -> None:
         """
@@ -376,8 +381,16 @@ class ParamFiles:
         )
 
     def labels(self, node: str) -> dict:
-        """Return {name: 'FILE: node'} for the values the files give ``node`` (the last file's)."""
-        return {name: f'{path}: {node}' for name, path in self.sources.get(node, {}).items()}
+        """
+        Return {name: 'FILE: SECTION'} for the values the files give ``node`` (the last file's).
+
+        SECTION is the one that set the value (``/**`` is no section of ``node``'s name).
+        """
+        sections = self.sections.get(node, {})
+        return {
+            name: f'{path}: {sections.get(name, node)}'
+            for name, path in self.sources.get(node, {}).items()
+        }
 
     def values(self, node: str, overrides: dict | None = None) -> dict:
         """
@@ -422,6 +435,7 @@ def read_param_files(paths, nodes=NODES) -> ParamFiles:
     """Read parameter files, or presets by name (:func:`find_param_file`); later ones win."""
     given = {n: {} for n in nodes}
     sources = {n: {} for n in nodes}
+    found = {n: {} for n in nodes}
     unknown, notes, typos = [], [], []
     for value in paths or ():
         try:
@@ -429,7 +443,7 @@ def read_param_files(paths, nodes=NODES) -> ParamFiles:
         except FileNotFoundError as exc:
             raise ParamFileError(str(exc)) from None
         data = read_yaml(path, 'parameter file', ParamFileError)
-        sections = {n: node_section(data, n, str(path)) for n in nodes}
+        sections = {n: node_section(data, n, str(path), found[n]) for n in nodes}
         if not any(sections.values()):
             notes.append(f'{path}: no {" or ".join(nodes)} section; nothing used from it')
         typos += [(str(path), None, k, close) for k, close in _misspelt_sections(data, nodes)]
@@ -439,7 +453,7 @@ def read_param_files(paths, nodes=NODES) -> ParamFiles:
             typos += [(str(path), n, k, close) for k, close in _unknown(n, own)]
             given[n].update(sec)
             sources[n].update(dict.fromkeys(sec, str(path)))
-    return ParamFiles(given, unknown, notes, sources, typos)
+    return ParamFiles(given, unknown, notes, sources, typos, found)
 
 
 # -------------------------------------------------------------------------------------------

@@ -81,9 +81,10 @@ def test_a_relative_rig_file_names_its_parameter_file_and_the_path_tried(
     monkeypatch.chdir(tmp_path / 'elsewhere')
     assert _fit_body(tmp_path, '--params', str(mine)) == 1
     err = _one_line(capsys)
-    assert err.startswith(f'silpose fit-body: error: {mine}: ') and (
+    assert err.startswith(f'silpose fit-body: error: {mine}: /**: ') and (
         f'rig_file: rig.yaml: no such rig file: {Path.cwd() / "rig.yaml"} (a relative path is '
         'taken from the folder you run in)') in err, err
+    assert 'camera_sync' not in err, err  # the file has no such section
     monkeypatch.chdir(tmp_path)  # the rig file's folder: it loads, and the run gets to the input
     assert _fit_body(tmp_path, '--params', str(mine)) == 1
     assert 'no_bag' in _one_line(capsys)
@@ -192,6 +193,22 @@ def test_a_bad_value_names_the_file_that_set_it_once(tmp_path, capsys):
     err = _one_line(capsys)
     assert (f"camera_sync.resolution ('320x240', in {sync}) and estimator.resolution "
             f"('160x120', in {est}) differ") in err, err
+
+
+def test_a_value_from_the_wildcard_section_names_that_section(tmp_path, capsys):
+    """A value set under /** was reported as camera_sync's, a section the file did not have."""
+    wild = tmp_path / 'studio.yaml'
+    wild.write_text('/**:\n  ros__parameters:\n    resolution: "100x100"\n')
+    assert _process_bag(tmp_path, '--params', str(wild)) == 1
+    err = _one_line(capsys)
+    assert f"error: {wild}: /**: parameter 'resolution': resolution must be 4:3" in err, err
+    assert 'camera_sync' not in err and 'estimator' not in err, err
+    both = tmp_path / 'both.yaml'
+    both.write_text('/**:\n  ros__parameters:\n    resolution: "320x240"\n'
+                    'estimator:\n  ros__parameters:\n    resolution: "160x120"\n')
+    assert _process_bag(tmp_path, '--params', str(both)) == 1
+    assert (f"camera_sync.resolution ('320x240', in {both}, section '/**') and "
+            f"estimator.resolution ('160x120', in {both}) differ") in _one_line(capsys)
 
 
 def test_silpose_run_names_the_file_of_a_bad_value_once(tmp_path):

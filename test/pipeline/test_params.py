@@ -214,6 +214,16 @@ def test_one_reader_for_parameter_files(tmp_path):
         P.read_param_files([tmp_path / 'missing.yaml'])
 
 
+def test_a_value_is_labelled_with_the_section_that_set_it(tmp_path):
+    f = tmp_path / 'p.yaml'
+    f.write_text('/**:\n  ros__parameters:\n    rig_file: r.yaml\n    resolution: "160x120"\n'
+                 '/camera_sync:\n  ros__parameters:\n    resolution: "320x240"\n')
+    files = P.read_param_files([f])
+    assert files.labels('camera_sync') == {'rig_file': f'{f}: /**',
+                                           'resolution': f'{f}: /camera_sync'}
+    assert files.labels('estimator') == {'rig_file': f'{f}: /**', 'resolution': f'{f}: /**'}
+
+
 def test_a_preset_is_read_by_name_from_any_directory(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # not the repository root: config/ is not here
     files = P.read_param_files(['balanced', 'preset_accurate.yaml'])

@@ -84,8 +84,8 @@ def add_arguments(parser):
 def run(args) -> int:
     try:
         params = find_param_file(args.params)
-    except FileNotFoundError as exc:
-        sys.stderr.write(f'silpose run: {exc}\n')
+    except FileNotFoundError as exc:  # worded as the offline tools' (offline/settings.py)
+        sys.stderr.write(f'silpose run: error: --params {exc}\n')
         return 2
     from silpose_ros.ros.security import discovery_warning
 
@@ -94,7 +94,7 @@ def run(args) -> int:
         sys.stderr.write(f'silpose run: warning: {exposed}\n')
     problem = check_params(params, args.cameras, args.allow_unknown_params)
     if problem:
-        sys.stderr.write(f'silpose run: {problem}\n')
+        sys.stderr.write(f'silpose run: error: {problem}\n')
         return 2
     import rclpy
     from rclpy.exceptions import ParameterException

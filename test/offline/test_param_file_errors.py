@@ -232,3 +232,16 @@ def test_every_command_takes_a_preset_by_name_from_any_directory(tmp_path, capsy
         assert ('error: --params balancd: no such parameter file, and no preset (the presets: '
                 'fast, balanced, accurate, live); looked for balancd') in err, err
         assert 'config' not in err, err  # a name that is no preset's is no shipped file
+    # silpose run says it as the offline tools do: it named no --params before
+    assert main(['run', '--params', 'balancd']) == 2
+    assert _one_line(capsys) == (
+        'silpose run: error: --params balancd: no such parameter file, and no preset (the '
+        'presets: fast, balanced, accurate, live); looked for balancd')
+    from silpose_ros.pipeline.presets import find_param_file
+    from silpose_ros.ros.launcher import check_params
+
+    assert check_params(find_param_file('balanced')) == ''  # what silpose run starts with
+    bad = _param_file(tmp_path / 'bad.yaml', 'estimator', 'nover: -3')
+    assert main(['run', '--params', str(bad)]) == 2
+    last = capsys.readouterr().err.strip().splitlines()[-1]  # after a discovery warning, if any
+    assert last.startswith(f"silpose run: error: {bad}: estimator: parameter 'nover' = -3"), last

@@ -157,10 +157,12 @@ def find_camera_backgrounds(root: str | Path, names: Sequence[str]) -> dict[str,
     Where each camera's background stack lives under ``root``.
 
     ``<root>/<camera>/`` (images), ``<root>/<camera>.npz``, or ``root`` itself an .npz holding one
-    array per camera name.
+    array per camera name (then ``root`` for every camera: its arrays are checked when read).
     """
     root = Path(root)
     found, missing = {}, []
+    if root.is_file() and root.suffix == '.npz':
+        return {n: root for n in names}
     if root.is_file():
         raise BackgroundError(
             f'{root}: a file but not an .npz (expected <dir>/<camera>/*.png, <dir>/<camera>.npz '

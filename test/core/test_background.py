@@ -33,7 +33,9 @@ from silpose_ros.core.background import (
     BackgroundSizeError,
     clean_mask,
 )
-from silpose_ros.core.background_files import load_camera_backgrounds, load_frames, save_frames
+from silpose_ros.core.background_files import (
+    find_camera_backgrounds, load_camera_backgrounds, load_frames, save_frames
+)
 from silpose_ros.core.background_kernels import HAVE_NUMBA
 from silpose_ros.core.extractor import SilhouetteExtractor
 
@@ -289,6 +291,12 @@ def test_camera_background_layouts(tmp_path):
     assert got['cam_b'].shape == frames.shape
     with pytest.raises(BackgroundSizeError, match='cam_b'):
         load_camera_backgrounds(tmp_path / 'all.npz', ['cam_b'], shapes={'cam_b': (480, 640, 3)})
+    # found directly too: one .npz is every camera's, any other file is refused
+    assert find_camera_backgrounds(tmp_path / 'all.npz', ['cam_a', 'cam_b']) == {
+        'cam_a': tmp_path / 'all.npz', 'cam_b': tmp_path / 'all.npz'}
+    (tmp_path / 'all.txt').write_text('x')
+    with pytest.raises(BackgroundError, match='all.txt: a file but not an .npz'):
+        find_camera_backgrounds(tmp_path / 'all.txt', ['cam_a'])
 
 
 def _damaged_npz_files(tmp_path, frames):

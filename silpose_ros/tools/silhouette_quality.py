@@ -63,7 +63,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='frames in the figure (default: the first and last scored)')
     parser.add_argument('--poses', type=Path, metavar='CSV',
                         help='a process-video --csv of this recording: the avatar in the figure')
-    parser.add_argument('--avatar', type=Path, help="the CSV's avatar (default: the param files')")
+    parser.add_argument('--avatar', type=Path,
+                        help="the CSV's avatar (default: the param files' avatar_file, else the "
+                             "built-in avatar or a fitted body *.avatar.yaml in the CSV's "
+                             "folder, whichever reproduces the CSV's keypoints)")
     parser.add_argument('--fps', type=float,
                         help="the CSV's frame rate (default: the videos'; stamps start at 0)")
 
@@ -106,7 +109,8 @@ def _read(camera: str, path: Path, wanted) -> dict[int, np.ndarray]:
 
 
 def _setup(args):
-    from silpose_ros.core.cameras import parse_resolution
+    from silpose_ros.core.calibration import CalibrationError
+    from silpose_ros.core.cameras import load_rig, parse_resolution
     from silpose_ros.offline.settings import load_cameras, read_param_files
     from silpose_ros.pipeline import params
 
@@ -115,7 +119,14 @@ def _setup(args):
     sync, est = files.values(params.CAMERA_SYNC), files.values(params.ESTIMATOR)  # naming files
     # the cameras the files name (the schema's default names the default rig's)
     names = given.get('cameras') or files.given[params.ESTIMATOR].get('cameras') or None
-    rig = load_cameras(args.rig or sync['rig_file'] or None, names)
+    if args.rig:
+        # a bad --rig is named as the option, not as the files' rig_file it stands in for
+        try:
+            load_rig(args.rig)
+        except CalibrationError as exc:
+            raise ProcessBagError(f'--rig: {exc}') from None
+    rig = load_cameras(args.rig or sync['rig_file'] or None, names,
+                       rig_from=files.labels(params.CAMERA_SYNC).get('rig_file', ''))
     return rig, parse_resolution(sync['resolution']), params.background_params(sync), sync, est
 
 
@@ -184,7 +195,8 @@ def _run(args) -> int:
             held = f'frames {rows[0]}..{rows[-1]}' if rows else 'none estimated'
             print(f'{PROG}: warning: --poses {args.poses} has no row for frame(s) '
                   f'{", ".join(map(str, lacking))} of the figure (its rows: {held}); their '
-                  'avatar and residual cells are left blank', file=sys.stderr)
+                  "avatar and residual cells are grey, labelled 'no row in --poses'",
+                  file=sys.stderr)
         _figure(args.figure, pick, images, masks, grid, rig, work, summary['best_median'],
                 poses)
         print(f'wrote {args.figure}')

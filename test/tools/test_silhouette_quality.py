@@ -96,6 +96,12 @@ def test_bad_input_is_one_line(tmp_path, capsys):
     assert 'no video file for camera(s)' in err and str(tmp_path) in err
     # silhouette-quality has no --video: the error names what it reads instead
     assert '--video' not in err and 'this command reads only the folder' in err
+    # a bad --rig is named as --rig, not as the parameter files' rig_file
+    rc = cli.main(['silhouette-quality', str(tmp_path), '--rig', str(tmp_path / 'nowhere.yaml')])
+    err = capsys.readouterr().err
+    assert rc == 1 and len(err.strip().splitlines()) == 1
+    assert f'error: --rig: {tmp_path / "nowhere.yaml"}: cannot read rig file' in err, err
+    assert 'rig_file' not in err
 
 
 def _synthetic_recording(tmp_path):
@@ -167,7 +173,8 @@ def test_the_figure_shows_each_frame_once_and_names_frames_without_a_pose(tmp_pa
     assert cli.main(base + ['--frames', '0:3', '--figure', str(tmp_path / 'two.png')]) == 0
     err = capsys.readouterr().err
     assert (f'warning: --poses {tmp_path / "poses.csv"} has no row for frame(s) 0 of the '
-            'figure (its rows: frames 2..2)') in err, err
+            'figure (its rows: frames 2..2); their avatar and residual cells are grey, labelled '
+            "'no row in --poses'") in err, err
     two = cv2.cvtColor(cv2.imread(str(tmp_path / 'two.png')), cv2.COLOR_BGR2RGB)
     block = 26 + 4 * 180
     assert two.shape == (2 * block, 5 * 240, 3)

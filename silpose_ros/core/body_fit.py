@@ -47,6 +47,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 from silpose_ros.core.avatar import AvatarModel
+from silpose_ros.core.body_fit_config import BodyFitConfig
 from silpose_ros.core.cameras import Rig
 from silpose_ros.core.estimator import EstimatorConfig, PoseEstimator, SilhouetteMissing
 from silpose_ros.core.evaluator_kernels import forward_centers, model_arrays
@@ -58,31 +59,6 @@ _GROUPS = (('thigh', 'shin'), ('upper_arm', 'forearm'))
 
 class BodyFitError(ValueError):
     """A fit that cannot be made or is refused; the message says why."""
-
-
-@dataclass
-class BodyFitConfig:
-    """The fit's schedule."""
-
-    rounds: int = 2  # coordinate-descent rounds over the shape, after the height scan
-    step: float = 0.06  # the first step of a factor (halved every round)
-    min_step: float = 0.01
-    parameters: Sequence[str] | None = None  # the shape parameters fitted (default: all)
-    height_range: float = 0.16  # the height scan covers +-this fraction of the start height
-    height_step: float = 0.04  # the coarse scan's step, a fraction of the start height
-    min_sets: int = 5  # fewer sets with a person are refused
-    line_steps: int = 3  # further steps of a parameter in the direction that won, while they win
-
-    def validate(self) -> 'BodyFitConfig':
-        if self.rounds < 1:
-            raise ValueError('rounds must be >= 1')
-        if not 0 < self.min_step <= self.step:
-            raise ValueError('steps must satisfy 0 < min_step <= step')
-        if not 0 < self.height_step <= self.height_range < 1:
-            raise ValueError('the height scan needs 0 < height_step <= height_range < 1')
-        if self.min_sets < 1:
-            raise ValueError('min_sets must be >= 1')
-        return self
 
 
 @dataclass

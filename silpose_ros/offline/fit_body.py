@@ -29,14 +29,12 @@ import sys
 import time
 
 import numpy as np
+from silpose_ros.core.body_fit_config import MIN_SETS  # the helps' number, without numba
 from silpose_ros.offline.settings import ProcessBagError
 from silpose_ros.pipeline.presets import PARAMS_HELP
 
 PROG = 'silpose fit-body'
 DEFAULT_SETS = 10
-# BodyFitConfig().min_sets for the help texts, without importing the fit (~1 s); test_fit_body
-# holds them equal
-MIN_SETS = 5
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -91,14 +89,12 @@ def add_run_fit_arguments(parser) -> None:
 
 def check_fit_arguments(args) -> None:
     """Refuse, before any work, a bad --range, --sets or --fit-rounds (the fit's own names)."""
-    from silpose_ros.core.body_fit import BodyFitConfig
     from silpose_ros.offline.settings import parse_range
 
     if getattr(args, 'fit_range', None):
         parse_range(args.fit_range, '--range')
-    min_sets = BodyFitConfig().min_sets
-    if getattr(args, 'sets', None) is not None and args.sets < min_sets:
-        raise ProcessBagError(f'--sets must be >= {min_sets}, got {args.sets}')
+    if getattr(args, 'sets', None) is not None and args.sets < MIN_SETS:
+        raise ProcessBagError(f'--sets must be >= {MIN_SETS}, got {args.sets}')
     if args.fit_rounds < 1:
         raise ProcessBagError(f'--fit-rounds must be >= 1, got {args.fit_rounds}')
 

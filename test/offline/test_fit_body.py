@@ -16,6 +16,8 @@
 
 import json
 import shutil
+import subprocess
+import sys
 
 import bag_fixtures
 import numpy as np
@@ -176,10 +178,10 @@ def test_bad_fit_options_are_refused_before_any_work(tmp_path, capsys, extra, te
 
 
 def test_the_helps_give_the_least_number_of_sets_the_fit_takes(capsys):
-    from silpose_ros.core.body_fit import BodyFitConfig
-    from silpose_ros.offline.fit_body import MIN_SETS
-
-    assert MIN_SETS == BodyFitConfig().min_sets  # the help's copy, kept without importing the fit
+    # the helps read the least number from the fit's schedule without importing the fit (numba)
+    code = ('import sys; import silpose_ros.offline.fit_body; '
+            "assert 'silpose_ros.core.body_fit' not in sys.modules")
+    assert subprocess.run([sys.executable, '-c', code]).returncode == 0
     for cmd in (['fit-body'], ['process-bag'], ['process-video']):
         with pytest.raises(SystemExit):
             main([*cmd, '--help'])

@@ -158,6 +158,18 @@ def check_rate(csv_path, trc_path, stamps, rate: float, force: bool = False) -> 
     bad = int(np.sum(off > GRID_TOLERANCE))
     if not bad:
         return []
+    start = float(np.min(stamps))
+    shifted = (np.asarray(stamps, dtype=float) - start) * rate
+    if start and not np.any(np.abs(shifted - np.round(shifted)) > GRID_TOLERANCE):
+        # on the TRC's grid once counted from its first row: a clock that does not start at 0
+        clock = ' (wall-clock time, as a --csv of process-bag has)' if start > 1e6 else ''
+        text = (f'{csv_path}: its stamps do not start at 0: the first is {start:.9g} s{clock}, '
+                f'and a row stamped t s is matched with frame round(t * {rate:g}) + --offset of '
+                f"{trc_path}. If its first row is the TRC's frame N, pass --force --offset "
+                f'{{N - {int(round(start * rate))}}}')
+        if not force:
+            raise CompareError(text)
+        return [('warning', text + '; compared anyway (--force), each with the nearest frame')]
     ours = csv_rate(stamps)
     apart = (f'its rows are {1000 / ours:.4g} ms apart ({ours:.4g} Hz) and ' if ours else '')
     text = (f'{csv_path}: {apart}{bad} of {len(t)} fall between the {rate:g} Hz frames of '

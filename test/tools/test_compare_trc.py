@@ -204,3 +204,21 @@ def test_the_csv_is_read_as_silpose_export_reads_it(rig, tmp_path, capsys):
     assert main(['compare-trc', str(tmp_path / 'cut.csv'), str(tmp_path / 'r.trc')]) == 1
     err = capsys.readouterr().err
     assert f"{tmp_path / 'cut.csv'}: no column for joint {model.joints[-1].name!r}" in err, err
+
+
+def test_a_csv_of_wall_clock_stamps_is_told_they_do_not_start_at_0(rig, tmp_path, capsys):
+    model = AvatarModel.load()
+    poses = sample_poses(model, rig, 4, seed=4)
+    _reference(tmp_path / 'r.trc', model, poses)
+    t0 = 1_700_000_000.005  # a process-bag CSV of a recorded bag: its rows at 60 Hz from t0
+    _csv(tmp_path / 'w.csv', t0 + np.arange(4) / 60, poses, model)
+    args = ['compare-trc', str(tmp_path / 'w.csv'), str(tmp_path / 'r.trc')]
+    assert main(args) == 1
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1, err
+    assert 'its stamps do not start at 0' in err and 'wall-clock' in err, err
+    assert 'another recording or another rate' not in err
+    n = int(round(t0 * 60))
+    assert f'--force --offset {{N - {n}}}' in err
+    assert main(args + ['--force', '--offset', str(-n), '--json', str(tmp_path / 'c.json')]) == 0
+    assert json.loads((tmp_path / 'c.json').read_text())['mean_m'] < 1e-3

@@ -66,9 +66,15 @@ def repair_hint(path: str | Path) -> str:
             return (f'move {names} into a folder of {"their" if storage[1:] else "its"} own '
                     'and run silpose repair FOLDER (it mends a rosbag2 directory, copied whole)')
         path = folder
-    elif not path.name:
-        path = path.resolve()  # '.' has no name to put '.repaired' after
-    return f'try: silpose repair {path} (it writes the repaired bag to {path}.repaired)'
+    return f'try: silpose repair {path} (it writes the repaired bag to {repaired_path(path)})'
+
+
+def repaired_path(src: str | Path) -> Path:
+    """Return where ``silpose repair SRC`` copies the bag: beside it, named after it."""
+    src = Path(src)
+    # '.' has no name and '..' names no folder: the copy would land inside the bag it copies
+    named = src if src.name not in ('', '..') else src.resolve()
+    return named.with_name(named.name + '.repaired')
 
 
 def why_unopenable(storage: str, files: Sequence[Path], bag: str | Path) -> str:

@@ -48,6 +48,7 @@ def add_arguments(parser) -> None:
 
 def run(args) -> int:
     from silpose_ros.bag import BagError, repair
+    from silpose_ros.bag.damage import repaired_path
     from silpose_ros.bag.metadata import bag_files
 
     src = Path(args.bag)
@@ -60,8 +61,7 @@ def run(args) -> int:
         return 1
     target = src
     if not args.in_place:
-        named = src if src.name else src.resolve()  # 'silpose repair .' in the bag's folder
-        target = Path(args.output) if args.output else named.with_name(named.name + '.repaired')
+        target = Path(args.output) if args.output else repaired_path(src)
         if target.exists():
             print(f'silpose repair: {target} exists already; choose another -o', file=sys.stderr)
             return 1

@@ -270,3 +270,19 @@ def test_split_mcap_bag_is_repaired_as_a_whole(tmp_path, capsys):
         b.open_reader(cut)  # a split file given alone: its folder is still the bag
     assert repair_command.main([str(split)]) == 0, capsys.readouterr().err
     assert (tmp_path / 'split.repaired' / 'a_1.mcap').is_file()
+
+
+def test_silpose_repair_dot_dot_writes_beside_the_bag(tmp_path, capsys, monkeypatch):
+    """`silpose repair ..` from a folder inside the bag copies it beside the bag, not into it."""
+    from silpose_ros.bag import repair_command
+
+    bag = write_camera_bag(tmp_path / 'bag', _frames(n=12, w=320, h=240), storage='mcap')
+    f = b.bag_files(bag)[0]
+    f.write_bytes(f.read_bytes()[: f.stat().st_size * 6 // 10])
+    (bag / 'notes').mkdir()
+    monkeypatch.chdir(bag / 'notes')
+    fixed = tmp_path / 'bag.repaired'
+    with pytest.raises(b.BagError, match=f'to {fixed}\\)'):
+        b.open_reader('..')
+    assert repair_command.main(['..']) == 0, capsys.readouterr().err
+    assert fixed.is_dir() and sorted(p.name for p in (bag / 'notes').iterdir()) == []

@@ -35,10 +35,7 @@ from __future__ import annotations
 from pathlib import Path
 import sys
 
-from silpose_ros.pipeline.presets import find_param_file, PARAMS_HELP, PRESETS as _PRESETS
-
-
-PRESETS = tuple(_PRESETS)  # the names of config/preset_<name>.yaml
+from silpose_ros.pipeline.presets import find_param_file, PARAMS_HELP
 
 
 def check_params(path: Path, cameras=None, allow_unknown: bool = False) -> str:

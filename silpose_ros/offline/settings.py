@@ -251,11 +251,12 @@ def _cameras_from(args, files) -> str:
 
 
 def load_cameras(rig_file: str | None, names: list[str] | None, cameras_from: str = '',
-                 rig_from: str = ''):
+                 rig_from: str = '', rig_option: str = 'rig_file'):
     """
     Return the rig of ``rig_file`` (None: the default rig), only ``names`` if given.
 
-    A rig file that cannot be loaded is named with the parameter file that set it (``rig_from``).
+    A rig file that cannot be loaded is named with what set it: the parameter file
+    (``rig_from``) and the parameter, or the option that stands in for it (``rig_option``).
     Cameras that are not the rig's are refused naming them, where they came from
     (``cameras_from``: '--cameras' or the parameter file) and what to do.
     """
@@ -266,7 +267,7 @@ def load_cameras(rig_file: str | None, names: list[str] | None, cameras_from: st
         rig = load_rig(rig_file)
     except CalibrationError as exc:
         where = f'{rig_from}: ' if rig_from else ''
-        raise ProcessBagError(f'{where}rig_file: {exc}') from None
+        raise ProcessBagError(f'{where}{rig_option}: {exc}') from None
     if not names:
         return rig
     try:

@@ -109,8 +109,7 @@ def _read(camera: str, path: Path, wanted) -> dict[int, np.ndarray]:
 
 
 def _setup(args):
-    from silpose_ros.core.calibration import CalibrationError
-    from silpose_ros.core.cameras import load_rig, parse_resolution
+    from silpose_ros.core.cameras import parse_resolution
     from silpose_ros.offline.settings import load_cameras, read_param_files
     from silpose_ros.pipeline import params
 
@@ -119,14 +118,10 @@ def _setup(args):
     sync, est = files.values(params.CAMERA_SYNC), files.values(params.ESTIMATOR)  # naming files
     # the cameras the files name (the schema's default names the default rig's)
     names = given.get('cameras') or files.given[params.ESTIMATOR].get('cameras') or None
-    if args.rig:
-        # a bad --rig is named as the option, not as the files' rig_file it stands in for
-        try:
-            load_rig(args.rig)
-        except CalibrationError as exc:
-            raise ProcessBagError(f'--rig: {exc}') from None
-    rig = load_cameras(args.rig or sync['rig_file'] or None, names,
-                       rig_from=files.labels(params.CAMERA_SYNC).get('rig_file', ''))
+    # a bad --rig is named as the option, not as the files' rig_file it stands in for
+    rig_from = '' if args.rig else files.labels(params.CAMERA_SYNC).get('rig_file', '')
+    rig = load_cameras(args.rig or sync['rig_file'] or None, names, rig_from=rig_from,
+                       rig_option='--rig' if args.rig else 'rig_file')
     return rig, parse_resolution(sync['resolution']), params.background_params(sync), sync, est
 
 

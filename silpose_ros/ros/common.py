@@ -68,26 +68,40 @@ def run_node(node_class, node_name: str, args=None) -> int:
     """
     enable_stack_dumps()
     rclpy.init(args=args)
-    node = None
-    try:
-        node = node_class()
+    nodes = []
+
+    def start():
+        nodes.append(node_class())
         exposed = discovery_warning()
         if exposed:
-            node.get_logger().warning(exposed)
-        rclpy.spin(node)
+            nodes[0].get_logger().warning(exposed)
+        rclpy.spin(nodes[0])
+
+    try:
+        return spin_until_shutdown(start, node_name)
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def spin_until_shutdown(start, logger_name: str, prefix: str = '') -> int:
+    """
+    Run ``start`` (it makes the nodes and spins them) until Ctrl-C or shutdown; return the status.
+
+    0 on a shutdown; a bad configuration (ValueError, ParameterException: the message names the
+    parameter) is logged as fatal after ``prefix`` and gives 1. The caller destroys its nodes.
+    """
+    try:
+        start()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RCLError:
         if rclpy.ok():
             raise
     except (ValueError, ParameterException) as exc:
-        # bad configuration: say which parameter and why, exit non-zero
-        rclpy.logging.get_logger(node_name).fatal(str(exc))
+        rclpy.logging.get_logger(logger_name).fatal(f'{prefix}{exc}')
         return 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
     return 0
 
 

@@ -94,11 +94,10 @@ def run(args) -> int:
         sys.stderr.write(f'silpose run: error: {problem}\n')
         return 2
     import rclpy
-    from rclpy.exceptions import ParameterException
-    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+    from rclpy.executors import MultiThreadedExecutor
     from rclpy.parameter import Parameter
     from silpose_ros.ros.camera_sync_node import CameraSyncNode
-    from silpose_ros.ros.common import enable_stack_dumps, RCLError
+    from silpose_ros.ros.common import enable_stack_dumps, spin_until_shutdown
     from silpose_ros.ros.estimator_node import EstimatorNode
 
     enable_stack_dumps()
@@ -112,28 +111,22 @@ def run(args) -> int:
         if args.cameras
         else []
     )
-    nodes = []
-    executor = None
-    try:
+    nodes, executors = [], []
+
+    def start():
         nodes.append(CameraSyncNode(parameter_overrides=overrides))
         nodes.append(EstimatorNode(parameter_overrides=overrides))
         nodes[-1].get_logger().info(f'parameters from {params}')
-        executor = MultiThreadedExecutor(num_threads=max(2, args.threads))
+        executors.append(MultiThreadedExecutor(num_threads=max(2, args.threads)))
         for n in nodes:
-            executor.add_node(n)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except RCLError:
-        if rclpy.ok():
-            raise
-    except (ValueError, ParameterException) as exc:
-        rclpy.logging.get_logger('silpose_run').fatal(f'{params}: {exc}')
-        return 1
+            executors[0].add_node(n)
+        executors[0].spin()
+
+    try:
+        return spin_until_shutdown(start, 'silpose_run', prefix=f'{params}: ')
     finally:
-        if executor is not None:
+        for executor in executors:
             executor.shutdown(timeout_sec=5.0)
         for n in reversed(nodes):
             n.destroy_node()
         rclpy.try_shutdown()
-    return 0

@@ -216,13 +216,22 @@ def motion_from_bag(path: Path, model, extra_stamps=()) -> tuple[Motion, dict]:
     return Motion.from_frames(model.dof, frames), residuals
 
 
-def _read_csv(path: Path) -> tuple[list, list]:
+class ResultsCsv:
+    """A ``--csv`` of process-bag / process-video, read once: its path, header and rows."""
+
+    def __init__(self, path: Path, head: list, rows: list):
+        self.path, self.head, self.rows = path, head, rows
+
+
+def read_results_csv(path) -> ResultsCsv:
+    """Return the CSV at ``path`` parsed; the one reader of it each run passes on."""
+    path = Path(path)
     with path.open(newline='') as fh:
         rows = list(csv.reader(fh))
     if not rows or 'stamp_ns' not in rows[0]:
         raise ExportError(f'{path}: no stamp_ns column (not a --csv of process-bag or '
                           'process-video)')
-    return rows[0], rows[1:]
+    return ResultsCsv(path, rows[0], rows[1:])
 
 
 def _joint_columns(head: list, model) -> list:
@@ -235,9 +244,9 @@ def _joint_columns(head: list, model) -> list:
     return cols
 
 
-def motion_from_csv(path: Path, model) -> tuple[Motion, dict]:
+def motion_from_csv(table: ResultsCsv, model) -> tuple[Motion, dict]:
     """Return (the motion of a ``--csv`` file, residual per stamp); old unit-less headers too."""
-    head, rows = _read_csv(path)
+    path, head, rows = table.path, table.head, table.rows
     cols = _joint_columns(head, model)
     if None in cols:
         raise ExportError(f'{path}: no column for joint {model.joints[cols.index(None)].name!r}; '
@@ -255,14 +264,14 @@ def motion_from_csv(path: Path, model) -> tuple[Motion, dict]:
     return Motion.from_frames(model.dof, frames), residuals
 
 
-def csv_keypoint_gap(path: Path, model, rows_checked: int = 200) -> float | None:
+def csv_keypoint_gap(table: ResultsCsv, model, rows_checked: int = 200) -> float | None:
     """
     Return how far (m) the CSV's own keypoint columns lie from ``model``'s at its joint values.
 
     None: the CSV has no keypoint columns, so it cannot tell; inf: ``model`` lacks its joints or
     keypoints. Up to ``rows_checked`` rows, spread over the file.
     """
-    head, rows = _read_csv(path)
+    head, rows = table.head, table.rows
     names = [f'{k}_{a}_m' for k in model.keypoint_names for a in 'xyz']
     cols = _joint_columns(head, model)
     joints = {head[c] for c in cols if c is not None}
@@ -284,10 +293,13 @@ def csv_keypoint_gap(path: Path, model, rows_checked: int = 200) -> float | None
     return float(np.max(np.abs(got - np.array(points))))
 
 
-def motion_avatar(inp: Path, avatar=None, height: float | None = None, is_csv: bool = False,
-                  use: str = 'the files', height_option: str | None = '--body-height'):
+def motion_avatar(inp, avatar=None, height: float | None = None, use: str = 'the files',
+                  height_option: str | None = '--body-height'):
     """
     Return (the avatar INPUT's motion was estimated with, its file or None, [(level, text)]).
+
+    ``inp``: an output bag's path, or a :class:`ResultsCsv` (read once, by the caller, who goes
+    on to :func:`motion_from_csv` with it).
 
     The one rule (README, "Export"): ``avatar`` (and ``height``) when given; else, for an output
     bag, the fitted body ``--fit-body`` wrote beside it (OUTPUT.avatar.yaml); for a ``--csv``,
@@ -300,14 +312,15 @@ def motion_avatar(inp: Path, avatar=None, height: float | None = None, is_csv: b
     from silpose_ros.core.avatar import AvatarError, AvatarModel
     from silpose_ros.offline.output_checks import FITTED_BODY, fitted_body_path
 
-    if not is_csv:
+    if not isinstance(inp, ResultsCsv):
         if avatar is None and fitted_body_path(inp).exists():
             avatar = fitted_body_path(inp)
             return (AvatarModel.load(avatar, height=height), avatar,
                     [('note', f'using the fitted body beside the bag, {avatar}')])
         return AvatarModel.load(avatar, height=height), avatar, []
+    table, inp = inp, inp.path
     model = AvatarModel.load(avatar, height=height)
-    gap = csv_keypoint_gap(inp, model)
+    gap = csv_keypoint_gap(table, model)
     if gap is None or gap <= KEYPOINT_TOLERANCE:
         return model, avatar, []
     scaled = f' (scaled to {height:g} m)' if height else ''
@@ -318,7 +331,7 @@ def motion_avatar(inp: Path, avatar=None, height: float | None = None, is_csv: b
     for path in sorted(inp.parent.glob('*' + FITTED_BODY)):
         try:
             fitted = AvatarModel.load(path, height=height)
-            if csv_keypoint_gap(inp, fitted) <= KEYPOINT_TOLERANCE:
+            if csv_keypoint_gap(table, fitted) <= KEYPOINT_TOLERANCE:
                 return fitted, path, [('note', (
                     f'using the fitted body {path}: it reproduces the keypoints of {inp}'))]
         except (AvatarError, ExportError):

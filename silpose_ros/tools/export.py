@@ -108,11 +108,12 @@ def _run(args) -> int:
     if args.json:
         export.check_exports([args.json], inp, None, args.overwrite, ('json',), '--json', 'json')
     height = _body_height(args.body_height)
-    model, avatar, notes = export.motion_avatar(inp, args.avatar, height, is_csv)
+    table = export.read_results_csv(inp) if is_csv else None
+    model, avatar, notes = export.motion_avatar(table or inp, args.avatar, height)
     for level, text in notes:
         print(f'{PROG}: {level}: {text}', file=sys.stderr)
     if is_csv:
-        motion, residuals = export.motion_from_csv(inp, model)
+        motion, residuals = export.motion_from_csv(table, model)
     else:
         motion, residuals = export.motion_from_bag(inp, model)
     if not motion.valid.any():

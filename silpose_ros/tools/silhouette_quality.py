@@ -226,14 +226,16 @@ def _poses(args, est, videos):
     CSV (a fitted body beside it that gives its keypoints); a mismatch is warned about.
     """
     from silpose_ros.core.avatar import AvatarError
-    from silpose_ros.offline.export import ExportError, motion_avatar, motion_from_csv
+    from silpose_ros.offline.export import (ExportError, motion_avatar, motion_from_csv,
+                                            read_results_csv)
     from silpose_ros.offline.video_reader import frame_rate, probe
 
     try:
-        model, _, notes = motion_avatar(args.poses, args.avatar or est['avatar_file'] or None,
-                                        est['body_height'] or None, is_csv=True,
-                                        use='the figure', height_option='--params body_height')
-        motion, _ = motion_from_csv(args.poses, model)
+        table = read_results_csv(args.poses)
+        model, _, notes = motion_avatar(table, args.avatar or est['avatar_file'] or None,
+                                        est['body_height'] or None, use='the figure',
+                                        height_option='--params body_height')
+        motion, _ = motion_from_csv(table, model)
     except (AvatarError, ExportError, OSError) as exc:
         raise ProcessBagError(f'--poses: {exc}') from None
     for level, text in notes:

@@ -140,6 +140,26 @@ def test_the_fitted_body_beside_the_csv_gives_its_keypoints(rig, tmp_path, capsy
     assert 'warning: ' in capsys.readouterr().err
 
 
+def test_the_csv_is_parsed_once_whatever_bodies_are_tried(rig, tmp_path, monkeypatch, capsys):
+    fitted = AvatarModel.load().with_shape(thigh=1.2, shin=1.1)
+    poses = sample_poses(fitted, rig, 4, seed=5)
+    _reference(tmp_path / 'r.trc', fitted, poses)
+    _csv(tmp_path / 'o.csv', np.arange(4) / 60, poses, fitted, keypoints=True)
+    # the built-in avatar and another run's body are tried before the one that fits
+    AvatarModel.load().with_shape(thigh=0.9).save(tmp_path / 'a.avatar.yaml')
+    fitted.save(tmp_path / 'run.avatar.yaml')
+    reads, reader = [], csv.reader
+
+    def counted(fh, *args, **kwargs):
+        reads.append(fh.name)
+        return reader(fh, *args, **kwargs)
+
+    monkeypatch.setattr(csv, 'reader', counted)
+    assert main(['compare-trc', str(tmp_path / 'o.csv'), str(tmp_path / 'r.trc')]) == 0
+    assert 'note: using the fitted body' in capsys.readouterr().err
+    assert reads == [str(tmp_path / 'o.csv')]
+
+
 def test_a_csv_of_another_rate_is_refused_naming_both_unless_forced(rig, tmp_path, capsys):
     model = AvatarModel.load()
     poses = sample_poses(model, rig, 10, seed=4)
@@ -164,7 +184,7 @@ def test_a_csv_of_another_rate_is_refused_naming_both_unless_forced(rig, tmp_pat
 
 
 def test_the_avatar_warning_names_the_comparison_and_the_height_given(rig, tmp_path, capsys):
-    from silpose_ros.offline.export import motion_avatar
+    from silpose_ros.offline.export import motion_avatar, read_results_csv
 
     fitted = AvatarModel.load().with_shape(thigh=1.2, shin=1.1)
     poses = sample_poses(fitted, rig, 4, seed=5)
@@ -176,7 +196,7 @@ def test_the_avatar_warning_names_the_comparison_and_the_height_given(rig, tmp_p
     assert 'the built-in one is used for the comparison' in err and 'files' not in err, err
     assert '--body-height' not in err
     # a height given: the body used is the scaled one, and the height is a fix too
-    _, _, notes = motion_avatar(tmp_path / 'o.csv', height=1.8, is_csv=True)
+    _, _, notes = motion_avatar(read_results_csv(tmp_path / 'o.csv'), height=1.8)
     (level, text), = notes
     assert level == 'warning' and "the built-in avatar's (scaled to 1.8 m)" in text, text
     assert 'is used for the files' in text

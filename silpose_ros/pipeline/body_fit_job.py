@@ -16,7 +16,8 @@
 The body fit that the estimator node runs live and ``silpose fit-body`` runs offline, without ROS.
 
 :class:`SetCollection` is the choice of sets both make: a set needs a person in two cameras and
-no camera where the person touches the image border; the refusals say which was lacking.
+no camera where the person (its largest blob) touches the image border; the refusals say which
+was lacking.
 :func:`write_body` writes a fitted avatar file and its URDF. :func:`implausible` judges a fit.
 
 :class:`BodyFitJob` is the live service's job: ``start()`` (the service call) opens a collection,
@@ -45,7 +46,18 @@ IDLE, COLLECTING, FITTING = 'idle', 'collecting sets', 'fitting'
 
 
 def touches_border(mask: np.ndarray) -> bool:
-    return bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
+    """Return whether the person, the largest blob of ``mask``, touches the image border."""
+    # only the largest: on real footage other blobs at the edges (a bright floor patch, a lamp,
+    # studio_4cam_background's cam2 and cam3) are not the person and cut nothing of it
+    import cv2
+
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(
+        np.asarray(mask, np.uint8), connectivity=8)
+    if count < 2:
+        return False
+    person = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    edges = (labels[0], labels[-1], labels[:, 0], labels[:, -1])
+    return any(bool((edge == person).any()) for edge in edges)
 
 
 class SetCollection:

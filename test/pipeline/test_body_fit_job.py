@@ -55,7 +55,10 @@ def test_a_set_needs_a_person_in_two_cameras_and_whole(rig, other_body):
     one = [sets[0][0]] + empty[1:]
     assert not s.add(one)  # one camera is not enough
     cut = [m.copy() for m in sets[0]]
-    cut[2][:, 0] = True  # the person touches camera 2's left border
+    cols = np.flatnonzero(cut[2].any(axis=0))
+    mid = (cols[0] + cols[-1]) // 2
+    cut[2] = np.roll(cut[2], -mid, axis=1)  # the person's left half out of camera 2's view
+    cut[2][:, cut[2].shape[1] - mid:] = False
     assert not s.add(cut)
     assert (len(s.sils), s.empty, s.partly, s.looked) == (1, 2, [[rig.names[2]]], 4)
     assert s.refusal(1, 'x') == ''
@@ -64,6 +67,17 @@ def test_a_set_needs_a_person_in_two_cameras_and_whole(rig, other_body):
     s.add(cut)
     assert 'only partly in view in 3 of 6 sets' in s.refusal(5, 'choose better')
     assert s.refusal(5, 'choose better').endswith('choose better')
+
+
+def test_a_blob_at_the_border_that_is_not_the_person_cuts_nothing(rig, other_body):
+    # studio_4cam_background: a floor patch at cam2's left edge, a lamp at cam3's right, in
+    # every frame; fit-body refused the whole recording as a person only partly in view
+    _, sets = other_body
+    s = SetCollection(rig.names)
+    blob = [m.copy() for m in sets[0]]
+    assert not blob[1][:8, :8].any()
+    blob[1][:8, :8] = True  # 64 px in the corner, apart from the person
+    assert s.add(blob) and s.partly == []
 
 
 def test_the_job_fits_beside_the_estimation_and_swaps_between_sets(

@@ -204,6 +204,20 @@ def _check_lengths(videos, frames_range, range_text) -> None:
                 for v in videos))
 
 
+def _check_frames_left(videos, frames, frames_range, range_text) -> None:
+    """Refuse a --frames whose sets all lie in --background-range: nothing would be estimated."""
+    if frames is None or not frames_range:
+        return
+    first = VideoSetReader(videos, 1.0).first
+    a, b = frames_range
+    if a <= first and first + frames <= b:
+        raise ProcessBagError(
+            f'--frames {frames} reads sets {first}..{first + frames - 1}, all in '
+            f'--background-range {range_text}, which are learnt, not estimated: nothing would '
+            f'be estimated; give --frames {b - first + 1} or more'
+        )
+
+
 def _videos(args, rig, inp: Path | None, pairs, offsets, role):
     files = find_videos(inp, rig.names, pairs, role, rig.source,
                         '--video' if role == 'video' else '--background-video')
@@ -291,6 +305,7 @@ def _run(args, guard) -> int:
     if args.frames is not None and args.frames < 1:
         raise ProcessBagError(f'--frames must be >= 1, got {args.frames}')
     _check_lengths(videos, frames_range, range_text)
+    _check_frames_left(videos, args.frames, frames_range, range_text)
     fps, fps_note = frame_rate(videos, args.fps)
     start_ns = int(round(args.start_time * 1e9))
     if start_ns < 0:

@@ -235,6 +235,11 @@ def test_offsets_and_a_background_range_past_the_end_are_refused_up_front(
     assert rc == 1 and "--background-range needs 0 <= START < END, got '4:2'" in err
     rc, _, err = _run(base + ['--background-range', '3:4'], capsys)
     assert rc == 1 and '--background-range 3:4 holds one set' in err
+    # every set --frames reads is a background set: said, not exit 3 with '0/0 sets'
+    rc, _, err = _run(base + ['--background-range', '0:4', '--frames', '4'], capsys)
+    assert rc == 1 and ('--frames 4 reads sets 0..3, all in --background-range 0:4, which are '
+                        'learnt, not estimated: nothing would be estimated; give --frames 5 or '
+                        'more') in err, err
     assert not (tmp_path / 'out').exists()
     # a container without a frame count: left to the reading, as before
     unknown = vr.CameraVideo(cam, folder / f'{cam}.avi', 640, 480, FPS, 0, offset=1000)

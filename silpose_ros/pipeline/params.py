@@ -40,6 +40,7 @@ from dataclasses import dataclass, field
 import difflib
 import json
 from pathlib import Path
+import re
 import textwrap
 
 from silpose_ros.core.anneal import AnnealConfig
@@ -61,7 +62,19 @@ ROS_BUILTIN_PREFIXES = ('qos_overrides.',)
 
 
 class ParameterError(ValueError):
-    """A bad parameter value; the message names the parameter and what is allowed."""
+    """
+    A bad parameter value; the message names the parameter and what is allowed.
+
+    ``parameter`` (else the one a message "parameter 'NAME' ..." starts with) and ``node`` say
+    which, so that a front end can name where the value was set (silpose run: a file's section,
+    or a ``-p``).
+    """
+
+    def __init__(self, message: str = '', parameter: str = '', node: str = ''):
+        super().__init__(message)
+        named = re.match(r"parameter '([^']+)'", message)
+        self.parameter = parameter or (named.group(1) if named else '')
+        self.node = node
 
 
 class ParamFileError(ValueError):
@@ -190,7 +203,7 @@ def resolve(node: str, given: dict, *, base: dict | None = None,
             value = list(value)
         reason = check(p, value)
         if reason:
-            raise ParameterError(f'{where.get(name, node)}: {reason}')
+            raise ParameterError(f'{where.get(name, node)}: {reason}', name, node)
         values[name] = value
     return values
 
@@ -392,15 +405,18 @@ class ParamFiles:
             for name, path in self.sources.get(node, {}).items()
         }
 
-    def values(self, node: str, overrides: dict | None = None) -> dict:
+    def values(self, node: str, overrides: dict | None = None,
+               override_labels: dict | None = None) -> dict:
         """
         Every parameter of ``node``.
 
         ``overrides`` over the files over the defaults, each checked; a bad value from a file
-        names that file and section once ('FILE: node: parameter ...').
+        names that file and section once ('FILE: node: parameter ...'), one from ``overrides``
+        what ``override_labels`` calls it ('--cameras'), else ``node``.
         """
         overrides = overrides or {}
         where = {k: v for k, v in self.labels(node).items() if k not in overrides}
+        where.update(override_labels or {})
         return resolve(node, {**self.given.get(node, {}), **overrides}, where=where)
 
 

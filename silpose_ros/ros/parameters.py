@@ -73,23 +73,24 @@ def declare(node, node_name: str, name: str, default=None, extra: str = ''):
     if given is not None:
         reason = schema.check(p, given)
         if reason:
-            raise schema.ParameterError(reason)
+            raise schema.ParameterError(reason, name, node_name)
     value = schema.default(node_name, name) if default is None else default
     try:
         value = node.declare_parameter(name, value, descriptor(p, extra)).value
     except InvalidParameterTypeException:
         raise schema.ParameterError(
-            schema.check(p, given) or f"parameter '{name}' has the wrong type"
+            schema.check(p, given) or f"parameter '{name}' has the wrong type", name, node_name
         ) from None
     except ParameterException as exc:
         raise schema.ParameterError(
-            f"parameter '{name}' = {given!r} is invalid, allowed {p.allowed()}: {exc}"
+            f"parameter '{name}' = {given!r} is invalid, allowed {p.allowed()}: {exc}", name,
+            node_name,
         ) from None
     if isinstance(value, tuple) or hasattr(value, 'tolist'):
         value = list(value)
     reason = schema.check(p, value)
     if reason:
-        raise schema.ParameterError(reason)
+        raise schema.ParameterError(reason, name, node_name)
     return value
 
 
@@ -165,7 +166,8 @@ def declare_rig(node, node_name: str):
     try:
         rig = load_rig(rig_file or None, intrinsics_optional=source != 'file')
     except CalibrationError as exc:
-        raise schema.ParameterError(f"parameter 'rig_file': {exc}") from None
+        raise schema.ParameterError(
+            f"parameter 'rig_file': {exc}", 'rig_file', node_name) from None
     names = declare(
         node, node_name, 'cameras', default=list(rig.names),
         extra=f'; rig cameras: {", ".join(rig.names)}',
@@ -175,5 +177,5 @@ def declare_rig(node, node_name: str):
     except ValueError as exc:
         raise schema.ParameterError(
             f"parameter 'cameras': {exc}; set cameras to names of the rig, or leave it unset to "
-            "use all the rig's cameras"
+            "use all the rig's cameras", 'cameras', node_name,
         ) from None

@@ -201,8 +201,9 @@ def fit_for_output(args, out: Path, inp, fit, prog: str):
     t0 = time.monotonic()
     result = fit()
     yaml_path, urdf = write_body(result, path, inp)
+    wall = time.monotonic() - t0  # the fit and the silhouettes of its sets
     shape = ', '.join(f'{k} {v:.3f}' for k, v in result.shape.items())
-    print(f'{prog}: fitted body on {len(result.used)} sets ({time.monotonic() - t0:.1f} s): '
+    print(f'{prog}: fitted body on {len(result.used)} sets ({wall:.1f} s): '
           f'summed residual {result.start_residual:.4f} -> {result.residual:.4f}; {shape}; wrote '
           f'{yaml_path} and {urdf}', file=sys.stderr)
     if result.at_bounds:
@@ -211,7 +212,7 @@ def fit_for_output(args, out: Path, inp, fit, prog: str):
         'avatar_file': str(yaml_path), 'urdf': str(urdf), 'reused': False,
         'sets': len(result.used), 'height_m': result.model.height, 'shape': result.shape,
         'start_residual': result.start_residual, 'residual': result.residual,
-        'at_bounds': list(result.at_bounds), 'seconds': result.seconds,
+        'at_bounds': list(result.at_bounds), 'seconds': result.seconds, 'wall_seconds': wall,
     }
 
 

@@ -242,9 +242,10 @@ def print_summary(s: dict, prog: str = PROG) -> None:
     lines.append(
         f'  residual  mean {mr:.4f}' if mr is not None else '  residual  n/a (nothing estimated)'
     )
+    fit_s = (s.get('body_fit') or {}).get('wall_seconds')
     lines.append(
         f'  time      {s["total_seconds"]:.1f} s (background {s["background_seconds"]:.1f} s, '
-        'estimation '
+        + (f'body fit {fit_s:.1f} s, ' if fit_s is not None else '') + 'estimation '
         f'{s["seconds"]:.1f} s'
         + (f', {rate:.2f} sets/s with {s["jobs"]} job(s))' if rate else ')')
     )

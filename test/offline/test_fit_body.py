@@ -113,6 +113,8 @@ def test_process_bag_fit_body_estimates_with_the_fitted_body(person, rig, tmp_pa
     assert 'fitted body on 6 sets' in text.err and 'round 1' in text.err
     summary = json.loads(js.read_text())
     fit = summary['body_fit']
+    # the summary's time line accounts for the fit (its seconds were missing from the sum)
+    assert f'body fit {fit["wall_seconds"]:.1f} s, estimation' in text.out
     assert summary['sets_estimated'] == 6 and fit['sets'] == 6 and not fit['reused']
     assert fit['residual'] < fit['start_residual']
     yaml_path = tmp_path / 'out.avatar.yaml'
@@ -126,6 +128,7 @@ def test_process_bag_fit_body_estimates_with_the_fitted_body(person, rig, tmp_pa
     # The keypoints written are the fitted body's: its forward kinematics of the written joints.
     header, row = (tmp_path / 'o.csv').read_text().splitlines()[:2]
     cols, vals = header.split(','), row.split(',')
+    assert vals[cols.index('avatar_file')] == str(yaml_path.resolve())  # export finds it by it
     q = np.array([float(vals[i]) for i in range(2, 2 + fitted.dof)])
     assert cols[2:2 + fitted.dof] == [
         f'{j.name}_{"m" if j.type == "prismatic" else "rad"}' for j in fitted.joints]

@@ -151,6 +151,10 @@ def _run(args) -> int:
     n_bg = args.background_sets or sync['background_frames'] or 10
     videos = find_videos(args.input, rig.names, {}, 'video', rig.source)
     backgrounds = find_videos(args.input, rig.names, {}, 'background', rig.source)
+    if args.poses and not args.figure:
+        raise ProcessBagError('--poses draws the avatar in the figure: give --figure PNG too')
+    # read before the scoring, so that a bad CSV is named at once, not after minutes of work
+    poses = _poses(args, est, videos) if args.poses else None
     methods, images = [], []
     for cam in rig:
         bg = _read(cam.name, backgrounds[cam.name], set(range(n_bg)))
@@ -183,7 +187,6 @@ def _run(args) -> int:
         bad = [k for k in pick if k not in masks]
         if bad:
             raise ProcessBagError(f'--figure-frames {bad} are not among the frames scored {ks}')
-        poses = _poses(args, est, videos) if args.poses else None
         lacking = [k for k in pick if poses is not None and k not in poses[1]]
         if lacking:
             rows = sorted(poses[1])
@@ -229,6 +232,7 @@ def _poses(args, est, videos):
     from silpose_ros.offline.export import (ExportError, motion_avatar, motion_from_csv,
                                             read_results_csv)
     from silpose_ros.offline.video_reader import frame_rate, probe
+    from silpose_ros.tools.compare_trc import csv_rate, GRID_TOLERANCE
 
     try:
         table = read_results_csv(args.poses)
@@ -241,6 +245,16 @@ def _poses(args, est, videos):
     for level, text in notes:
         print(f'{PROG}: {level}: --poses: {text}', file=sys.stderr)
     fps, _ = frame_rate([probe(c, p) for c, p in videos.items()], args.fps)
+    t = np.asarray(motion.stamps_ns, dtype=float) * 1e-9 * fps
+    bad = int(np.sum(np.abs(t - np.round(t)) > GRID_TOLERANCE))
+    if bad:
+        # another recording or rate: matched to the nearest frame, its avatar stood elsewhere
+        ours = csv_rate(np.asarray(motion.stamps_ns, dtype=float) * 1e-9)
+        apart = f'its rows are {1000 / ours:.4g} ms apart ({ours:.4g} Hz) and ' if ours else ''
+        raise ProcessBagError(
+            f'--poses {args.poses}: {apart}{bad} of {len(t)} fall between the {fps:g} Hz frames '
+            f'of {args.input} (frame k at k / fps s): a CSV of another recording, or made with '
+            'another --fps (pass that --fps here)')
     out = {}
     for stamp, pose in zip(motion.stamps_ns, motion.poses):
         if np.all(np.isfinite(pose)):

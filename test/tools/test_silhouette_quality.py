@@ -181,3 +181,24 @@ def test_the_figure_shows_each_frame_once_and_names_frames_without_a_pose(tmp_pa
     red = (two[..., 0] > 150) & (two[..., 1] < 80) & (two[..., 2] < 80)
     assert not red[26:block, 3 * 240:].any()  # frame 0: nothing drawn against no avatar
     assert red[block + 26:, 4 * 240:].any()  # frame 2: the ball the avatar misses is red
+
+
+def test_a_poses_csv_of_another_rate_is_refused_before_the_scoring(tmp_path, capsys):
+    # the balancing footage's 60 Hz CSV over the studio's 50 fps frames drew the avatar at the
+    # nearest row, somewhere else in the room, without a word
+    rec, params = _synthetic_recording(tmp_path)
+    base = ['silhouette-quality', str(rec), '--params', str(params), '--thresholds', '40',
+            '--frames', '0:3', '--poses', str(tmp_path / 'poses.csv')]
+    _poses_csv(tmp_path / 'poses.csv', 50_000_000)  # 1.25 frames at the videos' 25 fps
+    assert cli.main(base + ['--figure', str(tmp_path / 'f.png')]) == 1
+    out, err = capsys.readouterr()
+    assert (f'--poses {tmp_path / "poses.csv"}: 1 of 1 fall between the 25 Hz frames of {rec} '
+            '(frame k at k / fps s): a CSV of another recording, or made with another --fps '
+            '(pass that --fps here)') in err, err
+    assert out == '' and not (tmp_path / 'f.png').exists()  # nothing scored first
+    assert cli.main(base + ['--figure', str(tmp_path / 'f.png'), '--fps', '20',
+                            '--figure-frames', '1']) == 0  # on frame 1 of a 20 Hz clock
+    assert 'warning' not in capsys.readouterr().err
+    assert cli.main(base) == 1  # a --poses that nothing would draw
+    assert '--poses draws the avatar in the figure: give --figure PNG too' in \
+        capsys.readouterr().err

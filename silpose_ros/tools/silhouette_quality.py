@@ -240,7 +240,10 @@ def _poses(args, est, videos):
                                         est['body_height'] or None, use='the figure',
                                         height_option='--params body_height')
         motion, _ = motion_from_csv(table, model)
-    except (AvatarError, ExportError, OSError) as exc:
+    except OSError as exc:
+        raise ProcessBagError(f'--poses {args.poses}: cannot read it '
+                              f'({exc.strerror or exc})') from None
+    except (AvatarError, ExportError) as exc:
         raise ProcessBagError(f'--poses: {exc}') from None
     for level, text in notes:
         print(f'{PROG}: {level}: --poses: {text}', file=sys.stderr)

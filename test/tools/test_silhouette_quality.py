@@ -199,6 +199,9 @@ def test_a_poses_csv_of_another_rate_is_refused_before_the_scoring(tmp_path, cap
     assert cli.main(base + ['--figure', str(tmp_path / 'f.png'), '--fps', '20',
                             '--figure-frames', '1']) == 0  # on frame 1 of a 20 Hz clock
     assert 'warning' not in capsys.readouterr().err
+    assert cli.main(base[:-1] + [str(tmp_path / 'none.csv'), '--figure', 'f.png']) == 1
+    assert (f"--poses {tmp_path / 'none.csv'}: cannot read it (No such file or directory)"
+            in capsys.readouterr().err)
     assert cli.main(base) == 1  # a --poses that nothing would draw
     assert '--poses draws the avatar in the figure: give --figure PNG too' in \
         capsys.readouterr().err

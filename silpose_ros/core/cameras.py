@@ -50,6 +50,7 @@ from silpose_ros.core.calibration import (
     RawCalibration,
 )
 from silpose_ros.core.files import parse_yaml, read_yaml
+from silpose_ros.core.rig_checks import far_camera
 
 
 @dataclass(frozen=True)
@@ -343,6 +344,15 @@ class Rig:
         w, h = parse_resolution(resolution)
         return self.scaled(w, h)
 
+    @property
+    def warnings(self) -> list[str]:
+        """Return what is suspect about these cameras but not refused (one camera far out)."""
+        far = far_camera(self.cameras, self._where)[0]
+        return [far] if far else []
+
+    def _where(self, cam) -> str:
+        return f"{self.source}: camera '{cam.name}'"
+
 
 def _width_height(value) -> tuple[int, int]:
     if isinstance(value, str):
@@ -502,7 +512,11 @@ def rig_from_dict(
     names = [c.name for c in cameras]
     if len(set(names)) != len(names):
         raise CalibrationError(f'{source}: camera names must be unique, got {names}')
-    return Rig(tuple(cameras), vol, source)
+    rig = Rig(tuple(cameras), vol, source)
+    far, away = far_camera(rig.cameras, rig._where)
+    if away:  # far out and looking elsewhere: a typo (Rig.warnings has the other kind)
+        raise CalibrationError(far)
+    return rig
 
 
 def default_rig(resolution=None) -> Rig:

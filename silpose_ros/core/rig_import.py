@@ -30,6 +30,7 @@ import numpy as np
 from silpose_ros.core import rig_formats
 from silpose_ros.core.calibration import CalibrationError
 from silpose_ros.core.cameras import matrix_to_quaternion
+from silpose_ros.core.rig_checks import axis_focus, far_camera
 from silpose_ros.core.rig_formats import ForeignCamera
 
 
@@ -98,18 +99,6 @@ def auto_up(cameras: list[ForeignCamera]) -> tuple[np.ndarray, str]:
     return up, f"{'+' if up[i] > 0 else '-'}{'xyz'[i]}"
 
 
-def axis_focus(cameras) -> np.ndarray:
-    """Return the point closest to all optical axes (least squares), in the rig's world."""
-    A = np.zeros((3, 3))
-    b = np.zeros(3)
-    for c in cameras:
-        d = c.R[2]
-        P = np.eye(3) - np.outer(d, d)
-        A += P
-        b += P @ c.position
-    return np.linalg.lstsq(A, b, rcond=None)[0]
-
-
 def auto_volume(cameras) -> tuple[np.ndarray, np.ndarray, str]:
     """Return a 2 x 2 x 2 m capture volume on the floor where the cameras look, and a note."""
     focus = axis_focus(cameras).round(3)
@@ -133,6 +122,7 @@ class ImportedRig:
     how: list[str] = field(default_factory=list)  # what was applied, for the file's comment
     fmt: str = ''
     title: str = ''  # the file's first comment line (default: imported by silpose rig import)
+    warnings: list[str] = field(default_factory=list)  # what is suspect but not refused
 
     @property
     def center(self) -> np.ndarray:
@@ -431,6 +421,13 @@ def import_rig(fmt, files, *, names=None, units=None, world_up=None, world_axes=
             raise CalibrationError('--capture-volume: lower must be below upper')
     rig = ImportedRig(cameras, lower, upper, A, UNITS[unit], unit, how, fmt)
     check_units(rig, volume)
+    # before check_rig: a camera that a typo put far out also misses the volume centre, and this
+    # says why
+    far, away = far_camera(cameras, lambda c: c.where)
+    if away:
+        raise CalibrationError(far)
+    if far:
+        rig.warnings.append(far)
     try:
         check_rig(rig)
     except CalibrationError as exc:

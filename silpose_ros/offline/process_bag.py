@@ -180,7 +180,7 @@ def _run(args, guard) -> int:
         )
     jobs = prepare_workers(args, settings.mode, lambda t: print(f'{PROG}: {t}', file=sys.stderr))
     rig = load_cameras(settings.rig_file, settings.cameras, settings.cameras_from,
-                       settings.rig_from)
+                       settings.rig_from, prog=PROG)
     try:
         model = AvatarModel.load(settings.avatar_file, height=settings.body_height)
     except AvatarError as exc:

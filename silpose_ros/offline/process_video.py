@@ -273,7 +273,7 @@ def _run(args, guard) -> int:
     if args.overwrite and args.resume:
         raise ProcessBagError('--overwrite and --resume exclude each other')
     rig = load_cameras(settings.rig_file, settings.cameras, settings.cameras_from,
-                       settings.rig_from)
+                       settings.rig_from, prog=PROG)
     pairs = parse_pairs(args.video, '--video')
     offsets = {}
     for cam, n in parse_pairs(args.offset, '--offset').items():

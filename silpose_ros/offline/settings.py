@@ -22,6 +22,7 @@ rig's cameras.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import sys
 
 
 PROG = 'silpose process-bag'
@@ -251,15 +252,23 @@ def _cameras_from(args, files) -> str:
 
 
 def load_cameras(rig_file: str | None, names: list[str] | None, cameras_from: str = '',
-                 rig_from: str = '', rig_option: str = 'rig_file'):
+                 rig_from: str = '', rig_option: str = 'rig_file', prog: str = 'silpose'):
     """
     Return the rig of ``rig_file`` (None: the default rig), only ``names`` if given.
 
     A rig file that cannot be loaded is named with what set it: the parameter file
     (``rig_from``) and the parameter, or the option that stands in for it (``rig_option``).
     Cameras that are not the rig's are refused naming them, where they came from
-    (``cameras_from``: '--cameras' or the parameter file) and what to do.
+    (``cameras_from``: '--cameras' or the parameter file) and what to do. What is suspect about
+    the cameras used (one far out of the rig) is a warning on stderr after ``prog``.
     """
+    rig = _load_cameras(rig_file, names, cameras_from, rig_from, rig_option)
+    for text in rig.warnings:
+        print(f'{prog}: warning: {text}', file=sys.stderr)
+    return rig
+
+
+def _load_cameras(rig_file, names, cameras_from, rig_from, rig_option):
     from silpose_ros.core.calibration import CalibrationError
     from silpose_ros.core.cameras import load_rig
 

@@ -173,9 +173,12 @@ def declare_rig(node, node_name: str):
         extra=f'; rig cameras: {", ".join(rig.names)}',
     )
     try:
-        return rig_file, list(names), rig.select(names)
+        rig = rig.select(names)
     except ValueError as exc:
         raise schema.ParameterError(
             f"parameter 'cameras': {exc}; set cameras to names of the rig, or leave it unset to "
             "use all the rig's cameras", 'cameras', node_name,
         ) from None
+    for text in rig.warnings:  # suspect, not refused: a camera far out that looks at the scene
+        node.get_logger().warning(text)
+    return rig_file, list(names), rig

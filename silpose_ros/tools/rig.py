@@ -127,6 +127,8 @@ def run(args) -> int:
           f'x {rig.scale:g}')
     for line in rig.how:
         print(f'  {line}')
+    for text in rig.warnings:
+        print(f'silpose rig: warning: {text}', file=sys.stderr)
     print(f"  capture volume {summary['capture_volume']['lower']} .. "
           f"{summary['capture_volume']['upper']} m")
     print(f"  {'camera':<10} {'size':>10} {'position (m)':>26} {'to centre':>10} "

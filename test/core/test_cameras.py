@@ -276,3 +276,50 @@ def test_distorted_real_calibration_rectifies_to_the_pinhole_model(tmp_path):
     for p in uv:
         d = np.linalg.norm(cents[1:] - p, axis=1)
         assert d.min() < 1.5, (p, cents[1:])
+
+
+DEFAULT_RIG_TEXT = (Path(__file__).resolve().parents[2] / 'silpose_ros' / 'data'
+                    / 'default_rig.yaml').read_text()
+FRONT_LEFT = 'pose: {position: [3.9, 1.9, 2.6], look_at: [0.0, 0.0, 0.9]}'
+
+
+def _default_rig_but(tmp_path, pose, volume=None):
+    """Return the default rig file with cam_front_left's pose (and the capture volume) replaced."""
+    text = DEFAULT_RIG_TEXT.replace(FRONT_LEFT, f'pose: {pose}', 1)
+    if volume:
+        text = text.replace('capture_volume: {lower: [-2.5, -1.2, 0.0], upper: [2.5, 1.2, 2.0]}',
+                            f'capture_volume: {volume}')
+    path = tmp_path / 'rig.yaml'
+    path.write_text(text)
+    return path
+
+
+def test_one_camera_far_out_that_looks_at_the_scene_is_a_warning(tmp_path):
+    """3.9 typed 39: the other three within 5 m of where they look, this one 39 m off."""
+    path = _default_rig_but(tmp_path, '{position: [39, 1.9, 2.6], look_at: [0.0, 0.0, 0.9]}')
+    rig = load_rig(path)
+    assert rig.warnings == [
+        f"{path}: camera 'cam_front_left': the camera is 39.1 m from the point the other cameras "
+        'look at (0.00, 0.00, 0.90), 8.4 times their typical 4.7 m (a camera more than 3 times as '
+        'far is suspect): check its position, a typo in one translation lands a camera there; it '
+        'does look at that point, so it is used']
+    assert rig.select(['cam_front_right', 'cam_back_right', 'cam_back_left']).warnings == []
+
+
+def test_one_camera_far_out_and_looking_away_is_refused(tmp_path):
+    # it sees a corner of the (long) capture volume, so only the far-out check can tell
+    path = _default_rig_but(tmp_path, '{position: [39, 5, 2.6], look_at: [36, -2, 1]}',
+                            volume='{lower: [-40, -2, 0], upper: [40, 2, 2]}')
+    with pytest.raises(CalibrationError) as exc:
+        load_rig(path)
+    msg = str(exc.value)
+    assert msg.startswith(f"{path}: camera 'cam_front_left': the camera is 39.4 m from the point "
+                          'the other cameras look at'), msg
+    assert 'and it does not look at that point (' in msg and 'outside its 640x480 image' in msg
+
+
+def test_shipped_and_real_rigs_have_no_camera_far_out():
+    """The studio and Pose2Sim calibrations: test_rig_import_footage (their farthest: 1.3x)."""
+    data = Path(__file__).resolve().parents[2] / 'silpose_ros' / 'data'
+    for path in [None, *sorted(data.glob('*rig*.yaml'))]:
+        assert load_rig(path).warnings == [], path

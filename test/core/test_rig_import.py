@@ -259,3 +259,34 @@ def test_units_hint_of_cameras_all_at_the_volume_centre_is_none():
     with warnings.catch_warnings():
         warnings.simplefilter('error')  # no log(0)
         assert units_hint([cam, replace(cam, name='d')], 'm', ([-1, -1, 0], [1, 1, 2])) is None
+
+
+def _typo(files, i, t):
+    """Rewrite camera ``i``'s file with the translation ``t`` (m), its rotation kept."""
+    write_filestorage(files[i], replace(RIG[i], t=np.asarray(t, float)))
+
+
+def test_one_camera_far_out_and_looking_away_is_refused_naming_it(tmp_path):
+    """A typo in one translation: the wrong-unit check passes it (the rig is under 50 m)."""
+    files = opencv_files(tmp_path)
+    _typo(files, 1, RIG[1].t + [20.0, 0.0, 0.0])  # 20 m sideways, still aimed as before
+    with pytest.raises(CalibrationError) as exc:
+        import_rig('opencv', files)
+    msg = str(exc.value)
+    assert msg.startswith(f"{files[1]}: camera 'cam2': the camera is 20.5 m from the point the "
+                          'other cameras look at (0.00, 0.00, 0.90), 4.4 times their typical '
+                          '4.7 m (a camera more than 3 times as far is suspect): check its '
+                          'position'), msg
+    assert msg.endswith('and it does not look at that point (77 degrees off its optical axis, '
+                        'outside its 640x480 image)'), msg
+
+
+def test_one_camera_far_out_that_looks_at_the_scene_is_a_warning(tmp_path):
+    files = opencv_files(tmp_path)
+    _typo(files, 0, [RIG[0].t[0], RIG[0].t[1], 39.88])  # 4.988 typed 39.88: 35 m back
+    rig = import_rig('opencv', files)  # a long lens placed far on purpose looks like this
+    assert [w.split(': the camera is ')[0] for w in rig.warnings] == [f"{files[0]}: camera 'cam1'"]
+    assert ('39.6 m from the point the other cameras look at (0.00, 0.00, 0.90), 8.5 times their '
+            'typical 4.7 m') in rig.warnings[0], rig.warnings
+    assert rig.warnings[0].endswith('; it does look at that point, so it is used')
+    assert import_rig('opencv', opencv_files(tmp_path / 'good')).warnings == []

@@ -91,6 +91,7 @@ def test_studio_rig_file_loads_back(tmp_path):
     for cam in rig:
         uv, z = cam.project(lorenzo.center)
         assert z > 2.0 and 0 <= uv[0] < 644 and 0 <= uv[1] < 486
+    assert rig.warnings == []  # no camera far out (the farthest: 1.3 times the others)
 
 
 @needs_studio
@@ -127,6 +128,8 @@ def test_the_balancing_toml_and_qca_agree():
         np.testing.assert_allclose(a.K, b.K, atol=1e-4)
         np.testing.assert_allclose(64 * a.D[:4], b.D[:4], atol=1e-6)
     np.testing.assert_allclose(toml.center, qca.center, atol=1e-3)
+    for rig in (toml, qca, *studio_rigs()):  # no camera far out: the farthest 1.1-1.3 times
+        assert rig.warnings == [], rig.warnings
 
 
 @needs_balancing

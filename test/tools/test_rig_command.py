@@ -14,9 +14,10 @@
 
 """silpose rig import: writes a rig file that loads; bad input is one line naming the file."""
 
+from dataclasses import replace
 import json
 
-from rig_fixtures import opencv_files, qca_text, RIG
+from rig_fixtures import opencv_files, qca_text, RIG, write_filestorage
 from silpose_ros import cli
 from silpose_ros.core.cameras import load_rig
 
@@ -83,3 +84,22 @@ def test_rig_import_in_a_wrong_unit_exits_1_naming_the_unit_and_writes_nothing(t
     assert rc == 1 and len(err.strip().splitlines()) == 1, err
     assert 'not a mocap rig' in err and '--units mm gives cameras 8.68 m apart' in err
     assert not out.exists() and list(tmp_path.glob('rig*')) == []
+
+
+def test_one_camera_far_out_is_a_warning_in_the_import_and_in_process_bag(tmp_path, capsys):
+    files = opencv_files(tmp_path)
+    cam = RIG[0]
+    write_filestorage(files[0], replace(cam, t=cam.t * [1.0, 1.0, 8.0]))  # 35 m back, aimed in
+    out = tmp_path / 'rig.yaml'
+    assert cli.main(['rig', 'import', 'opencv', *map(str, files), '-o', str(out)]) == 0
+    err = capsys.readouterr().err
+    assert err.startswith(f"silpose rig: warning: {files[0]}: camera 'cam1': the camera is "
+                          '39.6 m from the point the other cameras look at'), err
+    # the rig file loads (the nodes log the same warning), and an offline run says it
+    params = tmp_path / 'params.yaml'
+    params.write_text(f'/**:\n  ros__parameters:\n    rig_file: "{out}"\n')
+    assert cli.main(['process-bag', str(tmp_path / 'no_bag'), str(tmp_path / 'o'),
+                     '--params', str(params)]) == 1
+    err = capsys.readouterr().err
+    assert (f"silpose process-bag: warning: {out}: camera 'cam1': the camera is 39.6 m from "
+            in err) and 'no_bag' in err.splitlines()[-1], err

@@ -148,8 +148,11 @@ def run_estimation(args, spec, jobs: int, tasks, emit, guard, done, say) -> dict
     written twice. ``say(text)`` reports (the stitches that disagree).
     """
     from silpose_ros.offline import segments
+    from silpose_ros.pipeline.estimation import warm_kernels
 
     address = getattr(args, 'cluster', None)
+    if not address:  # here, before the workers start: they then load the kernels from the cache
+        warm_kernels(say)
     if address:
         from silpose_ros.offline.cluster import ClusterExecutor
 

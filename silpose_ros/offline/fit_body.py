@@ -142,6 +142,7 @@ def fit_from_sets(settings, rig, model, backgrounds, candidates, decode, sets=No
     """
     from silpose_ros.core.body_fit import BodyFitConfig, BodyFitError, fit_body
     from silpose_ros.pipeline.body_fit_job import SetCollection
+    from silpose_ros.pipeline.estimation import warm_kernels
     from silpose_ros.pipeline.silhouettes import SilhouetteStage
 
     fit = BodyFitConfig(rounds=rounds)
@@ -171,6 +172,7 @@ def fit_from_sets(settings, rig, model, backgrounds, candidates, decode, sets=No
     sils = sets.sils
     say(f'{PROG}: fitting the body on {len(sils)} sets at {settings.resolution[0]}x'
         f'{settings.resolution[1]}')
+    warm_kernels(lambda text: say(f'{PROG}: {text}'))
     try:
         return fit_body(rig, model, sils, settings.estimator_config(), fit,
                         progress=lambda text: say(f'{PROG}: {text}'))

@@ -144,3 +144,22 @@ def residual_context(result: EstimationResult, cameras) -> health.Status:
                              values)
     return health.Status(health.OK, 'estimator: residual', f'from all {len(cameras)} cameras',
                          values)
+
+
+def warm_kernels(say, patience: float = 2.0) -> None:
+    """Compile or load the estimator's kernels; ``say`` so when they take over `patience` s."""
+    # a first run after an install or an update compiles them for tens of seconds, unseen: the
+    # demo's first frame, or process-video's first set, seemed to hang for a minute
+    import threading
+    import time
+
+    from silpose_ros.core import estimator
+
+    t0, job = time.perf_counter(), threading.Thread(target=estimator.warmup, daemon=True)
+    job.start()
+    job.join(patience)  # loaded from numba's disk cache well before 2 s
+    if job.is_alive():
+        say("compiling the estimator's kernels (the first run after an install or an update; "
+            'numba keeps them on disk for later runs)')
+        job.join()
+        say(f'compiled them in {time.perf_counter() - t0:.0f} s')

@@ -210,22 +210,6 @@ def run(args) -> int:
         return 130
 
 
-def _warm_kernels(patience: float = 2.0) -> None:
-    """Compile or load the estimator's kernels; say so when they take over `patience` seconds."""
-    # a first run after an install or an update compiles them for tens of seconds; in the
-    # estimator's worker that held the first frame back, unseen (the nodes log at WARN here)
-    from silpose_ros.core.estimator import warmup
-
-    t0, job = time.perf_counter(), threading.Thread(target=warmup, daemon=True)
-    job.start()
-    job.join(patience)  # loaded from numba's disk cache well before 2 s
-    if job.is_alive():
-        print("compiling the estimator's kernels (the first run after an install or an update; "
-              'numba keeps them on disk for later runs)', flush=True)
-        job.join()
-        print(f'compiled them in {time.perf_counter() - t0:.0f} s', flush=True)
-
-
 class _Demo:
 
     def __init__(self, args):
@@ -240,6 +224,7 @@ class _Demo:
         from silpose_ros.core.avatar import AvatarModel
         from silpose_ros.core.cameras import default_rig, parse_resolution
         from silpose_ros.ros.camera_sync_node import CameraSyncNode
+        from silpose_ros.ros.common import spin
         from silpose_ros.ros.estimator_node import EstimatorNode
 
         a = self.args
@@ -294,7 +279,7 @@ class _Demo:
         for n in (self.cs, self.est, self.stand_in):
             self.exe.add_node(n)
         self.spin_thread = threading.Thread(
-            target=self.exe.spin, name='demo_executor', daemon=True
+            target=spin, args=(self.exe,), name='demo_executor', daemon=True
         )
         self.spin_thread.start()
 
@@ -354,9 +339,11 @@ class _Demo:
 
     # ------------------------------------------------------------------------------------- phases
     def run(self) -> int:
+        from silpose_ros.pipeline.estimation import warm_kernels
+
         a = self.args
         t_start = time.perf_counter()
-        _warm_kernels()
+        warm_kernels(lambda text: print(text, flush=True))
         try:
             self._build()
             if not self._wait(self.stand_in.connected, 30.0):

@@ -170,6 +170,21 @@ def test_tracking_counts_its_fresh_searches_by_the_check_that_started_them(bags,
         'periodic 2)' in capsys.readouterr().out
 
 
+def test_a_run_that_compiles_the_kernels_says_so(bags, tmp_path, capsys, monkeypatch):
+    # a fresh install compiles them for a minute before the first set, which looked like a hang
+    import time
+
+    from silpose_ros.core import estimator
+
+    monkeypatch.setattr(estimator, 'warmup', lambda: time.sleep(2.2))  # over the 2 s patience
+    rc = pb.main([str(bags['sqlite3-raw']), str(tmp_path / 'out'), '--params',
+                  str(params_file(tmp_path)), '--quiet'])
+    err = capsys.readouterr().err
+    assert rc == 0 and ("silpose process-bag: compiling the estimator's kernels (the first run "
+                        'after an install or an update') in err, err
+    assert 'silpose process-bag: compiled them in 2 s' in err
+
+
 def test_a_tracking_run_without_fresh_searches_says_so_plainly():
     assert fresh_searches_line({'sets': 0, 'kept': 0, 'by_trigger': {}}, 12) == (
         'fresh searches on 0 of 12 sets')

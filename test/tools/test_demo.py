@@ -74,7 +74,7 @@ def test_demo_says_when_it_compiles_the_kernels(monkeypatch, capsys):
     # the nodes' warnings, so it must say so itself, and stay quiet when they load from the cache.
     # The slow warm-up waits until the demo has spoken, so no sleep races its patience
     from silpose_ros.core import estimator
-    from silpose_ros.tools import demo
+    from silpose_ros.pipeline.estimation import warm_kernels
 
     spoke = threading.Event()
 
@@ -82,14 +82,13 @@ def test_demo_says_when_it_compiles_the_kernels(monkeypatch, capsys):
         print(*args, **kwargs)
         spoke.set()
 
-    monkeypatch.setattr(demo, 'print', say, raising=False)
     monkeypatch.setattr(estimator, 'warmup', lambda: spoke.wait(60))
-    demo._warm_kernels(patience=0.0)
+    warm_kernels(say, patience=0.0)
     out = capsys.readouterr().out
     assert "compiling the estimator's kernels" in out and 'compiled them in' in out, out
     # a large patience costs nothing when the kernels load at once: join returns when they do
     monkeypatch.setattr(estimator, 'warmup', lambda: None)
-    demo._warm_kernels(patience=60.0)
+    warm_kernels(say, patience=60.0)
     assert capsys.readouterr().out == ''
 
 

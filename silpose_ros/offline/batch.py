@@ -147,7 +147,7 @@ def process_sets(args, guard, settings, rig, model, source, make_reader, spec, t
                     write_static_once(resume.first_stamp)
             writer.flush()
             if args.csv:
-                csv_file = CsvOutput(Path(args.csv), model, resume)
+                csv_file = CsvOutput(Path(args.csv), model, resume, spec.avatar_file)
         extra = run_estimation(args, spec, jobs, tasks, emit, guard, done_stamps,
                                lambda t: print(f'{prog}: {t}', file=sys.stderr))
     except KeyboardInterrupt as exc:

@@ -110,11 +110,12 @@ def check_exports(paths, inp: Path, out: Path | None, overwrite: bool,
 
 
 def write_exports(targets, motion: Motion, model, rate_hz: float | None = None,
-                  residuals: dict | None = None) -> list[dict]:
+                  residuals: dict | None = None, avatar_file=None) -> list[dict]:
     """
     Write every (path, format) of ``targets``; return one report per file.
 
-    ``residuals``: stamp -> residual, for the CSV's residual column.
+    ``residuals``: stamp -> residual, for the CSV's residual column; ``avatar_file``: the file
+    of ``model`` (None: the built-in avatar), for its avatar_file column.
     """
     grid = to_grid(motion, rate_hz)
     filled, n_held = held(grid.poses)
@@ -132,7 +133,7 @@ def write_exports(targets, motion: Motion, model, rate_hz: float | None = None,
             elif fmt == 'c3d':
                 write_c3d(tmp, model.keypoint_names, points, grid.rate_hz)
             else:
-                _write_csv(tmp, motion, model, residuals or {})
+                _write_csv(tmp, motion, model, residuals or {}, avatar_column(avatar_file))
             os.replace(tmp, path)
         except BaseException:
             tmp.unlink(missing_ok=True)
@@ -161,8 +162,15 @@ def csv_columns(model) -> list[str]:
     cols += [f'{j.name}_{"m" if j.type == "prismatic" else "rad"}' for j in model.joints]
     for k in model.keypoint_names:
         cols += [f'{k}_x_m', f'{k}_y_m', f'{k}_z_m']
-    # cameras_missing: the cameras a degraded set lacked, space-separated ('' for a full set)
-    return cols + ['residual', 'evaluations', 'compute_s', 'cameras_missing']
+    # cameras_missing: the cameras a degraded set lacked, space-separated ('' for a full set);
+    # avatar_file: the body the rows were estimated with (avatar_column), so that an export of a
+    # CSV moved away from its output bag and OUTPUT.avatar.yaml still finds that body
+    return cols + ['residual', 'evaluations', 'compute_s', 'cameras_missing', 'avatar_file']
+
+
+def avatar_column(avatar_file) -> str:
+    """Return the CSV's avatar_file value: the file as an absolute path, '' for the built-in."""
+    return str(Path(avatar_file).resolve()) if avatar_file else ''
 
 
 def stamp_seconds(ns: int) -> str:
@@ -172,14 +180,14 @@ def stamp_seconds(ns: int) -> str:
 
 
 def csv_values(stamp_ns: int, pose, keypoints, residual='', evaluations='', seconds='',
-               missing='') -> list:
+               missing='', avatar='') -> list:
     row = [str(int(stamp_ns)), stamp_seconds(stamp_ns)]
     row += [repr(float(v)) for v in pose]
     row += [f'{float(v):.6f}' for v in np.asarray(keypoints).reshape(-1)]
-    return row + [residual, evaluations, seconds, missing]
+    return row + [residual, evaluations, seconds, missing, avatar]
 
 
-def _write_csv(path: Path, motion: Motion, model, residuals: dict) -> None:
+def _write_csv(path: Path, motion: Motion, model, residuals: dict, avatar: str) -> None:
     ok = motion.valid
     kps = model.keypoints_of(motion.poses[ok]) if ok.any() else []
     with path.open('w', newline='') as fh:
@@ -187,7 +195,8 @@ def _write_csv(path: Path, motion: Motion, model, residuals: dict) -> None:
         w.writerow(csv_columns(model))
         for s, q, kp in zip(motion.stamps_ns[ok], motion.poses[ok], kps):
             res = residuals.get(int(s))
-            w.writerow(csv_values(int(s), q, kp, '' if res is None else repr(float(res))))
+            w.writerow(csv_values(int(s), q, kp, '' if res is None else repr(float(res)),
+                                  avatar=avatar))
 
 
 def motion_from_bag(path: Path, model, extra_stamps=()) -> tuple[Motion, dict]:
@@ -221,6 +230,14 @@ class ResultsCsv:
 
     def __init__(self, path: Path, head: list, rows: list):
         self.path, self.head, self.rows = path, head, rows
+
+    @property
+    def avatar_file(self) -> str | None:
+        """Return the body its rows name (avatar_file column; None: the built-in or unsaid)."""
+        if 'avatar_file' not in self.head:
+            return None  # written before the column was
+        col = self.head.index('avatar_file')
+        return next((r[col] for r in self.rows if len(r) > col and r[col]), None)
 
 
 def read_results_csv(path) -> ResultsCsv:
@@ -303,14 +320,15 @@ def motion_avatar(inp, avatar=None, height: float | None = None, use: str = 'the
 
     The one rule (README, "Export"): ``avatar`` (and ``height``) when given; else, for an output
     bag, the fitted body ``--fit-body`` wrote beside it (OUTPUT.avatar.yaml); for a ``--csv``,
-    which names no bag, the built-in avatar or a fitted body in the CSV's folder
-    (``*.avatar.yaml``), whichever reproduces the CSV's own keypoint columns. A CSV whose
-    keypoints the avatar used does not reproduce gets a warning: ``use`` would not be its body.
+    the first that reproduces the CSV's own keypoint columns of: the body its avatar_file column
+    names (or a file of that name beside the CSV, moved with it), the built-in avatar, a fitted
+    body in the CSV's folder (``*.avatar.yaml``). A CSV whose keypoints the avatar used does not
+    reproduce, or whose named body is not found, gets a warning: ``use`` would not be its body.
     ``use``: what the caller makes with the body ('the files', 'the comparison', 'the figure');
     ``height_option``: how its user gives a body height (None: not at all), for the warning.
     """
-    from silpose_ros.core.avatar import AvatarError, AvatarModel
-    from silpose_ros.offline.output_checks import FITTED_BODY, fitted_body_path
+    from silpose_ros.core.avatar import AvatarModel
+    from silpose_ros.offline.output_checks import fitted_body_path
 
     if not isinstance(inp, ResultsCsv):
         if avatar is None and fitted_body_path(inp).exists():
@@ -318,28 +336,72 @@ def motion_avatar(inp, avatar=None, height: float | None = None, use: str = 'the
             return (AvatarModel.load(avatar, height=height), avatar,
                     [('note', f'using the fitted body beside the bag, {avatar}')])
         return AvatarModel.load(avatar, height=height), avatar, []
-    table, inp = inp, inp.path
     model = AvatarModel.load(avatar, height=height)
-    gap = csv_keypoint_gap(table, model)
+    if avatar is None:
+        return _csv_body(inp, model, height, use, height_option)
+    gap = csv_keypoint_gap(inp, model)
     if gap is None or gap <= KEYPOINT_TOLERANCE:
         return model, avatar, []
     scaled = f' (scaled to {height:g} m)' if height else ''
-    if avatar is not None:
-        return model, avatar, [('warning', (
-            f"{inp}'s keypoints {_off(gap)} {avatar}'s{scaled} at its joint values: its rows "
-            f'were estimated with another body, and this one is used for {use}'))]
-    for path in sorted(inp.parent.glob('*' + FITTED_BODY)):
-        try:
-            fitted = AvatarModel.load(path, height=height)
-            if csv_keypoint_gap(table, fitted) <= KEYPOINT_TOLERANCE:
-                return fitted, path, [('note', (
-                    f'using the fitted body {path}: it reproduces the keypoints of {inp}'))]
-        except (AvatarError, ExportError):
-            continue
+    return model, avatar, [('warning', (
+        f"{inp.path}'s keypoints {_off(gap)} {avatar}'s{scaled} at its joint values: its rows "
+        f'were estimated with another body, and this one is used for {use}'))]
+
+
+def _csv_body(table: ResultsCsv, builtin, height, use: str, height_option):
+    """Return motion_avatar's answer for a CSV without ``--avatar``; ``builtin``: that body."""
+    from silpose_ros.core.avatar import AvatarError, AvatarModel
+    from silpose_ros.offline.output_checks import FITTED_BODY
+
+    inp, named = table.path, table.avatar_file
+    places = []
+    if named:  # where it was written, else moved along with the CSV
+        where = Path(named) if Path(named).is_absolute() else inp.parent / named
+        places = list(dict.fromkeys([where, inp.parent / where.name]))
+    missing = [p for p in places if not p.is_file()]
+    gone = (f'which is not there (looked for {" and ".join(map(str, missing))})'
+            if len(missing) == len(places) else 'which does not give its keypoints')
+
+    def using(path):
+        why = (f'it reproduces the keypoints of {inp}' if path not in places else
+               f'the body {inp} names (avatar_file)' if path == places[0] else
+               f'{inp} names {named} (avatar_file), and this is the file of that name beside it')
+        return [('note', f'using the fitted body {path}: {why}')]
+
+    gap = csv_keypoint_gap(table, builtin)
+    if gap is None:  # no keypoint columns to tell the body by: the name, else the built-in
+        found = next((p for p in places if p not in missing), None)
+        if found is not None:
+            return AvatarModel.load(found, height=height), found, using(found)
+        if not named:
+            return builtin, None, []
+    elif not named and gap <= KEYPOINT_TOLERANCE:
+        return builtin, None, []
+    else:
+        fitted = sorted(p for p in inp.parent.glob('*' + FITTED_BODY) if p not in places)
+        for path in places + [None] + fitted:
+            try:
+                body = builtin if path is None else AvatarModel.load(path, height=height)
+                if csv_keypoint_gap(table, body) > KEYPOINT_TOLERANCE:
+                    continue
+            except (AvatarError, ExportError, OSError):
+                continue
+            if path is None:
+                return builtin, None, [('note', (
+                    f'{inp} names the body {named} (avatar_file), {gone}, but the built-in '
+                    'avatar gives its keypoints: it is used'))]
+            return body, path, using(path)
+    scaled = f' (scaled to {height:g} m)' if height else ''
     # a run of the built-in avatar at another body_height differs from it only by its height
     other = (f', or the body height the run used ({height_option}'
              + (f'; {height:g} m is not it)' if height else ')')) if height_option else ''
-    return model, avatar, [('warning', (
+    if named:
+        return builtin, None, [('warning', (
+            f'{inp} was estimated with the body {named} (its avatar_file column), {gone}; the '
+            f'built-in one{scaled} is used for {use}, with other proportions. Give that body: '
+            f'--avatar FILE (process-bag --fit-body writes it beside its output bag as '
+            f'OUTPUT{FITTED_BODY}){other}'))]
+    return builtin, None, [('warning', (
         f"{inp}'s keypoints {_off(gap)} the built-in avatar's{scaled} at its joint values and "
         f'no fitted body {inp.parent / ("*" + FITTED_BODY)} reproduces them: its rows were '
         f'estimated with another body; the built-in one{scaled} is used for {use}. Give the '

@@ -117,9 +117,10 @@ def csv_columns(model) -> list[str]:
     return export.csv_columns(model)
 
 
-def csv_row(r: FrameResult) -> list[str]:
+def csv_row(r: FrameResult, avatar: str = '') -> list[str]:
     return export.csv_values(r.stamp_ns, r.pose, r.keypoints, repr(float(r.residual)),
-                             str(r.evaluations), f'{r.seconds:.6f}', ' '.join(r.missing or ()))
+                             str(r.evaluations), f'{r.seconds:.6f}', ' '.join(r.missing or ()),
+                             avatar)
 
 
 class Resume:
@@ -240,22 +241,27 @@ class CsvOutput:
     The ``--csv`` rows, written under a temporary name and moved into place when closed.
 
     A run that is killed leaves ``<name>.partial``, which ``--resume`` reads its rows back from.
+    ``avatar_file``: the body the rows are estimated with (None: the built-in avatar).
     """
 
-    def __init__(self, path: Path, model, resume):
+    def __init__(self, path: Path, model, resume, avatar_file=None):
         self.path = path
         self.tmp = path.with_name(path.name + '.partial')
+        self._avatar = export.avatar_column(avatar_file)
         cols = csv_columns(model)
         kept = []
         old = self.path if self.path.exists() else self.tmp
         if resume is not None and old.exists():
             with old.open(newline='') as fh:
                 rows = list(csv.reader(fh))
-            if rows and rows[0] == cols:
+            if rows and rows[0] in (cols, cols[:-1]):
+                # one written before the avatar_file column: its rows are this run's body too
+                tail = [] if rows[0] == cols else [self._avatar]
                 kept = [
-                    r
+                    r + tail
                     for r in rows[1:]
-                    if len(r) == len(cols) and r[0].isdigit() and int(r[0]) in resume.estimated
+                    if len(r) == len(rows[0]) and r[0].isdigit()
+                    and int(r[0]) in resume.estimated
                 ]
             else:
                 print(
@@ -275,7 +281,7 @@ class CsvOutput:
         self._fh.flush()
 
     def write(self, r: FrameResult) -> None:
-        self._writer.writerow(csv_row(r))
+        self._writer.writerow(csv_row(r, self._avatar))
         self._fh.flush()
 
     def close(self, keep_partial: bool = False) -> None:

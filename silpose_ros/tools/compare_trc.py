@@ -18,8 +18,9 @@
 OUTPUT.csv is a ``--csv`` of process-bag / process-video: its joint values give the avatar's
 anatomical keypoints (:func:`silpose_ros.core.anatomy.avatar_keypoints`, in the rig's world) of the
 avatar given with ``--avatar`` (the run's, e.g. the OUTPUT.avatar.yaml of ``--fit-body``), else the
-one ``silpose export`` takes for a CSV (the built-in avatar or a fitted body in its folder,
-whichever gives the CSV's own keypoints; :func:`silpose_ros.offline.export.motion_avatar`). The
+one ``silpose export`` takes for a CSV (the body its avatar_file column names, else the built-in
+avatar or a fitted body in its folder, whichever gives the CSV's own keypoints;
+:func:`silpose_ros.offline.export.motion_avatar`). The
 TRC's header gives its rate and units; its markers are mapped to those keypoints (:data:`MARKERS`;
 ``pelvis`` is the middle of the two hips) and its axes turned to the rig's with ``--axes``
 (default ``Z,X,Y``: our x, y, z are the TRC's Z, X, Y, as for a Y-up Pose2Sim file over a z-up
@@ -236,8 +237,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--offset', type=int, default=0, metavar='N',
                         help='our frame k is TRC frame k + N, rows counted from 0 (default 0)')
     parser.add_argument('--avatar', metavar='FILE',
-                        help='avatar file of the run (default: the built-in avatar or a fitted '
-                        'body beside the CSV (*.avatar.yaml), the one that gives its keypoints)')
+                        help="avatar file of the run (default: the one the CSV's avatar_file "
+                        'column names, else the built-in avatar or a fitted body beside the CSV '
+                        '(*.avatar.yaml), the one that gives its keypoints)')
     parser.add_argument('--force', action='store_true',
                         help="compare even when the CSV's rows fall between the TRC's frames "
                         '(another recording or rate), each with the nearest frame')

@@ -20,9 +20,10 @@ INPUT is an output bag of ``silpose process-bag`` (its ``/joint_states``) or a C
 from ``--format``. The keypoints are the avatar's forward kinematics of the joint values, so the
 avatar must be the one the motion was estimated with: ``--avatar`` (and ``--body-height``), else
 the fitted body ``process-bag --fit-body`` wrote beside the bag (``OUTPUT.avatar.yaml``), else the
-built-in avatar; for a CSV, which names no bag, the built-in avatar or a fitted body in the CSV's
-folder (``*.avatar.yaml``), whichever reproduces the CSV's own keypoints, with a warning when
-none does (:func:`silpose_ros.offline.export.motion_avatar`). Files are refused in the input or
+built-in avatar; for a CSV, the first that reproduces the CSV's own keypoints of: the body its
+``avatar_file`` column names (also looked for beside the CSV), the built-in avatar, a fitted body
+in the CSV's folder (``*.avatar.yaml``), with a warning when none does or the named body is not
+found (:func:`silpose_ros.offline.export.motion_avatar`). Files are refused in the input or
 over an existing file (without ``--overwrite``) and written under a temporary name, then moved
 into place. Exit codes: 0 written, 1 a refusal or bad input, 2 a usage error, 3 nothing estimated
 in INPUT.
@@ -51,7 +52,8 @@ def add_arguments(parser) -> None:
     parser.add_argument('--avatar', metavar='FILE',
                         help='the avatar the motion was estimated with (default: '
                         'INPUT.avatar.yaml beside a bag when there is one, else the built-in one; '
-                        "for a CSV the one of those in its folder that gives the CSV's keypoints)")
+                        'for a CSV the body its avatar_file column names, else the one beside it '
+                        "that gives the CSV's keypoints)")
     parser.add_argument('--body-height', type=float, metavar='M',
                         help=f'body height in m, {HEIGHT_RANGE[0]:g} .. {HEIGHT_RANGE[1]:g} '
                         "(as the estimator parameter body_height; 0: the avatar file's own)")
@@ -119,7 +121,7 @@ def _run(args) -> int:
     if not motion.valid.any():
         print(f'{PROG}: nothing estimated in {inp}; no file written', file=sys.stderr)
         return 3
-    reports = export.write_exports(targets, motion, model, args.rate, residuals)
+    reports = export.write_exports(targets, motion, model, args.rate, residuals, avatar)
     for r in reports:
         print(export.report_line(r), file=sys.stderr)
         for n in r['notes']:

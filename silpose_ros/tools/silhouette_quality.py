@@ -226,7 +226,8 @@ def _poses(args, est, videos):
     Return (model, {frame: pose}) from a process-video --csv (stamp k / fps from 0).
 
     The avatar: --avatar, else the param files', else the one ``silpose export`` takes for the
-    CSV (a fitted body beside it that gives its keypoints); a mismatch is warned about.
+    CSV (the body its avatar_file column names, or a fitted body beside it that gives its
+    keypoints); a mismatch, or a named body not found, is warned about.
     """
     from silpose_ros.core.avatar import AvatarError
     from silpose_ros.offline.export import (ExportError, motion_avatar, motion_from_csv,

@@ -20,6 +20,7 @@ C3D marks it invalid. The files agree with the output bag's /joint_states, wheth
 process-bag or afterwards from the bag or the CSV; the data-protection refusals of --csv apply.
 """
 
+import csv
 import json
 import shutil
 
@@ -179,6 +180,43 @@ def test_silpose_export_takes_the_fitted_body_beside_the_bag(processed, world, t
     assert 'builtin.yaml' in capsys.readouterr().err
 
 
+def test_a_csv_moved_away_from_its_output_names_the_body_it_was_estimated_with(
+        processed, world, tmp_path, capsys):
+    d, _ = processed
+    model, _ = world
+    shutil.copytree(d / 'out', tmp_path / 'out')
+    fitted = tmp_path / 'out.avatar.yaml'
+    model.with_shape(thigh=1.2, shin=1.1).save(fitted)
+    assert silpose(['export', str(tmp_path / 'out'), str(tmp_path / 'bag.bvh')]) == 0
+    # the CSV written (or moved) elsewhere: its avatar_file column names the body
+    (tmp_path / 'elsewhere').mkdir()
+    moved = tmp_path / 'elsewhere' / 'run.csv'
+    assert silpose(['export', str(tmp_path / 'out'), str(moved)]) == 0
+    with open(moved, newline='') as fh:
+        rows = list(csv.DictReader(fh))
+    assert {r['avatar_file'] for r in rows} == {str(fitted.resolve())}
+    capsys.readouterr()
+    assert silpose(['export', str(moved), str(tmp_path / 'elsewhere' / 'a.bvh')]) == 0
+    err = capsys.readouterr().err
+    assert f'note: using the fitted body {fitted.resolve()}: the body {moved} names' in err, err
+    assert (tmp_path / 'elsewhere' / 'a.bvh').read_text() == (tmp_path / 'bag.bvh').read_text()
+    # the body moved along with the CSV: found beside it under its name
+    fitted.rename(tmp_path / 'elsewhere' / fitted.name)
+    assert silpose(['export', str(moved), str(tmp_path / 'elsewhere' / 'b.bvh')]) == 0
+    assert (f'{moved} names {fitted.resolve()} (avatar_file), and this is the file of that '
+            'name beside it') in capsys.readouterr().err
+    assert (tmp_path / 'elsewhere' / 'b.bvh').read_text() == (tmp_path / 'bag.bvh').read_text()
+    # gone: the built-in body is not taken silently; the warning names the files and the fix
+    (tmp_path / 'elsewhere' / fitted.name).unlink()
+    assert silpose(['export', str(moved), str(tmp_path / 'elsewhere' / 'c.bvh')]) == 0
+    err = capsys.readouterr().err
+    assert (f'warning: {moved} was estimated with the body {fitted.resolve()} (its avatar_file '
+            f'column), which is not there (looked for {fitted.resolve()} and '
+            f'{tmp_path / "elsewhere" / fitted.name})') in err, err
+    assert 'is used for the files, with other proportions' in err and '--avatar FILE' in err
+    assert (tmp_path / 'elsewhere' / 'c.bvh').read_text() == (d / 'm.bvh').read_text()
+
+
 def test_silpose_export_from_a_csv_finds_the_body_of_its_keypoints(processed, world, tmp_path,
                                                                    capsys):
     d, _ = processed
@@ -187,19 +225,25 @@ def test_silpose_export_from_a_csv_finds_the_body_of_its_keypoints(processed, wo
     model.with_shape(thigh=1.2, shin=1.1).save(tmp_path / 'out.avatar.yaml')
     # another run's fitted body beside it, found first by name, does not give the keypoints
     model.with_shape(thigh=0.9).save(tmp_path / 'a_run.avatar.yaml')
-    # the --csv of a run with the fitted body: its keypoints are that body's
+    # the --csv of a run with the fitted body: its keypoints are that body's; written before
+    # the avatar_file column was (the body is found by its keypoints)
     assert silpose(['export', str(tmp_path / 'out'), str(tmp_path / 'run.csv'),
                     str(tmp_path / 'bag.bvh')]) == 0
     capsys.readouterr()
-    assert silpose(['export', str(tmp_path / 'run.csv'), str(tmp_path / 'csv.bvh')]) == 0
+    with open(tmp_path / 'run.csv', newline='') as fh:
+        rows = [r[:-1] for r in csv.reader(fh)]
+    assert rows[0][-1] == 'cameras_missing'
+    with open(tmp_path / 'old.csv', 'w', newline='') as fh:
+        csv.writer(fh).writerows(rows)
+    assert silpose(['export', str(tmp_path / 'old.csv'), str(tmp_path / 'csv.bvh')]) == 0
     err = capsys.readouterr().err
     assert (f'note: using the fitted body {tmp_path / "out.avatar.yaml"}: it reproduces the '
-            f'keypoints of {tmp_path / "run.csv"}') in err, err
+            f'keypoints of {tmp_path / "old.csv"}') in err, err
     assert (tmp_path / 'csv.bvh').read_text() == (tmp_path / 'bag.bvh').read_text()
     # alone in its folder it cannot be told: the built-in body, with a warning naming the fix
     (tmp_path / 'alone').mkdir()
-    shutil.copy(tmp_path / 'run.csv', tmp_path / 'alone' / 'run.csv')
-    assert silpose(['export', str(tmp_path / 'alone' / 'run.csv'),
+    shutil.copy(tmp_path / 'old.csv', tmp_path / 'alone' / 'old.csv')
+    assert silpose(['export', str(tmp_path / 'alone' / 'old.csv'),
                     str(tmp_path / 'alone' / 'x.bvh')]) == 0
     err = capsys.readouterr().err
     assert 'warning: ' in err and 'keypoints are up to ' in err and 'mm off the built-in ' in err
@@ -211,3 +255,22 @@ def test_silpose_export_from_a_csv_finds_the_body_of_its_keypoints(processed, wo
     assert 'were estimated with another body' in capsys.readouterr().err
     assert silpose(['export', str(d / 'f.csv'), str(tmp_path / 'z.bvh')]) == 0
     assert 'warning' not in capsys.readouterr().err
+
+
+def test_a_csv_resumed_from_before_the_avatar_file_column_keeps_its_rows(world, tmp_path):
+    from types import SimpleNamespace
+
+    from silpose_ros.offline.export import csv_columns, csv_values
+    from silpose_ros.offline.output import CsvOutput
+
+    model, _ = world
+    q = np.zeros(model.dof)
+    path, body = tmp_path / 'f.csv', tmp_path / 'out.avatar.yaml'
+    with open(path, 'w', newline='') as fh:
+        w = csv.writer(fh)
+        w.writerow(csv_columns(model)[:-1])
+        w.writerow(csv_values(5, q, model.keypoints_of(q[None])[0])[:-1])
+    CsvOutput(path, model, SimpleNamespace(estimated={5}), body).close()
+    with open(path, newline='') as fh:
+        rows = list(csv.DictReader(fh))
+    assert [(r['stamp_ns'], r['avatar_file']) for r in rows] == [('5', str(body.resolve()))]

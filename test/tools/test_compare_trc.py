@@ -43,14 +43,14 @@ def _trc(path, pos_mm, rate=60):
     path.write_text('\n'.join(head + rows) + '\n')
 
 
-def _csv(path, stamps, poses, model, keypoints=False):
+def _csv(path, stamps, poses, model, keypoints=False, avatar=''):
     """Write a --csv; ``keypoints``: with its keypoint columns, as process-bag writes them."""
     if keypoints:
         with open(path, 'w', newline='') as fh:
             w = csv.writer(fh)
             w.writerow(csv_columns(model))
             for s, q, kp in zip(stamps, poses, model.keypoints_of(poses)):
-                w.writerow(csv_values(int(round(s * 1e9)), q, kp))
+                w.writerow(csv_values(int(round(s * 1e9)), q, kp, avatar=avatar))
         return
     cols = ['stamp_ns', 'stamp_s'] + [
         f'{j.name}_{"m" if j.type == "prismatic" else "rad"}' for j in model.joints]
@@ -138,6 +138,26 @@ def test_the_fitted_body_beside_the_csv_gives_its_keypoints(rig, tmp_path, capsy
     (tmp_path / 'run.avatar.yaml').unlink()
     assert main(['compare-trc', str(tmp_path / 'o.csv'), str(tmp_path / 'r.trc')]) == 0
     assert 'warning: ' in capsys.readouterr().err
+
+
+def test_the_body_the_csv_names_is_compared_and_its_absence_said(rig, tmp_path, capsys):
+    fitted = AvatarModel.load().with_shape(thigh=1.2, shin=1.1)
+    poses = sample_poses(fitted, rig, 4, seed=5)
+    _reference(tmp_path / 'r.trc', fitted, poses)
+    (tmp_path / 'bags').mkdir()
+    body = fitted.save(tmp_path / 'bags' / 'out.avatar.yaml')
+    _csv(tmp_path / 'o.csv', np.arange(4) / 60, poses, fitted, keypoints=True, avatar=str(body))
+    args = ['compare-trc', str(tmp_path / 'o.csv'), str(tmp_path / 'r.trc'), '--json',
+            str(tmp_path / 'c.json')]
+    assert main(args) == 0
+    assert f'the body {tmp_path / "o.csv"} names (avatar_file)' in capsys.readouterr().err
+    assert json.loads((tmp_path / 'c.json').read_text())['avatar'] == str(body)
+    body.unlink()
+    assert main(args) == 0
+    err = capsys.readouterr().err
+    assert f'which is not there (looked for {body} and {tmp_path / "out.avatar.yaml"})' in err
+    assert 'the built-in one is used for the comparison, with other proportions' in err, err
+    assert '--avatar FILE' in err and '--body-height' not in err
 
 
 def test_the_csv_is_parsed_once_whatever_bodies_are_tried(rig, tmp_path, monkeypatch, capsys):

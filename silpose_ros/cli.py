@@ -18,7 +18,9 @@ The silpose command: one entry point, one subcommand per job.
 Each subcommand lives in its own module with ``add_arguments(parser)`` and ``run(args) -> int``;
 modules are imported only when their subcommand runs, so ``silpose bench`` never loads rclpy. The
 same two functions give a module its stand-alone ``main`` (:func:`standalone`): what ``python -m``
-and the console scripts for ``ros2 run`` call.
+and the console scripts for ``ros2 run`` call. A module with ``INTERMIXED = True`` (a positional
+list, ``FILE ...``) is parsed with options between its positionals: argparse's plain parsing ends
+such a list at the first option and refuses what follows.
 """
 
 from __future__ import annotations
@@ -119,7 +121,11 @@ def standalone(prog: str, doc: str, add_arguments, run, argv=None) -> int:
     parser = argparse.ArgumentParser(prog=prog, description=doc.strip().splitlines()[0])
     add_arguments(parser)
     argv, ros_args = split_ros_args(sys.argv[1:] if argv is None else argv)
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra and getattr(sys.modules.get(add_arguments.__module__), 'INTERMIXED', False):
+        args = parser.parse_intermixed_args(argv)  # FILE ... after an option
+    elif extra:
+        parser.parse_args(argv)  # says what it did not recognise, and exits
     args.ros_args = ros_args
     return _run(prog, run, args)
 
@@ -154,12 +160,19 @@ def main(argv=None) -> int:
     sub = parser.add_subparsers(dest='command', metavar='COMMAND')
     # Only the chosen subcommand's module is imported (a bench never pays for rclpy's import).
     chosen = next((a for a in argv if not a.startswith('-')), None)
+    intermixed = None
     for name, (module, help_text) in SUBCOMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
-        p.set_defaults(_module=module)
+        p.set_defaults(_module=module, command=name)
         if name == chosen:
-            importlib.import_module(module).add_arguments(p)
-    args = parser.parse_args(argv)
+            mod = importlib.import_module(module)
+            mod.add_arguments(p)
+            intermixed = p if getattr(mod, 'INTERMIXED', False) else None
+    args, extra = parser.parse_known_args(argv)
+    if extra and intermixed is not None:  # FILE ... after an option
+        args = intermixed.parse_intermixed_args(argv[argv.index(chosen) + 1:])
+    elif extra:
+        parser.parse_args(argv)  # says what it did not recognise, and exits
     if not getattr(args, 'command', None):
         parser.print_help()
         return 2

@@ -38,12 +38,13 @@ import sys
 from silpose_ros.core.avatar_shape import HEIGHT_RANGE
 
 PROG = 'silpose export'
+INTERMIXED = True  # FILE ... may follow options: `silpose export out --rate 25 walk.bvh`
 
 
 def add_arguments(parser) -> None:
     parser.add_argument('input', metavar='INPUT',
                         help='output bag of silpose process-bag, or its --csv file')
-    parser.add_argument('files', metavar='FILE', nargs='*',
+    parser.add_argument('files', metavar='FILE', nargs='*', default=[],
                         help='files to write: .bvh, .trc, .c3d or .csv')
     parser.add_argument('-o', '--output', metavar='FILE', action='append', default=[],
                         help='a file to write (repeatable; the same as a FILE argument)')

@@ -14,6 +14,7 @@
 
 """A bad file or value given to a silpose command: one line that names it, not a traceback."""
 
+import pytest
 from silpose_ros import cli
 
 
@@ -44,3 +45,25 @@ def test_export_body_height_names_the_option_not_the_avatar_file(tmp_path, capsy
     assert cli.main(['export', str(studio), out, '--body-height', '0']) == 1
     assert 'not a rosbag2 directory' in capsys.readouterr().err
     assert not (tmp_path / 'x.bvh').exists()
+
+
+def test_export_files_may_follow_an_option(monkeypatch, capsys):
+    # `silpose export out --rate 25 walk.bvh` said 'silpose: error: unrecognized arguments:
+    # walk.bvh': argparse ends a FILE ... list at the first option
+    from silpose_ros.tools import export
+
+    seen = []
+    monkeypatch.setattr(export, 'run', lambda args: seen.append(args) or 0)
+    argv = ['export', 'out', '--rate', '25', 'a.bvh', '-o', 'b.trc', 'c.csv', '--overwrite']
+    assert cli.main(argv) == 0
+    (args,) = seen
+    assert (args.input, args.files, args.output, args.rate, args.overwrite) == (
+        'out', ['a.bvh', 'c.csv'], ['b.trc'], 25.0, True)
+    assert args.command == 'export'
+    for bad, text in ((['export', 'out', '--bogus', 'a.bvh'], 'unrecognized arguments: --bogus'),
+                      (['export'], 'the following arguments are required: INPUT\n'),
+                      (['process-bag', 'a', 'b', 'c'],  # other commands parse as before
+                       'silpose: error: unrecognized arguments: c')):
+        with pytest.raises(SystemExit) as info:
+            cli.main(bad)
+        assert info.value.code == 2 and text in capsys.readouterr().err

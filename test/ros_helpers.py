@@ -99,16 +99,18 @@ def spinning_context(num_threads: int = 4):
     """
     (context, executor).
 
-    a fresh rclpy context whose MultiThreadedExecutor spins on a daemon thread; nodes join with
-    ``executor.add_node``. Shut down and joined afterwards.
+    a fresh rclpy context whose MultiThreadedExecutor spins on a daemon thread
+    (``ros.common.spin``, as silpose run's); nodes join with ``executor.add_node``. Shut down and
+    joined afterwards.
     """
     import rclpy
     from rclpy.executors import MultiThreadedExecutor
+    from silpose_ros.ros.common import spin
 
     ctx = rclpy.context.Context()
     rclpy.init(context=ctx)
     exe = MultiThreadedExecutor(num_threads=num_threads, context=ctx)
-    thread = threading.Thread(target=exe.spin, daemon=True)
+    thread = threading.Thread(target=spin, args=(exe,), daemon=True)  # as silpose run
     thread.start()
     try:
         yield ctx, exe

@@ -25,12 +25,13 @@ import faulthandler
 import signal
 import sys
 import time
+import traceback
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
+from rclpy.exceptions import InvalidHandle, ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import (
@@ -103,6 +104,50 @@ def spin_until_shutdown(start, logger_name: str, prefix: str = '') -> int:
         rclpy.logging.get_logger(logger_name).fatal(f'{prefix}{exc}')
         return 1
     return 0
+
+
+def executor_race(exc: BaseException) -> bool:
+    """
+    Return whether ``exc`` is rclpy's race with an entity destroyed while the executor waits.
+
+    A MultiThreadedExecutor walks its nodes' subscriptions in its own thread while callbacks run
+    in others; one that destroys a subscription (``image_qos: auto`` replacing one) can make the
+    walk raise InvalidHandle (ros2/rclpy#1206, #1142). Only that walk's frame counts: an
+    InvalidHandle from a callback is a real error.
+    """
+    return isinstance(exc, InvalidHandle) and any(
+        f.name == '_wait_for_ready_callbacks' for f in traceback.extract_tb(exc.__traceback__)
+    )
+
+
+def spin_once(executor, timeout_sec: float | None = None) -> bool:
+    """Spin ``executor`` once; return True if it met :func:`executor_race` (nothing is lost)."""
+    try:
+        executor.spin_once(timeout_sec=timeout_sec)
+    except InvalidHandle as exc:
+        if not executor_race(exc):
+            raise
+        # The walk's generator is spent; the next spin makes a new wait set, in which whatever
+        # was ready is ready again.
+        return True
+    return False
+
+
+def spin(executor, running=None) -> int:
+    """
+    Spin ``executor`` as rclpy does, past :func:`executor_race`; return how many it met.
+
+    Until its context shuts down, the executor is shut down, or ``running()`` turns False (then
+    it is polled every 0.1 s).
+    """
+    races = 0
+    timeout = None if running is None else 0.1
+    # rclpy's own spin() loops on the same private flag: shutdown() sets it
+    while executor.context.ok() and not getattr(executor, '_is_shutdown', False):
+        if running is not None and not running():
+            break
+        races += spin_once(executor, timeout)
+    return races
 
 
 def descriptor(description, rng=None, read_only=False, type_=None) -> ParameterDescriptor:

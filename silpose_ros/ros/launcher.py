@@ -150,7 +150,7 @@ def run(args) -> int:
     from rclpy.parameter import Parameter
     from silpose_ros.pipeline.params import ParameterError
     from silpose_ros.ros.camera_sync_node import CameraSyncNode
-    from silpose_ros.ros.common import enable_stack_dumps, spin_until_shutdown
+    from silpose_ros.ros.common import enable_stack_dumps, spin, spin_until_shutdown
     from silpose_ros.ros.estimator_node import EstimatorNode
 
     enable_stack_dumps()
@@ -176,7 +176,7 @@ def run(args) -> int:
         executors.append(MultiThreadedExecutor(num_threads=max(2, args.threads)))
         for n in nodes:
             executors[0].add_node(n)
-        executors[0].spin()
+        spin(executors[0])  # past rclpy's race with image_qos auto's replaced subscriptions
 
     try:
         return spin_until_shutdown(start, 'silpose_run')

@@ -254,7 +254,7 @@ class _Live(_Soak):
             'estimator_ms_per_frame': est1.get('time_per_frame_ms'),
             'estimator_evaluations_per_s': est1.get('evaluations_per_second'),
             'counters': {'camera_sync': cs1, 'estimator': est1},
-            'exceptions': self.exceptions,
+            'exceptions': self.exceptions, 'executor_races': self.executor_races,
             'target': {'rate_hz': a.rate, 'sets_dropped': 0,
                        'median_latency_ms_below': TARGET_LATENCY_MS},
             'meets_target': bool(ok),

@@ -152,6 +152,7 @@ class _Soak:
     def __init__(self, args):
         self.args = args
         self.exceptions = []
+        self.executor_races = 0  # ros.common.executor_race: carried past, counted apart
         self.exc_lock = threading.Lock()
         self.stop = threading.Event()
         self.t0 = time.monotonic()
@@ -212,10 +213,11 @@ class _Soak:
 
     def _spin(self):
         from rclpy.executors import ExternalShutdownException
+        from silpose_ros.ros.common import spin_once
 
         while not self.stop.is_set() and self.ctx.ok():
             try:
-                self.exe.spin_once(timeout_sec=0.1)
+                self.executor_races += spin_once(self.exe, 0.1)
             except ExternalShutdownException:
                 break
             except Exception as exc:  # noqa: BLE001 - a callback's exception: counted, spin on
@@ -363,7 +365,8 @@ class _Soak:
             'sets_dropped': {'camera_sync': drops_camera_sync(cs),
                              'estimator': drops_estimator(est)},
             'counters': {'camera_sync': cs, 'estimator': est},
-            'exceptions': self.exceptions, 'node_errors': node_errors,
+            'exceptions': self.exceptions, 'executor_races': self.executor_races,
+            'node_errors': node_errors,
             'target': {'rss_growth_mb_below': TARGET_RSS_GROWTH_MB, 'exceptions': 0},
             'meets_target': bool(ok),
         }

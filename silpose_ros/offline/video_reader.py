@@ -348,7 +348,16 @@ class VideoSetReader:
                     if not ok:
                         ended.add(i)
                         if len(self.videos) - len(ended) < self.need:
-                            self._ended(i, k, ended)
+                            self._note_end(i, k)
+                            # the cameras after this one may have ended here too (the
+                            # studio's four videos all stop 2 frames short of their headers):
+                            # one grab tells, so that neither their frames are counted as
+                            # left over nor their ends go unnamed
+                            for j in range(i + 1, len(caps)):
+                                if j not in ended and not caps[j].grab():
+                                    ended.add(j)
+                                    self._note_end(j, k)
+                            self._ended(k, ended)
                             return
                         self._note_end(i, k)
                         frames.append(None)
@@ -364,23 +373,22 @@ class VideoSetReader:
             for cap in caps:
                 cap.release()
 
-    def _ended(self, i: int, k: int, ended=()) -> None:
-        """Camera i has no frame for set k: the run ends there; say so when it is early."""
-        # frames the other cameras still have: read but never paired
+    def _ended(self, k: int, ended) -> None:
+        """Too few cameras have a frame for set k: the run ends there; count what is left."""
+        # the frames the other cameras still have from frame k on (by their headers' count, read
+        # or not): never paired into a set
         for j, w in enumerate(self.videos):
             if j not in ended and w.frames:
-                self.left_over += max(0, w.frames - (k + w.offset) - (1 if j < i else 0))
-        self._note_end(i, k)
+                self.left_over += max(0, w.frames - (k + w.offset))
 
     def _note_end(self, i: int, k: int) -> None:
-        """Say when camera i's video gave fewer frames than its header promised."""
+        """Say when camera i's video gave fewer frames than its header promised (every one)."""
         v = self.videos[i]
         got = k + v.offset
         if v.frames and got < v.frames - 1:
-            self.examples.setdefault(
-                'video_ended',
-                f'{v.camera}: {v.path} gave {got} frames, its header says {v.frames}',
-            )
+            text = f'{v.camera}: {v.path} gave {got} frames, its header says {v.frames}'
+            old = self.examples.get('video_ended')
+            self.examples['video_ended'] = f'{old}; {text}' if old else text
 
     def counters(self) -> dict:
         names = [v.camera for v in self.videos]

@@ -166,7 +166,8 @@ def test_a_video_that_ends_early_leaves_its_camera_out_of_the_later_sets(scene, 
                                     tmp_path / 's4.json'], capsys)
     s = json.loads((tmp_path / 's4.json').read_text())
     assert rc == 0 and s['sets_estimated'] == 1 and s['degraded_sets'] == 0, err
-    assert s['images_unsynchronised'] == {'left_over': 4}  # the others' frames left unread
+    # the others' frames from the short video's end on, never paired: 2 each
+    assert s['images_unsynchronised'] == {'left_over': 6}
 
 
 def test_bad_input_is_refused_naming_camera_and_file(folder, world, tmp_path, capsys):
@@ -281,6 +282,22 @@ def test_odd_portrait_sizes_pad_and_scale():
     odd = vr.CameraVideo('c', vr.Path('c.avi'), 486, 644, 25.0, 3)  # 644x486 camera on its side
     with pytest.raises(ProcessBagError, match='would stretch it'):
         vr.check_size(odd, SimpleNamespace(width=644, height=486), 'scale')
+
+
+def test_videos_that_all_end_short_of_their_headers_lose_no_frame(tmp_path):
+    # studio_4cam_background: all four video.avi give 426 frames, their headers say 428; the
+    # summary named cam1 alone and counted 4 'left over' frames that no camera had
+    videos = []
+    for cam in ('a', 'b', 'c', 'd'):
+        v = vr.probe(cam, write_video(tmp_path / f'{cam}.avi',
+                                      [np.full((48, 64, 3), 10 * i, np.uint8) for i in range(3)]))
+        v.frames += 2  # what the studio's headers promise
+        videos.append(v)
+    r = vr.VideoSetReader(videos, FPS, min_cameras=3)
+    assert len(list(r.sets())) == 3
+    assert r.counters()['images_unsynchronised'] == {}
+    assert r.examples['video_ended'] == '; '.join(
+        f'{c}: {tmp_path / c}.avi gave 3 frames, its header says 5' for c in 'abcd')
 
 
 def test_reader_pairs_videos_of_different_sizes(tmp_path):

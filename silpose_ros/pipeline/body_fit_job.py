@@ -95,9 +95,14 @@ class SetCollection:
                 f'(cut by the image border of camera(s) {", ".join(cams)}); {len(self.sils)} '
                 f'usable sets, need at least {min_sets}: {advice}'
             )
+        # nobody in any set: most often a background learnt with the person in it (one seated
+        # or standing still passes the empty-scene check), which hides them in every set
+        hint = ('; none shows a person: was the person in view when the background was learnt?'
+                if self.looked and self.empty == self.looked else '')
         return (
             f'too few sets with a person for a body fit: {len(self.sils)} of {self.looked} sets '
             f'usable ({self.empty} without a person in two cameras), need at least {min_sets}'
+            + hint
         )
 
 

@@ -63,6 +63,13 @@ def test_a_set_needs_a_person_in_two_cameras_and_whole(rig, other_body):
     assert (len(s.sils), s.empty, s.partly, s.looked) == (1, 2, [[rig.names[2]]], 4)
     assert s.refusal(1, 'x') == ''
     assert s.refusal(5, 'x').startswith('too few sets with a person for a body fit: 1 of 4')
+    assert 'background' not in s.refusal(5, 'x')  # a person was seen: no hint
+    nobody = SetCollection(rig.names)
+    nobody.add(empty)
+    assert nobody.refusal(5, 'x') == (
+        'too few sets with a person for a body fit: 0 of 1 sets usable (1 without a person in '
+        'two cameras), need at least 5; none shows a person: was the person in view when the '
+        'background was learnt?')
     s.add(cut)
     s.add(cut)
     assert 'only partly in view in 3 of 6 sets' in s.refusal(5, 'choose better')

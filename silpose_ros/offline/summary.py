@@ -184,11 +184,25 @@ def _all_background(s: dict) -> str:
             '(--background-range, --background-dir)')
 
 
+def _nobody_seen(s: dict) -> str:
+    """Say what most often hides the person when no set of the recording showed one."""
+    skipped = s['sets_skipped']
+    if s['status'] != 'nothing_estimated' or list(skipped) != ['no_silhouette'] \
+            or not s['background_sets']:
+        return ''
+    # a person seated or standing still through the background sets passes the empty-scene
+    # check, is learnt as background and is then cut out of every set
+    return (f': no set showed a person (no silhouette in all {skipped["no_silhouette"]}); was '
+            f'the person in view in the {s["background_sets"]} background sets? Learn it from '
+            'frames of the empty scene (--background-range, --background-dir)')
+
+
 def print_summary(s: dict, prog: str = PROG) -> None:
     lines = [
         f'{prog}: {s["status"].replace("_", " ")} (exit code {s["exit_code"]})'
         + (f' ({s["error"]})' if s['error'] else '')
         + _all_background(s)
+        + _nobody_seen(s)
         + (
             f' by {s["interrupted_by"]}; the output holds every frame finished so far'
             if s['interrupted_by']

@@ -125,6 +125,11 @@ def test_nothing_estimated_and_failed_sets_have_exit_codes_of_their_own(
     assert s['sets_skipped'] == {'no_silhouette': N_EMPTY - 2}
     out = capsys.readouterr().out
     assert 'nothing estimated (exit code 3)' in out and 'background took all' not in out
+    # nobody in any set: the summary asks after the commonest cause (a person seated or still
+    # through the background sets, learnt as background: the studio bag without its plate)
+    assert (f'no set showed a person (no silhouette in all {N_EMPTY - 2}); was the person in '
+            'view in the 2 background sets? Learn it from frames of the empty scene '
+            '(--background-range, --background-dir)') in out
     # more background sets than the recording holds: the summary says that is why
     rc = pb.main([str(empty), str(tmp_path / 'c'), '--params', params, '--background-sets',
                   str(N_EMPTY + 5), '--quiet'])

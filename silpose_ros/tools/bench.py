@@ -95,7 +95,8 @@ def add_arguments(parser):
         help='ground truth from the OpenGL mesh renderer or the exact CPU ray caster '
         '(auto: OpenGL when an EGL context can be made)',
     )
-    parser.add_argument('--json', metavar='FILE', help='write every number of the run to FILE as JSON')
+    parser.add_argument('--json', metavar='FILE',
+                        help='write every number of the run to FILE as JSON')
     parser.add_argument(
         '--figure',
         metavar='PNG',

@@ -216,9 +216,9 @@ def _print(summary, names, thresholds):
     print(f"{'camera':<8}" + ''.join(f'{c:>28}' for c in cols))
     for n in names:
         print(f'{n:<8}' + ''.join(
-            f"{m[c]['cameras'][n]['loo_iou']:>12.3f} ({m[c]['cameras'][n]['explained']:.3f}; "
+            f"{m[c]['cameras'][n]['loo_iou']:>14.3f} ({m[c]['cameras'][n]['explained']:.3f}; "
             f"{m[c]['cameras'][n]['silhouette_px']:>4.0f})" for c in cols))
-    print(f"{'mean':<8}" + ''.join(f"{m[c]['mean_loo_iou']:>12.3f}{'':16}" for c in cols))
+    print(f"{'mean':<8}" + ''.join(f"{m[c]['mean_loo_iou']:>14.3f}{'':14}" for c in cols))
 
 
 def _poses(args, est, videos):

@@ -17,6 +17,7 @@
 import csv
 import json
 from pathlib import Path
+import re
 
 import cv2
 import numpy as np
@@ -147,7 +148,12 @@ def test_a_rendered_ball_agrees_in_every_view(tmp_path, capsys):
     rec, params = _synthetic_recording(tmp_path)
     rc = cli.main(['silhouette-quality', str(rec), '--params', str(params), '--frames', '0:3',
                    '--thresholds', '5,40,200', '--json', str(tmp_path / 'q.json')])
-    assert rc == 0, capsys.readouterr().err
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    # the table's columns line up: every row's numbers end where the header's names do
+    table = out.splitlines()[-6:]
+    ends = [[mo.end() for mo in re.finditer(r'\d\.\d{3}(?!;)', line)] for line in table[1:]]
+    assert len(set(tuple(e) for e in ends)) == 1 and len(ends[0]) == 3, table
     report = json.loads((tmp_path / 'q.json').read_text())
     m = report['methods']
     assert report['frames_scored'] == [0, 1, 2] and report['best_median'] == 'median@40'

@@ -153,7 +153,7 @@ def test_a_rendered_ball_agrees_in_every_view(tmp_path, capsys):
     # the table's columns line up: every row's numbers end where the header's names do
     table = out.splitlines()[-6:]
     ends = [[mo.end() for mo in re.finditer(r'\d\.\d{3}(?!;)', line)] for line in table[1:]]
-    assert len(set(tuple(e) for e in ends)) == 1 and len(ends[0]) == 3, table
+    assert len({tuple(e) for e in ends}) == 1 and len(ends[0]) == 3, table
     report = json.loads((tmp_path / 'q.json').read_text())
     m = report['methods']
     assert report['frames_scored'] == [0, 1, 2] and report['best_median'] == 'median@40'

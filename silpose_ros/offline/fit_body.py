@@ -30,6 +30,7 @@ import time
 
 import numpy as np
 from silpose_ros.core.body_fit_config import MIN_SETS  # the helps' number, without numba
+from silpose_ros.offline.options import add_force_background
 from silpose_ros.offline.settings import ProcessBagError
 from silpose_ros.pipeline.presets import PARAMS_HELP
 
@@ -55,6 +56,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     bg.add_argument('--background-sets', type=int, metavar='N')
     bg.add_argument('--background-range', metavar='START:END')
     bg.add_argument('--background-dir', metavar='DIR')
+    # the empty-scene refusal names it: without it a recording with motion in its background
+    # sets could not be fitted at all
+    add_force_background(parser)
     parser.add_argument('--overwrite', action='store_true', help='replace an existing -o file')
     for name in ('mode', 'nover', 'nlimit', 'seed', 'restarts'):
         parser.set_defaults(**{name: None})

@@ -333,8 +333,9 @@ def _learn(settings, rig, sets, decode, what, limit, reader, detail, stage):
     if reason:
         raise ProcessBagError(
             f'the background sets ({what}) do not show an empty scene: {reason}. The count is '
-            "camera_sync's background_frames when a --params file sets it (the presets say 20), "
-            'else 10. Choose sets of the empty room (--background-sets N, --background-range '
-            'START:END or --background-dir), or pass --force-background to learn them anyway'
+            "--background-sets N, else camera_sync's background_frames when a --params file "
+            'sets it (the presets say 20), else 10. Choose sets of the empty room '
+            '(--background-sets N, --background-range START:END or --background-dir), or pass '
+            '--force-background to learn them anyway'
         )
     return stage.learn(frames, note), used, note

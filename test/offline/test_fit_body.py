@@ -165,6 +165,21 @@ def test_too_few_sets_with_a_person_are_refused(person, rig, tmp_path, capsys):
     assert rc == 1 and 'too few sets with a person' in capsys.readouterr().err
 
 
+def test_background_sets_with_the_person_are_refused_unless_forced(person, rig, tmp_path,
+                                                                   capsys):
+    # the refusal named --force-background, which fit-body did not have
+    truth, poses = person
+    bag = _bag(tmp_path / 'in', rig, truth, poses)
+    base = ['fit-body', str(bag), '-o', str(tmp_path / 'p.yaml'), '--params',
+            str(_params(tmp_path)), '--background-sets', str(N_EMPTY + 3)]
+    assert main(base) == 1
+    err = capsys.readouterr().err
+    assert 'do not show an empty scene' in err and 'The count is --background-sets N, else' \
+        in err and 'pass --force-background to learn them anyway' in err, err
+    assert main(base + ['--force-background']) == 1  # learnt; 3 sets left are too few to fit
+    assert 'recording too short for a body fit: 3 synchronised sets' in capsys.readouterr().err
+
+
 @pytest.mark.parametrize('extra, text', [
     (['--range', '50:10'], "--range needs 0 <= START < END, got '50:10'"),
     (['--range', 'soon'], "--range must look like START:END in seconds, got 'soon'"),

@@ -151,6 +151,14 @@ def _run(args) -> int:
     n_bg = args.background_sets or sync['background_frames'] or 10
     videos = find_videos(args.input, rig.names, {}, 'video', rig.source)
     backgrounds = find_videos(args.input, rig.names, {}, 'background', rig.source)
+    same = [c for c in rig.names if backgrounds[c] == videos[c]]
+    if same:
+        # a flat folder of <camera>.<ext> (the balancing footage) is a recording without a
+        # plate: its own videos were taken for the empty room
+        raise ProcessBagError(
+            f'{args.input} has no empty-room video for camera(s) {", ".join(same)}: '
+            f'{videos[same[0]].name} is the recording; silhouette-quality needs '
+            '<camera>/video.<ext> and <camera>/background.<ext> per camera')
     if args.poses and not args.figure:
         raise ProcessBagError('--poses draws the avatar in the figure: give --figure PNG too')
     # read before the scoring, so that a bad CSV is named at once, not after minutes of work

@@ -211,3 +211,17 @@ def test_a_poses_csv_of_another_rate_is_refused_before_the_scoring(tmp_path, cap
     assert cli.main(base) == 1  # a --poses that nothing would draw
     assert '--poses draws the avatar in the figure: give --figure PNG too' in \
         capsys.readouterr().err
+
+
+def test_a_folder_without_empty_room_videos_is_refused(tmp_path, capsys):
+    # a flat folder of <camera>.<ext> (the balancing footage's layout): the recording itself was
+    # taken for the empty room, and the run ended in a size error about the background frames
+    rec, params = _synthetic_recording(tmp_path)
+    flat = tmp_path / 'flat'
+    flat.mkdir()
+    for k in range(4):
+        (flat / f'c{k}.avi').symlink_to(rec / f'c{k}' / 'video.avi')
+    assert cli.main(['silhouette-quality', str(flat), '--params', str(params)]) == 1
+    assert (f'{flat} has no empty-room video for camera(s) c0, c1, c2, c3: c0.avi is the '
+            'recording; silhouette-quality needs <camera>/video.<ext> and '
+            '<camera>/background.<ext> per camera') in capsys.readouterr().err

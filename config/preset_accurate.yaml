@@ -22,7 +22,7 @@ camera_sync:
     #   every publisher of the topic offers reliable, which lost fewest frames in silpose bench --qos; best effort
     #   while any offers best effort, which a reliable subscription cannot receive), or reliable;
     #   qos_overrides.<topic>.subscription.* still win; one of auto, reliable, best_effort
-    image_qos: "best_effort"
+    image_qos: "auto"
     # each camera's intrinsics: file (the rig file), topic (camera_info_topic) or auto (the rig file's where it
     #   gives them, else the topic); the poses always come from the rig file; one of file, topic, auto
     intrinsics_source: "auto"

@@ -129,7 +129,7 @@ PARAMETERS: tuple[Param, ...] = (
     _p('image_transport', _S, str, 'raw', 'raw: sensor_msgs/Image on image_topic; compressed: '
        'sensor_msgs/CompressedImage (jpeg/png) on <image_topic>/compressed, decoded in the worker',
        choices=('raw', 'compressed'), offline=False, group=_G_IO),
-    _p('image_qos', _S, str, 'best_effort', 'image subscriptions: best_effort (sensor data, '
+    _p('image_qos', _S, str, 'auto', 'image subscriptions: best_effort (sensor data, '
        'reaches every publisher), auto (reliable, depth 10, while every publisher of the topic '
        'offers reliable, which lost fewest frames in silpose bench --qos; best effort while any '
        'offers best effort, which a reliable subscription cannot receive), or reliable; '

@@ -251,8 +251,8 @@ class SetIntake:
             loss = self.gaps.recent_loss(i)
             if loss is None or loss <= limit:
                 continue
-            fix = ('its subscription is best effort: make the driver publish reliable and set '
-                   'image_qos auto (or reliable)'
+            fix = ('its subscription is best effort: make the driver publish reliable, with '
+                   'image_qos auto (the default) or reliable'
                    if self.reliability[i] == 'best_effort' else
                    'lower the camera rate or image size, or free CPU on this host')
             out.append(f'{name} lost {100 * loss:.0f}% of its frames on the way (gaps in its '

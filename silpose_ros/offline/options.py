@@ -50,7 +50,8 @@ def add_run_options(parser: argparse.ArgumentParser) -> None:
         "parameter files' cameras, else all cameras of the rig)",
     )
     parser.add_argument(
-        '--storage', choices=('sqlite3', 'mcap'), help="output format (default: the input's)"
+        '--storage', choices=('sqlite3', 'mcap'),
+        help="output format (default: the input bag's; sqlite3 for process-video)",
     )
 
 

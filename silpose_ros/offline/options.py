@@ -155,7 +155,8 @@ def add_output_options(parser: argparse.ArgumentParser):
         help='also write the motion to FILE.bvh, .trc or .c3d, the format from the extension '
         '(repeatable; a CSV is --csv; README "Export": axes, units, frames without an estimate)',
     )
-    out.add_argument('--overwrite', action='store_true', help='replace an existing OUTPUT bag')
+    out.add_argument('--overwrite', action='store_true',
+                     help='replace an existing OUTPUT bag and --csv, --json, --export files')
     out.add_argument(
         '--resume',
         action='store_true',

@@ -307,7 +307,7 @@ def _figure(path, pick, images, masks, grid, rig, work, best, poses):
 
     titles = ['camera image', 'KDE model', best]
     if poses is not None:
-        titles += ['fitted avatar', 'residual (KDE)']
+        titles += ['fitted avatar', 'residual: red KDE, blue avatar']
     blocks = []
     for k in pick:
         per_cam = masks[k]
@@ -331,12 +331,18 @@ def _figure(path, pick, images, masks, grid, rig, work, best, poses):
                 over = img.copy()
                 over[av] = (0.45 * over[av] + 0.55 * np.array([255, 140, 0])).astype(np.uint8)
                 cells += [over, residual_image(per_cam[c][KDE], av)]
-            rows.append(np.concatenate(
-                [cv2.resize(x, CELL, interpolation=cv2.INTER_NEAREST) for x in cells], axis=1))
+            row = [cv2.resize(x, CELL, interpolation=cv2.INTER_NEAREST) for x in cells]
+            for colour, width in (((0, 0, 0), 3), ((255, 255, 255), 1)):  # which camera's row
+                cv2.putText(row[0], rig[c].name, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
+                            colour, width, cv2.LINE_AA)
+            rows.append(np.concatenate(row, axis=1))
         head = np.full((26, rows[0].shape[1], 3), 255, np.uint8)
         for i, t in enumerate(titles):
             text = f'frame {k}: {t}' if i == 0 else t
-            cv2.putText(head, text, (i * CELL[0] + 6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5,
+            scale = 0.5  # smaller where the text would run into the next column
+            while cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)[0][0] > CELL[0] - 10:
+                scale -= 0.05
+            cv2.putText(head, text, (i * CELL[0] + 6, 18), cv2.FONT_HERSHEY_SIMPLEX, scale,
                         (0, 0, 0), 1, cv2.LINE_AA)
         blocks.append(np.concatenate([head] + rows, axis=0))
     fig = np.concatenate(blocks, axis=0)

@@ -104,7 +104,7 @@ def check_fit_arguments(args) -> None:
 
 
 def fit_from_bag(settings, bag, rig, model, backgrounds, skip_stamps, sets=None,
-                 fit_range=None, rounds=2, say=print):
+                 fit_range=None, rounds=2, say=print, prog=PROG):
     """
     Fit ``model`` to the recording; return the :class:`BodyFitResult`.
 
@@ -132,17 +132,18 @@ def fit_from_bag(settings, bag, rig, model, backgrounds, skip_stamps, sets=None,
     where = 'in the range ' + fit_range if fit_range else 'after the background sets'
     return fit_from_sets(settings, rig, model, backgrounds, candidates,
                          lambda mt, item: decode_item(bag.typestore, mt, item), sets, rounds,
-                         where, say)
+                         where, say, prog)
 
 
 def fit_from_sets(settings, rig, model, backgrounds, candidates, decode, sets=None, rounds=2,
-                  where='after the background sets', say=print):
+                  where='after the background sets', say=print, prog=PROG):
     """
     Fit ``model`` on sets spread over ``candidates()`` (a bag's or videos'); the result.
 
     ``candidates(pick)`` yields the sets that may be taken (objects with ``stamp`` and ``items``),
     the same every call; ``pick`` is None when only the stamps are wanted (``items`` may then be
     None), else the stamps whose images are wanted. ``decode(msgtype, item)`` gives an image.
+    ``prog`` starts every line ``say`` is given (the command the user ran).
     """
     from silpose_ros.core.body_fit import BodyFitConfig, BodyFitError, fit_body
     from silpose_ros.pipeline.body_fit_job import SetCollection
@@ -174,12 +175,12 @@ def fit_from_sets(settings, rig, model, backgrounds, candidates, decode, sets=No
     if why:
         raise ProcessBagError(why)
     sils = sets.sils
-    say(f'{PROG}: fitting the body on {len(sils)} sets at {settings.resolution[0]}x'
+    say(f'{prog}: fitting the body on {len(sils)} sets at {settings.resolution[0]}x'
         f'{settings.resolution[1]}')
-    warm_kernels(lambda text: say(f'{PROG}: {text}'))
+    warm_kernels(lambda text: say(f'{prog}: {text}'))
     try:
         return fit_body(rig, model, sils, settings.estimator_config(), fit,
-                        progress=lambda text: say(f'{PROG}: {text}'))
+                        progress=lambda text: say(f'{prog}: {text}'))
     except BodyFitError as exc:
         raise ProcessBagError(f'body fit refused: {exc}') from None
 

@@ -255,7 +255,7 @@ def _fit_body(args, settings, bag, rig, model, backgrounds, bg_stamps, inp: Path
 
     return fit_for_output(args, out, inp, lambda: fit_from_bag(
         settings, bag, rig, model, backgrounds, bg_stamps, args.fit_sets, None, args.fit_rounds,
-        say=lambda t: print(t, file=sys.stderr) if not args.quiet else None,
+        say=lambda t: print(t, file=sys.stderr) if not args.quiet else None, prog=PROG,
     ), PROG)
 
 

@@ -446,7 +446,7 @@ def _fit_body(args, settings, rig, model, backgrounds, bg_stamps, read, inp, out
     return fit_for_output(args, out, inp, lambda: fit_from_sets(
         settings, rig, model, backgrounds, candidates,
         lambda mt, item: decode_item(None, mt, item), args.fit_sets, args.fit_rounds,
-        say=lambda t: None if args.quiet else print(t, file=sys.stderr)), PROG)
+        say=lambda t: None if args.quiet else print(t, file=sys.stderr), prog=PROG), PROG)
 
 
 class VideoSource:

@@ -111,6 +111,8 @@ def test_process_bag_fit_body_estimates_with_the_fitted_body(person, rig, tmp_pa
     text = capsys.readouterr()
     assert rc == 0, text.err
     assert 'fitted body on 6 sets' in text.err and 'round 1' in text.err
+    # the fit's lines are the command's own, not those of a 'silpose fit-body' never run
+    assert 'silpose process-bag: round 1' in text.err and 'fit-body:' not in text.err
     summary = json.loads(js.read_text())
     fit = summary['body_fit']
     # the summary's time line accounts for the fit (its seconds were missing from the sum)

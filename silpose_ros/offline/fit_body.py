@@ -129,7 +129,8 @@ def fit_from_bag(settings, bag, rig, model, backgrounds, skip_stamps, sets=None,
                 continue
             yield s
 
-    where = 'in the range ' + fit_range if fit_range else 'after the background sets'
+    where = (f'in the range {fit_range} (the bag spans {bag.duration_ns * 1e-9:.2f} s)'
+             if fit_range else 'after the background sets')
     return fit_from_sets(settings, rig, model, backgrounds, candidates,
                          lambda mt, item: decode_item(bag.typestore, mt, item), sets, rounds,
                          where, say, prog)

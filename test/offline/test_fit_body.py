@@ -157,6 +157,12 @@ def test_a_recording_too_short_is_refused(person, rig, tmp_path, capsys):
     rc = main(['fit-body', str(bag), '-o', str(tmp_path / 'p.yaml'), '--params',
                str(_params(tmp_path))])
     assert rc == 1 and 'recording too short' in capsys.readouterr().err
+    # a --range past the end says how long the bag is
+    rc = main(['fit-body', str(bag), '-o', str(tmp_path / 'p.yaml'), '--params',
+               str(_params(tmp_path)), '--range', '50:60'])
+    assert rc == 1 and ('recording too short for a body fit: 0 synchronised sets in the range '
+                        f'50:60 (the bag spans {(N_EMPTY + 1) * PERIOD * 1e-9:.2f} s)') \
+        in capsys.readouterr().err
 
 
 def test_too_few_sets_with_a_person_are_refused(person, rig, tmp_path, capsys):

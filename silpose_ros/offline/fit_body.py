@@ -53,9 +53,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--resolution', help='working resolution of the fit, e.g. 320x240')
     add_fit_arguments(parser)
     bg = parser.add_argument_group('background (one of; as for process-bag)')
-    bg.add_argument('--background-sets', type=int, metavar='N')
-    bg.add_argument('--background-range', metavar='START:END')
-    bg.add_argument('--background-dir', metavar='DIR')
+    bg.add_argument('--background-sets', type=int, metavar='N',
+                    help='learn from the first N synchronised sets, which must show the empty '
+                         "scene (default: camera_sync's background_frames from --params, else "
+                         '10); the fit takes none of them')
+    bg.add_argument('--background-range', metavar='START:END',
+                    help="learn from the sets stamped START..END seconds after the bag's start")
+    bg.add_argument('--background-dir', metavar='DIR',
+                    help="load backgrounds (camera_sync's background_dir layouts: "
+                         'DIR/<camera>/*.png, DIR/<camera>.npz, or one .npz)')
     # the empty-scene refusal names it: without it a recording with motion in its background
     # sets could not be fitted at all
     add_force_background(parser)

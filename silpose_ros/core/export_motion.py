@@ -105,16 +105,17 @@ def to_grid(motion: Motion, rate_hz: float | None = None) -> Grid:
     if not motion.valid.any():
         raise ExportError('no estimated frame to export')
     notes = []
+    steps = np.diff(stamps)
+    steps = steps[steps > 0]
+    own = None  # the stamps' own rate
+    if steps.size:
+        # The typical interval between consecutive sets: gaps (lost or failed sets) are
+        # longer, so only intervals near the shortest quarter count.
+        typical = steps[steps <= 1.5 * np.percentile(steps, 25)]
+        own = NS_PER_S / float(np.median(typical))
     if rate_hz is None:
-        steps = np.diff(stamps)
-        steps = steps[steps > 0]
-        if steps.size:
-            # The typical interval between consecutive sets: gaps (lost or failed sets) are
-            # longer, so only intervals near the shortest quarter count.
-            typical = steps[steps <= 1.5 * np.percentile(steps, 25)]
-            rate_hz = NS_PER_S / float(np.median(typical))
-        else:
-            rate_hz = DEFAULT_RATE_HZ
+        rate_hz = own or DEFAULT_RATE_HZ
+        if own is None:
             notes.append(f'one frame only: frame rate set to {DEFAULT_RATE_HZ:g} Hz')
     if not (np.isfinite(rate_hz) and rate_hz > 0):
         raise ExportError(f'the frame rate must be positive, got {rate_hz}')
@@ -124,17 +125,23 @@ def to_grid(motion: Motion, rate_hz: float | None = None) -> Grid:
     n = int(slots[-1]) + 1
     poses = np.full((n, motion.poses.shape[1]), np.nan)
     source = np.full(n, -1, dtype=np.int64)
+    off = np.abs(stamps - start - slots * step_ns)  # ns from the frame's time
     clash = 0
     for i, slot in enumerate(slots):
-        if source[slot] >= 0:
+        j = source[slot]
+        if j >= 0:
             clash += 1
-            if np.isfinite(poses[slot]).all() or not motion.valid[i]:
-                continue  # the first estimate on a frame is kept
+            # an estimate beats none, then the nearer wins: at a --rate of half the stamps'
+            # the first on each frame was often the set half a frame early
+            if not motion.valid[i] or (motion.valid[j] and off[i] >= off[j]):
+                continue
         source[slot] = i
         poses[slot] = motion.poses[i]
     if clash:
+        why = (f'the stamps run at {own:.6g} Hz' if own and own > 1.01 * rate_hz
+               else 'irregular stamps')
         notes.append(f'{clash} stamps fell on a frame already taken at {rate_hz:.6g} Hz '
-                     '(irregular stamps); the first estimate on each frame is kept')
+                     f'({why}); the estimate nearest each frame is kept')
     gaps = n - len(stamps) + clash
     if gaps:
         notes.append(f'{gaps} frames of the {rate_hz:.6g} Hz grid have no image set (gaps in '

@@ -116,6 +116,18 @@ def test_grid_rate_gaps_and_held_frames():
         to_grid(Motion(stamps[:2], np.full((2, 2), np.nan)))
 
 
+def test_a_lower_rate_keeps_the_set_nearest_each_frame():
+    # silpose export --rate 25 of a 50 Hz recording: frame 2 (80 ms) took the 60 ms set (the
+    # first to round onto it) and the note blamed irregular stamps
+    stamps = T0 + 20_000_000 * np.arange(24)
+    grid = to_grid(Motion(stamps, np.arange(24.0)[:, None]), 25.0)
+    assert grid.source.tolist()[:12] == list(range(0, 24, 2))
+    assert grid.notes[0] == ('11 stamps fell on a frame already taken at 25 Hz (the stamps run at '
+                             '50 Hz); the estimate nearest each frame is kept')
+    twice = T0 + 1_000_000 * np.array([0, 40, 80, 81, 120])  # one frame's set twice
+    assert '(irregular stamps)' in to_grid(Motion(twice, np.zeros((5, 1)))).notes[0]
+
+
 def test_motion_from_frames_sorts_and_marks_missing():
     m = Motion.from_frames(2, [(T0 + 2, [1, 2]), (T0, None), (T0 + 1, [3, 4])])
     assert m.stamps_ns.tolist() == [T0, T0 + 1, T0 + 2]

@@ -156,8 +156,11 @@ def run(args) -> int:
     enable_stack_dumps()
 
     # rcl skips argv[0]; a later --params-file or -p in the user's --ros-args overrides the file's
-    # values
-    rclpy.init(args=['silpose', '--ros-args', '--params-file', str(params), *ros_args[1:]])
+    # values; a -p of one node's parameter goes to that node only, so the other does not warn
+    from silpose_ros.pipeline.ros_args import scoped
+
+    rcl_args = scoped(ros_args, params)[1:]
+    rclpy.init(args=['silpose', '--ros-args', '--params-file', str(params), *rcl_args])
     overrides = (
         [Parameter('cameras', Parameter.Type.STRING_ARRAY, list(args.cameras))]
         if args.cameras

@@ -178,6 +178,10 @@ def test_silpose_run_starts_both_nodes_from_a_preset(tmp_path):
             '--ros-args',
             '-p',
             'estimator:nover:=3',
+            '-p',
+            'nlimit:=2',  # for every node: the estimator's, which camera_sync must not warn of
+            '-p',
+            'image_qos:=auto',
         ),
         cwd=ROOT,
         env=_env(RUN_DOMAIN_ID),
@@ -190,7 +194,8 @@ def test_silpose_run_starts_both_nodes_from_a_preset(tmp_path):
         text = _read_until(proc, out, 'parameters from', 60)
         assert 'parameters from' in text and 'preset_fast.yaml' in text, text
         assert '[camera_sync]: cameras cam_front_left, cam_back_right' in text, text
-        assert 'nover 3, nlimit 1' in text, text  # the preset, with the --ros-args override on top
+        assert 'nover 3, nlimit 2' in text, text  # the preset, with the --ros-args override on top
+        assert 'ignoring parameters' not in text, text
         # the stack dump once the kernels are in: faulthandler walking a thread that is importing
         # or compiling them can crash the process (a fresh clone compiles for tens of seconds)
         text = _read_until(proc, out, "the estimator's kernels in", 180)

@@ -81,7 +81,7 @@ class ClusterExecutor:
             hosts[w['host']] += int(w['nthreads'])
         self._hosts = dict(hosts)
         spec = replace(
-            spec, rig=load_cameras(spec.rig_file, spec.cameras),
+            spec, rig=load_cameras(spec.rig_file, spec.cameras, prog=None),  # warned already
             model=AvatarModel.load(spec.avatar_file, height=spec.body_height), threads=None,
             camera_threads=1)
         self._spec = client.scatter(spec, broadcast=True, hash=False)

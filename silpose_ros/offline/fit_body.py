@@ -263,7 +263,7 @@ def _run(args) -> int:
     for n in notes:
         print(f'{PROG}: note: {n}', file=sys.stderr)
     rig = load_cameras(settings.rig_file, settings.cameras, settings.cameras_from,
-                       settings.rig_from)
+                       settings.rig_from, prog=PROG)
     try:
         model = AvatarModel.load(settings.avatar_file, height=settings.body_height)
     except AvatarError as exc:

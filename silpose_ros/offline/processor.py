@@ -110,7 +110,8 @@ class SetProcessor:
         from silpose_ros.core.evaluator import SilhouetteEvaluator
 
         self.spec = spec
-        rig = spec.rig or load_cameras(spec.rig_file, spec.cameras)
+        # the command warned about the rig when it loaded it; each worker would say it again
+        rig = spec.rig or load_cameras(spec.rig_file, spec.cameras, prog=None)
         self.model = spec.model or AvatarModel.load(spec.avatar_file, height=spec.body_height)
         self.silhouettes = SilhouetteStage(
             rig,

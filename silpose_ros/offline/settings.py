@@ -252,7 +252,8 @@ def _cameras_from(args, files) -> str:
 
 
 def load_cameras(rig_file: str | None, names: list[str] | None, cameras_from: str = '',
-                 rig_from: str = '', rig_option: str = 'rig_file', prog: str = 'silpose'):
+                 rig_from: str = '', rig_option: str = 'rig_file',
+                 prog: str | None = 'silpose'):
     """
     Return the rig of ``rig_file`` (None: the default rig), only ``names`` if given.
 
@@ -260,10 +261,11 @@ def load_cameras(rig_file: str | None, names: list[str] | None, cameras_from: st
     (``rig_from``) and the parameter, or the option that stands in for it (``rig_option``).
     Cameras that are not the rig's are refused naming them, where they came from
     (``cameras_from``: '--cameras' or the parameter file) and what to do. What is suspect about
-    the cameras used (one far out of the rig) is a warning on stderr after ``prog``.
+    the cameras used (one far out of the rig) is a warning on stderr after ``prog``; None says
+    nothing (a worker, or a second load of the rig the command has already warned about).
     """
     rig = _load_cameras(rig_file, names, cameras_from, rig_from, rig_option)
-    for text in rig.warnings:
+    for text in rig.warnings if prog else ():
         print(f'{prog}: warning: {text}', file=sys.stderr)
     return rig
 

@@ -121,7 +121,7 @@ def _setup(args):
     # a bad --rig is named as the option, not as the files' rig_file it stands in for
     rig_from = '' if args.rig else files.labels(params.CAMERA_SYNC).get('rig_file', '')
     rig = load_cameras(args.rig or sync['rig_file'] or None, names, rig_from=rig_from,
-                       rig_option='--rig' if args.rig else 'rig_file')
+                       rig_option='--rig' if args.rig else 'rig_file', prog=PROG)
     return rig, parse_resolution(sync['resolution']), params.background_params(sync), sync, est
 
 

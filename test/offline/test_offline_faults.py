@@ -114,3 +114,18 @@ def test_resume_of_a_foreign_bag_is_refused_and_leaves_it(bag, scene, tmp_path, 
     err = capsys.readouterr().err
     assert '--resume' in err and 'written with other options' in err
     assert {f: f.read_bytes() for f in other.iterdir()} == files
+
+
+def test_one_camera_far_out_is_warned_about_once_not_by_every_worker(bag, tmp_path, capfd):
+    """The command warns when it loads the rig; its workers load it again and say nothing."""
+    rig = (resources.files('silpose_ros') / 'data' / 'default_rig.yaml').read_text()
+    far = tmp_path / 'far_rig.yaml'
+    far.write_text(rig.replace('position: [3.9, 1.9, 2.6]', 'position: [39, 1.9, 2.6]', 1))
+    over = tmp_path / 'rig.yaml'
+    over.write_text(''.join(f'{n}:\n  ros__parameters:\n    rig_file: "{far}"\n'
+                            for n in ('camera_sync', 'estimator')))
+    # capfd: the workers are processes of their own
+    assert _main(bag, tmp_path / 'out', tmp_path, '--params', str(over), '--jobs', '2') == 0
+    err = capfd.readouterr().err
+    lines = [line for line in err.splitlines() if 'the camera is 39.1 m from' in line]
+    assert len(lines) == 1 and lines[0].startswith('silpose process-bag: warning: '), err

@@ -34,6 +34,10 @@ import numpy as np
 # calibrations of ../shared/data) have their farthest camera at 1.1 to 1.6 times the others'.
 OUTLIER_RATIO = 3.0
 OUTLIER_MARGIN = 3.0  # m
+# Others closer than this to where they look give no distance to judge by: two of three cameras
+# at one position (a copied line) meet there, and the third came out '1.7e14 times their typical
+# 0.0 m' far.
+MIN_TYPICAL = 0.1  # m
 
 
 def axis_focus(cameras) -> np.ndarray:
@@ -84,6 +88,8 @@ def far_camera(cameras, where) -> tuple[str, bool]:
         if not fixed:
             continue
         typical = float(np.median([np.linalg.norm(o.position - focus) for o in others]))
+        if typical < MIN_TYPICAL:
+            continue
         dist = float(np.linalg.norm(cam.position - focus))
         if dist > OUTLIER_RATIO * typical and dist > typical + OUTLIER_MARGIN:
             if worst is None or dist / typical > worst[0]:

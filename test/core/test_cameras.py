@@ -323,3 +323,15 @@ def test_shipped_and_real_rigs_have_no_camera_far_out():
     data = Path(__file__).resolve().parents[2] / 'silpose_ros' / 'data'
     for path in [None, *sorted(data.glob('*rig*.yaml'))]:
         assert load_rig(path).warnings == [], path
+
+
+def test_two_cameras_at_one_position_make_no_third_camera_far_out(tmp_path):
+    """Of three, two at one spot meet there: no typical distance to judge the third by."""
+    text = DEFAULT_RIG_TEXT[:DEFAULT_RIG_TEXT.index('  - name: cam_back_left')]
+    text = text.replace('pose: {position: [3.9, -1.9, 2.6], look_at: [0.0, 0.0, 0.9]}',
+                        'pose: {position: [3.9, 1.9, 2.6], look_at: [0.0, -1.0, 0.9]}')
+    path = tmp_path / 'rig.yaml'
+    path.write_text(text)
+    rig = load_rig(path)
+    assert list(rig.names) == ['cam_front_left', 'cam_front_right', 'cam_back_right']
+    assert rig.warnings == []  # it said 'cam_back_right ... 165963751751107.3 times ... 0.0 m'

@@ -123,10 +123,11 @@ def test_end_to_end(kind, bags, scene, world, tmp_path, capsys):
     assert cols[2:6] == ['root_x_m', 'root_y_m', 'root_z_m', 'root_yaw_rad']
     assert cols[2 + model.dof:2 + model.dof + 3] == ['head_x_m', 'head_y_m', 'head_z_m']
     assert (
-        cols[-4:] == ['residual', 'evaluations', 'compute_s', 'cameras_missing']
-        and len(cols) == 2 + model.dof + 36 + 4
+        cols[-5:] == ['residual', 'evaluations', 'compute_s', 'cameras_missing', 'avatar_file']
+        and len(cols) == 2 + model.dof + 36 + 5
     )
     assert all(r['cameras_missing'] == '' for r in rows)  # every set whole
+    assert all(r['avatar_file'] == '' for r in rows)  # the built-in avatar
     assert [int(r['stamp_ns']) for r in rows] == stamps
     # stamp_s is stamp_ns exactly, in decimal (a float product was up to 305 ns off)
     assert [r['stamp_s'].replace('.', '').lstrip('0') for r in rows] == [str(s) for s in stamps]

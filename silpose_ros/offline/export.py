@@ -357,7 +357,8 @@ def _csv_body(table: ResultsCsv, builtin, height, use: str, height_option):
     places = []
     if named:  # where it was written, else moved along with the CSV
         where = Path(named) if Path(named).is_absolute() else inp.parent / named
-        places = list(dict.fromkeys([where, inp.parent / where.name]))
+        # absolute: a CSV given as 'run.csv' beside its body would name that file twice
+        places = list(dict.fromkeys([where, inp.parent.absolute() / where.name]))
     missing = [p for p in places if not p.is_file()]
     gone = (f'which is not there (looked for {" and ".join(map(str, missing))})'
             if len(missing) == len(places) else 'which does not give its keypoints')

@@ -262,3 +262,18 @@ def test_a_csv_of_wall_clock_stamps_is_told_they_do_not_start_at_0(rig, tmp_path
     assert f'--force --offset {{N - {n}}}' in err
     assert main(args + ['--force', '--offset', str(-n), '--json', str(tmp_path / 'c.json')]) == 0
     assert json.loads((tmp_path / 'c.json').read_text())['mean_m'] < 1e-3
+
+
+def test_a_csv_given_by_a_relative_name_looks_for_its_missing_body_once(
+        rig, tmp_path, monkeypatch):
+    from silpose_ros.offline.export import motion_avatar, read_results_csv
+
+    fitted = AvatarModel.load().with_shape(thigh=1.2, shin=1.1)
+    poses = sample_poses(fitted, rig, 2, seed=5)
+    body = tmp_path / 'out.avatar.yaml'  # named by the CSV beside it, then deleted
+    _csv(tmp_path / 'o.csv', np.arange(2) / 60, poses, fitted, keypoints=True, avatar=str(body))
+    monkeypatch.chdir(tmp_path)
+    _, _, notes = motion_avatar(read_results_csv('o.csv'))
+    (level, text), = notes
+    # it said '(looked for /…/out.avatar.yaml and out.avatar.yaml)', the same file
+    assert level == 'warning' and f'which is not there (looked for {body});' in text, text

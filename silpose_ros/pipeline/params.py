@@ -53,7 +53,7 @@ from silpose_ros.pipeline import shard
 from silpose_ros.pipeline.param_table import CAMERA_SYNC, ESTIMATOR, NODES, Param, PARAMETERS
 from silpose_ros.pipeline.param_table import FRAME_POLICIES  # noqa: F401 (the estimator node's)
 from silpose_ros.pipeline.param_table import TYPE_WORDS
-from silpose_ros.pipeline.presets import find_param_file, PRESETS
+from silpose_ros.pipeline.presets import find_param_file, preset_of, PRESETS
 
 
 # Declared by rclpy itself or derived from topic names: never reported as unknown in a file.
@@ -448,7 +448,13 @@ def _misspelt_sections(data, nodes) -> list[tuple[str, str]]:
 
 
 def read_param_files(paths, nodes=NODES) -> ParamFiles:
-    """Read parameter files, or presets by name (:func:`find_param_file`); later ones win."""
+    """
+    Read parameter files, or presets by name (:func:`find_param_file`); later ones win.
+
+    A preset by name sets its own keys (:data:`PRESETS`); its file's other values are the
+    defaults, which only fill what the files before it left unset: ``--params studio.yaml
+    --params balanced`` keeps the studio's rig_file.
+    """
     given = {n: {} for n in nodes}
     sources = {n: {} for n in nodes}
     found = {n: {} for n in nodes}
@@ -458,6 +464,7 @@ def read_param_files(paths, nodes=NODES) -> ParamFiles:
             path = find_param_file(value)  # a file, or a preset's name
         except FileNotFoundError as exc:
             raise ParamFileError(str(exc)) from None
+        preset = preset_of(value)
         data = read_yaml(path, 'parameter file', ParamFileError)
         sections = {n: node_section(data, n, str(path), found[n]) for n in nodes}
         if not any(sections.values()):
@@ -467,6 +474,9 @@ def read_param_files(paths, nodes=NODES) -> ParamFiles:
             unknown += [f'{n}.{k} ({path})' for k in unknown_keys(n, sec)]
             own = _own_section(data, n, str(path))  # /** may hold other nodes' keys
             typos += [(str(path), n, k, close) for k, close in _unknown(n, own)]
+            if preset is not None:
+                own_keys = PRESETS[preset][1]
+                sec = {k: v for k, v in sec.items() if k in own_keys or k not in given[n]}
             given[n].update(sec)
             sources[n].update(dict.fromkeys(sec, str(path)))
     return ParamFiles(given, unknown, notes, sources, typos, found)

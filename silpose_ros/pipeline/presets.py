@@ -76,6 +76,21 @@ def share_dirs() -> list[Path]:
     return dirs
 
 
+def preset_of(value) -> str | None:
+    """
+    Return the preset a ``--params`` value names (``balanced``, ``preset_balanced.yaml``), or None.
+
+    None for a file that exists where it is given: that is the user's file, whatever its name.
+    """
+    value = str(value)
+    if Path(value).expanduser().is_file():
+        return None
+    for name in PRESETS:
+        if value in (name, f'preset_{name}.yaml'):
+            return name
+    return None
+
+
 def find_param_file(value) -> Path:
     """
     Return the parameter file a ``--params`` value names: a path, else a preset's file.

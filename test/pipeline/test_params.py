@@ -240,6 +240,28 @@ def test_a_preset_is_read_by_name_from_any_directory(tmp_path, monkeypatch):
     assert P.read_param_files(['fast']).given['estimator']['nover'] == 7  # a file wins
 
 
+def test_a_preset_after_a_file_sets_its_schedule_and_keeps_the_files_rig(tmp_path):
+    # a preset file holds every parameter; read whole after the user's file it put rig_file back
+    # to the built-in rig, and the errors then spoke of cameras the user does not have
+    f = tmp_path / 'studio.yaml'
+    f.write_text('camera_sync:\n  ros__parameters:\n    rig_file: /rigs/studio.yaml\n'
+                 'estimator:\n  ros__parameters:\n    rig_file: /rigs/studio.yaml\n'
+                 '    nover: 7\n    restarts: 5\n')
+    files = P.read_param_files([f, 'balanced'])
+    est = files.given['estimator']
+    assert est['rig_file'] == files.given['camera_sync']['rig_file'] == '/rigs/studio.yaml'
+    assert (est['nover'], est['nlimit'], est['restarts']) == (10, 5, 5)  # the preset's, the file's
+    assert files.sources['estimator']['rig_file'] == str(f)
+    assert Path(files.sources['estimator']['nover']).name == 'preset_balanced.yaml'
+    # the preset first: the file wins wherever it speaks, as before
+    est = P.read_param_files(['balanced', f]).given['estimator']
+    assert (est['rig_file'], est['nover'], est['nlimit']) == ('/rigs/studio.yaml', 7, 5)
+    # the shipped file given by its path is the user's file: read whole
+    shipped = P.find_param_file('fast')
+    est = P.read_param_files([f, shipped]).given['estimator']
+    assert (est['rig_file'], est['nover']) == ('', 2)
+
+
 @pytest.mark.parametrize('text, says', [
     # a parameter one level too shallow, beside ros__parameters: dropped without a word before
     ('camera_sync:\n  ros__parameters:\n    slop: 0.01\n  background_frames: 5\n',

@@ -240,6 +240,31 @@ class ResultsCsv:
         return next((r[col] for r in self.rows if len(r) > col and r[col]), None)
 
 
+# a row stamped further than this (in frames) from a frame is on another clock or rate
+GRID_TOLERANCE = 0.1
+
+
+def csv_rate(stamps) -> float | None:
+    """Return a CSV's row rate, Hz, from its median stamp interval (None: under two rows)."""
+    gaps = np.diff(np.unique(np.asarray(stamps, dtype=float)))
+    return float(1.0 / np.median(gaps)) if gaps.size else None
+
+
+def off_grid(stamps, rate: float) -> tuple[int, float, str]:
+    """
+    Return the rows between the frames of ``rate`` Hz: (count, largest offset, spacing in words).
+
+    Frame k is at k / rate s; rows may skip frames (every 5th frame is on the grid). The offset
+    is in frames; the words are ``'its rows are 16.67 ms apart (60 Hz) and '``, or ''.
+    """
+    t = np.asarray(stamps, dtype=float) * rate
+    off = np.abs(t - np.round(t))
+    bad = int(np.sum(off > GRID_TOLERANCE))
+    ours = csv_rate(stamps) if bad else None
+    apart = f'its rows are {1000 / ours:.4g} ms apart ({ours:.4g} Hz) and ' if ours else ''
+    return bad, float(off.max()) if off.size else 0.0, apart
+
+
 def read_results_csv(path) -> ResultsCsv:
     """Return the CSV at ``path`` parsed; the one reader of it each run passes on."""
     path = Path(path)

@@ -47,8 +47,6 @@ MARKERS = {
     'right_knee': ('RKnee',), 'left_ankle': ('LAnkle',), 'right_ankle': ('RAnkle',),
 }
 UNITS = {'m': 1.0, 'mm': 0.001, 'cm': 0.01}
-# a row stamped further than this (in TRC frames) from a TRC frame is on another clock or rate
-GRID_TOLERANCE = 0.1
 
 
 class CompareError(ValueError):
@@ -143,12 +141,6 @@ def _motion(csv_path: Path, avatar):
     return model, avatar, notes, motion
 
 
-def csv_rate(stamps) -> float | None:
-    """Return the CSV's row rate, Hz, from its median stamp interval (None: under two rows)."""
-    gaps = np.diff(np.unique(np.asarray(stamps, dtype=float)))
-    return float(1.0 / np.median(gaps)) if gaps.size else None
-
-
 def check_rate(csv_path, trc_path, stamps, rate: float, force: bool = False) -> list:
     """
     Refuse rows stamped between the TRC's frames (another recording or rate); return notes.
@@ -156,9 +148,9 @@ def check_rate(csv_path, trc_path, stamps, rate: float, force: bool = False) -> 
     Rows on the TRC's grid may skip frames (a CSV of every 5th frame is fine). With ``force``
     the refusal becomes a warning and each row is matched with the nearest frame.
     """
-    t = np.asarray(stamps, dtype=float) * rate
-    off = np.abs(t - np.round(t))
-    bad = int(np.sum(off > GRID_TOLERANCE))
+    from silpose_ros.offline.export import GRID_TOLERANCE, off_grid
+
+    bad, worst, apart = off_grid(stamps, rate)
     if not bad:
         return []
     start = float(np.min(stamps))
@@ -173,11 +165,9 @@ def check_rate(csv_path, trc_path, stamps, rate: float, force: bool = False) -> 
         if not force:
             raise CompareError(text)
         return [('warning', text + '; compared anyway (--force), each with the nearest frame')]
-    ours = csv_rate(stamps)
-    apart = (f'its rows are {1000 / ours:.4g} ms apart ({ours:.4g} Hz) and ' if ours else '')
-    text = (f'{csv_path}: {apart}{bad} of {len(t)} fall between the {rate:g} Hz frames of '
+    text = (f'{csv_path}: {apart}{bad} of {len(stamps)} fall between the {rate:g} Hz frames of '
             f'{trc_path}: another recording or another rate (matched by index, a row is paired '
-            f'with a frame up to {1000 * off.max() / rate:.1f} ms away)')
+            f'with a frame up to {1000 * worst / rate:.1f} ms away)')
     if not force:
         raise CompareError(text + '; --force compares them anyway, each with the nearest frame')
     return [('warning', text + '; compared anyway (--force), each with the nearest frame')]
@@ -192,6 +182,8 @@ def compare(csv_path, trc_path, axes: str = 'Z,X,Y', offset: int = 0, avatar=Non
     'avatar' and 'notes' ([(level, text)]) say which was used. Rows stamped between the TRC's
     frames are refused (:func:`check_rate`) unless ``force``.
     """
+    from silpose_ros.offline.export import csv_rate
+
     rate, names, data = read_trc(trc_path)
     idx, sign = parse_axes(axes)
     data = data[..., idx] * sign

@@ -238,10 +238,9 @@ def _poses(args, est, videos):
     keypoints); a mismatch, or a named body not found, is warned about.
     """
     from silpose_ros.core.avatar import AvatarError
-    from silpose_ros.offline.export import (ExportError, motion_avatar, motion_from_csv,
+    from silpose_ros.offline.export import (ExportError, motion_avatar, motion_from_csv, off_grid,
                                             read_results_csv)
     from silpose_ros.offline.video_reader import frame_rate, probe
-    from silpose_ros.tools.compare_trc import csv_rate, GRID_TOLERANCE
 
     try:
         table = read_results_csv(args.poses)
@@ -257,16 +256,14 @@ def _poses(args, est, videos):
     for level, text in notes:
         print(f'{PROG}: {level}: --poses: {text}', file=sys.stderr)
     fps, _ = frame_rate([probe(c, p) for c, p in videos.items()], args.fps)
-    t = np.asarray(motion.stamps_ns, dtype=float) * 1e-9 * fps
-    bad = int(np.sum(np.abs(t - np.round(t)) > GRID_TOLERANCE))
+    stamps = np.asarray(motion.stamps_ns, dtype=float) * 1e-9
+    bad, _, apart = off_grid(stamps, fps)
     if bad:
         # another recording or rate: matched to the nearest frame, its avatar stood elsewhere
-        ours = csv_rate(np.asarray(motion.stamps_ns, dtype=float) * 1e-9)
-        apart = f'its rows are {1000 / ours:.4g} ms apart ({ours:.4g} Hz) and ' if ours else ''
         raise ProcessBagError(
-            f'--poses {args.poses}: {apart}{bad} of {len(t)} fall between the {fps:g} Hz frames '
-            f'of {args.input} (frame k at k / fps s): a CSV of another recording, or made with '
-            'another --fps (pass that --fps here)')
+            f'--poses {args.poses}: {apart}{bad} of {len(stamps)} fall between the {fps:g} Hz '
+            f'frames of {args.input} (frame k at k / fps s): a CSV of another recording, or made '
+            'with another --fps (pass that --fps here)')
     out = {}
     for stamp, pose in zip(motion.stamps_ns, motion.poses):
         if np.all(np.isfinite(pose)):

@@ -213,37 +213,21 @@ def test_silpose_run_starts_both_nodes_from_a_preset(tmp_path):
         assert where in rest, rest
 
 
+def _silpose_run(*args):
+    return subprocess.run(cli('run', *args), cwd=ROOT, env=_env(RUN_DOMAIN_ID),
+                          capture_output=True, text=True, timeout=60)
+
+
 def test_silpose_run_refuses_bad_values():
-    out = subprocess.run(
-        cli('run', '--params', 'fast', '--ros-args', '-p', 'estimator:nover:=0'),
-        cwd=ROOT,
-        env=_env(RUN_DOMAIN_ID),
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    out = _silpose_run('--params', 'fast', '--ros-args', '-p', 'estimator:nover:=0')
     # refused before any node starts, naming the -p (it blamed the preset the nodes were given)
     assert out.returncode == 2, out.stderr
     assert ("silpose run: error: --ros-args -p estimator:nover:=0: parameter 'nover' = 0 is out "
             'of range: allowed 1 .. 1000') in out.stderr and 'preset' not in out.stderr, out.stderr
     missing = ROOT / 'no_such_rig.yaml'  # only the node finds this one out, and names the -p too
-    out = subprocess.run(
-        cli('run', '--params', 'fast', '--ros-args', '-p', f'rig_file:={missing}'),
-        cwd=ROOT,
-        env=_env(RUN_DOMAIN_ID),
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    out = _silpose_run('--params', 'fast', '--ros-args', '-p', f'rig_file:={missing}')
     assert out.returncode == 1, out.stderr
     assert (f"--ros-args -p rig_file:={missing}: parameter 'rig_file': {missing}: cannot read"
             in out.stderr) and 'preset_fast' not in out.stderr, out.stderr
-    out = subprocess.run(
-        cli('run', '--params', 'no_such_preset'),
-        cwd=ROOT,
-        env=_env(RUN_DOMAIN_ID),
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    out = _silpose_run('--params', 'no_such_preset')
     assert out.returncode == 2 and 'fast, balanced, accurate, live' in out.stderr

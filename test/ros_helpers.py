@@ -120,6 +120,23 @@ def spinning_context(num_threads: int = 4):
         thread.join(timeout=5.0)
 
 
+def retire(exe, *nodes, settle: float = 0.5) -> None:
+    """
+    Take ``nodes`` off a spinning executor, then destroy them.
+
+    A MultiThreadedExecutor may still run a callback of a node just removed (its wait set was
+    made before); destroyed under it, the callback raises InvalidHandle on the executor's thread,
+    and the module's spinning thread stops: every later test of the module then waited in vain.
+    So the nodes are destroyed ``settle`` s after they were removed and the executor woken.
+    """
+    for n in nodes:
+        exe.remove_node(n)
+    exe.wake()
+    time.sleep(settle)
+    for n in nodes:
+        n.destroy_node()
+
+
 def wait_for(
     pred,
     timeout: float = 20.0,

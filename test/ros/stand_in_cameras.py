@@ -35,7 +35,7 @@ from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402, I100
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-from ros_helpers import wait_for  # noqa: E402
+from ros_helpers import retire, wait_for  # noqa: E402
 from sensor_msgs.msg import Image, JointState  # noqa: E402
 from silpose_ros.core import images  # noqa: E402
 from silpose_ros.core.poses import sample_poses  # noqa: E402
@@ -153,6 +153,4 @@ def live_graph(ros, model, rig, sync_params: dict, estimators: dict):
         cams.stop = True
         if cams.thread.is_alive():
             cams.thread.join(timeout=5.0)
-        for n in (cams.node, *nodes.values(), sync):
-            exe.remove_node(n)
-            n.destroy_node()
+        retire(exe, cams.node, *nodes.values(), sync)

@@ -36,7 +36,7 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from rig_fixtures import pose_only_rig  # noqa: E402
-from ros_helpers import wait_for  # noqa: E402
+from ros_helpers import retire, wait_for  # noqa: E402
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image  # noqa: E402
 from silpose_ros.core.cameras import default_rig  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
@@ -155,10 +155,7 @@ def test_compressed_input_with_intrinsics_from_camera_info(ros, tmp_path):
         stamp = h.publish_set(person=True)  # the worker lives on
         assert wait_for(lambda: all(h.stamped(h.sils, stamp).values()), timeout=10.0)
     finally:
-        exe.remove_node(h.node)
-        exe.remove_node(node)
-        h.node.destroy_node()
-        node.destroy_node()
+        retire(exe, h.node, node)
 
 
 def test_estimator_reports_a_camera_info_that_disagrees_once(ros):
@@ -183,7 +180,4 @@ def test_estimator_reports_a_camera_info_that_disagrees_once(ros):
         with h.lock:
             assert len([m for m in h.logs if names[0] in m.msg and 'K fx' in m.msg]) == 1
     finally:
-        exe.remove_node(h.node)
-        exe.remove_node(node)
-        h.node.destroy_node()
-        node.destroy_node()
+        retire(exe, h.node, node)

@@ -40,7 +40,7 @@ from rcl_interfaces.msg import Log  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy  # noqa: E402
-from ros_helpers import wait_for  # noqa: E402
+from ros_helpers import retire, wait_for  # noqa: E402
 from sensor_msgs.msg import Image  # noqa: E402
 from silpose_ros.core import images  # noqa: E402
 from silpose_ros.core.cameras import load_rig  # noqa: E402
@@ -193,10 +193,7 @@ def camera_sync_graph(ros, ns=None):
         )
         yield node, h
     finally:
-        exe.remove_node(h.node)
-        exe.remove_node(node)
-        h.node.destroy_node()
-        node.destroy_node()
+        retire(exe, h.node, node)
 
 
 def capture_background(node, h):
@@ -385,8 +382,7 @@ def test_silent_camera_is_reported_with_publisher_qos(ros, graph):
             timeout=15.0,
         ), [m.msg for m in h.logs if 'silent_test' in m.name]
     finally:
-        exe.remove_node(node)
-        node.destroy_node()
+        retire(exe, node)
         h.node.destroy_publisher(pub)
 
 

@@ -32,7 +32,7 @@ rclpy = pytest.importorskip('rclpy')
 from diagnostic_msgs.msg import DiagnosticStatus  # noqa: E402, I100
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile  # noqa: E402
-from ros_helpers import wait_for  # noqa: E402
+from ros_helpers import retire, wait_for  # noqa: E402
 from silpose_ros.core.avatar import AvatarModel  # noqa: E402
 from silpose_ros.core.cameras import default_rig  # noqa: E402
 from silpose_ros.core.poses import on_floor, sample_poses  # noqa: E402
@@ -77,10 +77,7 @@ def graph(ros, tmp_path_factory):
     assert h.fit.wait_for_service(timeout_sec=10.0)
     assert wait_for(lambda: all(p.get_subscription_count() >= 1 for p in h.pubs)), 'discovery'
     yield node, h, path
-    exe.remove_node(h.node)
-    exe.remove_node(node)
-    h.node.destroy_node()
-    node.destroy_node()
+    retire(exe, h.node, node)
 
 
 def _call(h):

@@ -155,7 +155,13 @@ def warm_kernels(say, patience: float = 2.0) -> None:
 
     from silpose_ros.core import estimator
 
-    t0, job = time.perf_counter(), threading.Thread(target=estimator.warmup, daemon=True)
+    def warm():
+        try:
+            estimator.warmup()
+        except Exception:  # noqa: BLE001 - only a head start: the first estimate meets the
+            pass  # same failure where its errors are handled and named
+
+    t0, job = time.perf_counter(), threading.Thread(target=warm, daemon=True)
     job.start()
     job.join(patience)  # loaded from numba's disk cache well before 2 s
     if job.is_alive():

@@ -28,9 +28,8 @@ from dataclasses import dataclass
 import difflib
 import re
 
-from silpose_ros.core.files import read_yaml
 from silpose_ros.pipeline.param_table import NODES
-from silpose_ros.pipeline.params import for_node, ParameterError, ParamFileError, unknown_keys
+from silpose_ros.pipeline.params import for_node, ParameterError, unknown_keys
 import yaml
 
 
@@ -72,16 +71,6 @@ def parse(ros_args) -> tuple[list[str], list[Override]]:
     naming it.
     """
     files, overrides = [], []
-    for _, arg, value in _options(ros_args):
-        if arg == '--params-file':
-            files.append(value)
-        elif arg in ('-p', '--param'):
-            overrides.append(_override(value))
-    return files, overrides
-
-
-def _options(ros_args):
-    """Yield (index, option, value) of each ROS option of ``ros_args`` that takes a value."""
     args, i, ros = list(ros_args), 0, False
     while i < len(args):
         arg = args[i]
@@ -93,66 +82,12 @@ def _options(ros_args):
             continue
         if i == len(args):
             raise ParameterError(f'--ros-args {arg}: no value after it')
-        yield i - 1, arg, args[i]
-        i += 1
-
-
-def scoped(ros_args, param_file=None) -> list[str]:
-    """
-    Return ``ros_args`` with each ``-p NAME:=VALUE`` of one node's parameter for that node alone.
-
-    rcl gives a ``-p`` without a node to every node of the process, so under silpose run
-    camera_sync warned that it ignores ``-p nover:=3``, the estimator's, which silpose run's
-    check had passed. ``-p estimator:nover:=3`` reaches the estimator alone; camera_sync run by
-    itself still warns of it.
-
-    The nodes get the values they got before. rcl keeps a table per section name, in the order
-    first met, and a node reads ``/**`` and its own, the later table winning: a ``-p`` without
-    a node went into ``/**``, met after the node sections of ``param_file`` (read first), so it
-    won over every ``--params-file`` and ``-p NODE:``; the scoped ones go last into the node's
-    own table and win so too (also where a file's ``/**`` met first had let the node's section
-    win over the ``-p`` that the check passed). A name that a file sets in a section other than
-    a node's own by its name (``/**``, ``/estimator``, a namespace) stays for every node, as a
-    later table could win there; so does a name every node has (``resolution``) or none of ours
-    (``use_sim_time``), and every ``-p`` where a remapping renames a node or moves it into a
-    namespace (``-r __ns:=/rig1``): rcl's ``-p NODE:`` takes no namespace and would miss it.
-    """
-    args = list(ros_args)
-    options = list(_options(args))
-    if any(arg in ('-r', '--remap') and
-           value.partition(':=')[0].rpartition(':')[2] in ('__ns', '__node', '__name')
-           for _, arg, value in options):
-        return args
-    files = [param_file] if param_file else []
-    shared = _set_elsewhere(files + [v for _, a, v in options if a == '--params-file'])
-    moved = {}
-    for i, arg, value in options:
-        o = _override(value) if arg in ('-p', '--param') else None
-        owners = [n for n in NODES if o and o.name in for_node(n)]
-        if o and not o.node and 0 < len(owners) < len(NODES) and o.name not in shared:
-            moved[i] = [a for n in owners for a in ('-p', f'{n}:{o.arg}')]
-    out = [a for i, a in enumerate(args) if i not in moved and i - 1 not in moved]
-    tail = [a for i in sorted(moved) for a in moved[i]]
-    return out + ['--ros-args', *tail] if tail else out
-
-
-def _set_elsewhere(paths) -> set[str]:
-    """Return the names that the files set in a section other than one node's own by its name."""
-    def names(body):
-        if not isinstance(body, dict):
-            return set()
-        own = body.get('ros__parameters')
-        found = set(own) if isinstance(own, dict) else set()
-        return found.union(*(names(v) for k, v in body.items() if k != 'ros__parameters'))
-
-    out = set()
-    for path in paths:
-        data = read_yaml(path, 'parameter file', ParamFileError)
-        for key, body in (data.items() if isinstance(data, dict) else ()):
-            if key in NODES and isinstance(body, dict):  # nodes nested in it are elsewhere
-                body = {k: v for k, v in body.items() if k != 'ros__parameters'}
-            out |= names(body)
-    return out
+        value, i = args[i], i + 1
+        if arg == '--params-file':
+            files.append(value)
+        elif arg in ('-p', '--param'):
+            overrides.append(_override(value))
+    return files, overrides
 
 
 def _override(arg: str) -> Override:

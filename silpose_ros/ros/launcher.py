@@ -148,7 +148,8 @@ def run(args) -> int:
     from rclpy.exceptions import ParameterException
     from rclpy.executors import MultiThreadedExecutor
     from rclpy.parameter import Parameter
-    from silpose_ros.pipeline.params import ParameterError
+    from silpose_ros.pipeline.params import NODES, ParameterError
+    from silpose_ros.ros import parameters
     from silpose_ros.ros.camera_sync_node import CameraSyncNode
     from silpose_ros.ros.common import enable_stack_dumps, spin, spin_until_shutdown
     from silpose_ros.ros.estimator_node import EstimatorNode
@@ -156,11 +157,9 @@ def run(args) -> int:
     enable_stack_dumps()
 
     # rcl skips argv[0]; a later --params-file or -p in the user's --ros-args overrides the file's
-    # values; a -p of one node's parameter goes to that node only, so the other does not warn
-    from silpose_ros.pipeline.ros_args import scoped
-
-    rcl_args = scoped(ros_args, params)[1:]
-    rclpy.init(args=['silpose', '--ros-args', '--params-file', str(params), *rcl_args])
+    # values. A -p without a node reaches both nodes: neither warns of the other's parameters.
+    parameters.HOSTED_WITH = tuple(NODES)
+    rclpy.init(args=['silpose', '--ros-args', '--params-file', str(params), *ros_args[1:]])
     overrides = (
         [Parameter('cameras', Parameter.Type.STRING_ARRAY, list(args.cameras))]
         if args.cameras

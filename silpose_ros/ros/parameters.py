@@ -129,6 +129,12 @@ def check_changes(node_name: str, params) -> str:
     return ''
 
 
+# The nodes that share this process with the one declaring (silpose run hosts both): rcl gives a
+# -p without a node to each of them, so a name that one of them has is meant for it, not a typo.
+# ros.launcher sets it; a node run alone warns of every name it lacks.
+HOSTED_WITH: tuple[str, ...] = ()
+
+
 def warn_unknown_overrides(node, node_name: str) -> list[str]:
     """
     Warn once about every override.
@@ -144,6 +150,8 @@ def warn_unknown_overrides(node, node_name: str) -> list[str]:
     unknown = schema.unknown_keys(
         node_name, [n for n in undeclared if not n.startswith('qos_overrides.')]
     )
+    unknown = [n for n in unknown
+               if not any(n in schema.for_node(o) for o in HOSTED_WITH if o != node_name)]
     unknown += [n for n in undeclared if n.startswith('qos_overrides.')]
     if unknown:
         node.get_logger().warning(

@@ -108,36 +108,3 @@ def test_a_params_file_in_ros_args_is_checked_and_named(tmp_path):
         '--ros-args --params-file balanced: no such file')
     cameras = check_params(BALANCED, cameras=['a', 'a'], ros_args=[])
     assert cameras.startswith("--cameras: parameter 'cameras': must be distinct"), cameras
-
-
-def test_a_p_of_one_nodes_parameter_goes_to_that_node_last(tmp_path):
-    # camera_sync warned of '-p nover:=3' under silpose run, though nover is the estimator's
-    mine = tmp_path / 'mine.yaml'
-    mine.write_text('estimator:\n  ros__parameters:\n    nover: 5\n')
-    args = ['--ros-args', '-p', 'nover:=3', '--params-file', str(mine), '--param',
-            'image_qos:=auto', '-p', 'estimator:nlimit:=2', '-p', 'resolution:=320x240', '-p',
-            'use_sim_time:=true', '--log-level', 'debug', '--', 'rest']
-    assert ros_args.scoped(args, BALANCED) == [
-        '--ros-args', '--params-file', str(mine), '-p', 'estimator:nlimit:=2',
-        '-p', 'resolution:=320x240', '-p', 'use_sim_time:=true', '--log-level', 'debug', '--',
-        'rest', '--ros-args', '-p', 'estimator:nover:=3', '-p', 'camera_sync:image_qos:=auto']
-    assert ros_args.scoped(['--ros-args', '-p', 'nvoer:=3']) == ['--ros-args', '-p', 'nvoer:=3']
-    assert ros_args.scoped([], BALANCED) == []
-
-
-def test_a_name_another_section_sets_stays_for_every_node(tmp_path):
-    # rcl's /** or /estimator table of a file can come after the estimator's own and win there
-    mine = tmp_path / 'mine.yaml'
-    mine.write_text('/**:\n  ros__parameters:\n    nover: 5\n'
-                    'rig1:\n  estimator:\n    ros__parameters:\n      nlimit: 2\n'
-                    'estimator:\n  ros__parameters:\n    seed: 1\n')
-    args = ['--ros-args', '-p', 'nover:=3', '-p', 'nlimit:=3', '-p', 'seed:=2']
-    assert ros_args.scoped(args, mine) == [
-        '--ros-args', '-p', 'nover:=3', '-p', 'nlimit:=3', '--ros-args', '-p', 'estimator:seed:=2']
-    assert ros_args.scoped([*args, '--params-file', str(mine)], BALANCED)[:5] == args[:5]
-
-
-@pytest.mark.parametrize('remap', ['__ns:=/rig1', 'estimator:__node:=est1', '__name:=x'])
-def test_no_p_is_scoped_where_a_node_is_renamed_or_in_a_namespace(remap):
-    args = ['--ros-args', '-r', remap, '-p', 'nover:=3']  # rcl's -p NODE: would miss the node
-    assert ros_args.scoped(args) == args

@@ -105,11 +105,10 @@ def find_param_file(value) -> Path:
     p = Path(value).expanduser()
     if p.is_file():
         return p
-    name = f'preset_{value}.yaml' if value in PRESETS else value
-    tried = []
-    if name in {f'preset_{n}.yaml' for n in PRESETS}:
+    preset, tried = preset_of(value), []
+    if preset is not None:
         for d in share_dirs():
-            cand = d / 'config' / name
+            cand = d / 'config' / f'preset_{preset}.yaml'
             tried.append(str(cand))
             if cand.is_file():
                 return cand

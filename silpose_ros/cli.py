@@ -121,13 +121,25 @@ def standalone(prog: str, doc: str, add_arguments, run, argv=None) -> int:
     parser = argparse.ArgumentParser(prog=prog, description=doc.strip().splitlines()[0])
     add_arguments(parser)
     argv, ros_args = split_ros_args(sys.argv[1:] if argv is None else argv)
-    args, extra = parser.parse_known_args(argv)
-    if extra and getattr(sys.modules.get(add_arguments.__module__), 'INTERMIXED', False):
-        args = parser.parse_intermixed_args(argv)  # FILE ... after an option
-    elif extra:
-        parser.parse_args(argv)  # says what it did not recognise, and exits
+    intermixed = getattr(sys.modules.get(add_arguments.__module__), 'INTERMIXED', False)
+    args = _parse(parser, argv, parser if intermixed else None, argv)
     args.ros_args = ros_args
     return _run(prog, run, args)
+
+
+def _parse(parser, argv, intermixed, own_argv):
+    """
+    Return ``parser``'s arguments of ``argv``.
+
+    Where some are left over and the command takes a ``FILE ...`` list (``intermixed``, its
+    parser; ``own_argv``, its arguments), they are parsed with options between the files.
+    """
+    args, extra = parser.parse_known_args(argv)
+    if extra and intermixed is not None:  # FILE ... after an option
+        return intermixed.parse_intermixed_args(own_argv)
+    if extra:
+        parser.parse_args(argv)  # says what it did not recognise, and exits
+    return args
 
 
 def _run(prog: str, run, args) -> int:
@@ -168,11 +180,8 @@ def main(argv=None) -> int:
             mod = importlib.import_module(module)
             mod.add_arguments(p)
             intermixed = p if getattr(mod, 'INTERMIXED', False) else None
-    args, extra = parser.parse_known_args(argv)
-    if extra and intermixed is not None:  # FILE ... after an option
-        args = intermixed.parse_intermixed_args(argv[argv.index(chosen) + 1:])
-    elif extra:
-        parser.parse_args(argv)  # says what it did not recognise, and exits
+    own = argv[argv.index(chosen) + 1:] if intermixed is not None else argv
+    args = _parse(parser, argv, intermixed, own)
     if not getattr(args, 'command', None):
         parser.print_help()
         return 2

@@ -306,6 +306,19 @@ def motion_from_csv(table: ResultsCsv, model) -> tuple[Motion, dict]:
     return Motion.from_frames(model.dof, frames), residuals
 
 
+def csv_motion(path, avatar=None, height: float | None = None, use: str = 'the files',
+               height_option: str | None = '--body-height'):
+    """
+    Return (model, avatar file, notes, Motion, residuals) of a results CSV, read once.
+
+    The body as :func:`motion_avatar` finds it; OSError, ExportError and AvatarError name the file.
+    """
+    table = read_results_csv(path)
+    model, found, notes = motion_avatar(table, avatar, height, use, height_option)
+    motion, residuals = motion_from_csv(table, model)
+    return model, found, notes, motion, residuals
+
+
 def csv_keypoint_gap(table: ResultsCsv, model, rows_checked: int = 200) -> float | None:
     """
     Return how far (m) the CSV's own keypoint columns lie from ``model``'s at its joint values.

@@ -124,14 +124,11 @@ def _our_keypoints(poses, model) -> np.ndarray:
 
 def _motion(csv_path: Path, avatar):
     """Return (model, avatar, notes, Motion) of the CSV, read as ``silpose export`` reads it."""
-    from silpose_ros.offline.export import (ExportError, motion_avatar, motion_from_csv,
-                                            read_results_csv)
+    from silpose_ros.offline.export import csv_motion, ExportError
 
     try:
-        table = read_results_csv(csv_path)
-        model, avatar, notes = motion_avatar(table, avatar, use='the comparison',
-                                             height_option=None)
-        motion, _ = motion_from_csv(table, model)
+        model, avatar, notes, motion, _ = csv_motion(csv_path, avatar, use='the comparison',
+                                                     height_option=None)
     except ExportError as exc:  # names the file and the missing column or bad row
         raise CompareError(str(exc)) from None
     except OSError as exc:

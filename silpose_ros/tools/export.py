@@ -111,14 +111,13 @@ def _run(args) -> int:
     if args.json:
         export.check_exports([args.json], inp, None, args.overwrite, ('json',), '--json', 'json')
     height = _body_height(args.body_height)
-    table = export.read_results_csv(inp) if is_csv else None
-    model, avatar, notes = export.motion_avatar(table or inp, args.avatar, height)
+    if is_csv:
+        model, avatar, notes, motion, residuals = export.csv_motion(inp, args.avatar, height)
+    else:
+        model, avatar, notes = export.motion_avatar(inp, args.avatar, height)
+        motion, residuals = export.motion_from_bag(inp, model)
     for level, text in notes:
         print(f'{PROG}: {level}: {text}', file=sys.stderr)
-    if is_csv:
-        motion, residuals = export.motion_from_csv(table, model)
-    else:
-        motion, residuals = export.motion_from_bag(inp, model)
     if not motion.valid.any():
         print(f'{PROG}: nothing estimated in {inp}; no file written', file=sys.stderr)
         return 3

@@ -238,16 +238,13 @@ def _poses(args, est, videos):
     keypoints); a mismatch, or a named body not found, is warned about.
     """
     from silpose_ros.core.avatar import AvatarError
-    from silpose_ros.offline.export import (ExportError, motion_avatar, motion_from_csv, off_grid,
-                                            read_results_csv)
+    from silpose_ros.offline.export import csv_motion, ExportError, off_grid
     from silpose_ros.offline.video_reader import frame_rate, probe
 
     try:
-        table = read_results_csv(args.poses)
-        model, _, notes = motion_avatar(table, args.avatar or est['avatar_file'] or None,
-                                        est['body_height'] or None, use='the figure',
-                                        height_option='--params body_height')
-        motion, _ = motion_from_csv(table, model)
+        model, _, notes, motion, _ = csv_motion(
+            args.poses, args.avatar or est['avatar_file'] or None, est['body_height'] or None,
+            use='the figure', height_option='--params body_height')
     except OSError as exc:
         raise ProcessBagError(f'--poses {args.poses}: cannot read it '
                               f'({exc.strerror or exc})') from None
